@@ -129,16 +129,9 @@ def bench_rmse(_repeats):
 
 def _grid(half, cells, y=0.0):
     """(cells+1)² vertices on [−half, half]² at height y, facing +y: the demo scenes' grid."""
-    return _make_scenes().grid(cells + 1, 2.0 * half, y)
+    from prt_cli.scenes import grid
 
-
-def _make_scenes():
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("make_scenes", REPO / "scenes" / "make_scenes.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return grid(cells + 1, 2.0 * half, y)
 
 
 def _mesh(v, f, n):

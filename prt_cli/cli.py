@@ -48,7 +48,9 @@ class PrtGroup(click.Group):
         except PrtError as exc:
             if _verbose(ctx):
                 raise
-            click.echo(f"prt: {exc}", err=True)
+            from .commands.options import flag_names
+
+            click.echo(f"prt: {exc.with_path(flag_names(ctx.invoked_subcommand))}", err=True)
             ctx.exit(EXIT_USAGE)
         except KeyboardInterrupt:
             click.echo("prt: interrupted; no output was written", err=True)

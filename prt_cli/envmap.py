@@ -66,8 +66,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import sh
-from .blas import available_cores, blas_threads
+from . import sh, texture
+from .parallel import available_cores, blas_threads
 from .errors import InputError, ParameterError
 from .imageio import INPUT_EXTENSIONS, read_image_info
 from .rotation import sh_rotation_blocks
@@ -261,6 +261,7 @@ class EnvMap:
         """
         if filter not in ("bilinear", "nearest"):
             raise ParameterError(f"filter must be bilinear or nearest, got {filter!r}")
+        sampler = texture.nearest if filter == "nearest" else texture.bilinear
         d = np.asarray(dirs, dtype=np.float64).reshape(-1, 3)
         nrm = np.linalg.norm(d, axis=1, keepdims=True)
         d = d / np.where(nrm > 0, nrm, 1.0)
@@ -271,7 +272,7 @@ class EnvMap:
             theta = np.arccos(np.clip(y, -1.0, 1.0))
             px = phi / (2.0 * np.pi) * w - 0.5
             py = theta / np.pi * h - 0.5
-            return _sample(self.image, px, py, wrap_x=True, nearest=filter == "nearest")
+            return sampler(self.image, px, py, wrap_x=True)
         if self.layout == "angular":
             n = self.width
             theta = np.arccos(np.clip(z, -1.0, 1.0))
@@ -282,7 +283,7 @@ class EnvMap:
             b = np.where(safe, r * y / np.where(safe, st, 1.0), np.where(z < 0, -1.0, 0.0))
             px = (a + 1.0) * n / 2.0 - 0.5
             py = (1.0 - b) * n / 2.0 - 0.5
-            return _sample(self.image, px, py, wrap_x=False, nearest=filter == "nearest")
+            return sampler(self.image, px, py)
         cs, s_all, t_all, stack = self._face_table
         proj = d @ cs.T                                   # (N, 6)
         fi = np.argmax(proj, axis=1)
@@ -294,55 +295,7 @@ class EnvMap:
         n = self.faces[0].size
         px = (a + 1.0) * n / 2.0 - 0.5
         py = (b + 1.0) * n / 2.0 - 0.5
-        return _sample_faces(stack, fi, px, py, nearest=filter == "nearest")
-
-
-def _sample(img: np.ndarray, px: np.ndarray, py: np.ndarray, *, wrap_x: bool,
-            nearest: bool) -> np.ndarray:
-    """Sample (H, W, 3) at continuous pixel coordinates (centre of pixel i at i)."""
-    h, w = img.shape[:2]
-    if nearest:
-        ix = np.rint(px).astype(np.int64)
-        ix = np.mod(ix, w) if wrap_x else np.clip(ix, 0, w - 1)
-        iy = np.clip(np.rint(py).astype(np.int64), 0, h - 1)
-        return img[iy, ix].astype(np.float32)
-    x0 = np.floor(px)
-    fx = (px - x0)[:, None].astype(np.float32)
-    x0 = x0.astype(np.int64)
-    x1 = x0 + 1
-    if wrap_x:
-        x0, x1 = np.mod(x0, w), np.mod(x1, w)
-    else:
-        x0, x1 = np.clip(x0, 0, w - 1), np.clip(x1, 0, w - 1)
-    pyc = np.clip(py, 0.0, h - 1.0)
-    y0 = np.floor(pyc)
-    fy = (pyc - y0)[:, None].astype(np.float32)
-    y0 = y0.astype(np.int64)
-    y1 = np.minimum(y0 + 1, h - 1)
-    top = img[y0, x0] * (1 - fx) + img[y0, x1] * fx
-    bot = img[y1, x0] * (1 - fx) + img[y1, x1] * fx
-    return (top * (1 - fy) + bot * fy).astype(np.float32)
-
-
-def _sample_faces(stack, fi, px, py, *, nearest: bool) -> np.ndarray:
-    n = stack.shape[1]
-    if nearest:
-        ix = np.clip(np.rint(px).astype(np.int64), 0, n - 1)
-        iy = np.clip(np.rint(py).astype(np.int64), 0, n - 1)
-        return stack[fi, iy, ix].astype(np.float32)
-    pxc = np.clip(px, 0.0, n - 1.0)
-    pyc = np.clip(py, 0.0, n - 1.0)
-    x0 = np.floor(pxc)
-    y0 = np.floor(pyc)
-    fx = (pxc - x0)[:, None].astype(np.float32)
-    fy = (pyc - y0)[:, None].astype(np.float32)
-    x0 = x0.astype(np.int64)
-    y0 = y0.astype(np.int64)
-    x1 = np.minimum(x0 + 1, n - 1)
-    y1 = np.minimum(y0 + 1, n - 1)
-    top = stack[fi, y0, x0] * (1 - fx) + stack[fi, y0, x1] * fx
-    bot = stack[fi, y1, x0] * (1 - fx) + stack[fi, y1, x1] * fx
-    return (top * (1 - fy) + bot * fy).astype(np.float32)
+        return sampler(stack, px, py, layer=fi)
 
 
 # --------------------------------------------------------------------------- geometry
@@ -775,7 +728,7 @@ def _project_latlong(img: np.ndarray, n: int) -> np.ndarray:
     flat = img.reshape(h, w * 3)                           # a view: no copy of the image
     # float32 sgemm over all rows. Splitting the rows (e.g. to sum the zonal rows in float64)
     # would make OpenBLAS pack the image once more; splitting the columns does not, and each
-    # column block runs on its own thread (single-threaded BLAS, see prt_cli.blas) — same
+    # column block runs on its own thread (single-threaded BLAS, see prt_cli.parallel) — same
     # sums in the same order, so the result does not depend on the thread count. float32
     # rounding leaves a white map's zero coefficients at ≤ ~6e-7 (measured to 2048 rows);
     # for m > 0 it is the same in every column and the exact DFT cancels it.
@@ -1078,7 +1031,7 @@ def _combine(quad: _GridQuadrature, x: np.ndarray, frames: list[np.ndarray], n_b
 
 # --------------------------------------------------------------------------- BLAS threads
 
-#: BLAS threads used by the projection (see prt_cli.blas): one, so that its busy-waiting
+#: BLAS threads used by the projection (see prt_cli.parallel): one, so that its busy-waiting
 #: workers cannot stall the product on a shared machine (104 → 56 ms measured under load).
 BLAS_THREADS = 1
 

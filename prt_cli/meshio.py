@@ -67,6 +67,7 @@ import numpy as np
 from .errors import InputError
 from .formats import mesh_fingerprint
 from .raycast import MAX_COORDINATE
+from .texture import sample_uv as sample_texture
 
 #: Extensions routed to prt's own OBJ reader.
 OBJ_EXTENSIONS = (".obj",)
@@ -209,30 +210,6 @@ def srgb_to_linear(v: np.ndarray) -> np.ndarray:
     from .imageio import srgb_to_linear as decode
 
     return decode(v, dtype=np.float64)
-
-
-def sample_texture(texture: np.ndarray, uv: np.ndarray) -> np.ndarray:
-    """Bilinear lookup with wrapping: texture (H, W, C), uv (N, 2) with v up → (N, C) in the
-    texture's float dtype (float32 for render's per-pixel lookups, float64 for albedos).
-
-    Texel centres sit at ((i + ½)/W, 1 − (j + ½)/H), row 0 at the top of the image.
-    """
-    h, w = texture.shape[:2]
-    x = np.asarray(uv[:, 0], dtype=np.float64) * w - 0.5
-    y = (1.0 - np.asarray(uv[:, 1], dtype=np.float64)) * h - 0.5
-    x0 = np.floor(x)
-    y0 = np.floor(y)
-    fx = (x - x0)[:, None]
-    fy = (y - y0)[:, None]
-    x0 = x0.astype(np.int64)
-    y0 = y0.astype(np.int64)
-    xa, xb = x0 % w, (x0 + 1) % w
-    ya, yb = y0 % h, (y0 + 1) % h
-    t = texture
-    top = t[ya, xa] * (1 - fx) + t[ya, xb] * fx
-    bot = t[yb, xa] * (1 - fx) + t[yb, xb] * fx
-    out = top * (1 - fy) + bot * fy
-    return out.astype(t.dtype if t.dtype.kind == "f" else np.float64, copy=False)
 
 
 # --------------------------------------------------------------------------- raw geometry

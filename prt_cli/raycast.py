@@ -36,7 +36,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .blas import available_cores
+from .parallel import available_cores
 
 #: Rays per ``scene.run`` call: large enough to amortise the Python call (~µs) and the output
 #: allocation, small enough that a 2-thread pool stays balanced on small batches.

@@ -33,11 +33,6 @@ MAX_BANDS = 16
 WINDOWS = ("none", "hann", "lanczos", "sinc")
 
 
-def n_coeffs(n_bands: int) -> int:
-    """Number of coefficients of ``n_bands`` bands: n²."""
-    return n_bands * n_bands
-
-
 def sh_index(l: int, m: int) -> int:
     """Flat index of (l, m): ``l(l+1) + m``."""
     return l * (l + 1) + m

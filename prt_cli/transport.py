@@ -71,7 +71,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import sampling, sh
-from .blas import single_threaded_blas
+from .conventions import MAX_SEED
+from .parallel import blas_threads
 from .errors import ParameterError
 from .raycast import RayCaster
 
@@ -92,8 +93,6 @@ CHUNK_RAYS = 1 << 18
 
 MAX_SAMPLES = 1 << 20
 
-#: Seeds feed numpy's SeedSequence (non-negative) and are stored as an int64 in the file.
-MAX_SEED = 2**63 - 1
 
 
 @dataclass
@@ -221,7 +220,7 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
     if own:
         caster = RayCaster(mesh.vertices, mesh.faces, threads=threads, robust=robust)
     try:
-        with single_threaded_blas():
+        with blas_threads(1):
             gather = mode == "interreflected" and bounces > 0
             direct, g, rays = _trace(mesh, caster, nb, int(samples), int(seed), eps, sampler,
                                      control_variate, gather, two_sided, chunk_rays, progress)
@@ -255,7 +254,7 @@ def trace_direct(mesh, n_bands: int, samples: int, seed: int = 0, *, gather: boo
     if own:
         caster = RayCaster(mesh.vertices, mesh.faces, threads=threads)
     try:
-        with single_threaded_blas():
+        with blas_threads(1):
             return _trace(mesh, caster, nb, int(samples), int(seed), eps, sampler,
                           control_variate, gather, two_sided, chunk_rays, progress)
     finally:

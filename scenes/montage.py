@@ -1,15 +1,20 @@
 """Put PNG images side by side with a label under each: ``montage.py -o OUT.png A.png B.png --labels a b``.
 
-Used by ``make demo`` for the unshadowed | shadowed | interreflected comparison. Pillow only.
+Used by ``make demo`` for the unshadowed | shadowed | interreflected comparison (Pillow; written
+atomically through :mod:`prt_cli.atomic`).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
-import tempfile
+import sys
+from pathlib import Path
 
 from PIL import Image, ImageDraw
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from prt_cli.atomic import atomic_path  # noqa: E402
 
 
 def montage(paths, labels, out, gap=6, label_h=22):
@@ -24,17 +29,8 @@ def montage(paths, labels, out, gap=6, label_h=22):
         tw = draw.textlength(label)
         draw.text((x + (im.width - tw) / 2, h + 5), label, fill=(230, 230, 230))
         x += im.width + gap
-    fd, tmp = tempfile.mkstemp(suffix=".png", dir=os.path.dirname(os.path.abspath(out)))
-    os.close(fd)
-    try:
-        sheet.save(tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp's 0600 is not what a plain save would give
-        os.replace(tmp, out)
-    except BaseException:
-        os.unlink(tmp)
-        raise
+    with atomic_path(out) as tmp:
+        sheet.save(tmp, format="PNG")
 
 
 def main():

@@ -7,10 +7,43 @@ Used by: ``output_opt`` (project, bake, render, sky), ``bands_opt`` (project, ba
 
 from __future__ import annotations
 
-
 import click
 
-from ..transport import MAX_SEED
+from ..conventions import MAX_SEED
+
+#: API parameter → the flag that sets it. The Python API raises errors naming its parameters
+#: (:mod:`prt_cli.errors`); the command layer shows the same errors with these flags, so an
+#: error always names what the user can change where they are.
+PARAM_FLAGS = {
+    # SH and lighting
+    "n_bands": "--bands", "layout": "--layout", "gamma": "--gamma", "sanitize": "--sanitize",
+    "exposure": "--exposure", "scale": "--scale", "window": "--window",
+    "window_strength": "--window-strength", "rotation": "--rotate", "tonemap": "--tonemap",
+    "preview_width": "--preview-width",
+    # bake
+    "mode": "--mode", "samples": "--samples", "bounces": "--bounces", "seed": "--seed",
+    "sampler": "--sampler", "threads": "--threads", "albedo": "--albedo",
+    "texture": "--texture", "two_sided": "--two-sided",
+    # render
+    "origin": "--camera-origin", "target": "--camera-target", "up": "--camera-up",
+    "fov": "--fov", "background": "--background", "env": "--env", "width": "--width",
+    "height": "--height", "spp": "--spp", "frames": "--frames", "gif": "--gif",
+    "sheet": "--sheet", "spin_axis": "--spin-axis",
+    # sky
+    "sun_elevation": "--sun-elevation", "sun_azimuth": "--sun-azimuth",
+    "turbidity": "--turbidity", "ground_albedo": "--ground-albedo", "sun_scale": "--sun-scale",
+}
+
+#: Per-subcommand exceptions to :data:`PARAM_FLAGS`: ``prt render`` reads its background map
+#: with the same loader as ``prt project`` but calls those options --env-layout/--env-gamma.
+COMMAND_PARAM_FLAGS = {
+    "render": {"layout": "--env-layout", "gamma": "--env-gamma"},
+}
+
+
+def flag_names(command: str | None) -> dict:
+    """The parameter → flag table of one subcommand (``None``: the shared table)."""
+    return {**PARAM_FLAGS, **COMMAND_PARAM_FLAGS.get(command or "", {})}
 
 output_opt = click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
                           help="Output file (written atomically: temp file + rename).")

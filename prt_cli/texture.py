@@ -1,0 +1,77 @@
+"""Texture lookups: bilinear and nearest sampling of images, one implementation for prt.
+
+Used by environment-map lookups (render backgrounds, previews, resampling), by the mesh
+albedo textures and by the per-pixel texture lookup of the renderer.
+
+Coordinates are continuous *pixel* coordinates with the centre of pixel i at i (so pixel i
+covers [i − ½, i + ½)); x runs along columns, y along rows, row 0 at the top of the image.
+Each axis either wraps (repeat, a lat-long's azimuth or a tiled texture) or clamps to the
+edge (the coordinate is clamped to [0, n − 1] first, so the edge pixel is returned exactly).
+Interpolation runs in the image's float type (float32 images give float32 results) and in
+float64 for integer images.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _weight_dtype(image: np.ndarray):
+    return image.dtype if image.dtype.kind == "f" else np.float64
+
+
+def _taps(coord: np.ndarray, n: int, wrap: bool, dtype):
+    """(i0, i1, f): the two neighbouring pixel indices of ``coord`` and the weight of i1."""
+    c = np.asarray(coord, dtype=np.float64)
+    if not wrap:
+        c = np.clip(c, 0.0, n - 1.0)
+    c0 = np.floor(c)
+    frac = (c - c0)[:, None].astype(dtype)
+    i0 = c0.astype(np.int64)
+    if wrap:
+        return np.mod(i0, n), np.mod(i0 + 1, n), frac
+    return i0, np.minimum(i0 + 1, n - 1), frac
+
+
+def bilinear(image: np.ndarray, x: np.ndarray, y: np.ndarray, *, wrap_x: bool = False,
+             wrap_y: bool = False, layer: np.ndarray | None = None) -> np.ndarray:
+    """Bilinear samples of ``image`` at pixel coordinates (x, y).
+
+    image : (H, W, C) array, or (L, H, W, C) with ``layer`` (N,) int choosing the layer of each
+    sample (cube faces). x, y : (N,) float pixel coordinates (centre of pixel i at i).
+    wrap_x, wrap_y : repeat along that axis instead of clamping to the edge.
+    Returns (N, C) in the image's float type (float64 for integer images).
+    """
+    h, w = image.shape[-3], image.shape[-2]
+    dt = _weight_dtype(image)
+    x0, x1, fx = _taps(x, w, wrap_x, dt)
+    y0, y1, fy = _taps(y, h, wrap_y, dt)
+    pre = () if layer is None else (np.asarray(layer),)
+    top = image[pre + (y0, x0)] * (1 - fx) + image[pre + (y0, x1)] * fx
+    bot = image[pre + (y1, x0)] * (1 - fx) + image[pre + (y1, x1)] * fx
+    return (top * (1 - fy) + bot * fy).astype(dt, copy=False)
+
+
+def nearest(image: np.ndarray, x: np.ndarray, y: np.ndarray, *, wrap_x: bool = False,
+            wrap_y: bool = False, layer: np.ndarray | None = None) -> np.ndarray:
+    """The pixel nearest to each (x, y); same arguments and result type as :func:`bilinear`."""
+    h, w = image.shape[-3], image.shape[-2]
+    ix = np.rint(np.asarray(x, dtype=np.float64)).astype(np.int64)
+    iy = np.rint(np.asarray(y, dtype=np.float64)).astype(np.int64)
+    ix = np.mod(ix, w) if wrap_x else np.clip(ix, 0, w - 1)
+    iy = np.mod(iy, h) if wrap_y else np.clip(iy, 0, h - 1)
+    pre = () if layer is None else (np.asarray(layer),)
+    return image[pre + (iy, ix)].astype(_weight_dtype(image), copy=False)
+
+
+def sample_uv(texture: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """A mesh texture at texture coordinates: bilinear, repeat-wrapped in u and v.
+
+    texture : (H, W, C), row 0 at the top of the image. uv : (N, 2), the OBJ/glTF convention
+    with v = 0 at the *bottom* of the image, so texel (i, j) has its centre at
+    ((i + ½)/W, 1 − (j + ½)/H). Returns (N, C) in the texture's float type.
+    """
+    h, w = texture.shape[:2]
+    uv = np.asarray(uv, dtype=np.float64)
+    return bilinear(texture, uv[:, 0] * w - 0.5, (1.0 - uv[:, 1]) * h - 0.5,
+                    wrap_x=True, wrap_y=True)
