@@ -230,6 +230,16 @@ class Transport:
         return self.transport.ndim == 3
 
     @property
+    def kind(self) -> str:
+        """What the array is (conventions §5): ``diffuse`` (V, n²) or ``diffuse-rgb``
+        (V, n², 3). Version-2 files store it; a version-1 file's kind follows from its shape,
+        the only kinds version 1 could hold."""
+        stored = self.meta.get("kind")
+        if stored:
+            return str(stored)
+        return "diffuse-rgb" if self.transport.ndim == 3 else "diffuse"
+
+    @property
     def fingerprint(self) -> str:
         return str(self.meta.get("fingerprint", ""))
 
