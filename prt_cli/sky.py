@@ -36,7 +36,7 @@ Units: linear sRGB whose luminance Y = 0.2126 R + 0.7152 G + 0.0722 B is in kcd/
 ``scale``). A clear midday sky is a few kcd/m² and the sun about 10⁶, so images of
 diffuse objects lit by it have values around 10–30: render with ``--exposure -4`` or so.
 
-Frame (CONVENTIONS §1, §3): +y is the zenith (top row of the map), the sun azimuth is measured
+Frame (conventions §1, §3): +y is the zenith (top row of the map), the sun azimuth is measured
 from +z (the map's centre column) towards +x (a quarter of the width from the left edge):
 sun direction = (sin a · cos e, sin e, cos a · cos e) for elevation e and azimuth a.
 
@@ -64,6 +64,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .conventions import FLOAT32_MAX
 from .errors import ParameterError
 from .envmap import latlong_directions
 from .envmap import latlong_row_solid_angles as latlong_solid_angles
@@ -81,8 +82,6 @@ RGB_WAVELENGTHS_UM = (0.610, 0.550, 0.465)
 ANGSTROM_ALPHA = 1.3
 TURBIDITY_RANGE = (1.7, 10.0)
 MAX_WIDTH = 16384
-#: The map is written as float32: every pixel must be finite and at most this.
-FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 # Perez coefficients A … E as (slope, intercept) in T, rows Y, x, y (Preetham [1], A.2).
 _PEREZ = np.array([
@@ -127,20 +126,21 @@ class SkyParams:
     def checked(self) -> "SkyParams":
         e, a, t = float(self.sun_elevation), float(self.sun_azimuth), float(self.turbidity)
         if not (math.isfinite(e) and 0.0 <= e <= 90.0):
-            raise ParameterError(f"--sun-elevation must be between 0 and 90 degrees, got {e:g} "
-                                 "(the model has no night sky)")
+            raise ParameterError("{sun_elevation} must be between 0 and 90 degrees, got {e:g} "
+                                 "(the model has no night sky)", e=e)
         if not math.isfinite(a):
-            raise ParameterError(f"--sun-azimuth must be finite, got {a:g}")
+            raise ParameterError("{sun_azimuth} must be finite, got {a:g}", a=a)
         lo, hi = TURBIDITY_RANGE
         if not (lo <= t <= hi):
-            raise ParameterError(f"--turbidity must be between {lo:g} and {hi:g} "
-                                 f"(Preetham's fitted range), got {t:g}")
+            raise ParameterError("{turbidity} must be between {lo:g} and {hi:g} "
+                                 "(Preetham's fitted range), got {t:g}", lo=lo, hi=hi, t=t)
         g = np.broadcast_to(np.asarray(self.ground_albedo, dtype=np.float64).reshape(-1), (3,))
         if not np.all((g >= 0) & (g <= 1)):
-            raise ParameterError(f"--ground-albedo must be in [0, 1], got {self.ground_albedo}")
-        for name, v in (("--sun-scale", self.sun_scale), ("--scale", self.scale)):
+            raise ParameterError("{ground_albedo} must be in [0, 1], got {got}",
+                                 got=self.ground_albedo)
+        for name, v in (("sun_scale", self.sun_scale), ("scale", self.scale)):
             if not (math.isfinite(float(v)) and float(v) >= 0):
-                raise ParameterError(f"{name} must be a finite number ≥ 0, got {v}")
+                raise ParameterError("{%s} must be a finite number ≥ 0, got {v}" % name, v=v)
         return SkyParams(e, a, t, tuple(float(x) for x in g), float(self.sun_scale),
                          float(self.scale))
 
@@ -255,8 +255,8 @@ def make_sky(width: int = 512, params: SkyParams | None = None) -> tuple[np.ndar
     """
     p = (params or SkyParams()).checked()
     if int(width) != width or width < 8 or width > MAX_WIDTH or width % 2:
-        raise ParameterError(f"--width must be an even whole number from 8 to {MAX_WIDTH}, "
-                             f"got {width}")
+        raise ParameterError("{width} must be an even whole number from 8 to {hi}, "
+                             "got {got}", hi=MAX_WIDTH, got=width)
     # Huge --scale/--sun-scale overflow float64 on the way (Inf, or Inf·0 = NaN for a black
     # ground): compute quietly and refuse the result in _check_float32.
     with np.errstate(over="ignore", invalid="ignore"):
@@ -270,8 +270,9 @@ def _check_float32(img: np.ndarray, p: SkyParams) -> None:
     if not finite.all() or peak > FLOAT32_MAX:
         what = ("pixels non-finite (Inf/NaN)" if not finite.all()
                 else f"the brightest pixel {peak:.3g}")
-        raise ParameterError(f"--scale {p.scale:g} with --sun-scale {p.sun_scale:g} makes "
-                             f"{what}, beyond float32 ({FLOAT32_MAX:.3g}); lower them")
+        raise ParameterError("{scale} {s:g} with {sun_scale} {ss:g} makes {what}, beyond "
+                             "float32 ({hi:.3g}); lower them", s=p.scale, ss=p.sun_scale,
+                             what=what, hi=FLOAT32_MAX)
 
 
 def _make_sky(width: int, p: SkyParams) -> tuple[np.ndarray, SkyInfo]:

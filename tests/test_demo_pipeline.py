@@ -120,3 +120,32 @@ def test_prt_mk_rules_from_a_users_makefile(tmp_path):
     assert any(l.startswith("prt render models/teapot.obj --transport "
                             "out/teapot.shadowed.prt.npz --light out/studio.light.npz "
                             "-o out/teapot.shadowed.png") for l in lines)
+
+
+@pytest.mark.skipif(shutil.which("make") is None, reason="GNU make not installed")
+def test_prt_mk_takes_every_mesh_and_map_format_prt_reads(tmp_path):
+    # A .ply mesh and a .png map find their rules too; an .obj beside a .ply of the same name
+    # wins (the documented search order), and a missing source is make's own "no rule" error.
+    (tmp_path / "models").mkdir()
+    (tmp_path / "hdri").mkdir()
+    (tmp_path / "models" / "bunny.ply").write_text("ply\n")
+    (tmp_path / "models" / "cube.ply").write_text("ply\n")
+    (tmp_path / "models" / "cube.obj").write_text("v 0 0 0\n")
+    (tmp_path / "hdri" / "room.png").write_bytes(b"")
+    (tmp_path / "Makefile").write_text(
+        "PRT := prt\nMESHDIR := models\nENVDIR := hdri\nLIGHT := out/room.light.npz\n"
+        f"include {REPO / 'prt.mk'}\n"
+        "all: out/bunny.interreflected.exr out/cube.unshadowed.png\n"
+        "missing: out/nothing.shadowed.png\n")
+    res = subprocess.run(["make", "-n"], cwd=tmp_path, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    lines = [l for l in res.stdout.splitlines() if l.startswith("prt ")]
+    assert any(l.startswith("prt project hdri/room.png -o out/room.light.npz") for l in lines)
+    assert any(l.startswith("prt bake models/bunny.ply -o out/bunny.interreflected.prt.npz "
+                            "--mode interreflected") for l in lines)
+    assert any(l.startswith("prt render models/bunny.ply --transport "
+                            "out/bunny.interreflected.prt.npz --light out/room.light.npz "
+                            "-o out/bunny.interreflected.exr") for l in lines)
+    assert any(l.startswith("prt bake models/cube.obj ") for l in lines)
+    res = subprocess.run(["make", "-n", "missing"], cwd=tmp_path, capture_output=True, text=True)
+    assert res.returncode != 0 and "nothing" in res.stderr

@@ -154,17 +154,21 @@ def test_scale_multiplies_every_pixel():
     np.testing.assert_allclose(b, a * 1e-3, rtol=1e-6)
 
 
-@pytest.mark.parametrize("kw,needle", [(dict(sun_elevation=-5), "--sun-elevation"),
-                                       (dict(sun_elevation=95), "--sun-elevation"),
-                                       (dict(turbidity=1.0), "--turbidity"),
-                                       (dict(turbidity=20), "--turbidity"),
-                                       (dict(ground_albedo=(2, 0, 0)), "--ground-albedo"),
-                                       (dict(sun_scale=-1), "--sun-scale")])
-def test_bad_parameters_are_refused(kw, needle):
+@pytest.mark.parametrize("kw,param", [(dict(sun_elevation=-5), "sun_elevation"),
+                                      (dict(sun_elevation=95), "sun_elevation"),
+                                      (dict(turbidity=1.0), "turbidity"),
+                                      (dict(turbidity=20), "turbidity"),
+                                      (dict(ground_albedo=(2, 0, 0)), "ground_albedo"),
+                                      (dict(sun_scale=-1), "sun_scale")])
+def test_bad_parameters_are_refused_naming_the_parameter(kw, param):
+    from prt_cli.commands.options import PARAM_FLAGS
     from prt_cli.errors import ParameterError
 
-    with pytest.raises(ParameterError, match=needle):
+    with pytest.raises(ParameterError) as info:
         sky.make_sky(32, sky.SkyParams(**kw))
+    # the API names its parameter; the command line renders the flag the user typed
+    assert info.value.params[0] == param and str(info.value).startswith(param)
+    assert info.value.render(PARAM_FLAGS).startswith("--" + param.replace("_", "-"))
 
 
 @pytest.mark.parametrize("kw", [dict(scale=1e40), dict(sun_scale=1e40),
@@ -179,7 +183,7 @@ def test_scales_beyond_float32_are_refused_without_numpy_warnings(kw):
         warnings.simplefilter("error")                  # a RuntimeWarning fails the test
         with pytest.raises(ParameterError, match="float32") as exc:
             sky.make_sky(32, sky.SkyParams(**kw))
-    assert "--scale" in str(exc.value) and "\n" not in str(exc.value)
+    assert exc.value.params == ["scale", "sun_scale"] and "\n" not in str(exc.value)
 
 
 def test_largest_scale_that_fits_float32_is_accepted_and_finite():
