@@ -42,6 +42,7 @@ sys.path.insert(0, str(REPO))
 
 from prt_cli import envmap as E  # noqa: E402
 from prt_cli import formats, sh  # noqa: E402
+from prt_cli.envmap.cube import _cross_faces  # noqa: E402
 from prt_cli.imageio import write_image  # noqa: E402
 
 ASSETS = Path(os.environ.get("PRT_ASSETS", REPO.parent / "shared" / "assets"))
@@ -177,7 +178,7 @@ def bench_layouts(args) -> None:
         cross[row * 512:(row + 1) * 512, col * 512:(col + 1) * 512] = src.lookup(
             E.face_directions(f, 512).reshape(-1, 3)).reshape(512, 512, 3)
     vc = E.EnvMap("vcross", "mem", image=cross)
-    vc.faces = E._cross_faces(cross, "vcross", "mem")
+    vc.faces = _cross_faces(cross, "vcross", "mem")
     cases.append(("vertical cross 1536x2048", vc))
     cases.append(("lat-long 1024x512", src))
     print(f"projection throughput, in memory (reading excluded), median of {args.layout_runs} runs; "
@@ -222,7 +223,7 @@ def _synth(layout, fn, n):
         f = E.Face(name, None, c, r, d)
         img[row * n:(row + 1) * n, col * n:(col + 1) * n] = fn(E.face_directions(f, n))
     env = E.EnvMap(layout, "mem", image=img)
-    env.faces = E._cross_faces(img, layout, "mem")
+    env.faces = _cross_faces(img, layout, "mem")
     return env
 
 

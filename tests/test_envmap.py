@@ -12,6 +12,8 @@ from prt_cli import envmap as E
 from prt_cli import formats, sh
 from prt_cli.envmap import (FACE_NAMES, FACE_TABLE, HCROSS_SLOTS, VCROSS_SLOTS, EnvMap, Face,
                             load_envmap, project_envmap)
+from prt_cli.envmap.cube import _cross_faces
+from prt_cli.envmap.load import _validate
 from prt_cli.errors import InputError
 from prt_cli.imageio import read_image, write_image
 from prt_cli.rotation import rotate_coeffs, rotation_from_axis_angle, rotation_from_euler
@@ -110,7 +112,7 @@ def synth_env(layout: str, fn, n: int) -> EnvMap:
     img = synth_image(layout, fn, n)
     env = EnvMap(layout, "mem", image=img)
     if layout in ("vcross", "hcross"):
-        env.faces = E._cross_faces(img, layout, "mem")
+        env.faces = _cross_faces(img, layout, "mem")
     return env
 
 
@@ -338,7 +340,7 @@ def test_invalid_pixels_outside_the_angular_disc_are_ignored():
     img = np.ones((32, 32, 3), np.float32)
     img[0, 0] = np.nan  # corner: r > 1, unused
     env = EnvMap("angular", "mem", image=img)
-    assert E._validate(env, sanitize=False) == {"nan_inf": 0, "negative": 0}
+    assert _validate(env, sanitize=False) == {"nan_inf": 0, "negative": 0}
 
 
 def _face_folder(tmp_path, names, sizes=None, ext=".exr"):
@@ -531,7 +533,7 @@ def test_negative_zero_pixels_are_valid_radiance():
     img = np.ones((8, 16, 3), np.float32)
     img[2, 3] = -0.0
     env = EnvMap("latlong", "mem", image=img)
-    assert E._validate(env, sanitize=False) == {"nan_inf": 0, "negative": 0}
+    assert _validate(env, sanitize=False) == {"nan_inf": 0, "negative": 0}
 
 
 def test_grid_sphere_minimum_matches_the_fibonacci_search():

@@ -1,0 +1,142 @@
+"""The angular map (Debevec's light probe, CONVENTIONS §3): directions, the used disc and its
+exact quadrature.
+
+Angular map: patches are pixel squares clipped to the disc r ≤ 1 (exact sub-quadrature along
+the circle). Pixels whose centre lies outside the disc are unused (CONVENTIONS §3); the small
+in-disc slivers of their squares are folded into the nearest used pixel inward, so the used
+pixels tile the whole sphere and the solid angles still sum to 4π.
+
+References
+[2] P. Debevec, "Light probe image gallery" (angular map format), and HDRShop's cross layout.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from .grid import (_GROUP, _GridQuadrature, _flat, _fundamental_cells, _group, _group_apply,
+                   _tensor_points)
+
+#: Gauss–Legendre nodes per axis for angular-map pixels cut by the disc boundary.
+_BOUNDARY_NODES = 8
+
+
+def angular_dir(a, b) -> np.ndarray:
+    """Angular-map disc coordinates (a right, b up; r = √(a²+b²) ≤ 1) → unit directions
+    (..., 3): θ = πr, ω = (−(a/r) sin θ, (b/r) sin θ, cos θ) (CONVENTIONS §3)."""
+    a, b = np.broadcast_arrays(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
+    return _angular_dir(a, b)
+
+
+def angular_directions(n: int) -> np.ndarray:
+    """Pixel-centre directions of an n×n angular map, (n, n, 3) float64 (also for r > 1)."""
+    a = 2.0 * (np.arange(n) + 0.5) / n - 1.0
+    b = 1.0 - 2.0 * (np.arange(n) + 0.5) / n
+    aa, bb = np.meshgrid(a, b)
+    return _angular_dir(aa, bb)
+
+
+def _angular_dir(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    r = np.hypot(a, b)
+    theta = np.pi * r
+    # sin(πr)/r → π at the centre
+    k = np.where(r > 1e-12, np.sin(theta) / np.where(r > 1e-12, r, 1.0), np.pi)
+    return np.stack([-a * k, b * k, np.cos(theta)], axis=-1)
+
+
+def _angular_jacobian(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """dω / (da db) of the angular map: π sin(πr)/r (π² at the centre)."""
+    r = np.hypot(a, b)
+    return np.where(r > 1e-12, np.pi * np.sin(np.pi * r) / np.where(r > 1e-12, r, 1.0), np.pi ** 2)
+
+
+@functools.lru_cache(maxsize=4)
+def _angular_used_mask(n: int) -> np.ndarray:
+    c = 2.0 * (np.arange(n) + 0.5) / n - 1.0
+    aa, bb = np.meshgrid(c, c)
+    return (aa * aa + bb * bb) <= 1.0
+
+
+@functools.lru_cache(maxsize=2)
+def _angular_quadrature(n: int, q: int) -> _GridQuadrature:
+    """Angular map: a = u/N (right), b = −v/N (up); patches = pixel squares ∩ disc, with the
+    slivers of unused (centre outside) pixels folded into the nearest used pixel inward."""
+    u, v, factor = _fundamental_cells(n)
+    # corner radii of each cell (in units of the disc radius)
+    ua, va = np.abs(u), np.abs(v)
+    r_min = np.hypot(np.maximum(ua - 1, 0), np.maximum(va - 1, 0)) / n
+    r_max = np.hypot(ua + 1, va + 1) / n
+    r_c = np.hypot(u, v) / n
+    inside = r_max <= 1.0
+    boundary = (~inside) & (r_min < 1.0)
+    groups = []
+
+    def finish(sel, pu, pv, w, owner):
+        a, b = pu / n, -pv / n
+        dirs = _angular_dir(a, b)
+        weights = w / (n * n) * _angular_jacobian(a, b)
+        gu, gv = np.divmod(owner, n)[1], np.divmod(owner, n)[0]  # column, row of owner
+        ou = 2 * gu + 1 - n
+        ov = 2 * gv + 1 - n
+        gather = np.stack([_flat(*_group_apply(ou, ov, g), n) for g in _GROUP])
+        groups.append(_group(owner, factor[sel], dirs, weights, gather))
+
+    # interior cells: plain tensor Gauss–Legendre
+    sel = inside
+    pu, pv, w = _tensor_points(u[sel], v[sel], q, n)
+    finish(sel, pu, pv, w, _flat(u[sel], v[sel], n))
+
+    # boundary cells: Gauss–Legendre in u, and in v over the part of the cell inside the disc
+    sel = boundary
+    ub, vb = u[sel].astype(np.float64), v[sel].astype(np.float64)
+    nodes = _BOUNDARY_NODES if n >= 64 else 2 * _BOUNDARY_NODES  # small maps: big cells
+    xg, wg = np.polynomial.legendre.leggauss(nodes)
+    pu = ub[:, None] + xg[None, :]                        # (P, k) nodes in u
+    wu = np.broadcast_to(wg[None, :], pu.shape)
+    beta = np.sqrt(np.maximum(0.0, n * n - pu * pu))     # disc half-height at u (in v units)
+    lo = np.maximum(vb[:, None] - 1.0, -beta)
+    hi = np.minimum(vb[:, None] + 1.0, beta)
+    span = np.maximum(hi - lo, 0.0)
+    mid = 0.5 * (lo + hi)
+    pv = mid[:, :, None] + 0.5 * span[:, :, None] * xg[None, None, :]  # (P, k, k)
+    wv = 0.5 * span[:, :, None] * wg[None, None, :]
+    pu3 = np.broadcast_to(pu[:, :, None], pv.shape)
+    w3 = wu[:, :, None] * wv
+    k2 = nodes ** 2
+    pu_f, pv_f, w_f = pu3.reshape(-1, k2), pv.reshape(-1, k2), w3.reshape(-1, k2)
+    # owner: the cell itself if its centre is in the disc, else the used pixel met first when
+    # walking from the centre towards the middle of the disc.
+    own_u, own_v = u[sel].copy(), v[sel].copy()
+    outside = r_c[sel] > 1.0
+    if outside.any():
+        cu = u[sel][outside].astype(np.float64)
+        cv = v[sel][outside].astype(np.float64)
+        rr = np.hypot(cu, cv)
+        fu = np.empty_like(cu)
+        fv = np.empty_like(cv)
+        todo = np.ones(cu.shape, bool)
+        step = 0.5
+        while todo.any():
+            scale = (n - step) / rr[todo]
+            tu = cu[todo] * scale
+            tv = cv[todo] * scale
+            iu = np.clip(np.floor((tu + n) / 2.0), 0, n - 1)
+            iv = np.clip(np.floor((tv + n) / 2.0), 0, n - 1)
+            su = 2 * iu + 1 - n
+            sv = 2 * iv + 1 - n
+            ok = su * su + sv * sv <= n * n
+            idx = np.flatnonzero(todo)
+            fu[idx[ok]] = su[ok]
+            fv[idx[ok]] = sv[ok]
+            todo[idx[ok]] = False
+            step += 0.5
+        own_u[outside] = fu.astype(own_u.dtype)
+        own_v[outside] = fv.astype(own_v.dtype)
+    finish(sel, pu_f, pv_f, w_f, _flat(own_u, own_v, n))
+
+    def dir_fn(uu, vv):
+        return _angular_dir(uu / n, -vv / n)
+
+    return _GridQuadrature(n, groups, dir_fn)

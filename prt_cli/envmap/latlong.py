@@ -1,0 +1,157 @@
+"""The lat-long layout (CONVENTIONS §3): pixel directions, exact row solid angles, and its fast
+separable projection.
+
+Lat-long is separable [1]: the patch integral of Y_lm factors into a row integral of the
+normalised associated Legendre function (Gauss–Legendre, 8 nodes per row: exact to rounding)
+and a column sum of cos/sin mφ. The projection is a float32 matrix product of a
+(n(n+1)/2, H) Legendre table (the θ-deconvolution is folded into the table: the stencil is
+symmetric) with the image seen as (H, 3W) — no transpose or float64 copy of the image —
+followed by a small DFT over the W columns for m < n only. One pass of min/max validates the pixels; nothing evaluates n²
+functions per pixel. The result is in a frame whose
+polar axis is the lat-long's pole (+y); one exact SH rotation (Ivanic–Ruedenberg,
+:mod:`prt_cli.rotation`; this frame change is a reflection, det −1) takes it to prt's
++z-polar basis, and any ``rotation`` is folded into that one step.
+
+References
+[1] J. R. Driscoll, D. M. Healy, "Computing Fourier transforms and convolutions on the
+    2-sphere", Adv. Appl. Math. 15, 1994 (separation of variables on equiangular grids).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+
+from .. import sh
+from ..parallel import available_cores
+from ..rotation import sh_rotation_blocks
+from .basis import _pool
+
+#: Lat-long frame change: local coordinates (x', y', z') = (−z, x, y) put the pole (+y) on z'
+#: and make the local azimuth equal the lat-long φ. det = −1 (a reflection).
+_LATLONG_FRAME = np.array([[0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+#: Gauss–Legendre nodes per lat-long row for the row integral of Λ_lm sin θ: the integrand is
+#: analytic on a row of width π/H, so 8 nodes are exact to rounding for any H ≥ 16 bands.
+_LATLONG_ROW_NODES = 8
+
+
+def latlong_dir(u, v) -> np.ndarray:
+    """Lat-long texture coordinates (u, v) ∈ [0, 1]² → unit directions (..., 3) float64:
+    θ = πv, φ = 2πu, ω = (sin φ sin θ, cos θ, −cos φ sin θ) (CONVENTIONS §3)."""
+    u, v = np.broadcast_arrays(np.asarray(u, dtype=np.float64), np.asarray(v, dtype=np.float64))
+    phi = 2.0 * np.pi * u
+    theta = np.pi * v
+    st = np.sin(theta)
+    return np.stack([np.sin(phi) * st, np.cos(theta), -np.cos(phi) * st], axis=-1)
+
+
+def latlong_directions(width: int, height: int) -> np.ndarray:
+    """Pixel-centre directions of a lat-long map, (H, W, 3) float64 (CONVENTIONS §3)."""
+    u = (np.arange(width) + 0.5) / width
+    v = (np.arange(height) + 0.5) / height
+    return latlong_dir(u[None, :], v[:, None])
+
+
+def latlong_row_solid_angles(width: int, height: int) -> np.ndarray:
+    """Exact solid angle of one pixel of each row, (H,) float64: (2π/W)(cos θ_j − cos θ_j+1)."""
+    j = np.arange(height)
+    return (2.0 * np.pi / width) * (np.cos(np.pi * j / height) - np.cos(np.pi * (j + 1) / height))
+
+
+@functools.lru_cache(maxsize=8)
+def _latlong_tables(width: int, height: int, n_bands: int):
+    """(P, ls, ms, trig): P (K, H) float32 row integrals of Λ_lm sin θ (deconvolved along θ)
+    for the K = n(n+1)/2 pairs 0 ≤ m ≤ l < n (grouped by m), and the column factors
+    trig (n, 2, W) float64: Δφ·√2 cos mφ_i, Δφ·√2 sin mφ_i (m > 0) or Δφ (m = 0)."""
+    n = n_bands
+    xg, wg = np.polynomial.legendre.leggauss(_LATLONG_ROW_NODES)
+    j = np.arange(height)[:, None]
+    half = 0.5 * np.pi / height
+    theta = (np.pi * (j + 0.5) / height + half * xg[None, :]).reshape(-1)
+    wt = np.broadcast_to(half * wg[None, :], (height, xg.size)).reshape(-1)
+    lam = sh.legendre_table(np.cos(theta), np.sin(theta), n)           # (n, n, H·q)
+    lam = (lam * (wt * np.sin(theta))).reshape(n, n, height, xg.size).sum(axis=3)
+    ls, ms = [], []
+    for m in range(n):
+        for l in range(m, n):
+            ls.append(l)
+            ms.append(m)
+    ls = np.array(ls)
+    ms = np.array(ms)
+    p = lam[ls, ms]                                                    # (K, H) float64
+    # Deconvolve along θ with the symmetric zero-flux stencil, applied to the table instead of
+    # the image (Σ_j P_j (S L)_j = Σ_j (S P)_j L_j): P ← P − Δ_j P / 24. Row sums are kept.
+    d = np.diff(p, axis=1)
+    lap = np.zeros_like(p)
+    lap[:, :-1] += d
+    lap[:, 1:] -= d
+    p = np.ascontiguousarray(p - lap / 24.0, dtype=np.float32)
+    phi = 2.0 * np.pi * (np.arange(width) + 0.5) / width
+    delta = 2.0 * np.pi / width
+    trig = np.zeros((n, 2, width))
+    # Along φ the pixel-average of a mode is sinc(m/W) × its centre value, and the exact column
+    # integral of the average carries the same sinc back: the two cancel, leaving the periodic
+    # rectangle rule on the centres, exact for every m < W/2.
+    for m in range(n):
+        if m == 0:
+            trig[0, 0] = delta
+        else:
+            # (modes at or above the Nyquist limit m ≥ W/2 cannot be deconvolved: keep the
+            # plain column integral there, which still integrates a constant row to zero)
+            f = math.sqrt(2.0) * delta * (1.0 if 2 * m < width else np.sinc(m / width))
+            trig[m, 0] = f * np.cos(m * phi)
+            trig[m, 1] = f * np.sin(m * phi)
+    return p, ls, ms, trig
+
+
+@functools.lru_cache(maxsize=16)
+def _latlong_frame_blocks(n_bands: int) -> list:
+    return sh_rotation_blocks(_LATLONG_FRAME.T, n_bands)
+
+
+@functools.lru_cache(maxsize=16)
+def _latlong_frame_blocks_inverse(n_bands: int) -> list:
+    return sh_rotation_blocks(_LATLONG_FRAME, n_bands)
+
+
+def _project_latlong(img: np.ndarray, n: int) -> np.ndarray:
+    """Coefficients in the lat-long's own frame (pole on z'), (n², 3) float64."""
+    h, w = img.shape[:2]
+    p, ls, ms, trig = _latlong_tables(w, h, n)
+    flat = img.reshape(h, w * 3)                           # a view: no copy of the image
+    # float32 sgemm over all rows. Splitting the rows (e.g. to sum the zonal rows in float64)
+    # would make OpenBLAS pack the image once more; splitting the columns does not, and each
+    # column block runs on its own thread (single-threaded BLAS, see prt_cli.parallel) — same
+    # sums in the same order, so the result does not depend on the thread count. float32
+    # rounding leaves a white map's zero coefficients at ≤ ~6e-7 (measured to 2048 rows);
+    # for m > 0 it is the same in every column and the exact DFT cancels it.
+    g = np.empty((p.shape[0], w * 3))
+    parts = _column_blocks(w, available_cores())
+    if len(parts) == 1:
+        g[:] = p @ flat
+    else:
+        futures = [(a, b, _pool().submit(np.matmul, p, flat[:, a:b])) for a, b in parts]
+        for a, b, fut in futures:
+            g[:, a:b] = fut.result()
+    g = g.reshape(-1, w, 3)
+    out = np.zeros((n * n, 3))
+    k0 = 0
+    for m in range(n):
+        k1 = k0 + (n - m)
+        lm = ls[k0:k1] * (ls[k0:k1] + 1)
+        z = np.matmul(trig[m], g[k0:k1])                  # (n−m, 2, 3): Σ_i trig(φ_i) G[k, i]
+        out[lm + m] = z[:, 0]
+        if m > 0:
+            out[lm - m] = z[:, 1]
+        k0 = k1
+    return out
+
+
+def _column_blocks(width: int, workers: int) -> list[tuple[int, int]]:
+    """Split the 3W columns of a lat-long seen as (H, 3W) into ≤ workers pixel-aligned blocks
+    of at least 256 pixels (smaller products are not worth a thread)."""
+    k = max(1, min(workers, width // 256))
+    edges = [(width * i // k) * 3 for i in range(k + 1)]
+    return [(edges[i], edges[i + 1]) for i in range(k)]

@@ -1,0 +1,132 @@
+"""From a map file to lighting coefficients: the whole of ``prt project`` but the output
+(exposure and scale, the float32 range of the lighting file, minima, provenance)."""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import sh
+from ..errors import InputError, ParameterError
+from .load import EnvMap, load_envmap
+from .projection import project_envmap
+from .reconstruct import sphere_minimum_latlong
+
+@dataclass
+class Projection:
+    """Result of :func:`project_file`: lighting ``coeffs`` (n², 3) float64 (scaled, rotated and
+    windowed as asked), ``unwindowed`` (the same before the window), the map it came from,
+    minima over the sphere (per channel) and provenance ``meta``."""
+
+    coeffs: np.ndarray
+    unwindowed: np.ndarray
+    env: EnvMap
+    min_radiance: np.ndarray
+    min_irradiance: np.ndarray
+    meta: dict
+    timings: dict
+
+
+#: Largest |--exposure| in stops. 2^64 ≈ 1.8e19 already spans far more than any real
+#: radiance range (float32 itself spans 2^±128); beyond it the stops are a typo.
+MAX_EXPOSURE = 64.0
+#: Largest finite float32: the lighting file stores float32 coefficients.
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+def exposure_scale(exposure: float = 0.0, scale: float = 1.0) -> float:
+    """The radiance multiplier scale · 2^exposure (exposure in photographic stops).
+
+    ``exposure`` : finite, |exposure| ≤ :data:`MAX_EXPOSURE`. ``scale`` : finite and > 0 (0
+    would make black lighting and a negative scale negative radiance, neither of which is a
+    light). Raises :class:`~prt_cli.errors.ParameterError` otherwise, or when the product
+    leaves the float64 range (overflow to inf, underflow to 0).
+    """
+    for name, v in (("--exposure", exposure), ("--scale", scale)):
+        if not math.isfinite(v):
+            raise ParameterError(f"{name} must be a finite number, got {v}")
+    if abs(exposure) > MAX_EXPOSURE:
+        raise ParameterError(f"--exposure must be between {-MAX_EXPOSURE:g} and "
+                             f"{MAX_EXPOSURE:g} stops, got {exposure:g}")
+    if scale <= 0:
+        raise ParameterError(f"--scale must be > 0, got {scale:g}")
+    factor = scale * 2.0 ** exposure   # |exposure| ≤ 64: the power itself cannot overflow
+    if factor == math.inf:
+        raise ParameterError(f"--scale {scale:g} x 2^{exposure:g} overflows")
+    if factor == 0.0:
+        raise ParameterError(f"--scale {scale:g} x 2^{exposure:g} underflows to 0")
+    return factor
+
+
+def check_float32_lighting(raw: np.ndarray, coeffs: np.ndarray, path) -> None:
+    """Refuse lighting the float32 lighting file cannot hold.
+
+    ``raw`` : (n², 3) float64 scaled coefficients; ``coeffs`` : the same after the window.
+    Raises :class:`~prt_cli.errors.InputError` naming ``path`` if any is NaN/Inf or beyond
+    ±:data:`FLOAT32_MAX` (overflow), or if a non-black map's coefficients all round to 0 in
+    float32 (underflow).
+    """
+    for c in (raw, coeffs):
+        big = np.abs(c)
+        if not np.all(np.isfinite(c)) or big.max() > FLOAT32_MAX:
+            raise InputError("the projected lighting overflows float32 (pixel values x scale "
+                             "too large; lower --scale or --exposure)", path)
+    if np.abs(coeffs).max() > 0 and np.abs(coeffs.astype(np.float32)).max() == 0:
+        raise InputError("the projected lighting underflows float32 (pixel values x scale "
+                         "too small; raise --scale or --exposure)", path)
+
+
+def project_file(path, n_bands: int = 3, *, layout: str | None = None, gamma: float | None = None,
+                 rotation: np.ndarray | None = None, exposure: float = 0.0, scale: float = 1.0,
+                 window: str = "none", window_strength: float = 1.0,
+                 sanitize: bool = False) -> Projection:
+    """Read, validate and project an environment map: the whole of ``prt project`` but output.
+
+    Parameters are validated before the file is read (bands 1 … 16, window name and strength,
+    :func:`exposure_scale`). Lighting outside the float32 range is refused
+    (:func:`check_float32_lighting`). The coefficients are l_i = scale · 2^exposure · w_l · ∫ L(R⁻¹ω) Y_i(ω) dω with
+    w_l the per-band window. ``meta`` carries everything the lighting file records.
+    """
+    import time
+
+    nb = sh.check_bands(n_bands)
+    sh.window_factors(nb, window, window_strength)          # validates name and strength
+    factor = exposure_scale(exposure, scale)
+    rot = np.eye(3) if rotation is None else np.asarray(rotation, dtype=np.float64)
+    t0 = time.perf_counter()
+    env = load_envmap(path, layout=layout, gamma=gamma, sanitize=sanitize)
+    t1 = time.perf_counter()
+    # Huge pixels (up to float32's 3.4e38) or factors overflow here: the inf/NaN is caught by
+    # the check below, as one line, instead of RuntimeWarnings from deep inside numpy.
+    with np.errstate(over="ignore", invalid="ignore"):
+        raw = project_envmap(env, nb, rotation=rotation) * factor
+        coeffs = sh.apply_window(raw, window, window_strength)
+    check_float32_lighting(raw, coeffs, path)
+    t2 = time.perf_counter()
+    minima = sphere_minimum_latlong(np.concatenate([coeffs, sh.irradiance_coeffs(coeffs)], 1))
+    min_rad, min_irr = minima[:3], minima[3:]
+    t3 = time.perf_counter()
+    meta = {
+        "source": os.path.abspath(str(path)),
+        "source_files": ";".join(os.path.basename(f) for f in env.files),
+        "layout": env.layout,
+        "source_size": f"{env.width}x{env.height}",
+        "encoding": env.encoding,
+        "gamma": float(gamma) if gamma is not None else 0.0,
+        "window": window,
+        "window_strength": float(window_strength),
+        "rotation": rot,
+        "exposure": float(exposure),
+        "scale": float(scale),
+        "sanitized_nan_inf": int(env.sanitized["nan_inf"]),
+        "sanitized_negative": int(env.sanitized["negative"]),
+        "min_radiance": min_rad,
+        "min_irradiance": min_irr,
+        "time_read_s": t1 - t0,
+        "time_project_s": t2 - t1,
+    }
+    return Projection(coeffs, raw, env, min_rad, min_irr, meta,
+                      {"read": t1 - t0, "project": t2 - t1, "minimum": t3 - t2})
