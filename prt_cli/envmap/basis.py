@@ -1,15 +1,12 @@
 """The SH basis laid out for projection: every function as one contiguous row of values, and
-block-diagonal (per-band) products of SH matrices with coefficients; the projection's thread pool.
+block-diagonal (per-band) products of SH matrices with coefficients.
 """
 
 from __future__ import annotations
 
-import functools
 import math
 
 import numpy as np
-
-from ..parallel import available_cores
 
 def sh_rows(x: np.ndarray, y: np.ndarray, z: np.ndarray, n_bands: int) -> np.ndarray:
     """All real SH of ``n_bands`` bands at unit directions x, y, z (any shape S, e.g. (M,)),
@@ -66,7 +63,6 @@ def sh_rows(x: np.ndarray, y: np.ndarray, z: np.ndarray, n_bands: int) -> np.nda
     return out
 
 
-
 def _apply_blocks(blocks: list[np.ndarray], c: np.ndarray) -> np.ndarray:
     """Block-diagonal SH matrix (list of (2l+1)² blocks) times coefficients (n², k)."""
     out = np.empty_like(c)
@@ -74,10 +70,3 @@ def _apply_blocks(blocks: list[np.ndarray], c: np.ndarray) -> np.ndarray:
         s = l * l
         out[s:s + 2 * l + 1] = blk @ c[s:s + 2 * l + 1]
     return out
-
-
-@functools.lru_cache(maxsize=1)
-def _pool():
-    from concurrent.futures import ThreadPoolExecutor
-
-    return ThreadPoolExecutor(max_workers=available_cores(), thread_name_prefix="prt-project")

@@ -15,9 +15,9 @@ import math
 
 import numpy as np
 
-from ..parallel import available_cores
+from ..parallel import available_cores, map_threads
 from ..rotation import sh_rotation_blocks
-from .basis import _apply_blocks, _pool, sh_rows
+from .basis import _apply_blocks, sh_rows
 
 #: Target relative accuracy of the per-pixel sub-quadrature of the square-grid layouts.
 _SUBQUAD_TOL = 1e-9
@@ -167,12 +167,9 @@ def _project_grid(quad: _GridQuadrature, pixels: np.ndarray, n_bands: int) -> np
             acc += basis @ vals.astype(np.float64)
         return acc
 
-    workers = min(available_cores(), len(jobs))
-    if workers <= 1:
-        total = run(jobs)
-    else:
-        total = sum(f.result() for f in [_pool().submit(run, jobs[i::workers])
-                                         for i in range(workers)])
+    workers = max(1, min(available_cores(), len(jobs)))
+    # every worker sums its own share of the blocks; the shares are added in a fixed order
+    total = sum(map_threads(run, [jobs[i::workers] for i in range(workers)], workers))
     return total.reshape(nb * nb, 8, k).transpose(1, 0, 2)
 
 

@@ -25,9 +25,8 @@ import math
 import numpy as np
 
 from .. import sh
-from ..parallel import available_cores
+from ..parallel import available_cores, map_threads
 from ..rotation import sh_rotation_blocks
-from .basis import _pool
 
 #: Lat-long frame change: local coordinates (x', y', z') = (−z, x, y) put the pole (+y) on z'
 #: and make the local azimuth equal the lat-long φ. det = −1 (a reflection).
@@ -128,13 +127,12 @@ def _project_latlong(img: np.ndarray, n: int) -> np.ndarray:
     # rounding leaves a white map's zero coefficients at ≤ ~6e-7 (measured to 2048 rows);
     # for m > 0 it is the same in every column and the exact DFT cancels it.
     g = np.empty((p.shape[0], w * 3))
-    parts = _column_blocks(w, available_cores())
-    if len(parts) == 1:
-        g[:] = p @ flat
-    else:
-        futures = [(a, b, _pool().submit(np.matmul, p, flat[:, a:b])) for a, b in parts]
-        for a, b, fut in futures:
-            g[:, a:b] = fut.result()
+
+    def columns(block):
+        a, b = block
+        g[:, a:b] = p @ flat[:, a:b]
+
+    map_threads(columns, _column_blocks(w, available_cores()))
     g = g.reshape(-1, w, 3)
     out = np.zeros((n * n, 3))
     k0 = 0
