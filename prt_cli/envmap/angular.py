@@ -1,7 +1,11 @@
-"""The angular map (Debevec's light probe, CONVENTIONS §3): directions, the used disc and its
-exact quadrature.
+"""The angular map (Debevec's light probe, conventions §3): directions, the used disc, exact
+solid angles, lookup and its quadrature.
 
-Angular map: patches are pixel squares clipped to the disc r ≤ 1 (exact sub-quadrature along
+With a = 2(i+½)/W − 1 to the right, b = 1 − 2(j+½)/H upwards, r = √(a² + b²) ≤ 1 and θ = πr,
+a pixel looks along ω = (−(a/r) sin θ, (b/r) sin θ, cos θ): the centre along +z, the rim
+along −z. The image is square.
+
+Patches are pixel squares clipped to the disc r ≤ 1 (exact sub-quadrature along
 the circle). Pixels whose centre lies outside the disc are unused (CONVENTIONS §3); the small
 in-disc slivers of their squares are folded into the nearest used pixel inward, so the used
 pixels tile the whole sphere and the solid angles still sum to 4π.
@@ -16,8 +20,9 @@ import functools
 
 import numpy as np
 
-from .grid import (_GROUP, _GridQuadrature, _flat, _fundamental_cells, _group, _group_apply,
-                   _tensor_points)
+from .base import Layout, Region
+from .grid import (_GROUP, _GridQuadrature, _combine, _flat, _fundamental_cells, _group,
+                   _group_apply, _project_grid, _subquad_nodes, _tensor_points, deconvolve)
 
 #: Gauss–Legendre nodes per axis for angular-map pixels cut by the disc boundary.
 _BOUNDARY_NODES = 8
@@ -54,9 +59,23 @@ def _angular_jacobian(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 @functools.lru_cache(maxsize=4)
 def _angular_used_mask(n: int) -> np.ndarray:
+    """(n, n) bool, read-only: the pixels whose centre lies in the disc r ≤ 1."""
     c = 2.0 * (np.arange(n) + 0.5) / n - 1.0
     aa, bb = np.meshgrid(c, c)
-    return (aa * aa + bb * bb) <= 1.0
+    mask = (aa * aa + bb * bb) <= 1.0
+    mask.flags.writeable = False
+    return mask
+
+
+@functools.lru_cache(maxsize=4)
+def angular_pixel_solid_angles(n: int) -> np.ndarray:
+    """Exact solid angle of every pixel of an n×n angular map, (n, n) float64 steradians,
+    read-only: the pixel square clipped to the disc plus the slivers folded into it (0 for
+    the unused pixels outside the disc). They sum to 4π."""
+    quad = _angular_quadrature(n, _subquad_nodes(2.0 * np.pi / n, 4))
+    om = quad.pixel_solid_angles().reshape(n, n)
+    om.flags.writeable = False
+    return om
 
 
 @functools.lru_cache(maxsize=2)
@@ -140,3 +159,48 @@ def _angular_quadrature(n: int, q: int) -> _GridQuadrature:
         return _angular_dir(uu / n, -vv / n)
 
     return _GridQuadrature(n, groups, dir_fn)
+
+
+class Angular(Layout):
+    """The angular map: one square image whose disc holds the whole sphere."""
+
+    name = "angular"
+    title = "angular map"
+    size_rule = "angular map must be square, got {w}x{h}"
+
+    def fits(self, width: int, height: int) -> bool:
+        return width == height
+
+    def used_mask(self, env) -> np.ndarray:
+        return _angular_used_mask(env.width)
+
+    def directions(self, region: Region, rows: slice) -> np.ndarray:
+        return angular_directions(region.shape[1])[rows]
+
+    def solid_angles(self, region: Region, rows: slice) -> np.ndarray:
+        return angular_pixel_solid_angles(region.shape[1])[rows]
+
+    def lookup(self, env, dirs: np.ndarray, sampler) -> np.ndarray:
+        x, y, z = dirs[:, 0], dirs[:, 1], dirs[:, 2]
+        n = env.width
+        theta = np.arccos(np.clip(z, -1.0, 1.0))
+        r = theta / np.pi
+        st = np.hypot(x, y)
+        safe = st > 1e-12
+        a = np.where(safe, -r * x / np.where(safe, st, 1.0), 0.0)
+        b = np.where(safe, r * y / np.where(safe, st, 1.0), np.where(z < 0, -1.0, 0.0))
+        px = (a + 1.0) * n / 2.0 - 0.5
+        py = (1.0 - b) * n / 2.0 - 0.5
+        return sampler(env.image, px, py)
+
+    def project(self, env, n_bands: int, rotation: np.ndarray | None) -> np.ndarray:
+        rot = np.eye(3) if rotation is None else np.asarray(rotation, dtype=np.float64)
+        n = env.width
+        quad = _angular_quadrature(n, _subquad_nodes(2.0 * np.pi / n, n_bands))
+        avg = deconvolve(env.image, _angular_used_mask(n))
+        x = _project_grid(quad, avg.reshape(-1, 3), n_bands)
+        return _combine(quad, x, [rot], n_bands)
+
+
+#: The angular-map layout object.
+ANGULAR = Angular()

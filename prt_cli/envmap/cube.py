@@ -1,5 +1,10 @@
-"""Cube maps (CONVENTIONS §3): the face folder and the two crosses — face tables, face
-directions, exact texel solid angles and the cube's quadrature.
+"""Cube maps (conventions §3): the face folder and the two crosses — face tables, face
+directions, exact texel solid angles, lookup and projection.
+
+The three layouts are one cube stored three ways: six images named ``posx negx posy negy posz
+negz`` (or ``px nx py ny pz nz``) in a folder, read as three.js reads a cube texture, or six
+slots of one image (HDRShop's vertical cross, 3:4, and the horizontal cross, 4:3). Every face
+is a :class:`Face` with its own frame, so after reading nothing depends on how it was stored.
 
 References
 [2] P. Debevec, "Light probe image gallery" (angular map format), and HDRShop's cross layout.
@@ -12,7 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .grid import _GROUP, _GridQuadrature, _flat, _fundamental_cells, _group, _group_apply, _tensor_points
+from .base import Layout, Region
+from .grid import (_GROUP, _GridQuadrature, _combine, _flat, _fundamental_cells, _group,
+                   _group_apply, _project_grid, _subquad_nodes, _tensor_points, deconvolve)
 
 #: Face order used everywhere in prt, with the two accepted naming schemes.
 FACE_NAMES = ("posx", "negx", "posy", "negy", "posz", "negz")
@@ -76,11 +83,12 @@ class Face:
         return np.stack([self.S, self.T, self.C], axis=1)
 
 
-def face_directions(face: Face, n: int | None = None) -> np.ndarray:
-    """Pixel-centre directions of a face, (N, N, 3) float64."""
+def face_directions(face: Face, n: int | None = None, rows: slice = slice(None)) -> np.ndarray:
+    """Pixel-centre directions of a face of n×n pixels (default: its size), (N, N, 3) float64
+    unit; only the rows ``rows`` when given, (k, N, 3)."""
     n = face.size if n is None else n
     c = 2.0 * (np.arange(n) + 0.5) / n - 1.0
-    aa, bb = np.meshgrid(c, c)  # aa along columns (S), bb along rows (T)
+    aa, bb = np.meshgrid(c, c[rows])  # aa along columns (S), bb along rows (T)
     d = face.C + aa[..., None] * face.S + bb[..., None] * face.T
     return d / np.linalg.norm(d, axis=-1, keepdims=True)
 
@@ -122,12 +130,94 @@ def _cube_quadrature(n: int, q: int) -> _GridQuadrature:
     return _GridQuadrature(n, [grp], dir_fn)
 
 
+class _Cube(Layout):
+    """What the three cube layouts share: six faces, each sampled and projected alike."""
+
+    def regions(self, env) -> list[Region]:
+        return [Region(f.pixels, f.source, self, face=f) for f in env.faces]
+
+    def directions(self, region: Region, rows: slice) -> np.ndarray:
+        return face_directions(region.face, rows=rows)
+
+    def solid_angles(self, region: Region, rows: slice) -> np.ndarray:
+        return cube_texel_solid_angles(region.face.size)[rows]
+
+    def lookup(self, env, dirs: np.ndarray, sampler) -> np.ndarray:
+        faces = env.faces
+        proj = dirs @ np.stack([f.C for f in faces]).T                # (N, 6)
+        fi = np.argmax(proj, axis=1)
+        ss = np.stack([f.S for f in faces])[fi]
+        ts = np.stack([f.T for f in faces])[fi]
+        dc = proj[np.arange(dirs.shape[0]), fi]
+        a = np.einsum("ij,ij->i", dirs, ss) / dc
+        b = np.einsum("ij,ij->i", dirs, ts) / dc
+        n = faces[0].size
+        px = (a + 1.0) * n / 2.0 - 0.5
+        py = (b + 1.0) * n / 2.0 - 0.5
+        # Each face is filtered within itself (edges clamp) and read from its own pixels — a
+        # view into a cross stays a view — so a lookup always sees the map's current pixels.
+        out = None
+        for k, face in enumerate(faces):
+            sel = np.flatnonzero(fi == k)
+            if sel.size:
+                vals = sampler(face.pixels, px[sel], py[sel])
+                if out is None:
+                    out = np.empty((dirs.shape[0], vals.shape[1]), dtype=vals.dtype)
+                out[sel] = vals
+        if out is None:
+            return np.zeros((0, faces[0].pixels.shape[-1]), dtype=np.float32)
+        return out
+
+    def project(self, env, n_bands: int, rotation: np.ndarray | None) -> np.ndarray:
+        rot = np.eye(3) if rotation is None else np.asarray(rotation, dtype=np.float64)
+        n = env.faces[0].size
+        quad = _cube_quadrature(n, _subquad_nodes(2.0 / n, n_bands))
+        stack = np.concatenate([deconvolve(f.pixels).reshape(n * n, 3)
+                                for f in env.faces], axis=1)            # (N², 18)
+        x = _project_grid(quad, stack, n_bands)
+        return _combine(quad, x, [rot @ f.frame for f in env.faces], n_bands)
+
+
+class FaceFolder(_Cube):
+    """A folder of six square face images of one size."""
+
+    name = "faces"
+    title = "cube-face folder"
+
+    def describe(self, env) -> str:
+        n = env.faces[0].size
+        return f"{self.title}, 6 faces of {n}x{n}"
+
+
+class Cross(_Cube):
+    """Six face slots of one image, ``slots[face] = (row, column, C, R, D)`` in units of the
+    face size F = width / columns."""
+
+    def __init__(self, name: str, title: str, slots: dict, columns: int, rows: int):
+        self.name, self.title, self.slots = name, title, slots
+        self.columns, self.rows = columns, rows
+        self.size_rule = (f"{title} must be {columns}:{rows} with a width divisible by "
+                          f"{columns}, got {{w}}x{{h}}")
+
+    def fits(self, width: int, height: int) -> bool:
+        return self.rows * width == self.columns * height and width % self.columns == 0
+
+    def faces_in(self, image: np.ndarray, source: str) -> list[Face]:
+        n = image.shape[1] // self.columns
+        faces = []
+        for name in FACE_NAMES:
+            row, col, c, r, d = self.slots[name]
+            view = image[row * n:(row + 1) * n, col * n:(col + 1) * n]
+            faces.append(Face(name, view, c, r, d, source))
+        return faces
+
+
+#: The cube layout objects.
+FACES = FaceFolder()
+VCROSS = Cross("vcross", "vertical cross", VCROSS_SLOTS, columns=3, rows=4)
+HCROSS = Cross("hcross", "horizontal cross", HCROSS_SLOTS, columns=4, rows=3)
+
+
 def _cross_faces(img: np.ndarray, lay: str, source: str) -> list[Face]:
-    slots = VCROSS_SLOTS if lay == "vcross" else HCROSS_SLOTS
-    n = img.shape[1] // (3 if lay == "vcross" else 4)
-    faces = []
-    for name in FACE_NAMES:
-        row, col, c, r, d = slots[name]
-        view = img[row * n:(row + 1) * n, col * n:(col + 1) * n]
-        faces.append(Face(name, view, c, r, d, source))
-    return faces
+    """The six faces of a ``vcross`` or ``hcross`` image ``img``, views into it."""
+    return (VCROSS if lay == "vcross" else HCROSS).faces_in(img, source)

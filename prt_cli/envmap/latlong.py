@@ -1,16 +1,20 @@
-"""The lat-long layout (CONVENTIONS §3): pixel directions, exact row solid angles, and its fast
-separable projection.
+"""The lat-long layout (conventions §3): pixel directions, exact row solid angles, lookup, and
+its fast separable projection.
+
+With u = (i+½)/W, v = (j+½)/H, θ = πv and φ = 2πu a pixel looks along
+ω = (sin φ sin θ, cos θ, −cos φ sin θ) (Mitsuba 3's and Blender's mapping); the image is 2:1.
 
 Lat-long is separable [1]: the patch integral of Y_lm factors into a row integral of the
 normalised associated Legendre function (Gauss–Legendre, 8 nodes per row: exact to rounding)
 and a column sum of cos/sin mφ. The projection is a float32 matrix product of a
 (n(n+1)/2, H) Legendre table (the θ-deconvolution is folded into the table: the stencil is
 symmetric) with the image seen as (H, 3W) — no transpose or float64 copy of the image —
-followed by a small DFT over the W columns for m < n only. One pass of min/max validates the pixels; nothing evaluates n²
-functions per pixel. The result is in a frame whose
-polar axis is the lat-long's pole (+y); one exact SH rotation (Ivanic–Ruedenberg,
-:mod:`prt_cli.rotation`; this frame change is a reflection, det −1) takes it to prt's
-+z-polar basis, and any ``rotation`` is folded into that one step.
+followed by a small DFT over the W columns for m < n only. Besides reading the file, the
+whole path is one validation pass over the pixels (:mod:`.load`) and this product; nothing
+evaluates n² functions per pixel. The result is in a frame whose polar axis is the lat-long's
+pole (+y); one exact SH rotation (Ivanic–Ruedenberg, :mod:`prt_cli.rotation`; this frame
+change is a reflection, det −1) takes it to prt's +z-polar basis, and any ``rotation`` is
+folded into that one step.
 
 References
 [1] J. R. Driscoll, D. M. Healy, "Computing Fourier transforms and convolutions on the
@@ -27,6 +31,8 @@ import numpy as np
 from .. import sh
 from ..parallel import available_cores, map_threads
 from ..rotation import sh_rotation_blocks
+from .base import Layout, Region
+from .basis import _apply_blocks
 
 #: Lat-long frame change: local coordinates (x', y', z') = (−z, x, y) put the pole (+y) on z'
 #: and make the local azimuth equal the lat-long φ. det = −1 (a reflection).
@@ -153,3 +159,46 @@ def _column_blocks(width: int, workers: int) -> list[tuple[int, int]]:
     k = max(1, min(workers, width // 256))
     edges = [(width * i // k) * 3 for i in range(k + 1)]
     return [(edges[i], edges[i + 1]) for i in range(k)]
+
+
+class LatLong(Layout):
+    """The lat-long layout: one 2:1 image, every pixel used, separable projection."""
+
+    name = "latlong"
+    title = "lat-long"
+    size_rule = "lat-long map must be 2:1 (width = 2 x height), got {w}x{h}"
+
+    def fits(self, width: int, height: int) -> bool:
+        return width == 2 * height
+
+    def directions(self, region: Region, rows: slice) -> np.ndarray:
+        h, w = region.shape
+        v = (np.arange(h)[rows] + 0.5) / h
+        u = (np.arange(w) + 0.5) / w
+        return latlong_dir(u[None, :], v[:, None])
+
+    def solid_angles(self, region: Region, rows: slice) -> np.ndarray:
+        h, w = region.shape
+        om = latlong_row_solid_angles(w, h)[rows]
+        return np.repeat(om, w).reshape(om.size, w)
+
+    def lookup(self, env, dirs: np.ndarray, sampler) -> np.ndarray:
+        x, y, z = dirs[:, 0], dirs[:, 1], dirs[:, 2]
+        h, w = env.image.shape[:2]
+        phi = np.mod(np.arctan2(x, -z), 2.0 * np.pi)
+        theta = np.arccos(np.clip(y, -1.0, 1.0))
+        px = phi / (2.0 * np.pi) * w - 0.5
+        py = theta / np.pi * h - 0.5
+        return sampler(env.image, px, py, wrap_x=True)
+
+    def project(self, env, n_bands: int, rotation: np.ndarray | None) -> np.ndarray:
+        local = _project_latlong(env.image, n_bands)
+        # local coefficients c' = D(M) c, M = _LATLONG_FRAME; world c = D(Mᵀ) c'; rotated: D(R Mᵀ)
+        blocks = (_latlong_frame_blocks(n_bands) if rotation is None
+                  else sh_rotation_blocks(np.asarray(rotation, dtype=np.float64)
+                                          @ _LATLONG_FRAME.T, n_bands))
+        return _apply_blocks(blocks, local)
+
+
+#: The lat-long layout object.
+LATLONG = LatLong()

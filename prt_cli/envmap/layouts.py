@@ -1,4 +1,5 @@
-"""Environment-map layouts of CONVENTIONS §3: their names, aliases and detection by size.
+"""Environment-map layouts of conventions §3: the layout objects, their names and aliases, and
+detection from an image's size.
 
 Layouts (pixel (i, j) = column i, row j, row 0 at the top; pixel centres at (i+½, j+½)):
 
@@ -9,18 +10,26 @@ Layouts (pixel (i, j) = column i, row j, row 0 at the top; pixel centres at (i+�
   ``px nx py ny pz nz``), read as three.js reads a cube texture.
 
 Every layout is the same world (+y up, front +z), so one probe stored in any layout gives the
-same lighting (tested on Debevec's campus probe, angular vs. cross).
+same lighting (tested on Debevec's campus probe, angular vs. cross). Each is one
+:class:`~.base.Layout` object (:data:`LAYOUT_TYPES`), defined with its geometry in
+:mod:`.latlong`, :mod:`.angular` or :mod:`.cube`; a new layout is one more object there and
+one more entry here.
 """
 
 from __future__ import annotations
 
 from ..errors import ParameterError
+from .angular import ANGULAR
+from .base import Layout
+from .cube import FACES, HCROSS, VCROSS
+from .latlong import LATLONG
 
-#: Canonical layout names (``--layout``).
-LAYOUTS = ("latlong", "angular", "vcross", "hcross", "faces")
+#: Layout name → its object, in the order :func:`detect_layout` tries them.
+LAYOUT_TYPES: dict[str, Layout] = {t.name: t for t in (LATLONG, ANGULAR, VCROSS, HCROSS, FACES)}
+#: Canonical layout names (the ``layout`` parameter).
+LAYOUTS = tuple(LAYOUT_TYPES)
 #: Human-readable names, for messages and metadata.
-LAYOUT_TITLES = {"latlong": "lat-long", "angular": "angular map", "vcross": "vertical cross",
-                 "hcross": "horizontal cross", "faces": "cube-face folder"}
+LAYOUT_TITLES = {name: t.title for name, t in LAYOUT_TYPES.items()}
 _ALIASES = {
     "latlong": "latlong", "lat-long": "latlong", "latlon": "latlong", "equirect": "latlong",
     "equirectangular": "latlong", "angular": "angular", "probe": "angular",
@@ -28,6 +37,14 @@ _ALIASES = {
     "hcross": "hcross", "horizontal-cross": "hcross", "faces": "faces", "cube": "faces",
     "cubemap": "faces", "cube-faces": "faces",
 }
+
+
+def layout_type(name: str) -> Layout:
+    """The :class:`~.base.Layout` object of a canonical layout name (``ValueError`` if none)."""
+    try:
+        return LAYOUT_TYPES[name]
+    except KeyError:
+        raise ValueError(f"unknown layout {name!r}; expected one of {', '.join(LAYOUTS)}") from None
 
 
 def canonical_layout(name: str | None) -> str | None:
@@ -42,12 +59,7 @@ def canonical_layout(name: str | None) -> str | None:
 
 def detect_layout(width: int, height: int) -> str | None:
     """Layout from the aspect ratio, or None if it fits none."""
-    if width == 2 * height:
-        return "latlong"
-    if width == height:
-        return "angular"
-    if 4 * width == 3 * height and width % 3 == 0:
-        return "vcross"
-    if 3 * width == 4 * height and width % 4 == 0:
-        return "hcross"
+    for name, t in LAYOUT_TYPES.items():
+        if t.fits(width, height):
+            return name
     return None

@@ -1,34 +1,41 @@
-"""Reading an environment map: the EnvMap it becomes, face folders, and pixel validation.
+"""Reading an environment map: the :class:`EnvMap` it becomes, face folders, pixel validation.
 
 An alpha channel is ignored: the radiance is the colour as stored (for EXR, premultiplied: the
 map over black).
+
+An EnvMap never asks which layout it has: its layout object (:attr:`EnvMap.layout_type`, see
+:mod:`.base`) knows where each pixel looks, how much of the sphere it covers, how to look a
+direction up and how to project. Nothing derived from the pixels is cached, so a map whose
+pixels are changed in place (through :meth:`EnvMap.regions`) or copied (:meth:`EnvMap.copy`)
+can simply be looked up and projected again.
 """
 
 from __future__ import annotations
 
-import functools
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Iterator
 
 import numpy as np
 
 from .. import texture
 from ..errors import InputError, ParameterError
 from ..imageio import INPUT_EXTENSIONS, read_image_info
-from .angular import _angular_quadrature, _angular_used_mask, angular_directions
-from .cube import FACE_NAMES, FACE_SHORT_NAMES, FACE_TABLE, Face, _cross_faces, cube_texel_solid_angles, face_directions
-from .grid import _subquad_nodes
-from .latlong import latlong_dir, latlong_row_solid_angles
-from .layouts import LAYOUT_TITLES, canonical_layout, detect_layout
+from .base import Layout, Region
+from .cube import FACE_NAMES, FACE_SHORT_NAMES, FACE_TABLE, Face
+from .layouts import canonical_layout, detect_layout, layout_type
+
 
 @dataclass
 class EnvMap:
     """An environment map as read, validated and (optionally) sanitised.
 
-    ``layout`` is one of :data:`LAYOUTS`. Single-image layouts keep ``image`` (H, W, 3) float32
-    linear radiance; cube layouts (``faces``, ``vcross``, ``hcross``) also list their six
-    :class:`Face` s (views into ``image`` for the crosses). ``sanitized`` counts the pixels
-    that were NaN/Inf (``nan_inf``) or negative (``negative``) and were clamped to 0.
+    ``layout`` is one of :data:`~.layouts.LAYOUTS`. Single-image layouts keep ``image``
+    (H, W, 3) float32 linear radiance; cube layouts (``faces``, ``vcross``, ``hcross``) also
+    list their six :class:`~.cube.Face` s (views into ``image`` for the crosses: made from
+    ``image`` when not given). ``sanitized`` counts the pixels that were NaN/Inf
+    (``nan_inf``) or negative (``negative``) and were clamped to 0.
     """
 
     layout: str
@@ -39,16 +46,18 @@ class EnvMap:
     sanitized: dict = field(default_factory=lambda: {"nan_inf": 0, "negative": 0})
     files: tuple = ()
 
+    def __post_init__(self):
+        if not self.faces and self.image is not None:
+            self.faces = self.layout_type.faces_in(self.image, self.path)
+
+    @property
+    def layout_type(self) -> Layout:
+        """The object that knows this map's layout (:mod:`.base`)."""
+        return layout_type(self.layout)
+
     @property
     def width(self) -> int:
         return self.image.shape[1] if self.image is not None else self.faces[0].size
-
-    @functools.cached_property
-    def _face_table(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(C, S, T) as (6, 3) arrays and the face pixels stacked (6, N, N, 3), built once:
-        render looks the background up for every chunk of every frame."""
-        return (np.stack([f.C for f in self.faces]), np.stack([f.S for f in self.faces]),
-                np.stack([f.T for f in self.faces]), np.stack([f.pixels for f in self.faces]))
 
     @property
     def height(self) -> int:
@@ -57,17 +66,26 @@ class EnvMap:
     @property
     def n_pixels(self) -> int:
         """Pixels that carry radiance (used pixels of the layout)."""
-        if self.layout == "latlong":
-            return self.width * self.height
-        if self.layout == "angular":
-            return int(_angular_used_mask(self.width).sum())
-        return 6 * self.faces[0].size ** 2
+        return sum(r.shape[0] * r.shape[1] if r.used is None else int(r.used.sum())
+                   for r in self.regions())
 
     def describe(self) -> str:
-        if self.layout == "faces":
-            n = self.faces[0].size
-            return f"{LAYOUT_TITLES['faces']}, 6 faces of {n}x{n}"
-        return f"{LAYOUT_TITLES[self.layout]} {self.width}x{self.height}"
+        return self.layout_type.describe(self)
+
+    def regions(self) -> list[Region]:
+        """The map's pixel arrays — the image, or the six faces — as writable views with
+        their geometry (:class:`~.base.Region`): change ``region.pixels`` in place and the map
+        changes (validation does; so can taking a light out of the map)."""
+        return self.layout_type.regions(self)
+
+    def copy(self) -> EnvMap:
+        """A copy with its own pixels (faces of a cross are views into the copied image)."""
+        image = None if self.image is None else self.image.copy()
+        if image is not None and self.faces:          # a cross: the faces are views of the image
+            faces = self.layout_type.faces_in(image, self.faces[0].source)
+        else:
+            faces = [dataclasses.replace(f, pixels=f.pixels.copy()) for f in self.faces]
+        return dataclasses.replace(self, image=image, faces=faces, sanitized=dict(self.sanitized))
 
     # ---------------------------------------------------------------- reference quadrature
 
@@ -77,38 +95,27 @@ class EnvMap:
         Returns ``dirs`` (N, 3) float64 unit world directions of the pixel centres,
         ``solid_angle`` (N,) float64 steradians (exact per-pixel solid angles, sum 4π), and
         ``radiance`` (N, 3) float32. For the angular map, a pixel's solid angle includes the
-        slivers folded into it (see the module docstring). See :meth:`iter_samples` for a
+        slivers folded into it (see :mod:`.angular`). See :meth:`iter_samples` for a
         region-by-region version that needs less memory.
         """
         parts = list(self.iter_samples())
         return tuple(np.concatenate([p[k] for p in parts]) for k in range(3))
 
-    def iter_samples(self):
-        """Yield (dirs, solid_angle, radiance) like :meth:`samples`, one face or row block at
-        a time (at most ~1 M pixels per part)."""
-        if self.layout == "latlong":
-            h, w = self.image.shape[:2]
-            om_rows = latlong_row_solid_angles(w, h)
+    def iter_samples(self) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """Yield (dirs, solid_angle, radiance) like :meth:`samples`, region by region
+        (:meth:`regions`, in order) in blocks of whole rows, at most ~1 M pixels per part."""
+        for region in self.regions():
+            h, w = region.shape
             step = max(1, (1 << 20) // w)
             for r0 in range(0, h, step):
-                r1 = min(h, r0 + step)
-                v = (np.arange(r0, r1) + 0.5) / h
-                u = (np.arange(w) + 0.5) / w
-                dirs = latlong_dir(u[None, :], v[:, None]).reshape(-1, 3)
-                yield dirs, np.repeat(om_rows[r0:r1], w), self.image[r0:r1].reshape(-1, 3)
-            return
-        if self.layout == "angular":
-            n = self.width
-            quad = _angular_quadrature(n, _subquad_nodes(2.0 * np.pi / n, 4))
-            om = quad.pixel_solid_angles()
-            used = om > 0
-            yield (angular_directions(n).reshape(-1, 3)[used], om[used],
-                   self.image.reshape(-1, 3)[used])
-            return
-        for f in self.faces:
-            n = f.size
-            yield (face_directions(f, n).reshape(-1, 3), cube_texel_solid_angles(n).reshape(-1),
-                   np.ascontiguousarray(f.pixels).reshape(-1, 3))
+                rows = slice(r0, min(h, r0 + step))
+                dirs = region.directions(rows).reshape(-1, 3)
+                om = region.solid_angles(rows).reshape(-1)
+                rad = region.pixels[rows].reshape(-1, 3)
+                if region.used is not None:
+                    keep = region.used[rows].reshape(-1)
+                    dirs, om, rad = dirs[keep], om[keep], rad[keep]
+                yield dirs, om, rad
 
     # ---------------------------------------------------------------- lookup
 
@@ -124,37 +131,7 @@ class EnvMap:
         d = np.asarray(dirs, dtype=np.float64).reshape(-1, 3)
         nrm = np.linalg.norm(d, axis=1, keepdims=True)
         d = d / np.where(nrm > 0, nrm, 1.0)
-        x, y, z = d[:, 0], d[:, 1], d[:, 2]
-        if self.layout == "latlong":
-            h, w = self.image.shape[:2]
-            phi = np.mod(np.arctan2(x, -z), 2.0 * np.pi)
-            theta = np.arccos(np.clip(y, -1.0, 1.0))
-            px = phi / (2.0 * np.pi) * w - 0.5
-            py = theta / np.pi * h - 0.5
-            return sampler(self.image, px, py, wrap_x=True)
-        if self.layout == "angular":
-            n = self.width
-            theta = np.arccos(np.clip(z, -1.0, 1.0))
-            r = theta / np.pi
-            st = np.hypot(x, y)
-            safe = st > 1e-12
-            a = np.where(safe, -r * x / np.where(safe, st, 1.0), 0.0)
-            b = np.where(safe, r * y / np.where(safe, st, 1.0), np.where(z < 0, -1.0, 0.0))
-            px = (a + 1.0) * n / 2.0 - 0.5
-            py = (1.0 - b) * n / 2.0 - 0.5
-            return sampler(self.image, px, py)
-        cs, s_all, t_all, stack = self._face_table
-        proj = d @ cs.T                                   # (N, 6)
-        fi = np.argmax(proj, axis=1)
-        ss = s_all[fi]
-        ts = t_all[fi]
-        dc = proj[np.arange(d.shape[0]), fi]
-        a = np.einsum("ij,ij->i", d, ss) / dc
-        b = np.einsum("ij,ij->i", d, ts) / dc
-        n = self.faces[0].size
-        px = (a + 1.0) * n / 2.0 - 0.5
-        py = (b + 1.0) * n / 2.0 - 0.5
-        return sampler(stack, px, py, layer=fi)
+        return self.layout_type.lookup(self, d, sampler)
 
 
 def _find_faces(folder: Path) -> dict[str, Path]:
@@ -239,27 +216,11 @@ def load_envmap(path, *, layout: str | None = None, gamma: float | None = None,
                 raise InputError(
                     f"cannot tell the layout of a {w}x{h} image (lat-long is 2:1, angular 1:1, "
                     "vertical cross 3:4, horizontal cross 4:3); pass --layout", path)
-        _check_shape(lay, w, h, path)
-        img = _rgb(pixels)
-        env = EnvMap(layout=lay, path=str(p), image=img, encoding=info["encoding"],
+        layout_type(lay).check_size(w, h, path)
+        env = EnvMap(layout=lay, path=str(p), image=_rgb(pixels), encoding=info["encoding"],
                      files=(str(p),))
-        if lay in ("vcross", "hcross"):
-            env.faces = _cross_faces(img, lay, str(p))
     env.sanitized = _validate(env, sanitize)
     return env
-
-
-def _check_shape(lay: str, w: int, h: int, path) -> None:
-    if lay == "latlong" and w != 2 * h:
-        raise InputError(f"lat-long map must be 2:1 (width = 2 x height), got {w}x{h}", path)
-    if lay == "angular" and w != h:
-        raise InputError(f"angular map must be square, got {w}x{h}", path)
-    if lay == "vcross" and not (4 * w == 3 * h and w % 3 == 0):
-        raise InputError(f"vertical cross must be 3:4 with a width divisible by 3, got {w}x{h}",
-                         path)
-    if lay == "hcross" and not (3 * w == 4 * h and w % 4 == 0):
-        raise InputError(f"horizontal cross must be 4:3 with a width divisible by 4, got {w}x{h}",
-                         path)
 
 
 def _load_faces(folder: Path, gamma) -> EnvMap:
@@ -285,13 +246,6 @@ def _load_faces(folder: Path, gamma) -> EnvMap:
                   encoding=",".join(sorted(encodings)), files=tuple(str(found[n]) for n in FACE_NAMES))
 
 
-def _regions(env: EnvMap) -> list[tuple[np.ndarray, str]]:
-    """The arrays of used radiance, each with the file it came from."""
-    if env.layout in ("faces", "vcross", "hcross"):
-        return [(f.pixels, f.source) for f in env.faces]
-    return [(env.image, env.path)]
-
-
 #: Largest bit pattern of a finite float32 ≥ +0 (0x7F7FFFFF = FLT_MAX); +Inf, NaN and every
 #: negative number (sign bit set) compare above it as unsigned integers.
 _F32_MAX_BITS = np.uint32(0x7F7FFFFF)
@@ -308,10 +262,9 @@ def _all_valid(data: np.ndarray) -> bool:
 def _validate(env: EnvMap, sanitize: bool) -> dict:
     """One cheap pass per region; a second, counting pass only on failure."""
     counts = {"nan_inf": 0, "negative": 0}
-    angular = env.layout == "angular"
-    mask = _angular_used_mask(env.width) if angular else None
-    for arr, source in _regions(env):
-        data = arr[mask] if angular else arr
+    for region in env.regions():
+        arr, mask = region.pixels, region.used
+        data = arr if mask is None else arr[mask]
         if data.size == 0 or _all_valid(data):
             continue
         finite = np.isfinite(data)
@@ -327,12 +280,12 @@ def _validate(env: EnvMap, sanitize: bool) -> dict:
             if n_neg:
                 parts.append(f"{n_neg} negative")
             raise InputError(f"{' and '.join(parts)} pixel(s) (radiance must be finite and "
-                             ">= 0); use --sanitize to clamp them to 0", source)
+                             ">= 0); use --sanitize to clamp them to 0", region.source)
         counts["nan_inf"] += n_bad
         counts["negative"] += n_neg
         fixed = np.where(np.isfinite(data), np.maximum(data, 0.0), 0.0).astype(np.float32)
-        if angular:
-            arr[mask] = fixed
-        else:
+        if mask is None:
             arr[...] = fixed
+        else:
+            arr[mask] = fixed
     return counts

@@ -28,13 +28,7 @@ import numpy as np
 
 from .. import sh
 from ..parallel import blas_threads
-from .angular import _angular_quadrature, _angular_used_mask
-from .basis import _apply_blocks
-from .cube import _cube_quadrature
-from .grid import _combine, _project_grid, _subquad_nodes, deconvolve
-from .latlong import _LATLONG_FRAME, _latlong_frame_blocks, _project_latlong
 from .load import EnvMap
-from ..rotation import sh_rotation_blocks
 
 #: BLAS threads used by the projection (see prt_cli.parallel): one, so that its busy-waiting
 #: workers cannot stall the product on a shared machine (104 → 56 ms measured under load).
@@ -47,30 +41,9 @@ def project_envmap(env: EnvMap, n_bands: int, *, rotation: np.ndarray | None = N
     ``n_bands`` : 1 … :data:`prt_cli.sh.MAX_BANDS`. ``rotation`` : optional (3, 3) orthogonal
     matrix applied to the lighting (L'(ω) = L(R⁻¹ω), CONVENTIONS §4), folded into the exact
     frame change so it costs nothing extra. Exact projection of the pixel-constant image (see
-    the module docstring); no Python loop over pixels.
+    the module docstring); no Python loop over pixels. Reads the map's current pixels: a map
+    changed in place (:meth:`~.load.EnvMap.regions`) is projected as it now is.
     """
     nb = sh.check_bands(n_bands)
     with blas_threads(BLAS_THREADS):
-        return _project(env, nb, rotation)
-
-
-def _project(env: EnvMap, nb: int, rotation) -> np.ndarray:
-    rot = np.eye(3) if rotation is None else np.asarray(rotation, dtype=np.float64)
-    if env.layout == "latlong":
-        local = _project_latlong(env.image, nb)
-        # local coefficients c' = D(M) c, M = _LATLONG_FRAME; world c = D(Mᵀ) c'; rotated: D(R Mᵀ)
-        blocks = (_latlong_frame_blocks(nb) if rotation is None
-                  else sh_rotation_blocks(rot @ _LATLONG_FRAME.T, nb))
-        return _apply_blocks(blocks, local)
-    if env.layout == "angular":
-        n = env.width
-        quad = _angular_quadrature(n, _subquad_nodes(2.0 * np.pi / n, nb))
-        avg = deconvolve(env.image, _angular_used_mask(n))
-        x = _project_grid(quad, avg.reshape(-1, 3), nb)
-        return _combine(quad, x, [rot], nb)
-    n = env.faces[0].size
-    quad = _cube_quadrature(n, _subquad_nodes(2.0 / n, nb))
-    stack = np.concatenate([deconvolve(f.pixels).reshape(n * n, 3)
-                            for f in env.faces], axis=1)            # (N², 18)
-    x = _project_grid(quad, stack, nb)
-    return _combine(quad, x, [rot @ f.frame for f in env.faces], nb)
+        return env.layout_type.project(env, nb, rotation)
