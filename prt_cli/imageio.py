@@ -148,7 +148,7 @@ def read_image_info(path, *, gamma: float | None = None,
     or ``"premultiplied"``: the convention of the file). ``unpremultiply`` : return straight
     alpha (default) or, if False, the colour as stored."""
     if gamma is not None and not (np.isfinite(gamma) and gamma > 0):
-        raise ParameterError(f"--gamma must be a positive number, got {gamma}")
+        raise ParameterError("{gamma} must be a positive number, got {got}", got=gamma)
     p, ext = _check_input(path)
     oiio = _oiio()
     config = oiio.ImageSpec()

@@ -165,14 +165,15 @@ def parse_rotation(text: str | None) -> np.ndarray:
     - ``"axis:X,Y,Z,DEG"``: ``DEG`` about the axis (X, Y, Z), any non-zero length;
     - ``"quat:W,X,Y,Z"``: a quaternion, scalar first, normalised.
 
-    ``None``, ``""`` or blanks give the identity. Anything else raises
-    ``ParameterError("--rotate: …")`` with a one-line message. The matrix R moves radiance
-    from ω to Rω (CONVENTIONS §4): ``"y:90"`` carries light from +z to +x.
+    ``None``, ``""`` or blanks give the identity. Anything else raises a one-line
+    ``ParameterError`` naming the ``rotation`` parameter (``rotation: …``; the command line
+    shows ``--rotate: …``). The matrix R moves radiance from ω to Rω (CONVENTIONS §4):
+    ``"y:90"`` carries light from +z to +x.
     """
     if text is None:
         return np.eye(3)
     if not isinstance(text, str):
-        raise ParameterError(f"--rotate: expected text, got {type(text).__name__}")
+        raise ParameterError("{rotation}: expected text, got {got}", got=type(text).__name__)
     s = text.strip()
     if not s:
         return np.eye(3)
@@ -192,10 +193,12 @@ def parse_rotation(text: str | None) -> np.ndarray:
             values = _parse_numbers(body, 4, "'quat:W,X,Y,Z' values", s)
             return rotation_from_quaternion(values)
     except ParameterError as err:
-        if err.message.startswith("--rotate:"):
+        if "rotation" in err.params:
             raise
-        raise ParameterError(f"--rotate: {err.message} in {s!r}") from None
-    raise ParameterError(f"--rotate: unknown form {head.strip()!r} in {s!r}; use {_FORMS}")
+        raise ParameterError("{rotation}: {problem} in {text!r}", problem=err.message,
+                             text=s) from None
+    raise ParameterError("{rotation}: unknown form {form!r} in {text!r}; use {forms}",
+                         form=head.strip(), text=s, forms=_FORMS)
 
 
 def _parse_numbers(body: str, n: int, what: str, whole: str) -> list[float]:
@@ -204,16 +207,18 @@ def _parse_numbers(body: str, n: int, what: str, whole: str) -> list[float]:
     if len(parts) != n or any(p == "" for p in parts):
         count = len([p for p in parts if p])
         raise ParameterError(
-            f"--rotate: expected {n} comma-separated {what}, got {count} in {whole!r}; use {_FORMS}"
-        )
+            "{rotation}: expected {n} comma-separated {what}, got {count} in {whole!r}; "
+            "use {forms}", n=n, what=what, count=count, whole=whole, forms=_FORMS)
     out = []
     for p in parts:
         try:
             v = float(p)
         except ValueError:
-            raise ParameterError(f"--rotate: {p!r} is not a number in {whole!r}") from None
+            raise ParameterError("{rotation}: {p!r} is not a number in {whole!r}", p=p,
+                                 whole=whole) from None
         if not math.isfinite(v):
-            raise ParameterError(f"--rotate: {p!r} is not a finite number in {whole!r}")
+            raise ParameterError("{rotation}: {p!r} is not a finite number in {whole!r}", p=p,
+                                 whole=whole)
         out.append(v)
     return out
 

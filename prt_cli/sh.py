@@ -56,14 +56,18 @@ def orders(n_bands: int) -> np.ndarray:
     return np.concatenate([np.arange(-l, l + 1) for l in range(n_bands)]).astype(int)
 
 
-def check_bands(n_bands: int, max_bands: int = MAX_BANDS, what: str = "--bands") -> int:
-    """Validate a user-supplied band count (1 … max_bands) and return it as int."""
+def check_bands(n_bands: int, max_bands: int = MAX_BANDS, what: str = "n_bands") -> int:
+    """Validate a user-supplied band count (1 … max_bands) and return it as int.
+
+    ``what`` is the name of the caller's parameter, which the ParameterError names."""
     try:
         nb = int(n_bands)
     except (TypeError, ValueError):
-        raise ParameterError(f"{what} must be a whole number, got {n_bands!r}") from None
+        raise ParameterError("{%s} must be a whole number, got {got!r}" % what,
+                             got=n_bands) from None
     if nb != n_bands or nb < 1 or nb > max_bands:
-        raise ParameterError(f"{what} must be between 1 and {max_bands}, got {n_bands}")
+        raise ParameterError("{%s} must be between 1 and {hi}, got {got}" % what,
+                             hi=max_bands, got=n_bands)
     return nb
 
 
@@ -221,11 +225,12 @@ def window_factors(n_bands: int, kind: str = "none", strength: float = 1.0) -> n
     where sinc(x) = sin(πx)/(πx). ``none`` returns ones. ``strength`` must be > 0.
     """
     if kind not in WINDOWS:
-        raise ParameterError(f"--window must be one of {', '.join(WINDOWS)}, got {kind!r}")
+        raise ParameterError("{window} must be one of {names}, got {got!r}",
+                             names=", ".join(WINDOWS), got=kind)
     if kind == "none":
         return np.ones(n_bands)
     if not (strength > 0 and math.isfinite(strength)):
-        raise ParameterError(f"--window-strength must be > 0, got {strength}")
+        raise ParameterError("{window_strength} must be > 0, got {got}", got=strength)
     width = n_bands / strength
     x = np.arange(n_bands) / width
     if kind == "hann":

@@ -561,13 +561,13 @@ def test_rgba_map_radiance_is_the_colour_as_stored(tmp_path):
 
 
 @pytest.mark.parametrize("exposure,scale,text", [
-    (64.01, 1.0, "--exposure must be between -64 and 64 stops"),
-    (-65, 1.0, "--exposure must be between -64 and 64 stops"),
-    (2000, 1.0, "--exposure must be between"),           # QA 2: was an OverflowError
-    (0.0, 0.0, "--scale must be > 0"),
-    (0.0, -2.0, "--scale must be > 0"),
-    (math.nan, 1.0, "--exposure must be a finite number"),
-    (0.0, math.inf, "--scale must be a finite number"),
+    (64.01, 1.0, "^exposure must be between -64 and 64 stops"),
+    (-65, 1.0, "^exposure must be between -64 and 64 stops"),
+    (2000, 1.0, "^exposure must be between"),           # QA 2: was an OverflowError
+    (0.0, 0.0, "^scale must be > 0"),
+    (0.0, -2.0, "^scale must be > 0"),
+    (math.nan, 1.0, "^exposure must be a finite number"),
+    (0.0, math.inf, "^scale must be a finite number"),
     (64, 1e300, "overflows"),
     (-64, 1e-310, "underflows to 0"),                     # QA 4: used to say "overflows"
 ])

@@ -11,6 +11,7 @@ import math
 import numpy as np
 import pytest
 
+from prt_cli.commands.options import PARAM_FLAGS
 from prt_cli.errors import ParameterError
 from prt_cli.rotation import (
     parse_rotation,
@@ -175,13 +176,14 @@ def test_parse_rotation_rejects_malformed_text_with_one_line(text, message):
     with pytest.raises(ParameterError, match=message) as info:
         parse_rotation(text)
     text_of_error = str(info.value)
-    assert text_of_error.startswith("--rotate: ")
+    assert text_of_error.startswith("rotation: ")        # the API names its parameter
+    assert info.value.render(PARAM_FLAGS).startswith("--rotate: ")   # the CLI, the flag
     assert "\n" not in text_of_error
-    assert text_of_error.count("--rotate:") == 1
+    assert text_of_error.count("rotation:") == 1
 
 
 def test_parse_rotation_rejects_non_text():
-    with pytest.raises(ParameterError, match="--rotate: expected text"):
+    with pytest.raises(ParameterError, match="^rotation: expected text"):
         parse_rotation(90)
 
 

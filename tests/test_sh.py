@@ -113,7 +113,7 @@ def test_index_helpers():
 
 @pytest.mark.parametrize("bad", [0, -1, 17, 2.5, "x"])
 def test_check_bands_rejects_out_of_range(bad):
-    with pytest.raises(ParameterError, match="--bands"):
+    with pytest.raises(ParameterError, match="^n_bands "):
         sh.check_bands(bad)
 
 

@@ -121,9 +121,10 @@ def command(ctx, env, output, bands, layout, gamma, rotate, exposure, scale, win
         if preview_width < 8 or preview_width % 2:
             raise ParameterError(f"--preview-width must be an even number >= 8, got {preview_width}")
     except ParameterError as exc:
-        if exc.path is not None:
-            raise
-        raise ParameterError(exc.message, env) from None
+        if exc.path is None:          # keep the template: the flags are named when it is shown
+            exc.path = str(env)
+            exc.args = (str(exc),)
+        raise
     check_writable(output)
     for path, opt in ((preview, "--preview"), (irradiance_preview, "--irradiance-preview"),
                       (compare, "--compare")):

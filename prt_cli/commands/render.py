@@ -8,14 +8,11 @@ from pathlib import Path
 
 import click
 
-from ..errors import InputError, OutputError, ParameterError
+from ..errors import OutputError, ParameterError
 from ..imageio import TONEMAPS
 from ..values import parse_triple
 from .options import (output_opt, progress_enabled, progress_opt, quiet_opt, rotate_opt, say,
                       seed_opt, threads_opt, warn)
-
-#: envmap's messages name `prt project`'s options; render spells them with an env- prefix.
-_ENV_OPTION_NAMES = (("--layout", "--env-layout"), ("--gamma", "--env-gamma"))
 
 
 def _vec3(text: str | None, name: str):
@@ -30,16 +27,11 @@ def _vec3(text: str | None, name: str):
 def _load_env(path, layout: str, gamma: float | None):
     """The --env map for display, NaN/Inf and negative pixels clamped to 0 (they only show in
     the background; the lighting comes from the .npz). Returns (EnvMap, clamped pixel count).
-    Errors name render's --env-layout/--env-gamma, not project's --layout/--gamma."""
+    Errors name the loader's ``layout``/``gamma`` parameters, which ``prt render`` shows as
+    --env-layout/--env-gamma (options.COMMAND_PARAM_FLAGS)."""
     from ..envmap import load_envmap
 
-    try:
-        env = load_envmap(path, layout=layout, gamma=gamma, sanitize=True)
-    except (InputError, ParameterError) as exc:
-        msg = exc.message
-        for project_name, render_name in _ENV_OPTION_NAMES:
-            msg = msg.replace(project_name, render_name)
-        raise type(exc)(msg, exc.path) from None
+    env = load_envmap(path, layout=layout, gamma=gamma, sanitize=True)
     fixed = getattr(env, "sanitized", {}) or {}
     return env, int(fixed.get("nan_inf", 0)) + int(fixed.get("negative", 0))
 

@@ -53,7 +53,8 @@ def canonical_layout(name: str | None) -> str | None:
         return None
     key = str(name).lower()
     if key not in _ALIASES:
-        raise ParameterError(f"--layout must be one of auto, {', '.join(LAYOUTS)}, got {name!r}")
+        raise ParameterError("{layout} must be one of auto, {names}, got {got!r}",
+                             names=", ".join(LAYOUTS), got=name)
     return _ALIASES[key]
 
 

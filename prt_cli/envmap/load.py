@@ -126,7 +126,7 @@ class EnvMap:
         backgrounds, contact sheets). Cube faces are filtered within a face (edges clamp).
         """
         if filter not in ("bilinear", "nearest"):
-            raise ParameterError(f"filter must be bilinear or nearest, got {filter!r}")
+            raise ParameterError("{filter} must be bilinear or nearest, got {got!r}", got=filter)
         sampler = texture.nearest if filter == "nearest" else texture.bilinear
         d = np.asarray(dirs, dtype=np.float64).reshape(-1, 3)
         nrm = np.linalg.norm(d, axis=1, keepdims=True)
@@ -141,7 +141,8 @@ def _find_faces(folder: Path) -> dict[str, Path]:
             if p.is_file() and p.suffix.lower() in INPUT_EXTENSIONS:
                 entries.setdefault(p.stem.lower(), []).append(p)
     except OSError as exc:  # an unreadable folder: one line, not a traceback
-        raise InputError(f"cannot read the face folder ({exc.strerror or exc})", folder) from None
+        raise InputError("cannot read the face folder ({reason})", folder,
+                         reason=exc.strerror or exc) from None
     found = {}
     missing = []
     for long, short in zip(FACE_NAMES, FACE_SHORT_NAMES):
@@ -150,12 +151,14 @@ def _find_faces(folder: Path) -> dict[str, Path]:
             missing.append(long)
         elif len(cands) > 1:
             names = " and ".join(sorted(c.name for c in cands))
-            raise InputError(f"face folder has more than one {long} image ({names})", folder)
+            raise InputError("face folder has more than one {face} image ({names})", folder,
+                             face=long, names=names)
         else:
             found[long] = cands[0]
     if missing:
-        raise InputError(f"face folder is missing {', '.join(missing)} (expected six images named "
-                         "posx negx posy negy posz negz or px nx py ny pz nz)", folder)
+        raise InputError("face folder is missing {missing} (expected six images named posx negx "
+                         "posy negy posz negz or px nx py ny pz nz)", folder,
+                         missing=", ".join(missing))
     return found
 
 
@@ -201,12 +204,12 @@ def load_envmap(path, *, layout: str | None = None, gamma: float | None = None,
         raise InputError("no such file or folder", path)
     if p.is_dir():
         if lay not in (None, "faces"):
-            raise InputError(f"is a folder; --layout {lay} expects an image file "
-                             "(folders are read as cube faces)", path)
+            raise InputError("is a folder; {layout} {got} expects an image file "
+                             "(folders are read as cube faces)", path, got=lay)
         env = _load_faces(p, gamma)
     else:
         if lay == "faces":
-            raise InputError("--layout faces expects a folder of six face images, got a file",
+            raise InputError("{layout} faces expects a folder of six face images, got a file",
                              path)
         pixels, info = read_image_info(p, gamma=gamma, unpremultiply=False)
         h, w = pixels.shape[:2]
@@ -214,8 +217,8 @@ def load_envmap(path, *, layout: str | None = None, gamma: float | None = None,
             lay = detect_layout(w, h)
             if lay is None:
                 raise InputError(
-                    f"cannot tell the layout of a {w}x{h} image (lat-long is 2:1, angular 1:1, "
-                    "vertical cross 3:4, horizontal cross 4:3); pass --layout", path)
+                    "cannot tell the layout of a {w}x{h} image (lat-long is 2:1, angular 1:1, "
+                    "vertical cross 3:4, horizontal cross 4:3); pass {layout}", path, w=w, h=h)
         layout_type(lay).check_size(w, h, path)
         env = EnvMap(layout=lay, path=str(p), image=_rgb(pixels), encoding=info["encoding"],
                      files=(str(p),))
@@ -233,12 +236,12 @@ def _load_faces(folder: Path, gamma) -> EnvMap:
         pixels, info = read_image_info(fp, gamma=gamma, unpremultiply=False)
         h, w = pixels.shape[:2]
         if h != w:
-            raise InputError(f"cube face must be square, got {w}x{h}", fp)
+            raise InputError("cube face must be square, got {w}x{h}", fp, w=w, h=h)
         if first is None:
             first = (fp, w)
         elif w != first[1]:
-            raise InputError(f"face is {w}x{h} but {first[0].name} is {first[1]}x{first[1]}; "
-                             "all six faces must have the same size", fp)
+            raise InputError("face is {w}x{h} but {first} is {n}x{n}; all six faces must have "
+                             "the same size", fp, w=w, h=h, first=first[0].name, n=first[1])
         c, s, t = FACE_TABLE[name]
         faces.append(Face(name, _rgb(pixels), c, s, t, str(fp)))
         encodings.add(info["encoding"])
@@ -279,8 +282,9 @@ def _validate(env: EnvMap, sanitize: bool) -> dict:
                 parts.append(f"{n_bad} NaN/Inf")
             if n_neg:
                 parts.append(f"{n_neg} negative")
-            raise InputError(f"{' and '.join(parts)} pixel(s) (radiance must be finite and "
-                             ">= 0); use --sanitize to clamp them to 0", region.source)
+            raise InputError("{counts} pixel(s) (radiance must be finite and >= 0); use "
+                             "{sanitize} to clamp them to 0", region.source,
+                             counts=" and ".join(parts))
         counts["nan_inf"] += n_bad
         counts["negative"] += n_neg
         fixed = np.where(np.isfinite(data), np.maximum(data, 0.0), 0.0).astype(np.float32)

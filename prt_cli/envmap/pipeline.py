@@ -45,19 +45,19 @@ def exposure_scale(exposure: float = 0.0, scale: float = 1.0) -> float:
     light). Raises :class:`~prt_cli.errors.ParameterError` otherwise, or when the product
     leaves the float64 range (overflow to inf, underflow to 0).
     """
-    for name, v in (("--exposure", exposure), ("--scale", scale)):
+    for name, v in (("exposure", exposure), ("scale", scale)):
         if not math.isfinite(v):
-            raise ParameterError(f"{name} must be a finite number, got {v}")
+            raise ParameterError("{%s} must be a finite number, got {got}" % name, got=v)
     if abs(exposure) > MAX_EXPOSURE:
-        raise ParameterError(f"--exposure must be between {-MAX_EXPOSURE:g} and "
-                             f"{MAX_EXPOSURE:g} stops, got {exposure:g}")
+        raise ParameterError("{exposure} must be between {lo:g} and {hi:g} stops, got {got:g}",
+                             lo=-MAX_EXPOSURE, hi=MAX_EXPOSURE, got=exposure)
     if scale <= 0:
-        raise ParameterError(f"--scale must be > 0, got {scale:g}")
+        raise ParameterError("{scale} must be > 0, got {got:g}", got=scale)
     factor = scale * 2.0 ** exposure   # |exposure| ≤ 64: the power itself cannot overflow
     if factor == math.inf:
-        raise ParameterError(f"--scale {scale:g} x 2^{exposure:g} overflows")
+        raise ParameterError("{scale} {s:g} x 2^{e:g} overflows", s=scale, e=exposure)
     if factor == 0.0:
-        raise ParameterError(f"--scale {scale:g} x 2^{exposure:g} underflows to 0")
+        raise ParameterError("{scale} {s:g} x 2^{e:g} underflows to 0", s=scale, e=exposure)
     return factor
 
 
@@ -73,10 +73,10 @@ def check_float32_lighting(raw: np.ndarray, coeffs: np.ndarray, path) -> None:
         big = np.abs(c)
         if not np.all(np.isfinite(c)) or big.max() > FLOAT32_MAX:
             raise InputError("the projected lighting overflows float32 (pixel values x scale "
-                             "too large; lower --scale or --exposure)", path)
+                             "too large; lower {scale} or {exposure})", path)
     if np.abs(coeffs).max() > 0 and np.abs(coeffs.astype(np.float32)).max() == 0:
         raise InputError("the projected lighting underflows float32 (pixel values x scale "
-                         "too small; raise --scale or --exposure)", path)
+                         "too small; raise {scale} or {exposure})", path)
 
 
 def project_file(path, n_bands: int = 3, *, layout: str | None = None, gamma: float | None = None,
