@@ -152,8 +152,8 @@ def bench_latlong(args) -> None:
               f"(ratio {cli_own / cold_read:.2f})")
     else:
         print(f"  CLI process failed: {proc.stderr.strip()}")
-    print(f"  (2 cores; OpenImageIO and BLAS both use them. Other load on the machine "
-          f"inflates both sides of each ratio.)")
+    print("  (2 cores; OpenImageIO and BLAS both use them. Other load on the machine "
+          "inflates both sides of each ratio.)")
     if not args.keep:
         shutil.rmtree(work, ignore_errors=True)
 

@@ -5,10 +5,10 @@ With a = 2(i+½)/W − 1 to the right, b = 1 − 2(j+½)/H upwards, r = √(a² 
 a pixel looks along ω = (−(a/r) sin θ, (b/r) sin θ, cos θ): the centre along +z, the rim
 along −z. The image is square.
 
-Patches are pixel squares clipped to the disc r ≤ 1 (exact sub-quadrature along
-the circle). Pixels whose centre lies outside the disc are unused (CONVENTIONS §3); the small
-in-disc slivers of their squares are folded into the nearest used pixel inward, so the used
-pixels tile the whole sphere and the solid angles still sum to 4π.
+Patches are pixel squares clipped to the disc r ≤ 1 (exact sub-quadrature along the circle).
+Pixels whose centre lies outside the disc are unused (conventions §3); the small in-disc
+slivers of their squares are folded into the nearest used pixel inward (conventions §9), so
+the used pixels tile the whole sphere and the solid angles still sum to 4π.
 
 References
 [2] P. Debevec, "Light probe image gallery" (angular map format), and HDRShop's cross layout.
@@ -30,7 +30,7 @@ _BOUNDARY_NODES = 8
 
 def angular_dir(a, b) -> np.ndarray:
     """Angular-map disc coordinates (a right, b up; r = √(a²+b²) ≤ 1) → unit directions
-    (..., 3): θ = πr, ω = (−(a/r) sin θ, (b/r) sin θ, cos θ) (CONVENTIONS §3)."""
+    (..., 3): θ = πr, ω = (−(a/r) sin θ, (b/r) sin θ, cos θ) (conventions §3)."""
     a, b = np.broadcast_arrays(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
     return _angular_dir(a, b)
 

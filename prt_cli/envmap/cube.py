@@ -29,7 +29,7 @@ _X = np.array([1.0, 0.0, 0.0])
 _Y = np.array([0.0, 1.0, 0.0])
 _Z = np.array([0.0, 0.0, 1.0])
 
-#: Cube-face folder (CONVENTIONS §3): face → (centre C, column direction S, row direction T).
+#: Cube-face folder (conventions §3): face → (centre C, column direction S, row direction T).
 FACE_TABLE = {
     "posx": (-_X, -_Z, -_Y),
     "negx": (_X, _Z, -_Y),

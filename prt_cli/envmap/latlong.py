@@ -44,7 +44,7 @@ _LATLONG_ROW_NODES = 8
 
 def latlong_dir(u, v) -> np.ndarray:
     """Lat-long texture coordinates (u, v) ∈ [0, 1]² → unit directions (..., 3) float64:
-    θ = πv, φ = 2πu, ω = (sin φ sin θ, cos θ, −cos φ sin θ) (CONVENTIONS §3)."""
+    θ = πv, φ = 2πu, ω = (sin φ sin θ, cos θ, −cos φ sin θ) (conventions §3)."""
     u, v = np.broadcast_arrays(np.asarray(u, dtype=np.float64), np.asarray(v, dtype=np.float64))
     phi = 2.0 * np.pi * u
     theta = np.pi * v
@@ -53,7 +53,7 @@ def latlong_dir(u, v) -> np.ndarray:
 
 
 def latlong_directions(width: int, height: int) -> np.ndarray:
-    """Pixel-centre directions of a lat-long map, (H, W, 3) float64 (CONVENTIONS §3)."""
+    """Pixel-centre directions of a lat-long map, (H, W, 3) float64 (conventions §3)."""
     u = (np.arange(width) + 0.5) / width
     v = (np.arange(height) + 0.5) / height
     return latlong_dir(u[None, :], v[:, None])

@@ -246,7 +246,8 @@ def _load_faces(folder: Path, gamma) -> EnvMap:
         faces.append(Face(name, _rgb(pixels), c, s, t, str(fp)))
         encodings.add(info["encoding"])
     return EnvMap(layout="faces", path=str(folder), faces=faces,
-                  encoding=",".join(sorted(encodings)), files=tuple(str(found[n]) for n in FACE_NAMES))
+                  encoding=",".join(sorted(encodings)),
+                  files=tuple(str(found[n]) for n in FACE_NAMES))
 
 
 #: Largest bit pattern of a finite float32 ≥ +0 (0x7F7FFFFF = FLT_MAX); +Inf, NaN and every

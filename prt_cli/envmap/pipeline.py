@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import sh
+from ..conventions import FLOAT32_MAX, MAX_EXPOSURE
 from ..errors import InputError, ParameterError
 from .load import EnvMap, load_envmap
 from .projection import project_envmap
@@ -30,19 +31,13 @@ class Projection:
     timings: dict
 
 
-#: Largest |--exposure| in stops. 2^64 ≈ 1.8e19 already spans far more than any real
-#: radiance range (float32 itself spans 2^±128); beyond it the stops are a typo.
-MAX_EXPOSURE = 64.0
-#: Largest finite float32: the lighting file stores float32 coefficients.
-FLOAT32_MAX = float(np.finfo(np.float32).max)
-
-
 def exposure_scale(exposure: float = 0.0, scale: float = 1.0) -> float:
     """The radiance multiplier scale · 2^exposure (exposure in photographic stops).
 
-    ``exposure`` : finite, |exposure| ≤ :data:`MAX_EXPOSURE`. ``scale`` : finite and > 0 (0
-    would make black lighting and a negative scale negative radiance, neither of which is a
-    light). Raises :class:`~prt_cli.errors.ParameterError` otherwise, or when the product
+    ``exposure`` : finite, |exposure| ≤ :data:`~prt_cli.conventions.MAX_EXPOSURE` (conventions
+    §10: 2⁶⁴ already spans any real radiance range; beyond it the stops are a typo).
+    ``scale`` : finite and > 0 (0 would make black lighting and a negative scale negative
+    radiance, neither of which is a light). Raises :class:`~prt_cli.errors.ParameterError` otherwise, or when the product
     leaves the float64 range (overflow to inf, underflow to 0).
     """
     for name, v in (("exposure", exposure), ("scale", scale)):
@@ -66,8 +61,8 @@ def check_float32_lighting(raw: np.ndarray, coeffs: np.ndarray, path) -> None:
 
     ``raw`` : (n², 3) float64 scaled coefficients; ``coeffs`` : the same after the window.
     Raises :class:`~prt_cli.errors.InputError` naming ``path`` if any is NaN/Inf or beyond
-    ±:data:`FLOAT32_MAX` (overflow), or if a non-black map's coefficients all round to 0 in
-    float32 (underflow).
+    ±:data:`~prt_cli.conventions.FLOAT32_MAX` (overflow), or if a non-black map's
+    coefficients all round to 0 in float32 (underflow).
     """
     for c in (raw, coeffs):
         big = np.abs(c)
@@ -87,8 +82,8 @@ def project_file(path, n_bands: int = 3, *, layout: str | None = None, gamma: fl
 
     Parameters are validated before the file is read (bands 1 … 16, window name and strength,
     :func:`exposure_scale`). Lighting outside the float32 range is refused
-    (:func:`check_float32_lighting`). The coefficients are l_i = scale · 2^exposure · w_l · ∫ L(R⁻¹ω) Y_i(ω) dω with
-    w_l the per-band window. ``meta`` carries everything the lighting file records.
+    (:func:`check_float32_lighting`). The coefficients are
+    l_i = scale · 2^exposure · w_l · ∫ L(R⁻¹ω) Y_i(ω) dω with w_l the per-band window. ``meta`` carries everything the lighting file records.
     """
     import time
 

@@ -1,7 +1,7 @@
 """Projection of an environment map onto SH: l_i = ∫ L(ω) Y_i(ω) dω, exact per pixel patch.
 
-Projection (CONVENTIONS §5): l_i = ∫ L(ω) Y_i(ω) dω. Pixel values are radiance samples at the
-pixel centres. prt first turns them into pixel averages — a deconvolution that is exact along
+Projection (conventions §5): l_i = ∫ L(ω) Y_i(ω) dω. Pixel values are radiance samples at the
+pixel centres (conventions §9). prt first turns them into pixel averages — a deconvolution that is exact along
 φ for the lat-long (per Fourier mode) and accurate to O(h⁴) elsewhere (the 5-point stencil
 L − Δ_h L / 24 with zero-flux edges, h = pixel size; it leaves constants unchanged) — and then
 integrates the resulting pixel-constant function exactly over each pixel's patch of the sphere:
@@ -38,8 +38,8 @@ BLAS_THREADS = 1
 def project_envmap(env: EnvMap, n_bands: int, *, rotation: np.ndarray | None = None) -> np.ndarray:
     """SH lighting coefficients of ``env``: l_i = ∫ L(ω) Y_i(ω) dω, (n², 3) float64.
 
-    ``n_bands`` : 1 … :data:`prt_cli.sh.MAX_BANDS`. ``rotation`` : optional (3, 3) orthogonal
-    matrix applied to the lighting (L'(ω) = L(R⁻¹ω), CONVENTIONS §4), folded into the exact
+    ``n_bands`` : 1 … :data:`prt_cli.conventions.MAX_BANDS`. ``rotation`` : optional (3, 3) orthogonal
+    matrix applied to the lighting (L'(ω) = L(R⁻¹ω), conventions §4), folded into the exact
     frame change so it costs nothing extra. Exact projection of the pixel-constant image (see
     the module docstring); no Python loop over pixels. Reads the map's current pixels: a map
     changed in place (:meth:`~.load.EnvMap.regions`) is projected as it now is.
