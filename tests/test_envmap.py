@@ -666,3 +666,49 @@ def test_unreadable_face_folder_is_an_input_error(tmp_path, monkeypatch):
         load_envmap(folder)
     assert exc.value.path == str(folder)
     assert E.input_files(folder) == [folder]     # the reading reports it, as above
+
+
+# --------------------------------------------------------------------------- regions (issue 9 seam)
+
+@pytest.mark.parametrize("layout", E.LAYOUTS)
+def test_regions_are_writable_views_whose_solid_angles_tile_the_sphere(layout):
+    env = synth_env(layout, lambda d: np.ones(d.shape[:-1] + (3,)), 16)
+    regions = env.regions()
+    assert len(regions) == (1 if layout in ("latlong", "angular") else 6)
+    total = 0.0
+    for r in regions:
+        om = r.solid_angles()
+        assert om.shape == r.shape and r.directions().shape == r.shape + (3,)
+        total += om[r.used].sum() if r.used is not None else om.sum()
+        r.pixels[...] = 2.0                     # a view: the map itself changes
+    assert abs(total - 4 * math.pi) < SOLID_ANGLE_TOL
+    np.testing.assert_allclose(project_envmap(env, 2)[0], 2 * math.sqrt(4 * math.pi),
+                               rtol=FURNACE_TOL)
+    np.testing.assert_allclose(env.lookup(sh.fibonacci_sphere(50)), 2.0)
+
+
+@pytest.mark.parametrize("layout", E.LAYOUTS)
+def test_a_map_changed_in_place_projects_like_a_map_read_with_those_pixels(layout):
+    env = synth_env(layout, _sh_fn(_random_coeffs(3, seed=6)), 32)
+    project_envmap(env, 4)
+    env.lookup(sh.fibonacci_sphere(10))       # nothing derived from the pixels may be cached
+    other = synth_env(layout, _sh_fn(_random_coeffs(3, seed=7)), 32)
+    for mine, theirs in zip(env.regions(), other.regions()):
+        mine.pixels[...] = theirs.pixels
+    np.testing.assert_array_equal(project_envmap(env, 4), project_envmap(other, 4))
+    dirs = sh.fibonacci_sphere(200)
+    np.testing.assert_array_equal(env.lookup(dirs), other.lookup(dirs))
+
+
+@pytest.mark.parametrize("layout", E.LAYOUTS)
+def test_a_copy_has_its_own_pixels(layout):
+    env = synth_env(layout, lambda d: np.ones(d.shape[:-1] + (3,)), 8)
+    twin = env.copy()
+    assert twin.layout == env.layout and twin.describe() == env.describe()
+    for r in twin.regions():
+        r.pixels[...] = 5.0
+    assert all(np.all(r.pixels == 1.0) for r in env.regions())
+    if twin.image is not None and twin.faces:   # a cross: faces are views of the copied image
+        assert all(np.shares_memory(f.pixels, twin.image) for f in twin.faces)
+    np.testing.assert_allclose(project_envmap(twin, 1)[0], 5 * math.sqrt(4 * math.pi),
+                               rtol=FURNACE_TOL)
