@@ -24,7 +24,8 @@ from ..errors import InputError, ParameterError
 from ..imageio import INPUT_EXTENSIONS, read_image_info
 from .base import Layout, Region
 from .cube import FACE_NAMES, FACE_SHORT_NAMES, FACE_TABLE, Face
-from .layouts import canonical_layout, detect_layout, layout_type
+from . import layouts
+from .layouts import canonical_layout, detect_layout
 
 
 @dataclass
@@ -53,7 +54,7 @@ class EnvMap:
     @property
     def layout_type(self) -> Layout:
         """The object that knows this map's layout (:mod:`.base`)."""
-        return layout_type(self.layout)
+        return layouts.layout_type(self.layout)
 
     @property
     def width(self) -> int:
@@ -190,7 +191,7 @@ def load_envmap(path, *, layout: str | None = None, gamma: float | None = None,
                 sanitize: bool = False) -> EnvMap:
     """Read an environment map (image file or cube-face folder) and validate it.
 
-    ``layout`` : one of :data:`LAYOUTS` (aliases accepted) or None/"auto" to detect it from the
+    ``layout`` : one of :data:`~.layouts.LAYOUTS` (aliases accepted) or None/"auto" to detect it from the
     aspect ratio (2:1 lat-long, 1:1 angular, 3:4 vertical cross, 4:3 horizontal cross) or from
     a folder. ``gamma`` : decode 8-bit images with a power law instead of sRGB.
     ``sanitize`` : clamp NaN/Inf and negative pixels to 0 (counted in ``EnvMap.sanitized``)
@@ -219,7 +220,7 @@ def load_envmap(path, *, layout: str | None = None, gamma: float | None = None,
                 raise InputError(
                     "cannot tell the layout of a {w}x{h} image (lat-long is 2:1, angular 1:1, "
                     "vertical cross 3:4, horizontal cross 4:3); pass {layout}", path, w=w, h=h)
-        layout_type(lay).check_size(w, h, path)
+        layouts.layout_type(lay).check_size(w, h, path)
         env = EnvMap(layout=lay, path=str(p), image=_rgb(pixels), encoding=info["encoding"],
                      files=(str(p),))
     env.sanitized = _validate(env, sanitize)
