@@ -12,6 +12,8 @@ from prt_cli import envmap as E
 from prt_cli import formats, sh
 from prt_cli.envmap import (FACE_NAMES, FACE_TABLE, HCROSS_SLOTS, VCROSS_SLOTS, EnvMap, Face,
                             load_envmap, project_envmap)
+from prt_cli.envmap.cube import _cross_faces
+from prt_cli.envmap.load import _validate
 from prt_cli.errors import InputError
 from prt_cli.imageio import read_image, write_image
 from prt_cli.rotation import rotate_coeffs, rotation_from_axis_angle, rotation_from_euler
@@ -110,7 +112,7 @@ def synth_env(layout: str, fn, n: int) -> EnvMap:
     img = synth_image(layout, fn, n)
     env = EnvMap(layout, "mem", image=img)
     if layout in ("vcross", "hcross"):
-        env.faces = E._cross_faces(img, layout, "mem")
+        env.faces = _cross_faces(img, layout, "mem")
     return env
 
 
@@ -338,7 +340,7 @@ def test_invalid_pixels_outside_the_angular_disc_are_ignored():
     img = np.ones((32, 32, 3), np.float32)
     img[0, 0] = np.nan  # corner: r > 1, unused
     env = EnvMap("angular", "mem", image=img)
-    assert E._validate(env, sanitize=False) == {"nan_inf": 0, "negative": 0}
+    assert _validate(env, sanitize=False) == {"nan_inf": 0, "negative": 0}
 
 
 def _face_folder(tmp_path, names, sizes=None, ext=".exr"):
@@ -531,7 +533,7 @@ def test_negative_zero_pixels_are_valid_radiance():
     img = np.ones((8, 16, 3), np.float32)
     img[2, 3] = -0.0
     env = EnvMap("latlong", "mem", image=img)
-    assert E._validate(env, sanitize=False) == {"nan_inf": 0, "negative": 0}
+    assert _validate(env, sanitize=False) == {"nan_inf": 0, "negative": 0}
 
 
 def test_grid_sphere_minimum_matches_the_fibonacci_search():
@@ -559,13 +561,13 @@ def test_rgba_map_radiance_is_the_colour_as_stored(tmp_path):
 
 
 @pytest.mark.parametrize("exposure,scale,text", [
-    (64.01, 1.0, "--exposure must be between -64 and 64 stops"),
-    (-65, 1.0, "--exposure must be between -64 and 64 stops"),
-    (2000, 1.0, "--exposure must be between"),           # QA 2: was an OverflowError
-    (0.0, 0.0, "--scale must be > 0"),
-    (0.0, -2.0, "--scale must be > 0"),
-    (math.nan, 1.0, "--exposure must be a finite number"),
-    (0.0, math.inf, "--scale must be a finite number"),
+    (64.01, 1.0, "^exposure must be between -64 and 64 stops"),
+    (-65, 1.0, "^exposure must be between -64 and 64 stops"),
+    (2000, 1.0, "^exposure must be between"),           # QA 2: was an OverflowError
+    (0.0, 0.0, "^scale must be > 0"),
+    (0.0, -2.0, "^scale must be > 0"),
+    (math.nan, 1.0, "^exposure must be a finite number"),
+    (0.0, math.inf, "^scale must be a finite number"),
     (64, 1e300, "overflows"),
     (-64, 1e-310, "underflows to 0"),                     # QA 4: used to say "overflows"
 ])
@@ -664,3 +666,49 @@ def test_unreadable_face_folder_is_an_input_error(tmp_path, monkeypatch):
         load_envmap(folder)
     assert exc.value.path == str(folder)
     assert E.input_files(folder) == [folder]     # the reading reports it, as above
+
+
+# --------------------------------------------------------------------------- regions (issue 9 seam)
+
+@pytest.mark.parametrize("layout", E.LAYOUTS)
+def test_regions_are_writable_views_whose_solid_angles_tile_the_sphere(layout):
+    env = synth_env(layout, lambda d: np.ones(d.shape[:-1] + (3,)), 16)
+    regions = env.regions()
+    assert len(regions) == (1 if layout in ("latlong", "angular") else 6)
+    total = 0.0
+    for r in regions:
+        om = r.solid_angles()
+        assert om.shape == r.shape and r.directions().shape == r.shape + (3,)
+        total += om[r.used].sum() if r.used is not None else om.sum()
+        r.pixels[...] = 2.0                     # a view: the map itself changes
+    assert abs(total - 4 * math.pi) < SOLID_ANGLE_TOL
+    np.testing.assert_allclose(project_envmap(env, 2)[0], 2 * math.sqrt(4 * math.pi),
+                               rtol=FURNACE_TOL)
+    np.testing.assert_allclose(env.lookup(sh.fibonacci_sphere(50)), 2.0)
+
+
+@pytest.mark.parametrize("layout", E.LAYOUTS)
+def test_a_map_changed_in_place_projects_like_a_map_read_with_those_pixels(layout):
+    env = synth_env(layout, _sh_fn(_random_coeffs(3, seed=6)), 32)
+    project_envmap(env, 4)
+    env.lookup(sh.fibonacci_sphere(10))       # nothing derived from the pixels may be cached
+    other = synth_env(layout, _sh_fn(_random_coeffs(3, seed=7)), 32)
+    for mine, theirs in zip(env.regions(), other.regions()):
+        mine.pixels[...] = theirs.pixels
+    np.testing.assert_array_equal(project_envmap(env, 4), project_envmap(other, 4))
+    dirs = sh.fibonacci_sphere(200)
+    np.testing.assert_array_equal(env.lookup(dirs), other.lookup(dirs))
+
+
+@pytest.mark.parametrize("layout", E.LAYOUTS)
+def test_a_copy_has_its_own_pixels(layout):
+    env = synth_env(layout, lambda d: np.ones(d.shape[:-1] + (3,)), 8)
+    twin = env.copy()
+    assert twin.layout == env.layout and twin.describe() == env.describe()
+    for r in twin.regions():
+        r.pixels[...] = 5.0
+    assert all(np.all(r.pixels == 1.0) for r in env.regions())
+    if twin.image is not None and twin.faces:   # a cross: faces are views of the copied image
+        assert all(np.shares_memory(f.pixels, twin.image) for f in twin.faces)
+    np.testing.assert_allclose(project_envmap(twin, 1)[0], 5 * math.sqrt(4 * math.pi),
+                               rtol=FURNACE_TOL)
