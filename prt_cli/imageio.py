@@ -1,4 +1,4 @@
-"""Image reading and writing through OpenImageIO, with the radiometry of CONVENTIONS §3.
+"""Image reading and writing through OpenImageIO, with the radiometry of conventions §3.
 
 Reading (:func:`read_image`) always returns linear float32 pixels, shape (H, W, C), row 0 at the
 top of the picture (OpenImageIO flips bottom-up formats such as PFM for us):

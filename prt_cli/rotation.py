@@ -1,6 +1,6 @@
 """Rotations of the world frame and their exact action on real SH coefficients.
 
-Direction convention (CONVENTIONS §4): a rotation R applied to the lighting moves radiance
+Direction convention (conventions §4): a rotation R applied to the lighting moves radiance
 from direction ω to Rω, i.e. the rotated lighting is L'(ω) = L(R⁻¹ω). All matrices here are
 (3, 3) float64 acting on column vectors in the right-handed, +y-up world frame, so a positive
 angle turns counter-clockwise when seen from the tip of the axis: +90° about +y carries
@@ -8,7 +8,7 @@ angle turns counter-clockwise when seen from the tip of the axis: +90° about +y
 
 SH rotation. For every band l there is an orthogonal (2l+1)×(2l+1) matrix D_l(R) with
 Y_l(Rω) = D_l(R) Y_l(ω), where Y_l(ω) is the column of the 2l+1 basis functions of band l in
-prt's order (m = −l … l, Condon–Shortley phase, CONVENTIONS §2). D_l is a representation,
+prt's order (m = −l … l, Condon–Shortley phase, conventions §2). D_l is a representation,
 D_l(AB) = D_l(A) D_l(B) and D_l(Rᵀ) = D_l(R)ᵀ, and it is exactly the matrix that rotates the
 lighting: if L has coefficients c_l then L'(ω) = L(R⁻¹ω) has coefficients
 
@@ -167,7 +167,7 @@ def parse_rotation(text: str | None) -> np.ndarray:
 
     ``None``, ``""`` or blanks give the identity. Anything else raises a one-line
     ``ParameterError`` naming the ``rotation`` parameter (``rotation: …``; the command line
-    shows ``--rotate: …``). The matrix R moves radiance from ω to Rω (CONVENTIONS §4):
+    shows ``--rotate: …``). The matrix R moves radiance from ω to Rω (conventions §4):
     ``"y:90"`` carries light from +z to +x.
     """
     if text is None:
@@ -308,7 +308,7 @@ def sh_rotation_blocks(R, n_bands: int) -> list[np.ndarray]:
     ``n_bands`` : int ≥ 0. Returns a list of ``n_bands`` float64 arrays, block l of shape
     (2l+1, 2l+1) with rows and columns in prt's order m = −l … l.
 
-    The lighting rotated by R, L'(ω) = L(R⁻¹ω) (CONVENTIONS §4), has coefficients
+    The lighting rotated by R, L'(ω) = L(R⁻¹ω) (conventions §4), has coefficients
     ``c'_l = D_l @ c_l``; equivalently Y_l(Rω) = D_l Y_l(ω). Blocks are orthogonal, with
     det D_l = 1 for rotations and (−1)^l for reflections. Ivanic–Ruedenberg recurrence [1, 2];
     one vectorised step per band, exact to rounding for every band count.

@@ -1,6 +1,6 @@
 """Real spherical harmonics: evaluation, index helpers, zonal convolution and windows.
 
-Conventions (CONVENTIONS §2, restated in the README):
+Conventions (docs/conventions.md §2):
 
 - real, orthonormal over the sphere: ∫ Y_i Y_j dω = δ_ij;
 - evaluated on the world direction ω = (x, y, z), polar axis +z, φ = atan2(y, x);
@@ -25,10 +25,8 @@ import math
 
 import numpy as np
 
+from .conventions import MAX_BANDS  # re-exported: the largest band count prt accepts
 from .errors import ParameterError
-
-#: Largest band count the command line accepts (16 bands = 256 coefficients).
-MAX_BANDS = 16
 
 WINDOWS = ("none", "hann", "lanczos", "sinc")
 
