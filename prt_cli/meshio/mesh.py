@@ -1,0 +1,283 @@
+"""The mesh type and its repairs: per-vertex normals and albedo resolved from what a reader found.
+
+A reader (:mod:`.obj`, :mod:`.trimesh_formats`) produces a :class:`_Raw` (positions, faces, and
+whatever normals, colours, UVs and textures the file had); :func:`_finish` validates it and
+resolves the normals and albedo by the rules in the package docstring into a :class:`Mesh`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..formats import mesh_fingerprint
+from ..raycast import MAX_COORDINATE
+from ..texture import sample_uv as sample_texture
+
+#: A triangle is degenerate when its area is below this fraction of (bounding-box diagonal)².
+#: 1e-14 is ~ float64 rounding of products of coordinates of that size: only truly flat
+#: triangles (repeated or collinear vertices) are counted.
+DEGENERATE_AREA = 1e-14
+
+#: Two corner normals of one vertex are "different" when their unit vectors differ by more than
+#: this (≈ 0.06°); files written with 6 decimals differ by ~1e-6 when they mean the same normal.
+SPLIT_NORMAL_TOL = 1e-3
+
+DEFAULT_ALBEDO = (0.8, 0.8, 0.8)
+
+
+@dataclass
+class Mesh:
+    """A triangle mesh with per-vertex normals and albedo, rows = the file's vertices.
+
+    vertices : (V, 3) float64, world units.
+    faces : (F, 3) int64, counter-clockwise seen from the front (the normal side).
+    normals : (V, 3) float64, unit.
+    vertex_albedo : (V, 3) float64 in [0, 1], linear.
+    uv : (V, 2) float64 or None, texture coordinates (OBJ/glTF convention, v up), first corner's.
+    corner_uv : (F, 3, 2) float64 or None, each face corner's own UV (exact across UV seams).
+    texture : (H, W, 3) float32 linear or None, the (first) base-colour texture.
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    normals: np.ndarray
+    vertex_albedo: np.ndarray
+    uv: np.ndarray | None = None
+    texture: np.ndarray | None = None
+    path: str | None = None
+    corner_uv: np.ndarray | None = None
+    normals_source: str = "area-weighted"
+    albedo_source: str = "--albedo"
+    n_triangulated: int = 0
+    n_degenerate_faces: int = 0
+    n_zero_normals: int = 0
+    n_split_normals: int = 0
+    n_unreferenced: int = 0
+    n_bad_file_normals: int = 0
+    warnings: list[str] = field(default_factory=list)
+    _fingerprint: str | None = field(default=None, repr=False)
+
+    @property
+    def n_vertices(self) -> int:
+        return int(self.vertices.shape[0])
+
+    @property
+    def n_faces(self) -> int:
+        return int(self.faces.shape[0])
+
+    @property
+    def fingerprint(self) -> str:
+        """:func:`formats.mesh_fingerprint` of positions and faces (16 hex digits)."""
+        if self._fingerprint is None:
+            self._fingerprint = mesh_fingerprint(self.vertices, self.faces)
+        return self._fingerprint
+
+    @property
+    def scale(self) -> float:
+        """Bounding-box diagonal (world units)."""
+        return float(np.linalg.norm(self.vertices.max(axis=0) - self.vertices.min(axis=0)))
+
+    def repairs(self) -> list[str]:
+        """Human-readable lines for every repaired problem (empty when there was none)."""
+        out = []
+        for n, what in ((self.n_triangulated, "polygons triangulated"),
+                        (self.n_degenerate_faces, "degenerate (zero-area) triangles kept, ignored"),
+                        (self.n_split_normals, "vertices with different normals per corner "
+                                               "(averaged)"),
+                        (self.n_bad_file_normals, "vertices with a zero-length or NaN normal in "
+                                                  "the file (area-weighted normal used)"),
+                        (self.n_zero_normals, "vertices without a usable normal (set to +y)"),
+                        (self.n_unreferenced, "vertices used by no face")):
+            if n:
+                out.append(f"{n} {what}")
+        return out
+
+
+
+def apply_texture(mesh: Mesh, texture: np.ndarray, source: str = "--texture") -> Mesh:
+    """Use ``texture`` (H, W, ≥3) linear as every face's albedo map, through the mesh's UVs.
+
+    For models whose material does not name their texture (e.g. GAMES202's Mary). Sets
+    ``mesh.texture`` and ``mesh.vertex_albedo`` (mean over each vertex's corners of the
+    bilinear texture value) in place and returns the mesh. Raises InputError without UVs.
+    """
+    if mesh.corner_uv is None:
+        raise InputError("has no texture coordinates (vt) to map a texture with", mesh.path)
+    tex = np.clip(np.asarray(texture, dtype=np.float32)[:, :, :3], 0.0, 1.0)
+    vals = sample_texture(tex, mesh.corner_uv.reshape(-1, 2))
+    idx = mesh.faces.reshape(-1)
+    count = np.bincount(idx, minlength=mesh.n_vertices)
+    got = count > 0
+    for k in range(3):
+        s = np.bincount(idx, weights=vals[:, k], minlength=mesh.n_vertices)
+        mesh.vertex_albedo[got, k] = s[got] / count[got]
+    mesh.texture = tex
+    mesh.albedo_source = source
+    return mesh
+
+
+def srgb_to_linear(v: np.ndarray) -> np.ndarray:
+    """IEC 61966-2-1 decoding of display values in [0, 1], in float64 (albedos)."""
+    from ..imageio import srgb_to_linear as decode
+
+    return decode(v, dtype=np.float64)
+
+
+# --------------------------------------------------------------------------- raw geometry
+
+@dataclass
+class _Raw:
+    """What a reader produces before normals/albedo are resolved."""
+
+    vertices: np.ndarray                      # (V, 3) float64
+    faces: np.ndarray                         # (F, 3) int64
+    corner_normals: np.ndarray | None = None  # (F, 3, 3) float64, NaN where absent
+    corner_normal_given: np.ndarray | None = None  # (F, 3) bool, the corner names a normal
+    vertex_normals: np.ndarray | None = None  # (V, 3) float64 (per-vertex formats)
+    corner_albedo: np.ndarray | None = None   # (F, 3, 3) float64, NaN where not given
+    vertex_albedo: np.ndarray | None = None   # (V, 3) float64 (vertex colours)
+    uv: np.ndarray | None = None              # (V, 2)
+    corner_uv: np.ndarray | None = None       # (F, 3, 2)
+    texture: np.ndarray | None = None
+    albedo_source: str = "--albedo"
+    default_albedo: np.ndarray = field(default_factory=lambda: np.array(DEFAULT_ALBEDO))
+    n_triangulated: int = 0
+    warnings: list[str] = field(default_factory=list)
+
+
+def _finish(raw: _Raw, path: Path, flip_normals: bool) -> Mesh:
+    v, f = raw.vertices, raw.faces
+    nv = v.shape[0]
+    if nv == 0:
+        raise InputError("mesh has no vertices", path)
+    if f.shape[0] == 0:
+        raise InputError("mesh has no faces (a point cloud or lines only?)", path)
+    bad = ~np.isfinite(v).all(axis=1)
+    if bad.any():
+        first = int(np.argmax(bad))
+        raise InputError(f"{int(bad.sum())} vertices have NaN or Inf coordinates "
+                         f"(first: vertex {first + 1})", path)
+    huge = (np.abs(v) > MAX_COORDINATE).any(axis=1)
+    if huge.any():
+        first = int(np.argmax(huge))
+        raise InputError(f"{int(huge.sum())} vertices have coordinates beyond ±{MAX_COORDINATE:g}, "
+                         f"too large for float32 ray casting (first: vertex {first + 1}, "
+                         f"{np.abs(v[first]).max():.3g}); rescale the mesh", path)
+    if f.min() < 0 or f.max() >= nv:
+        raise InputError(f"a face refers to vertex {int(f.max()) + 1}, but there are only {nv}",
+                         path)
+    scale = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+
+    # Area-weighted normals: the cross product's length is twice the area.
+    cross = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    area2 = np.linalg.norm(cross, axis=1)
+    degenerate = area2 <= 2.0 * DEGENERATE_AREA * max(scale, 1e-300) ** 2
+    n_area = _scatter_sum(f, np.repeat(cross[:, None, :], 3, axis=1), nv)
+
+    referenced = np.zeros(nv, dtype=bool)
+    referenced[f.reshape(-1)] = True
+
+    normals = _unit(n_area)
+    source = "area-weighted"
+    n_split = 0
+    n_bad_file = 0
+    if raw.vertex_normals is not None:
+        fn = _unit(np.asarray(raw.vertex_normals, dtype=np.float64))
+        ok = _usable(fn)
+        n_bad_file = int((~ok).sum())
+        normals = np.where(ok[:, None], fn, normals)
+        source = "file" if ok[referenced].all() else "file+area-weighted"
+    elif raw.corner_normals is not None:
+        cn = _unit(raw.corner_normals.reshape(-1, 3))
+        have = _usable(cn)
+        given = (raw.corner_normal_given.reshape(-1) if raw.corner_normal_given is not None
+                 else np.ones_like(have))
+        # A vertex with a useless normal at any corner takes the area-weighted normal, so
+        # what the report says ("area-weighted normal used") is what happened.
+        bad_vertex = np.zeros(nv, dtype=bool)
+        bad_vertex[f.reshape(-1)[given & ~have]] = True
+        n_bad_file = int(bad_vertex.sum())
+        have &= ~bad_vertex[f.reshape(-1)]
+        idx = f.reshape(-1)[have]
+        cn = cn[have]
+        total = np.zeros((nv, 3))
+        for k in range(3):
+            total[:, k] = np.bincount(idx, weights=cn[:, k], minlength=nv)
+        count = np.bincount(idx, minlength=nv)
+        # A vertex's corner normals disagree if any differs from their mean direction.
+        mean = _unit(total)
+        dev = np.linalg.norm(cn - mean[idx], axis=1)
+        split = np.zeros(nv, dtype=bool)
+        split[idx[dev > SPLIT_NORMAL_TOL]] = True
+        n_split = int(split.sum())
+        ok = (count > 0) & np.isfinite(mean).all(axis=1) & (np.linalg.norm(total, axis=1) > 1e-12)
+        normals = np.where(ok[:, None], mean, normals)
+        source = "file" if ok[referenced].all() else "file+area-weighted"
+
+    zero = ~_usable(normals)
+    normals[zero] = (0.0, 1.0, 0.0)
+    if flip_normals:
+        normals = -normals
+
+    albedo = _resolve_albedo(raw, f, nv)
+
+    return Mesh(
+        vertices=v, faces=f, normals=normals, vertex_albedo=albedo, uv=raw.uv,
+        texture=raw.texture, path=str(path), corner_uv=raw.corner_uv, normals_source=source,
+        albedo_source=raw.albedo_source, n_triangulated=raw.n_triangulated,
+        n_degenerate_faces=int(degenerate.sum()), n_zero_normals=int(zero.sum()),
+        n_split_normals=n_split, n_unreferenced=int((~referenced).sum()),
+        n_bad_file_normals=n_bad_file, warnings=list(raw.warnings))
+
+
+def _resolve_albedo(raw: _Raw, f: np.ndarray, nv: int) -> np.ndarray:
+    if raw.vertex_albedo is not None:
+        return np.clip(raw.vertex_albedo, 0.0, 1.0)
+    base = np.tile(raw.default_albedo, (nv, 1))
+    if raw.corner_albedo is None:
+        return base
+    ca = raw.corner_albedo.reshape(-1, 3)
+    have = np.isfinite(ca).all(axis=1)
+    idx = f.reshape(-1)[have]
+    count = np.bincount(idx, minlength=nv)
+    out = base
+    got = count > 0
+    for k in range(3):
+        s = np.bincount(idx, weights=ca[have, k], minlength=nv)
+        out[got, k] = s[got] / count[got]
+    return np.clip(out, 0.0, 1.0)
+
+
+def _scatter_sum(f: np.ndarray, values: np.ndarray, nv: int) -> np.ndarray:
+    """Σ over face corners of values (F, 3, 3) into their vertices → (V, 3)."""
+    idx = f.reshape(-1)
+    vals = values.reshape(-1, 3)
+    out = np.empty((nv, 3))
+    for k in range(3):
+        out[:, k] = np.bincount(idx, weights=vals[:, k], minlength=nv)
+    return out
+
+
+def _unit(a: np.ndarray) -> np.ndarray:
+    """Rows of ``a`` (..., 3) scaled to unit length; zero, NaN and Inf rows become zero.
+
+    Divided by the largest component first so that lengths beyond float64's range
+    (``vn 1e200 0 0``) still give their direction instead of overflowing.
+    """
+    a = np.asarray(a, dtype=np.float64)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        big = np.abs(a).max(axis=-1, keepdims=True)
+        b = np.where(big > 0, a / np.where(big > 0, big, 1.0), 0.0)
+        n = np.linalg.norm(b, axis=-1, keepdims=True)
+        return np.where(n > 0, b / np.where(n > 0, n, 1.0), 0.0)
+
+
+def _usable(unit: np.ndarray) -> np.ndarray:
+    """(N,) bool: the row of :func:`_unit`'s output is a direction (finite, not zero)."""
+    with np.errstate(invalid="ignore"):
+        return np.isfinite(unit).all(axis=1) & (np.linalg.norm(unit, axis=1) > 0.5)
+
