@@ -34,7 +34,8 @@ from .info import describe
 from .lighting import LIGHTING_FORMAT, Lighting, load_lighting, save_lighting
 from .lighting_json import write_lighting_json
 from .npz import FORMAT_VERSION, read_npz, save_npz
-from .transport import TRANSPORT_FORMAT, Transport, load_transport, mesh_fingerprint, save_transport
+from ..meshio.mesh import mesh_fingerprint
+from .transport import TRANSPORT_FORMAT, Transport, load_transport, save_transport
 
 __all__ = ["LIGHTING_FORMAT", "TRANSPORT_FORMAT", "FORMAT_VERSION", "Lighting", "Transport",
            "load_lighting", "save_lighting", "load_transport", "save_transport",

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -49,17 +48,6 @@ class Transport:
     @property
     def fingerprint(self) -> str:
         return str(self.meta.get("fingerprint", ""))
-
-
-def mesh_fingerprint(vertices: np.ndarray, faces: np.ndarray) -> str:
-    """A short hash of positions (as float32) and faces (as int64): refuses mismatched meshes.
-
-    ``vertices`` (V, 3), ``faces`` (F, 3). Returns 16 hex digits.
-    """
-    h = hashlib.sha256()
-    h.update(np.ascontiguousarray(vertices, dtype="<f4").tobytes())
-    h.update(np.ascontiguousarray(faces, dtype="<i8").tobytes())
-    return h.hexdigest()[:16]
 
 
 def save_transport(path, transport: np.ndarray, meta: dict) -> None:

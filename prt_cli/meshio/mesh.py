@@ -1,20 +1,58 @@
-"""The mesh type and its repairs: per-vertex normals and albedo resolved from what a reader found.
+"""The mesh type and its repairs: per-vertex normals and albedo from what a reader found.
 
-A reader (:mod:`.obj`, :mod:`.trimesh_formats`) produces a :class:`_Raw` (positions, faces, and
+A reader (:mod:`.obj`, :mod:`.trimesh_formats`) produces a :class:`_Raw` (positions, faces and
 whatever normals, colours, UVs and textures the file had); :func:`_finish` validates it and
-resolves the normals and albedo by the rules in the package docstring into a :class:`Mesh`.
+resolves normals and albedo into a :class:`Mesh` by these rules, the same for every format.
+
+Normals
+    The file's vertex normals when it has them (normalised). In OBJ a normal belongs to a face
+    corner, so one vertex may carry different normals at different corners (hard edges). Rows
+    must stay the file's vertices, so such a vertex gets the normalised mean of its corner
+    normals; the count is reported (``n_split_normals``). Vertices without a file normal get
+    area-weighted face normals (Σ over adjacent faces of the face normal × area). A normal
+    given in the file that is zero-length or not finite (``vn 0 0 0``, ``vn nan 0 1``) says
+    nothing about the direction: the vertex gets the area-weighted normal instead, and the
+    vertices concerned are counted (``n_bad_file_normals``; in OBJ, a vertex with any such
+    corner). A normal that is still zero or not finite (unreferenced vertex, zero-area
+    neighbourhood) becomes +y and is counted (``n_zero_normals``). ``flip_normals`` negates
+    all of them.
+
+Albedo (per vertex, linear, in [0, 1]), the first that applies:
+    1. vertex colours in the file (8-bit or OBJ float colours are display-encoded and decoded
+       from sRGB; glTF ``COLOR_0`` is linear by its specification);
+    2. the face's material texture (``map_Kd`` / glTF base-colour texture, sRGB-decoded,
+       bilinear, wrapping) sampled at the corner's UV — times the glTF base-colour factor;
+       an OBJ ``Kd`` beside a ``map_Kd`` is ignored, as most exporters write a placeholder
+       there;
+    3. the material's base colour (``Kd`` / ``baseColorFactor``);
+    4. the ``albedo`` argument (``--albedo``, default 0.8 grey).
+    A vertex shared by faces with different materials (or UV seams) gets the mean over its
+    face corners. A missing ``.mtl`` or texture file, or a ``usemtl`` naming an undefined
+    material, is a warning (:attr:`Mesh.warnings`) and falls back to the next rule.
+
+Problems that are repaired rather than refused, each counted: polygons triangulated,
+degenerate (zero-area) triangles — kept so face indices match the file, but they cover no area,
+so no ray hits them and they add nothing to normals — zero-length or NaN file normals, zero
+normals, split normals, unreferenced vertices. NaN/Inf coordinates, coordinates beyond
+±:data:`~prt_cli.conventions.MAX_COORDINATE` (Embree's float32 arithmetic overflows), no
+vertices, no faces, an index outside the vertex list, an unsupported extension or a file the
+format's reader rejects raise :class:`~prt_cli.errors.InputError` (for the trimesh formats
+the message says which format and why, without the reader's internals).
+
+The fingerprint (:func:`mesh_fingerprint`) is a hash of positions and faces that a transport
+file records, so that it is refused for any other mesh (conventions §5).
 """
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
-from ..formats import mesh_fingerprint
-from ..raycast import MAX_COORDINATE
+from ..conventions import MAX_COORDINATE
 from ..texture import sample_uv as sample_texture
 
 #: A triangle is degenerate when its area is below this fraction of (bounding-box diagonal)².
@@ -71,7 +109,7 @@ class Mesh:
 
     @property
     def fingerprint(self) -> str:
-        """:func:`formats.mesh_fingerprint` of positions and faces (16 hex digits)."""
+        """:func:`mesh_fingerprint` of positions and faces (16 hex digits)."""
         if self._fingerprint is None:
             self._fingerprint = mesh_fingerprint(self.vertices, self.faces)
         return self._fingerprint
@@ -96,6 +134,17 @@ class Mesh:
                 out.append(f"{n} {what}")
         return out
 
+
+
+def mesh_fingerprint(vertices: np.ndarray, faces: np.ndarray) -> str:
+    """A short hash of positions (as float32) and faces (as int64): refuses mismatched meshes.
+
+    ``vertices`` (V, 3), ``faces`` (F, 3). Returns 16 hex digits.
+    """
+    h = hashlib.sha256()
+    h.update(np.ascontiguousarray(vertices, dtype="<f4").tobytes())
+    h.update(np.ascontiguousarray(faces, dtype="<i8").tobytes())
+    return h.hexdigest()[:16]
 
 
 def apply_texture(mesh: Mesh, texture: np.ndarray, source: str = "--texture") -> Mesh:

@@ -1,4 +1,18 @@
-"""prt's own OBJ/MTL reader: the file's vertices, in file order (see the package docstring)."""
+"""prt's own OBJ/MTL reader: the file's vertices, in file order.
+
+**OBJ** is read by prt's own vectorised reader. trimesh 5.2.5's OBJ loader cannot keep
+that promise: it splits vertices per material and per (v, vt, vn) corner combination
+(the textured Mary mesh becomes 14,564 rows for its 7,419 vertices), and it resolves
+negative (relative) indices against the end of the file instead of the current position
+(the Cornell box loads 32 of its 72 vertices). The reader here supports ``v`` (with
+optional ``w`` or ``r g b`` vertex colours), ``vt``, ``vn``, ``f`` with any of
+``i``, ``i/t``, ``i//n``, ``i/t/n``, positive or negative indices, polygons (fan
+triangulated), ``usemtl``/``mtllib`` with ``Kd`` and ``map_Kd``. Lines, points, curves,
+and everything else are ignored.
+
+Indices are resolved, polygons fan-triangulated and materials looked up with numpy over all
+lines at once; normals and albedo are resolved afterwards by :mod:`.mesh`.
+"""
 
 from __future__ import annotations
 

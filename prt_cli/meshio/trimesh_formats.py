@@ -1,8 +1,16 @@
-"""PLY, STL, OFF, GLB/glTF through trimesh: sniffing the file first, then the adapter to a mesh."""
+"""PLY, STL, OFF, GLB/glTF through trimesh: the file sniffed first, then adapted to a mesh.
+
+**PLY, STL, OFF, GLB/glTF** (and anything else trimesh reads) go through trimesh with
+``process=False, maintain_order=True``; a scene's geometries are transformed to world
+space and concatenated, each keeping its own vertex rows.
+
+trimesh's own errors on damaged files are about its internals, so :func:`_sniff` recognises the
+common cases from the first bytes and names them in words; the adapter keeps vertex colours,
+base-colour textures and factors for :mod:`.mesh` to resolve.
+"""
 
 from __future__ import annotations
 
-import logging
 import warnings
 from pathlib import Path
 
@@ -66,6 +74,8 @@ def _sniff(path: Path, fmt: str) -> str | None:
 
 
 def _read_trimesh(path: Path, default: np.ndarray, fmt: str) -> _Raw:
+    import logging
+
     import trimesh
 
     why = _sniff(path, fmt)
