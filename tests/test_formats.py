@@ -22,7 +22,7 @@ def test_lighting_round_trip_keeps_float32_values_and_meta(tmp_path):
     formats.save_lighting(p, c, {"source": "sky.exr", "layout": "latlong", "rotation": np.eye(3)})
     lit = formats.load_lighting(p)
     np.testing.assert_array_equal(lit.coeffs, c.astype(np.float32).astype(np.float64))
-    assert lit.bands == 4 and lit.meta["source"] == "sky.exr" and lit.meta["version"] == 1
+    assert lit.bands == 4 and lit.meta["source"] == "sky.exr" and lit.meta["version"] == formats.FORMAT_VERSION == 2
     np.testing.assert_array_equal(lit.meta["rotation"], np.eye(3))
     # Plain numpy can read it without pickle.
     with np.load(p, allow_pickle=False) as raw:

@@ -1,4 +1,4 @@
-"""``prt info FILE``: print any prt file's metadata and array shapes."""
+"""``prt info FILE``: print any prt file's metadata, array shapes, transport kind and lights."""
 
 from __future__ import annotations
 
@@ -13,11 +13,14 @@ from .options import is_quiet, quiet_opt, warn
 @quiet_opt
 @click.pass_context
 def command(ctx: click.Context, file: str) -> None:
-    """Describe a prt file: metadata and array shapes.
+    """Describe a prt file: metadata, array shapes, transport kind and lights.
 
-    Reads lighting and transport .npz files, prt's JSON lighting and the GAMES202
-    light.txt / transport.txt exports. With -q it prints nothing and only checks the
-    file (exit 0 = a valid prt file, 2 = not one), e.g. in a Makefile.
+    Reads lighting and transport .npz files (sidecar versions 1 and 2), prt's JSON
+    lighting and the GAMES202 light.txt / transport.txt exports, and checks them as
+    prt reads them. A lighting file's lights are listed with their direction (also as
+    azimuth from +z towards +x and elevation above the horizon), radiance, solid angle
+    and angular radius. With -q it prints nothing and only checks the file (exit 0 = a
+    valid prt file, 2 = not one), e.g. in a Makefile.
 
     \b
     Examples:

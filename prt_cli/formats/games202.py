@@ -11,15 +11,14 @@ mesh frame is the same in both, so transport needs no mirror.
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
 from .. import sh
 from ..atomic import atomic_path
-from ..errors import InputError
+from ..errors import FormatError, InputError
 from ._text import _write_text
-
-# --------------------------------------------------------------------------- exports
 
 def mirror_x_signs(n_bands: int) -> np.ndarray:
     """Per-coefficient signs s with Y_i(−x, y, z) = s_i Y_i(x, y, z), (n²,) float64.
@@ -49,13 +48,53 @@ def write_games202_light(path, coeffs: np.ndarray) -> None:
 
 def read_games202_light(path) -> np.ndarray:
     """Read a GAMES202 ``light.txt`` back into prt's convention, (n², 3) float64."""
-    try:
-        g = np.loadtxt(path, dtype=np.float64, ndmin=2)
-    except (OSError, ValueError) as exc:
-        raise InputError(f"not a GAMES202 light.txt ({exc})", path) from None
-    if g.shape[1] != 3:
-        raise InputError(f"expected 3 numbers per line, got {g.shape[1]}", path)
+    kind, g, _ = read_games202(path)
+    if kind != "light":
+        raise FormatError("is a GAMES202 transport.txt, expected a light.txt", path)
     return g * mirror_x_signs(sh.bands_from_coeffs(g.shape[0]))[:, None]
+
+
+def read_games202(path) -> tuple[str, np.ndarray, int | None]:
+    """Read either GAMES202 text file as stored: (``"light"`` or ``"transport"``, values,
+    vertex count or None).
+
+    light.txt gives (n², 3) float64 in GAMES202's frame; transport.txt its (3F, n²) rows (×π,
+    one per face corner) and the vertex count of its first line. Raises InputError for a
+    missing file and FormatError for anything else that is not one of the two: unreadable,
+    empty, non-numeric or ragged rows, a coefficient count that is not a square, NaN or Inf.
+    """
+    not_games202 = "not a GAMES202 light.txt or transport.txt"
+    try:
+        with open(path, encoding="utf-8") as fh:
+            first = fh.readline().split()
+    except FileNotFoundError:
+        raise InputError("no such file", path) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise FormatError("not a readable text file ({why})", path,
+                          why=exc.__class__.__name__) from None
+    is_transport = len(first) == 1  # transport.txt opens with its vertex count
+    try:
+        # An empty file makes numpy warn ("input contained no data"); it is refused below.
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            values = np.loadtxt(path, dtype=np.float64, ndmin=2,
+                                skiprows=1 if is_transport else 0)
+    except (ValueError, UnicodeDecodeError):
+        raise FormatError("{what} (non-numeric or ragged rows)", path, what=not_games202) from None
+    if values.size == 0:
+        raise FormatError("{what} (no numbers in it)", path, what=not_games202)
+    try:
+        sh.bands_from_coeffs(values.shape[1] if is_transport else values.shape[0])
+    except ValueError:
+        raise FormatError("{what} (coefficient count is not a square number)", path,
+                          what=not_games202) from None
+    if not np.all(np.isfinite(values)):
+        raise FormatError("contains NaN or Inf", path)
+    if not is_transport and values.shape[1] == 3:
+        return "light", values, None
+    if is_transport and values.shape[0] % 3 == 0 and first[0].isdigit():
+        return "transport", values, int(first[0])
+    raise FormatError("{what}", path, what=not_games202)
 
 
 def write_games202_transport(path, transport: np.ndarray, faces: np.ndarray) -> None:

@@ -1,4 +1,11 @@
-"""What ``prt info`` shows: a description of any file prt writes."""
+"""What ``prt info`` shows: a description of any file prt writes, validated as it is read.
+
+A prt ``.npz`` is read through its own loader (:mod:`.lighting`, :mod:`.transport`), so
+``prt -q info FILE`` succeeds only for a file prt would accept; the description then lists every
+member, the transport's kind (also for a version-1 file, where it follows from the shape) and the
+lights of a lighting file, each with its direction as azimuth/elevation in prt's frame, its
+radiance, solid angle and angular radius (conventions §7). A foreign ``.npz`` is listed as it is.
+"""
 
 from __future__ import annotations
 
@@ -8,18 +15,22 @@ from pathlib import Path
 import numpy as np
 
 from .. import sh
-from ..errors import FormatError, InputError
-from .lighting import LIGHTING_FORMAT
+from .games202 import read_games202
+from .lighting import LIGHTING_FORMAT, lighting_from_arrays
+from .lighting_json import read_lighting_json
 from .npz import read_npz
+from .transport import TRANSPORT_FORMAT, transport_from_arrays
 
-# --------------------------------------------------------------------------- info
+Rows = list[tuple[str, str]]
 
-def describe(path) -> tuple[str, list[tuple[str, str]]]:
+
+def describe(path) -> tuple[str, Rows]:
     """Describe any file prt writes, for ``prt info``: (kind, [(key, value text), …]).
 
     kind is the ``format`` entry of a prt ``.npz`` (``"prt-lighting"``, ``"prt-transport"``),
     ``"npz"`` for a foreign ``.npz`` (its arrays are still listed), ``"prt-lighting-json"``,
-    ``"games202-light"`` or ``"games202-transport"``. Anything else raises FormatError.
+    ``"games202-light"`` or ``"games202-transport"``. A prt file that its loader refuses, and
+    anything else, raises FormatError (InputError for a missing file).
     """
     p = Path(path)
     if p.suffix.lower() == ".json":
@@ -27,12 +38,41 @@ def describe(path) -> tuple[str, list[tuple[str, str]]]:
     if p.suffix.lower() == ".txt":
         return _describe_games202(p)
     data = read_npz(path)
-    rows = []
-    for k in sorted(data, key=lambda k: (data[k].ndim == 0, k)):
-        rows.append((k, _describe_array(data[k])))
     fmt = data.get("format")
     kind = str(fmt) if fmt is not None and fmt.ndim == 0 and fmt.dtype.kind == "U" else "npz"
-    return kind, rows
+    if kind == LIGHTING_FORMAT:
+        lighting = lighting_from_arrays(data, path)
+        shown = {k: v for k, v in data.items() if not k.startswith("lights_")}
+        return kind, _describe_members(shown) + _describe_lights(lighting.lights)
+    if kind == TRANSPORT_FORMAT:
+        transport = transport_from_arrays(data, path)
+        shown = dict(data)
+        if "kind" not in shown:
+            shown["kind"] = np.array(f"{transport.kind} (version 1: from the array's shape)")
+        return kind, _describe_members(shown)
+    return kind, _describe_members(data)
+
+
+def _describe_members(data: dict) -> Rows:
+    """Arrays first, then the 0-d metadata, each alphabetically."""
+    return [(k, _describe_array(data[k])) for k in sorted(data, key=lambda k: (data[k].ndim == 0, k))]
+
+
+def _describe_lights(lights) -> Rows:
+    rows = [("lights", str(len(lights)))]
+    azel = lights.azimuth_elevation()
+    radius = np.degrees(lights.half_angle)
+    for k in range(len(lights)):
+        d, rad = lights.direction[k], lights.radiance[k]
+        name = f"light {k + 1}"
+        rows += [
+            (f"{name} direction", f"({d[0]:.6g}, {d[1]:.6g}, {d[2]:.6g}): azimuth "
+                                  f"{azel[k, 0]:.4g}°, elevation {azel[k, 1]:.4g}°"),
+            (f"{name} radiance", f"({rad[0]:.6g}, {rad[1]:.6g}, {rad[2]:.6g})"),
+            (f"{name} solid angle", f"{lights.solid_angle[k]:.6g} sr, angular radius "
+                                    f"{radius[k]:.4g}°"),
+        ]
+    return rows
 
 
 def _describe_array(a: np.ndarray) -> str:
@@ -51,45 +91,33 @@ def _describe_array(a: np.ndarray) -> str:
     return text
 
 
-def _describe_json(p: Path) -> tuple[str, list[tuple[str, str]]]:
+def _describe_value(v) -> str:
+    """A JSON value: as an array when it is numbers or text, else as compact JSON."""
     try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError("no such file", p) from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise FormatError(f"not a readable JSON file ({exc.__class__.__name__})", p) from None
-    if not isinstance(doc, dict) or doc.get("format") != LIGHTING_FORMAT or "coeffs" not in doc:
-        raise FormatError(f"not a prt lighting JSON file (expected format {LIGHTING_FORMAT!r})", p)
-    rows = [("coeffs", _describe_array(np.asarray(doc["coeffs"], dtype=np.float64)))]
-    rows += [(k, _describe_array(np.asarray(v))) for k, v in sorted(doc.items()) if k != "coeffs"]
+        a = np.asarray(v)
+    except (ValueError, OverflowError):
+        a = None
+    if a is None or a.dtype == object:
+        text = json.dumps(v, separators=(",", ":"))
+        return text if len(text) <= 80 else text[:77] + "..."
+    return _describe_array(a)
+
+
+def _describe_json(p: Path) -> tuple[str, Rows]:
+    coeffs, doc = read_lighting_json(p)
+    rows = [("coeffs", _describe_array(coeffs))]
+    rows += [(k, _describe_value(v)) for k, v in sorted(doc.items()) if k != "coeffs"]
     return "prt-lighting-json", rows
 
 
-def _describe_games202(p: Path) -> tuple[str, list[tuple[str, str]]]:
-    not_games202 = "not a GAMES202 light.txt or transport.txt"
-    try:
-        with open(p, encoding="utf-8") as fh:
-            first = fh.readline().split()
-    except FileNotFoundError:
-        raise InputError("no such file", p) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FormatError(f"not a readable text file ({exc.__class__.__name__})", p) from None
-    is_transport = len(first) == 1  # transport.txt opens with its vertex count
-    try:
-        values = np.loadtxt(p, dtype=np.float64, ndmin=2, skiprows=1 if is_transport else 0)
-    except (ValueError, UnicodeDecodeError):
-        raise FormatError(f"{not_games202} (non-numeric or ragged rows)", p) from None
-    try:
-        bands = sh.bands_from_coeffs(values.shape[1] if is_transport else values.shape[0])
-    except ValueError:
-        raise FormatError(f"{not_games202} (coefficient count is not a square number)", p) from None
-    if not is_transport and values.shape[1] == 3:
+def _describe_games202(p: Path) -> tuple[str, Rows]:
+    kind, values, n_vertices = read_games202(p)
+    if kind == "light":
+        bands = sh.bands_from_coeffs(values.shape[0])
         return "games202-light", [("format", "GAMES202 light.txt (OpenGL cube-map frame)"),
                                   ("coeffs", _describe_array(values)), ("bands", str(bands))]
-    if is_transport and values.shape[0] % 3 == 0 and values.size:
-        return "games202-transport", [
-            ("format", "GAMES202 transport.txt (x pi, per face corner)"),
-            ("n_vertices", first[0]), ("n_faces", str(values.shape[0] // 3)),
-            ("bands", str(bands)), ("transport", _describe_array(values))]
-    raise FormatError(not_games202, p)
-
+    bands = sh.bands_from_coeffs(values.shape[1])
+    return "games202-transport", [
+        ("format", "GAMES202 transport.txt (x pi, per face corner)"),
+        ("n_vertices", str(n_vertices)), ("n_faces", str(values.shape[0] // 3)),
+        ("bands", str(bands)), ("transport", _describe_array(values))]

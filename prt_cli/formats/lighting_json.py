@@ -1,25 +1,38 @@
-"""The lighting as JSON in prt's own convention (a text export)."""
+"""The lighting as JSON in prt's own convention (a text export that holds SH only).
+
+``{"format": "prt-lighting", "version", "bands", "convention", "coeffs": [[r, g, b], …], …}``
+with ``coeffs`` exactly as in the ``.npz`` lighting file (conventions §5), the same
+``convention`` wording (:data:`prt_cli.conventions.LIGHTING_CONVENTION`), and the provenance
+fields beside them. JSON holds no lights: a lighting with lights reaches it through the
+exporter registry, which gives it the SH of the whole map (conventions §7).
+"""
 
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 
 from .. import sh
+from ..conventions import LIGHTING_CONVENTION
+from ..errors import FormatError, InputError
 from ._text import _write_text
 from .lighting import LIGHTING_FORMAT
 from .npz import FORMAT_VERSION
 
 
 def write_lighting_json(path, coeffs: np.ndarray, meta: dict | None = None) -> None:
-    """Write the lighting as JSON in prt's own convention."""
+    """Write the lighting as JSON in prt's own convention.
+
+    coeffs : (n², 3) SH lighting. meta : provenance fields, written beside them (a field that
+    would replace one of the format's own is left out).
+    """
     c = np.asarray(coeffs, dtype=np.float64)
     doc = {
         "format": LIGHTING_FORMAT, "version": FORMAT_VERSION,
         "bands": sh.bands_from_coeffs(c.shape[0]),
-        "convention": "real orthonormal SH with Condon-Shortley phase, index l(l+1)+m; "
-                      "world +y up, front +z; coeffs[i] = integral of L * Y_i over the sphere",
+        "convention": LIGHTING_CONVENTION,
         "coeffs": [[float(v) for v in row] for row in c],
     }
     for k, v in (meta or {}).items():
@@ -31,3 +44,44 @@ def write_lighting_json(path, coeffs: np.ndarray, meta: dict | None = None) -> N
             v = v.item()
         doc[k] = v
     _write_text(path, json.dumps(doc, indent=1) + "\n")
+
+
+def read_lighting_json(path) -> tuple[np.ndarray, dict]:
+    """Read a prt lighting JSON: (coeffs (n², 3) float64, the whole document).
+
+    Raises InputError for a missing file and FormatError (naming the file) for anything that is
+    not prt's lighting JSON: unreadable JSON, another format, coefficients that are not n² rows
+    of three finite numbers.
+    """
+    p = Path(path)
+    try:
+        doc = json.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError("no such file", p) from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise FormatError("not a readable JSON file ({why})", p,
+                          why=exc.__class__.__name__) from None
+    if not isinstance(doc, dict) or doc.get("format") != LIGHTING_FORMAT or "coeffs" not in doc:
+        raise FormatError("not a prt lighting JSON file (expected format {expected})", p,
+                          expected=repr(LIGHTING_FORMAT))
+    rows = doc["coeffs"]
+    ok = (isinstance(rows, list) and rows
+          and all(isinstance(r, list) and len(r) == 3 for r in rows)
+          and all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                  for r in rows for v in r))
+    if not ok:
+        raise FormatError("'coeffs' must be a list of n² rows of 3 numbers", p)
+    try:
+        c = np.array(rows, dtype=np.float64)
+    except OverflowError:            # an integer beyond float64's range
+        c = np.full((len(rows), 3), np.inf)
+    try:
+        bands = sh.bands_from_coeffs(c.shape[0])
+    except ValueError:
+        raise FormatError("'coeffs' has {n} rows, not a square number", p, n=c.shape[0]) from None
+    if "bands" in doc and doc["bands"] != bands:
+        raise FormatError("'bands' = {stored} disagrees with {n} coefficients", p,
+                          stored=repr(doc["bands"]), n=c.shape[0])
+    if not np.all(np.isfinite(c)):
+        raise FormatError("'coeffs' contains NaN or Inf", p)
+    return c, doc

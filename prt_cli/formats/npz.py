@@ -1,7 +1,21 @@
-"""The sidecar container: reproducible, safely read ``.npz`` archives and their format checks."""
+"""The sidecar container: reproducible, safely read ``.npz`` archives and their format checks.
+
+Both sidecar files (conventions §5) are ``.npz`` archives of ``NAME.npy`` members: the arrays,
+and every metadata value as its own 0-d (or small 1-d) array, so that plain
+``numpy.load(path, allow_pickle=False)`` reads them. Writing is reproducible (fixed zip
+timestamps: the same arrays give the same bytes) and atomic; values a float32 file cannot hold
+are refused rather than written as Inf.
+
+Reading never trusts the file: a member's ``.npy`` header is read first and refused when it
+announces an object (pickled) array or more data than the member can hold (a forged header
+would otherwise make numpy allocate it — 10¹² floats — before noticing), and each metadata
+field prt reads is checked for its type (:func:`check_fields`), so a damaged or foreign file is
+one :class:`~prt_cli.errors.FormatError` naming the file and the field, never an internal error.
+"""
 
 from __future__ import annotations
 
+import math
 import os
 import zipfile
 from pathlib import Path
@@ -9,12 +23,17 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_path
+from ..conventions import FLOAT32_MAX
 from ..errors import FormatError, InputError, OutputError
 
-FORMAT_VERSION = 1
+#: The sidecar version this prt writes. Version 2 (conventions §5, §7): a transport file stores
+#: its ``kind``, a lighting file its lights, both their ``convention``.
+FORMAT_VERSION = 2
+#: The oldest version this prt reads: a newer prt reads every older version.
+OLDEST_VERSION = 1
 
 
-# --------------------------------------------------------------------------- low level
+# --------------------------------------------------------------------------- writing
 
 def _to_array(key: str, value) -> np.ndarray:
     if isinstance(value, np.ndarray):
@@ -72,8 +91,34 @@ def _write_npz_reproducibly(path: str, payload: dict) -> None:
             zf.writestr(info, buf.getvalue())
 
 
+def _check_storable(a: np.ndarray, name: str, path) -> None:
+    """Refuse to write NaN/Inf or values that would overflow the file's float32."""
+    a = np.asarray(a, dtype=np.float64)
+    if not np.all(np.isfinite(a)):
+        raise OutputError("refusing to write: '{name}' contains NaN or Inf", path, name=name)
+    if a.size and np.abs(a).max() > FLOAT32_MAX:
+        raise OutputError("refusing to write: '{name}' overflows float32 (|value| up to "
+                          "{peak})", path, name=name, peak=f"{np.abs(a).max():.3g}")
+
+
+# --------------------------------------------------------------------------- reading
+
+#: Deflate cannot expand data by more than about 1032:1, so a deflated member that claims to
+#: unpack to more than this many times its stored size is forged (and would make numpy allocate
+#: the claimed size before failing).
+_DEFLATE_MAX_RATIO = 1032
+#: Largest ``.npy`` header prt reads (numpy's own default limit).
+_MAX_HEADER = 10000
+
+
 def read_npz(path: str | os.PathLike) -> dict:
-    """Load every array of an ``.npz`` with ``allow_pickle=False``; one-line errors."""
+    """Every array of an ``.npz``, ``{name: ndarray}``, read safely; one-line errors.
+
+    Like ``numpy.load(path, allow_pickle=False)``, but each member's header is checked before
+    its array is allocated: object (pickled) arrays, damaged headers, members that are not
+    ``.npy`` arrays and arrays larger than the member can hold raise FormatError naming the
+    file. A missing file or a folder raises InputError.
+    """
     p = Path(path)
     if not p.exists():
         raise InputError("no such file", path)
@@ -83,41 +128,146 @@ def read_npz(path: str | os.PathLike) -> dict:
         # np.load would fall back to unpickling a non-zip file: refuse before that.
         raise FormatError("not a readable .npz file (not a zip archive)", path)
     try:
-        with np.load(p, allow_pickle=False) as data:
-            return {k: data[k] for k in data.files}
-    except ValueError as exc:
-        if "pickle" in str(exc).lower():
-            raise FormatError("contains pickled objects; prt never loads those", path) from None
-        raise FormatError(f"not a readable .npz file ({exc})", path) from None
-    except (OSError, zipfile.BadZipFile, EOFError) as exc:
-        raise FormatError(f"not a readable .npz file ({exc.__class__.__name__})", path) from None
+        archive_size = p.stat().st_size
+        out = {}
+        with zipfile.ZipFile(p) as zf:
+            for info in zf.infolist():
+                if info.is_dir():
+                    continue
+                name = info.filename
+                if not name.endswith(".npy"):
+                    raise FormatError("not a .npz file of arrays (member {member} is not a .npy "
+                                      "array)", path, member=repr(name))
+                with zf.open(info) as fh:
+                    out[name[:-4]] = _read_member(fh, info, archive_size, path)
+        return out
+    except (OSError, zipfile.BadZipFile, EOFError, NotImplementedError) as exc:
+        raise FormatError("not a readable .npz file ({why})", path,
+                          why=exc.__class__.__name__) from None
 
 
-def _check_format(data: dict, expected: str, path) -> None:
+def _read_member(fh, info: zipfile.ZipInfo, archive_size: int, path) -> np.ndarray:
+    """One ``.npy`` member: header first, checked, then exactly the bytes it announces."""
+    member = repr(info.filename)
+    try:
+        version = np.lib.format.read_magic(fh)
+        if version == (1, 0):
+            shape, fortran, dtype = np.lib.format.read_array_header_1_0(fh, _MAX_HEADER)
+        elif version in ((2, 0), (3, 0)):
+            # 3.0 differs from 2.0 only in allowing UTF-8 field names in the header.
+            shape, fortran, dtype = np.lib.format.read_array_header_2_0(fh, _MAX_HEADER)
+        else:
+            raise ValueError(version)
+    except (ValueError, SyntaxError, TypeError, EOFError):
+        raise FormatError("member {member} is not a readable .npy array (damaged header)", path,
+                          member=member) from None
+    if dtype.hasobject:
+        raise FormatError("contains pickled objects; prt never loads those", path)
+    count = math.prod(shape)
+    nbytes = count * dtype.itemsize
+    # What the member can hold: its stored bytes when uncompressed, at most the deflate limit
+    # when compressed; the header's announcement must fit.
+    if info.compress_type == zipfile.ZIP_STORED:
+        capacity = min(info.file_size, info.compress_size, archive_size)
+    elif info.compress_type == zipfile.ZIP_DEFLATED:
+        capacity = min(info.file_size, _DEFLATE_MAX_RATIO * info.compress_size)
+    else:
+        raise FormatError("member {member} uses a zip compression prt does not read", path,
+                          member=member)
+    header = fh.tell()
+    if nbytes > capacity - header:
+        raise FormatError("member {member} announces a {dtype} array of shape {shape} "
+                          "({size}) but holds {held} bytes: damaged or forged", path,
+                          member=member, dtype=str(dtype), shape=str(tuple(shape)),
+                          size=_size_text(nbytes), held=max(capacity - header, 0))
+    if nbytes == 0:
+        return np.zeros(shape, dtype=dtype, order="F" if fortran else "C")
+    buf = bytearray(nbytes)
+    view = memoryview(buf)
+    got = 0
+    while got < nbytes:
+        n = fh.readinto(view[got:])
+        if not n:
+            raise FormatError("member {member} is truncated ({got} of {size} bytes)", path,
+                              member=member, got=got, size=nbytes)
+        got += n
+    return np.frombuffer(buf, dtype=dtype, count=count).reshape(shape, order="F" if fortran else "C")
+
+
+def _size_text(nbytes: int) -> str:
+    for unit, scale in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if nbytes >= scale:
+            return f"{nbytes / scale:.3g} {unit}"
+    return f"{nbytes} bytes"
+
+
+# --------------------------------------------------------------------------- metadata types
+
+#: The types a metadata field can be declared with, and how a message names each.
+_TYPE_NAMES = {"int": "an integer", "float": "a finite number", "text": "text",
+               "bool": "true or false"}
+
+
+def _shown(a: np.ndarray) -> str:
+    """A short, one-line picture of a stored value for an error message."""
+    if a.ndim:
+        return f"an array of shape {tuple(a.shape)}"
+    if a.dtype.kind == "S":
+        return f"bytes {a.item()!r}"[:60]
+    text = repr(a.item())
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def typed(data: dict, key: str, kind: str, path):
+    """``data[key]`` as a Python value of ``kind`` (int, float, text, bool); FormatError if not.
+
+    The member must be a 0-d array of that type: an integer field refuses floats (also NaN),
+    text and bytes; a text field refuses bytes and numbers; a float field takes integers too but
+    not NaN or Inf. Returns None when the member is absent.
+    """
+    a = data.get(key)
+    if a is None:
+        return None
+    k = a.dtype.kind
+    ok = a.ndim == 0 and {"int": k in "iu", "float": k in "iuf", "text": k == "U",
+                          "bool": k == "b"}[kind]
+    if ok and kind == "float" and not math.isfinite(float(a)):
+        ok = False
+    if not ok:
+        raise FormatError("'{field}' must be {what}, got {got}", path, field=key,
+                          what=_TYPE_NAMES[kind], got=_shown(a))
+    return {"int": int, "float": float, "text": str, "bool": bool}[kind](a.item())
+
+
+def check_fields(data: dict, fields: dict, path) -> None:
+    """Check every field of ``fields`` ({name: kind}) that ``data`` has (see :func:`typed`)."""
+    for key, kind in fields.items():
+        typed(data, key, kind, path)
+
+
+#: Fields every sidecar carries (conventions §5).
+COMMON_FIELDS = {"format": "text", "version": "int", "bands": "int", "convention": "text"}
+
+
+def check_format(data: dict, expected: str, path) -> int:
+    """Check the ``format`` and ``version`` entries; returns the file's version.
+
+    Refuses a foreign file, a file of the other sidecar kind, and versions outside
+    :data:`OLDEST_VERSION` … :data:`FORMAT_VERSION`.
+    """
     fmt = data.get("format")
-    if fmt is None or fmt.ndim != 0 or fmt.dtype.kind != "U":
-        raise FormatError(f"not a prt file (no 'format' entry); expected {expected}", path)
-    if str(fmt) != expected:
-        raise FormatError(f"is a {str(fmt)!r} file, expected {expected!r}", path)
-    version = data.get("version")
-    if version is None or int(version) < 1:
+    if fmt is None:
+        raise FormatError("not a prt file (no 'format' entry); expected {expected}", path,
+                          expected=expected)
+    fmt = typed(data, "format", "text", path)
+    if fmt != expected:
+        raise FormatError("is a {got} file, expected {expected}", path, got=repr(fmt),
+                          expected=repr(expected))
+    version = typed(data, "version", "int", path)
+    if version is None or version < OLDEST_VERSION:
         raise FormatError("has no valid 'version' entry", path)
-    if int(version) > FORMAT_VERSION:
-        raise FormatError(
-            f"format version {int(version)} is newer than this prt understands ({FORMAT_VERSION})",
-            path)
-
-
-#: Largest magnitude a float32 file can hold.
-_FLOAT32_MAX = float(np.finfo(np.float32).max)
-
-
-def _check_storable(a: np.ndarray, name: str, path) -> None:
-    """Refuse to write NaN/Inf or values that would overflow the file's float32."""
-    a = np.asarray(a, dtype=np.float64)
-    if not np.all(np.isfinite(a)):
-        raise OutputError(f"refusing to write: '{name}' contains NaN or Inf", path)
-    if a.size and np.abs(a).max() > _FLOAT32_MAX:
-        raise OutputError(f"refusing to write: '{name}' overflows float32 (|value| up to "
-                          f"{np.abs(a).max():.3g})", path)
+    if version > FORMAT_VERSION:
+        raise FormatError("format version {got} is newer than this prt understands ({ours})",
+                          path, got=version, ours=FORMAT_VERSION)
+    return version
 

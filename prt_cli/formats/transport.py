@@ -1,27 +1,162 @@
-"""The transport file (``format = "prt-transport"``): :class:`Transport`, save and load."""
+"""The transport file (``format = "prt-transport"``): :class:`Transport`, its kinds, save and load.
+
+A transport file (conventions §5) stores its ``kind`` explicitly (sidecar version 2), and the
+kind says which arrays the file holds and their shapes (:data:`KINDS`). Every kind has a
+``transport`` member, the diffuse transport (V, n²) or (V, n², 3) dimensionless: the exit
+radiance of vertex v is ``albedo(v) · Σ_i coeffs[i] · transport[v, i]``; kinds for other
+materials add their members beside it, so a consumer that only knows diffuse shading can
+always use the file. Metadata: ``bands``, ``mode``, ``samples``, ``bounces``, ``seed``,
+``epsilon``, ``n_vertices``, ``n_faces``, ``fingerprint`` (of the mesh it belongs to, refused for
+any other), ``albedo``, ``convention`` (:data:`prt_cli.conventions.TRANSPORT_CONVENTION`), …
+
+A version-1 file has no ``kind``: its kind follows from the array's shape, because version 1
+could hold only the two diffuse kinds. A version-2 file is never guessed from shapes: its stored
+kind is checked against its arrays.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
 from .. import sh
-from ..errors import FormatError
-from .npz import FORMAT_VERSION, _check_format, _check_storable, _from_array, read_npz, save_npz
+from ..conventions import TRANSPORT_CONVENTION
+from ..errors import FormatError, ParameterError
+from .npz import (COMMON_FIELDS, FORMAT_VERSION, _check_storable, _from_array, check_fields,
+                  check_format, read_npz, save_npz, typed)
 
 TRANSPORT_FORMAT = "prt-transport"
 
+#: The metadata fields prt writes into a transport file, with their types (checked on load).
+TRANSPORT_FIELDS = {**COMMON_FIELDS, "kind": "text", "n_vertices": "int", "n_faces": "int",
+                    "fingerprint": "text", "per_channel": "bool", "mode": "text",
+                    "sampler": "text", "samples": "int", "bounces": "int", "seed": "int",
+                    "epsilon": "float", "two_sided": "bool"}
 
-# --------------------------------------------------------------------------- transport
+
+# --------------------------------------------------------------------------- kinds
+
+@dataclass(frozen=True)
+class Member:
+    """One array of a transport kind.
+
+    name : the member's name in the file.
+    shape : one symbol per axis — ``"V"`` the vertex count, ``"C"`` the coefficient count n²
+        (a square number: the band count is its root), an int a fixed length, any other string
+        a length that must be the same in every member that names it (e.g. a cluster count).
+    dtype : the storage type written (float32 unless a writer chooses one of ``also``);
+        reading accepts any dtype of the same kind (float or integer).
+    also : other storage types a writer may choose (e.g. float16 for large glossy matrices).
+    """
+
+    name: str
+    shape: tuple
+    dtype: str = "float32"
+    also: tuple = ()
+
+    def shape_text(self) -> str:
+        """``(V, n², 3)``: the shape as the messages and the docs write it."""
+        return "(" + ", ".join(_symbol_text(s) for s in self.shape) + ")"
+
+
+def _symbol_text(symbol) -> str:
+    return "n²" if symbol == "C" else str(symbol)
+
+
+@dataclass(frozen=True)
+class TransportKind:
+    """What a transport ``kind`` stores: its members and how it is shaded.
+
+    members : the arrays, ``transport`` (the diffuse part) first.
+    per_channel : the diffuse ``transport`` has one vector per colour channel.
+    summary : one line for ``prt info`` and the docs.
+    check : rules across members beyond shapes (e.g. an index array that must stay below a
+        length), ``check(arrays) -> problem text or None``; shapes are checked before it runs.
+    """
+
+    name: str
+    members: tuple
+    per_channel: bool
+    summary: str
+    check: Callable | None = None
+
+    def bind(self, arrays: dict) -> dict:
+        """Match ``arrays`` ({member name: ndarray}) against the members' shapes.
+
+        Returns the symbol lengths ({"V": …, "C": …, …}); raises ValueError with a one-line
+        problem (missing member, wrong dtype kind, wrong shape, disagreeing lengths).
+        """
+        dims: dict = {}
+        where: dict = {}
+        for m in self.members:
+            a = arrays.get(m.name)
+            if a is None:
+                raise ValueError(f"has no {m.name!r} array (a {self.name} transport holds "
+                                 f"{', '.join(repr(x.name) for x in self.members)})")
+            want = np.dtype(m.dtype).kind
+            ok = a.ndim == len(m.shape) and a.dtype.kind == want
+            for axis, sym in enumerate(m.shape if ok else ()):
+                n = int(a.shape[axis])
+                if isinstance(sym, int):
+                    ok &= n == sym
+                elif dims.setdefault(sym, n) != n:
+                    raise ValueError(f"{m.name!r} must be {m.shape_text()} with "
+                                     f"{_symbol_text(sym)} = {dims[sym]} as in "
+                                     f"{where[sym]!r}, got {a.shape}")
+                where.setdefault(sym, m.name)
+            if not ok:
+                what = "a float" if want == "f" else "an integer"
+                raise ValueError(f"{m.name!r} of a {self.name} transport must be {what} "
+                                 f"{m.shape_text()} array, got {a.dtype} {a.shape}")
+        return dims
+
+
+#: Every transport kind prt reads and writes (conventions §5). A new kind is one entry: its
+#: members and shapes; the loader, the writer and ``prt info`` follow from the table.
+KINDS = {k.name: k for k in (
+    TransportKind("diffuse", (Member("transport", ("V", "C")),), per_channel=False,
+                  summary="diffuse transport, the same for every colour channel"),
+    TransportKind("diffuse-rgb", (Member("transport", ("V", "C", 3)),), per_channel=True,
+                  summary="diffuse transport, one vector per colour channel"),
+)}
+
+
+def transport_kind(kind: str) -> TransportKind:
+    """The :class:`TransportKind` named ``kind``; ParameterError naming ``kind`` otherwise."""
+    spec = KINDS.get(kind)
+    if spec is None:
+        raise ParameterError("{kind} must be one of {names}, got {got}",
+                             names=", ".join(KINDS), got=repr(kind))
+    return spec
+
+
+def diffuse_kind_of(transport: np.ndarray) -> str:
+    """The diffuse kind of an array by its shape: (V, n²) → diffuse, (V, n², 3) → diffuse-rgb.
+
+    The rule version 1 relied on (it could hold nothing else), and what :func:`save_transport`
+    assumes when it is given no kind. Raises ValueError for any other shape.
+    """
+    t = np.asarray(transport)
+    if t.ndim == 2:
+        return "diffuse"
+    if t.ndim == 3 and t.shape[2] == 3:
+        return "diffuse-rgb"
+    raise ValueError(f"transport must be (V, n²) or (V, n², 3), got {t.shape}")
+
+
+# --------------------------------------------------------------------------- the file
 
 @dataclass
 class Transport:
-    """Per-vertex transport: ``transport`` (V, n²) or (V, n², 3) float32, and ``meta``."""
+    """Per-vertex transport of one kind: ``transport`` (the diffuse part, (V, n²) or
+    (V, n², 3) float32), the kind's other members in ``arrays`` ({name: ndarray}), ``meta``."""
 
     transport: np.ndarray
     meta: dict = field(default_factory=dict)
     path: str | None = None
+    arrays: dict = field(default_factory=dict)
 
     @property
     def bands(self) -> int:
@@ -37,56 +172,112 @@ class Transport:
 
     @property
     def kind(self) -> str:
-        """What the array is (conventions §5): ``diffuse`` (V, n²) or ``diffuse-rgb``
-        (V, n², 3). Version-2 files store it; a version-1 file's kind follows from its shape,
-        the only kinds version 1 could hold."""
+        """What the file holds (conventions §5; a key of :data:`KINDS`): the stored ``kind``.
+
+        :func:`load_transport` always sets it (from a version-1 file's shape, the only kinds
+        version 1 could hold). A Transport built in memory without one has the diffuse kind of
+        its array's shape.
+        """
         stored = self.meta.get("kind")
         if stored:
             return str(stored)
-        return "diffuse-rgb" if self.transport.ndim == 3 else "diffuse"
+        return diffuse_kind_of(self.transport)
 
     @property
     def fingerprint(self) -> str:
         return str(self.meta.get("fingerprint", ""))
 
 
-def save_transport(path, transport: np.ndarray, meta: dict) -> None:
-    """Write a transport file. ``meta`` should carry n_vertices, fingerprint, mode, …"""
+def save_transport(path, transport: np.ndarray, meta: dict, *, kind: str | None = None,
+                   arrays: dict | None = None) -> None:
+    """Write a transport file (sidecar version 2).
+
+    transport : (V, n²) or (V, n², 3), the diffuse part. meta : should carry fingerprint,
+    n_faces, mode, … kind : a key of :data:`KINDS`; default ``meta["kind"]``, else the diffuse
+    kind of the array's shape. arrays : the kind's other members ({name: ndarray}).
+    Raises ParameterError for an unknown kind, ValueError for arrays that do not fit it,
+    OutputError for values a float32 file cannot hold.
+    """
     t = np.asarray(transport)
-    if t.ndim not in (2, 3) or (t.ndim == 3 and t.shape[2] != 3):
-        raise ValueError(f"transport must be (V, n²) or (V, n², 3), got {t.shape}")
-    bands = sh.bands_from_coeffs(t.shape[1])
-    _check_storable(t, "transport", path)
+    kind = kind or meta.get("kind") or diffuse_kind_of(t)
+    spec = transport_kind(kind)
+    members = {"transport": t, **{k: np.asarray(v) for k, v in (arrays or {}).items()}}
+    extra = set(members) - {m.name for m in spec.members}
+    if extra:
+        raise ValueError(f"a {kind} transport has no member {sorted(extra)[0]!r}")
+    dims = spec.bind(members)
+    bands = sh.bands_from_coeffs(dims["C"])
+    stored = {}
+    for m in spec.members:
+        a = members[m.name]
+        if a.dtype.kind == "f":
+            _check_storable(a, m.name, path)
+        dtype = a.dtype if a.dtype.name in m.also else np.dtype(m.dtype)
+        stored[m.name] = a.astype(dtype, copy=False)
     m = dict(meta)
-    m.update(format=TRANSPORT_FORMAT, version=FORMAT_VERSION, bands=bands,
-             n_vertices=t.shape[0], per_channel=t.ndim == 3)
-    save_npz(path, {"transport": t.astype(np.float32)}, m)
+    m.update(format=TRANSPORT_FORMAT, version=FORMAT_VERSION, kind=kind, bands=bands,
+             n_vertices=dims["V"], per_channel=spec.per_channel, convention=TRANSPORT_CONVENTION)
+    save_npz(path, stored, m)
 
 
 def load_transport(path) -> Transport:
-    """Read and validate a transport file."""
-    data = read_npz(path)
-    _check_format(data, TRANSPORT_FORMAT, path)
+    """Read and validate a transport file of version 1 or 2 (see the module docstring)."""
+    return transport_from_arrays(read_npz(path), path)
+
+
+def transport_from_arrays(data: dict, path) -> Transport:
+    """Validate the members of a transport file already read by :func:`~.npz.read_npz`."""
+    data = dict(data)
+    version = check_format(data, TRANSPORT_FORMAT, path)
+    check_fields(data, TRANSPORT_FIELDS, path)
     if "transport" not in data:
         raise FormatError("has no 'transport' array", path)
-    t = data.pop("transport")
-    if t.dtype.kind != "f" or t.ndim not in (2, 3) or (t.ndim == 3 and t.shape[2] != 3):
-        raise FormatError(f"'transport' must be float (V, n²) or (V, n², 3), got {t.dtype} {t.shape}",
-                          path)
+    t = data["transport"]
+    if version < 2:
+        try:
+            kind = diffuse_kind_of(t)
+        except ValueError:
+            kind = None
+        if kind is None or t.dtype.kind != "f":
+            raise FormatError("'transport' must be float (V, n²) or (V, n², 3), got {dtype} "
+                              "{shape}", path, dtype=str(t.dtype), shape=str(t.shape))
+    else:
+        kind = typed(data, "kind", "text", path)
+        if not kind:
+            raise FormatError("has no transport 'kind' (version {version} files store it)",
+                              path, version=version)
+        if kind not in KINDS:
+            raise FormatError("has transport kind {got}, which this prt does not know (it "
+                              "reads {names})", path, got=repr(kind), names=", ".join(KINDS))
+    spec = KINDS[kind]
     try:
-        bands = sh.bands_from_coeffs(t.shape[1])
+        dims = spec.bind(data)
+    except ValueError as exc:
+        raise FormatError("{problem}", path, problem=str(exc)) from None
+    try:
+        bands = sh.bands_from_coeffs(dims["C"])
     except ValueError:
-        raise FormatError(f"'transport' has {t.shape[1]} columns, not a square number", path) from None
-    if "bands" in data and int(data["bands"]) != bands:
-        raise FormatError(f"'bands' = {int(data['bands'])} disagrees with {t.shape[1]} columns", path)
-    if "n_vertices" in data and int(data["n_vertices"]) != t.shape[0]:
+        raise FormatError("'transport' has {n} columns, not a square number", path,
+                          n=dims["C"]) from None
+    stored = typed(data, "bands", "int", path)
+    if stored is not None and stored != bands:
+        raise FormatError("'bands' = {stored} disagrees with {n} columns", path, stored=stored,
+                          n=dims["C"])
+    n_vertices = typed(data, "n_vertices", "int", path)
+    if n_vertices is not None and n_vertices != dims["V"]:
         raise FormatError("'n_vertices' disagrees with the transport array", path)
-    fp = data.get("fingerprint")
-    if fp is None or fp.ndim != 0 or fp.dtype.kind != "U" or not str(fp):
+    if not typed(data, "fingerprint", "text", path):
         # Without it a transport could be applied to the wrong mesh in silence.
         raise FormatError("has no mesh 'fingerprint'; bake it again with prt bake", path)
-    if not np.all(np.isfinite(t)):
-        raise FormatError("'transport' contains NaN or Inf", path)
+    for m in spec.members:
+        if data[m.name].dtype.kind == "f" and not np.all(np.isfinite(data[m.name])):
+            raise FormatError("'{name}' contains NaN or Inf", path, name=m.name)
+    if spec.check is not None:
+        problem = spec.check({m.name: data[m.name] for m in spec.members})
+        if problem:
+            raise FormatError("{problem}", path, problem=problem)
+    members = {m.name: data.pop(m.name) for m in spec.members}
     meta = {k: _from_array(v) for k, v in data.items()}
-    return Transport(t, meta, str(path))
-
+    meta["kind"] = kind
+    t = members.pop("transport")
+    return Transport(t, meta, str(path), members)
