@@ -14,7 +14,7 @@ import numpy as np
 
 from ..atomic import check_distinct, check_writable
 from ..errors import OutputError, ParameterError
-from ..formats import save_transport, write_games202_transport
+from ..formats import Transport, registry, save_transport
 from ..meshio import apply_texture, load_mesh
 from ..progress import Progress
 from ..values import parse_triple
@@ -22,7 +22,10 @@ from ..transport import MODES, SAMPLERS, bake
 from .options import bands_opt, output_opt, progress_enabled, progress_opt, quiet_opt, say, \
     seed_opt, threads_opt, warn
 
-FORMATS = ("npz", "games202")
+#: npz: the transport file alone; every other name writes that target beside it too, under the
+#: fixed name its own client looks for (GAMES202's transport.txt).
+BESIDE = {name: e for name, e in registry.exporters("mesh+transport").items() if e.file_name}
+FORMATS = ("npz",) + tuple(BESIDE)
 
 
 def parse_albedo(text: str) -> tuple[float, float, float]:
@@ -92,12 +95,12 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     if out.suffix.lower() != ".npz":
         # save_transport writes a zip whatever the name: 'b.exr', 'b.json' or the mesh itself
         # would be silently replaced by one.
-        hint = (" (--format games202 writes transport.txt beside it)" if fmt == "games202"
+        hint = (f" (--format {fmt} writes {BESIDE[fmt].file_name} beside it)" if fmt in BESIDE
                 else "")
         got = repr(out.suffix) if out.suffix else "no extension"
         raise OutputError(f"a transport file is .npz, got {got}: name it e.g. "
                           f"{out.stem or 'mesh'}.prt.npz{hint}", out)
-    txt = out.parent / "transport.txt" if fmt == "games202" else None
+    txt = out.parent / BESIDE[fmt].file_name if fmt in BESIDE else None
     if txt is not None:
         check_writable(txt)
     check_distinct(outputs=[out, txt], inputs=[mesh, texture_path])
@@ -134,10 +137,14 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     if reproducible:
         # Wall-clock times and the thread count describe the run, not the result.
         meta = {k: v for k, v in meta.items() if not k.endswith("_seconds") and k != "threads"}
+    baked = Transport(res.transport, meta)
+    if txt is not None:
+        # What the target cannot hold is refused before either file is written.
+        registry.check(BESIDE[fmt], txt, transport=baked, mesh=m)
     t0 = time.perf_counter()
     save_transport(out, res.transport, meta)
     if txt is not None:
-        write_games202_transport(txt, res.transport, m.faces)
+        beside = registry.export(BESIDE[fmt], txt, transport=baked, mesh=m)
     t_write = time.perf_counter() - t0
 
     shape = "x".join(str(d) for d in res.transport.shape)
@@ -146,6 +153,8 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     say(ctx, f"{out}: {mode} transport {shape} ({m.n_vertices} vertices, {m.n_faces} faces, "
              f"{res.meta['bands']} bands{rate})")
     if txt is not None:
-        say(ctx, f"{txt}: GAMES202 transport ({m.n_faces} faces x 3 corners)")
+        say(ctx, f"{txt}: {beside.summary}")
+        for note in beside.notes:
+            warn(ctx, f"{txt}: {note}")
     say(ctx, f"time: load {t_load:.2f} s, bake {t_bake:.2f} s, write {t_write:.2f} s, "
              f"total {time.perf_counter() - t_start:.2f} s")

@@ -20,6 +20,7 @@ PARAM_FLAGS = {
     "exposure": "--exposure", "scale": "--scale", "window": "--window",
     "window_strength": "--window-strength", "rotation": "--rotate", "tonemap": "--tonemap",
     "preview_width": "--preview-width",
+    "fmt": "--format",
     # bake
     "mode": "--mode", "samples": "--samples", "bounces": "--bounces", "seed": "--seed",
     "sampler": "--sampler", "threads": "--threads", "albedo": "--albedo",

@@ -8,34 +8,25 @@ from pathlib import Path
 import click
 import numpy as np
 
-from .. import envmap, formats, sh
+from .. import envmap, sh
 from ..atomic import check_distinct, check_writable
 from ..errors import OutputError, ParameterError
+from ..formats import Lighting, registry
 from ..imageio import OUTPUT_EXTENSIONS, TONEMAPS, write_image
 from ..rotation import parse_rotation
-from .options import bands_opt, output_opt, quiet_opt, rotate_opt, say, warn
-
-FORMATS = ("npz", "json", "games202")
-#: The -o extension decides the format: a file's name never lies about its content.
-EXTENSION_FORMATS = {".npz": "npz", ".json": "json", ".txt": "games202"}
-#: What each format writes, and the extension it must be named with.
-FORMAT_FILES = {"npz": ("a prt .npz file", ".npz"), "json": ("a JSON file", ".json"),
-                "games202": ("a text file", ".txt")}
+from .options import bands_opt, flag_names, output_opt, quiet_opt, rotate_opt, say, warn
 
 
-def _infer_format(output: str, fmt: str | None) -> str:
-    """The lighting format of ``output``, from its extension; ``fmt`` (--format) must agree."""
-    if fmt is not None and fmt not in FORMATS:
-        raise ParameterError(f"--format must be one of {', '.join(FORMATS)}, got {fmt!r}")
-    ext = Path(output).suffix.lower()
-    kind = EXTENSION_FORMATS.get(ext)
-    if kind is None:
-        raise OutputError(f"a lighting file is named .npz (prt), .json (JSON) or .txt "
-                          f"(GAMES202 light.txt), got {ext or 'no extension'!r}", output)
-    if fmt is not None and fmt != kind:
-        what, want = FORMAT_FILES[fmt]
-        raise ParameterError(f"--format {fmt} writes {what}; name the output {want}", output)
-    return kind
+def _infer_format(output: str, fmt: str | None):
+    """The lighting exporter of ``output``, from its extension; ``fmt`` (--format) must agree."""
+    try:
+        return registry.pick("lighting", output, fmt)
+    except ParameterError as exc:
+        if exc.path is not None:
+            raise
+        # The caller re-raises an error without a file against the map, with its text as it
+        # stands: spell the flag now.
+        raise ParameterError("{text}", text=exc.render(flag_names("project"))) from None
 
 
 def _check_image_output(path: str | None, option: str) -> None:
@@ -115,7 +106,7 @@ def command(ctx, env, output, bands, layout, gamma, rotate, exposure, scale, win
         sh.window_factors(nb, window, window_strength)
         envmap.exposure_scale(exposure, scale)
         rot = parse_rotation(rotate)
-        kind = _infer_format(output, fmt)
+        exporter = _infer_format(output, fmt)
         if tonemap not in TONEMAPS:
             raise ParameterError(f"--tonemap must be one of {', '.join(TONEMAPS)}, got {tonemap!r}")
         if preview_width < 8 or preview_width % 2:
@@ -159,16 +150,11 @@ def command(ctx, env, output, bands, layout, gamma, rotate, exposure, scale, win
                                      window=window, strength=window_strength)
         write_image(compare, sheet, tonemap=tonemap)
 
-    if kind == "npz":
-        formats.save_lighting(output, coeffs, meta)
-    elif kind == "json":
-        formats.write_lighting_json(output, coeffs, meta)
-    else:
-        formats.write_games202_light(output, coeffs)
+    report = registry.export(exporter, output, lighting=Lighting(coeffs, meta))
 
     name = os.path.basename(os.path.normpath(env))
     say(ctx, f"{name}: {em.describe()} -> {nb} bands ({nb * nb} coefficients), "
-             f"window {window}, {kind} in {result.timings['read'] + result.timings['project']:.2f} s")
+             f"window {window}, {exporter.name} in {result.timings['read'] + result.timings['project']:.2f} s")
     dc = coeffs[0] / np.sqrt(4.0 * np.pi)
     say(ctx, f"mean radiance (r g b): {dc[0]:.6g} {dc[1]:.6g} {dc[2]:.6g}")
     say(ctx, f"minimum over the sphere: radiance {result.min_radiance.min():.6g}, "
@@ -187,8 +173,8 @@ def command(ctx, env, output, bands, layout, gamma, rotate, exposure, scale, win
     if result.min_irradiance.min() < 0:
         warn(ctx, f"the irradiance is negative somewhere (min {result.min_irradiance.min():.4g});"
                   f" {advice}")
-    if kind == "games202" and nb != 3:
-        warn(ctx, f"GAMES202's WebGL framework reads 9 coefficients (3 bands); wrote {nb * nb}")
+    for note in report.notes:
+        warn(ctx, note)
     outs = [output] + [p for p in (preview, irradiance_preview, compare) if p]
     say(ctx, "wrote " + ", ".join(outs))
 

@@ -1,5 +1,5 @@
 """The files prt reads and writes besides images and meshes: the versioned ``.npz`` sidecars
-(conventions §5, §7) and their text exports.
+(conventions §5, §7), their text exports, and the one registry every writer goes through.
 
 Lighting file (``format = "prt-lighting"``, :mod:`.lighting`)
     ``coeffs`` (n², 3) float32: l_i = ∫ L(ω) Y_i(ω) dω per colour channel; ``lights_direction``
@@ -17,7 +17,9 @@ Both are plain ``numpy.load(path, allow_pickle=False)`` data with every metadata
 has no lights, a version-1 transport's kind follows from its shape); newer, foreign, damaged or
 mistyped files are refused with one line naming the file and the field.
 
-Exports (converted here only, by explicit tested functions — conventions §2):
+Exports (converted here only, by explicit tested functions — conventions §2), all through the
+exporter registry (:mod:`.registry`: :func:`~.registry.pick`, :func:`~.registry.check`,
+:func:`~.registry.export`, :func:`~.registry.register`, :data:`EXPORTERS`):
 
 - ``npz``: the lighting or transport file itself.
 - ``json`` (:mod:`.lighting_json`): ``{"format", "version", "bands", "convention", "coeffs":
@@ -37,6 +39,7 @@ from .info import describe
 from .lighting import LIGHTING_FORMAT, Lighting, load_lighting, save_lighting
 from .lighting_json import read_lighting_json, write_lighting_json
 from .npz import FORMAT_VERSION, OLDEST_VERSION, read_npz, save_npz
+from .registry import EXPORTERS, ExportReport, Exporter, Holds, export, pick
 from .transport import (KINDS, TRANSPORT_FORMAT, Member, Transport, TransportKind,
                         diffuse_kind_of, load_transport, save_transport, transport_kind)
 
@@ -46,4 +49,5 @@ __all__ = ["LIGHTING_FORMAT", "TRANSPORT_FORMAT", "FORMAT_VERSION", "OLDEST_VERS
            "diffuse_kind_of", "mesh_fingerprint", "read_npz", "save_npz", "describe",
            "mirror_x_signs", "lighting_to_games202", "transport_to_games202",
            "write_games202_light", "read_games202_light", "read_games202",
-           "write_games202_transport", "write_lighting_json", "read_lighting_json"]
+           "write_games202_transport", "write_lighting_json", "read_lighting_json",
+           "EXPORTERS", "Exporter", "ExportReport", "Holds", "export", "pick"]

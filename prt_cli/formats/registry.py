@@ -1,0 +1,266 @@
+"""One registry of exporters: every file prt writes from a lighting, a transport, or a mesh with
+its transport, looked up by name or by file extension (in the style of trimesh's
+``exchange/export.py``).
+
+Each :class:`Exporter` says what it **takes** (``"lighting"``, ``"transport"`` or
+``"mesh+transport"``), the extension(s) its files are named with, its ``write`` function, and
+what the target can **hold** (:class:`Holds`: band count, lights, transport kinds, per-channel
+transport, metadata). :func:`export` checks the inputs against what the target holds before
+anything is written: what it cannot hold is refused with one line, what it can hold only in a
+reduced form is written so and said (:attr:`ExportReport.notes`); nothing is truncated in
+silence. The commands find their targets here (``prt project`` by the -o extension, ``prt bake
+--format``), so a new target is one :func:`register` call and no command changes.
+
+A target that holds only SH receives the SH of the whole map (conventions §7); until the lights'
+SH projection exists (:mod:`prt_cli.lights`), a lighting with lights is refused by such a target.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+from ..conventions import MAX_BANDS
+from ..errors import MismatchError, OutputError, ParameterError
+from .games202 import write_games202_light, write_games202_transport
+from .lighting import save_lighting
+from .lighting_json import write_lighting_json
+from .transport import save_transport
+
+#: What an exporter can take.
+TAKES = ("lighting", "transport", "mesh+transport")
+
+
+@dataclass(frozen=True)
+class Holds:
+    """What a target format can hold.
+
+    max_bands : the most SH bands it stores (a lighting or transport with more is refused).
+    lights : it stores lights split off the map (conventions §7) as lights; otherwise it gets
+        the SH of the whole map.
+    kinds : the transport kinds it takes (None: every kind prt has, as stored).
+    per_channel : it keeps a per-channel (``diffuse-rgb``) transport per channel; otherwise the
+        writer reduces it to the channel mean, and the export says so.
+    metadata : it keeps prt's provenance fields (source, mode, samples, …).
+    """
+
+    max_bands: int = MAX_BANDS
+    lights: bool = False
+    kinds: tuple | None = None
+    per_channel: bool = True
+    metadata: bool = False
+
+
+@dataclass(frozen=True)
+class Exporter:
+    """One target format.
+
+    name : the name ``--format`` (and later ``prt export --to``) uses; unique per ``takes``.
+    takes : ``"lighting"``, ``"transport"`` or ``"mesh+transport"``.
+    extensions : the file extensions (lower case, with the dot), the first one preferred; a
+        file name with one of them picks this exporter unless an earlier one has it too.
+    write : ``write(path, *, lighting=None, transport=None, mesh=None)`` writes the file
+        atomically (:class:`~prt_cli.formats.Lighting`, :class:`~prt_cli.formats.Transport`,
+        :class:`~prt_cli.meshio.Mesh`).
+    holds : what the target can hold (:class:`Holds`).
+    label : its short name in a list of extensions (``.txt (GAMES202 light.txt)``).
+    writes : what it writes, in words (``a text file``).
+    file_name : the fixed file name the target's own client looks for (GAMES202's
+        ``transport.txt``), or None.
+    notes : ``notes(lighting=…, transport=…, mesh=…) -> list[str]``, advice about the target
+        beyond what :class:`Holds` covers (e.g. the band count its client reads), or None.
+    summary : ``summary(lighting=…, transport=…, mesh=…) -> str``, one line on what was
+        written, or None for ``label``.
+    """
+
+    name: str
+    takes: str
+    extensions: tuple
+    write: Callable
+    holds: Holds
+    label: str
+    writes: str
+    file_name: str | None = None
+    notes: Callable | None = None
+    summary: Callable | None = None
+
+
+@dataclass(frozen=True)
+class ExportReport:
+    """What :func:`export` wrote: the path, the exporter, what it reduced (one note each) and
+    a one-line summary."""
+
+    path: str
+    exporter: Exporter
+    notes: list
+    summary: str
+
+
+#: Every exporter, ``EXPORTERS[takes][name]``, in registration order.
+EXPORTERS: dict = {t: {} for t in TAKES}
+
+
+def register(exporter: Exporter) -> Exporter:
+    """Add ``exporter`` to :data:`EXPORTERS`; a second one of the same takes and name is a bug."""
+    if exporter.takes not in EXPORTERS:
+        raise ValueError(f"an exporter takes one of {', '.join(TAKES)}, got {exporter.takes!r}")
+    if exporter.name in EXPORTERS[exporter.takes]:
+        raise ValueError(f"a {exporter.takes} exporter {exporter.name!r} is registered already")
+    EXPORTERS[exporter.takes][exporter.name] = exporter
+    return exporter
+
+
+def exporters(takes: str) -> dict:
+    """The exporters of what ``takes`` names, {name: Exporter}, in registration order."""
+    return dict(EXPORTERS[takes])
+
+
+def get(takes: str, fmt: str) -> Exporter:
+    """The ``takes`` exporter named ``fmt``; ParameterError naming ``fmt`` if there is none."""
+    table = EXPORTERS[takes]
+    if fmt not in table:
+        raise ParameterError("{fmt} must be one of {names}, got {got}", names=", ".join(table),
+                             got=repr(fmt))
+    return table[fmt]
+
+
+def pick(takes: str, path, fmt: str | None = None) -> Exporter:
+    """The exporter for writing a ``takes`` file to ``path``: its extension decides (a file's
+    name never lies about its content); ``fmt``, if given, must be an exporter that writes
+    that extension.
+
+    Raises ParameterError naming ``fmt`` for an unknown name or one that disagrees with the
+    extension, OutputError naming ``path`` for an extension no exporter writes.
+    """
+    table = EXPORTERS[takes]
+    chosen = get(takes, fmt) if fmt is not None else None
+    ext = Path(path).suffix.lower()
+    by_ext = {}
+    for e in table.values():
+        for x in e.extensions:
+            by_ext.setdefault(x, e)
+    default = by_ext.get(ext)
+    if default is None:
+        names = [f"{x} ({e.label})" for x, e in by_ext.items()]
+        choices = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " or " + names[-1]
+        raise OutputError("a {takes} file is named {choices}, got {got}", path, takes=takes,
+                          choices=choices, got=repr(ext or "no extension"))
+    if chosen is not None and ext not in chosen.extensions:
+        raise ParameterError("{fmt} {name} writes {what}; name the output {want}", path,
+                             name=chosen.name, what=chosen.writes,
+                             want=" or ".join(chosen.extensions))
+    return chosen or default
+
+
+def check(exporter: Exporter, path, *, lighting=None, transport=None, mesh=None) -> list:
+    """Check the inputs against what ``exporter`` holds, before anything is written.
+
+    lighting : :class:`~prt_cli.formats.Lighting`; transport : :class:`~prt_cli.formats.Transport`;
+    mesh : :class:`~prt_cli.meshio.Mesh` — those that ``exporter.takes`` names are required.
+    Raises OutputError (naming ``path``) for what the target cannot hold (more bands, lights,
+    a transport kind), MismatchError for a transport of another mesh. Returns the notes: what
+    the target will hold in a reduced form, and the exporter's own advice.
+    """
+    e = exporter
+    inputs = _inputs(e, lighting=lighting, transport=transport, mesh=mesh)
+    notes = []
+    if lighting is not None:
+        _check_bands(e, lighting.bands, "lighting", path)
+        if len(lighting.lights) and not e.holds.lights:
+            # conventions §7: an SH-only target gets coeffs + the lights' own SH projection.
+            raise OutputError("{name} holds SH only, and folding the {k} light(s) into it "
+                              "(conventions §7) is not available yet", path, name=e.name,
+                              k=len(lighting.lights))
+    if transport is not None:
+        _check_bands(e, transport.bands, "transport", path)
+        kinds = e.holds.kinds
+        if kinds is not None and transport.kind not in kinds:
+            raise OutputError("{name} cannot hold a {kind} transport (it holds {kinds})", path,
+                              name=e.name, kind=transport.kind, kinds=", ".join(kinds))
+        if transport.per_channel and not e.holds.per_channel:
+            notes.append(f"{e.label} holds one transport vector per vertex: the per-channel "
+                         "transport was written as the mean of its three channels")
+    if mesh is not None and transport is not None:
+        fp = transport.fingerprint
+        if fp and fp != mesh.fingerprint:
+            raise MismatchError("the transport belongs to another mesh (fingerprint {theirs}, "
+                                "this mesh {ours})", path, theirs=fp, ours=mesh.fingerprint)
+    if e.notes is not None:
+        notes += e.notes(**inputs)
+    return notes
+
+
+def export(exporter: Exporter, path, *, lighting=None, transport=None, mesh=None) -> ExportReport:
+    """:func:`check` the inputs, then write ``path`` with ``exporter`` (atomically).
+
+    Returns an :class:`ExportReport` (the notes of :func:`check` and a one-line summary).
+    """
+    e = exporter
+    notes = check(e, path, lighting=lighting, transport=transport, mesh=mesh)
+    inputs = _inputs(e, lighting=lighting, transport=transport, mesh=mesh)
+    e.write(path, **inputs)
+    summary = e.summary(**inputs) if e.summary is not None else e.label
+    return ExportReport(str(path), e, notes, summary)
+
+
+def _inputs(e: Exporter, **given) -> dict:
+    """The inputs ``e.takes`` names, each required."""
+    needs = {"lighting": ("lighting",), "transport": ("transport",),
+             "mesh+transport": ("mesh", "transport")}[e.takes]
+    missing = [n for n in needs if given[n] is None]
+    if missing:
+        raise ValueError(f"the {e.name} {e.takes} exporter needs {' and '.join(missing)}")
+    return {n: given[n] for n in needs}
+
+
+def _check_bands(e: Exporter, bands: int, what: str, path) -> None:
+    if bands > e.holds.max_bands:
+        raise OutputError("{name} holds at most {most} bands ({n} coefficients); the {what} "
+                          "has {bands}", path, name=e.name, most=e.holds.max_bands,
+                          n=e.holds.max_bands ** 2, what=what, bands=bands)
+
+
+# --------------------------------------------------------------------------- today's targets
+
+def _npz_lighting(path, *, lighting):
+    save_lighting(path, lighting.coeffs, lighting.meta, lights=lighting.lights)
+
+
+def _json_lighting(path, *, lighting):
+    write_lighting_json(path, lighting.coeffs, lighting.meta)
+
+
+def _games202_light(path, *, lighting):
+    write_games202_light(path, lighting.coeffs)
+
+
+def _games202_light_notes(*, lighting):
+    n = lighting.bands
+    if n == 3:
+        return []
+    return [f"GAMES202's WebGL framework reads 9 coefficients (3 bands); wrote {n * n}"]
+
+
+def _npz_transport(path, *, transport):
+    save_transport(path, transport.transport, transport.meta, kind=transport.kind,
+                   arrays=transport.arrays)
+
+
+def _games202_transport(path, *, mesh, transport):
+    write_games202_transport(path, transport.transport, mesh.faces)
+
+
+register(Exporter("npz", "lighting", (".npz",), _npz_lighting,
+                  Holds(lights=True, metadata=True), label="prt", writes="a prt .npz file"))
+register(Exporter("json", "lighting", (".json",), _json_lighting, Holds(metadata=True),
+                  label="JSON", writes="a JSON file"))
+register(Exporter("games202", "lighting", (".txt",), _games202_light, Holds(),
+                  label="GAMES202 light.txt", writes="a text file",
+                  notes=_games202_light_notes))
+register(Exporter("npz", "transport", (".npz",), _npz_transport, Holds(metadata=True), label="prt", writes="a prt .npz file"))
+register(Exporter("games202", "mesh+transport", (".txt",), _games202_transport,
+                  Holds(kinds=("diffuse", "diffuse-rgb"), per_channel=False),
+                  label="GAMES202 transport", writes="a text file", file_name="transport.txt",
+                  summary=lambda *, mesh, transport: f"GAMES202 transport ({mesh.n_faces} "
+                                                     "faces x 3 corners)"))
