@@ -458,3 +458,16 @@ def test_off_with_leading_comment_loads(tmp_path):
     p = write(tmp_path, "c.off", "# made by hand\nOFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")
     m = load_mesh(p)
     assert m.n_faces == 1 and np.allclose(m.normals, [0, 0, 1])
+
+
+def test_file_text_in_messages_is_quoted_not_read_as_a_parameter(tmp_path):
+    # File names and file content go into errors as values: braces in them stay as they are.
+    p = tmp_path / "mesh.{layout}"
+    p.write_text("v 0 0 0\n")
+    with pytest.raises(InputError) as info:
+        load_mesh(p)
+    assert "unsupported mesh format '.{layout}'" in str(info.value) and info.value.params == []
+    p = write(tmp_path, "bad.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 {n}\n")
+    with pytest.raises(InputError, match="malformed 'f' line") as info:
+        load_mesh(p)
+    assert info.value.params == []

@@ -54,6 +54,6 @@ def load_mesh(path, *, flip_normals: bool = False, albedo=DEFAULT_ALBEDO) -> Mes
     elif ext in TRIMESH_FORMATS:
         raw = _read_trimesh(p, default, TRIMESH_FORMATS[ext])
     else:
-        raise InputError(f"unsupported mesh format {p.suffix or '(no extension)'!r} "
-                         "(prt reads OBJ, PLY, STL, OFF, GLB and glTF)", path)
+        raise InputError("unsupported mesh format {ext} (prt reads OBJ, PLY, STL, OFF, GLB and "
+                         "glTF)", path, ext=repr(p.suffix or "(no extension)"))
     return _finish(raw, p, flip_normals)

@@ -208,17 +208,18 @@ def _finish(raw: _Raw, path: Path, flip_normals: bool) -> Mesh:
     bad = ~np.isfinite(v).all(axis=1)
     if bad.any():
         first = int(np.argmax(bad))
-        raise InputError(f"{int(bad.sum())} vertices have NaN or Inf coordinates "
-                         f"(first: vertex {first + 1})", path)
+        raise InputError("{n} vertices have NaN or Inf coordinates (first: vertex {first})",
+                         path, n=int(bad.sum()), first=first + 1)
     huge = (np.abs(v) > MAX_COORDINATE).any(axis=1)
     if huge.any():
         first = int(np.argmax(huge))
-        raise InputError(f"{int(huge.sum())} vertices have coordinates beyond ±{MAX_COORDINATE:g}, "
-                         f"too large for float32 ray casting (first: vertex {first + 1}, "
-                         f"{np.abs(v[first]).max():.3g}); rescale the mesh", path)
+        raise InputError("{n} vertices have coordinates beyond ±{limit}, too large for float32 "
+                         "ray casting (first: vertex {first}, {value}); rescale the mesh", path,
+                         n=int(huge.sum()), limit=f"{MAX_COORDINATE:g}", first=first + 1,
+                         value=f"{np.abs(v[first]).max():.3g}")
     if f.min() < 0 or f.max() >= nv:
-        raise InputError(f"a face refers to vertex {int(f.max()) + 1}, but there are only {nv}",
-                         path)
+        raise InputError("a face refers to vertex {index}, but there are only {nv}", path,
+                         index=int(f.max()) + 1, nv=nv)
     scale = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
 
     # Area-weighted normals: the cross product's length is twice the area.

@@ -38,7 +38,7 @@ def _read_obj(path: Path, default: np.ndarray) -> _Raw:
     try:
         data = path.read_bytes()
     except OSError as exc:
-        raise InputError(f"cannot read ({exc.strerror or exc})", path) from None
+        raise InputError("cannot read ({why})", path, why=exc.strerror or exc) from None
     text = data.decode("utf-8", errors="replace")
     if "\r" in text:
         text = text.replace("\r\n", "\n").replace("\r", "\n")
@@ -190,7 +190,8 @@ def _leading_columns(rests, path, tag: str, width: int) -> np.ndarray:
     """The first ``width`` numbers of each ``tag`` line (extra ones, e.g. vt's w, ignored)."""
     data, counts = _floats(rests, path, tag)
     if counts.min() < width:
-        raise InputError(f"a '{tag}' line has fewer than {width} coordinates", path)
+        raise InputError("a '{tag}' line has fewer than {width} coordinates", path, tag=tag,
+                         width=width)
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
     return data[starts[:, None] + np.arange(width)]
 
@@ -204,7 +205,7 @@ def _floats(lines: np.ndarray, path: Path, what: str):
     try:
         values = np.array([tok for s in split for tok in s], dtype=np.float64)
     except ValueError:
-        raise InputError(f"malformed {what!r} line (not a number)", path) from None
+        raise InputError("malformed {what} line (not a number)", path, what=repr(what)) from None
     return values, counts
 
 
@@ -237,8 +238,8 @@ def _resolve(idx: np.ndarray, n_before: np.ndarray, n_total: int, path: Path, wh
         bad = present & ((out < 0) | (out >= n_total))
         if bad.any():
             i = int(np.argmax(bad))
-            raise InputError(f"a face refers to {what} {int(idx[i])}, which does not exist "
-                             f"({n_total} defined)", path)
+            raise InputError("a face refers to {what} {index}, which does not exist ({n} "
+                             "defined)", path, what=what, index=int(idx[i]), n=n_total)
     return out
 
 

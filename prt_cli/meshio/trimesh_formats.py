@@ -80,7 +80,7 @@ def _read_trimesh(path: Path, default: np.ndarray, fmt: str) -> _Raw:
 
     why = _sniff(path, fmt)
     if why is not None:
-        raise InputError(f"cannot read {fmt} mesh ({why})", path)
+        raise InputError("cannot read {fmt} mesh ({why})", path, fmt=fmt, why=why)
     logging.getLogger("trimesh").setLevel(logging.ERROR)
     try:
         # A malformed file can make trimesh's numpy code warn (overflow, invalid casts) before
@@ -92,12 +92,12 @@ def _read_trimesh(path: Path, default: np.ndarray, fmt: str) -> _Raw:
         # trimesh's resolver raises FileNotFoundError(name) for a missing .bin or texture.
         name = exc.filename or next((a for a in exc.args if isinstance(a, str)), None)
         what = f"{Path(str(name)).name!r}" if name else exc.__class__.__name__
-        raise InputError(f"cannot read {fmt} mesh (a file it refers to cannot be read: "
-                         f"{what})", path) from None
+        raise InputError("cannot read {fmt} mesh (a file it refers to cannot be read: {what})",
+                         path, fmt=fmt, what=what) from None
     except Exception as exc:  # noqa: BLE001 - trimesh raises many types for bad files
         # Only the class name: trimesh's messages are about its own code, not the file.
-        raise InputError(f"cannot read {fmt} mesh (invalid or truncated file: "
-                         f"{exc.__class__.__name__})", path) from None
+        raise InputError("cannot read {fmt} mesh (invalid or truncated file: {why})", path,
+                         fmt=fmt, why=exc.__class__.__name__) from None
     try:
         # trimesh decodes some parts lazily (embedded textures, cached normals), so a broken
         # file can still fail while its geometry is gathered.
@@ -107,8 +107,8 @@ def _read_trimesh(path: Path, default: np.ndarray, fmt: str) -> _Raw:
     except InputError:
         raise
     except Exception as exc:  # noqa: BLE001
-        raise InputError(f"cannot read {fmt} mesh (invalid content: "
-                         f"{exc.__class__.__name__})", path) from None
+        raise InputError("cannot read {fmt} mesh (invalid content: {why})", path, fmt=fmt,
+                         why=exc.__class__.__name__) from None
 
 
 def _trimesh_raw(loaded, path: Path, default: np.ndarray) -> _Raw:
