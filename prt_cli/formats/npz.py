@@ -109,6 +109,8 @@ def _check_storable(a: np.ndarray, name: str, path) -> None:
 _DEFLATE_MAX_RATIO = 1032
 #: Largest ``.npy`` header prt reads (numpy's own default limit).
 _MAX_HEADER = 10000
+#: Bytes read per call while filling an array (numpy's own reader uses 256 KiB).
+_CHUNK = 1 << 20
 
 
 def read_npz(path: str | os.PathLike) -> dict:
@@ -182,16 +184,17 @@ def _read_member(fh, info: zipfile.ZipInfo, archive_size: int, path) -> np.ndarr
                           size=_size_text(nbytes), held=max(capacity - header, 0))
     if nbytes == 0:
         return np.zeros(shape, dtype=dtype, order="F" if fortran else "C")
-    buf = bytearray(nbytes)
+    buf = np.empty(nbytes, dtype=np.uint8)
     view = memoryview(buf)
     got = 0
     while got < nbytes:
-        n = fh.readinto(view[got:])
+        # In chunks: one read of the whole member is several times slower (zipfile copies it).
+        n = fh.readinto(view[got:got + min(_CHUNK, nbytes - got)])
         if not n:
             raise FormatError("member {member} is truncated ({got} of {size} bytes)", path,
                               member=member, got=got, size=nbytes)
         got += n
-    return np.frombuffer(buf, dtype=dtype, count=count).reshape(shape, order="F" if fortran else "C")
+    return buf.view(dtype).reshape(shape, order="F" if fortran else "C")
 
 
 def _size_text(nbytes: int) -> str:

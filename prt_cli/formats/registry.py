@@ -5,10 +5,10 @@ its transport, looked up by name or by file extension (in the style of trimesh's
 Each :class:`Exporter` says what it **takes** (``"lighting"``, ``"transport"`` or
 ``"mesh+transport"``), the extension(s) its files are named with, its ``write`` function, and
 what the target can **hold** (:class:`Holds`: band count, lights, transport kinds, per-channel
-transport, metadata). :func:`export` checks the inputs against what the target holds before
-anything is written: what it cannot hold is refused with one line, what it can hold only in a
-reduced form is written so and said (:attr:`ExportReport.notes`); nothing is truncated in
-silence. The commands find their targets here (``prt project`` by the -o extension, ``prt bake
+transport, metadata). :func:`check` compares the inputs with what the target holds before
+anything is written (:func:`export` checks, then writes): what it cannot hold is refused with
+one line, what it can hold only in a reduced form is written so and said
+(:attr:`ExportReport.notes`); nothing is truncated in silence. The commands find their targets here (``prt project`` by the -o extension, ``prt bake
 --format``), so a new target is one :func:`register` call and no command changes.
 
 A target that holds only SH receives the SH of the whole map (conventions §7); until the lights'
