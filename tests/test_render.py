@@ -466,7 +466,7 @@ def test_turntable_frames_are_the_spun_light_and_360_degrees_is_identity(monkeyp
                         rotation=rotation_from_axis_angle([0, 1, 0], 360) @ R0).image
         np.testing.assert_allclose(full, frames[0], atol=1e-5)
         # Without the cache of primary hits (large images) the frames are the same.
-        monkeypatch.setattr(R, "CACHE_SAMPLES", 0)
+        monkeypatch.setattr(R.renderer, "CACHE_SAMPLES", 0)
         again = [f.image for f in r.turntable(L, cam, 24, 18, 4, spin_axis="y", rotation=R0,
                                               spp=2, background="sh")]
     for a, b in zip(frames, again):
@@ -581,13 +581,13 @@ def test_turntable_gif_and_sheet_memory_limits():
 def test_pixel_chunks_cover_every_pixel_once_with_bounded_samples(monkeypatch, w, h, spp,
                                                                    chunk):
     if chunk is not None:
-        monkeypatch.setattr(R, "CHUNK_SAMPLES", chunk)
+        monkeypatch.setattr(R.pixels, "CHUNK_SAMPLES", chunk)
     chunks = R.pixel_chunks(w, h, spp)
     starts = np.array([p for p, _ in chunks])
     sizes = np.array([n for _, n in chunks])
     assert starts[0] == 0 and np.all(starts[1:] == starts[:-1] + sizes[:-1])
     assert starts[-1] + sizes[-1] == w * h and np.all(sizes > 0)
-    assert sizes.max() * spp <= max(R.CHUNK_SAMPLES, spp)
+    assert sizes.max() * spp <= max(R.pixels.CHUNK_SAMPLES, spp)
 
 
 @pytest.mark.parametrize("spp", [1, 4])
@@ -598,7 +598,7 @@ def test_chunks_of_partial_rows_render_the_same_frame(monkeypatch, spp):
     cam = R.look_at((0.3, 0.5, 2.5), (0, 0, 0))
     with R.Renderer(mesh, T) as r:
         whole = r.render(L, cam, 16, 12, spp=spp, background="transparent")
-        monkeypatch.setattr(R, "CHUNK_SAMPLES", 5 * spp)          # 5 pixels per chunk
+        monkeypatch.setattr(R.pixels, "CHUNK_SAMPLES", 5 * spp)          # 5 pixels per chunk
         assert R.pixel_chunks(16, 12, spp)[1] == (5, 5)
         parts = r.render(L, cam, 16, 12, spp=spp, background="transparent")
     if spp == 1:
@@ -620,7 +620,7 @@ def test_frame_memory_does_not_grow_with_the_sample_count(monkeypatch):
 
     mesh = sphere_mesh(2)
     T = unshadowed_closed_form(mesh.normals, 2)
-    monkeypatch.setattr(R, "CHUNK_SAMPLES", 4096)
+    monkeypatch.setattr(R.pixels, "CHUNK_SAMPLES", 4096)
     cam = R.look_at((0, 0, 1.6), (0, 0, 0), fov=60)          # the ball fills the frame
     w = h = 64
     spp = 64                                                 # 262 144 samples, 64 chunks
@@ -635,7 +635,7 @@ def test_frame_memory_does_not_grow_with_the_sample_count(monkeypatch):
     assert res.coverage > 0.9
     samples = w * h * spp
     # Per chunk in flight: ~100 B/sample of temporaries; a few chunks plus the 16 B/px image.
-    assert peak < 16 * w * h + 8 * 100 * R.CHUNK_SAMPLES
+    assert peak < 16 * w * h + 8 * 100 * R.pixels.CHUNK_SAMPLES
     assert peak < 0.25 * 20 * samples
 
 
@@ -735,7 +735,7 @@ def test_failed_turntable_write_leaves_the_folder_as_it_was(tmp_path, monkeypatc
 def test_interrupt_while_tracing_a_turntable_frame_leaves_the_folder_as_it_was(tmp_path,
                                                                              monkeypatch):
     old = _old_outputs(tmp_path)
-    monkeypatch.setattr(R, "CACHE_SAMPLES", 0)        # every frame traces: progress per frame
+    monkeypatch.setattr(R.renderer, "CACHE_SAMPLES", 0)        # every frame traces: progress per frame
 
     class Bar:
         done = 0
@@ -746,7 +746,7 @@ def test_interrupt_while_tracing_a_turntable_frame_leaves_the_folder_as_it_was(t
                 raise KeyboardInterrupt
 
     mesh, T, L, cam = _turntable_scene()
-    monkeypatch.setattr(R, "CHUNK_SAMPLES", 16 * 4)    # several chunks per frame
+    monkeypatch.setattr(R.pixels, "CHUNK_SAMPLES", 16 * 4)    # several chunks per frame
     with R.Renderer(mesh, T) as r:
         frames = r.turntable(L, cam, 16, 12, 4, background="sh", progress=Bar())
         with pytest.raises(KeyboardInterrupt):

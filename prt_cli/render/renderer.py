@@ -1,49 +1,4 @@
-"""Offline PRT images: per-vertex exit radiance by dot product, seen through a pinhole camera.
-
-The run-time stage of Precomputed Radiance Transfer [1]. With lighting coefficients l (n², 3)
-and a per-vertex transport T (V, n²) or (V, n², 3) (CONVENTIONS §5) the exit radiance of
-vertex v is
-
-    L_o(v) = albedo(v) · Σ_i l_i · T_v,i          (per colour channel; T per channel if 3-D)
-
-computed once per frame as one (V, n²) × (n², 3) matrix product. Primary rays (one closest-hit
-query per sample through :class:`~prt_cli.raycast.RayCaster`, both cores) give a triangle and
-barycentrics per sample, and the three corner values are interpolated linearly — Gouraud
-shading, as a GPU rasteriser would show the same per-vertex result [2]. When the mesh has a
-texture, the *irradiance-like* part Σ_i l_i T_v,i is interpolated per vertex and the albedo is
-looked up per pixel through the interpolated UVs (bilinear, repeat-wrapped), so texture detail
-finer than the mesh survives.
-
-Lighting and transport with different band counts use the first min(n_light, n_transport)²
-coefficients (the SH basis is orthonormal, so the dropped terms are simply absent).
-A rotation R of the lighting (CONVENTIONS §4, L'(ω) = L(R⁻¹ω)) rotates the coefficients
-exactly (:func:`~prt_cli.rotation.rotate_coeffs`) and the ``env`` background is looked up at
-R⁻¹d, so surface and background stay consistent.
-
-Camera (CONVENTIONS §6): ``look_at(origin, target, up)``, f = normalize(target − origin),
-right = normalize(f × up), image up = right × f; ``fov`` is horizontal, in degrees; square
-pixels; column i grows to the right, row 0 is the top. Pixel (i, j) covers
-[i, i+1) × [j, j+1) in image coordinates; a sample at offset (s, t) ∈ [0, 1)² inside it looks
-along d ∝ f + x·tan(fov/2)·right + y·tan(fov/2)·(H/W)·up with x = 2(i+s)/W − 1,
-y = 1 − 2(j+t)/H. One sample per pixel goes through the pixel centre (s = t = ½); N > 1
-samples are jittered on a stratified a × b grid (a·b = N, a the largest divisor of N not above
-√N), with a fresh random offset in every stratum of every pixel, seeded by ``seed``.
-
-Output: (H, W, 4) float32 linear RGBA with **straight** (not premultiplied) alpha, as
-:func:`prt_cli.imageio.write_image` expects. Alpha is the fraction of a pixel's samples that
-hit the mesh when the background is ``transparent`` (and the colour is then the mean over the
-hitting samples only), and 1 otherwise (the colour is the mean over all samples, background
-included).
-
-Backgrounds (:func:`parse_background`): ``env`` (the environment map, rotated with the light),
-``sh`` (the lighting's own SH reconstruction Σ l_i Y_i(d), all its bands; may ring below zero),
-``color:R,G,B`` (linear radiance) and ``transparent``.
-
-References
-[1] P.-P. Sloan, J. Kautz, J. Snyder, "Precomputed Radiance Transfer for Real-Time Rendering
-    in Dynamic, Low-Frequency Lighting Environments", SIGGRAPH 2002.
-[2] H. Gouraud, "Continuous Shading of Curved Surfaces", IEEE Trans. Computers C-20(6), 1971.
-"""
+"""The Renderer: a mesh and its transport, rendering frames and turntables."""
 
 from __future__ import annotations
 
@@ -51,369 +6,31 @@ import math
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Iterable, Iterator
+from typing import Iterator
 
 import numpy as np
 
-from . import sh
-from .values import parse_triple
-from .parallel import available_cores
-from .errors import InputError, MismatchError, ParameterError
-from .atomic import StagedFiles, sigint_deferred
-from .rotation import rotate_coeffs, rotation_from_axis_angle
+from .. import sh
+from ..parallel import available_cores
+from ..errors import InputError, MismatchError, ParameterError
+from ..rotation import rotate_coeffs, rotation_from_axis_angle
+from .background import SH_BLOCK, Background, parse_background
+from .camera import Camera, frame_bounding_sphere
+from .pixels import _Trace, pixel_chunks, sample_offsets
+from .settings import MAX_RADIANCE, check_image_size, check_seed, parse_albedo, parse_spin_axis
 
-#: Samples traced and shaded per chunk (about 80 bytes each of temporaries: ~20 MB per worker):
-#: 8 chunks for a 1080p frame at 1 spp, so the worker pool overlaps one chunk's numpy work
-#: with another's tracing. A chunk is whole image rows when a row fits, else a run of pixels,
-#: so the temporaries stay bounded at any width × spp.
-CHUNK_SAMPLES = 1 << 18
-#: Limits of one frame (``check_image_size``). Memory grows with the pixels only (the samples
-#: are traced chunk by chunk and not kept): rendering peaks at ~19 B/pixel (the (H, W, 4)
-#: float32 image and the chunks in flight) and writing a PNG at ~70 B/pixel (tone-mapping
-#: temporaries; measured at 4096², 1 spp), so the 2²⁶-pixel cap (8192², 67 Mpx) needs about
-#: 5 GB. The sample cap bounds the time instead: 2³⁰ samples took 130 s on two (shared) cores.
-MAX_SIDE = 16384
-MAX_PIXELS = 1 << 26
-MAX_SAMPLES = 1 << 30
-MAX_SPP = 4096
-#: --gif and --sheet keep every frame as 8-bit RGBA in memory (4 B/pixel): at most 2²⁸ frame
-#: pixels (1 GB), and a contact sheet of at most MAX_PIXELS.
-MAX_GIF_PIXELS = 1 << 28
-#: GIF frame delays are 16-bit centiseconds and Pillow merges identical frames (a light spun
-#: about its own symmetry axis) by adding their delays: 10 000 frames of ≤ 100 ms stay below
-#: 65 535 cs even when all are identical.
-MAX_GIF_FRAMES = 10000
-#: |--exposure| limit in stops: 2⁶⁴ ≈ 1.8·10¹⁹ already maps any sensible radiance to black or
-#: white; beyond it 2**EV overflows or underflows float32 (2⁻¹⁴⁹ … 2¹²⁸).
-MAX_EXPOSURE = 64.0
 #: Largest accepted |vertex coordinate|: Embree traces in float32, whose squared distances
 #: overflow at 1.8·10¹⁹; above 10¹⁸ the camera framing and hit distances are not meaningful.
 MAX_COORD = 1e18
-#: Radiance values must stay this far below float32's maximum so that interpolating,
-#: averaging samples and tone-mapping ×2^EV of finite values cannot overflow to Inf.
-MAX_RADIANCE = 1e30
-#: Extensions that cannot store an alpha channel (a transparent background loses it).
-NO_ALPHA_EXTENSIONS = (".jpg", ".jpeg", ".hdr", ".pfm")
 #: Turntables re-use the primary hits of frame 0 (the camera does not move) when the whole
 #: image needs at most this many samples (≤ 20 bytes each kept: ≤ 80 MB).
 CACHE_SAMPLES = 1 << 22
-#: The SH background evaluates n² basis functions per miss: in blocks of this many directions
-#: (256 coefficients × 65 536 × 8 bytes = 134 MB at 16 bands).
-SH_BLOCK = 1 << 16
 #: Warn that the camera seems to be inside the mesh when more than this fraction of the
 #: visible surface faces away from it (normals interpolated per hit; open meshes seen from
 #: behind show some back faces legitimately, a camera inside a closed mesh shows nearly only).
 BACKFACE_WARN = 0.5
 #: Back-facing test on about this many hits per chunk (a strided subsample is plenty).
 BACKFACE_PROBE = 1 << 8
-
-BACKGROUND_KINDS = ("env", "sh", "color", "transparent")
-ALBEDO_MODES = ("auto", "vertex", "texture")
-
-
-# --------------------------------------------------------------------------- camera
-
-def format_vec(v) -> str:
-    """``0,1,0``: a vector as the user would type it on the command line."""
-    return ",".join(f"{float(c):.6g}" for c in np.asarray(v, dtype=np.float64).reshape(-1))
-
-
-def _vec3(value, what: str) -> np.ndarray:
-    try:
-        v = np.asarray(value, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{what} must be three finite numbers, got {value!r}") from None
-    if v.shape != (3,) or not np.all(np.isfinite(v)):
-        raise ParameterError(f"{what} must be three finite numbers, got {format_vec(v)}")
-    return v
-
-
-@dataclass(frozen=True)
-class Camera:
-    """A pinhole camera: position, orthonormal frame and horizontal field of view.
-
-    origin : (3,) float64 world position. forward, right, up : (3,) float64 unit vectors,
-    right-handed (right = forward × up). fov : horizontal field of view, degrees, in (0, 180).
-    Build one with :func:`look_at` or :func:`frame_bounding_sphere`.
-    """
-
-    origin: np.ndarray
-    forward: np.ndarray
-    right: np.ndarray
-    up: np.ndarray
-    fov: float
-
-    def ray_dirs(self, width: int, height: int, px: np.ndarray, py: np.ndarray, *,
-                 normalize: bool = True) -> np.ndarray:
-        """Directions through image points (``px``, ``py``) in pixel units.
-
-        ``px`` ∈ [0, W) grows right, ``py`` ∈ [0, H) grows down; (N,) float. Returns (N, 3)
-        float32, unit when ``normalize`` (else f + x·right + y·up, which Embree accepts).
-        """
-        t = math.tan(math.radians(self.fov) / 2.0)
-        x = ((px * (2.0 / width) - 1.0) * t).astype(np.float32)
-        y = ((1.0 - py * (2.0 / height)) * (t * height / width)).astype(np.float32)
-        f, r, u = (a.astype(np.float32) for a in (self.forward, self.right, self.up))
-        d = x[:, None] * r
-        d += y[:, None] * u
-        d += f
-        if normalize:
-            d /= np.linalg.norm(d, axis=1, keepdims=True)
-        return d
-
-    def row_dirs(self, width: int, height: int, row0: int, rows: int) -> np.ndarray:
-        """Un-normalised directions through the pixel centres of rows [row0, row0 + rows).
-
-        The same rays as :meth:`ray_dirs` at (i + ½, j + ½), built as (f + y_j·up) + x_i·right
-        from one row and one column table. Returns (rows·W, 3) float32, row-major.
-        """
-        t = math.tan(math.radians(self.fov) / 2.0)
-        x = (((np.arange(width) + 0.5) * (2.0 / width) - 1.0) * t).astype(np.float32)
-        y = ((1.0 - (row0 + np.arange(rows) + 0.5) * (2.0 / height))
-             * (t * height / width)).astype(np.float32)
-        f, r, u = (a.astype(np.float32) for a in (self.forward, self.right, self.up))
-        # Copy the column table into every row, then add the row term one component at a time:
-        # long inner loops (W·3 and W) instead of numpy's slow length-3 broadcasts.
-        d = np.empty((rows, width * 3), dtype=np.float32)
-        d[:] = (x[:, None] * r).reshape(1, -1)
-        d3 = d.reshape(rows, width, 3)
-        row_term = y[:, None] * u + f
-        for k in range(3):
-            d3[:, :, k] += row_term[:, k, None]
-        return d.reshape(-1, 3)
-
-    def describe(self) -> str:
-        o = ",".join(f"{c:.4g}" for c in self.origin)
-        f = ",".join(f"{c:.3f}" for c in self.forward)
-        return f"origin {o} looking along {f}, fov {self.fov:.4g}°"
-
-
-def look_at(origin, target, up=(0.0, 1.0, 0.0), fov: float = 45.0) -> Camera:
-    """Camera at ``origin`` looking at ``target`` (CONVENTIONS §6).
-
-    origin, target, up : (3,) float, world units. fov : horizontal, degrees, 0 < fov < 180.
-    Raises ``ParameterError`` when origin = target, when up is zero or parallel to the view
-    direction, or for a field of view out of range.
-    """
-    o = _vec3(origin, "--camera-origin")
-    t = _vec3(target, "--camera-target")
-    u = _vec3(up, "--camera-up")
-    fov = float(fov)
-    if not (0.0 < fov < 180.0):
-        raise ParameterError(f"--fov must be between 0 and 180 degrees (horizontal), got {fov:g}")
-    f = t - o
-    n = float(np.linalg.norm(f))
-    if n == 0.0:
-        raise ParameterError(f"--camera-origin and --camera-target are the same point "
-                             f"{format_vec(o)}")
-    f /= n
-    r = np.cross(f, u)
-    rn = float(np.linalg.norm(r))
-    if rn < 1e-9 * max(1.0, float(np.linalg.norm(u))):
-        raise ParameterError(f"--camera-up {format_vec(u)} is zero or parallel to the view "
-                             f"direction {format_vec(f)}; pick another up vector")
-    r /= rn
-    return Camera(o, f, r, np.cross(r, f), fov)
-
-
-def bounding_sphere(vertices: np.ndarray) -> tuple[np.ndarray, float]:
-    """A sphere enclosing all ``vertices`` (V, 3): centre of the bounding box, farthest vertex.
-
-    Always enclosing, and at most √3 times the radius of the minimal sphere (a cube's
-    corners). Returns ((3,) float64 centre, radius).
-    """
-    v = np.asarray(vertices, dtype=np.float64)
-    c = 0.5 * (v.min(axis=0) + v.max(axis=0))
-    r = float(np.sqrt(np.max(np.sum((v - c) ** 2, axis=1))))
-    return c, r
-
-
-#: Default viewing direction of the automatic framing (from the mesh towards the camera):
-#: from the front (+z, the environment's front, CONVENTIONS §1), 20° above the horizon.
-AUTO_VIEW = (0.0, math.sin(math.radians(20.0)), math.cos(math.radians(20.0)))
-AUTO_FOV = 40.0
-#: Fraction of the narrower half field of view the bounding sphere may fill.
-AUTO_MARGIN = 1.05
-
-
-def frame_bounding_sphere(vertices, width: int, height: int, *, fov: float = AUTO_FOV,
-                          view=AUTO_VIEW, up=(0.0, 1.0, 0.0)) -> Camera:
-    """Camera that fits the bounding sphere of ``vertices`` into a ``width``×``height`` image.
-
-    The camera sits on the ray ``centre + s·view`` (``view`` from the mesh towards the camera,
-    default: front, 20° above the horizon) at the distance where the sphere fills the narrower
-    of the horizontal and vertical fields of view (with a 5 % margin), looking at the centre.
-    ``fov`` : horizontal, degrees.
-    """
-    c, r = bounding_sphere(vertices)
-    r = max(r, 1e-6)
-    half_h = math.radians(fov) / 2.0
-    half_v = math.atan(math.tan(half_h) * height / width)
-    dist = AUTO_MARGIN * r / math.sin(min(half_h, half_v))
-    w = _vec3(view, "view direction")
-    w /= np.linalg.norm(w)
-    return look_at(c + dist * w, c, up, fov)
-
-
-# --------------------------------------------------------------------------- options
-
-@dataclass(frozen=True)
-class Background:
-    """What a sample that misses the mesh sees: ``kind`` in :data:`BACKGROUND_KINDS`.
-
-    color : (3,) linear radiance for ``kind == "color"``.
-    """
-
-    kind: str
-    color: tuple = (0.0, 0.0, 0.0)
-
-    @property
-    def transparent(self) -> bool:
-        return self.kind == "transparent"
-
-
-def parse_background(text: str) -> Background:
-    """``env``, ``sh``, ``transparent`` or ``color:R,G,B`` (linear, ≥ 0; one value = grey)."""
-    s = str(text).strip().lower()
-    if s in ("env", "sh", "transparent"):
-        return Background(s)
-    if s.startswith("color:") or s.startswith("colour:"):
-        vals = parse_triple(s.split(":", 1)[1], lo=0.0, hi=MAX_RADIANCE, grey=True)
-        if vals is None:
-            raise ParameterError(f"--background {text!r}: expected color:R,G,B with three "
-                                 f"values from 0 to {MAX_RADIANCE:.0e} (linear radiance)")
-        return Background("color", vals)
-    raise ParameterError(f"--background must be env, sh, color:R,G,B or transparent, got {text!r}")
-
-
-def parse_albedo(text) -> str | tuple:
-    """``auto`` | ``vertex`` | ``texture`` | ``R,G,B`` | a single grey value, in [0, 1].
-
-    Returns the mode string or an (r, g, b) tuple (a constant albedo overriding the mesh's).
-    """
-    if isinstance(text, np.ndarray):
-        text = text.tolist()
-    if not isinstance(text, (tuple, list)):
-        s = str(text).strip().lower()
-        if s in ALBEDO_MODES:
-            return s
-        if parse_triple(s, grey=True) is None:
-            raise ParameterError(f"--albedo must be auto, vertex, texture, R,G,B or one grey "
-                                 f"value, got {text!r}")
-        text = s
-    vals = parse_triple(text, lo=0.0, hi=1.0, grey=True)
-    if vals is None:
-        raise ParameterError(f"--albedo values must be three numbers in [0, 1], got {text!r}")
-    return vals
-
-
-def check_image_size(width: int, height: int, spp: int = 1) -> None:
-    """Refuse a zero, negative or absurd image size / sample count (``ParameterError``).
-
-    Limits: sides ≤ :data:`MAX_SIDE`, W·H ≤ :data:`MAX_PIXELS` (memory), spp ≤ :data:`MAX_SPP`
-    and W·H·spp ≤ :data:`MAX_SAMPLES` (time).
-    """
-    for name, v in (("--width", width), ("--height", height)):
-        if int(v) != v or v < 1 or v > MAX_SIDE:
-            raise ParameterError(f"{name} must be a whole number from 1 to {MAX_SIDE}, got {v}")
-    if int(spp) != spp or spp < 1 or spp > MAX_SPP:
-        raise ParameterError(f"--spp must be a whole number from 1 to {MAX_SPP}, got {spp}")
-    pixels = int(width) * int(height)
-    if pixels > MAX_PIXELS:
-        raise ParameterError(f"{width}x{height} is {pixels / 1e6:.1f} Mpx, more than the limit "
-                             f"of {MAX_PIXELS / 1e6:.1f} Mpx (e.g. 8192x8192, ~5 GB of memory); "
-                             "lower --width/--height")
-    total = pixels * int(spp)
-    if total > MAX_SAMPLES:
-        raise ParameterError(f"{width}x{height} at {spp} spp is {total:.3g} samples, more than "
-                             f"the limit of {MAX_SAMPLES:.3g} per frame; lower the size or --spp")
-
-
-def check_exposure(exposure: float) -> float:
-    """``--exposure`` in stops, finite and within ±:data:`MAX_EXPOSURE` (``ParameterError``)."""
-    ev = float(exposure)
-    if not (math.isfinite(ev) and abs(ev) <= MAX_EXPOSURE):
-        raise ParameterError(f"--exposure must be between -{MAX_EXPOSURE:g} and "
-                             f"{MAX_EXPOSURE:g} stops, got {exposure:g}")
-    return ev
-
-
-def check_seed(seed) -> int:
-    """A jitter seed: a whole number ≥ 0 (numpy's SeedSequence takes any size)."""
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ParameterError(f"--seed must be a whole number ≥ 0, got {seed!r}")
-    return int(seed)
-
-
-def check_turntable_extras(width: int, height: int, frames: int, *, gif: bool = False,
-                           sheet: bool = False) -> None:
-    """Refuse a GIF or contact sheet that would not fit in memory (``ParameterError``).
-
-    Both keep every frame as 8-bit RGBA: frames·W·H ≤ :data:`MAX_GIF_PIXELS`; the sheet
-    itself (√frames columns) ≤ :data:`MAX_PIXELS`; a GIF has ≤ :data:`MAX_GIF_FRAMES` frames.
-    """
-    if not (gif or sheet) or frames < 2:
-        return
-    if gif and frames > MAX_GIF_FRAMES:
-        raise ParameterError(f"--gif takes at most {MAX_GIF_FRAMES} frames, got --frames "
-                             f"{frames}")
-    total = int(frames) * int(width) * int(height)
-    if total > MAX_GIF_PIXELS:
-        what = "--gif/--sheet" if gif and sheet else "--gif" if gif else "--sheet"
-        raise ParameterError(f"{what} keeps all {frames} frames of {width}x{height} in memory "
-                             f"({total / 1e6:.0f} Mpx), more than the limit of "
-                             f"{MAX_GIF_PIXELS / 1e6:.0f} Mpx; use fewer --frames or a smaller "
-                             "image")
-    if sheet:
-        cols = int(math.ceil(math.sqrt(frames)))
-        rows = int(math.ceil(frames / cols))
-        px = rows * height * cols * width
-        if px > MAX_PIXELS:
-            raise ParameterError(f"--sheet of {frames} frames of {width}x{height} would be "
-                                 f"{cols * width}x{rows * height} ({px / 1e6:.0f} Mpx), more "
-                                 f"than the limit of {MAX_PIXELS / 1e6:.1f} Mpx; use fewer "
-                                 "--frames or a smaller image")
-
-
-def pixel_chunks(width: int, height: int, spp: int) -> list[tuple[int, int]]:
-    """Work items of a frame: (first pixel, pixel count) in row-major pixel order.
-
-    Whole rows, as many as fit in :data:`CHUNK_SAMPLES` samples, when one row fits; else runs
-    of ⌊CHUNK_SAMPLES / spp⌋ pixels (wide images at high spp), so no chunk holds more than
-    max(CHUNK_SAMPLES, spp) samples.
-    """
-    if width * spp <= CHUNK_SAMPLES:
-        rows = CHUNK_SAMPLES // (width * spp)
-        return [(r * width, min(rows, height - r) * width) for r in range(0, height, rows)]
-    per = max(1, CHUNK_SAMPLES // spp)
-    n = width * height
-    return [(p, min(per, n - p)) for p in range(0, n, per)]
-
-
-def stratification(spp: int) -> tuple[int, int]:
-    """(a, b) with a·b = spp, a the largest divisor ≤ √spp: columns a, rows b of the strata."""
-    a = int(math.isqrt(spp))
-    while spp % a:
-        a -= 1
-    return a, spp // a
-
-
-def sample_offsets(n_pixels: int, spp: int, rng: np.random.Generator | None) -> np.ndarray:
-    """Sub-pixel sample positions, (n_pixels, spp, 2) float32 in [0, 1)², (x right, y down).
-
-    spp = 1 → the pixel centre. spp > 1 → one jittered sample in each cell of the a × b grid of
-    :func:`stratification`, with independent jitter per pixel (``rng``).
-    """
-    if spp == 1:
-        return np.full((n_pixels, 1, 2), 0.5, dtype=np.float32)
-    a, b = stratification(spp)
-    k = np.arange(spp)
-    base = np.stack([(k % a).astype(np.float32), (k // a).astype(np.float32)], axis=1)
-    jitter = rng.random((n_pixels, spp, 2), dtype=np.float32)
-    out = (base[None] + jitter) / np.array([a, b], dtype=np.float32)
-    # float32 rounding could give exactly 1.0: keep samples inside their pixel.
-    return np.minimum(out, np.float32(1.0 - 2 ** -24))
 
 
 # --------------------------------------------------------------------------- results
@@ -437,22 +54,6 @@ class RenderResult:
     backfacing: float
     timings: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
-
-
-@dataclass
-class _Trace:
-    """Primary hits of one chunk of pixels (samples pixel-major, sample-minor)."""
-
-    p0: int                   # first pixel (row-major index)
-    n_pix: int                # pixels in the chunk
-    n: int                    # samples in the chunk
-    hit: np.ndarray           # (K,) int64 indices of hitting samples
-    prim: np.ndarray          # (K,) int32 triangle of each hit
-    u: np.ndarray             # (K,) float32 barycentrics of each hit
-    v: np.ndarray             # (K,) float32
-    miss: np.ndarray          # (M,) int64 indices of missing samples (env/sh backgrounds only)
-    miss_dirs: np.ndarray | None  # (M, 3) float32 unit directions (env/sh backgrounds only)
-    backfacing: tuple = (0, 0)  # (back-facing, probed) hits
 
 
 # --------------------------------------------------------------------------- renderer
@@ -559,7 +160,7 @@ class Renderer:
         chunk each, so every core runs ray generation, Embree and shading of its own chunk
         with no hand-off between pools."""
         if self._caster is None:
-            from .raycast import RayCaster
+            from ..raycast import RayCaster
 
             self._caster = RayCaster(self.vertices, self.faces, threads=1)
         return self._caster
@@ -626,7 +227,7 @@ class Renderer:
 
     def _texture_lookup(self, uv: np.ndarray) -> np.ndarray:
         """Bilinear, repeat-wrapped texture lookup at (N, 2) UVs (v = 0 at the image bottom)."""
-        from .meshio import sample_texture
+        from ..meshio import sample_texture
 
         return sample_texture(self.texture, uv)
 
@@ -765,7 +366,7 @@ class Renderer:
         bg = parse_background(background) if isinstance(background, str) else background
         if bg.kind == "env" and env is None:
             raise ParameterError("--background env needs an environment map (--env FILE)")
-        from .parallel import blas_threads
+        from ..parallel import blas_threads
 
         # The frame's matrix products are small (V × n² × 3); OpenBLAS's worker threads
         # would busy-wait after each and steal the cores from the Embree workers.
@@ -901,26 +502,6 @@ class Renderer:
                               env=env, rotation=R, seed=seed, progress=progress, _cache=cache)
 
 
-def parse_spin_axis(axis) -> np.ndarray:
-    """``"x"``, ``"y"``, ``"z"`` (optionally signed, ``"-y"``) or ``"X,Y,Z"`` / (3,) → unit (3,)."""
-    if isinstance(axis, str):
-        s = axis.strip().lower()
-        sign = -1.0 if s.startswith("-") else 1.0
-        name = s.lstrip("+-")
-        if name in ("x", "y", "z"):
-            v = np.zeros(3)
-            v["xyz".index(name)] = sign
-            return v
-        try:
-            axis = [float(x) for x in s.split(",")]
-        except ValueError:
-            raise ParameterError(f"--spin-axis must be x, y, z or X,Y,Z, got {axis!r}") from None
-    v = np.asarray(axis, dtype=np.float64).reshape(-1)
-    if v.shape != (3,) or not np.all(np.isfinite(v)) or not np.any(v):
-        raise ParameterError(f"--spin-axis must be x, y, z or a non-zero X,Y,Z, got {axis!r}")
-    return v / np.linalg.norm(v)
-
-
 def render(mesh, transport, lighting, camera: Camera | None, width: int, height: int, *,
            spp: int = 1, background="color:0,0,0", env=None, rotation=None, albedo="auto",
            texture=None, threads: int | None = None, seed: int = 0,
@@ -938,89 +519,3 @@ def render(mesh, transport, lighting, camera: Camera | None, width: int, height:
             camera = frame_bounding_sphere(r.vertices, width, height)
         return r.render(lighting, camera, width, height, spp=spp, background=background,
                         env=env, rotation=rotation, seed=seed, progress=progress)
-
-
-def frame_paths(output, frames: int) -> list:
-    """Output names of a turntable: ``out.png`` → ``out_0000.png`` … (one frame: ``out.png``)."""
-    p = Path(output)
-    if frames == 1:
-        return [p]
-    return [p.with_name(f"{p.stem}_{k:04d}{p.suffix}") for k in range(frames)]
-
-
-def contact_sheet(frames: list, columns: int | None = None) -> np.ndarray:
-    """Tile equally sized (H, W, C) frames into a grid, row-major: (rows·H, cols·W, C).
-
-    Missing cells of the last row stay 0 (black, or transparent with alpha).
-    """
-    n = len(frames)
-    cols = columns or int(math.ceil(math.sqrt(n)))
-    rows = int(math.ceil(n / cols))
-    h, w, c = frames[0].shape
-    sheet = np.zeros((rows * h, cols * w, c), dtype=frames[0].dtype)
-    for k, f in enumerate(frames):
-        r, q = divmod(k, cols)
-        sheet[r * h:(r + 1) * h, q * w:(q + 1) * w] = f
-    return sheet
-
-
-def gif_frame_ms(frames: int) -> int:
-    """Milliseconds per GIF frame: a 360° turn in about 3 s, 20–100 ms a frame."""
-    return int(min(100, max(20, round(3000 / max(frames, 1)))))
-
-
-def write_frames(results: Iterable[RenderResult], paths, *, alpha: bool = False,
-                 exposure: float = 0.0, tonemap: str = "clamp", gif_path=None,
-                 sheet_path=None, on_result=None) -> float:
-    """Write rendered frames (and optionally a GIF and a contact sheet), all or nothing.
-
-    results : frames in order (e.g. :meth:`Renderer.turntable`), one per entry of ``paths``.
-    alpha : keep the alpha channel (``--background transparent``; formats without alpha drop
-    it). exposure, tonemap : for 8-bit outputs (:func:`prt_cli.imageio.write_image`).
-    gif_path : animated GIF of the frames (:func:`gif_frame_ms` per frame, looping);
-    sheet_path : PNG of :func:`contact_sheet`. on_result(k, result) is called before frame k
-    is written (warnings, timings, progress).
-
-    Everything goes to hidden temporaries first (:class:`StagedFiles`) and is renamed into
-    place only after the last frame succeeded: an exception or Ctrl-C anywhere leaves the
-    folder as it was. Returns the seconds spent encoding and writing.
-    """
-    from . import imageio
-
-    paths = [Path(p) for p in paths]
-    check_exposure(exposure)
-    t_write = 0.0
-    display = []
-    keep_display = gif_path is not None or sheet_path is not None
-    count = 0
-    with StagedFiles() as staged:
-        for k, res in enumerate(results):
-            if k >= len(paths):
-                raise ValueError(f"more frames than the {len(paths)} output paths")
-            if on_result is not None:
-                on_result(k, res)
-            tw = time.perf_counter()
-            img = res.image if alpha else res.image[:, :, :3]
-            with sigint_deferred():
-                imageio.write_image(staged.temp(paths[k]), img, exposure=exposure,
-                                    tonemap=tonemap)
-            if keep_display:
-                display.append(imageio.encode_display(img, exposure=exposure,
-                                                      tonemap_kind=tonemap))
-            t_write += time.perf_counter() - tw
-            count += 1
-        if count != len(paths):
-            raise ValueError(f"{count} frames for {len(paths)} output paths")
-        tw = time.perf_counter()
-        if gif_path is not None:
-            from PIL import Image
-
-            ims = [Image.fromarray(np.ascontiguousarray(d[:, :, :3])) for d in display]
-            ims[0].save(staged.temp(gif_path), format="GIF", save_all=True,
-                        append_images=ims[1:], duration=gif_frame_ms(len(ims)), loop=0)
-        if sheet_path is not None:
-            from PIL import Image
-
-            Image.fromarray(contact_sheet(display)).save(staged.temp(sheet_path), format="PNG")
-        t_write += time.perf_counter() - tw
-    return t_write

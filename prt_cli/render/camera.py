@@ -1,0 +1,152 @@
+"""The pinhole camera of prt render (conventions §6): frame, rays, automatic framing."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ParameterError
+
+
+def format_vec(v) -> str:
+    """``0,1,0``: a vector as the user would type it on the command line."""
+    return ",".join(f"{float(c):.6g}" for c in np.asarray(v, dtype=np.float64).reshape(-1))
+
+
+def _vec3(value, what: str) -> np.ndarray:
+    try:
+        v = np.asarray(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{what} must be three finite numbers, got {value!r}") from None
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise ParameterError(f"{what} must be three finite numbers, got {format_vec(v)}")
+    return v
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A pinhole camera: position, orthonormal frame and horizontal field of view.
+
+    origin : (3,) float64 world position. forward, right, up : (3,) float64 unit vectors,
+    right-handed (right = forward × up). fov : horizontal field of view, degrees, in (0, 180).
+    Build one with :func:`look_at` or :func:`frame_bounding_sphere`.
+    """
+
+    origin: np.ndarray
+    forward: np.ndarray
+    right: np.ndarray
+    up: np.ndarray
+    fov: float
+
+    def ray_dirs(self, width: int, height: int, px: np.ndarray, py: np.ndarray, *,
+                 normalize: bool = True) -> np.ndarray:
+        """Directions through image points (``px``, ``py``) in pixel units.
+
+        ``px`` ∈ [0, W) grows right, ``py`` ∈ [0, H) grows down; (N,) float. Returns (N, 3)
+        float32, unit when ``normalize`` (else f + x·right + y·up, which Embree accepts).
+        """
+        t = math.tan(math.radians(self.fov) / 2.0)
+        x = ((px * (2.0 / width) - 1.0) * t).astype(np.float32)
+        y = ((1.0 - py * (2.0 / height)) * (t * height / width)).astype(np.float32)
+        f, r, u = (a.astype(np.float32) for a in (self.forward, self.right, self.up))
+        d = x[:, None] * r
+        d += y[:, None] * u
+        d += f
+        if normalize:
+            d /= np.linalg.norm(d, axis=1, keepdims=True)
+        return d
+
+    def row_dirs(self, width: int, height: int, row0: int, rows: int) -> np.ndarray:
+        """Un-normalised directions through the pixel centres of rows [row0, row0 + rows).
+
+        The same rays as :meth:`ray_dirs` at (i + ½, j + ½), built as (f + y_j·up) + x_i·right
+        from one row and one column table. Returns (rows·W, 3) float32, row-major.
+        """
+        t = math.tan(math.radians(self.fov) / 2.0)
+        x = (((np.arange(width) + 0.5) * (2.0 / width) - 1.0) * t).astype(np.float32)
+        y = ((1.0 - (row0 + np.arange(rows) + 0.5) * (2.0 / height))
+             * (t * height / width)).astype(np.float32)
+        f, r, u = (a.astype(np.float32) for a in (self.forward, self.right, self.up))
+        # Copy the column table into every row, then add the row term one component at a time:
+        # long inner loops (W·3 and W) instead of numpy's slow length-3 broadcasts.
+        d = np.empty((rows, width * 3), dtype=np.float32)
+        d[:] = (x[:, None] * r).reshape(1, -1)
+        d3 = d.reshape(rows, width, 3)
+        row_term = y[:, None] * u + f
+        for k in range(3):
+            d3[:, :, k] += row_term[:, k, None]
+        return d.reshape(-1, 3)
+
+    def describe(self) -> str:
+        o = ",".join(f"{c:.4g}" for c in self.origin)
+        f = ",".join(f"{c:.3f}" for c in self.forward)
+        return f"origin {o} looking along {f}, fov {self.fov:.4g}°"
+
+
+def look_at(origin, target, up=(0.0, 1.0, 0.0), fov: float = 45.0) -> Camera:
+    """Camera at ``origin`` looking at ``target`` (CONVENTIONS §6).
+
+    origin, target, up : (3,) float, world units. fov : horizontal, degrees, 0 < fov < 180.
+    Raises ``ParameterError`` when origin = target, when up is zero or parallel to the view
+    direction, or for a field of view out of range.
+    """
+    o = _vec3(origin, "--camera-origin")
+    t = _vec3(target, "--camera-target")
+    u = _vec3(up, "--camera-up")
+    fov = float(fov)
+    if not (0.0 < fov < 180.0):
+        raise ParameterError(f"--fov must be between 0 and 180 degrees (horizontal), got {fov:g}")
+    f = t - o
+    n = float(np.linalg.norm(f))
+    if n == 0.0:
+        raise ParameterError(f"--camera-origin and --camera-target are the same point "
+                             f"{format_vec(o)}")
+    f /= n
+    r = np.cross(f, u)
+    rn = float(np.linalg.norm(r))
+    if rn < 1e-9 * max(1.0, float(np.linalg.norm(u))):
+        raise ParameterError(f"--camera-up {format_vec(u)} is zero or parallel to the view "
+                             f"direction {format_vec(f)}; pick another up vector")
+    r /= rn
+    return Camera(o, f, r, np.cross(r, f), fov)
+
+
+def bounding_sphere(vertices: np.ndarray) -> tuple[np.ndarray, float]:
+    """A sphere enclosing all ``vertices`` (V, 3): centre of the bounding box, farthest vertex.
+
+    Always enclosing, and at most √3 times the radius of the minimal sphere (a cube's
+    corners). Returns ((3,) float64 centre, radius).
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    c = 0.5 * (v.min(axis=0) + v.max(axis=0))
+    r = float(np.sqrt(np.max(np.sum((v - c) ** 2, axis=1))))
+    return c, r
+
+
+#: Default viewing direction of the automatic framing (from the mesh towards the camera):
+#: from the front (+z, the environment's front, CONVENTIONS §1), 20° above the horizon.
+AUTO_VIEW = (0.0, math.sin(math.radians(20.0)), math.cos(math.radians(20.0)))
+AUTO_FOV = 40.0
+#: Fraction of the narrower half field of view the bounding sphere may fill.
+AUTO_MARGIN = 1.05
+
+
+def frame_bounding_sphere(vertices, width: int, height: int, *, fov: float = AUTO_FOV,
+                          view=AUTO_VIEW, up=(0.0, 1.0, 0.0)) -> Camera:
+    """Camera that fits the bounding sphere of ``vertices`` into a ``width``×``height`` image.
+
+    The camera sits on the ray ``centre + s·view`` (``view`` from the mesh towards the camera,
+    default: front, 20° above the horizon) at the distance where the sphere fills the narrower
+    of the horizontal and vertical fields of view (with a 5 % margin), looking at the centre.
+    ``fov`` : horizontal, degrees.
+    """
+    c, r = bounding_sphere(vertices)
+    r = max(r, 1e-6)
+    half_h = math.radians(fov) / 2.0
+    half_v = math.atan(math.tan(half_h) * height / width)
+    dist = AUTO_MARGIN * r / math.sin(min(half_h, half_v))
+    w = _vec3(view, "view direction")
+    w /= np.linalg.norm(w)
+    return look_at(c + dist * w, c, up, fov)

@@ -1,0 +1,103 @@
+"""Turntable outputs: frame names, contact sheets, GIF timing, all-or-nothing writing."""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import Iterable
+
+import numpy as np
+
+from ..atomic import StagedFiles, sigint_deferred
+from .renderer import RenderResult
+from .settings import check_exposure
+
+#: Extensions that cannot store an alpha channel (a transparent background loses it).
+NO_ALPHA_EXTENSIONS = (".jpg", ".jpeg", ".hdr", ".pfm")
+
+
+def frame_paths(output, frames: int) -> list:
+    """Output names of a turntable: ``out.png`` → ``out_0000.png`` … (one frame: ``out.png``)."""
+    p = Path(output)
+    if frames == 1:
+        return [p]
+    return [p.with_name(f"{p.stem}_{k:04d}{p.suffix}") for k in range(frames)]
+
+
+def contact_sheet(frames: list, columns: int | None = None) -> np.ndarray:
+    """Tile equally sized (H, W, C) frames into a grid, row-major: (rows·H, cols·W, C).
+
+    Missing cells of the last row stay 0 (black, or transparent with alpha).
+    """
+    n = len(frames)
+    cols = columns or int(math.ceil(math.sqrt(n)))
+    rows = int(math.ceil(n / cols))
+    h, w, c = frames[0].shape
+    sheet = np.zeros((rows * h, cols * w, c), dtype=frames[0].dtype)
+    for k, f in enumerate(frames):
+        r, q = divmod(k, cols)
+        sheet[r * h:(r + 1) * h, q * w:(q + 1) * w] = f
+    return sheet
+
+
+def gif_frame_ms(frames: int) -> int:
+    """Milliseconds per GIF frame: a 360° turn in about 3 s, 20–100 ms a frame."""
+    return int(min(100, max(20, round(3000 / max(frames, 1)))))
+
+
+def write_frames(results: Iterable[RenderResult], paths, *, alpha: bool = False,
+                 exposure: float = 0.0, tonemap: str = "clamp", gif_path=None,
+                 sheet_path=None, on_result=None) -> float:
+    """Write rendered frames (and optionally a GIF and a contact sheet), all or nothing.
+
+    results : frames in order (e.g. :meth:`Renderer.turntable`), one per entry of ``paths``.
+    alpha : keep the alpha channel (``--background transparent``; formats without alpha drop
+    it). exposure, tonemap : for 8-bit outputs (:func:`prt_cli.imageio.write_image`).
+    gif_path : animated GIF of the frames (:func:`gif_frame_ms` per frame, looping);
+    sheet_path : PNG of :func:`contact_sheet`. on_result(k, result) is called before frame k
+    is written (warnings, timings, progress).
+
+    Everything goes to hidden temporaries first (:class:`StagedFiles`) and is renamed into
+    place only after the last frame succeeded: an exception or Ctrl-C anywhere leaves the
+    folder as it was. Returns the seconds spent encoding and writing.
+    """
+    from .. import imageio
+
+    paths = [Path(p) for p in paths]
+    check_exposure(exposure)
+    t_write = 0.0
+    display = []
+    keep_display = gif_path is not None or sheet_path is not None
+    count = 0
+    with StagedFiles() as staged:
+        for k, res in enumerate(results):
+            if k >= len(paths):
+                raise ValueError(f"more frames than the {len(paths)} output paths")
+            if on_result is not None:
+                on_result(k, res)
+            tw = time.perf_counter()
+            img = res.image if alpha else res.image[:, :, :3]
+            with sigint_deferred():
+                imageio.write_image(staged.temp(paths[k]), img, exposure=exposure,
+                                    tonemap=tonemap)
+            if keep_display:
+                display.append(imageio.encode_display(img, exposure=exposure,
+                                                      tonemap_kind=tonemap))
+            t_write += time.perf_counter() - tw
+            count += 1
+        if count != len(paths):
+            raise ValueError(f"{count} frames for {len(paths)} output paths")
+        tw = time.perf_counter()
+        if gif_path is not None:
+            from PIL import Image
+
+            ims = [Image.fromarray(np.ascontiguousarray(d[:, :, :3])) for d in display]
+            ims[0].save(staged.temp(gif_path), format="GIF", save_all=True,
+                        append_images=ims[1:], duration=gif_frame_ms(len(ims)), loop=0)
+        if sheet_path is not None:
+            from PIL import Image
+
+            Image.fromarray(contact_sheet(display)).save(staged.temp(sheet_path), format="PNG")
+        t_write += time.perf_counter() - tw
+    return t_write
