@@ -17,7 +17,7 @@ import trimesh
 from conftest import asset
 from prt_cli import render as R
 from prt_cli import sh
-from prt_cli.errors import InputError, MismatchError, ParameterError
+from prt_cli.errors import FormatError, InputError, MismatchError, ParameterError
 from prt_cli.meshio import Mesh, sample_texture
 from prt_cli.rotation import rotate_coeffs, rotation_from_axis_angle, rotation_from_euler
 
@@ -115,7 +115,7 @@ class FunctionEnv:
 
 def test_look_at_frame_follows_conventions():
     cam = R.look_at((0, 0, 0), (0, 0, 1), (0, 1, 0), 60)
-    # Looking along +z with +y up, -x is on the right (CONVENTIONS §1, §6).
+    # Looking along +z with +y up, -x is on the right (conventions §1, §6).
     np.testing.assert_allclose(cam.forward, [0, 0, 1])
     np.testing.assert_allclose(cam.right, [-1, 0, 0])
     np.testing.assert_allclose(cam.up, [0, 1, 0])
@@ -346,6 +346,167 @@ def test_transport_of_another_mesh_is_refused_naming_both_files():
         R.Renderer(mesh, Baked(), mesh_path="m.obj")
 
 
+# --------------------------------------------------------------------------- the shading seam
+
+class _Baked:
+    """A transport object of a given kind (what prt_cli.formats.Transport looks like to render)."""
+
+    def __init__(self, transport, kind, path="seam.prt.npz"):
+        self.transport, self.kind, self.path = transport, kind, path
+
+
+class _ProbeShader:
+    """A test shader for the kind ``test-probe``: radiance = hit position (``what="position"``),
+    or lit/occluded under one distant light of direction ``light`` (``what="shadow"``: one
+    shadow ray per hit, rotated with the lighting). The loop knows nothing of it."""
+
+    kind = "test-probe"
+    bands = 1
+
+    def __init__(self, surface, transport, *, what="position", light=(0.0, 1.0, 0.0)):
+        self.what, self.light = what, np.asarray(light, np.float64) / np.linalg.norm(light)
+
+    def frame(self, coeffs, rotation, lights=None):
+        d = self.light if rotation is None else rotation @ self.light
+        return _ProbeFrame(self.what, d)
+
+
+class _ProbeFrame:
+    def __init__(self, what, light):
+        self.what, self.light = what, light
+        self.shadow_rays_per_hit = 1 if what == "shadow" else 0
+        self.seen = []
+
+    def radiance_bound(self):
+        return 10.0
+
+    def shadow_rays(self, hits):
+        if self.what != "shadow":
+            return None
+        o = hits.positions + 1e-4 * hits.normals
+        return (o.astype(np.float32), np.broadcast_to(self.light, o.shape).astype(np.float32),
+                math.inf)
+
+    def shade(self, hits, occluded):
+        self.seen.append(hits)
+        if self.what == "position":
+            return hits.positions.T.astype(np.float32)
+        lit = (~occluded).astype(np.float32)
+        return np.stack([lit, lit * hits.albedo[:, 1], hits.normals[:, 1]])
+
+
+def _probe_renderer(monkeypatch, mesh, **shading):
+    monkeypatch.setitem(R.SHADERS, "test-probe", _ProbeShader)
+    return R.Renderer(mesh, _Baked(np.zeros((mesh.n_vertices, 1), np.float32), "test-probe"),
+                      shading=shading)
+
+
+def test_a_new_shader_gets_hit_positions_directions_and_distances_from_the_loop(monkeypatch):
+    mesh = quad_mesh(2.0, uv=False)
+    cam = R.look_at((0.2, -0.1, 2.5), (0, 0, 0), (0, 1, 0), 30)
+    w, h = 40, 30
+    with _probe_renderer(monkeypatch, mesh) as r:
+        img = r.render(constant_light(1), cam, w, h, background="transparent").image
+    d = pixel_centre_rays(cam, w, h)
+    p, _ = plane_hits(cam.origin, d, 0.0)
+    inside = np.all(np.abs(p[:, :2]) < 0.99, axis=1)
+    got = img.reshape(-1, 4)
+    assert inside.sum() > 200 and np.all(got[inside, 3] == 1)
+    np.testing.assert_allclose(got[inside, :3], p[inside], atol=F32_TOL)
+
+
+@pytest.mark.parametrize("spp", [1, 4])
+def test_hits_derive_consistent_geometry_and_material(monkeypatch, spp):
+    mesh = sphere_mesh(2, albedo=(0.9, 0.5, 0.2))
+    cam = R.look_at((0.3, 0.5, 3), (0, 0, 0))
+    with _probe_renderer(monkeypatch, mesh) as r:
+        frame = _ProbeFrame("position", None)
+        monkeypatch.setattr(r.shader, "frame", lambda *a: frame)
+        r.render(constant_light(1), cam, 24, 18, spp=spp, seed=3)
+    assert frame.seen
+    for hits in frame.seen:
+        # The ray from the camera along the unit direction reaches the hit at its distance.
+        np.testing.assert_allclose(np.linalg.norm(hits.dirs, axis=1), 1, atol=1e-6)
+        np.testing.assert_allclose(cam.origin + hits.distances[:, None] * hits.dirs,
+                                   hits.positions, atol=1e-5)
+        np.testing.assert_array_equal(hits.view, -hits.dirs)
+        # On a sphere the interpolated vertex normals are close to the radial direction …
+        radial = hits.positions / np.linalg.norm(hits.positions, axis=1, keepdims=True)
+        assert np.all(np.sum(hits.normals * radial, axis=1) > 0.99)
+        np.testing.assert_allclose(np.linalg.norm(hits.normals, axis=1), 1, atol=1e-6)
+        # … facing the camera (but at grazing silhouettes), and the albedo is the mesh's.
+        assert np.mean(np.sum(hits.normals * hits.dirs, axis=1) < 0) > 0.95
+        np.testing.assert_allclose(hits.albedo, np.broadcast_to((0.9, 0.5, 0.2),
+                                                                (len(hits), 3)), atol=1e-6)
+        assert np.all(np.diff(hits.samples) > 0) and hits.samples.max() < 24 * 18 * spp
+
+
+def test_shadow_rays_of_a_shader_are_traced_by_the_loop_and_rotate_with_the_light(monkeypatch):
+    """A ground plane and a floating square under one distant light: the plane is dark exactly
+    where the square's shadow falls, lit elsewhere (ray/square intersection in float64 here).
+    A turntable turns the light by 180° about y: the shadow moves to the other side."""
+    from prt_cli import scenes
+
+    v, f, n = scenes.merge(scenes.plane_part(41, 4.0, 0.0), scenes.plane_part(2, 1.0, 0.5))
+    mesh = scenes.to_mesh(v, f, n, albedo=0.5)
+    cam = R.look_at((-2.5, 3.0, 0.0), (-0.5, 0.0, 0.0), (0, 1, 0), 60)
+    w, h = 48, 36
+    light = np.array([1.0, 1.0, 0.0]) / math.sqrt(2)
+    with _probe_renderer(monkeypatch, mesh, what="shadow", light=light) as r:
+        frames = [res.image.reshape(-1, 4) for res in
+                  r.turntable(constant_light(1), cam, w, h, 2, spin_axis="y")]
+        assert r.shader.frame(None, None).shadow_rays_per_hit == 1
+    d = pixel_centre_rays(cam, w, h)
+    t = -cam.origin[1] / d[:, 1]
+    p = cam.origin + t[:, None] * d                                   # on the plane y = 0
+
+    def through_square(q, direction):
+        """Whether the line from q along direction ((3,) or (N, 3)) crosses the square at
+        y = ½: 1 yes, 0 no, −1 within ±0.05 of its edge (not tested)."""
+        direction = np.broadcast_to(direction, q.shape)
+        at = q + direction * ((0.5 - q[:, 1]) / direction[:, 1])[:, None]
+        m = np.max(np.abs(at[:, [0, 2]]), axis=1)
+        return np.where(m < 0.45, 1, np.where(m > 0.55, 0, -1))
+
+    seen = through_square(p, -d) == 0                                 # not behind the square
+    plane = (frames[0][:, 2] > 0.999) & seen & np.all(np.abs(p[:, [0, 2]]) < 1.95, axis=1)
+    for img, direction in ((frames[0], light), (frames[1], light * [-1, 1, 1])):
+        shadowed = through_square(p, direction)
+        lit, dark = plane & (shadowed == 0), plane & (shadowed == 1)
+        assert lit.sum() > 300
+        np.testing.assert_array_equal(img[lit, 0], 1.0)
+        np.testing.assert_array_equal(img[dark, 0], 0.0)
+        np.testing.assert_allclose(img[lit, 1], 0.5, atol=1e-6)      # the albedo at the hit
+    # Frame 0 shows a shadow; frame 1 (the cached hits, re-shaded) has it elsewhere.
+    first = plane & (through_square(p, light) == 1)
+    assert first.sum() > 30 and np.all(frames[1][first, 0] == 1.0)
+
+
+def test_shaders_are_chosen_by_the_transport_kind_not_the_array_shape(monkeypatch):
+    mesh = sphere_mesh(1)
+    T = unshadowed_closed_form(mesh.normals, 2)
+    cam = R.look_at((0, 0, 3), (0, 0, 0))
+    # A kind without a shader is refused naming the file, whatever the array looks like.
+    with pytest.raises(FormatError, match=r"^seam\.prt\.npz: transport kind 'glossy'"):
+        R.Renderer(mesh, _Baked(T, "glossy"))
+    # The recorded kind rules: a diffuse-rgb file must hold (V, n², 3).
+    with pytest.raises(ValueError, match="diffuse-rgb"):
+        R.Renderer(mesh, _Baked(T, "diffuse-rgb"))
+    # Bare arrays are the diffuse kinds, told by their shape.
+    assert R.transport_kind(T) == "diffuse" and R.transport_kind(T[:, :, None] * [1, 1, 1]) \
+        == "diffuse-rgb"
+    a = R.render(mesh, T, constant_light(2), cam, 12, 8).image
+    b = R.render(mesh, _Baked(T, "diffuse"), constant_light(2), cam, 12, 8).image
+    np.testing.assert_array_equal(a, b)
+    # A registered kind renders through its own shader.
+    with _probe_renderer(monkeypatch, mesh) as r:
+        assert isinstance(r.shader, _ProbeShader) and r.kind == "test-probe"
+    with pytest.raises(ParameterError, match="exponent"):
+        R.Renderer(mesh, T, shading={"exponent": 8})       # diffuse takes no options
+    with pytest.raises(NotImplementedError):
+        R.DiffuseShader(R.resolve_surface(mesh), T).frame(constant_light(2), None, [object()])
+
+
 # --------------------------------------------------------------------------- backgrounds
 
 def test_backgrounds_color_transparent_sh_and_rotated_env_agree():
@@ -434,7 +595,7 @@ def test_camera_inside_a_closed_mesh_warns():
 # --------------------------------------------------------------------------- rotation, turntable
 
 def test_rotation_about_the_axis_of_a_zonal_light_changes_nothing():
-    # Zonal harmonics (m = 0) are symmetric about the SH polar axis +z (CONVENTIONS §2).
+    # Zonal harmonics (m = 0) are symmetric about the SH polar axis +z (conventions §2).
     mesh = sphere_mesh(2)
     T = unshadowed_closed_form(mesh.normals, 6)
     L = np.zeros((36, 3))

@@ -203,7 +203,7 @@ def test_relit_images_differ_where_they_must_and_match_where_they_must(scene):
 
 
 def test_rotating_a_zonal_light_about_its_axis_changes_nothing(scene):
-    # m = 0 harmonics are symmetric about the SH polar axis +z (CONVENTIONS §2).
+    # m = 0 harmonics are symmetric about the SH polar axis +z (conventions §2).
     zonal = np.zeros_like(scene["light"])
     for l in range(N_BANDS):
         zonal[l * (l + 1)] = scene["light"][l * (l + 1)]

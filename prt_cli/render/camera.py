@@ -1,4 +1,11 @@
-"""The pinhole camera of prt render (conventions §6): frame, rays, automatic framing."""
+"""The pinhole camera of prt render: its frame, its rays, and automatic framing of a mesh.
+
+Camera (conventions §6): ``look_at(origin, target, up)``, f = normalize(target − origin),
+right = normalize(f × up), image up = right × f; ``fov`` is horizontal, in degrees; square
+pixels; column i grows to the right, row 0 is the top. A ray through image point (x_px, y_px)
+(pixels, x right, y down) looks along d ∝ f + x·tan(fov/2)·right + y·tan(fov/2)·(H/W)·up with
+x = 2·x_px/W − 1, y = 1 − 2·y_px/H.
+"""
 
 from __future__ import annotations
 
@@ -86,7 +93,7 @@ class Camera:
 
 
 def look_at(origin, target, up=(0.0, 1.0, 0.0), fov: float = 45.0) -> Camera:
-    """Camera at ``origin`` looking at ``target`` (CONVENTIONS §6).
+    """Camera at ``origin`` looking at ``target`` (conventions §6).
 
     origin, target, up : (3,) float, world units. fov : horizontal, degrees, 0 < fov < 180.
     Raises ``ParameterError`` when origin = target, when up is zero or parallel to the view
@@ -126,7 +133,7 @@ def bounding_sphere(vertices: np.ndarray) -> tuple[np.ndarray, float]:
 
 
 #: Default viewing direction of the automatic framing (from the mesh towards the camera):
-#: from the front (+z, the environment's front, CONVENTIONS §1), 20° above the horizon.
+#: from the front (+z, the environment's front, conventions §1), 20° above the horizon.
 AUTO_VIEW = (0.0, math.sin(math.radians(20.0)), math.cos(math.radians(20.0)))
 AUTO_FOV = 40.0
 #: Fraction of the narrower half field of view the bounding sphere may fill.

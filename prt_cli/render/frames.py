@@ -1,20 +1,40 @@
-"""Turntable outputs: frame names, contact sheets, GIF timing, all-or-nothing writing."""
+"""Turntables and their outputs: the spin of the light, frame names, contact sheets, GIF
+timing, and all-or-nothing writing of every frame."""
 
 from __future__ import annotations
 
 import math
 import time
 from pathlib import Path
-from typing import Iterable
+from typing import TYPE_CHECKING, Iterable
 
 import numpy as np
 
 from ..atomic import StagedFiles, sigint_deferred
-from .renderer import RenderResult
-from .settings import check_exposure
+from ..errors import ParameterError
+from ..rotation import rotation_from_axis_angle
+from .settings import check_exposure, parse_spin_axis
+
+if TYPE_CHECKING:
+    from .renderer import RenderResult
 
 #: Extensions that cannot store an alpha channel (a transparent background loses it).
 NO_ALPHA_EXTENSIONS = (".jpg", ".jpeg", ".hdr", ".pfm")
+
+
+def turntable_rotations(frames: int, spin_axis="y", rotation=None) -> list[np.ndarray]:
+    """The lighting rotation of each frame of a light turning through 360° about ``spin_axis``.
+
+    Frame k uses Spin(360°·k/frames) · ``rotation`` (the user's rotation first, then the spin
+    about the world axis), so frame ``frames`` would equal frame 0 and the loop is seamless.
+    spin_axis : ``"x"``, ``"y"``, ``"z"`` (optionally signed) or a (3,) vector. rotation :
+    (3, 3) or None. Returns ``frames`` (3, 3) float64 rotations (conventions §4).
+    """
+    if int(frames) != frames or frames < 1:
+        raise ParameterError(f"--frames must be a whole number ≥ 1, got {frames}")
+    axis = parse_spin_axis(spin_axis)
+    R0 = np.eye(3) if rotation is None else np.asarray(rotation, dtype=np.float64)
+    return [rotation_from_axis_angle(axis, 360.0 * k / frames) @ R0 for k in range(int(frames))]
 
 
 def frame_paths(output, frames: int) -> list:

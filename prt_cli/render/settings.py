@@ -1,5 +1,10 @@
 """The checked settings of a render: image size and sample limits, exposure, seed, albedo,
-turntable extras and the spin axis."""
+turntable extras and the spin axis.
+
+Every check raises :class:`~prt_cli.errors.ParameterError` before anything is traced or
+written. The limits that other commands share (exposure, radiance, seed) live in
+:mod:`prt_cli.conventions` (conventions §10); the image and turntable limits are render's own.
+"""
 
 from __future__ import annotations
 
@@ -7,6 +12,7 @@ import math
 
 import numpy as np
 
+from ..conventions import MAX_EXPOSURE
 from ..errors import ParameterError
 from ..values import parse_triple
 
@@ -26,12 +32,6 @@ MAX_GIF_PIXELS = 1 << 28
 #: about its own symmetry axis) by adding their delays: 10 000 frames of ≤ 100 ms stay below
 #: 65 535 cs even when all are identical.
 MAX_GIF_FRAMES = 10000
-#: |--exposure| limit in stops: 2⁶⁴ ≈ 1.8·10¹⁹ already maps any sensible radiance to black or
-#: white; beyond it 2**EV overflows or underflows float32 (2⁻¹⁴⁹ … 2¹²⁸).
-MAX_EXPOSURE = 64.0
-#: Radiance values must stay this far below float32's maximum so that interpolating,
-#: averaging samples and tone-mapping ×2^EV of finite values cannot overflow to Inf.
-MAX_RADIANCE = 1e30
 
 ALBEDO_MODES = ("auto", "vertex", "texture")
 

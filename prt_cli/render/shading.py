@@ -1,0 +1,371 @@
+"""The shading seam: a shader turns a chunk's hits, the transport and the lighting into radiance.
+
+The render loop (:class:`~prt_cli.render.renderer.Renderer`) runs, for every chunk of samples,
+
+    trace the primary rays  →  Hits  →  (shadow pass)  →  shade
+
+and knows nothing of what the surface is made of. What it asks of a shader:
+
+``Shader`` — one per renderer, built from the transport by :func:`make_shader` through
+:data:`SHADERS`, keyed by the transport's ``kind`` (conventions §5), never by array rank:
+
+    kind : str                      the transport kind it renders
+    bands : int                     SH bands of the transport
+    frame(coeffs, rotation, lights) -> FrameShader
+        coeffs : (n², 3) float64 lighting, already rotated (l' = rotation applied, §4);
+        rotation : (3, 3) float64 or None, what rotated it (for directions the shader keeps
+        itself, e.g. lights); lights : the lighting's split-off lights (§7) or None.
+        Called once per frame on the calling thread: per-frame work goes here (the diffuse
+        shader's corner table, a glossy shader's per-vertex M_p·l).
+
+``FrameShader`` — one per frame:
+
+    shadow_rays_per_hit : int       upper bound of shadow rays per hit (0: no shadow pass);
+                                    the loop sizes its chunks so that memory stays bounded
+    radiance_bound() -> float       a bound of |radiance| this frame can return (the loop
+                                    refuses frames that would overflow float32)
+    shadow_rays(hits) -> (origins (M, 3) float32, dirs (M, 3) float32,
+                          tfar float | (M,) float32) | None
+                                    rays the loop traces any-hit, on the worker's own
+                                    single-threaded caster, before shading
+    shade(hits, occluded) -> (3, K) float32
+                                    linear RGB radiance of every hit, channels first;
+                                    occluded : (M,) bool answers to shadow_rays (None if none)
+
+:class:`Hits` carries what the trace found (triangle and barycentrics per hit, the camera
+origin) and derives on demand everything a shader may need: unit ray and view directions, hit
+positions and distances, interpolated shading normals, UVs and the albedo at the hit — so a
+shader for split-off lights (shadow rays from each hit to each light) or a glossy shader
+(per-vertex M_p·l interpolated, evaluated at the mirror direction of the view) needs nothing
+the loop does not give.
+
+Threads: ``shadow_rays`` and ``shade`` run on the renderer's worker threads, concurrently for
+different chunks, with BLAS limited to one thread; they must not change shared state and must
+not wait on :func:`prt_cli.parallel.shared_pool` work (the loop runs on that pool). Adding a
+shader is one entry in :data:`SHADERS`; the loop does not change.
+
+The diffuse shader (:class:`DiffuseShader`) is the run-time stage of Precomputed Radiance
+Transfer [1]. With lighting coefficients l (n², 3) and a per-vertex transport T (V, n²) or
+(V, n², 3) (conventions §5) the exit radiance of vertex v is
+
+    L_o(v) = albedo(v) · Σ_i l_i · T_v,i          (per colour channel; T per channel if 3-D)
+
+computed once per frame as one (V, n²) × (n², 3) matrix product. The three corner values of
+the hit triangle are interpolated linearly with the hit's barycentrics — Gouraud shading, as a
+GPU rasteriser would show the same per-vertex result [2]. When the surface has a texture, the
+*irradiance-like* part Σ_i l_i T_v,i is interpolated per vertex and the albedo is looked up per
+pixel through the interpolated UVs (bilinear, repeat-wrapped), so texture detail finer than the
+mesh survives.
+
+Lighting and transport with different band counts use the first min(n_light, n_transport)²
+coefficients (the SH basis is orthonormal, so the dropped terms are simply absent).
+
+References
+[1] P.-P. Sloan, J. Kautz, J. Snyder, "Precomputed Radiance Transfer for Real-Time Rendering
+    in Dynamic, Low-Frequency Lighting Environments", SIGGRAPH 2002.
+[2] H. Gouraud, "Continuous Shading of Curved Surfaces", IEEE Trans. Computers C-20(6), 1971.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Callable, Protocol
+
+import numpy as np
+
+from .. import sh
+from ..errors import FormatError, ParameterError
+from ..texture import sample_uv
+from .surface import Surface
+
+
+# --------------------------------------------------------------------------- hits
+
+class Hits:
+    """The primary hits of one chunk, as a shader sees them.
+
+    Given by the loop:
+        surface : :class:`~prt_cli.render.surface.Surface`.
+        prim : (K,) int32 triangle of each hit; u, v : (K,) float32 Embree barycentrics (the
+            hit is (1−u−v)·p₀ + u·p₁ + v·p₂ of the triangle's corners).
+        origin : (3,) float64 camera position (world units).
+        samples : (K,) int64 frame-wide index p·spp + s of each hit's sample (pixel p in
+            row-major order, sample s), for shaders that need a per-sample random pattern
+            independent of how the frame is cut into chunks; seed : the render's seed.
+
+    Derived on first use (then kept for the chunk): :attr:`weights`, :attr:`dirs`,
+    :attr:`view`, :attr:`positions`, :attr:`distances`, :attr:`normals`, :attr:`uv`,
+    :attr:`albedo`, and :meth:`interpolate` for any per-vertex quantity.
+    """
+
+    def __init__(self, surface: Surface, prim: np.ndarray, u: np.ndarray, v: np.ndarray,
+                 origin: np.ndarray, ray_dirs: Callable[[], np.ndarray], *,
+                 first_sample: int = 0, index: np.ndarray | None = None, seed: int = 0):
+        self.surface = surface
+        self.prim = prim
+        self.u = u
+        self.v = v
+        self.origin = np.asarray(origin, dtype=np.float64)
+        self.seed = seed
+        self._ray_dirs = ray_dirs
+        self._first = int(first_sample)
+        self._index = index
+
+    def __len__(self) -> int:
+        return int(self.prim.shape[0])
+
+    @functools.cached_property
+    def samples(self) -> np.ndarray:
+        """(K,) int64 frame-wide sample index of each hit (p·spp + s)."""
+        idx = np.arange(len(self)) if self._index is None else self._index
+        return self._first + np.asarray(idx, dtype=np.int64)
+
+    @functools.cached_property
+    def weights(self) -> np.ndarray:
+        """(K, 3) float32 barycentric weights (1−u−v, u, v) of the triangle's corners."""
+        return np.stack([1.0 - self.u - self.v, self.u, self.v], axis=1).astype(np.float32)
+
+    @functools.cached_property
+    def dirs(self) -> np.ndarray:
+        """(K, 3) float32 unit directions of the primary rays (camera → hit)."""
+        d = np.array(self._ray_dirs(), dtype=np.float32)
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        return d
+
+    @property
+    def view(self) -> np.ndarray:
+        """(K, 3) float32 unit directions from the hit towards the camera (−:attr:`dirs`)."""
+        return -self.dirs
+
+    @functools.cached_property
+    def positions(self) -> np.ndarray:
+        """(K, 3) float64 world hit points, from the barycentrics: on the triangle to float64
+        rounding (origin + t·d would carry Embree's float32 error along the ray)."""
+        return self.interpolate(self.surface.vertices, dtype=np.float64)
+
+    @functools.cached_property
+    def distances(self) -> np.ndarray:
+        """(K,) float64 distance from the camera origin to each hit, world units."""
+        return np.linalg.norm(self.positions - self.origin, axis=1)
+
+    @functools.cached_property
+    def normals(self) -> np.ndarray:
+        """(K, 3) float32 unit shading normals: the vertex normals interpolated, normalised."""
+        n = self.interpolate(self.surface.normals)
+        n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), np.float32(1e-30))
+        return n
+
+    @functools.cached_property
+    def uv(self) -> np.ndarray:
+        """(K, 2) float32 texture coordinates at the hits (per-corner UVs when the surface has
+        them); raises ``ValueError`` for a surface without UVs."""
+        s = self.surface
+        if s.corner_uv is not None:
+            return self.interpolate_corners(s.corner_uv)
+        if s.uv is None:
+            raise ValueError("the surface has no UV coordinates")
+        return self.interpolate(s.uv)
+
+    @functools.cached_property
+    def albedo(self) -> np.ndarray:
+        """(K, 3) float32 linear albedo at the hits: the texture at the interpolated UVs, or
+        the vertex albedo interpolated."""
+        s = self.surface
+        if s.textured:
+            return sample_uv(s.texture, self.uv).astype(np.float32, copy=False)
+        return self.interpolate(s.vertex_albedo)
+
+    def interpolate(self, per_vertex: np.ndarray, dtype=np.float32) -> np.ndarray:
+        """Barycentric interpolation of a per-vertex quantity (V, …) at the hits: (K, …)."""
+        a = np.asarray(per_vertex)
+        corners = self.surface.faces[self.prim]                     # (K, 3)
+        return self._blend(a.reshape(a.shape[0], -1), corners, a.shape[1:], dtype)
+
+    def interpolate_corners(self, per_corner: np.ndarray, dtype=np.float32) -> np.ndarray:
+        """Barycentric interpolation of a per-face-corner quantity (F, 3, …) at the hits."""
+        a = np.asarray(per_corner)
+        flat = a.reshape(a.shape[0] * 3, -1)
+        corners = 3 * self.prim.astype(np.int64)[:, None] + np.arange(3)
+        return self._blend(flat, corners, a.shape[2:], dtype)
+
+    def _blend(self, flat, corners, tail, dtype) -> np.ndarray:
+        u, v = self.u.astype(dtype), self.v.astype(dtype)
+        w = np.stack([1.0 - u - v, u, v], axis=1)
+        out = flat[corners[:, 0]].astype(dtype) * w[:, 0, None]
+        out += flat[corners[:, 1]] * w[:, 1, None]
+        out += flat[corners[:, 2]] * w[:, 2, None]
+        return out.reshape((len(self), *tail))
+
+
+# --------------------------------------------------------------------------- interface
+
+class FrameShader(Protocol):
+    """A shader prepared for one frame (see the module docstring)."""
+
+    shadow_rays_per_hit: int
+
+    def radiance_bound(self) -> float: ...
+
+    def shadow_rays(self, hits: Hits): ...
+
+    def shade(self, hits: Hits, occluded: np.ndarray | None) -> np.ndarray: ...
+
+
+class Shader(Protocol):
+    """A transport kind's shader (see the module docstring)."""
+
+    kind: str
+    bands: int
+
+    def frame(self, coeffs: np.ndarray, rotation: np.ndarray | None,
+              lights=None) -> FrameShader: ...
+
+
+# --------------------------------------------------------------------------- diffuse
+
+class DiffuseShader:
+    """Diffuse PRT: albedo · Σ_i l_i T_v,i per vertex, Gouraud-interpolated; textures per pixel.
+
+    surface : :class:`~prt_cli.render.surface.Surface`. transport : a
+    :class:`~prt_cli.formats.Transport` of kind ``diffuse`` (V, n²) or ``diffuse-rgb``
+    (V, n², 3), or the bare array. per_channel : which of the two kinds. T already carries
+    the 1/π of the diffuse BRDF (conventions §5). The diffuse kinds take no render-time
+    options and no split-off lights (those are the light shader's, issue 9).
+    """
+
+    def __init__(self, surface: Surface, transport, *, per_channel: bool = False, **options):
+        self.kind = "diffuse-rgb" if per_channel else "diffuse"
+        if options:
+            raise ParameterError("{shading} options {names} do not apply to a {kind} transport",
+                                 names=", ".join(sorted(options)), kind=self.kind)
+        t = np.asarray(getattr(transport, "transport", transport))
+        if t.ndim != (3 if per_channel else 2) or (per_channel and t.shape[2] != 3):
+            shape = "(V, n², 3)" if per_channel else "(V, n²)"
+            raise ValueError(f"a {self.kind} transport must be {shape}, got {t.shape}")
+        self.surface = surface
+        self.transport = t
+        self.bands = sh.bands_from_coeffs(t.shape[1])
+
+    def bands_for(self, light_bands: int) -> int:
+        """SH bands used with a light of ``light_bands``: min(n_light, n_transport)."""
+        return min(int(light_bands), self.bands)
+
+    def vertex_light(self, coeffs: np.ndarray) -> np.ndarray:
+        """Σ_i l_i T_v,i over the first min(n_light, n_transport)² terms: (V, 3) float32.
+
+        ``coeffs`` : (n², 3) lighting (already rotated). This is the exit radiance of a white
+        (albedo 1) surface: T already carries the 1/π of the diffuse BRDF (conventions §5).
+        """
+        k = self.bands_for(sh.bands_from_coeffs(coeffs.shape[0])) ** 2
+        c = np.asarray(coeffs[:k], dtype=np.float32)
+        t = self.transport[:, :k]
+        if t.ndim == 2:
+            return t @ c
+        return np.einsum("vic,ic->vc", t, c, dtype=np.float32)
+
+    def corner_table(self, coeffs: np.ndarray) -> np.ndarray:
+        """Per-face corner values to interpolate: (3·C, F) float32, row k·C + c = channel c
+        at corner k of every face (faces last, so that gathering the hit faces and blending
+        the corners are long contiguous vector operations).
+
+        C = 3 (exit radiance albedo·Σ l T) without texture, C = 5 (Σ l T, u, v) with one.
+        """
+        s = self.vertex_light(coeffs)
+        surf = self.surface
+        faces = surf.faces
+        if not surf.textured:
+            per_vertex = np.ascontiguousarray((s * surf.vertex_albedo).T)   # (C, V)
+            corners = faces.T[:, None, :]                                   # (3, 1, F)
+            return per_vertex[np.arange(3)[None, :, None], corners].reshape(-1, len(faces))
+        light = np.ascontiguousarray(s.T)[:, faces.T]                   # (3, 3 corners, F)
+        if surf.corner_uv is not None:
+            # Per-corner UVs keep texture seams sharp (a vertex on a seam has two UVs).
+            uv = surf.corner_uv.transpose(2, 1, 0)                      # (2, 3 corners, F)
+        else:
+            uv = np.ascontiguousarray(surf.uv.T)[:, faces.T]
+        table = np.concatenate([light, uv], axis=0)                     # (5, 3, F)
+        return np.ascontiguousarray(table.transpose(1, 0, 2)).reshape(-1, len(faces))
+
+    def frame(self, coeffs: np.ndarray, rotation=None, lights=None) -> "DiffuseFrame":
+        """The frame's corner table (:meth:`corner_table`) of the rotated ``coeffs``."""
+        if lights is not None and len(lights):
+            raise NotImplementedError("the diffuse shader renders SH lighting only; split-off "
+                                      "lights need a shader that traces their shadows")
+        return DiffuseFrame(self.corner_table(coeffs),
+                            self.surface.texture if self.surface.textured else None)
+
+
+class DiffuseFrame:
+    """One frame of :class:`DiffuseShader`: its corner table, no shadow pass."""
+
+    shadow_rays_per_hit = 0
+
+    def __init__(self, table: np.ndarray, texture: np.ndarray | None):
+        self.table = table
+        self.texture = texture
+
+    def radiance_bound(self) -> float:
+        """max |corner table|: interpolating corners is a convex combination, so it bounds
+        the surface radiance (textures hold albedo ≤ 1; the texture mode's table also holds
+        UVs, harmless: they are nowhere near the limit)."""
+        return float(np.max(np.abs(self.table))) if self.table.size else 0.0
+
+    def shadow_rays(self, hits: Hits) -> None:
+        return None
+
+    def shade(self, hits: Hits, occluded=None) -> np.ndarray:
+        """Interpolate the corner table at the hits: (3, K) float32 radiance (channels first).
+
+        Corner k of triangle ``prim`` weighs (1−u−v, u, v), Embree's barycentrics.
+        """
+        u, v = hits.u, hits.v
+        g = self.table.take(hits.prim, axis=1)                        # (3·C, K)
+        c = g.shape[0] // 3
+        vals = g[:c] * (1.0 - u - v)
+        vals += g[c:2 * c] * u
+        vals += g[2 * c:] * v
+        if self.texture is not None:
+            return vals[:3] * sample_uv(self.texture, vals[3:5].T).T
+        return vals
+
+
+# --------------------------------------------------------------------------- registry
+
+#: Transport kind (conventions §5) → shader factory ``(surface, transport, **options) ->
+#: Shader``. ``options`` are the renderer's ``shading`` settings (render-time material
+#: parameters such as a glossy lobe); a kind's factory refuses options it does not know.
+SHADERS: dict[str, Callable[..., Shader]] = {
+    "diffuse": functools.partial(DiffuseShader, per_channel=False),
+    "diffuse-rgb": functools.partial(DiffuseShader, per_channel=True),
+}
+
+
+def transport_kind(transport) -> str:
+    """The kind of ``transport``: its ``kind`` attribute (a :class:`~prt_cli.formats.Transport`
+    records it, conventions §5). A bare array — or an object without a kind — can only be one of
+    the diffuse kinds, and its shape says which: (V, n²) ``diffuse``, (V, n², 3) ``diffuse-rgb``.
+    """
+    kind = getattr(transport, "kind", None)
+    if kind is not None:
+        return str(kind)
+    t = np.asarray(getattr(transport, "transport", transport))
+    if t.ndim == 2:
+        return "diffuse"
+    if t.ndim == 3 and t.shape[2] == 3:
+        return "diffuse-rgb"
+    raise ValueError(f"transport must be (V, n²) or (V, n², 3), got {t.shape}")
+
+
+def make_shader(surface: Surface, transport, options: dict | None = None,
+                path=None) -> Shader:
+    """The shader of ``transport``'s kind (:data:`SHADERS`) for ``surface``.
+
+    options : render-time settings passed to the factory. path : the transport file, named
+    when its kind has no shader (:class:`~prt_cli.errors.FormatError`).
+    """
+    kind = transport_kind(transport)
+    factory = SHADERS.get(kind)
+    if factory is None:
+        raise FormatError("transport kind {kind!r} has no shader; prt renders {known}", path,
+                          kind=kind, known=", ".join(SHADERS))
+    return factory(surface, transport, **(options or {}))
