@@ -7,6 +7,7 @@ sign, a transposed frame or an off-by-half-pixel in the renderer cannot pass.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 
@@ -17,6 +18,7 @@ import trimesh
 from conftest import asset
 from prt_cli import render as R
 from prt_cli import sh
+from prt_cli.commands.options import flag_names
 from prt_cli.errors import FormatError, InputError, MismatchError, ParameterError
 from prt_cli.meshio import Mesh, sample_texture
 from prt_cli.rotation import rotate_coeffs, rotation_from_axis_angle, rotation_from_euler
@@ -96,6 +98,17 @@ def barycentric(p, a, b, c):
     wb = (d11 * d20 - d01 * d21) / den
     wc = (d00 * d21 - d01 * d20) / den
     return np.stack([1 - wb - wc, wb, wc], axis=1)
+
+
+@contextlib.contextmanager
+def refused(param, match=None):
+    """A :class:`ParameterError` whose message names the API parameter ``param`` — and names
+    it by its flag when the command line shows it (prt_cli.errors)."""
+    with pytest.raises(ParameterError, match=match) as exc:
+        yield exc
+    assert param in exc.value.params, str(exc.value)
+    names = flag_names("render")
+    assert names[param] in exc.value.render(names)
 
 
 class FunctionEnv:
@@ -558,13 +571,13 @@ def test_env_background_is_looked_up_at_inverse_rotated_direction():
 
 @pytest.mark.parametrize("text", ["colour:1,2", "color:-1,0,0", "plaid", "color:a,b,c"])
 def test_bad_background_is_refused(text):
-    with pytest.raises(ParameterError, match="--background"):
+    with refused("background"):
         R.parse_background(text)
 
 
 def test_env_background_without_a_map_is_refused():
     mesh = sphere_mesh(1)
-    with pytest.raises(ParameterError, match="--env"):
+    with refused("env", match="^background env needs an environment map"):
         R.render(mesh, unshadowed_closed_form(mesh.normals, 1), constant_light(1), None, 8, 8,
                  background="env")
 
@@ -690,21 +703,22 @@ def test_rotated_sky_background_and_lighting_move_the_sun_together(tmp_path):
 # --------------------------------------------------------------------------- limits, messages
 
 def test_degenerate_camera_messages_show_vectors_as_typed():
-    for args, needle in [(((0, 0, 0), (0, 0, 0)), "same point 0,0,0"),
-                         (((0, 0, 0), (0, 0, 1), (0, 0, 0)), "--camera-up 0,0,0 is zero"),
-                         (((0, 0, 3), (0, 0, 0), (0, 0, 2)), "view direction 0,0,-1")]:
-        with pytest.raises(ParameterError, match=needle) as exc:
+    for args, param, needle in [(((0, 0, 0), (0, 0, 0)), "target", "same point 0,0,0"),
+                                (((0, 0, 0), (0, 0, 1), (0, 0, 0)), "up", "^up 0,0,0 is zero"),
+                                (((0, 0, 3), (0, 0, 0), (0, 0, 2)), "up",
+                                 "view direction 0,0,-1")]:
+        with refused(param, match=needle) as exc:
             R.look_at(*args)
         assert "np.float64" not in str(exc.value) and "(" not in str(exc.value).split(";")[0]
 
 
-@pytest.mark.parametrize("size,needle", [((16385, 8, 1), "--width"),
-                                         ((8, 16385, 1), "--height"),
-                                         ((16384, 4097, 1), "Mpx"),
-                                         ((8192, 8192, 17), "samples"),
-                                         ((8, 8, R.MAX_SPP + 1), "--spp")])
-def test_image_limits_name_the_limit(size, needle):
-    with pytest.raises(ParameterError, match=needle):
+@pytest.mark.parametrize("size,param,needle", [((16385, 8, 1), "width", "^width"),
+                                               ((8, 16385, 1), "height", "^height"),
+                                               ((16384, 4097, 1), "width", "Mpx"),
+                                               ((8192, 8192, 17), "spp", "samples"),
+                                               ((8, 8, R.MAX_SPP + 1), "spp", "^spp")])
+def test_image_limits_name_the_limit(size, param, needle):
+    with refused(param, match=needle):
         R.check_image_size(*size)
 
 
@@ -716,7 +730,7 @@ def test_largest_accepted_sizes_pass_the_check():
 
 @pytest.mark.parametrize("ev", [64.5, -65, 2000, float("nan"), float("inf")])
 def test_exposure_beyond_64_stops_is_refused(ev):
-    with pytest.raises(ParameterError, match="--exposure"):
+    with refused("exposure"):
         R.check_exposure(ev)
 
 
@@ -727,12 +741,12 @@ def test_exposure_limits_are_accepted():
 def test_turntable_gif_and_sheet_memory_limits():
     R.check_turntable_extras(640, 480, 100000)                       # frames only: streamed
     R.check_turntable_extras(8, 8, R.MAX_GIF_FRAMES, gif=True)
-    with pytest.raises(ParameterError, match="--gif takes at most"):
+    with refused("gif", match="^gif takes at most"):
         R.check_turntable_extras(8, 8, R.MAX_GIF_FRAMES + 1, gif=True)   # 16-bit GIF delays
     R.check_turntable_extras(640, 480, 360, gif=True)                # 110 Mpx of 8-bit frames
-    with pytest.raises(ParameterError, match="--gif"):
+    with refused("gif", match="^gif keeps all"):
         R.check_turntable_extras(640, 480, 1000, gif=True)
-    with pytest.raises(ParameterError, match="--sheet"):
+    with refused("sheet", match="^sheet of 360 frames"):
         R.check_turntable_extras(640, 480, 360, sheet=True)          # a 12800x9600 sheet
 
 
@@ -811,7 +825,7 @@ def test_largest_seed_renders_and_negative_seeds_are_refused():
         np.testing.assert_array_equal(a, b)
         assert np.any(a != c)
         for bad in (-1, 1.5, "3"):
-            with pytest.raises(ParameterError, match="--seed"):
+            with refused("seed"):
                 r.render(constant_light(1), cam, 12, 8, spp=4, seed=bad)
 
 
@@ -824,6 +838,22 @@ def test_mesh_beyond_float32_range_is_refused_naming_the_file():
         warnings.simplefilter("error")
         with pytest.raises(InputError, match=r"^big\.obj: vertex coordinates reach 1e\+39"):
             R.Renderer(mesh, unshadowed_closed_form(mesh.normals, 1), mesh_path="big.obj")
+
+
+def test_mesh_beyond_the_coordinate_limit_is_refused_before_tracing():
+    """conventions.MAX_COORDINATE (1e12, where Embree's float32 hit distances still hold) is
+    the limit for rendering too, as for loading: 2e12 is refused naming the file, not passed
+    on to the ray caster; a mesh at the limit renders."""
+    from prt_cli.conventions import MAX_COORDINATE
+
+    mesh = sphere_mesh(1)
+    T = unshadowed_closed_form(mesh.normals, 1)
+    mesh.vertices *= 2 * MAX_COORDINATE
+    with pytest.raises(InputError, match=r"^far\.obj: vertex coordinates reach 2e\+12, .*1e\+12"):
+        R.Renderer(mesh, T, mesh_path="far.obj")
+    mesh.vertices *= 0.5
+    res = R.render(mesh, T, constant_light(1), None, 8, 8)
+    assert res.coverage > 0.2 and np.all(np.isfinite(res.image))
 
 
 @pytest.mark.parametrize("background", ["transparent", "sh"])

@@ -36,6 +36,8 @@ def _load_env(path, layout: str, gamma: float | None):
     try:
         env = load_envmap(path, layout=layout, gamma=gamma, sanitize=True)
     except (InputError, ParameterError) as exc:
+        if exc.params:
+            raise           # it names its parameters: COMMAND_PARAM_FLAGS spells render's flags
         msg = exc.message
         for project_name, render_name in _ENV_OPTION_NAMES:
             msg = msg.replace(project_name, render_name)

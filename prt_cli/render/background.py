@@ -56,10 +56,12 @@ def parse_background(text: str) -> Background:
     if s.startswith("color:") or s.startswith("colour:"):
         vals = parse_triple(s.split(":", 1)[1], lo=0.0, hi=MAX_RADIANCE, grey=True)
         if vals is None:
-            raise ParameterError(f"--background {text!r}: expected color:R,G,B with three "
-                                 f"values from 0 to {MAX_RADIANCE:.0e} (linear radiance)")
+            raise ParameterError("{background} {got!r}: expected color:R,G,B with three "
+                                 "values from 0 to {hi:.0e} (linear radiance)", got=text,
+                                 hi=MAX_RADIANCE)
         return Background("color", vals)
-    raise ParameterError(f"--background must be env, sh, color:R,G,B or transparent, got {text!r}")
+    raise ParameterError("{background} must be env, sh, color:R,G,B or transparent, got {got!r}",
+                         got=text)
 
 
 def sh_background_bound(rotated: np.ndarray) -> float:

@@ -22,13 +22,16 @@ def format_vec(v) -> str:
     return ",".join(f"{float(c):.6g}" for c in np.asarray(v, dtype=np.float64).reshape(-1))
 
 
-def _vec3(value, what: str) -> np.ndarray:
+def _vec3(value, param: str) -> np.ndarray:
+    """``value`` as a (3,) float64 vector; errors name the parameter ``param``."""
     try:
         v = np.asarray(value, dtype=np.float64).reshape(-1)
     except (TypeError, ValueError):
-        raise ParameterError(f"{what} must be three finite numbers, got {value!r}") from None
+        raise ParameterError("{" + param + "} must be three finite numbers, got {got!r}",
+                             got=value) from None
     if v.shape != (3,) or not np.all(np.isfinite(v)):
-        raise ParameterError(f"{what} must be three finite numbers, got {format_vec(v)}")
+        raise ParameterError("{" + param + "} must be three finite numbers, got {got}",
+                             got=format_vec(v))
     return v
 
 
@@ -99,23 +102,25 @@ def look_at(origin, target, up=(0.0, 1.0, 0.0), fov: float = 45.0) -> Camera:
     Raises ``ParameterError`` when origin = target, when up is zero or parallel to the view
     direction, or for a field of view out of range.
     """
-    o = _vec3(origin, "--camera-origin")
-    t = _vec3(target, "--camera-target")
-    u = _vec3(up, "--camera-up")
+    o = _vec3(origin, "origin")
+    t = _vec3(target, "target")
+    u = _vec3(up, "up")
     fov = float(fov)
     if not (0.0 < fov < 180.0):
-        raise ParameterError(f"--fov must be between 0 and 180 degrees (horizontal), got {fov:g}")
+        raise ParameterError("{fov} must be between 0 and 180 degrees (horizontal), got {got:g}",
+                             got=fov)
     f = t - o
     n = float(np.linalg.norm(f))
     if n == 0.0:
-        raise ParameterError(f"--camera-origin and --camera-target are the same point "
-                             f"{format_vec(o)}")
+        raise ParameterError("{origin} and {target} are the same point {point}",
+                             point=format_vec(o))
     f /= n
     r = np.cross(f, u)
     rn = float(np.linalg.norm(r))
     if rn < 1e-9 * max(1.0, float(np.linalg.norm(u))):
-        raise ParameterError(f"--camera-up {format_vec(u)} is zero or parallel to the view "
-                             f"direction {format_vec(f)}; pick another up vector")
+        raise ParameterError("{up} {got} is zero or parallel to the view direction "
+                             "{forward}; pick another up vector", got=format_vec(u),
+                             forward=format_vec(f))
     r /= rn
     return Camera(o, f, r, np.cross(r, f), fov)
 
@@ -154,6 +159,6 @@ def frame_bounding_sphere(vertices, width: int, height: int, *, fov: float = AUT
     half_h = math.radians(fov) / 2.0
     half_v = math.atan(math.tan(half_h) * height / width)
     dist = AUTO_MARGIN * r / math.sin(min(half_h, half_v))
-    w = _vec3(view, "view direction")
+    w = _vec3(view, "view")
     w /= np.linalg.norm(w)
     return look_at(c + dist * w, c, up, fov)

@@ -31,7 +31,7 @@ def turntable_rotations(frames: int, spin_axis="y", rotation=None) -> list[np.nd
     (3, 3) or None. Returns ``frames`` (3, 3) float64 rotations (conventions §4).
     """
     if int(frames) != frames or frames < 1:
-        raise ParameterError(f"--frames must be a whole number ≥ 1, got {frames}")
+        raise ParameterError("{frames} must be a whole number ≥ 1, got {got}", got=frames)
     axis = parse_spin_axis(spin_axis)
     R0 = np.eye(3) if rotation is None else np.asarray(rotation, dtype=np.float64)
     return [rotation_from_axis_angle(axis, 360.0 * k / frames) @ R0 for k in range(int(frames))]

@@ -23,8 +23,8 @@ from typing import Iterator
 import numpy as np
 
 from .. import sh
-from ..parallel import available_cores
-from ..conventions import MAX_RADIANCE
+from ..parallel import available_cores, check_threads
+from ..conventions import MAX_COORDINATE, MAX_RADIANCE
 from ..errors import InputError, MismatchError, ParameterError
 from ..rotation import rotate_coeffs
 from .background import (Background, constant_rows, fill_background, parse_background,
@@ -36,9 +36,6 @@ from .settings import check_image_size, check_seed
 from .shading import Hits, make_shader, transport_kind
 from .surface import resolve_surface
 
-#: Largest accepted |vertex coordinate|: Embree traces in float32, whose squared distances
-#: overflow at 1.8·10¹⁹; above 10¹⁸ the camera framing and hit distances are not meaningful.
-MAX_COORD = 1e18
 #: Turntables re-use the primary hits of frame 0 (the camera does not move) when the whole
 #: image needs at most this many samples (≤ 20 bytes each kept: ≤ 80 MB).
 CACHE_SAMPLES = 1 << 22
@@ -117,10 +114,11 @@ class Renderer:
         self._tpath = tpath
         if self.vertices.size:
             big = float(np.max(np.abs(self.vertices)))
-            if not (math.isfinite(big) and big <= MAX_COORD):
-                raise InputError(f"vertex coordinates reach {big:.3g}, beyond what float32 ray "
-                                 f"tracing resolves (|x| ≤ {MAX_COORD:.0e}); rescale the mesh",
-                                 mpath)
+            if not (math.isfinite(big) and big <= MAX_COORDINATE):
+                # The mesh loaders refuse these already; a mesh built in Python may not be.
+                raise InputError("vertex coordinates reach {big:.3g}, beyond what float32 ray "
+                                 "tracing resolves (|x| ≤ {limit:.0e}); rescale the mesh",
+                                 mpath, big=big, limit=MAX_COORDINATE)
         self.kind = transport_kind(transport)
         t = np.asarray(getattr(transport, "transport", transport))
         n_v = self.vertices.shape[0]
@@ -128,16 +126,16 @@ class Renderer:
         fp_m = str(getattr(mesh, "fingerprint", "") or "")
         if t.shape[0] != n_v or (fp_t and fp_m and fp_t != fp_m):
             raise MismatchError(
-                f"{tpath} was baked for another mesh: it has {t.shape[0]} vertices"
-                f"{f' (fingerprint {fp_t})' if fp_t else ''}, {mpath} has {n_v}"
-                f"{f' (fingerprint {fp_m})' if fp_m else ''}; bake it again for this mesh")
+                "{transport_file} was baked for another mesh: it has {n_t} vertices{fp_t}, "
+                "{mesh_file} has {n_m}{fp_m}; bake it again for this mesh",
+                transport_file=tpath, n_t=t.shape[0], mesh_file=mpath, n_m=n_v,
+                fp_t=f" (fingerprint {fp_t})" if fp_t else "",
+                fp_m=f" (fingerprint {fp_m})" if fp_m else "")
         self.transport = t
         self.surface = resolve_surface(mesh, albedo, texture)
         self.shader = make_shader(self.surface, transport, shading, path=tpath)
         self.transport_bands = self.shader.bands
-        if threads is not None and (int(threads) != threads or threads < 1):
-            raise ParameterError(f"--threads must be a whole number ≥ 1, got {threads}")
-        self.threads = threads
+        self.threads = check_threads(threads)
         self._caster = None
         self._workers = None
 
@@ -222,7 +220,7 @@ class Renderer:
         seed = check_seed(seed)
         bg = parse_background(background) if isinstance(background, str) else background
         if bg.kind == "env" and env is None:
-            raise ParameterError("--background env needs an environment map (--env FILE)")
+            raise ParameterError("{background} env needs an environment map: pass {env}")
         from ..parallel import blas_threads
 
         # The frame's matrix products are small (V × n² × 3); OpenBLAS's worker threads
@@ -243,14 +241,16 @@ class Renderer:
         where = getattr(lighting, "path", None)
         name = f"{where} with {self._tpath}" if where else f"the lighting with {self._tpath}"
         if not (math.isfinite(peak) and peak <= MAX_RADIANCE):
-            raise ParameterError(f"{name}: exit radiance {peak:.3g} overflows float32 (limit "
-                                 f"{MAX_RADIANCE:.0e}); scale the lighting down")
+            raise ParameterError("{inputs}: exit radiance {peak:.3g} overflows float32 (limit "
+                                 "{limit:.0e}); scale the lighting down", inputs=name,
+                                 peak=peak, limit=MAX_RADIANCE)
         if bg.kind == "sh":
             bound = sh_background_bound(rotated)
             if not (math.isfinite(bound) and bound <= MAX_RADIANCE):
-                raise ParameterError(f"{name}: the SH background reaches {bound:.3g}, beyond "
-                                     f"float32 (limit {MAX_RADIANCE:.0e}); scale the lighting "
-                                     "down or use another --background")
+                raise ParameterError("{inputs}: the SH background reaches {bound:.3g}, beyond "
+                                     "float32 (limit {limit:.0e}); scale the lighting down or "
+                                     "use another {background}", inputs=name, bound=bound,
+                                     limit=MAX_RADIANCE)
 
     def _render(self, lighting, camera, width, height, spp, bg, env, rotation, seed, progress,
                 _cache, t_start) -> RenderResult:

@@ -48,12 +48,13 @@ def parse_albedo(text) -> str | tuple:
         if s in ALBEDO_MODES:
             return s
         if parse_triple(s, grey=True) is None:
-            raise ParameterError(f"--albedo must be auto, vertex, texture, R,G,B or one grey "
-                                 f"value, got {text!r}")
+            raise ParameterError("{albedo} must be auto, vertex, texture, R,G,B or one grey "
+                                 "value, got {got!r}", got=text)
         text = s
     vals = parse_triple(text, lo=0.0, hi=1.0, grey=True)
     if vals is None:
-        raise ParameterError(f"--albedo values must be three numbers in [0, 1], got {text!r}")
+        raise ParameterError("{albedo} values must be three numbers in [0, 1], got {got!r}",
+                             got=text)
     return vals
 
 
@@ -63,35 +64,38 @@ def check_image_size(width: int, height: int, spp: int = 1) -> None:
     Limits: sides ≤ :data:`MAX_SIDE`, W·H ≤ :data:`MAX_PIXELS` (memory), spp ≤ :data:`MAX_SPP`
     and W·H·spp ≤ :data:`MAX_SAMPLES` (time).
     """
-    for name, v in (("--width", width), ("--height", height)):
+    for name, v in (("width", width), ("height", height)):
         if int(v) != v or v < 1 or v > MAX_SIDE:
-            raise ParameterError(f"{name} must be a whole number from 1 to {MAX_SIDE}, got {v}")
+            raise ParameterError("{" + name + "} must be a whole number from 1 to {hi}, got {got}",
+                                 hi=MAX_SIDE, got=v)
     if int(spp) != spp or spp < 1 or spp > MAX_SPP:
-        raise ParameterError(f"--spp must be a whole number from 1 to {MAX_SPP}, got {spp}")
+        raise ParameterError("{spp} must be a whole number from 1 to {hi}, got {got}",
+                             hi=MAX_SPP, got=spp)
     pixels = int(width) * int(height)
     if pixels > MAX_PIXELS:
-        raise ParameterError(f"{width}x{height} is {pixels / 1e6:.1f} Mpx, more than the limit "
-                             f"of {MAX_PIXELS / 1e6:.1f} Mpx (e.g. 8192x8192, ~5 GB of memory); "
-                             "lower --width/--height")
+        raise ParameterError("{w}x{h} is {mpx:.1f} Mpx, more than the limit of {limit:.1f} Mpx "
+                             "(e.g. 8192x8192, ~5 GB of memory); lower {width}/{height}",
+                             w=width, h=height, mpx=pixels / 1e6, limit=MAX_PIXELS / 1e6)
     total = pixels * int(spp)
     if total > MAX_SAMPLES:
-        raise ParameterError(f"{width}x{height} at {spp} spp is {total:.3g} samples, more than "
-                             f"the limit of {MAX_SAMPLES:.3g} per frame; lower the size or --spp")
+        raise ParameterError("{w}x{h} at {n} spp is {total:.3g} samples, more than the limit "
+                             "of {limit:.3g} per frame; lower the size or {spp}", w=width,
+                             h=height, n=spp, total=total, limit=MAX_SAMPLES)
 
 
 def check_exposure(exposure: float) -> float:
     """``--exposure`` in stops, finite and within ±:data:`MAX_EXPOSURE` (``ParameterError``)."""
     ev = float(exposure)
     if not (math.isfinite(ev) and abs(ev) <= MAX_EXPOSURE):
-        raise ParameterError(f"--exposure must be between -{MAX_EXPOSURE:g} and "
-                             f"{MAX_EXPOSURE:g} stops, got {exposure:g}")
+        raise ParameterError("{exposure} must be between -{hi:g} and {hi:g} stops, got {got:g}",
+                             hi=MAX_EXPOSURE, got=exposure)
     return ev
 
 
 def check_seed(seed) -> int:
     """A jitter seed: a whole number ≥ 0 (numpy's SeedSequence takes any size)."""
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ParameterError(f"--seed must be a whole number ≥ 0, got {seed!r}")
+        raise ParameterError("{seed} must be a whole number ≥ 0, got {got!r}", got=seed)
     return int(seed)
 
 
@@ -105,24 +109,25 @@ def check_turntable_extras(width: int, height: int, frames: int, *, gif: bool = 
     if not (gif or sheet) or frames < 2:
         return
     if gif and frames > MAX_GIF_FRAMES:
-        raise ParameterError(f"--gif takes at most {MAX_GIF_FRAMES} frames, got --frames "
-                             f"{frames}")
+        raise ParameterError("{gif} takes at most {hi} frames, got {frames} {got}",
+                             hi=MAX_GIF_FRAMES, got=frames)
     total = int(frames) * int(width) * int(height)
     if total > MAX_GIF_PIXELS:
-        what = "--gif/--sheet" if gif and sheet else "--gif" if gif else "--sheet"
-        raise ParameterError(f"{what} keeps all {frames} frames of {width}x{height} in memory "
-                             f"({total / 1e6:.0f} Mpx), more than the limit of "
-                             f"{MAX_GIF_PIXELS / 1e6:.0f} Mpx; use fewer --frames or a smaller "
-                             "image")
+        what = "{gif}/{sheet}" if gif and sheet else "{gif}" if gif else "{sheet}"
+        raise ParameterError(what + " keeps all {n} frames of {w}x{h} in memory ({mpx:.0f} "
+                             "Mpx), more than the limit of {limit:.0f} Mpx; use fewer {frames} "
+                             "or a smaller image", n=frames, w=width, h=height,
+                             mpx=total / 1e6, limit=MAX_GIF_PIXELS / 1e6)
     if sheet:
         cols = int(math.ceil(math.sqrt(frames)))
         rows = int(math.ceil(frames / cols))
         px = rows * height * cols * width
         if px > MAX_PIXELS:
-            raise ParameterError(f"--sheet of {frames} frames of {width}x{height} would be "
-                                 f"{cols * width}x{rows * height} ({px / 1e6:.0f} Mpx), more "
-                                 f"than the limit of {MAX_PIXELS / 1e6:.1f} Mpx; use fewer "
-                                 "--frames or a smaller image")
+            raise ParameterError("{sheet} of {n} frames of {w}x{h} would be {sw}x{sh} "
+                                 "({mpx:.0f} Mpx), more than the limit of {limit:.1f} Mpx; use "
+                                 "fewer {frames} or a smaller image", n=frames, w=width,
+                                 h=height, sw=cols * width, sh=rows * height, mpx=px / 1e6,
+                                 limit=MAX_PIXELS / 1e6)
 
 
 def parse_spin_axis(axis) -> np.ndarray:
@@ -138,8 +143,10 @@ def parse_spin_axis(axis) -> np.ndarray:
         try:
             axis = [float(x) for x in s.split(",")]
         except ValueError:
-            raise ParameterError(f"--spin-axis must be x, y, z or X,Y,Z, got {axis!r}") from None
+            raise ParameterError("{spin_axis} must be x, y, z or X,Y,Z, got {got!r}",
+                                 got=axis) from None
     v = np.asarray(axis, dtype=np.float64).reshape(-1)
     if v.shape != (3,) or not np.all(np.isfinite(v)) or not np.any(v):
-        raise ParameterError(f"--spin-axis must be x, y, z or a non-zero X,Y,Z, got {axis!r}")
+        raise ParameterError("{spin_axis} must be x, y, z or a non-zero X,Y,Z, got {got!r}",
+                             got=axis)
     return v / np.linalg.norm(v)

@@ -72,14 +72,14 @@ def resolve_surface(mesh, albedo="auto", texture=None) -> Surface:
     tex = texture if texture is not None else getattr(mesh, "texture", None)
     uv = getattr(mesh, "uv", None)
     if texture is not None and uv is None:
-        raise ParameterError("--texture: the mesh has no UV coordinates to map it with")
+        raise ParameterError("{texture}: the mesh has no UV coordinates to map it with")
     has_tex = tex is not None and uv is not None
     n_v = vertices.shape[0]
     if isinstance(albedo, tuple):
         return Surface(**geometry, albedo_mode="constant",
                        vertex_albedo=np.tile(np.asarray(albedo, np.float32), (n_v, 1)))
     if albedo == "texture" and not has_tex:
-        raise ParameterError("--albedo texture: the mesh has no texture with UV coordinates")
+        raise ParameterError("{albedo} texture: the mesh has no texture with UV coordinates")
     if albedo == "texture" or (albedo == "auto" and has_tex):
         cuv = getattr(mesh, "corner_uv", None)
         return Surface(**geometry, albedo_mode="texture",
