@@ -1,9 +1,10 @@
 """The Renderer: a mesh and its transport, ready to render frames and turntables of any light.
 
 It resolves the surface's albedo (:mod:`~prt_cli.render.surface`), picks the transport kind's
-shader (:mod:`~prt_cli.render.shading`), owns the ray caster and the worker pool, and runs the
-loop: the frame is cut into chunks of samples (:func:`~prt_cli.render.pixels.pixel_chunks`),
-and each worker takes a chunk through
+shader (:mod:`~prt_cli.render.shading`), owns the ray caster, and runs the loop on the
+process's shared worker pool (:func:`prt_cli.parallel.map_threads`): the frame is cut into
+chunks of samples (:func:`~prt_cli.render.pixels.pixel_chunks`), and each worker takes a chunk
+through
 
     primary rays → closest hits → background of the misses → (shadow rays) → shade → pixels
 
@@ -16,14 +17,13 @@ from __future__ import annotations
 
 import math
 import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Iterator
 
 import numpy as np
 
 from .. import sh
-from ..parallel import available_cores, check_threads
+from ..parallel import available_cores, check_threads, map_threads
 from ..conventions import MAX_COORDINATE, MAX_RADIANCE
 from ..errors import InputError, MismatchError, ParameterError
 from ..rotation import rotate_coeffs
@@ -100,6 +100,9 @@ class Renderer:
 
     Raises :class:`~prt_cli.errors.MismatchError` when the transport was baked for another
     mesh (vertex count or fingerprint), naming both files.
+
+    Frames run on :func:`prt_cli.parallel.shared_pool`: render from the main thread (or any
+    thread that is not itself a task of that pool, which would wait on its own workers).
     """
 
     def __init__(self, mesh, transport, *, albedo="auto", texture=None,
@@ -137,7 +140,6 @@ class Renderer:
         self.transport_bands = self.shader.bands
         self.threads = check_threads(threads)
         self._caster = None
-        self._workers = None
 
     @property
     def albedo_mode(self) -> str:
@@ -148,9 +150,9 @@ class Renderer:
     @property
     def caster(self):
         """The mesh's :class:`~prt_cli.raycast.RayCaster`, single-threaded per call: the
-        renderer's own pool of :attr:`n_threads` workers calls it concurrently, one image
-        chunk each, so every core runs ray generation, Embree and shading of its own chunk
-        with no hand-off between pools."""
+        :attr:`n_threads` workers call it concurrently, one image chunk each, so every core
+        runs ray generation, Embree and shading of its own chunk with no hand-off between
+        pools."""
         if self._caster is None:
             from ..raycast import RayCaster
 
@@ -165,9 +167,7 @@ class Renderer:
         return available_cores()
 
     def close(self) -> None:
-        if self._workers is not None:
-            self._workers.shutdown(wait=True)
-            self._workers = None
+        """Free the Embree scene (the worker threads are the process's shared pool)."""
         if self._caster is not None:
             self._caster.close()
             self._caster = None
@@ -182,21 +182,13 @@ class Renderer:
         """SH bands used with a light of ``light_bands``: min(n_light, n_transport)."""
         return min(int(light_bands), self.transport_bands)
 
-    def _pool(self) -> ThreadPoolExecutor:
-        if self._workers is None:
-            self._workers = ThreadPoolExecutor(self.n_threads)
-        return self._workers
-
     def _map_chunks(self, fn, items) -> list:
-        """``fn`` over chunks on the worker pool (Embree releases the GIL, numpy does on large
-        arrays), so one chunk's ray generation and shading overlap another's tracing."""
-        futures = [self._pool().submit(fn, item) for item in items]
-        try:
-            return [f.result() for f in futures]
-        except BaseException:
-            for f in futures:
-                f.cancel()
-            raise
+        """``fn`` over chunks on :attr:`n_threads` workers of the process's shared pool
+        (:func:`~prt_cli.parallel.map_threads`; Embree releases the GIL, numpy does on large
+        arrays), so one chunk's ray generation and shading overlap another's tracing. A
+        failure or Ctrl-C cancels the chunks not yet started. Measured against a pool of the
+        renderer's own: the same throughput (1080p dragon, medians of 21 alternated frames)."""
+        return map_threads(fn, items, self.n_threads)
 
     # ---------------------------------------------------------------- frames
     def render(self, lighting, camera: Camera, width: int, height: int, *, spp: int = 1,
