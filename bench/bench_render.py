@@ -10,12 +10,12 @@
    same number of threads — nothing but Embree's closest-hit query and embreex's output
    arrays. Efficiency = ceiling time / render time. The two are measured alternately, so both
    see the same machine load; the figures are medians of ``--repeats`` runs.
-2. A turntable of the demo-sized scene (``scenes/knot_on_plane.obj`` when present, else a
-   generated sphere on a plane): seconds per frame, first frame (which traces the primary
+2. A turntable of the demo scene (:func:`prt_cli.scenes.knot_on_plane`, the geometry of
+   ``scenes/knot_on_plane.obj``): seconds per frame, first frame (which traces the primary
    rays) and the rest (which re-use them), env background of a generated sky.
 
 The mesh defaults to the Stanford dragon of ../shared/assets (100 k triangles), else a
-generated icosphere of similar size. Transport: the closed-form unshadowed bake (the render
+generated icosphere of similar size (:func:`prt_cli.scenes.icosphere`, subdivision 6). Transport: the closed-form unshadowed bake (the render
 cost does not depend on how the transport was made, only on its band count).
 """
 
@@ -37,30 +37,12 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from prt_cli import render as R  # noqa: E402
-from prt_cli import sh  # noqa: E402
-from prt_cli.meshio import Mesh, load_mesh  # noqa: E402
+from prt_cli import scenes  # noqa: E402
+from prt_cli.meshio import load_mesh  # noqa: E402
 from prt_cli.raycast import CHUNK_RAYS  # noqa: E402
 from prt_cli.transport import bake_unshadowed  # noqa: E402
 
 ASSETS = Path(os.environ.get("PRT_ASSETS", REPO.parent / "shared" / "assets"))
-
-
-def generated_sphere(subdivisions: int = 6) -> Mesh:
-    import trimesh
-
-    s = trimesh.creation.icosphere(subdivisions=subdivisions)
-    return Mesh(s.vertices, s.faces, s.vertices, np.full(s.vertices.shape, 0.8))
-
-
-def demo_scene() -> tuple[Mesh, str]:
-    knot = REPO / "scenes" / "knot_on_plane.obj"
-    if knot.exists():
-        return load_mesh(knot), str(knot.relative_to(REPO))
-    import trimesh
-
-    s = trimesh.creation.icosphere(subdivisions=4)
-    v = np.concatenate([s.vertices * 0.5 + [0, 0.5, 0]])
-    return Mesh(v, s.faces, s.vertices, np.full(v.shape, 0.8)), "generated sphere"
 
 
 def light(n_bands: int) -> np.ndarray:
@@ -110,7 +92,8 @@ def main(argv=None) -> None:
     if Path(path).exists():
         mesh, name = load_mesh(path), Path(path).name
     else:
-        mesh, name = generated_sphere(), "generated icosphere (subdivision 6)"
+        mesh = scenes.to_mesh(*scenes.icosphere(6))
+        name = "generated icosphere (subdivision 6)"
     T = bake_unshadowed(mesh, args.bands)
     L = light(args.bands)
     w, h = args.width, args.height
@@ -145,7 +128,7 @@ def main(argv=None) -> None:
     print(f"  {'raw embreex closest-hit ceiling':34s}{t_ceil:10.4f}{n_rays / t_ceil / 1e6:10.2f}"
           f"{c_ceil:10.4f}")
     print(f"  {'efficiency (ceiling / render)':34s}{t_ceil / t_ours:10.1%}{'':10s}"
-          f"{c_ceil / c_ours:10.1%}   (target ≥ 70 % wall; CPU time is the same ratio on an "
+          f"{c_ceil / c_ours:10.1%}   (target ≥ 80 % wall; CPU time is the same ratio on an "
           "idle machine, steadier on a busy one)")
     print(f"  thread-seconds inside the render: rays {statistics.median(rays):.4f}, "
           f"shading {statistics.median(shade):.4f}")
@@ -153,7 +136,7 @@ def main(argv=None) -> None:
     # ---- turntable of the demo-sized scene
     from prt_cli.sky import SkyParams, make_sky
 
-    scene, scene_name = demo_scene()
+    scene, scene_name = scenes.to_mesh(*scenes.knot_on_plane()), "knot_on_plane (prt_cli.scenes)"
     tw, th, spp, frames = 320, 200, 2, args.frames
     T = bake_unshadowed(scene, args.bands)
     sky, _ = make_sky(256, SkyParams())
@@ -168,7 +151,6 @@ def main(argv=None) -> None:
             write_image(p, sky)
             env = load_envmap(p)
         bg = "env"
-        lt = sh.reconstruct  # noqa: F841 - keep the import used
     except ImportError:
         pass
     firsts, rests = [], []

@@ -1,8 +1,10 @@
 """prt_cli.render: camera conventions, sampling, Gouraud/texture shading, backgrounds, rotation.
 
 Reference values are computed independently in the test (ray/plane intersection and
-barycentrics in float64, SH evaluated directly, the texture through meshio's sampler), so a
-sign, a transposed frame or an off-by-half-pixel in the renderer cannot pass.
+barycentrics in float64, SH evaluated directly; the texture through prt_cli.texture.sample_uv,
+which tests/test_texture.py checks on its own), so a sign, a transposed frame or an
+off-by-half-pixel in the renderer cannot pass. Meshes come from prt_cli.scenes. The shading
+seam is tested with shaders the loop has never seen (positions, shadow rays).
 """
 
 from __future__ import annotations
@@ -13,14 +15,13 @@ import os
 
 import numpy as np
 import pytest
-import trimesh
 
 from conftest import asset
 from prt_cli import render as R
-from prt_cli import sh
+from prt_cli import scenes, sh
 from prt_cli.commands.options import flag_names
 from prt_cli.errors import FormatError, InputError, MismatchError, ParameterError
-from prt_cli.meshio import Mesh, sample_texture
+from prt_cli.texture import sample_uv as sample_texture
 from prt_cli.rotation import rotate_coeffs, rotation_from_axis_angle, rotation_from_euler
 
 #: Embree's float32 hit points and barycentrics against float64 geometry in the test: a few
@@ -34,18 +35,9 @@ SQRT_4PI = math.sqrt(4.0 * math.pi)
 
 # --------------------------------------------------------------------------- helpers
 
-def make_mesh(v, f, n=None, albedo=(0.8, 0.8, 0.8), uv=None, texture=None) -> Mesh:
-    v = np.asarray(v, dtype=np.float64)
-    f = np.asarray(f, dtype=np.int64)
-    if n is None:
-        n = trimesh.Trimesh(v, f, process=False).vertex_normals
-    a = np.broadcast_to(np.asarray(albedo, dtype=np.float64), v.shape).copy()
-    return Mesh(v, f, np.asarray(n, dtype=np.float64), a, uv=uv, texture=texture)
-
-
 def sphere_mesh(subdivisions=3, radius=1.0, centre=(0, 0, 0), albedo=(0.8, 0.8, 0.8)):
-    s = trimesh.creation.icosphere(subdivisions=subdivisions)
-    return make_mesh(s.vertices * radius + np.asarray(centre), s.faces, s.vertices, albedo)
+    """:func:`prt_cli.scenes.icosphere` with its exact (radial) normals, as a Mesh."""
+    return scenes.to_mesh(*scenes.icosphere(subdivisions, radius, centre), albedo=albedo)
 
 
 def quad_mesh(size=2.0, z=0.0, uv=True, texture=None):
@@ -55,7 +47,7 @@ def quad_mesh(size=2.0, z=0.0, uv=True, texture=None):
     f = np.array([[0, 1, 2], [0, 2, 3]])
     n = np.tile([0.0, 0.0, 1.0], (4, 1))
     tc = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]) if uv else None
-    return make_mesh(v, f, n, uv=tc, texture=texture)
+    return scenes.to_mesh(v, f, n, uv=tc, texture=texture)
 
 
 def unshadowed_closed_form(normals, n_bands) -> np.ndarray:
@@ -214,7 +206,7 @@ def test_one_sample_per_pixel_is_the_pixel_centre():
 def test_coverage_of_a_triangle_equals_its_projected_area():
     # A triangle facing the camera; its exact image-plane area in pixels from the projection.
     v = np.array([[-0.6, -0.5, 0.0], [0.7, -0.3, 0.0], [-0.1, 0.65, 0.0]])
-    mesh = make_mesh(v, [[0, 1, 2]], np.tile([0, 0, 1.0], (3, 1)))
+    mesh = scenes.to_mesh(v, [[0, 1, 2]], np.tile([0, 0, 1.0], (3, 1)))
     w, h = 64, 48
     cam = R.look_at((0, 0, 3), (0, 0, 0), (0, 1, 0), 40)
     res = R.render(mesh, unshadowed_closed_form(mesh.normals, 1), constant_light(1), cam, w, h,
@@ -458,8 +450,6 @@ def test_shadow_rays_of_a_shader_are_traced_by_the_loop_and_rotate_with_the_ligh
     """A ground plane and a floating square under one distant light: the plane is dark exactly
     where the square's shadow falls, lit elsewhere (ray/square intersection in float64 here).
     A turntable turns the light by 180° about y: the shadow moves to the other side."""
-    from prt_cli import scenes
-
     v, f, n = scenes.merge(scenes.plane_part(41, 4.0, 0.0), scenes.plane_part(2, 1.0, 0.5))
     mesh = scenes.to_mesh(v, f, n, albedo=0.5)
     cam = R.look_at((-2.5, 3.0, 0.0), (-0.5, 0.0, 0.0), (0, 1, 0), 60)

@@ -13,12 +13,10 @@ import math
 
 import numpy as np
 import pytest
-import trimesh
 
 from prt_cli import render as R
-from prt_cli import sh
+from prt_cli import scenes, sh
 from prt_cli.imageio import read_image, write_image
-from prt_cli.meshio import Mesh
 from prt_cli.raycast import RayCaster
 from prt_cli.rotation import rotation_from_axis_angle, rotation_from_euler
 
@@ -46,20 +44,13 @@ def rel_rmse(a, b):
     return float(np.sqrt(np.mean((a - b) ** 2)) / np.mean(b))
 
 
-def sphere_on_plane(subdivisions=3, plane_n=49, size=3.0):
-    """A sphere of radius ½ resting on a 3 × 3 ground plane at y = 0; exact normals."""
-    s = trimesh.creation.icosphere(subdivisions=subdivisions)
-    t = np.linspace(-size / 2, size / 2, plane_n)
-    x, z = np.meshgrid(t, t)
-    vp = np.stack([x.ravel(), np.zeros(x.size), z.ravel()], axis=1)
-    i = np.arange(plane_n - 1)
-    a = (i[None, :] + plane_n * i[:, None]).ravel()
-    fp = np.concatenate([np.stack([a, a + plane_n, a + 1], 1),
-                         np.stack([a + 1, a + plane_n, a + plane_n + 1], 1)])
-    v = np.concatenate([s.vertices * SPHERE_R + SPHERE_C, vp])
-    f = np.concatenate([s.faces, fp + len(s.vertices)])
-    n = np.concatenate([s.vertices, np.tile([0.0, 1.0, 0.0], (len(vp), 1))])
-    return Mesh(v, f, n, np.full(v.shape, ALBEDO)), len(s.faces)
+def sphere_on_plane(subdivisions=3, plane_n=49):
+    """:func:`prt_cli.scenes.sphere_on_plane` at half size: a sphere of radius ½ (exact radial
+    normals) resting on a 3 × 3 ground plane at y = 0. Returns (mesh, number of sphere faces:
+    the sphere's faces come first)."""
+    v, f, n = scenes.sphere_on_plane(subdivisions, plane_n)
+    n_sphere = len(scenes.icosphere(subdivisions)[1])
+    return scenes.to_mesh(v * SPHERE_R, f, n, albedo=ALBEDO), n_sphere
 
 
 def lobe_light(directions_rgb, kappa=6.0, floor=0.3, n_q=40000):
