@@ -132,7 +132,7 @@ class Hits:
         d /= np.linalg.norm(d, axis=1, keepdims=True)
         return d
 
-    @property
+    @functools.cached_property
     def view(self) -> np.ndarray:
         """(K, 3) float32 unit directions from the hit towards the camera (−:attr:`dirs`)."""
         return -self.dirs
