@@ -1,24 +1,27 @@
 """prt_cli.render: camera conventions, sampling, Gouraud/texture shading, backgrounds, rotation.
 
 Reference values are computed independently in the test (ray/plane intersection and
-barycentrics in float64, SH evaluated directly, the texture through meshio's sampler), so a
-sign, a transposed frame or an off-by-half-pixel in the renderer cannot pass.
+barycentrics in float64, SH evaluated directly; the texture through prt_cli.texture.sample_uv,
+which tests/test_texture.py checks on its own), so a sign, a transposed frame or an
+off-by-half-pixel in the renderer cannot pass. Meshes come from prt_cli.scenes. The shading
+seam is tested with shaders the loop has never seen (positions, shadow rays).
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 
 import numpy as np
 import pytest
-import trimesh
 
 from conftest import asset
 from prt_cli import render as R
-from prt_cli import sh
-from prt_cli.errors import InputError, MismatchError, ParameterError
-from prt_cli.meshio import Mesh, sample_texture
+from prt_cli import scenes, sh
+from prt_cli.commands.options import flag_names
+from prt_cli.errors import FormatError, InputError, MismatchError, ParameterError
+from prt_cli.texture import sample_uv as sample_texture
 from prt_cli.rotation import rotate_coeffs, rotation_from_axis_angle, rotation_from_euler
 
 #: Embree's float32 hit points and barycentrics against float64 geometry in the test: a few
@@ -32,18 +35,9 @@ SQRT_4PI = math.sqrt(4.0 * math.pi)
 
 # --------------------------------------------------------------------------- helpers
 
-def make_mesh(v, f, n=None, albedo=(0.8, 0.8, 0.8), uv=None, texture=None) -> Mesh:
-    v = np.asarray(v, dtype=np.float64)
-    f = np.asarray(f, dtype=np.int64)
-    if n is None:
-        n = trimesh.Trimesh(v, f, process=False).vertex_normals
-    a = np.broadcast_to(np.asarray(albedo, dtype=np.float64), v.shape).copy()
-    return Mesh(v, f, np.asarray(n, dtype=np.float64), a, uv=uv, texture=texture)
-
-
 def sphere_mesh(subdivisions=3, radius=1.0, centre=(0, 0, 0), albedo=(0.8, 0.8, 0.8)):
-    s = trimesh.creation.icosphere(subdivisions=subdivisions)
-    return make_mesh(s.vertices * radius + np.asarray(centre), s.faces, s.vertices, albedo)
+    """:func:`prt_cli.scenes.icosphere` with its exact (radial) normals, as a Mesh."""
+    return scenes.to_mesh(*scenes.icosphere(subdivisions, radius, centre), albedo=albedo)
 
 
 def quad_mesh(size=2.0, z=0.0, uv=True, texture=None):
@@ -53,7 +47,7 @@ def quad_mesh(size=2.0, z=0.0, uv=True, texture=None):
     f = np.array([[0, 1, 2], [0, 2, 3]])
     n = np.tile([0.0, 0.0, 1.0], (4, 1))
     tc = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]) if uv else None
-    return make_mesh(v, f, n, uv=tc, texture=texture)
+    return scenes.to_mesh(v, f, n, uv=tc, texture=texture)
 
 
 def unshadowed_closed_form(normals, n_bands) -> np.ndarray:
@@ -98,6 +92,17 @@ def barycentric(p, a, b, c):
     return np.stack([1 - wb - wc, wb, wc], axis=1)
 
 
+@contextlib.contextmanager
+def refused(param, match=None):
+    """A :class:`ParameterError` whose message names the API parameter ``param`` — and names
+    it by its flag when the command line shows it (prt_cli.errors)."""
+    with pytest.raises(ParameterError, match=match) as exc:
+        yield exc
+    assert param in exc.value.params, str(exc.value)
+    names = flag_names("render")
+    assert names[param] in exc.value.render(names)
+
+
 class FunctionEnv:
     """A stand-in for an EnvMap: radiance given by a function of the direction."""
 
@@ -115,7 +120,7 @@ class FunctionEnv:
 
 def test_look_at_frame_follows_conventions():
     cam = R.look_at((0, 0, 0), (0, 0, 1), (0, 1, 0), 60)
-    # Looking along +z with +y up, -x is on the right (CONVENTIONS §1, §6).
+    # Looking along +z with +y up, -x is on the right (conventions §1, §6).
     np.testing.assert_allclose(cam.forward, [0, 0, 1])
     np.testing.assert_allclose(cam.right, [-1, 0, 0])
     np.testing.assert_allclose(cam.up, [0, 1, 0])
@@ -201,7 +206,7 @@ def test_one_sample_per_pixel_is_the_pixel_centre():
 def test_coverage_of_a_triangle_equals_its_projected_area():
     # A triangle facing the camera; its exact image-plane area in pixels from the projection.
     v = np.array([[-0.6, -0.5, 0.0], [0.7, -0.3, 0.0], [-0.1, 0.65, 0.0]])
-    mesh = make_mesh(v, [[0, 1, 2]], np.tile([0, 0, 1.0], (3, 1)))
+    mesh = scenes.to_mesh(v, [[0, 1, 2]], np.tile([0, 0, 1.0], (3, 1)))
     w, h = 64, 48
     cam = R.look_at((0, 0, 3), (0, 0, 0), (0, 1, 0), 40)
     res = R.render(mesh, unshadowed_closed_form(mesh.normals, 1), constant_light(1), cam, w, h,
@@ -346,6 +351,165 @@ def test_transport_of_another_mesh_is_refused_naming_both_files():
         R.Renderer(mesh, Baked(), mesh_path="m.obj")
 
 
+# --------------------------------------------------------------------------- the shading seam
+
+class _Baked:
+    """A transport object of a given kind (what prt_cli.formats.Transport looks like to render)."""
+
+    def __init__(self, transport, kind, path="seam.prt.npz"):
+        self.transport, self.kind, self.path = transport, kind, path
+
+
+class _ProbeShader:
+    """A test shader for the kind ``test-probe``: radiance = hit position (``what="position"``),
+    or lit/occluded under one distant light of direction ``light`` (``what="shadow"``: one
+    shadow ray per hit, rotated with the lighting). The loop knows nothing of it."""
+
+    kind = "test-probe"
+    bands = 1
+
+    def __init__(self, surface, transport, *, what="position", light=(0.0, 1.0, 0.0)):
+        self.what, self.light = what, np.asarray(light, np.float64) / np.linalg.norm(light)
+
+    def frame(self, coeffs, rotation, lights=None):
+        d = self.light if rotation is None else rotation @ self.light
+        return _ProbeFrame(self.what, d)
+
+
+class _ProbeFrame:
+    def __init__(self, what, light):
+        self.what, self.light = what, light
+        self.shadow_rays_per_hit = 1 if what == "shadow" else 0
+        self.seen = []
+
+    def radiance_bound(self):
+        return 10.0
+
+    def shadow_rays(self, hits):
+        if self.what != "shadow":
+            return None
+        o = hits.positions + 1e-4 * hits.normals
+        return (o.astype(np.float32), np.broadcast_to(self.light, o.shape).astype(np.float32),
+                math.inf)
+
+    def shade(self, hits, occluded):
+        self.seen.append(hits)
+        if self.what == "position":
+            return hits.positions.T.astype(np.float32)
+        lit = (~occluded).astype(np.float32)
+        return np.stack([lit, lit * hits.albedo[:, 1], hits.normals[:, 1]])
+
+
+def _probe_renderer(monkeypatch, mesh, **shading):
+    monkeypatch.setitem(R.SHADERS, "test-probe", _ProbeShader)
+    return R.Renderer(mesh, _Baked(np.zeros((mesh.n_vertices, 1), np.float32), "test-probe"),
+                      shading=shading)
+
+
+def test_a_new_shader_gets_hit_positions_directions_and_distances_from_the_loop(monkeypatch):
+    mesh = quad_mesh(2.0, uv=False)
+    cam = R.look_at((0.2, -0.1, 2.5), (0, 0, 0), (0, 1, 0), 30)
+    w, h = 40, 30
+    with _probe_renderer(monkeypatch, mesh) as r:
+        img = r.render(constant_light(1), cam, w, h, background="transparent").image
+    d = pixel_centre_rays(cam, w, h)
+    p, _ = plane_hits(cam.origin, d, 0.0)
+    inside = np.all(np.abs(p[:, :2]) < 0.99, axis=1)
+    got = img.reshape(-1, 4)
+    assert inside.sum() > 200 and np.all(got[inside, 3] == 1)
+    np.testing.assert_allclose(got[inside, :3], p[inside], atol=F32_TOL)
+
+
+@pytest.mark.parametrize("spp", [1, 4])
+def test_hits_derive_consistent_geometry_and_material(monkeypatch, spp):
+    mesh = sphere_mesh(2, albedo=(0.9, 0.5, 0.2))
+    cam = R.look_at((0.3, 0.5, 3), (0, 0, 0))
+    with _probe_renderer(monkeypatch, mesh) as r:
+        frame = _ProbeFrame("position", None)
+        monkeypatch.setattr(r.shader, "frame", lambda *a: frame)
+        r.render(constant_light(1), cam, 24, 18, spp=spp, seed=3)
+    assert frame.seen
+    for hits in frame.seen:
+        # The ray from the camera along the unit direction reaches the hit at its distance.
+        np.testing.assert_allclose(np.linalg.norm(hits.dirs, axis=1), 1, atol=1e-6)
+        np.testing.assert_allclose(cam.origin + hits.distances[:, None] * hits.dirs,
+                                   hits.positions, atol=1e-5)
+        np.testing.assert_array_equal(hits.view, -hits.dirs)
+        # On a sphere the interpolated vertex normals are close to the radial direction …
+        radial = hits.positions / np.linalg.norm(hits.positions, axis=1, keepdims=True)
+        assert np.all(np.sum(hits.normals * radial, axis=1) > 0.99)
+        np.testing.assert_allclose(np.linalg.norm(hits.normals, axis=1), 1, atol=1e-6)
+        # … facing the camera (but at grazing silhouettes), and the albedo is the mesh's.
+        assert np.mean(np.sum(hits.normals * hits.dirs, axis=1) < 0) > 0.95
+        np.testing.assert_allclose(hits.albedo, np.broadcast_to((0.9, 0.5, 0.2),
+                                                                (len(hits), 3)), atol=1e-6)
+        assert np.all(np.diff(hits.samples) > 0) and hits.samples.max() < 24 * 18 * spp
+
+
+def test_shadow_rays_of_a_shader_are_traced_by_the_loop_and_rotate_with_the_light(monkeypatch):
+    """A ground plane and a floating square under one distant light: the plane is dark exactly
+    where the square's shadow falls, lit elsewhere (ray/square intersection in float64 here).
+    A turntable turns the light by 180° about y: the shadow moves to the other side."""
+    v, f, n = scenes.merge(scenes.plane_part(41, 4.0, 0.0), scenes.plane_part(2, 1.0, 0.5))
+    mesh = scenes.to_mesh(v, f, n, albedo=0.5)
+    cam = R.look_at((-2.5, 3.0, 0.0), (-0.5, 0.0, 0.0), (0, 1, 0), 60)
+    w, h = 48, 36
+    light = np.array([1.0, 1.0, 0.0]) / math.sqrt(2)
+    with _probe_renderer(monkeypatch, mesh, what="shadow", light=light) as r:
+        frames = [res.image.reshape(-1, 4) for res in
+                  r.turntable(constant_light(1), cam, w, h, 2, spin_axis="y")]
+        assert r.shader.frame(None, None).shadow_rays_per_hit == 1
+    d = pixel_centre_rays(cam, w, h)
+    t = -cam.origin[1] / d[:, 1]
+    p = cam.origin + t[:, None] * d                                   # on the plane y = 0
+
+    def through_square(q, direction):
+        """Whether the line from q along direction ((3,) or (N, 3)) crosses the square at
+        y = ½: 1 yes, 0 no, −1 within ±0.05 of its edge (not tested)."""
+        direction = np.broadcast_to(direction, q.shape)
+        at = q + direction * ((0.5 - q[:, 1]) / direction[:, 1])[:, None]
+        m = np.max(np.abs(at[:, [0, 2]]), axis=1)
+        return np.where(m < 0.45, 1, np.where(m > 0.55, 0, -1))
+
+    seen = through_square(p, -d) == 0                                 # not behind the square
+    plane = (frames[0][:, 2] > 0.999) & seen & np.all(np.abs(p[:, [0, 2]]) < 1.95, axis=1)
+    for img, direction in ((frames[0], light), (frames[1], light * [-1, 1, 1])):
+        shadowed = through_square(p, direction)
+        lit, dark = plane & (shadowed == 0), plane & (shadowed == 1)
+        assert lit.sum() > 300
+        np.testing.assert_array_equal(img[lit, 0], 1.0)
+        np.testing.assert_array_equal(img[dark, 0], 0.0)
+        np.testing.assert_allclose(img[lit, 1], 0.5, atol=1e-6)      # the albedo at the hit
+    # Frame 0 shows a shadow; frame 1 (the cached hits, re-shaded) has it elsewhere.
+    first = plane & (through_square(p, light) == 1)
+    assert first.sum() > 30 and np.all(frames[1][first, 0] == 1.0)
+
+
+def test_shaders_are_chosen_by_the_transport_kind_not_the_array_shape(monkeypatch):
+    mesh = sphere_mesh(1)
+    T = unshadowed_closed_form(mesh.normals, 2)
+    cam = R.look_at((0, 0, 3), (0, 0, 0))
+    # A kind without a shader is refused naming the file, whatever the array looks like.
+    with pytest.raises(FormatError, match=r"^seam\.prt\.npz: transport kind 'glossy'"):
+        R.Renderer(mesh, _Baked(T, "glossy"))
+    # The recorded kind rules: a diffuse-rgb file must hold (V, n², 3).
+    with pytest.raises(ValueError, match="diffuse-rgb"):
+        R.Renderer(mesh, _Baked(T, "diffuse-rgb"))
+    # Bare arrays are the diffuse kinds, told by their shape.
+    assert R.transport_kind(T) == "diffuse" and R.transport_kind(T[:, :, None] * [1, 1, 1]) \
+        == "diffuse-rgb"
+    a = R.render(mesh, T, constant_light(2), cam, 12, 8).image
+    b = R.render(mesh, _Baked(T, "diffuse"), constant_light(2), cam, 12, 8).image
+    np.testing.assert_array_equal(a, b)
+    # A registered kind renders through its own shader.
+    with _probe_renderer(monkeypatch, mesh) as r:
+        assert isinstance(r.shader, _ProbeShader) and r.kind == "test-probe"
+    with pytest.raises(ParameterError, match="exponent"):
+        R.Renderer(mesh, T, shading={"exponent": 8})       # diffuse takes no options
+    with pytest.raises(NotImplementedError):
+        R.DiffuseShader(R.resolve_surface(mesh), T).frame(constant_light(2), None, [object()])
+
+
 # --------------------------------------------------------------------------- backgrounds
 
 def test_backgrounds_color_transparent_sh_and_rotated_env_agree():
@@ -397,13 +561,13 @@ def test_env_background_is_looked_up_at_inverse_rotated_direction():
 
 @pytest.mark.parametrize("text", ["colour:1,2", "color:-1,0,0", "plaid", "color:a,b,c"])
 def test_bad_background_is_refused(text):
-    with pytest.raises(ParameterError, match="--background"):
+    with refused("background"):
         R.parse_background(text)
 
 
 def test_env_background_without_a_map_is_refused():
     mesh = sphere_mesh(1)
-    with pytest.raises(ParameterError, match="--env"):
+    with refused("env", match="^background env needs an environment map"):
         R.render(mesh, unshadowed_closed_form(mesh.normals, 1), constant_light(1), None, 8, 8,
                  background="env")
 
@@ -434,7 +598,7 @@ def test_camera_inside_a_closed_mesh_warns():
 # --------------------------------------------------------------------------- rotation, turntable
 
 def test_rotation_about_the_axis_of_a_zonal_light_changes_nothing():
-    # Zonal harmonics (m = 0) are symmetric about the SH polar axis +z (CONVENTIONS §2).
+    # Zonal harmonics (m = 0) are symmetric about the SH polar axis +z (conventions §2).
     mesh = sphere_mesh(2)
     T = unshadowed_closed_form(mesh.normals, 6)
     L = np.zeros((36, 3))
@@ -466,7 +630,7 @@ def test_turntable_frames_are_the_spun_light_and_360_degrees_is_identity(monkeyp
                         rotation=rotation_from_axis_angle([0, 1, 0], 360) @ R0).image
         np.testing.assert_allclose(full, frames[0], atol=1e-5)
         # Without the cache of primary hits (large images) the frames are the same.
-        monkeypatch.setattr(R, "CACHE_SAMPLES", 0)
+        monkeypatch.setattr(R.renderer, "CACHE_SAMPLES", 0)
         again = [f.image for f in r.turntable(L, cam, 24, 18, 4, spin_axis="y", rotation=R0,
                                               spp=2, background="sh")]
     for a, b in zip(frames, again):
@@ -529,21 +693,22 @@ def test_rotated_sky_background_and_lighting_move_the_sun_together(tmp_path):
 # --------------------------------------------------------------------------- limits, messages
 
 def test_degenerate_camera_messages_show_vectors_as_typed():
-    for args, needle in [(((0, 0, 0), (0, 0, 0)), "same point 0,0,0"),
-                         (((0, 0, 0), (0, 0, 1), (0, 0, 0)), "--camera-up 0,0,0 is zero"),
-                         (((0, 0, 3), (0, 0, 0), (0, 0, 2)), "view direction 0,0,-1")]:
-        with pytest.raises(ParameterError, match=needle) as exc:
+    for args, param, needle in [(((0, 0, 0), (0, 0, 0)), "target", "same point 0,0,0"),
+                                (((0, 0, 0), (0, 0, 1), (0, 0, 0)), "up", "^up 0,0,0 is zero"),
+                                (((0, 0, 3), (0, 0, 0), (0, 0, 2)), "up",
+                                 "view direction 0,0,-1")]:
+        with refused(param, match=needle) as exc:
             R.look_at(*args)
         assert "np.float64" not in str(exc.value) and "(" not in str(exc.value).split(";")[0]
 
 
-@pytest.mark.parametrize("size,needle", [((16385, 8, 1), "--width"),
-                                         ((8, 16385, 1), "--height"),
-                                         ((16384, 4097, 1), "Mpx"),
-                                         ((8192, 8192, 17), "samples"),
-                                         ((8, 8, R.MAX_SPP + 1), "--spp")])
-def test_image_limits_name_the_limit(size, needle):
-    with pytest.raises(ParameterError, match=needle):
+@pytest.mark.parametrize("size,param,needle", [((16385, 8, 1), "width", "^width"),
+                                               ((8, 16385, 1), "height", "^height"),
+                                               ((16384, 4097, 1), "width", "Mpx"),
+                                               ((8192, 8192, 17), "spp", "samples"),
+                                               ((8, 8, R.MAX_SPP + 1), "spp", "^spp")])
+def test_image_limits_name_the_limit(size, param, needle):
+    with refused(param, match=needle):
         R.check_image_size(*size)
 
 
@@ -555,7 +720,7 @@ def test_largest_accepted_sizes_pass_the_check():
 
 @pytest.mark.parametrize("ev", [64.5, -65, 2000, float("nan"), float("inf")])
 def test_exposure_beyond_64_stops_is_refused(ev):
-    with pytest.raises(ParameterError, match="--exposure"):
+    with refused("exposure"):
         R.check_exposure(ev)
 
 
@@ -566,12 +731,12 @@ def test_exposure_limits_are_accepted():
 def test_turntable_gif_and_sheet_memory_limits():
     R.check_turntable_extras(640, 480, 100000)                       # frames only: streamed
     R.check_turntable_extras(8, 8, R.MAX_GIF_FRAMES, gif=True)
-    with pytest.raises(ParameterError, match="--gif takes at most"):
+    with refused("gif", match="^gif takes at most"):
         R.check_turntable_extras(8, 8, R.MAX_GIF_FRAMES + 1, gif=True)   # 16-bit GIF delays
     R.check_turntable_extras(640, 480, 360, gif=True)                # 110 Mpx of 8-bit frames
-    with pytest.raises(ParameterError, match="--gif"):
+    with refused("gif", match="^gif keeps all"):
         R.check_turntable_extras(640, 480, 1000, gif=True)
-    with pytest.raises(ParameterError, match="--sheet"):
+    with refused("sheet", match="^sheet of 360 frames"):
         R.check_turntable_extras(640, 480, 360, sheet=True)          # a 12800x9600 sheet
 
 
@@ -581,13 +746,13 @@ def test_turntable_gif_and_sheet_memory_limits():
 def test_pixel_chunks_cover_every_pixel_once_with_bounded_samples(monkeypatch, w, h, spp,
                                                                    chunk):
     if chunk is not None:
-        monkeypatch.setattr(R, "CHUNK_SAMPLES", chunk)
+        monkeypatch.setattr(R.pixels, "CHUNK_SAMPLES", chunk)
     chunks = R.pixel_chunks(w, h, spp)
     starts = np.array([p for p, _ in chunks])
     sizes = np.array([n for _, n in chunks])
     assert starts[0] == 0 and np.all(starts[1:] == starts[:-1] + sizes[:-1])
     assert starts[-1] + sizes[-1] == w * h and np.all(sizes > 0)
-    assert sizes.max() * spp <= max(R.CHUNK_SAMPLES, spp)
+    assert sizes.max() * spp <= max(R.pixels.CHUNK_SAMPLES, spp)
 
 
 @pytest.mark.parametrize("spp", [1, 4])
@@ -598,7 +763,7 @@ def test_chunks_of_partial_rows_render_the_same_frame(monkeypatch, spp):
     cam = R.look_at((0.3, 0.5, 2.5), (0, 0, 0))
     with R.Renderer(mesh, T) as r:
         whole = r.render(L, cam, 16, 12, spp=spp, background="transparent")
-        monkeypatch.setattr(R, "CHUNK_SAMPLES", 5 * spp)          # 5 pixels per chunk
+        monkeypatch.setattr(R.pixels, "CHUNK_SAMPLES", 5 * spp)          # 5 pixels per chunk
         assert R.pixel_chunks(16, 12, spp)[1] == (5, 5)
         parts = r.render(L, cam, 16, 12, spp=spp, background="transparent")
     if spp == 1:
@@ -620,7 +785,7 @@ def test_frame_memory_does_not_grow_with_the_sample_count(monkeypatch):
 
     mesh = sphere_mesh(2)
     T = unshadowed_closed_form(mesh.normals, 2)
-    monkeypatch.setattr(R, "CHUNK_SAMPLES", 4096)
+    monkeypatch.setattr(R.pixels, "CHUNK_SAMPLES", 4096)
     cam = R.look_at((0, 0, 1.6), (0, 0, 0), fov=60)          # the ball fills the frame
     w = h = 64
     spp = 64                                                 # 262 144 samples, 64 chunks
@@ -635,7 +800,7 @@ def test_frame_memory_does_not_grow_with_the_sample_count(monkeypatch):
     assert res.coverage > 0.9
     samples = w * h * spp
     # Per chunk in flight: ~100 B/sample of temporaries; a few chunks plus the 16 B/px image.
-    assert peak < 16 * w * h + 8 * 100 * R.CHUNK_SAMPLES
+    assert peak < 16 * w * h + 8 * 100 * R.pixels.CHUNK_SAMPLES
     assert peak < 0.25 * 20 * samples
 
 
@@ -650,7 +815,7 @@ def test_largest_seed_renders_and_negative_seeds_are_refused():
         np.testing.assert_array_equal(a, b)
         assert np.any(a != c)
         for bad in (-1, 1.5, "3"):
-            with pytest.raises(ParameterError, match="--seed"):
+            with refused("seed"):
                 r.render(constant_light(1), cam, 12, 8, spp=4, seed=bad)
 
 
@@ -663,6 +828,22 @@ def test_mesh_beyond_float32_range_is_refused_naming_the_file():
         warnings.simplefilter("error")
         with pytest.raises(InputError, match=r"^big\.obj: vertex coordinates reach 1e\+39"):
             R.Renderer(mesh, unshadowed_closed_form(mesh.normals, 1), mesh_path="big.obj")
+
+
+def test_mesh_beyond_the_coordinate_limit_is_refused_before_tracing():
+    """conventions.MAX_COORDINATE (1e12, where Embree's float32 hit distances still hold) is
+    the limit for rendering too, as for loading: 2e12 is refused naming the file, not passed
+    on to the ray caster; a mesh at the limit renders."""
+    from prt_cli.conventions import MAX_COORDINATE
+
+    mesh = sphere_mesh(1)
+    T = unshadowed_closed_form(mesh.normals, 1)
+    mesh.vertices *= 2 * MAX_COORDINATE
+    with pytest.raises(InputError, match=r"^far\.obj: vertex coordinates reach 2e\+12, .*1e\+12"):
+        R.Renderer(mesh, T, mesh_path="far.obj")
+    mesh.vertices *= 0.5
+    res = R.render(mesh, T, constant_light(1), None, 8, 8)
+    assert res.coverage > 0.2 and np.all(np.isfinite(res.image))
 
 
 @pytest.mark.parametrize("background", ["transparent", "sh"])
@@ -735,7 +916,7 @@ def test_failed_turntable_write_leaves_the_folder_as_it_was(tmp_path, monkeypatc
 def test_interrupt_while_tracing_a_turntable_frame_leaves_the_folder_as_it_was(tmp_path,
                                                                              monkeypatch):
     old = _old_outputs(tmp_path)
-    monkeypatch.setattr(R, "CACHE_SAMPLES", 0)        # every frame traces: progress per frame
+    monkeypatch.setattr(R.renderer, "CACHE_SAMPLES", 0)        # every frame traces: progress per frame
 
     class Bar:
         done = 0
@@ -746,7 +927,7 @@ def test_interrupt_while_tracing_a_turntable_frame_leaves_the_folder_as_it_was(t
                 raise KeyboardInterrupt
 
     mesh, T, L, cam = _turntable_scene()
-    monkeypatch.setattr(R, "CHUNK_SAMPLES", 16 * 4)    # several chunks per frame
+    monkeypatch.setattr(R.pixels, "CHUNK_SAMPLES", 16 * 4)    # several chunks per frame
     with R.Renderer(mesh, T) as r:
         frames = r.turntable(L, cam, 16, 12, 4, background="sh", progress=Bar())
         with pytest.raises(KeyboardInterrupt):
