@@ -33,7 +33,18 @@ def _verbose(ctx: click.Context | None) -> bool:
 
 
 class PrtGroup(click.Group):
-    """A group that turns every failure into one line on stderr."""
+    """A group that turns every failure into one line on stderr, and loads each subcommand's
+    module only when that subcommand is asked for (:data:`COMMANDS`)."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return list(COMMANDS) + sorted(set(self.commands) - set(COMMANDS))
+
+    def get_command(self, ctx: click.Context, name: str):
+        if name not in self.commands and name in COMMANDS:
+            import importlib
+
+            self.add_command(importlib.import_module(COMMANDS[name]).command, name)
+        return self.commands.get(name)
 
     def invoke(self, ctx: click.Context):
         try:
@@ -111,14 +122,16 @@ def cli(ctx: click.Context, quiet: bool, verbose: bool) -> None:
     ctx.obj["verbose"] = verbose
 
 
-def _register() -> None:
-    from .commands import bake, info, project, render, sky
-
-    for module in (project, bake, render, info, sky):
-        cli.add_command(module.command)
-
-
-_register()
+#: Subcommands, in the order `prt --help` lists them, and the module that defines each. A
+#: module is imported only when its command is looked up, and its heavy dependencies only
+#: when the command runs, so `prt --version` and `prt --help` load neither numpy nor Embree.
+COMMANDS = {
+    "project": "prt_cli.commands.project",
+    "bake": "prt_cli.commands.bake",
+    "render": "prt_cli.commands.render",
+    "info": "prt_cli.commands.info",
+    "sky": "prt_cli.commands.sky",
+}
 
 
 def main() -> None:

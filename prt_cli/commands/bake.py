@@ -10,22 +10,25 @@ from __future__ import annotations
 import time
 
 import click
-import numpy as np
 
-from ..atomic import check_distinct, check_writable
 from ..errors import OutputError, ParameterError
-from ..formats import Transport, registry, save_transport
-from ..meshio import apply_texture, load_mesh
-from ..progress import Progress
 from ..values import parse_triple
-from ..transport import MODES, SAMPLERS, bake
-from .options import bands_opt, output_opt, progress_enabled, progress_opt, quiet_opt, say, \
-    seed_opt, threads_opt, warn
+from .options import LazyChoice, bands_opt, output_opt, progress_enabled, progress_opt, \
+    quiet_opt, say, seed_opt, threads_opt, warn
 
-#: npz: the transport file alone; every other name writes that target beside it too, under the
-#: fixed name its own client looks for (GAMES202's transport.txt).
-BESIDE = {name: e for name, e in registry.exporters("mesh+transport").items() if e.file_name}
-FORMATS = ("npz",) + tuple(BESIDE)
+
+def beside_exporters() -> dict:
+    """``--format`` names besides npz: mesh+transport exporters with a fixed file name, written
+    beside the transport file under the name their own client looks for (GAMES202's
+    transport.txt)."""
+    from ..formats import registry
+
+    return {name: e for name, e in registry.exporters("mesh+transport").items() if e.file_name}
+
+
+def formats() -> tuple:
+    """Every ``--format`` value: npz (the transport file alone) and :func:`beside_exporters`."""
+    return ("npz",) + tuple(beside_exporters())
 
 
 def parse_albedo(text: str) -> tuple[float, float, float]:
@@ -39,7 +42,7 @@ def parse_albedo(text: str) -> tuple[float, float, float]:
 @click.command("bake")
 @click.argument("mesh", metavar="MESH")
 @output_opt
-@click.option("--mode", type=click.Choice(MODES), default="shadowed", show_default=True,
+@click.option("--mode", type=LazyChoice("prt_cli.transport:MODES"), default="shadowed", show_default=True,
               help="unshadowed: closed form, no rays; shadowed: visibility rays; "
                    "interreflected: shadowed plus --bounces of diffuse interreflection.")
 @bands_opt(4)
@@ -61,9 +64,9 @@ def parse_albedo(text: str) -> tuple[float, float, float]:
 @click.option("--flip-normals", is_flag=True, help="Negate the mesh's normals.")
 @click.option("--two-sided", is_flag=True,
               help="Back faces reflect light in interreflection (open surfaces, thin walls).")
-@click.option("--format", "fmt", type=click.Choice(FORMATS), default="npz", show_default=True,
+@click.option("--format", "fmt", type=LazyChoice(formats), default="npz", show_default=True,
               help="games202: also write transport.txt (GAMES202 layout) beside the output.")
-@click.option("--sampler", type=click.Choice(SAMPLERS), default="lattice", show_default=True,
+@click.option("--sampler", type=LazyChoice("prt_cli.transport:SAMPLERS"), default="lattice", show_default=True,
               help="Hemisphere sampling (lattice: cosine-weighted Fibonacci lattice, randomly "
                    "rotated per vertex; the others are for comparisons).")
 @progress_opt
@@ -85,6 +88,15 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
       prt bake mary.obj -o mary.prt.npz --mode interreflected --texture mary.png
       prt bake room.ply -o room.prt.npz --mode interreflected --bounces 3 --albedo 0.7,0.6,0.5
     """
+    import numpy as np
+
+    from ..atomic import check_distinct, check_writable
+    from ..formats import Transport, registry, save_transport
+    from ..meshio import apply_texture, load_mesh
+    from ..progress import Progress
+    from ..transport import bake
+
+    beside = beside_exporters()
     t_start = time.perf_counter()
     rgb = parse_albedo(albedo)
     if threads is not None and threads < 1:
@@ -95,12 +107,12 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     if out.suffix.lower() != ".npz":
         # save_transport writes a zip whatever the name: 'b.exr', 'b.json' or the mesh itself
         # would be silently replaced by one.
-        hint = (f" (--format {fmt} writes {BESIDE[fmt].file_name} beside it)" if fmt in BESIDE
+        hint = (f" (--format {fmt} writes {beside[fmt].file_name} beside it)" if fmt in beside
                 else "")
         got = repr(out.suffix) if out.suffix else "no extension"
         raise OutputError(f"a transport file is .npz, got {got}: name it e.g. "
                           f"{out.stem or 'mesh'}.prt.npz{hint}", out)
-    txt = out.parent / BESIDE[fmt].file_name if fmt in BESIDE else None
+    txt = out.parent / beside[fmt].file_name if fmt in beside else None
     if txt is not None:
         check_writable(txt)
     check_distinct(outputs=[out, txt], inputs=[mesh, texture_path])
@@ -140,11 +152,11 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     baked = Transport(res.transport, meta)
     if txt is not None:
         # What the target cannot hold is refused before either file is written.
-        registry.check(BESIDE[fmt], txt, transport=baked, mesh=m)
+        registry.check(beside[fmt], txt, transport=baked, mesh=m)
     t0 = time.perf_counter()
     save_transport(out, res.transport, meta)
     if txt is not None:
-        beside = registry.export(BESIDE[fmt], txt, transport=baked, mesh=m)
+        beside = registry.export(beside[fmt], txt, transport=baked, mesh=m)
     t_write = time.perf_counter() - t0
 
     shape = "x".join(str(d) for d in res.transport.shape)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import click
 
-from ..formats import describe
 from .options import is_quiet, quiet_opt, warn
 
 
@@ -28,6 +27,8 @@ def command(ctx: click.Context, file: str) -> None:
       prt info bunny.prt.npz
       prt -q info light.npz && echo valid
     """
+    from ..formats import describe
+
     kind, rows = describe(file)
     if kind == "npz":
         warn(ctx, f"{file}: not a prt file (no 'format' entry); showing its arrays")

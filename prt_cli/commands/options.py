@@ -7,6 +7,8 @@ Used by: ``output_opt`` (project, bake, render, sky), ``bands_opt`` (project, ba
 
 from __future__ import annotations
 
+import importlib
+
 import click
 
 from ..conventions import MAX_SEED
@@ -45,6 +47,32 @@ COMMAND_PARAM_FLAGS = {
 def flag_names(command: str | None) -> dict:
     """The parameter → flag table of one subcommand (``None``: the shared table)."""
     return {**PARAM_FLAGS, **COMMAND_PARAM_FLAGS.get(command or "", {})}
+
+class LazyChoice(click.Choice):
+    """``click.Choice`` whose choices are a tuple in another module (``"prt_cli.imageio:TONEMAPS"``)
+    or what a function returns, fetched only when an option is parsed or its help shown, so that
+    defining a command loads neither numpy nor the module that owns the names (``prt --version``
+    stays fast)."""
+
+    def __init__(self, source, case_sensitive: bool = True):
+        self._source = source
+        self._choices = None
+        self.case_sensitive = case_sensitive
+
+    @property
+    def choices(self):
+        if self._choices is None:
+            if callable(self._source):
+                self._choices = tuple(self._source())
+            else:
+                module, name = self._source.split(":")
+                self._choices = tuple(getattr(importlib.import_module(module), name))
+        return self._choices
+
+    @choices.setter
+    def choices(self, value):
+        self._choices = tuple(value)
+
 
 output_opt = click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
                           help="Output file (written atomically: temp file + rename).")

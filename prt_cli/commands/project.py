@@ -6,19 +6,18 @@ import os
 from pathlib import Path
 
 import click
-import numpy as np
 
-from .. import envmap, sh
-from ..atomic import check_distinct, check_writable
 from ..errors import OutputError, ParameterError
-from ..formats import Lighting, registry
-from ..imageio import OUTPUT_EXTENSIONS, TONEMAPS, write_image
-from ..rotation import parse_rotation
 from .options import bands_opt, flag_names, output_opt, quiet_opt, rotate_opt, say, warn
+
+# numpy, OpenImageIO and the projection are imported when the command runs, so that
+# `prt --help` and the other subcommands do not pay for them.
 
 
 def _infer_format(output: str, fmt: str | None):
     """The lighting exporter of ``output``, from its extension; ``fmt`` (--format) must agree."""
+    from ..formats import registry
+
     try:
         return registry.pick("lighting", output, fmt)
     except ParameterError as exc:
@@ -30,6 +29,9 @@ def _infer_format(output: str, fmt: str | None):
 
 
 def _check_image_output(path: str | None, option: str) -> None:
+    from ..atomic import check_writable
+    from ..imageio import OUTPUT_EXTENSIONS
+
     if path is None:
         return
     if Path(path).suffix.lower() not in OUTPUT_EXTENSIONS:
@@ -98,6 +100,14 @@ def command(ctx, env, output, bands, layout, gamma, rotate, exposure, scale, win
       prt project cubemap/ --gamma 2.2 --format games202 -o light.txt
       prt project sky.exr --rotate y:90 --exposure -2 -o l.npz --compare sheet.png
     """
+    import numpy as np
+
+    from .. import envmap, sh
+    from ..atomic import check_distinct, check_writable
+    from ..formats import Lighting, registry
+    from ..imageio import TONEMAPS, write_image
+    from ..rotation import parse_rotation
+
     # Validate every parameter and every output path before the (possibly long) read; a bad
     # parameter is reported against the input it was meant for.
     try:
@@ -180,8 +190,12 @@ def command(ctx, env, output, bands, layout, gamma, rotate, exposure, scale, win
     say(ctx, "wrote " + ", ".join(outs))
 
 
-def _rotate_latlong(img: np.ndarray, rot: np.ndarray) -> np.ndarray:
-    """Resample a lat-long image so that it shows the lighting L'(ω) = L(R⁻¹ω)."""
+def _rotate_latlong(img, rot):
+    """Resample a lat-long image (H, W, 3) so that it shows the lighting L'(ω) = L(R⁻¹ω)."""
+    import numpy as np
+
+    from .. import envmap
+
     h, w = img.shape[:2]
     dirs = envmap.latlong_directions(w, h).reshape(-1, 3) @ rot  # rows: (R⁻¹ω)ᵀ = ωᵀ R
     tmp = envmap.EnvMap("latlong", "", image=np.ascontiguousarray(img, dtype=np.float32))

@@ -9,9 +9,8 @@ from pathlib import Path
 import click
 
 from ..errors import OutputError, ParameterError
-from ..imageio import TONEMAPS
 from ..values import parse_triple
-from .options import (output_opt, progress_enabled, progress_opt, quiet_opt, rotate_opt, say,
+from .options import (LazyChoice, output_opt, progress_enabled, progress_opt, quiet_opt, rotate_opt, say,
                       seed_opt, threads_opt, warn)
 
 
@@ -70,7 +69,7 @@ def _load_env(path, layout: str, gamma: float | None):
               help="Decode an 8-bit --env with this power law instead of sRGB.")
 @click.option("--exposure", type=float, default=0.0, show_default=True,
               help="Stops (×2^EV, -64 … 64) before tone mapping, for .png/.jpg only.")
-@click.option("--tonemap", type=click.Choice(TONEMAPS), default="clamp", show_default=True,
+@click.option("--tonemap", type=LazyChoice("prt_cli.imageio:TONEMAPS"), default="clamp", show_default=True,
               help="Display mapping for .png/.jpg: clamp = clip to [0,1]; reinhard = x/(1+x); "
                    "aces = Narkowicz's ACES filmic fit. Float outputs stay linear.")
 @click.option("--albedo", default="auto", show_default=True, metavar="MODE|R,G,B",
