@@ -10,7 +10,6 @@ from __future__ import annotations
 import contextlib
 import os
 import re
-import tempfile
 from pathlib import Path
 from typing import Iterator
 
@@ -39,6 +38,8 @@ def atomic_path(path: str | os.PathLike) -> Iterator[str]:
     The temporary name keeps the target's extension so format-sniffing writers (OpenImageIO,
     numpy's ``.npz``) pick the right format.
     """
+    import tempfile
+
     target = check_writable(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=f".tmp{target.suffix}",
                                dir=str(target.parent) or ".")

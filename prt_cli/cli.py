@@ -43,8 +43,22 @@ class PrtGroup(click.Group):
         if name not in self.commands and name in COMMANDS:
             import importlib
 
-            self.add_command(importlib.import_module(COMMANDS[name]).command, name)
+            self.add_command(importlib.import_module(COMMANDS[name][0]).command, name)
         return self.commands.get(name)
+
+    def format_commands(self, ctx: click.Context, formatter) -> None:
+        """The command list of `prt --help`, from :data:`COMMANDS`, laid out as click lays
+        out its own (same truncation), without importing the command modules."""
+        names = self.list_commands(ctx)
+        limit = formatter.width - 6 - max(len(n) for n in names)
+        rows = []
+        for name in names:
+            # A bare Command with the summary as its help truncates it exactly as the real one.
+            cmd = (click.Command(name, help=COMMANDS[name][1]) if name not in self.commands
+                   else self.commands[name])
+            rows.append((name, cmd.get_short_help_str(limit)))
+        with formatter.section("Commands"):
+            formatter.write_dl(rows)
 
     def invoke(self, ctx: click.Context):
         try:
@@ -122,15 +136,21 @@ def cli(ctx: click.Context, quiet: bool, verbose: bool) -> None:
     ctx.obj["verbose"] = verbose
 
 
-#: Subcommands, in the order `prt --help` lists them, and the module that defines each. A
-#: module is imported only when its command is looked up, and its heavy dependencies only
-#: when the command runs, so `prt --version` and `prt --help` load neither numpy nor Embree.
+#: Subcommands, in the order `prt --help` lists them: the module that defines each and the
+#: first line of its help (tests/test_cli_startup.py checks that the two agree). A module is
+#: imported only when its command runs — and its heavy dependencies only inside the command —
+#: so `prt --version` and `prt --help` load neither numpy nor Embree, nor the commands.
 COMMANDS = {
-    "project": "prt_cli.commands.project",
-    "bake": "prt_cli.commands.bake",
-    "render": "prt_cli.commands.render",
-    "info": "prt_cli.commands.info",
-    "sky": "prt_cli.commands.sky",
+    "project": ("prt_cli.commands.project",
+                "Project an environment map onto spherical harmonics (lighting coefficients)."),
+    "bake": ("prt_cli.commands.bake",
+             "Bake per-vertex SH transport of MESH (OBJ, PLY, GLB/glTF, STL, OFF)."),
+    "render": ("prt_cli.commands.render",
+               "Render a mesh lit by SH lighting through its baked transport (PRT)."),
+    "info": ("prt_cli.commands.info",
+             "Describe a prt file: metadata, array shapes, transport kind and lights."),
+    "sky": ("prt_cli.commands.sky",
+            "Write a physically based clear sky with a sun as a lat-long environment map."),
 }
 
 

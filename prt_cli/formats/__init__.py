@@ -32,7 +32,6 @@ exporter registry (:mod:`.registry`: :func:`~.registry.pick`, :func:`~.registry.
 
 from __future__ import annotations
 
-from ..meshio.mesh import mesh_fingerprint
 from .games202 import (lighting_to_games202, mirror_x_signs, read_games202, read_games202_light,
                        transport_to_games202, write_games202_light, write_games202_transport)
 from .info import describe
@@ -51,3 +50,13 @@ __all__ = ["LIGHTING_FORMAT", "TRANSPORT_FORMAT", "FORMAT_VERSION", "OLDEST_VERS
            "write_games202_light", "read_games202_light", "read_games202",
            "write_games202_transport", "write_lighting_json", "read_lighting_json",
            "EXPORTERS", "Exporter", "ExportReport", "Holds", "export", "pick"]
+
+
+def __getattr__(name: str):
+    # The fingerprint belongs to the mesh (prt_cli.meshio.mesh); it stays importable from here,
+    # but loading the mesh readers only when asked keeps `prt info` quick to start.
+    if name == "mesh_fingerprint":
+        from ..meshio.mesh import mesh_fingerprint
+
+        return mesh_fingerprint
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
