@@ -1,0 +1,96 @@
+"""Interreflected transport: the gather matrix and the bounces (Sloan et al. [1], §5).
+
+Interreflected (gathering). The diffuse rendering equation
+L_o(x) = (ρ(x)/π) ∫ L_in(x, ω) max(0, n·ω) dω, with L_in = L (the environment) where V = 1 and
+L_in = L_o(h(x, ω)) (the radiance leaving the first hit h) where V = 0, gives, inserting
+L_o(h) = ρ(h) Σ_i l_i T_i(h):
+
+    T_i(x) = T⁰_i(x) + (1/π) ∫ [1 − V_x(ω)] ρ(h) T_i(h) max(0, n·ω) dω.
+
+So T = Σ_k T^k with T^{k+1}(x) = (1/π) ∫ (1 − V) ρ(h) T^k(h) cos dω, and with the same cosine
+samples (the cos/π cancels against the pdf):
+
+    T^{k+1}(v) ≈ (1/S) Σ_s [ω_s hits] Σ_j w_j(s) ρ_j T^k_j,
+
+where j runs over the hit triangle's three vertices with barycentric weights w_j — the value a
+Gouraud-shaded renderer shows at the hit. One set of closest-hit rays is traced; each ray's
+hit triangle and barycentrics go into a sparse gather matrix G (V × V, row v = (1/S) Σ_s w_j)
+and every bounce is one sparse product T^{k+1} = G (ρ ⊙ T^k): cost O(V·S) rays plus
+O(bounces · nnz(G) · n²), not S^bounces. With albedo 1 and constant radiance 1 ("white
+furnace") the exact answer is L_o = 1 everywhere; the partial sums approach it from below.
+Per-channel albedo makes T per channel, (V, n², 3). Rays reaching the back of a triangle
+(its flat normal, oriented like its vertex normals, facing the ray's direction) gather
+nothing unless ``two_sided`` (then back faces reflect like front faces, as in Unity's
+double-sided GI).
+
+References
+[1] P.-P. Sloan, J. Kautz, J. Snyder, "Precomputed Radiance Transfer for Real-Time Rendering
+    in Dynamic, Low-Frequency Lighting Environments", SIGGRAPH 2002.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _gather_block(faces32, hits, dirs, n_c, s, n_vertices, front_normals):
+    """Rows of one chunk of the gather matrix: (1/S) Σ_s w_j(s) at the hit triangle's vertices.
+
+    Rays are vertex-major, so the kept hits are already sorted by row and the CSR arrays are
+    written directly (repeated columns stay separate entries; a product sums them anyway).
+    """
+    import scipy.sparse as sp
+
+    keep = np.flatnonzero(hits.prim >= 0)
+    prim = hits.prim[keep]
+    if front_normals is not None:
+        front = np.einsum("hk,hk->h", front_normals[prim], dirs[keep]) < 0.0
+        keep, prim = keep[front], prim[front]
+    counts = np.bincount(keep // s, minlength=n_c)
+    indptr = np.zeros(n_c + 1, dtype=np.int64)
+    np.cumsum(3 * counts, out=indptr[1:])
+    u = hits.u[keep].astype(np.float64)
+    v = hits.v[keep].astype(np.float64)
+    data = np.empty((keep.shape[0], 3))
+    data[:, 0] = (1.0 - u - v) / s
+    data[:, 1] = u / s
+    data[:, 2] = v / s
+    return sp.csr_matrix((data.reshape(-1), faces32[prim].reshape(-1), indptr),
+                         shape=(n_c, n_vertices))
+
+
+def _front_normals(mesh) -> np.ndarray:
+    """Per-face geometric normal (F, 3), turned to the side its vertex normals point to.
+
+    The front/back test of a gather hit uses the flat triangle, not the interpolated shading
+    normal: on a closed mesh every ray from outside meets a triangle's front, whereas
+    interpolated normals tilt away from the facet where curvature is high (measured on the
+    dragon: 3 % of hits would be called back faces, losing 4 % of the furnace's energy).
+    Orienting by the vertex normals keeps --flip-normals and meshes with clockwise winding
+    consistent.
+    """
+    v, f = mesh.vertices, mesh.faces
+    geo = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    side = np.einsum("fk,fk->f", geo, mesh.normals[f].sum(axis=1))
+    return geo * np.where(side < 0, -1.0, 1.0)[:, None]
+
+
+def _bounce(direct: np.ndarray, g, albedo: np.ndarray, bounces: int) -> np.ndarray:
+    """T = Σ_{k=0..bounces} T^k with T^{k+1} = G (ρ ⊙ T^k); per channel unless ρ is grey."""
+    rho = np.asarray(albedo, dtype=np.float64)
+    grey = bool(np.all(rho[:, 0] == rho[:, 1]) and np.all(rho[:, 1] == rho[:, 2]))
+    if grey:
+        tk = direct
+        total = direct.copy()
+        r = rho[:, :1]
+        for _ in range(bounces):
+            tk = g @ (r * tk)
+            total += tk
+        return total
+    nv, k = direct.shape
+    tk = np.repeat(direct[:, :, None], 3, axis=2)
+    total = tk.copy()
+    for _ in range(bounces):
+        tk = (g @ (rho[:, None, :] * tk).reshape(nv, k * 3)).reshape(nv, k, 3)
+        total += tk
+    return total
