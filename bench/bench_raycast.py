@@ -3,12 +3,14 @@
     .venv/bin/python bench/bench_raycast.py [--mesh MESH] [--samples 256] [--threads N]
                                             [--repeats 3]
 
-1. The bake: :func:`prt_cli.transport.bake` in shadowed mode (ray generation, occlusion through
-   :class:`~prt_cli.raycast.RayCaster`, SH projection and rotation — everything but loading the
-   mesh and building the BVH, which both sides share), rays / second.
+1. The bake: :func:`prt_cli.transport.bake` in shadowed mode on ``--threads`` threads, each
+   running whole chunks of the kernel (ray generation, occlusion through a single-threaded
+   :class:`~prt_cli.raycast.RayCaster`, SH projection and rotation — everything but loading
+   the mesh and building the BVH, which both sides share), rays / second.
 2. The ceiling: the very same rays (recorded from one bake), traced by a bare
-   ``scene.run(origins, dirs, query="OCCLUDED")`` loop over the same pieces on a thread pool
-   of the same size — nothing but Embree and embreex's argument handling.
+   ``scene.run(origins, dirs, query="OCCLUDED")`` loop over the same batches (one per block of
+   the kernel) on a thread pool of the same size — nothing but Embree and embreex's argument
+   handling.
 
 Efficiency = bake throughput / ceiling throughput (target ≥ 85 %). The two are measured
 alternately so both see the same machine load; figures are medians of ``--repeats`` runs.
@@ -31,6 +33,7 @@ sys.path.insert(0, str(REPO))
 
 from prt_cli import transport  # noqa: E402
 from prt_cli.meshio import load_mesh  # noqa: E402
+from prt_cli.parallel import available_cores  # noqa: E402
 from prt_cli.raycast import RayCaster  # noqa: E402
 
 DEFAULT_MESH = REPO.parent / "shared" / "assets" / "meshes" / "dragon_luke.obj"
@@ -76,27 +79,29 @@ def main() -> None:
         print(f"skip: mesh {args.mesh} not found")
         return
     mesh = load_mesh(args.mesh)
-    rec = RecordingCaster(mesh.vertices, mesh.faces, threads=args.threads)
-    transport.bake(mesh, "shadowed", 4, args.samples, seed=0, caster=rec)
-    # Cut every batch into the pieces RayCaster itself hands to its threads.
+    threads = args.threads or available_cores()
+    # Single-threaded casters, as the kernel builds them: each chunk traces on its own thread.
+    rec = RecordingCaster(mesh.vertices, mesh.faces, threads=1)
+    transport.bake(mesh, "shadowed", 4, args.samples, seed=0, caster=rec, threads=threads)
+    # Cut every batch into the pieces a single-threaded RayCaster traces in one call each.
     pieces = []
     for o, d in rec.batches:
         for a, b in rec._spans(len(o)):
             pieces.append((o[a:b], d[a:b]))
     n_rays = sum(len(p[0]) for p in pieces)
     rec.batches = []
-    caster = RayCaster(mesh.vertices, mesh.faces, threads=args.threads)
-    pool = ThreadPoolExecutor(caster.threads) if caster.threads > 1 else None
+    caster = RayCaster(mesh.vertices, mesh.faces, threads=1)
+    pool = ThreadPoolExecutor(threads) if threads > 1 else None
 
     t_bake, t_ceil = [], []
     for _ in range(args.repeats):
         t = time.perf_counter()
-        transport.bake(mesh, "shadowed", 4, args.samples, seed=0, caster=caster)
+        transport.bake(mesh, "shadowed", 4, args.samples, seed=0, caster=caster, threads=threads)
         t_bake.append(time.perf_counter() - t)
         t_ceil.append(ceiling(caster, pool, pieces))
     tb, tc = statistics.median(t_bake), statistics.median(t_ceil)
     print(f"mesh {Path(args.mesh).name}: {mesh.n_vertices} vertices, {mesh.n_faces} faces; "
-          f"{args.samples} samples; {caster.threads} threads; {n_rays / 1e6:.1f} M rays; "
+          f"{args.samples} samples; {threads} threads; {n_rays / 1e6:.1f} M rays; "
           f"medians of {args.repeats}")
     print(f"  prt bake --mode shadowed : {tb:6.3f} s  {n_rays / tb / 1e6:6.2f} M rays/s")
     print(f"  raw embreex ceiling      : {tc:6.3f} s  {n_rays / tc / 1e6:6.2f} M rays/s")

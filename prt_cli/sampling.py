@@ -19,16 +19,16 @@ Randomisation across vertices: :func:`cranley_patterson` (a toroidal shift [3]) 
 :func:`tangent_frames` with a random azimuth, which rotates the whole set about the normal —
 the Cranley–Patterson shift of the azimuthal coordinate of Malley's method, and the only one
 that keeps every vertex's *local* directions equal, so the SH basis is evaluated once for the
-set and each vertex's result is rotated in SH space (see :mod:`prt_cli.transport`).
+set and each vertex's result is rotated in SH space (see :mod:`prt_cli.transport.diffuse`).
 
 Why the lattice (measured by bench/bench_bake.py on the Stanford bunny, RMSE of 256-sample
 shadowed transport against a 16,384-sample reference, 16 coefficients): the rotated Fibonacci
 lattice gives 1.3e-3, Cranley–Patterson-shifted lattice 1.4e-3, shifted Sobol' 1.9e-3,
 jittered 2.2e-3, i.i.d. cosine-weighted 5.6e-3 and i.i.d. uniform hemisphere 5.7e-3 (with the
-control variate of :mod:`prt_cli.transport`; without it the two i.i.d. samplers give 1.5e-2
-and 1.8e-2). The lattice has the most even
-spacing in both coordinates for any n (no power-of-two requirement), and rotating it only in
-azimuth keeps the shared-basis fast path that makes the bake Embree-bound.
+control variate of :mod:`prt_cli.transport.diffuse`; without it the two i.i.d. samplers give
+1.5e-2 and 1.8e-2). The lattice has the most even spacing in both coordinates for any n (no
+power-of-two requirement), and rotating it only in azimuth keeps the shared-basis fast path
+that makes the bake Embree-bound.
 
 References
 [1] M. Pharr, W. Jakob, G. Humphreys, "Physically Based Rendering", 4th ed., §A.5 (2023).
@@ -139,15 +139,32 @@ def jittered_points(n: int, rng: np.random.Generator) -> np.ndarray:
 def jittered_point_sets(count: int, n: int, rng: np.random.Generator) -> np.ndarray:
     """``count`` independent jittered sets of n points at once (one per vertex), (count, n, 2).
 
-    Each set is :func:`jittered_points`' construction with its own random cells and jitter.
+    Each set is :func:`jittered_points`' construction with its own random cells and jitter;
+    :func:`jittered_from_uniforms` of ``count`` rows of :func:`jittered_uniform_count` draws.
     """
+    return jittered_from_uniforms(rng.random((count, jittered_uniform_count(n))), n)
+
+
+def jittered_uniform_count(n: int) -> int:
+    """Uniforms one jittered set of n points consumes: k² cell keys (only when n < k²,
+    k = ⌈√n⌉) and 2n for the jitter."""
     k = math.ceil(math.sqrt(n))
-    if n < k * k:
+    return (k * k if n < k * k else 0) + 2 * n
+
+
+def jittered_from_uniforms(u: np.ndarray, n: int) -> np.ndarray:
+    """Jittered sets of n points from uniforms: u (count, :func:`jittered_uniform_count`) in
+    [0, 1) → (count, n, 2). Row r of the result depends on row r of ``u`` only, so each
+    vertex's set can be made from that vertex's own draws (see :func:`vertex_uniforms`)."""
+    count = u.shape[0]
+    k = math.ceil(math.sqrt(n))
+    keys = k * k if n < k * k else 0
+    if keys:
         # A random subset of n cells per set: the n smallest of k² uniform keys, in cell order.
-        cells = np.sort(np.argsort(rng.random((count, k * k)), axis=1)[:, :n], axis=1)
+        cells = np.sort(np.argsort(u[:, :keys], axis=1)[:, :n], axis=1)
     else:
         cells = np.broadcast_to(np.arange(k * k), (count, n))
-    j = rng.random((count, n, 2))
+    j = u[:, keys:keys + 2 * n].reshape(count, n, 2)
     return np.stack([(cells % k + j[..., 0]) / k, (cells // k + j[..., 1]) / k], axis=-1)
 
 
@@ -183,12 +200,12 @@ def tangent_frames(normals: np.ndarray, azimuth: np.ndarray | None = None) -> np
     ``normals`` (V, 3) unit with polar angles θ (from +z) and azimuth φ = atan2(y, x);
     ``azimuth`` (V,) radians, α (default 0). R_v e_z = n_v, so a local direction ω maps to the
     world direction R_v ω; the columns are (tangent, bitangent, normal). The ZYZ form is what
-    lets :mod:`prt_cli.transport` rotate SH coefficients by the same R_v cheaply.
+    lets :mod:`prt_cli.transport.diffuse` rotate SH coefficients by the same R_v cheaply.
     """
     n = np.asarray(normals, dtype=np.float64)
     theta, phi = normal_angles(n)
     alpha = np.zeros(n.shape[0]) if azimuth is None else np.asarray(azimuth, dtype=np.float64)
-    return _zyz(phi, theta, alpha)
+    return zyz_frames(phi, theta, alpha)
 
 
 def normal_angles(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -199,7 +216,8 @@ def normal_angles(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return theta, phi
 
 
-def _zyz(phi, theta, alpha) -> np.ndarray:
+def zyz_frames(phi, theta, alpha) -> np.ndarray:
+    """R = Rz(φ) · Ry(θ) · Rz(α) for arrays of angles (radians, one shape): (..., 3, 3) float64."""
     ca, sa = np.cos(alpha), np.sin(alpha)
     ct, st = np.cos(theta), np.sin(theta)
     cp, sp = np.cos(phi), np.sin(phi)
@@ -217,11 +235,18 @@ def _zyz(phi, theta, alpha) -> np.ndarray:
     return r
 
 
-def vertex_uniforms(seed: int, n_vertices: int, k: int = 1, stream: int = 0) -> np.ndarray:
-    """Per-vertex uniforms (V, k) in [0, 1) from (seed, stream), fixed for the whole bake.
+def vertex_uniforms(seed: int, n_vertices: int, k: int = 1, stream: int = 0, *,
+                    start: int = 0) -> np.ndarray:
+    """k uniforms in [0, 1) for each vertex start … start + n_vertices − 1: (n_vertices, k).
 
-    Drawn once for all vertices, so results do not depend on how vertices are chunked or on
-    the thread count.
+    Vertex v's values are draws v·k … v·k + k − 1 of one PCG64 stream keyed by (seed,
+    stream) (a SeedSequence spawn key). The stream is entered at draw start·k by PCG64's
+    jump-ahead (``advance``, O(log n) steps), so any range of vertices is computed on its own
+    and equals the same rows of a draw for all vertices: the values depend on the seed and the
+    vertex index only, never on how the vertices are chunked or on the thread count.
     """
-    rng = np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(stream,)))
-    return rng.random((n_vertices, k))
+    bits = np.random.PCG64(np.random.SeedSequence(int(seed), spawn_key=(int(stream),)))
+    # One 64-bit output per double (numpy's random() takes the top 53 bits), so draw i of the
+    # stream is output i of the generator.
+    bits.advance(int(start) * int(k))
+    return np.random.Generator(bits).random((int(n_vertices), int(k)))

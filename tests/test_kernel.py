@@ -2,24 +2,33 @@
 
 The bake is cut into chunks of vertices (so that threads today, and a cluster later, can
 share it); the bytes of the transport must not depend on how it was cut, in which order the
-pieces ran or on how many threads ran them — for every mode and every sampler.
+pieces ran or on how many threads ran them — for every mode and every sampler. The plans
+below run through an executor written here, the way a distributed one would: each chunk's
+gather rows stay with the chunk, and every bounce multiplies them by the whole previous
+bounce. The reference is :func:`prt_cli.transport.bake`, the local executor.
 """
 
 from __future__ import annotations
+
+import pickle
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
 
 from prt_cli import scenes, transport
+from prt_cli.errors import ParameterError
+from prt_cli.parallel import blas_threads
+from prt_cli.transport import kernel
 
-SAMPLES = 16
+#: 100 samples and 9 coefficients: a shape at which this machine's OpenBLAS gives rows that
+#: differ in the last bits for products of 2, 3, 7 or 13 rows against one of many rows, so a
+#: kernel that let a product's row count follow the chunking would fail here.
+SAMPLES = 100
 N_BANDS = 3
-
-#: Why a case fails today (the kernel fixes both): these samplers seed each chunk by its first
-#: vertex, not each vertex by its index; and the lattice's SH projection is one BLAS product per
-#: chunk, whose rows can change in the last bits with the number of rows (gemv for a single
-#: row; whether the difference survives the float32 rounding depends on the data).
-SEEDED_BY_CHUNK = {"jittered", "random", "uniform"}
+#: Vertices per block in these tests (the default is ⌊16384 / S⌋): small, so that a 92-vertex
+#: scene has 31 blocks and the plans below cut it in many different ways.
+BLOCK = 3
 
 #: (mode, bounces, albedo, two_sided): every mode, 0–2 bounces, grey and coloured albedo.
 CASES = [("unshadowed", 0, 0.7, False), ("shadowed", 0, 0.7, False)] + [
@@ -41,36 +50,97 @@ def case_id(case):
         ("-two-sided" if two else "")
 
 
-#: (threads, vertices per chunk): one chunk, one vertex per chunk, sizes that do not divide V.
-PARTITIONS = [(1, None), (2, 1), (1, 7), (2, 13), (2, 40)]
+def settings_of(case, sampler, block=BLOCK):
+    mode, bounces, _, two_sided = case
+    return kernel.BakeSettings(mode, N_BANDS, SAMPLES, bounces, seed=11, sampler=sampler,
+                               two_sided=two_sided, block_rays=block * SAMPLES)
 
 
-def known_failure(case, sampler):
-    if case[0] == "unshadowed":
-        return ()
-    if sampler in SEEDED_BY_CHUNK:
-        return pytest.mark.xfail(strict=True, reason="seeded by the chunk's first vertex")
-    if sampler == "lattice":
-        return pytest.mark.xfail(strict=False, reason="BLAS rows can depend on the row count")
-    return ()
+def run_plan(mesh, settings, specs, threads=1, shuffle=None):
+    """The transport from running ``specs`` in the given (or a shuffled) order, before the
+    cast to float32 (float64 keeps every last-bit difference visible)."""
+    specs = list(specs)
+    if shuffle is not None:
+        np.random.default_rng(shuffle).shuffle(specs)
+    scene = kernel.BakeScene.from_mesh(mesh)
+    with scene, blas_threads(1):
+        if threads == 1:
+            chunks = [kernel.bake_chunk(scene, settings, s) for s in specs]
+        else:
+            with ThreadPoolExecutor(threads) as pool:
+                chunks = list(pool.map(lambda s: kernel.bake_chunk(scene, settings, s), specs))
+        direct = np.full((mesh.n_vertices, N_BANDS**2), np.nan)
+        for c in chunks:
+            direct[c.spec.start:c.spec.stop] = c.direct
+        if not settings.gathers:
+            return direct
+        albedo = mesh.vertex_albedo
+        tk = kernel.first_bounce_input(direct, albedo)
+        total = tk.copy()
+        for _ in range(settings.bounces):
+            nxt = np.full_like(tk, np.nan)
+            for c in chunks:           # the chunk's gather rows stay with the chunk
+                nxt[c.spec.start:c.spec.stop] = kernel.bounce_rows(c.gather, albedo, tk)
+            tk = nxt
+            total += tk
+        return total
 
 
-@pytest.mark.parametrize("case, sampler", [
-    pytest.param(c, s, id=f"{case_id(c)}-{s}", marks=known_failure(c, s))
-    for c in CASES for s in transport.SAMPLERS])
-def test_any_chunking_and_thread_count_gives_the_same_bytes(case, sampler):
+def uneven(n_vertices, seed):
+    """Chunks of random sizes (whole blocks), numbered in order."""
+    n_blocks = -(-n_vertices // BLOCK)
+    cuts = np.sort(np.random.default_rng(seed).choice(np.arange(1, n_blocks), 6, replace=False))
+    edges = [0, *(BLOCK * cuts).tolist(), n_vertices]
+    return [kernel.ChunkSpec(i, a, b) for i, (a, b) in enumerate(zip(edges[:-1], edges[1:]))]
+
+
+#: name → (specs of a V-vertex plan, threads, shuffle seed).
+PLANS = {
+    "one chunk": (lambda v, s: kernel.plan(v, s, v), 1, None),
+    "one block per chunk, shuffled": (lambda v, s: kernel.plan(v, s, BLOCK), 1, 1),
+    "7 blocks per chunk (does not divide V), 2 threads": (
+        lambda v, s: kernel.plan(v, s, 7 * BLOCK), 2, None),
+    "5 vertices per chunk (rounded up to whole blocks), shuffled, 2 threads": (
+        lambda v, s: kernel.plan(v, s, 5), 2, 2),
+    "uneven chunks, shuffled": (lambda v, s: uneven(v, 3), 1, 4),
+}
+
+
+@pytest.mark.parametrize("sampler", transport.SAMPLERS)
+@pytest.mark.parametrize("case", CASES, ids=case_id)
+def test_any_plan_order_and_thread_count_gives_the_same_bytes(case, sampler):
     mode, bounces, albedo, two_sided = case
     mesh = between_floor_and_ceiling(albedo)
-    assert mesh.n_vertices % 7 and mesh.n_vertices % 13 and mesh.n_vertices % 40
-    runs = []
-    for threads, per_chunk in PARTITIONS:
-        chunk_rays = transport.CHUNK_RAYS if per_chunk is None else per_chunk * SAMPLES
-        runs.append(transport.bake(mesh, mode, N_BANDS, SAMPLES, bounces, seed=11,
-                                   threads=threads, sampler=sampler, two_sided=two_sided,
-                                   chunk_rays=chunk_rays).transport)
-    assert runs[0].dtype == np.float32
-    for t in runs[1:]:
-        assert t.tobytes() == runs[0].tobytes()
+    settings = settings_of(case, sampler)
+    assert mesh.n_vertices % BLOCK and mesh.n_vertices % (7 * BLOCK)
+    ref = transport.bake(mesh, mode, N_BANDS, SAMPLES, bounces, seed=11, threads=1,
+                         sampler=sampler, two_sided=two_sided,
+                         block_rays=BLOCK * SAMPLES).transport
+    assert ref.dtype == np.float32 and np.isfinite(ref).all()
+    assert ref.ndim == (3 if settings.gathers and isinstance(albedo, tuple) else 2)
+    runs = {name: run_plan(mesh, settings, specs(mesh.n_vertices, settings), threads, shuffle)
+            for name, (specs, threads, shuffle) in PLANS.items()}
+    first = runs["one chunk"]
+    assert first.astype(np.float32).tobytes() == ref.tobytes()
+    for name, got in runs.items():
+        assert got.dtype == np.float64 and got.tobytes() == first.tobytes(), name
+    # The local executor itself, in many chunks on two threads.
+    two = transport.bake(mesh, mode, N_BANDS, SAMPLES, bounces, seed=11, threads=2,
+                         sampler=sampler, two_sided=two_sided, chunk_rays=2 * SAMPLES,
+                         block_rays=BLOCK * SAMPLES).transport
+    assert two.tobytes() == ref.tobytes()
+
+
+@pytest.mark.parametrize("sampler", ["lattice", "random"])
+def test_default_blocks_give_the_same_bytes_for_any_chunking_and_threads(sampler):
+    # 2,946 vertices at 16 samples: three default blocks of 1,024 vertices.
+    v, f, n = scenes.sphere_on_plane(3, 48)
+    mesh = scenes.to_mesh(v, f, n, albedo=(0.9, 0.5, 0.2))
+    assert kernel.BakeSettings(samples=16).block_vertices == 1024 < mesh.n_vertices / 2
+    runs = [transport.bake(mesh, "interreflected", N_BANDS, 16, 2, seed=5, threads=t,
+                           sampler=sampler, chunk_rays=c).transport
+            for t, c in ((1, 16 * mesh.n_vertices), (2, 1), (2, 2048 * 16))]
+    assert runs[0].tobytes() == runs[1].tobytes() == runs[2].tobytes()
 
 
 def test_two_sided_changes_the_gather_of_this_scene():
@@ -79,3 +149,64 @@ def test_two_sided_changes_the_gather_of_this_scene():
     two = transport.bake(mesh, "interreflected", N_BANDS, SAMPLES, 1, seed=11,
                          two_sided=True).transport
     assert not np.array_equal(one, two)
+
+
+def test_a_chunk_is_the_same_in_any_plan_and_after_pickling():
+    # What a Dask worker receives: the settings, the scene (its Embree scene rebuilt there)
+    # and one spec, numbered as in the client's plan.
+    mesh = between_floor_and_ceiling((0.9, 0.5, 0.2))
+    settings = settings_of(("interreflected", 2, None, False), "jittered")
+    spec = kernel.plan(mesh.n_vertices, settings, 4 * BLOCK)[3]
+    alone = kernel.ChunkSpec(0, spec.start, spec.stop)
+    with kernel.BakeScene.from_mesh(mesh) as scene, blas_threads(1):
+        a = kernel.bake_chunk(scene, settings, spec)
+        moved = pickle.loads(pickle.dumps((scene, settings, alone)))
+        assert moved[0]._caster is None and moved[1] == settings
+        b = kernel.bake_chunk(*moved)
+        moved[0].close()
+    assert a.direct.tobytes() == b.direct.tobytes() and a.rays == b.rays == 12 * SAMPLES
+    assert (a.gather != b.gather).nnz == 0 and a.gather.shape == (12, mesh.n_vertices)
+
+
+@pytest.mark.parametrize("n, chunk", [(1, 1), (92, 1), (92, 5), (92, 92), (92, 1000),
+                                      (3000, 7)])
+def test_plan_covers_every_vertex_once_in_whole_blocks(n, chunk):
+    settings = kernel.BakeSettings(samples=SAMPLES, block_rays=BLOCK * SAMPLES)
+    specs = kernel.plan(n, settings, chunk)
+    assert [s.index for s in specs] == list(range(len(specs)))
+    assert specs[0].start == 0 and specs[-1].stop == n
+    assert all(a.stop == b.start for a, b in zip(specs[:-1], specs[1:]))
+    assert all(s.start % BLOCK == 0 and s.size > 0 for s in specs)
+    assert all(s.size == specs[0].size for s in specs[:-1]) and specs[0].size >= chunk or n < chunk
+
+
+def test_a_chunk_off_the_block_grid_is_refused():
+    mesh = between_floor_and_ceiling(0.7)
+    settings = settings_of(("shadowed", 0, None, False), "lattice")
+    with kernel.BakeScene.from_mesh(mesh) as scene, pytest.raises(ValueError, match="block"):
+        kernel.bake_chunk(scene, settings, kernel.ChunkSpec(0, 1, 7))
+
+
+@pytest.mark.parametrize("kw, param", [
+    (dict(mode="glossy"), "mode"), (dict(n_bands=0), "n_bands"), (dict(n_bands=2.5), "n_bands"),
+    (dict(samples=0), "samples"), (dict(samples=2**20 + 1), "samples"),
+    (dict(mode="interreflected", bounces=-1), "bounces"), (dict(sampler="halton"), "sampler"),
+    (dict(seed=-1), "seed"), (dict(seed=True), "seed"), (dict(block_rays=0), "block_rays")])
+def test_bad_settings_name_their_parameter(kw, param):
+    with pytest.raises(ParameterError) as err:
+        kernel.BakeSettings(**kw)
+    assert err.value.params == [param]
+
+
+def test_threads_are_checked_by_name():
+    mesh = between_floor_and_ceiling(0.7)
+    with pytest.raises(ParameterError) as err:
+        transport.bake(mesh, "shadowed", 2, 4, threads=0)
+    assert err.value.params == ["threads"]
+
+
+def test_unused_fields_are_not_checked_as_the_command_line_never_did():
+    # prt bake --mode unshadowed ignores --samples and --bounces.
+    s = kernel.BakeSettings("unshadowed", samples=0, bounces=-3)
+    assert not s.traced and not s.gathers
+    assert kernel.BakeSettings("shadowed", bounces=-3).gathers is False

@@ -133,6 +133,23 @@ def test_vertex_uniforms_do_not_depend_on_how_many_are_drawn():
     assert not np.array_equal(a, sampling.vertex_uniforms(7, 1000, 2, stream=2))
 
 
+@pytest.mark.parametrize("start, n", [(0, 1), (1, 5), (299, 1), (700, 300), (999, 1)])
+def test_vertex_uniforms_of_any_range_equal_those_rows_of_all(start, n):
+    # Jump-ahead enters the stream at the range's first vertex: no draw for the vertices before.
+    everything = sampling.vertex_uniforms(2**63 - 1, 1000, 3, stream=2)
+    part = sampling.vertex_uniforms(2**63 - 1, n, 3, stream=2, start=start)
+    assert part.tobytes() == everything[start:start + n].tobytes()
+
+
+@pytest.mark.parametrize("n", [16, 20, 7])
+def test_jittered_sets_from_uniforms_depend_on_their_own_row_only(n):
+    u = np.random.default_rng(5).random((6, sampling.jittered_uniform_count(n)))
+    sets = sampling.jittered_from_uniforms(u, n)
+    assert sets.shape == (6, n, 2)
+    for r in range(6):
+        assert np.array_equal(sampling.jittered_from_uniforms(u[r:r + 1], n)[0], sets[r])
+
+
 def test_unknown_point_set_is_refused():
     with pytest.raises(ValueError):
         sampling.point_set("halton", 16)

@@ -457,8 +457,10 @@ def test_metadata_names_what_was_baked():
 
 @pytest.mark.parametrize("seed", [-1, 2**63, 1.5, True, "3"])
 def test_seed_outside_0_to_2_63_minus_1_raises_parameter_error(seed):
-    with pytest.raises(ParameterError, match="--seed"):
+    # The error names the API's parameter; the CLI shows it as --seed (prt_cli.errors).
+    with pytest.raises(ParameterError, match="^seed must be an integer") as err:
         transport.bake(blob(1), "shadowed", 2, 4, seed=seed)
+    assert err.value.params == ["seed"]
 
 
 @pytest.mark.parametrize("sampler", transport.SAMPLERS)

@@ -15,11 +15,17 @@ Sampling (see :mod:`prt_cli.sampling` and the README's table): one cosine-weight
 lattice of S points is shared by all vertices, and each vertex turns it about its normal by a
 random angle α_v (a Cranley–Patterson shift of the azimuth), which decorrelates the error of
 neighbouring vertices. Because every vertex's *local* directions are then the same, the SH
-basis is evaluated once for the set, the local projection of a whole chunk is one matrix
-product (visibility (V_c, S) × Y (S, n²)), and each vertex's result is rotated to the world by
-its frame R_v = Rz(φ_n) Ry(θ_n) Rz(α_v) in SH space: D(R_v) = Dz(φ)·X⁻·Dz(θ)·X⁺·Dz(α), where
-Dz is a cos/sin mix of the ±m pairs and X± = D(Rx(±90°)) are fixed block matrices (Ry(θ) =
-Rx(−90°) Rz(θ) Rx(90°)). The per-ray work left in Python is one 3×3 rotation per direction.
+basis is evaluated once for the set, the local projection of a whole block of vertices is
+one matrix product (visibility (B, S) × Y (S, n²)), and each vertex's result is rotated to the
+world by its frame R_v = Rz(φ_n) Ry(θ_n) Rz(α_v) in SH space: D(R_v) = Dz(φ)·X⁻·Dz(θ)·X⁺·Dz(α),
+where Dz is a cos/sin mix of the ±m pairs and X± = D(Rx(±90°)) are fixed block matrices
+(Ry(θ) = Rx(−90°) Rz(θ) Rx(90°)). The per-ray work left in Python is one 3×3 rotation per direction.
+The other samplers give every vertex its own local directions: their SH basis is evaluated
+per ray ((B, S, n²) values per block), which is why they are for comparisons only.
+
+The Monte Carlo functions here work on one block of vertices (see :mod:`.kernel` for why the
+arithmetic runs block by block) and take their random numbers as arguments, drawn per vertex
+by :func:`vertex_randoms`.
 
 References
 [1] P.-P. Sloan, J. Kautz, J. Snyder, "Precomputed Radiance Transfer for Real-Time Rendering
@@ -37,19 +43,47 @@ import math
 import numpy as np
 
 from .. import sampling, sh
+from ..conventions import MAX_BANDS
+from ..errors import ParameterError
+
+#: Per-vertex uniform streams (:func:`prt_cli.sampling.vertex_uniforms`): the lattice's
+#: azimuth α_v, the Cranley–Patterson shifts, and the jittered / i.i.d. point sets.
+STREAM_AZIMUTH, STREAM_SHIFT, STREAM_POINTS = 0, 1, 2
 
 
 # --------------------------------------------------------------------------- closed form
+
+def check_n_bands(n_bands) -> int:
+    """A band count 1 … MAX_BANDS as int; raises :class:`ParameterError` naming ``n_bands``."""
+    try:
+        nb = int(n_bands)
+    except (TypeError, ValueError):
+        raise ParameterError("{n_bands} must be a whole number, got {got!r}",
+                             got=n_bands) from None
+    if nb != n_bands or nb < 1 or nb > MAX_BANDS:
+        raise ParameterError("{n_bands} must be between 1 and {hi}, got {got}", hi=MAX_BANDS,
+                             got=n_bands)
+    return nb
+
 
 def zonal_cosine(n_bands: int) -> np.ndarray:
     """(n²,) per-coefficient Â_l/π (the clamped-cosine kernel over π)."""
     return sh.per_coeff(sh.clamped_cosine_factors(n_bands)) / math.pi
 
 
+def unshadowed_rows(normals: np.ndarray, n_bands: int) -> np.ndarray:
+    """T_lm = (Â_l/π) Y_lm(n) for unit normals (N, 3): (N, n²) float64.
+
+    Only +, − and × on each row's own normal (the SH recurrence), so every row is exact to
+    the bit whatever the number of rows — the closed form needs no blocks.
+    """
+    return sh.eval_sh(normals, n_bands) * zonal_cosine(n_bands)
+
+
 def bake_unshadowed(mesh, n_bands: int) -> np.ndarray:
     """T_lm(v) = (Â_l/π) Y_lm(n_v), (V, n²) float32 (exact)."""
-    nb = sh.check_bands(n_bands)
-    return (sh.eval_sh(mesh.normals, nb) * zonal_cosine(nb)).astype(np.float32)
+    nb = check_n_bands(n_bands)
+    return unshadowed_rows(mesh.normals, nb).astype(np.float32)
 
 
 # --------------------------------------------------------------------------- SH rotation
@@ -90,19 +124,121 @@ def rotate_to_world(c_local: np.ndarray, theta, phi, alpha) -> np.ndarray:
     return _rotate_z(c, phi, absm, partner, sign)
 
 
-def _local_directions(sampler, base, shifts, s, seed, start):
-    """Per-vertex local directions (V_c, S, 3) and estimator weights f/p ÷ (V·Y) (V_c, S)."""
-    n_c = shifts.shape[0]
-    if sampler in ("lattice-cp", "sobol-cp"):
-        u = sampling.cranley_patterson(base[None, :, :], shifts[:, None, :])
+# --------------------------------------------------------------------------- Monte Carlo
+
+def vertex_randoms(sampler: str, samples: int, seed: int, start: int, stop: int) -> np.ndarray:
+    """The uniforms vertices start … stop − 1 use, (stop − start, k) float64 in [0, 1).
+
+    lattice: k = 1 (α_v = 2π u); lattice-cp, sobol-cp: k = 2 (the shift); jittered: the cell
+    keys and jitter of one set (:func:`prt_cli.sampling.jittered_uniform_count`); random,
+    uniform: k = 2S. Each vertex has its own run of its sampler's stream, so the values
+    depend on (seed, vertex index) only.
+    """
+    if sampler == "lattice":
+        k, stream = 1, STREAM_AZIMUTH
+    elif sampler in ("lattice-cp", "sobol-cp"):
+        k, stream = 2, STREAM_SHIFT
+    elif sampler == "jittered":
+        k, stream = sampling.jittered_uniform_count(samples), STREAM_POINTS
     else:
-        rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2, start)))
-        if sampler == "jittered":
-            u = sampling.jittered_point_sets(n_c, s, rng)
+        k, stream = 2 * samples, STREAM_POINTS
+    return sampling.vertex_uniforms(seed, stop - start, k, stream, start=start)
+
+
+@functools.lru_cache(maxsize=8)
+def _lattice_directions(samples: int) -> np.ndarray:
+    """The shared set: the cosine-weighted Fibonacci lattice in the local frame, (S, 3)."""
+    return sampling.sample_cosine_hemisphere(sampling.fibonacci_lattice(samples))
+
+
+@functools.lru_cache(maxsize=8)
+def _lattice_directions32(samples: int) -> np.ndarray:
+    return _lattice_directions(samples).astype(np.float32)
+
+
+@functools.lru_cache(maxsize=8)
+def _lattice_tables(samples: int, n_bands: int):
+    """Y of the shared set (S, n²) and the closed form of the local frame's normal +z (n²,)."""
+    y_local = sh.eval_sh(_lattice_directions(samples), n_bands)
+    exact_local = zonal_cosine(n_bands) * sh.eval_sh(np.array([0.0, 0.0, 1.0]), n_bands)
+    return y_local, exact_local
+
+
+@functools.lru_cache(maxsize=8)
+def _base_points(sampler: str, samples: int) -> np.ndarray:
+    """The point set a Cranley–Patterson sampler shifts per vertex, (S, 2)."""
+    return sampling.point_set("sobol" if sampler == "sobol-cp" else "lattice", samples)
+
+
+def block_rays(vertices: np.ndarray, normals: np.ndarray, u: np.ndarray, sampler: str,
+               samples: int, epsilon: float):
+    """The rays of one block of B vertices: (origins (B·S, 3) float32, dirs (B·S, 3) float32,
+    state for :func:`block_direct`).
+
+    vertices, normals : (B, 3) float64 (normals unit); u : (B, k), :func:`vertex_randoms` of
+    the block; epsilon : ray-origin offset along the normal (world units). Rays are
+    vertex-major: ray v·S + s is sample s of vertex v.
+    """
+    s = samples
+    n_c = vertices.shape[0]
+    theta, phi = sampling.normal_angles(normals)
+    if sampler == "lattice":
+        alpha = 2.0 * math.pi * u[:, 0]
+        frames = sampling.zyz_frames(phi, theta, alpha).astype(np.float32)
+        # Vertex-major rays (v, s): each vertex's S rays leave one origin one after the
+        # other, which keeps Embree's BVH nodes near it in cache (17-25 % faster than
+        # sample-major on the dragon and a 1 M-vertex field). d[v, s] = R_v ω_s.
+        dirs = np.matmul(_lattice_directions32(s)[None], frames.transpose(0, 2, 1))
+        state = (theta, phi, alpha)
+    else:
+        frames = sampling.zyz_frames(phi, theta, np.zeros(n_c))
+        loc, weight = _local_directions(sampler, u, s)
+        d = np.einsum("vij,vsj->vsi", frames, loc)         # (B, S, 3)
+        dirs = np.ascontiguousarray(d, dtype=np.float32)
+        state = (d, weight)
+    # np.repeat copies each 12-byte origin S times; a broadcasting assignment into a
+    # (B, S, 3) array is 3-5x slower (its inner loop is 3 floats long).
+    origins = np.repeat((vertices + epsilon * normals).astype(np.float32), s, axis=0)
+    return origins, dirs.reshape(-1, 3), state
+
+
+def block_direct(blocked: np.ndarray, normals: np.ndarray, state, sampler: str, samples: int,
+                 n_bands: int, control_variate: bool) -> np.ndarray:
+    """Direct transport T⁰ of one block, (B, n²) float64, from its rays' visibility.
+
+    blocked : (B·S,) bool, True where ray v·S + s hits the mesh; normals : (B, 3); state :
+    from :func:`block_rays`. With ``control_variate`` the blocked part is subtracted from the
+    closed form, otherwise the visible part is summed (module docstring).
+    """
+    s = samples
+    occ = blocked.reshape(-1, s)
+    if sampler == "lattice":
+        y_local, exact_local = _lattice_tables(s, n_bands)
+        theta, phi, alpha = state
+        if control_variate:
+            t_loc = exact_local[None, :] - (occ.astype(np.float64) @ y_local) / s
         else:
-            u = rng.random((n_c, s, 2))
+            t_loc = ((~occ).astype(np.float64) @ y_local) / s
+        return rotate_to_world(t_loc, theta, phi, alpha)
+    d, weight = state
+    y = sh.eval_sh(d, n_bands)                                 # (B, S, n²)
+    if control_variate:
+        exact = unshadowed_rows(normals, n_bands)
+        return exact - np.einsum("vs,vsk->vk", occ * weight, y) / s
+    return np.einsum("vs,vsk->vk", (~occ) * weight, y) / s
+
+
+def _local_directions(sampler: str, u: np.ndarray, s: int):
+    """Per-vertex local directions (B, S, 3) and estimator weights f/p ÷ (V·Y) (B, S)."""
+    n_c = u.shape[0]
+    if sampler in ("lattice-cp", "sobol-cp"):
+        pts = sampling.cranley_patterson(_base_points(sampler, s)[None, :, :], u[:, None, :])
+    elif sampler == "jittered":
+        pts = sampling.jittered_from_uniforms(u, s)
+    else:
+        pts = u.reshape(n_c, s, 2)
     if sampler == "uniform":
-        w = sampling.sample_uniform_hemisphere(u)
+        w = sampling.sample_uniform_hemisphere(pts)
         # f/p = V Y cos/π ÷ (1/2π) = 2 cos · V Y
         return w, 2.0 * w[..., 2]
-    return sampling.sample_cosine_hemisphere(u), np.ones(u.shape[:2])
+    return sampling.sample_cosine_hemisphere(pts), np.ones(pts.shape[:2])

@@ -15,7 +15,9 @@ samples (the cos/π cancels against the pdf):
 where j runs over the hit triangle's three vertices with barycentric weights w_j — the value a
 Gouraud-shaded renderer shows at the hit. One set of closest-hit rays is traced; each ray's
 hit triangle and barycentrics go into a sparse gather matrix G (V × V, row v = (1/S) Σ_s w_j)
-and every bounce is one sparse product T^{k+1} = G (ρ ⊙ T^k): cost O(V·S) rays plus
+and every bounce is one sparse product T^{k+1} = G (ρ ⊙ T^k) (:func:`bounce_rows`, which
+takes any set of G's rows: a distributed bake keeps each chunk's rows where they were traced
+and multiplies them by the broadcast T^k there): cost O(V·S) rays plus
 O(bounces · nnz(G) · n²), not S^bounces. With albedo 1 and constant radiance 1 ("white
 furnace") the exact answer is L_o = 1 everywhere; the partial sums approach it from below.
 Per-channel albedo makes T per channel, (V, n², 3). Rays reaching the back of a triangle
@@ -33,8 +35,13 @@ from __future__ import annotations
 import numpy as np
 
 
-def _gather_block(faces32, hits, dirs, n_c, s, n_vertices, front_normals):
-    """Rows of one chunk of the gather matrix: (1/S) Σ_s w_j(s) at the hit triangle's vertices.
+def gather_rows(faces32, hits, dirs, n_c, s, n_vertices, front_normals):
+    """Rows of one block of the gather matrix: (1/S) Σ_s w_j(s) at the hit triangle's vertices.
+
+    faces32 : (F, 3) int32; hits : :class:`~prt_cli.raycast.Hits` of the block's n_c·s
+    vertex-major rays; dirs : (n_c·s, 3) float32 ray directions; front_normals : (F, 3)
+    float32 from :func:`front_normals`, or None to gather from back faces too (two-sided).
+    Returns a scipy CSR (n_c, n_vertices) float64.
 
     Rays are vertex-major, so the kept hits are already sorted by row and the CSR arrays are
     written directly (repeated columns stay separate entries; a product sums them anyway).
@@ -59,8 +66,10 @@ def _gather_block(faces32, hits, dirs, n_c, s, n_vertices, front_normals):
                          shape=(n_c, n_vertices))
 
 
-def _front_normals(mesh) -> np.ndarray:
-    """Per-face geometric normal (F, 3), turned to the side its vertex normals point to.
+def front_normals(mesh) -> np.ndarray:
+    """Per-face geometric normal (F, 3) float64, turned to the side its vertex normals point to.
+
+    ``mesh`` : anything with ``vertices``, ``faces`` and ``normals`` (a Mesh, a BakeScene).
 
     The front/back test of a gather hit uses the flat triangle, not the interpolated shading
     normal: on a closed mesh every ray from outside meets a triangle's front, whereas
@@ -75,22 +84,47 @@ def _front_normals(mesh) -> np.ndarray:
     return geo * np.where(side < 0, -1.0, 1.0)[:, None]
 
 
-def _bounce(direct: np.ndarray, g, albedo: np.ndarray, bounces: int) -> np.ndarray:
-    """T = Σ_{k=0..bounces} T^k with T^{k+1} = G (ρ ⊙ T^k); per channel unless ρ is grey."""
+def is_grey(albedo: np.ndarray) -> bool:
+    """True when every vertex's albedo (V, 3) has three equal channels: one transport serves
+    all channels; otherwise the bounces are per channel."""
     rho = np.asarray(albedo, dtype=np.float64)
-    grey = bool(np.all(rho[:, 0] == rho[:, 1]) and np.all(rho[:, 1] == rho[:, 2]))
-    if grey:
-        tk = direct
-        total = direct.copy()
-        r = rho[:, :1]
-        for _ in range(bounces):
-            tk = g @ (r * tk)
-            total += tk
-        return total
-    nv, k = direct.shape
-    tk = np.repeat(direct[:, :, None], 3, axis=2)
+    return bool(np.all(rho[:, 0] == rho[:, 1]) and np.all(rho[:, 1] == rho[:, 2]))
+
+
+def first_bounce_input(direct: np.ndarray, albedo: np.ndarray) -> np.ndarray:
+    """T⁰ in the shape the bounces carry: direct (V, n²) for a grey albedo, else one copy per
+    channel (V, n², 3)."""
+    if is_grey(albedo):
+        return direct
+    return np.repeat(direct[:, :, None], 3, axis=2)
+
+
+def bounce_rows(gather_rows, albedo: np.ndarray, previous: np.ndarray) -> np.ndarray:
+    """Rows of the next bounce T^{k+1} = G (ρ ⊙ T^k) for the rows of G given.
+
+    gather_rows : scipy CSR (n, V), any rows of G (a chunk's, or all V); albedo : (V, 3)
+    float64, linear; previous : T^k of every vertex, (V, n²) (grey: channel 0 of the albedo
+    is used) or (V, n², 3) (per channel). Returns (n, n²) or (n, n², 3) float64.
+
+    ρ ⊙ T^k is element-wise and a CSR row product sums that row's entries in their stored
+    order, so each row's bytes do not depend on which other rows are in ``gather_rows``.
+    """
+    rho = np.asarray(albedo, dtype=np.float64)
+    if previous.ndim == 2:
+        return gather_rows @ (rho[:, :1] * previous)
+    nv, k, _ = previous.shape
+    return (gather_rows @ (rho[:, None, :] * previous).reshape(nv, k * 3)).reshape(-1, k, 3)
+
+
+def bounce(direct: np.ndarray, g, albedo: np.ndarray, bounces: int) -> np.ndarray:
+    """T = Σ_{k=0..bounces} T^k with T^{k+1} = G (ρ ⊙ T^k); per channel unless ρ is grey.
+
+    direct : (V, n²) float64; g : CSR (V, V), the whole gather matrix. Returns (V, n²) or
+    (V, n², 3) float64.
+    """
+    tk = first_bounce_input(direct, albedo)
     total = tk.copy()
     for _ in range(bounces):
-        tk = (g @ (rho[:, None, :] * tk).reshape(nv, k * 3)).reshape(nv, k, 3)
+        tk = bounce_rows(g, albedo, tk)
         total += tk
     return total

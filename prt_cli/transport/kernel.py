@@ -1,0 +1,426 @@
+"""The bake's chunk kernel: settings → a plan of chunk specs → ``bake_chunk`` → rows.
+
+Every executor runs the same pure code: the thread pool of :mod:`.local` today, a Dask
+scheduler later (issue 13). A bake is a frozen :class:`BakeSettings`, a :class:`BakeScene`
+(the mesh arrays and an Embree scene of them, built once per process) and the list of
+:class:`ChunkSpec` that :func:`plan` cuts the vertices into::
+
+    settings = BakeSettings("interreflected", n_bands=4, samples=256, bounces=2, seed=7)
+    scene = BakeScene.from_mesh(mesh)
+    for spec in plan(mesh.n_vertices, settings):          # any order, any thread, any worker
+        rows = bake_chunk(scene, settings, spec)          # ChunkRows: a pure function
+        direct[spec.start:spec.stop] = rows.direct
+    t = first_bounce_input(direct, mesh.vertex_albedo)    # then, per bounce and chunk:
+    t_next[spec.start:spec.stop] = bounce_rows(rows.gather, mesh.vertex_albedo, t)
+
+``bake_chunk`` needs nothing but its three arguments: no shared state, no random generator
+carried from one chunk to the next, no knowledge of the other chunks. Its result is written
+into the output wherever and whenever it arrives. A distributed bake keeps each chunk's
+gather rows on the worker that traced them and broadcasts T^k for every bounce
+(:func:`bounce_rows` takes any set of rows).
+
+Modes are entries of :data:`MODE_KERNELS` (name → :class:`Mode`); :data:`MODES` lists them.
+A mode is a chunk function over the same plan and the same block loop. The glossy mode of
+issue 10 (per-vertex n² × n² transfer matrices) is meant to be one more entry: it reuses
+:func:`blocks`, the per-vertex random numbers and the rays of :mod:`.diffuse`, projects the
+visibility onto matrices instead of vectors, and adds them as one more field of its rows;
+``plan``, ``BakeSettings`` and the executors' chunk loop stay as they are.
+
+Determinism — what makes the bytes of the transport the same for every plan (one chunk or
+many, any chunk size, any order, any number of threads or workers), given the settings:
+
+1. **Random numbers are a function of (seed, vertex index).** Each per-vertex quantity (the
+   lattice's azimuth α_v, the Cranley–Patterson shift, the jittered or i.i.d. points) is a
+   fixed run of draws of a PCG64 stream keyed by (seed, stream); a chunk enters the stream
+   at its first vertex by jump-ahead (:func:`prt_cli.sampling.vertex_uniforms`), so no chunk
+   draws for another and no generator state passes between chunks. Turning 64-bit draws
+   into doubles is exact integer arithmetic.
+2. **The arithmetic runs on fixed blocks.** The vertices are cut into blocks of
+   ``settings.block_vertices`` (a function of the settings only), starting at multiples of
+   it; :func:`plan` puts every chunk boundary on a block boundary, and :func:`bake_chunk`
+   runs exactly the same numpy calls on each block, with the same shapes and memory layouts,
+   whatever chunk the block is in. This matters because the bytes of a row can depend on
+   what else is in the call: a BLAS product's rows change in the last bits with the number
+   of rows (OpenBLAS's edge kernels; gemv for a single row — measured here: a one-vertex
+   chunk changed a transport row by 5.6e-17), and numpy's strided and contiguous loops of a
+   transcendental function can differ by an ulp (arctan2, measured). A chunk only copies its
+   blocks' results side by side.
+3. **Each ray's Embree answer depends on that ray alone** (:mod:`prt_cli.raycast`).
+4. **Bounces are row-local.** Row v of G (ρ ⊙ T^k) is a sum over row v's stored entries in
+   their order (scipy's CSR product), whatever other rows the matrix holds; ρ ⊙ T^k and the
+   running sum Σ T^k are element-wise.
+5. **BLAS runs on one thread.** A threaded BLAS splits a product's rows between threads,
+   which is the hazard of point 2 again: executors call ``bake_chunk`` and
+   :func:`bounce_rows` under :func:`prt_cli.parallel.blas_threads` (1) (or with
+   OPENBLAS_NUM_THREADS=1 on a worker).
+
+What the guarantee does not cover: another machine or another numpy/OpenBLAS build (an
+AVX-512 and an AVX2 CPU take different code paths for sin/cos and for BLAS kernels), and
+other settings — ``block_rays`` is a setting because changing the blocks changes the bits.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from dataclasses import dataclass
+from typing import Callable, NamedTuple
+
+import numpy as np
+
+from ..conventions import MAX_SEED
+from ..errors import ParameterError
+from . import diffuse, interreflect
+from .interreflect import bounce_rows, first_bounce_input  # noqa: F401  (the kernel API)
+
+#: Samplers :func:`bake` accepts. ``lattice`` (default) takes the fast shared-set path; the
+#: others (for comparisons) give every vertex its own local directions.
+SAMPLERS = ("lattice", "lattice-cp", "sobol-cp", "jittered", "random", "uniform")
+
+#: Ray origins are offset along the normal by this fraction of the bounding-box diagonal:
+#: ~1000× Embree's float32 hit precision for the scene size, and far below any feature a
+#: vertex-resolution bake resolves (contact shadows included).
+EPSILON_REL = 1e-4
+
+#: Rays per block, the unit the arithmetic runs on (module docstring, point 2): a block is
+#: ⌊BLOCK_RAYS / S⌋ vertices (at least one). Small enough that chunks stay fine-grained for
+#: the progress bar and the threads' load balance; large enough that numpy's per-call cost
+#: (~100 numpy calls per block) stays a few per cent of the tracing time.
+BLOCK_RAYS = 1 << 14
+
+#: The per-vertex samplers evaluate the SH basis per ray: a block holds at most this many
+#: values (B·S·n² float64, 32 MB), as the chunks of prt 0.1 did.
+MAX_BLOCK_SH_VALUES = 1 << 22
+
+#: Rays per chunk when no chunk size is given: a chunk is ⌊CHUNK_RAYS / S⌋ vertices rounded
+#: up to whole blocks. One chunk is traced by one thread; ~20 ms of Embree work keeps the
+#: threads' finishing times within a few per cent of each other at the end of a bake.
+CHUNK_RAYS = 1 << 16
+
+MAX_SAMPLES = 1 << 20
+MAX_BOUNCES = 1000
+
+
+def _whole(value) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
+@dataclass(frozen=True)
+class BakeSettings:
+    """Everything a chunk's result depends on besides the mesh: frozen, hashable, picklable.
+
+    mode : a name of :data:`MODES`; n_bands : 1 … 16 (n² coefficients); samples : rays per
+    vertex S (traced modes); bounces : interreflection bounces (interreflected mode); seed :
+    0 … 2⁶³ − 1; sampler : one of :data:`SAMPLERS`; control_variate : subtract the occluded
+    part from the closed form (default) rather than sum the visible part; epsilon : ray-origin
+    offset in world units (None: EPSILON_REL × the mesh's bounding-box diagonal); two_sided :
+    back faces reflect in the gather; block_rays : rays per block (module docstring).
+
+    Raises :class:`~prt_cli.errors.ParameterError` naming the parameter at fault. Fields a
+    mode does not use (samples for unshadowed, bounces for all but interreflected) are not
+    checked, as the command line never did.
+    """
+
+    mode: str = "shadowed"
+    n_bands: int = 4
+    samples: int = 256
+    bounces: int = 1
+    seed: int = 0
+    sampler: str = "lattice"
+    control_variate: bool = True
+    epsilon: float | None = None
+    two_sided: bool = False
+    block_rays: int = BLOCK_RAYS
+
+    def __post_init__(self):
+        if self.mode not in MODE_KERNELS:
+            raise ParameterError("{mode} must be one of {choices}, got {got!r}",
+                                 choices=", ".join(MODES), got=self.mode)
+        set_ = object.__setattr__
+        set_(self, "n_bands", diffuse.check_n_bands(self.n_bands))
+        if self.traced:
+            if not _whole(self.samples) or not 1 <= self.samples <= MAX_SAMPLES:
+                raise ParameterError("{samples} must be between 1 and {hi}, got {got}",
+                                     hi=MAX_SAMPLES, got=self.samples)
+            set_(self, "samples", int(self.samples))
+        if self.mode == "interreflected":
+            if not _whole(self.bounces) or not 0 <= self.bounces <= MAX_BOUNCES:
+                raise ParameterError("{bounces} must be between 0 and {hi}, got {got}",
+                                     hi=MAX_BOUNCES, got=self.bounces)
+            set_(self, "bounces", int(self.bounces))
+        if self.sampler not in SAMPLERS:
+            raise ParameterError("{sampler} must be one of {choices}, got {got!r}",
+                                 choices=", ".join(SAMPLERS), got=self.sampler)
+        if not _whole(self.seed) or not 0 <= self.seed <= MAX_SEED:
+            raise ParameterError("{seed} must be an integer from 0 to 2**63-1, got {got!r}",
+                                 got=self.seed)
+        set_(self, "seed", int(self.seed))
+        if self.epsilon is not None:
+            set_(self, "epsilon", float(self.epsilon))
+        if not _whole(self.block_rays) or self.block_rays < 1:
+            raise ParameterError("{block_rays} must be a whole number ≥ 1, got {got!r}",
+                                 got=self.block_rays)
+        set_(self, "control_variate", bool(self.control_variate))
+        set_(self, "two_sided", bool(self.two_sided))
+
+    @property
+    def traced(self) -> bool:
+        """The mode casts rays (everything but the closed form)."""
+        return MODE_KERNELS[self.mode].traced
+
+    @property
+    def gathers(self) -> bool:
+        """Chunks return gather rows: interreflection with at least one bounce."""
+        return self.mode == "interreflected" and self.bounces > 0
+
+    @property
+    def rays_per_vertex(self) -> int:
+        return self.samples if self.traced else 0
+
+    @property
+    def block_vertices(self) -> int:
+        """Vertices per block: ⌊block_rays / S⌋ (at least 1), fewer for the per-vertex
+        samplers at high band counts (:data:`MAX_BLOCK_SH_VALUES`)."""
+        if not self.traced:
+            return self.block_rays
+        rays = self.block_rays
+        if self.sampler != "lattice":
+            rays = min(rays, MAX_BLOCK_SH_VALUES // (self.n_bands * self.n_bands))
+        return max(1, rays // self.samples)
+
+    def ray_offset(self, scale: float) -> float:
+        """The ray-origin offset for a mesh whose bounding-box diagonal is ``scale``."""
+        return self.epsilon if self.epsilon is not None else EPSILON_REL * max(scale, 1e-30)
+
+
+class ChunkSpec(NamedTuple):
+    """Vertices start … stop − 1 of the plan, the chunk numbered ``index``."""
+
+    index: int
+    start: int
+    stop: int
+
+    @property
+    def size(self) -> int:
+        return self.stop - self.start
+
+
+def plan(n_vertices: int, settings: BakeSettings, chunk_vertices: int | None = None
+         ) -> list[ChunkSpec]:
+    """Cut vertices 0 … n_vertices − 1 into chunks of ``chunk_vertices`` (default
+    ⌊CHUNK_RAYS / S⌋), rounded up to whole blocks so that every chunk starts on a block
+    boundary (module docstring, point 2); the last chunk ends at n_vertices.
+
+    Any list of specs whose boundaries are multiples of ``settings.block_vertices`` gives the
+    same bytes; this is the even one.
+    """
+    block = settings.block_vertices
+    if chunk_vertices is None:
+        chunk_vertices = max(1, CHUNK_RAYS // max(settings.rays_per_vertex, 1))
+    if not _whole(chunk_vertices) or chunk_vertices < 1:
+        raise ParameterError("{chunk_vertices} must be a whole number ≥ 1, got {got!r}",
+                             got=chunk_vertices)
+    size = block * math.ceil(chunk_vertices / block)
+    return [ChunkSpec(i, a, min(a + size, n_vertices))
+            for i, a in enumerate(range(0, int(n_vertices), size))]
+
+
+def blocks(spec: ChunkSpec, settings: BakeSettings) -> list[tuple[int, int]]:
+    """The blocks (a, b) of a chunk, global vertex indices; raises ``ValueError`` if the chunk
+    does not start on a block boundary (its bytes would depend on the plan)."""
+    size = settings.block_vertices
+    if spec.start % size:
+        raise ValueError(f"chunk {spec.index} starts at vertex {spec.start}, not a multiple "
+                         f"of the block size {size}")
+    return [(a, min(a + size, spec.stop)) for a in range(spec.start, spec.stop, size)]
+
+
+@dataclass
+class ChunkRows:
+    """What :func:`bake_chunk` returns for one chunk of n = spec.size vertices.
+
+    direct : (n, n²) float64, the direct transport T⁰ of the chunk's vertices;
+    gather : scipy CSR (n, V) float64, the chunk's rows of the gather matrix G
+    (interreflection with bounces ≥ 1), else None; rays : rays traced.
+    """
+
+    spec: ChunkSpec
+    direct: np.ndarray
+    gather: object = None
+    rays: int = 0
+
+
+class BakeScene:
+    """What a chunk reads: the mesh arrays and one Embree scene of them.
+
+    vertices : (V, 3) float64; faces : (F, 3) int64; normals : (V, 3) float64, unit;
+    fingerprint : :func:`prt_cli.formats.mesh_fingerprint` of vertices and faces (the Embree
+    scene is a function of it: float32 positions and faces), the key a worker caches its
+    scene under; robust : Embree's watertight traversal; caster : an existing
+    :class:`~prt_cli.raycast.RayCaster` to trace against (it stays the caller's to close).
+
+    The RayCaster is built on first use, with one thread: each ``bake_chunk`` call traces on
+    the thread that runs it, and concurrent calls share the one scene (Embree queries are
+    thread-safe). Pickling keeps the arrays and drops the Embree scene, which the receiving
+    process rebuilds on its first chunk — so a scattered scene costs one BVH build per worker.
+    """
+
+    def __init__(self, vertices, faces, normals, *, fingerprint: str | None = None,
+                 robust: bool = False, caster=None):
+        self.vertices = np.ascontiguousarray(vertices, dtype=np.float64)
+        self.faces = np.ascontiguousarray(faces, dtype=np.int64)
+        self.normals = np.ascontiguousarray(normals, dtype=np.float64)
+        if fingerprint is None:
+            from ..formats import mesh_fingerprint
+
+            fingerprint = mesh_fingerprint(self.vertices, self.faces)
+        self.fingerprint = str(fingerprint)
+        self.robust = bool(robust)
+        #: Bounding-box diagonal (world units), as :attr:`prt_cli.meshio.Mesh.scale`.
+        self.scale = float(np.linalg.norm(self.vertices.max(axis=0) - self.vertices.min(axis=0)))
+        self._init_runtime(caster)
+
+    @classmethod
+    def from_mesh(cls, mesh, *, robust: bool = False, caster=None) -> "BakeScene":
+        """The scene of a :class:`~prt_cli.meshio.Mesh` (its arrays are shared, not copied)."""
+        return cls(mesh.vertices, mesh.faces, mesh.normals, fingerprint=mesh.fingerprint,
+                   robust=robust, caster=caster)
+
+    def _init_runtime(self, caster=None) -> None:
+        self._caster = caster
+        self._own_caster = caster is None
+        self._lock = threading.Lock()
+        self._front = None
+        self._faces32 = None
+
+    def __getstate__(self) -> dict:
+        return {k: self.__dict__[k] for k in ("vertices", "faces", "normals", "fingerprint",
+                                              "robust", "scale")}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._init_runtime()
+
+    @property
+    def n_vertices(self) -> int:
+        return int(self.vertices.shape[0])
+
+    @property
+    def caster(self):
+        """The :class:`~prt_cli.raycast.RayCaster` (single-threaded), built on first use."""
+        with self._lock:
+            if self._caster is None:
+                from ..raycast import RayCaster
+
+                self._caster = RayCaster(self.vertices, self.faces, threads=1,
+                                         robust=self.robust)
+            return self._caster
+
+    def gather_tables(self, two_sided: bool):
+        """(faces (F, 3) int32, front normals (F, 3) float32 or None when two-sided)."""
+        with self._lock:
+            if self._faces32 is None:
+                self._faces32 = np.ascontiguousarray(self.faces, dtype=np.int32)
+            if self._front is None and not two_sided:
+                self._front = interreflect.front_normals(self).astype(np.float32)
+            return self._faces32, (None if two_sided else self._front)
+
+    def close(self) -> None:
+        """Free the Embree scene this object built (a caster passed in stays open)."""
+        with self._lock:
+            if self._caster is not None and self._own_caster:
+                self._caster.close()
+                self._caster = None
+
+    def __enter__(self) -> "BakeScene":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+# --------------------------------------------------------------------------- modes
+
+def _unshadowed_chunk(scene: BakeScene, settings: BakeSettings, spec: ChunkSpec) -> ChunkRows:
+    # Exact per row (diffuse.unshadowed_rows): no blocks needed.
+    rows = diffuse.unshadowed_rows(scene.normals[spec.start:spec.stop], settings.n_bands)
+    return ChunkRows(spec, rows)
+
+
+#: Held by a chunk while it does its numpy work on a block (making the rays, reducing them)
+#: and released while Embree traces them, so one thread at a time is on the Python side, as
+#: in prt 0.1's pipeline. Without it, two threads' numpy calls hand the GIL back and forth at
+#: almost every call (each hand-over a futex wake-up): the bake on Mary lost ~10 % of its
+#: throughput. It changes no result, only who waits.
+_NUMPY_TURN = threading.Lock()
+
+
+def _direct_chunk(scene: BakeScene, settings: BakeSettings, spec: ChunkSpec) -> ChunkRows:
+    """Shadowed, and interreflected (the direct part plus the gather rows).
+
+    Block by block: make the rays, trace them, reduce them. Tracing a block at a time keeps
+    its rays (~400 KB at 16,384 rays) in the core's cache between the three steps; tracing a
+    whole chunk in one call (after copying the blocks' rays together) was slower on the dragon.
+    """
+    s, nb, sampler = settings.samples, settings.n_bands, settings.sampler
+    eps = settings.ray_offset(scene.scale)
+    gathers = settings.gathers
+    if gathers:
+        faces32, front = scene.gather_tables(settings.two_sided)
+    caster = scene.caster
+    with _NUMPY_TURN:
+        u = diffuse.vertex_randoms(sampler, s, settings.seed, spec.start, spec.stop)
+        direct = np.empty((spec.size, nb * nb))
+    rows = []
+    for a, b in blocks(spec, settings):
+        i, j = a - spec.start, b - spec.start
+        with _NUMPY_TURN:
+            origins, dirs, state = diffuse.block_rays(scene.vertices[a:b], scene.normals[a:b],
+                                                      u[i:j], sampler, s, eps)
+        if gathers:
+            hits = caster.intersect(origins, dirs)
+            blocked = hits.prim >= 0
+        else:
+            blocked = caster.occluded(origins, dirs)
+        with _NUMPY_TURN:
+            direct[i:j] = diffuse.block_direct(blocked, scene.normals[a:b], state, sampler, s, nb,
+                                               settings.control_variate)
+            if gathers:
+                rows.append(interreflect.gather_rows(faces32, hits, dirs, b - a, s,
+                                                     scene.n_vertices, front))
+    gather = None
+    if gathers:
+        import scipy.sparse as sp
+
+        with _NUMPY_TURN:
+            gather = sp.vstack(rows, format="csr") if len(rows) > 1 else rows[0]
+    return ChunkRows(spec, direct, gather, spec.size * s)
+
+
+@dataclass(frozen=True)
+class Mode:
+    """One bake mode: its name, whether it casts rays, and its chunk function
+    ``chunk(scene, settings, spec) -> ChunkRows``."""
+
+    name: str
+    traced: bool
+    chunk: Callable[[BakeScene, BakeSettings, ChunkSpec], ChunkRows]
+
+
+#: The modes by name (the glossy mode of issue 10 is meant to be one more entry).
+MODE_KERNELS: dict[str, Mode] = {
+    m.name: m for m in (Mode("unshadowed", False, _unshadowed_chunk),
+                        Mode("shadowed", True, _direct_chunk),
+                        Mode("interreflected", True, _direct_chunk))}
+
+#: Mode names :func:`bake` accepts.
+MODES = tuple(MODE_KERNELS)
+
+
+def bake_chunk(scene: BakeScene, settings: BakeSettings, spec: ChunkSpec) -> ChunkRows:
+    """The rows of one chunk: a pure function of the mesh arrays, the settings and the spec.
+
+    Call it under single-threaded BLAS (module docstring, point 5). Safe to call from several
+    threads at once on one scene.
+    """
+    return MODE_KERNELS[settings.mode].chunk(scene, settings, spec)
