@@ -37,8 +37,8 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from prt_cli import transport  # noqa: E402
-from prt_cli.meshio import Mesh, load_mesh  # noqa: E402
+from prt_cli import scenes, transport  # noqa: E402
+from prt_cli.meshio import load_mesh  # noqa: E402
 from prt_cli.raycast import RayCaster  # noqa: E402
 
 ASSETS = REPO.parent / "shared" / "assets" / "meshes"
@@ -127,42 +127,23 @@ def bench_rmse(_repeats):
                       f"| {np.sqrt(np.mean(e[:, 0] ** 2)):.3e} | {dt:.2f} |")
 
 
-def _grid(half, cells, y=0.0):
-    """(cells+1)² vertices on [−half, half]² at height y, facing +y: the demo scenes' grid."""
-    from prt_cli.scenes import grid
-
-    return grid(cells + 1, 2.0 * half, y)
-
-
-def _mesh(v, f, n):
-    n = n / np.linalg.norm(n, axis=1, keepdims=True)
-    return Mesh(v, f.astype(np.int64), n, np.ones((len(v), 3)))
+def _sphere_on_plane():
+    """A unit sphere (icosphere, 4 subdivisions) resting on an 8×8 plane of 61×61 vertices."""
+    sphere = scenes.icosphere(4, centre=(0.0, 1.0, 0.0))
+    return scenes.to_mesh(*scenes.merge(sphere, scenes.plane_part(61, 8.0, 0.0)), albedo=1.0)
 
 
-def _open_box(cells=24):
-    pv, pf = _grid(0.5, cells)
+def _open_box(n=25):
+    """The unit cube [0, 1]³ without its top, five n×n walls facing inwards (not
+    scenes.open_box, three of whose walls face outwards)."""
+    v, f = scenes.grid(n, 1.0)
     walls = [(np.eye(3), (0.5, 0, 0.5)),
              (np.array([[0, 1, 0], [-1, 0, 0], [0, 0, 1.0]]), (0, 0.5, 0.5)),    # x = 0, +x
              (np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1.0]]), (1, 0.5, 0.5)),    # x = 1, −x
              (np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0.0]]), (0.5, 0.5, 0)),    # z = 0, +z
              (np.array([[1, 0, 0], [0, 0, 1], [0, -1, 0.0]]), (0.5, 0.5, 1))]    # z = 1, −z
-    vs, fs, ns = [], [], []
-    for k, (r, c) in enumerate(walls):
-        vs.append(pv @ r.T + c)
-        fs.append(pf + k * len(pv))
-        ns.append(np.tile(r @ [0, 1.0, 0], (len(pv), 1)))
-    return _mesh(np.vstack(vs), np.vstack(fs), np.vstack(ns))
-
-
-def _sphere_on_plane():
-    import trimesh
-
-    s = trimesh.creation.icosphere(subdivisions=4)
-    pv, pf = _grid(4.0, 60)
-    v = np.vstack([s.vertices + [0, 1, 0], pv])
-    f = np.vstack([s.faces, pf + len(s.vertices)])
-    n = np.vstack([s.vertices, np.tile([0, 1.0, 0], (len(pv), 1))])
-    return _mesh(v, f, n)
+    return scenes.to_mesh(*scenes.merge(*[(v @ r.T + c, f, np.tile(r @ [0, 1.0, 0], (len(v), 1)))
+                                          for r, c in walls]), albedo=1.0)
 
 
 def furnace_curve(mesh, samples=256, bounces=10):
@@ -193,8 +174,8 @@ def bench_furnace(_repeats):
 
 
 def _height_field(n):
-    half = 1.0
-    v, f = _grid(half, n - 1)
+    """n×n vertices over [−1, 1]², y = a wavy function of (x, z): (vertices, faces)."""
+    v, f = scenes.grid(n, 2.0)
     x, z = v[:, 0], v[:, 2]
     v[:, 1] = 0.15 * (np.sin(9 * x) * np.cos(7 * z) + 0.5 * np.sin(23 * x + 11 * z))
     return v, f

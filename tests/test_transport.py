@@ -6,14 +6,12 @@ import math
 
 import numpy as np
 import pytest
-import trimesh
 
 from conftest import asset
-from prt_cli import sh, transport
+from prt_cli import scenes, sh, transport
 from prt_cli.errors import ParameterError
 from prt_cli.meshio import Mesh, load_mesh
 from prt_cli.raycast import RayCaster
-from prt_cli.rotation import rotation_from_axis_angle
 
 Y00 = 0.5 / math.sqrt(math.pi)
 SQRT_4PI = math.sqrt(4 * math.pi)
@@ -24,82 +22,46 @@ F32 = 2e-7
 #: per coefficient) plus the tessellation error of the mesh against the analytic shape.
 N_SIGMA = 5.0
 #: A 2,562-vertex icosphere is inscribed in its sphere: its silhouette seen from the plane is
-#: up to ~0.2 % smaller, which moves T_00 of plane vertices by < 1e-3 (measured ≤ 4.7e-4).
+#: up to ~0.2 % smaller, which moves T_00 of plane vertices by < 1e-3 (measured: 5.6e-4 at most,
+#: with the 4,096-sample bake of the contact tests).
 TESSELLATION_TOL = 1e-3
 
 
 # --------------------------------------------------------------------------- scenes
 
-def make_mesh(v, f, n=None, albedo=1.0) -> Mesh:
-    """A Mesh from arrays; area-weighted normals unless given; uniform albedo (grey or RGB)."""
-    v = np.asarray(v, float)
-    f = np.asarray(f, np.int64)
-    if n is None:
-        cross = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-        n = np.zeros_like(v)
-        for k in range(3):
-            np.add.at(n, f[:, k], cross)
-    n = np.asarray(n, float) / np.linalg.norm(n, axis=1, keepdims=True)
-    alb = np.broadcast_to(np.asarray(albedo, float), (len(v), 3)).copy()
-    return Mesh(v, f, n, alb)
+def make_mesh(v, f, n=None, albedo=1.0):
+    """:func:`prt_cli.scenes.to_mesh` with a white albedo unless given."""
+    return scenes.to_mesh(v, f, n, albedo=albedo)
 
 
-def grid_plane(half: float, cells: int, y: float = 0.0):
-    """Square [−half, half]² in the plane y, cells² quads, counter-clockwise seen from +y."""
-    xs = np.linspace(-half, half, cells + 1)
-    x, z = np.meshgrid(xs, xs, indexing="xy")
-    v = np.stack([x.ravel(), np.full(x.size, y), z.ravel()], 1)
-    idx = np.arange(x.size).reshape(cells + 1, cells + 1)
-    a, b, c, d = (idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(),
-                  idx[1:, :-1].ravel())
-    f = np.concatenate([np.stack([a, c, b], 1), np.stack([a, d, c], 1)])
-    return v, f
+def sphere_on_plane(sub: int = 4, plane_n: int = 41, albedo=1.0, size: float = 8.0):
+    """A unit icosphere centred at (0, 1, 0) resting on a size × size plane y = 0 of
+    plane_n² vertices (:func:`prt_cli.scenes.sphere_on_plane` is size 6), as a Mesh.
+    Returns (mesh, number of sphere vertices)."""
+    sphere = scenes.icosphere(sub, centre=(0.0, 1.0, 0.0))
+    mesh = make_mesh(*scenes.merge(sphere, scenes.plane_part(plane_n, size, 0.0)), albedo=albedo)
+    return mesh, len(sphere[0])
 
 
-def sphere_on_plane(sub: int = 4, cells: int = 40, half: float = 4.0, albedo=1.0):
-    """Unit sphere centred at (0, 1, 0) resting on the plane y = 0. Returns (mesh, n_sphere)."""
-    s = trimesh.creation.icosphere(subdivisions=sub)
-    pv, pf = grid_plane(half, cells)
-    v = np.vstack([s.vertices + [0, 1, 0], pv])
-    f = np.vstack([s.faces, pf + len(s.vertices)])
-    n = np.vstack([s.vertices, np.tile([0, 1.0, 0], (len(pv), 1))])
-    return make_mesh(v, f, n, albedo), len(s.vertices)
+def open_box(n: int = 9):
+    """The unit cube [0, 1]³ without its top (y = 1): five n×n walls facing inwards.
 
-
-def open_box(cells: int = 12):
-    """Unit cube [0, 1]³ without its top (y = 1) face, normals pointing inwards."""
-    vs, fs, off = [], [], 0
-    pv, pf = grid_plane(0.5, cells)                     # y = 0, facing +y
-    # (rotation taking +y to the inward normal, centre of the face)
-    faces = [((0, 1, 0), (0.5, 0.0, 0.5)), ((1, 0, 0), (0.0, 0.5, 0.5)),
-             ((-1, 0, 0), (1.0, 0.5, 0.5)), ((0, 0, 1), (0.5, 0.5, 0.0)),
-             ((0, 0, -1), (0.5, 0.5, 1.0))]
-    for normal, centre in faces:
-        r = _rotation_from_y(np.array(normal, float))
-        vs.append(pv @ r.T + centre)
-        fs.append(pf + off)
-        off += len(pv)
-    v = np.vstack(vs)
-    f = np.vstack(fs)
-    return make_mesh(v, f)
-
-
-def _rotation_from_y(n):
-    y = np.array([0.0, 1.0, 0.0])
-    if np.allclose(n, y):
-        return np.eye(3)
-    axis = np.cross(y, n)
-    if np.linalg.norm(axis) < 1e-12:
-        return np.diag([1.0, -1.0, -1.0])
-    angle = math.degrees(math.acos(np.clip(y @ n, -1, 1)))
-    return rotation_from_axis_angle(axis / np.linalg.norm(axis), angle)
+    Not :func:`prt_cli.scenes.open_box`: three of its five walls face outwards.
+    """
+    v, f = scenes.grid(n, 1.0)                           # facing +y, centred on the origin
+    # (proper rotation taking +y to the inward normal, centre of the wall)
+    walls = [(np.eye(3), (0.5, 0.0, 0.5)),
+             (np.array([[0, 1, 0], [-1, 0, 0], [0, 0, 1.0]]), (0.0, 0.5, 0.5)),    # x = 0, +x
+             (np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1.0]]), (1.0, 0.5, 0.5)),    # x = 1, −x
+             (np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0.0]]), (0.5, 0.5, 0.0)),    # z = 0, +z
+             (np.array([[1, 0, 0], [0, 0, 1], [0, -1, 0.0]]), (0.5, 0.5, 1.0))]    # z = 1, −z
+    return make_mesh(*scenes.merge(*[(v @ r.T + c, f, np.tile(r @ [0, 1.0, 0], (len(v), 1)))
+                                     for r, c in walls]))
 
 
 def blob(sub: int = 3):
-    """A bumpy, non-convex closed surface."""
-    s = trimesh.creation.icosphere(subdivisions=sub)
-    r = 1.0 + 0.3 * np.sin(4 * s.vertices[:, 0]) * np.cos(3 * s.vertices[:, 1])
-    return make_mesh(s.vertices * r[:, None], s.faces)
+    """:func:`prt_cli.scenes.blob`, a bumpy, non-convex closed surface, as a white Mesh."""
+    return make_mesh(*scenes.blob(sub))
 
 
 # --------------------------------------------------------------------------- independent code
@@ -167,8 +129,7 @@ def test_rotate_to_world_equals_evaluating_rotated_directions(nb):
 @pytest.mark.parametrize("sampler", ["lattice", "lattice-cp", "random"])
 @pytest.mark.parametrize("cv", [True, False])
 def test_shadowed_on_convex_mesh_equals_unshadowed(sampler, cv):
-    s = trimesh.creation.icosphere(subdivisions=3)
-    mesh = make_mesh(s.vertices, s.faces, s.vertices)
+    mesh = make_mesh(*scenes.icosphere(3))
     samples = 256
     shadowed = transport.bake(mesh, "shadowed", 3, samples, seed=1, sampler=sampler,
                               control_variate=cv).transport
@@ -245,7 +206,7 @@ def test_gather_matrix_averages_interpolated_values_at_the_hits():
     # G f at a plane vertex = (1/π) ∫ [ray hits sphere] f(h) cos dω. With f = the height y of
     # each vertex, f(h) interpolated over a flat triangle is exactly h_y, so an independent
     # estimate needs only the analytic sphere.
-    mesh, ns = sphere_on_plane(sub=4, cells=20)
+    mesh, ns = sphere_on_plane(sub=4, plane_n=21)
     _, g, _ = transport.trace_direct(mesh, 2, 1024, seed=3, gather=True)
     gy = g @ mesh.vertices[:, 1]
     p = mesh.vertices[ns:]
@@ -303,7 +264,7 @@ def furnace_curve(mesh, bounces=10, samples=256, seed=4):
 
 
 def test_white_furnace_interreflection_sphere_on_plane_rises_to_one():
-    mesh, _ = sphere_on_plane(sub=3, cells=30)
+    mesh, _ = sphere_on_plane(sub=3, plane_n=31)
     means, maxima = furnace_curve(mesh)
     assert np.all(np.diff(means) > 0)                       # every bounce adds light
     assert maxima.max() <= 1.0 + 1e-5                       # never more than the furnace
@@ -312,7 +273,7 @@ def test_white_furnace_interreflection_sphere_on_plane_rises_to_one():
 
 
 def test_white_furnace_interreflection_open_box_rises_monotonically():
-    mesh = open_box(cells=8)
+    mesh = open_box(9)
     means, maxima = furnace_curve(mesh, bounces=6, samples=128)
     assert np.all(np.diff(means) > 0)
     assert maxima.max() <= 1.0 + 1e-5
@@ -329,11 +290,11 @@ def test_zero_bounces_equals_shadowed():
 
 def test_coloured_albedo_gives_per_channel_transport_equal_to_grey_bakes():
     rgb = (0.9, 0.5, 0.2)
-    mesh_rgb, _ = sphere_on_plane(sub=2, cells=10, albedo=rgb)
+    mesh_rgb, _ = sphere_on_plane(sub=2, plane_n=11, albedo=rgb)
     t = transport.bake(mesh_rgb, "interreflected", 2, 64, bounces=2, seed=6).transport
     assert t.shape == (mesh_rgb.n_vertices, 4, 3)
     for c, rho in enumerate(rgb):
-        grey, _ = sphere_on_plane(sub=2, cells=10, albedo=rho)
+        grey, _ = sphere_on_plane(sub=2, plane_n=11, albedo=rho)
         tg = transport.bake(grey, "interreflected", 2, 64, bounces=2, seed=6).transport
         assert tg.ndim == 2
         assert np.allclose(t[:, :, c], tg, atol=1e-6)
@@ -341,13 +302,11 @@ def test_coloured_albedo_gives_per_channel_transport_equal_to_grey_bakes():
 
 def test_back_faces_gather_only_when_two_sided():
     # The plane under the sphere faces down (−y): sphere rays reach its back.
-    s = trimesh.creation.icosphere(subdivisions=2)
-    pv, pf = grid_plane(3.0, 6)
-    v = np.vstack([s.vertices + [0, 1.2, 0], pv])
-    f = np.vstack([s.faces, pf[:, ::-1] + len(s.vertices)])
-    n = np.vstack([s.vertices, np.tile([0, -1.0, 0], (len(pv), 1))])
+    sv, sf, sn = scenes.icosphere(2, centre=(0.0, 1.2, 0.0))
+    pv, pf = scenes.grid(7, 6.0)
+    v, f, n = scenes.merge((sv, sf, sn), (pv, pf[:, ::-1], np.tile([0, -1.0, 0], (len(pv), 1))))
     mesh = make_mesh(v, f, n)
-    bottom = np.nonzero(s.vertices[:, 1] < -0.5)[0]
+    bottom = np.nonzero(sn[:, 1] < -0.5)[0]
     _, g1, _ = transport.trace_direct(mesh, 2, 128, seed=1, gather=True)
     _, g2, _ = transport.trace_direct(mesh, 2, 128, seed=1, gather=True, two_sided=True)
     rows1 = np.asarray(g1.sum(axis=1)).ravel()
@@ -465,7 +424,7 @@ def test_seed_outside_0_to_2_63_minus_1_raises_parameter_error(seed):
 
 @pytest.mark.parametrize("sampler", transport.SAMPLERS)
 def test_largest_seed_works_with_every_sampler(sampler):
-    mesh, _ = sphere_on_plane(sub=1, cells=4, half=2.0)     # plane vertices see the sphere
+    mesh, _ = sphere_on_plane(sub=1, plane_n=5, size=4.0)   # plane vertices see the sphere
     top = transport.bake(mesh, "interreflected", 2, 16, bounces=1, seed=transport.MAX_SEED,
                          sampler=sampler)
     assert np.isfinite(top.transport).all() and top.meta["seed"] == 2**63 - 1
@@ -482,7 +441,7 @@ def test_scene_at_the_coordinate_limit_bakes_like_the_unit_scene(mode):
     # one bit for bit — unless Embree's float32 arithmetic overflows or underflows there.
     from prt_cli.raycast import MAX_COORDINATE
 
-    unit, _ = sphere_on_plane(sub=2, cells=8, half=2.0, albedo=0.7)
+    unit, _ = sphere_on_plane(sub=2, plane_n=9, albedo=0.7, size=4.0)
     k = 2.0 ** math.floor(math.log2(MAX_COORDINATE / np.abs(unit.vertices).max()))
     assert k * np.abs(unit.vertices).max() > MAX_COORDINATE / 2
     big = Mesh(unit.vertices * k, unit.faces, unit.normals, unit.vertex_albedo)
