@@ -36,6 +36,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .conventions import MAX_COORDINATE
 from .parallel import available_cores
 
 #: Rays per ``scene.run`` call: large enough to amortise the Python call (~µs) and the output
@@ -48,13 +49,13 @@ MIN_PIECE = 1 << 14
 #: Embree's "no tfar": embreex fills 1e37 when no distance is given.
 FAR = 1e37
 
-#: Largest |coordinate| a scene may have. Embree works in float32: a hit distance is a ratio
-#: whose numerator is a triple product of coordinate differences (∝ x³), which overflows
-#: float32 (3.4e38) from x ≈ 7e12 on. Measured on an icosphere scaled by k: hit distances are
-#: exact to 4e-7 (relative) up to k = 1e13 and come back Inf from k = 1e14; occlusion answers
-#: turn wrong from k = 1e19 (squares overflow); beyond 3.4e38 the float32 cast itself is Inf.
-#: 1e12 leaves room for differences of a few times the largest coordinate.
-MAX_COORDINATE = 1e12
+# MAX_COORDINATE (conventions §10) is the largest |coordinate| a scene may have. Embree works
+# in float32: a hit distance is a ratio whose numerator is a triple product of coordinate
+# differences (∝ x³), which overflows float32 (3.4e38) from x ≈ 7e12 on. Measured on an
+# icosphere scaled by k: hit distances are exact to 4e-7 (relative) up to k = 1e13 and come
+# back Inf from k = 1e14; occlusion answers turn wrong from k = 1e19 (squares overflow);
+# beyond 3.4e38 the float32 cast itself is Inf. 1e12 leaves room for differences of a few
+# times the largest coordinate.
 
 
 class Pending:
