@@ -20,11 +20,13 @@ Randomisation across vertices: :func:`cranley_patterson` (a toroidal shift [3]) 
 the Cranley–Patterson shift of the azimuthal coordinate of Malley's method, and the only one
 that keeps every vertex's *local* directions equal, so the SH basis is evaluated once for the
 set and each vertex's result is rotated in SH space (see :mod:`prt_cli.transport.diffuse`).
+The random numbers of each vertex (its azimuth, its shift, its jittered or i.i.d. points) are
+:func:`vertex_uniforms` of that vertex's index: the same whichever range of vertices is drawn.
 
 Why the lattice (measured by bench/bench_bake.py on the Stanford bunny, RMSE of 256-sample
 shadowed transport against a 16,384-sample reference, 16 coefficients): the rotated Fibonacci
 lattice gives 1.3e-3, Cranley–Patterson-shifted lattice 1.4e-3, shifted Sobol' 1.9e-3,
-jittered 2.2e-3, i.i.d. cosine-weighted 5.6e-3 and i.i.d. uniform hemisphere 5.7e-3 (with the
+jittered 2.2e-3, i.i.d. cosine-weighted 5.5e-3 and i.i.d. uniform hemisphere 5.7e-3 (with the
 control variate of :mod:`prt_cli.transport.diffuse`; without it the two i.i.d. samplers give
 1.5e-2 and 1.8e-2). The lattice has the most even spacing in both coordinates for any n (no
 power-of-two requirement), and rotating it only in azimuth keeps the shared-basis fast path
