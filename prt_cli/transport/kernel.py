@@ -34,7 +34,8 @@ many, any chunk size, any order, any number of threads or workers), given the se
    fixed run of draws of a PCG64 stream keyed by (seed, stream); a chunk enters the stream
    at its first vertex by jump-ahead (:func:`prt_cli.sampling.vertex_uniforms`), so no chunk
    draws for another and no generator state passes between chunks. Turning 64-bit draws
-   into doubles is exact integer arithmetic.
+   into doubles is exact integer arithmetic. (For the lattice and the Cranley–Patterson
+   samplers these are the very values prt 0.1 drew for all vertices at once.)
 2. **The arithmetic runs on fixed blocks.** The vertices are cut into blocks of
    ``settings.block_vertices`` (a function of the settings only), starting at multiples of
    it; :func:`plan` puts every chunk boundary on a block boundary, and :func:`bake_chunk`
@@ -44,7 +45,10 @@ many, any chunk size, any order, any number of threads or workers), given the se
    of rows (OpenBLAS's edge kernels; gemv for a single row — measured here: a one-vertex
    chunk changed a transport row by 5.6e-17), and numpy's strided and contiguous loops of a
    transcendental function can differ by an ulp (arctan2, measured). A chunk only copies its
-   blocks' results side by side.
+   blocks' results side by side. What is not per block is a function of the settings or of
+   the whole mesh, computed the same way everywhere: the shared lattice and its SH table, the
+   faces' front normals. The closed form (unshadowed) needs no blocks: it is +, − and × on
+   each row's own normal, exact to the bit in any batch.
 3. **Each ray's Embree answer depends on that ray alone** (:mod:`prt_cli.raycast`).
 4. **Bounces are row-local.** Row v of G (ρ ⊙ T^k) is a sum over row v's stored entries in
    their order (scipy's CSR product), whatever other rows the matrix holds; ρ ⊙ T^k and the
@@ -53,6 +57,11 @@ many, any chunk size, any order, any number of threads or workers), given the se
    which is the hazard of point 2 again: executors call ``bake_chunk`` and
    :func:`bounce_rows` under :func:`prt_cli.parallel.blas_threads` (1) (or with
    OPENBLAS_NUM_THREADS=1 on a worker).
+
+The executors add nothing to the arithmetic: rows land in disjoint slices of the output, in
+any order, and the cast to float32 is element-wise. tests/test_kernel.py checks the float64
+bytes of every mode and sampler over plans of one chunk, one block per chunk, uneven and
+shuffled chunks, on one and two threads.
 
 What the guarantee does not cover: another machine or another numpy/OpenBLAS build (an
 AVX-512 and an AVX2 CPU take different code paths for sin/cos and for BLAS kernels), and
