@@ -26,8 +26,8 @@ from prt_cli.transport import kernel
 #: kernel that let a product's row count follow the chunking would fail here.
 SAMPLES = 100
 N_BANDS = 3
-#: Vertices per block in these tests (the default is ⌊16384 / S⌋): small, so that a 92-vertex
-#: scene has 31 blocks and the plans below cut it in many different ways.
+#: Vertices per block in these tests (the default is ⌊65536 / S⌋, at most 256): small, so
+#: that a 92-vertex scene has 31 blocks and the plans below cut it in many different ways.
 BLOCK = 3
 
 #: (mode, bounces, albedo, two_sided): every mode, 0–2 bounces, grey and coloured albedo.
@@ -133,13 +133,13 @@ def test_any_plan_order_and_thread_count_gives_the_same_bytes(case, sampler):
 
 @pytest.mark.parametrize("sampler", ["lattice", "random"])
 def test_default_blocks_give_the_same_bytes_for_any_chunking_and_threads(sampler):
-    # 2,946 vertices at 16 samples: three default blocks of 1,024 vertices.
+    # 2,946 vertices at 16 samples: twelve default blocks of 256 vertices.
     v, f, n = scenes.sphere_on_plane(3, 48)
     mesh = scenes.to_mesh(v, f, n, albedo=(0.9, 0.5, 0.2))
-    assert kernel.BakeSettings(samples=16).block_vertices == 1024 < mesh.n_vertices / 2
+    assert kernel.BakeSettings(samples=16).block_vertices == 256 < mesh.n_vertices / 10
     runs = [transport.bake(mesh, "interreflected", N_BANDS, 16, 2, seed=5, threads=t,
                            sampler=sampler, chunk_rays=c).transport
-            for t, c in ((1, 16 * mesh.n_vertices), (2, 1), (2, 2048 * 16))]
+            for t, c in ((1, 16 * mesh.n_vertices), (2, 1), (2, 700 * 16))]
     assert runs[0].tobytes() == runs[1].tobytes() == runs[2].tobytes()
 
 

@@ -92,19 +92,25 @@ SAMPLERS = ("lattice", "lattice-cp", "sobol-cp", "jittered", "random", "uniform"
 EPSILON_REL = 1e-4
 
 #: Rays per block, the unit the arithmetic runs on (module docstring, point 2): a block is
-#: ⌊BLOCK_RAYS / S⌋ vertices (at least one). Small enough that chunks stay fine-grained for
-#: the progress bar and the threads' load balance; large enough that numpy's per-call cost
-#: (~100 numpy calls per block) stays a few per cent of the tracing time.
-BLOCK_RAYS = 1 << 14
+#: ⌊BLOCK_RAYS / S⌋ vertices, at least one and at most MAX_BLOCK_VERTICES. Measured on the
+#: dragon (256 samples) and Mary (1,024): blocks of 2¹⁶ rays bake 4-10 % faster than blocks
+#: of 2¹⁴ (a block is ~100 numpy calls, and each worker's numpy runs between its own traces)
+#: and no slower than 2¹⁸ (whose ray arrays no longer fit a core's cache).
+BLOCK_RAYS = 1 << 16
+
+#: Most vertices per block: the per-vertex arrays ((B, n²) SH rows and their rotation) stay
+#: in cache, and a bake of a few hundred vertices still has several chunks for the threads
+#: and the progress bar.
+MAX_BLOCK_VERTICES = 256
 
 #: The per-vertex samplers evaluate the SH basis per ray: a block holds at most this many
 #: values (B·S·n² float64, 32 MB), as the chunks of prt 0.1 did.
 MAX_BLOCK_SH_VALUES = 1 << 22
 
 #: Rays per chunk when no chunk size is given: a chunk is ⌊CHUNK_RAYS / S⌋ vertices rounded
-#: up to whole blocks. One chunk is traced by one thread; ~20 ms of Embree work keeps the
+#: up to whole blocks. One chunk is traced by one thread; ~20-40 ms of Embree work keeps the
 #: threads' finishing times within a few per cent of each other at the end of a bake.
-CHUNK_RAYS = 1 << 16
+CHUNK_RAYS = 1 << 17
 
 MAX_SAMPLES = 1 << 20
 MAX_BOUNCES = 1000
@@ -188,14 +194,14 @@ class BakeSettings:
 
     @property
     def block_vertices(self) -> int:
-        """Vertices per block: ⌊block_rays / S⌋ (at least 1), fewer for the per-vertex
-        samplers at high band counts (:data:`MAX_BLOCK_SH_VALUES`)."""
+        """Vertices per block: ⌊block_rays / S⌋ within 1 … MAX_BLOCK_VERTICES, fewer for the
+        per-vertex samplers at high band counts (:data:`MAX_BLOCK_SH_VALUES`)."""
         if not self.traced:
-            return self.block_rays
+            return MAX_BLOCK_VERTICES
         rays = self.block_rays
         if self.sampler != "lattice":
             rays = min(rays, MAX_BLOCK_SH_VALUES // (self.n_bands * self.n_bands))
-        return max(1, rays // self.samples)
+        return max(1, min(MAX_BLOCK_VERTICES, rays // self.samples))
 
     def ray_offset(self, scale: float) -> float:
         """The ray-origin offset for a mesh whose bounding-box diagonal is ``scale``."""
