@@ -1,12 +1,19 @@
 """The bake on this machine: the kernel's chunks on a pool of threads, then the bounces.
 
 :func:`bake` plans the chunks (:func:`.kernel.plan`), runs :func:`.kernel.bake_chunk` on
-:func:`prt_cli.parallel.shared_pool` — each call traces its rays on its own thread while the
-others trace theirs or reduce theirs (Embree and the large numpy calls release the GIL) —
-and writes each chunk's rows into the output as it completes, in whatever order. A few
-chunks per thread are in flight at a time, so memory stays that of a few chunks beyond the
-output. The bounces then run on the whole gather matrix with the kernel's
-:func:`.kernel.bounce_rows`, the arithmetic a distributed bake runs chunk by chunk.
+:func:`prt_cli.parallel.shared_pool` — each call traces its rays on its own thread (Embree
+releases the GIL) while another makes or reduces its rays (one thread at a time on the numpy
+side, see the kernel's ``_NUMPY_TURN``) — and writes each chunk's rows into the output as it
+completes, in whatever order. A few chunks per thread are in flight at a time, so memory
+stays that of a few chunks beyond the output. The bounces then run on the whole gather
+matrix with the kernel's :func:`.kernel.bounce_rows`, the arithmetic a distributed bake runs
+chunk by chunk.
+
+Throughput (bench/bench_raycast.py, the dragon at 256 samples, two threads, interleaved with
+prt 0.1's pipeline on a shared 2-core machine): 87 % of the raw Embree ceiling (median of
+12), against 90 % for prt 0.1, whose main thread did all the numpy work beside two
+Embree-only threads. Running the numpy work on the workers costs those few per cent; it
+buys chunks that any executor can run anywhere.
 
 The output is bitwise identical for any thread count and chunk size (the kernel's module
 docstring says why); ``block_rays`` is the one tuning knob that changes the bits.
@@ -52,7 +59,7 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
     seed : makes the output bitwise reproducible; threads : worker threads (default: every
     core); progress : object with ``update(n_vertices)`` (e.g. :class:`prt_cli.progress.Progress`),
     called once per vertex chunk — an exception raised there (Ctrl-C) aborts the bake.
-    two_sided : back faces reflect light in the gather; sampler : see :data:`SAMPLERS`;
+    two_sided : back faces reflect light in the gather; sampler : see :data:`.kernel.SAMPLERS`;
     control_variate : subtract the occluded part from the closed form (default) rather than
     summing the visible part; epsilon : ray-origin offset (default EPSILON_REL × diagonal);
     robust : Embree's watertight traversal; chunk_rays : rays per chunk (scheduling only, the
