@@ -1,0 +1,184 @@
+"""The bake on this machine: the kernel's chunks on a pool of threads, then the bounces.
+
+:func:`bake` plans the chunks (:func:`.kernel.plan`), runs :func:`.kernel.bake_chunk` on
+:func:`prt_cli.parallel.shared_pool` — each call traces its rays on its own thread (Embree
+releases the GIL) while another makes or reduces its rays (one thread at a time on the numpy
+side, see the kernel's ``_NUMPY_TURN``) — and writes each chunk's rows into the output as it
+completes, in whatever order. A few chunks per thread are in flight at a time, so memory
+stays that of a few chunks beyond the output. The bounces then run on the whole gather
+matrix with the kernel's :func:`.kernel.bounce_rows`, the arithmetic a distributed bake runs
+chunk by chunk.
+
+Throughput (bench/bench_raycast.py, the dragon at 256 samples, two threads, interleaved with
+prt 0.1's pipeline on a shared 2-core machine): 87 % of the raw Embree ceiling (median of
+12), against 90 % for prt 0.1, whose main thread did all the numpy work beside two
+Embree-only threads. Running the numpy work on the workers costs those few per cent; it
+buys chunks that any executor can run anywhere.
+
+The output is bitwise identical for any thread count and chunk size (the kernel's module
+docstring says why); ``block_rays`` is the one tuning knob that changes the bits.
+"""
+
+from __future__ import annotations
+
+import time
+from concurrent.futures import FIRST_COMPLETED, wait
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..parallel import available_cores, blas_threads, check_threads, shared_pool
+from . import interreflect
+from .diffuse import bake_unshadowed
+from .kernel import BLOCK_RAYS, CHUNK_RAYS, BakeScene, BakeSettings, bake_chunk, plan
+
+#: Chunks queued per thread: one running, one waiting, so no thread idles between chunks.
+IN_FLIGHT_PER_THREAD = 2
+
+
+@dataclass
+class BakeResult:
+    """transport : (V, n²) or (V, n², 3) float32; meta : file metadata; stats : timings."""
+
+    transport: np.ndarray
+    meta: dict = field(default_factory=dict)
+    stats: dict = field(default_factory=dict)
+
+
+# --------------------------------------------------------------------------- bake
+
+def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bounces: int = 1,
+         seed: int = 0, threads: int | None = None, progress=None, *, two_sided: bool = False,
+         sampler: str = "lattice", control_variate: bool = True, epsilon: float | None = None,
+         robust: bool = False, chunk_rays: int = CHUNK_RAYS, caster=None,
+         block_rays: int = BLOCK_RAYS) -> BakeResult:
+    """Bake the transport of a :class:`~prt_cli.meshio.Mesh`.
+
+    mode : ``unshadowed`` | ``shadowed`` | ``interreflected``; n_bands : 1 … 16;
+    samples : rays per vertex S; bounces : interreflection bounces (0 = shadowed only);
+    seed : makes the output bitwise reproducible; threads : worker threads (default: every
+    core); progress : object with ``update(n_vertices)`` (e.g. :class:`prt_cli.progress.Progress`),
+    called once per vertex chunk — an exception raised there (Ctrl-C) aborts the bake.
+    two_sided : back faces reflect light in the gather; sampler : see :data:`.kernel.SAMPLERS`;
+    control_variate : subtract the occluded part from the closed form (default) rather than
+    summing the visible part; epsilon : ray-origin offset (default EPSILON_REL × diagonal);
+    robust : Embree's watertight traversal; chunk_rays : rays per chunk (scheduling only, the
+    bytes do not depend on it); caster : a :class:`~prt_cli.raycast.RayCaster` to trace
+    against instead of the mesh's own; block_rays : see :data:`.kernel.BLOCK_RAYS`.
+
+    Returns :class:`BakeResult` with transport (V, n²) float32, or (V, n², 3) when the mode is
+    interreflected, bounces ≥ 1 and the albedo is not grey.
+    """
+    settings = BakeSettings(mode, n_bands, samples, bounces, seed, sampler, control_variate,
+                            epsilon, two_sided, block_rays)
+    n_threads = check_threads(threads) or available_cores()
+    nb = settings.n_bands
+    t0 = time.perf_counter()
+    eps = settings.ray_offset(mesh.scale)
+    meta = {
+        "mode": mode, "bands": nb, "samples": int(samples) if mode != "unshadowed" else 0,
+        "bounces": int(bounces) if mode == "interreflected" else 0, "seed": int(seed),
+        "epsilon": eps if mode != "unshadowed" else 0.0,
+        "sampler": sampler if mode != "unshadowed" else "none",
+        "two_sided": bool(two_sided), "n_faces": mesh.n_faces,
+        "fingerprint": mesh.fingerprint, "source": str(mesh.path or ""),
+        "albedo_source": mesh.albedo_source,
+        "albedo_mean": np.asarray(mesh.vertex_albedo.mean(axis=0), dtype=np.float64),
+    }
+    if mode == "unshadowed":
+        t = bake_unshadowed(mesh, nb)
+        if progress is not None:
+            progress.update(mesh.n_vertices)
+        dt = time.perf_counter() - t0
+        meta["bake_seconds"] = dt
+        return BakeResult(t, meta, {"rays": 0, "bake_seconds": dt})
+
+    with BakeScene.from_mesh(mesh, robust=robust, caster=caster) as scene, blas_threads(1):
+        direct, g, rays = run_chunks(scene, settings, _plan(mesh, settings, chunk_rays),
+                                     n_threads, progress)
+        t_trace = time.perf_counter() - t0
+        total = (interreflect.bounce(direct, g, mesh.vertex_albedo, settings.bounces)
+                 if settings.gathers else direct)
+    dt = time.perf_counter() - t0
+    meta["bake_seconds"] = dt
+    meta["rays"] = rays
+    meta["threads"] = n_threads
+    stats = {"rays": rays, "bake_seconds": dt, "trace_seconds": t_trace,
+             "rays_per_second": rays / max(t_trace, 1e-12)}
+    return BakeResult(total.astype(np.float32), meta, stats)
+
+
+def trace_direct(mesh, n_bands: int, samples: int, seed: int = 0, *, gather: bool = False,
+                 two_sided: bool = False, threads: int | None = None, sampler: str = "lattice",
+                 control_variate: bool = True, epsilon: float | None = None,
+                 caster=None, chunk_rays: int = CHUNK_RAYS, progress=None,
+                 block_rays: int = BLOCK_RAYS):
+    """The ray-traced part of :func:`bake`: direct transport and the gather matrix.
+
+    Returns (direct (V, n²) float64, G, rays): G is a scipy CSR (V, V) matrix with
+    (G f)(v) = (1/S) Σ_s [ray s of v hits a front face] Σ_j w_j f_j — the one-bounce gather of
+    a per-vertex quantity f interpolated at the hits — or None unless ``gather``.
+    """
+    settings = BakeSettings("interreflected" if gather else "shadowed", n_bands, samples,
+                            1 if gather else 0, seed, sampler, control_variate, epsilon,
+                            two_sided, block_rays)
+    n_threads = check_threads(threads) or available_cores()
+    with BakeScene.from_mesh(mesh, caster=caster) as scene, blas_threads(1):
+        return run_chunks(scene, settings, _plan(mesh, settings, chunk_rays), n_threads,
+                          progress)
+
+
+def _plan(mesh, settings: BakeSettings, chunk_rays: int):
+    return plan(mesh.n_vertices, settings, max(1, int(chunk_rays) // settings.samples))
+
+
+def run_chunks(scene: BakeScene, settings: BakeSettings, specs, threads: int, progress=None):
+    """Run ``bake_chunk`` for every spec on ``threads`` threads; write rows as they arrive.
+
+    Returns (direct (V, n²) float64, G (V, V) CSR or None, rays). ``progress.update(n)`` is
+    called on this thread as each chunk of n vertices lands; if it raises (or the wait is
+    interrupted), the queued chunks are cancelled and the running ones finish before the
+    exception propagates, so no thread outlives the scene.
+    """
+    nb = settings.n_bands
+    direct = np.empty((scene.n_vertices, nb * nb))
+    gather = [None] * len(specs)
+    rays = 0
+
+    def land(rows) -> None:
+        nonlocal rays
+        direct[rows.spec.start:rows.spec.stop] = rows.direct
+        gather[rows.spec.index] = rows.gather
+        rays += rows.rays
+        if progress is not None:
+            progress.update(rows.spec.size)
+
+    if threads <= 1 or len(specs) <= 1:
+        for spec in specs:
+            land(bake_chunk(scene, settings, spec))
+    else:
+        pool = shared_pool(threads)
+        queue = iter(specs)
+        pending = set()
+        try:
+            while True:
+                for spec in queue:
+                    pending.add(pool.submit(bake_chunk, scene, settings, spec))
+                    if len(pending) >= IN_FLIGHT_PER_THREAD * threads:
+                        break
+                if not pending:
+                    break
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for f in done:
+                    land(f.result())
+        except BaseException:
+            for f in pending:
+                f.cancel()
+            wait(pending)
+            raise
+    g = None
+    if settings.gathers:
+        import scipy.sparse as sp
+
+        g = sp.vstack(gather, format="csr") if len(gather) > 1 else gather[0]
+    return direct, g, rays
