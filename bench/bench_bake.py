@@ -134,16 +134,9 @@ def _sphere_on_plane():
 
 
 def _open_box(n=25):
-    """The unit cube [0, 1]³ without its top, five n×n walls facing inwards (not
-    scenes.open_box, three of whose walls face outwards)."""
-    v, f = scenes.grid(n, 1.0)
-    walls = [(np.eye(3), (0.5, 0, 0.5)),
-             (np.array([[0, 1, 0], [-1, 0, 0], [0, 0, 1.0]]), (0, 0.5, 0.5)),    # x = 0, +x
-             (np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1.0]]), (1, 0.5, 0.5)),    # x = 1, −x
-             (np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0.0]]), (0.5, 0.5, 0)),    # z = 0, +z
-             (np.array([[1, 0, 0], [0, 0, 1], [0, -1, 0.0]]), (0.5, 0.5, 1))]    # z = 1, −z
-    return scenes.to_mesh(*scenes.merge(*[(v @ r.T + c, f, np.tile(r @ [0, 1.0, 0], (len(v), 1)))
-                                          for r, c in walls]), albedo=1.0)
+    """The unit cube [0, 1]³ without its top, five n×n walls facing inwards."""
+    return scenes.to_mesh(*scenes.open_box(n, size=1.0, centre=(0.5, 0.5, 0.5), open_side="+y"),
+                          albedo=1.0)
 
 
 def furnace_curve(mesh, samples=256, bounces=10):

@@ -85,21 +85,30 @@ def sphere_on_plane(subdivisions: int = 4, plane_n: int = 64):
     return merge((v + [0, 1.0, 0], f, n), plane_part(plane_n, 6.0, 0.0))
 
 
-def open_box(n: int = 24):
-    """Five inward-facing walls of the unit cube [-1, 1]³; the +z side is open."""
+#: For each side of a box, (outward axis, proper rotation taking +y to the *inward* normal).
+_BOX_SIDES = {
+    "-y": ((0, -1, 0), np.eye(3)),                                        # floor, normal +y
+    "+y": ((0, 1, 0), np.diag([1.0, -1.0, -1.0])),                        # ceiling, normal −y
+    "+x": ((1, 0, 0), np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]])),    # normal −x
+    "-x": ((-1, 0, 0), np.array([[0.0, 1, 0], [-1, 0, 0], [0, 0, 1]])),   # normal +x
+    "-z": ((0, 0, -1), np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])),   # back, normal +z
+    "+z": ((0, 0, 1), np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])),    # front, normal −z
+}
+
+
+def open_box(n: int = 24, size: float = 2.0, centre=(0.0, 0.0, 0.0), open_side: str = "+z"):
+    """A box of side ``size`` at ``centre`` without its ``open_side`` wall (``"+z"``, ``"-y"``,
+    …): five n×n-vertex walls whose normals face inwards, a small room lit only through its
+    opening. The default is the demo's cube [−1, 1]³ open towards +z."""
+    if open_side not in _BOX_SIDES:
+        raise ValueError(f"open_side must be one of {', '.join(_BOX_SIDES)}, got {open_side!r}")
+    v, f = grid(n, size, 0.0)  # facing +y, centred on the origin
+    c = np.asarray(centre, dtype=np.float64)
     parts = []
-    v, f = grid(n, 2.0, 0.0)  # facing +y
-    # (rotation taking +y to the inward normal, offset)
-    walls = [
-        (np.eye(3), [0, -1, 0]),                                        # floor, normal +y
-        (np.diag([1, -1, -1]), [0, 1, 0]),                              # ceiling, normal −y
-        (np.array([[0, 1, 0], [-1, 0, 0], [0, 0, 1]]), [1, 0, 0]),      # x = +1 wall, normal −x
-        (np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1]]), [-1, 0, 0]),     # x = −1 wall, normal +x
-        (np.array([[1, 0, 0], [0, 0, 1], [0, -1, 0]]), [0, 0, -1]),     # back wall, normal +z
-    ]
-    for rot, off in walls:
-        rot = np.asarray(rot, dtype=float)
-        parts.append((v @ rot.T + off, f.copy(), np.tile(rot @ [0, 1, 0], (len(v), 1))))
+    for side, (axis, rot) in _BOX_SIDES.items():
+        if side != open_side:
+            offset = c + 0.5 * size * np.asarray(axis, dtype=np.float64)
+            parts.append((v @ rot.T + offset, f.copy(), np.tile(rot @ [0, 1.0, 0], (len(v), 1))))
     return merge(*parts)
 
 

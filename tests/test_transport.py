@@ -44,19 +44,8 @@ def sphere_on_plane(sub: int = 4, plane_n: int = 41, albedo=1.0, size: float = 8
 
 
 def open_box(n: int = 9):
-    """The unit cube [0, 1]³ without its top (y = 1): five n×n walls facing inwards.
-
-    Not :func:`prt_cli.scenes.open_box`: three of its five walls face outwards.
-    """
-    v, f = scenes.grid(n, 1.0)                           # facing +y, centred on the origin
-    # (proper rotation taking +y to the inward normal, centre of the wall)
-    walls = [(np.eye(3), (0.5, 0.0, 0.5)),
-             (np.array([[0, 1, 0], [-1, 0, 0], [0, 0, 1.0]]), (0.0, 0.5, 0.5)),    # x = 0, +x
-             (np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1.0]]), (1.0, 0.5, 0.5)),    # x = 1, −x
-             (np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0.0]]), (0.5, 0.5, 0.0)),    # z = 0, +z
-             (np.array([[1, 0, 0], [0, 0, 1], [0, -1, 0.0]]), (0.5, 0.5, 1.0))]    # z = 1, −z
-    return make_mesh(*scenes.merge(*[(v @ r.T + c, f, np.tile(r @ [0, 1.0, 0], (len(v), 1)))
-                                     for r, c in walls]))
+    """The unit cube [0, 1]³ without its top (y = 1): five n×n walls facing inwards."""
+    return make_mesh(*scenes.open_box(n, size=1.0, centre=(0.5, 0.5, 0.5), open_side="+y"))
 
 
 def blob(sub: int = 3):
