@@ -25,7 +25,7 @@ MODES := unshadowed shadowed interreflected
 
 include prt.mk
 
-.PHONY: all install test test-all demo bench scenes clean distclean
+.PHONY: all install clients test test-all demo bench scenes clean distclean
 
 all: demo
 
@@ -37,11 +37,35 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
-test: $(STAMP)
+# ---------------------------------------------------------------- the interop tests' clients
+# The real programs tests/test_interop_clients.py runs prt's exports through, kept out of
+# prt's own dependencies: three.js, glTF-Validator and Babylon under node (versions pinned in
+# tests/clients/package.json and its lockfile, into tests/clients/node_modules), and Blender
+# as a Python module (bpy, ~1 GB installed, CPython 3.11 wheels) in its own .venv-blender/.
+# Each is installed once and kept (stamp files) until its pin changes.
+CLIENTS        := tests/clients
+NODE_STAMP     := $(CLIENTS)/node_modules/.installed-stamp
+BLENDER_VENV   := .venv-blender
+BLENDER_STAMP  := $(BLENDER_VENV)/.installed-stamp
+BLENDER_PYTHON ?= $(shell command -v python3.11 || echo python3.11)
+
+$(NODE_STAMP): $(CLIENTS)/package.json $(CLIENTS)/package-lock.json
+	cd $(CLIENTS) && npm ci --no-audit --no-fund --loglevel=error
+	touch $@
+
+$(BLENDER_STAMP): $(CLIENTS)/requirements-blender.txt
+	test -x $(BLENDER_VENV)/bin/python || $(BLENDER_PYTHON) -m venv $(BLENDER_VENV)
+	$(BLENDER_VENV)/bin/python -m pip install --quiet --upgrade pip
+	$(BLENDER_VENV)/bin/python -m pip install --quiet -r $(CLIENTS)/requirements-blender.txt
+	touch $@
+
+clients: $(NODE_STAMP) $(BLENDER_STAMP)
+
+test: $(STAMP) clients
 	$(PY) -m pytest -q
 
 # Includes the slow cases that a faster test already covers.
-test-all: $(STAMP)
+test-all: $(STAMP) clients
 	$(PY) -m pytest -q -m ''
 
 # ---------------------------------------------------------------- the bundled scene
@@ -81,4 +105,4 @@ clean:
 	rm -rf $(OUT) .pytest_cache
 
 distclean: clean
-	rm -rf $(VENV) $(SCENE_MESHES) scenes/sky.exr
+	rm -rf $(VENV) $(BLENDER_VENV) $(CLIENTS)/node_modules $(SCENE_MESHES) scenes/sky.exr

@@ -128,6 +128,8 @@ def cli(ctx: click.Context, quiet: bool, verbose: bool) -> None:
     prt render MESH --transport T --light L -o out.png
     prt sky -o sky.exr                  an analytic sky with a sun (for demos)
     prt info FILE                       describe any prt file
+    prt export light.npz --to threejs -o probe.json     three.js, glTF, Filament, Unity, …
+    prt prefilter sky.hdr -o ibl/       GGX mip levels + the split-sum BRDF table
 
     Errors are one line on stderr with exit code 2; see README.md for the conventions.
     """
@@ -151,6 +153,11 @@ COMMANDS = {
              "Describe a prt file: metadata, array shapes, transport kind and lights."),
     "sky": ("prt_cli.commands.sky",
             "Write a physically based clear sky with a sun as a lat-long environment map."),
+    "export": ("prt_cli.commands.export",
+               "Export a lighting, or a mesh with its transport, to another tool's format."),
+    "prefilter": ("prt_cli.commands.prefilter",
+                  "Prefilter an environment map with GGX for glossy real-time shading (split "
+                  "sum)."),
 }
 
 

@@ -317,8 +317,8 @@ def _files(folder):
     ("lg.json", "games202", "--format games202 writes a text file; name the output .txt"),
     ("l.txt", "npz", "--format npz writes a prt .npz file; name the output .npz"),
     ("l.npz", "json", "--format json writes a JSON file; name the output .json"),
-    ("l.exr", None, "a lighting file is named .npz (prt), .json (JSON) or .txt"),
-    ("l.npy", "npz", "a lighting file is named .npz (prt), .json (JSON) or .txt"),
+    ("l.exr", None, "a lighting file is named .npz (prt), .json (JSON), .txt (GAMES202 light.txt) or .glb"),
+    ("l.npy", "npz", "a lighting file is named .npz (prt), .json (JSON), .txt (GAMES202 light.txt) or .glb"),
     ("light", None, "no extension"),
 ])
 @pytest.mark.parametrize("existing", [False, True], ids=["new", "existing"])

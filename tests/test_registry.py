@@ -24,9 +24,10 @@ def lighting(bands=3, lights=None):
 
 
 def test_todays_targets():
-    assert list(registry.exporters("lighting")) == ["npz", "json", "games202"]
+    assert list(registry.exporters("lighting")) == ["npz", "json", "games202", "threejs", "gltf",
+                                                    "filament", "unity", "babylon"]
     assert list(registry.exporters("transport")) == ["npz"]
-    assert list(registry.exporters("mesh+transport")) == ["games202"]
+    assert list(registry.exporters("mesh+transport")) == ["games202", "gltf", "ply"]
     g = registry.get("mesh+transport", "games202")
     assert g.file_name == "transport.txt" and not g.holds.per_channel
     assert registry.get("lighting", "npz").holds.lights
@@ -41,10 +42,11 @@ def test_pick_follows_the_extension(name, fmt, expected):
 
 
 @pytest.mark.parametrize("name, fmt, error, text", [
-    ("l.npz", "exr", ParameterError, "fmt must be one of npz, json, games202, got 'exr'"),
+    ("l.npz", "exr", ParameterError, "fmt must be one of npz, json, games202, threejs, gltf, "
+                                     "filament, unity, babylon, got 'exr'"),
     ("l.npz", "json", ParameterError, "l.npz: fmt json writes a JSON file; name the output .json"),
-    ("l.exr", None, OutputError, "l.exr: a lighting file is named .npz (prt), .json (JSON) or "
-                                 ".txt (GAMES202 light.txt), got '.exr'"),
+    ("l.exr", None, OutputError, "l.exr: a lighting file is named .npz (prt), .json (JSON), "
+                                 ".txt (GAMES202 light.txt) or .glb (glTF binary), got '.exr'"),
     ("light", "npz", OutputError, "got 'no extension'"),
 ])
 def test_pick_refusals_name_the_parameter(name, fmt, error, text):
@@ -140,7 +142,8 @@ def test_a_new_lighting_target_reaches_prt_project_untouched(prt, tmp_path, monk
     assert (tmp_path / "l.probe").read_text() == "3 bands\n"
     assert "prt: warning: probes are tests" in r.stderr and ", probe in " in r.stdout
     r = prt("project", sky, "-o", tmp_path / "l.exr")
-    assert ".npz (prt), .json (JSON), .txt (GAMES202 light.txt) or .probe (test probe)" in r.stderr
+    assert (".npz (prt), .json (JSON), .txt (GAMES202 light.txt), .glb (glTF binary) or .probe "
+            "(test probe)") in r.stderr
     r = prt("project", sky, "-o", tmp_path / "l.npz", "--format", "probe")
     assert r.stderr.strip() == (f"prt: {tmp_path / 'l.npz'}: --format probe writes a probe "
                                 "file; name the output .probe")

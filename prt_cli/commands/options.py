@@ -41,6 +41,11 @@ PARAM_FLAGS = {
 #: with the same loader as ``prt project`` but calls those options --env-layout/--env-gamma.
 COMMAND_PARAM_FLAGS = {
     "render": {"layout": "--env-layout", "gamma": "--env-gamma"},
+    "prefilter": {"size": "--size", "levels": "--levels", "roughness": "--roughness",
+                  "layout": "--layout-in"},
+    "export": {"fmt": "--to", "light": "--light", "bands": "--bands", "equirect": "--equirect",
+               "layout": "--env-layout", "gamma": "--env-gamma", "size": "--specular-size",
+               "levels": "--specular-levels"},
 }
 
 

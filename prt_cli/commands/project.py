@@ -13,6 +13,10 @@ from .options import bands_opt, flag_names, output_opt, quiet_opt, rotate_opt, s
 # numpy, OpenImageIO and the projection are imported when the command runs, so that
 # `prt --help` and the other subcommands do not pay for them.
 
+#: A .glb written by prt project prefilters the map into this specular cube (face size, mips:
+#: 128² down to 8², roughness k/4), as prt export's defaults.
+GLTF_SPECULAR_SIZE, GLTF_SPECULAR_LEVELS = 128, 5
+
 
 def _infer_format(output: str, fmt: str | None):
     """The lighting exporter of ``output``, from its extension; ``fmt`` (--format) must agree."""
@@ -66,9 +70,10 @@ def _check_image_output(path: str | None, option: str) -> None:
 @click.option("--sanitize", is_flag=True,
               help="Clamp NaN/Inf and negative pixels to 0 (and count them) instead of failing.")
 @click.option("--format", "fmt", default=None, metavar="FMT",
-              help="npz, json, or games202 (light.txt: n² lines 'r g b' in the OpenGL "
-                   "cube-map frame). The -o extension decides (.npz, .json, .txt); --format, "
-                   "if given, must agree with it.")
+              help="npz, json, games202 (light.txt: n² lines 'r g b' in the OpenGL cube-map "
+                   "frame), or another tool's: threejs, gltf, filament, unity, babylon (see "
+                   "prt export). The -o extension decides (.npz, .json, .txt, sh.txt, .glb); "
+                   "--format, if given, must agree with it.")
 @click.option("--preview", type=click.Path(dir_okay=False), default=None,
               help="Write the SH reconstruction of the radiance as a lat-long image.")
 @click.option("--irradiance-preview", type=click.Path(dir_okay=False), default=None,
@@ -161,7 +166,13 @@ def command(ctx, env, output, bands, layout, gamma, rotate, exposure, scale, win
                                      window=window, strength=window_strength)
         write_image(compare, sheet, tonemap=tonemap)
 
-    report = registry.export(exporter, output, lighting=Lighting(coeffs, meta))
+    options = {}
+    if "specular" in exporter.options:
+        # a glTF environment: EXT_lights_image_based needs the map's prefiltered cube
+        from ..export import prefiltered_specular
+
+        options["specular"] = prefiltered_specular(em, GLTF_SPECULAR_SIZE, GLTF_SPECULAR_LEVELS)
+    report = registry.export(exporter, output, lighting=Lighting(coeffs, meta), **options)
 
     name = os.path.basename(os.path.normpath(env))
     say(ctx, f"{name}: {em.describe()} -> {nb} bands ({nb * nb} coefficients), "

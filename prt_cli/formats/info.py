@@ -29,14 +29,24 @@ def describe(path) -> tuple[str, Rows]:
 
     kind is the ``format`` entry of a prt ``.npz`` (``"prt-lighting"``, ``"prt-transport"``),
     ``"npz"`` for a foreign ``.npz`` (its arrays are still listed), ``"prt-lighting-json"``,
-    ``"games202-light"`` or ``"games202-transport"``. A prt file that its loader refuses, and
-    anything else, raises FormatError (InputError for a missing file).
+    ``"games202-light"``, ``"games202-transport"``, or an export to another tool:
+    ``"threejs-probe"``, ``"filament-sh"``, ``"unity-sh"``, ``"babylon-sh"``, ``"gltf"``,
+    ``"ply"`` (each lighting export also shows the coefficients converted back to prt's
+    convention). A prt file that its loader refuses, and anything else, raises FormatError
+    (InputError for a missing file).
     """
+    from .filament import is_filament_sh
+
     p = Path(path)
-    if p.suffix.lower() == ".json":
+    ext = p.suffix.lower()
+    if ext == ".json":
         return _describe_json(p)
-    if p.suffix.lower() == ".txt":
-        return _describe_games202(p)
+    if ext == ".txt":
+        return _describe_filament(p) if is_filament_sh(p) else _describe_games202(p)
+    if ext == ".glb":
+        return _describe_glb(p)
+    if ext == ".ply":
+        return _describe_ply(p)
     data = read_npz(path)
     fmt = data.get("format")
     kind = str(fmt) if fmt is not None and fmt.ndim == 0 and fmt.dtype.kind == "U" else "npz"
@@ -104,6 +114,32 @@ def _describe_value(v) -> str:
 
 
 def _describe_json(p: Path) -> tuple[str, Rows]:
+    from .babylon import BABYLON_FORMAT, read_babylon_sh
+    from .threejs import _load_json, read_threejs_probe
+    from .unity import UNITY_FORMAT, read_unity_sh
+
+    doc = _load_json(p)
+    fmt = doc.get("format") if isinstance(doc, dict) else None
+    if isinstance(doc, dict) and "object" in doc and "metadata" in doc:
+        coeffs, doc = read_threejs_probe(p)
+        prt = (doc["object"].get("userData") or {}).get("prt", {})
+        rows = [("format", "three.js LightProbe (Object JSON "
+                 f"{doc['metadata'].get('version')}, for THREE.ObjectLoader)"),
+                ("sh", _describe_array(np.array(doc["object"]["sh"]).reshape(9, 3))),
+                ("intensity", str(doc["object"].get("intensity", 1))),
+                ("equirect", str(bool(prt.get("equirect"))))]
+        return "threejs-probe", rows + [("coeffs (prt)", _describe_array(coeffs))]
+    if fmt == UNITY_FORMAT:
+        coeffs, doc = read_unity_sh(p)
+        rows = [("format", "Unity SphericalHarmonicsL2 (prt export)"),
+                ("coefficients", _describe_array(np.array(doc["coefficients"]).reshape(3, 9)))]
+        rows += [(k, _describe_array(np.array(doc[k]))) for k in doc if k.startswith("unity_SH")]
+        return "unity-sh", rows + [("coeffs (prt)", _describe_array(coeffs))]
+    if fmt == BABYLON_FORMAT:
+        coeffs, doc = read_babylon_sh(p)
+        rows = [("format", "Babylon SphericalHarmonics / SphericalPolynomial (prt export)"),
+                ("harmonics", _describe_array(np.array(doc["harmonics"])))]
+        return "babylon-sh", rows + [("coeffs (prt)", _describe_array(coeffs))]
     coeffs, doc = read_lighting_json(p)
     rows = [("coeffs", _describe_array(coeffs))]
     rows += [(k, _describe_value(v)) for k, v in sorted(doc.items()) if k != "coeffs"]
@@ -121,3 +157,61 @@ def _describe_games202(p: Path) -> tuple[str, Rows]:
         ("format", "GAMES202 transport.txt (x pi, per face corner)"),
         ("n_vertices", str(n_vertices)), ("n_faces", str(values.shape[0] // 3)),
         ("bands", str(bands)), ("transport", _describe_array(values))]
+
+
+def _describe_filament(p: Path) -> tuple[str, Rows]:
+    from .filament import read_filament_sh
+
+    coeffs, stored = read_filament_sh(p)
+    return "filament-sh", [("format", "Filament sh.txt (cmgen: pre-scaled irradiance, E/pi)"),
+                           ("sh", _describe_array(stored)),
+                           ("coeffs (prt)", _describe_array(coeffs))]
+
+
+def _describe_glb(p: Path) -> tuple[str, Rows]:
+    from .gltf import read_glb
+
+    doc, binary = read_glb(p)
+    rows = [("format", f"glTF {doc.get('asset', {}).get('version', '?')} binary"),
+            ("generator", str(doc.get("asset", {}).get("generator", "")))]
+    if doc.get("extensionsUsed"):
+        rows.append(("extensions", ", ".join(doc["extensionsUsed"])))
+    for k, m in enumerate(doc.get("meshes", [])):
+        for prim in m.get("primitives", []):
+            attrs = prim.get("attributes", {})
+            acc = doc.get("accessors", [])
+            n_v = acc[attrs["POSITION"]]["count"] if "POSITION" in attrs else 0
+            n_f = acc[prim["indices"]]["count"] // 3 if "indices" in prim else n_v // 3
+            rows.append((f"mesh {k}", f"{n_v} vertices, {n_f} triangles"))
+            rows.append((f"mesh {k} attributes", ", ".join(attrs)))
+        t = (m.get("extras") or {}).get("prt", {}).get("transport")
+        if t:
+            rows.append((f"mesh {k} transport", f"{t.get('kind')}, {t.get('bands')} bands, "
+                         f"fingerprint {t.get('fingerprint')}"))
+    ext = doc.get("extensions", {})
+    lights = ext.get("KHR_lights_punctual", {}).get("lights", [])
+    if lights:
+        rows.append(("KHR_lights_punctual", f"{len(lights)} light(s): " + ", ".join(
+            f"{lt.get('type')} intensity {lt.get('intensity', 1):.6g}" for lt in lights)))
+    for lt in ext.get("EXT_lights_image_based", {}).get("lights", []):
+        rows.append(("EXT_lights_image_based",
+                     f"{len(lt.get('specularImages', []))} specular mips from "
+                     f"{lt.get('specularImageSize')}², irradiance SH (9 x 3)"))
+    for scene in doc.get("scenes", []):
+        lit = (scene.get("extras") or {}).get("prt", {}).get("lighting")
+        if lit:
+            rows.append(("lighting (prt)", _describe_array(np.array(lit["coeffs"]))))
+    return "gltf", rows
+
+
+def _describe_ply(p: Path) -> tuple[str, Rows]:
+    from .ply import read_ply_header
+
+    lines, counts = read_ply_header(p)
+    props = [ln.split()[-1] for ln in lines if ln.startswith("property") and "list" not in ln]
+    rows = [("format", next((ln[7:] for ln in lines if ln.startswith("format ")), "PLY")),
+            ("vertices", str(counts.get("vertex", 0))), ("faces", str(counts.get("face", 0))),
+            ("vertex properties", ", ".join(props[:12]) + (f", … ({len(props)} in all)"
+                                                            if len(props) > 12 else ""))]
+    rows += [("comment", ln[8:]) for ln in lines if ln.startswith("comment ")]
+    return "ply", rows

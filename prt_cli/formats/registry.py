@@ -72,6 +72,10 @@ class Exporter:
         beyond what :class:`Holds` covers (e.g. the band count its client reads), or None.
     summary : ``summary(lighting=…, transport=…, mesh=…) -> str``, one line on what was
         written, or None for ``label``.
+    optional : inputs beyond those ``takes`` names that the target can also hold (a mesh
+        export's ``"lighting"``); given ones are checked against :attr:`holds` like the others.
+    options : the keyword options ``write``, ``notes`` and ``summary`` take besides the inputs
+        (e.g. three.js's ``equirect``); :func:`export` passes them on, and refuses others.
     """
 
     name: str
@@ -84,6 +88,8 @@ class Exporter:
     file_name: str | None = None
     notes: Callable | None = None
     summary: Callable | None = None
+    optional: tuple = ()
+    options: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -141,6 +147,11 @@ def pick(takes: str, path, fmt: str | None = None) -> Exporter:
         for x in e.extensions:
             by_ext.setdefault(x, e)
     default = by_ext.get(ext)
+    for e in table.values():
+        # a target whose client looks for a fixed file name (Filament's sh.txt) is picked by it
+        if e.file_name and e.file_name == Path(path).name.lower() and ext in e.extensions:
+            default = e
+            break
     if default is None:
         names = [f"{x} ({e.label})" for x, e in by_ext.items()]
         choices = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " or " + names[-1]
@@ -153,7 +164,8 @@ def pick(takes: str, path, fmt: str | None = None) -> Exporter:
     return chosen or default
 
 
-def check(exporter: Exporter, path, *, lighting=None, transport=None, mesh=None) -> list:
+def check(exporter: Exporter, path, *, lighting=None, transport=None, mesh=None,
+          **options) -> list:
     """Check the inputs against what ``exporter`` holds, before anything is written.
 
     lighting : :class:`~prt_cli.formats.Lighting`; transport : :class:`~prt_cli.formats.Transport`;
@@ -164,6 +176,7 @@ def check(exporter: Exporter, path, *, lighting=None, transport=None, mesh=None)
     """
     e = exporter
     inputs = _inputs(e, lighting=lighting, transport=transport, mesh=mesh)
+    _check_options(e, options)
     notes = []
     if lighting is not None:
         _check_bands(e, lighting.bands, "lighting", path)
@@ -187,31 +200,41 @@ def check(exporter: Exporter, path, *, lighting=None, transport=None, mesh=None)
             raise MismatchError("the transport belongs to another mesh (fingerprint {theirs}, "
                                 "this mesh {ours})", path, theirs=fp, ours=mesh.fingerprint)
     if e.notes is not None:
-        notes += e.notes(**inputs)
+        notes += e.notes(**inputs, **options)
     return notes
 
 
-def export(exporter: Exporter, path, *, lighting=None, transport=None, mesh=None) -> ExportReport:
+def export(exporter: Exporter, path, *, lighting=None, transport=None, mesh=None,
+           **options) -> ExportReport:
     """:func:`check` the inputs, then write ``path`` with ``exporter`` (atomically).
 
-    Returns an :class:`ExportReport` (the notes of :func:`check` and a one-line summary).
+    ``options`` are the exporter's own (:attr:`Exporter.options`). Returns an
+    :class:`ExportReport` (the notes of :func:`check` and a one-line summary).
     """
     e = exporter
-    notes = check(e, path, lighting=lighting, transport=transport, mesh=mesh)
+    notes = check(e, path, lighting=lighting, transport=transport, mesh=mesh, **options)
     inputs = _inputs(e, lighting=lighting, transport=transport, mesh=mesh)
-    e.write(path, **inputs)
-    summary = e.summary(**inputs) if e.summary is not None else e.label
+    e.write(path, **inputs, **options)
+    summary = e.summary(**inputs, **options) if e.summary is not None else e.label
     return ExportReport(str(path), e, notes, summary)
 
 
 def _inputs(e: Exporter, **given) -> dict:
-    """The inputs ``e.takes`` names, each required."""
+    """The inputs ``e.takes`` names, each required, and the optional ones that are given."""
     needs = {"lighting": ("lighting",), "transport": ("transport",),
              "mesh+transport": ("mesh", "transport")}[e.takes]
     missing = [n for n in needs if given[n] is None]
     if missing:
         raise ValueError(f"the {e.name} {e.takes} exporter needs {' and '.join(missing)}")
-    return {n: given[n] for n in needs}
+    out = {n: given[n] for n in needs}
+    out.update({n: given[n] for n in e.optional if given.get(n) is not None})
+    return out
+
+
+def _check_options(e: Exporter, options: dict) -> None:
+    unknown = sorted(set(options) - set(e.options))
+    if unknown:
+        raise ValueError(f"the {e.name} exporter takes no option {unknown[0]!r}")
 
 
 def _check_bands(e: Exporter, bands: int, what: str, path) -> None:
@@ -264,3 +287,17 @@ register(Exporter("games202", "mesh+transport", (".txt",), _games202_transport,
                   label="GAMES202 transport", writes="a text file", file_name="transport.txt",
                   summary=lambda *, mesh, transport: f"GAMES202 transport ({mesh.n_faces} "
                                                      "faces x 3 corners)"))
+
+
+# --------------------------------------------------------------------------- engine targets
+# Each lives in its own module with its conversion (conventions §2; docs/interop.md).
+
+def _register_engine_targets() -> None:
+    from . import babylon, filament, gltf, ply, threejs, unity
+
+    for e in (threejs._exporter(), gltf._exporters()[0], filament._exporter(),
+              unity._exporter(), babylon._exporter(), gltf._exporters()[1], ply._exporter()):
+        register(e)
+
+
+_register_engine_targets()

@@ -1,0 +1,121 @@
+"""``prt prefilter ENV -o DIR``: GGX-prefiltered mip levels of an environment map and the
+split-sum BRDF table (Karis 2013), in the layouts prt reads."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from ..errors import OutputError, ParameterError
+from .options import progress_enabled, progress_opt, quiet_opt, rotate_opt, say
+
+
+@click.command("prefilter")
+@click.argument("env", type=click.Path(), metavar="ENV")
+@click.option("-o", "--output", required=True, type=click.Path(file_okay=False),
+              help="Output folder (created if missing; its files are renamed into place "
+                   "together once all are written).")
+@click.option("--size", type=int, default=256, show_default=True,
+              help="Face size of level 0 (lat-long: its height), a power of two.")
+@click.option("--levels", type=int, default=None,
+              help="Number of levels, each half the size of the one before (default: down "
+                   "to 1x1). Level k of N has roughness k/(N-1).")
+@click.option("--roughness", default=None, metavar="R0,R1,…",
+              help="Roughness of each level instead (0 … 1; GGX alpha = roughness²).")
+@click.option("--layout", default="faces", show_default=True, metavar="LAYOUT",
+              help="faces (each level a folder mipK/ of posx … negz, the OpenGL faces of "
+                   "three.js, Babylon and glTF) or latlong (mipK.exr, 2:1).")
+@click.option("--format", "ext", default="exr", show_default=True, metavar="EXT",
+              help="exr or hdr.")
+@click.option("--layout-in", "layout_in", default="auto", show_default=True, metavar="LAYOUT",
+              help="Layout of ENV (as prt project --layout).")
+@click.option("--gamma", type=float, default=None,
+              help="Decode an 8-bit ENV with this power law instead of sRGB.")
+@rotate_opt
+@click.option("--lut/--no-lut", default=True, show_default=True,
+              help="Also write the split-sum BRDF table brdf_lut.EXT (R = scale, G = bias).")
+@click.option("--lut-size", type=int, default=128, show_default=True,
+              help="Side of the BRDF table.")
+@progress_opt
+@quiet_opt
+@click.pass_context
+def command(ctx, env, output, size, levels, roughness, layout, ext, layout_in, gamma, rotate,
+            lut, lut_size, progress) -> None:
+    """Prefilter an environment map with GGX for glossy real-time shading (split sum).
+
+    Level k holds the map convolved with the GGX lobe of roughness r_k (n = v = r, Karis
+    2013), summed exactly over the map's pixels near the lobe and over a mip for its tail
+    (within 1 % relative RMSE of brute force at every level; docs/accuracy.md). The
+    levels are written in prt's layouts, so `prt project` reads any of them back, with
+    prefilter.json describing them.
+
+    \b
+    Examples:
+      prt prefilter sky.hdr -o sky_ibl/                 # 256² cube, 9 levels + brdf_lut.exr
+      prt prefilter sky.hdr -o ibl/ --size 128 --levels 6 --format hdr
+      prt prefilter sky.hdr -o ibl/ --layout latlong --no-lut
+    """
+    from .. import envmap, prefilter
+    from ..progress import Progress
+    from ..rotation import parse_rotation
+
+    rough = None
+    if roughness is not None:
+        try:
+            rough = [float(v) for v in roughness.split(",")]
+        except ValueError:
+            raise ParameterError(f"--roughness must be numbers separated by commas, got "
+                                 f"{roughness!r}") from None
+        if levels is not None and levels != len(rough):
+            raise ParameterError(f"--levels {levels} disagrees with the {len(rough)} "
+                                 "--roughness values")
+    prefilter.check_levels(size, levels, rough)      # names size/levels/roughness: the flags
+    if layout not in prefilter.LAYOUTS:
+        raise ParameterError(f"--layout must be one of {', '.join(prefilter.LAYOUTS)}, got "
+                             f"{layout!r}")
+    if ext.lower().lstrip(".") not in ("exr", "hdr"):
+        raise ParameterError(f"--format must be exr or hdr, got {ext!r}")
+    suffix = "." + ext.lower().lstrip(".")
+    if not (isinstance(lut_size, int) and 2 <= lut_size <= 1024):
+        raise ParameterError(f"--lut-size must be from 2 to 1024, got {lut_size}")
+    rot = parse_rotation(rotate)
+    out = Path(output)
+    if out.exists() and not out.is_dir():
+        raise OutputError("exists and is not a folder", output)
+    if not (out.parent if str(out.parent) else Path(".")).is_dir():
+        raise OutputError(f"cannot write: folder {str(out.parent)!r} does not exist", output)
+    if out.resolve() in [Path(p).resolve() for p in envmap.input_files(env)]:
+        raise OutputError("is the input map; choose another folder", output)
+
+    em = envmap.load_envmap(env, layout=envmap.canonical_layout(layout_in), gamma=gamma)
+    if rotate:
+        em = _rotated(em, rot)
+    n_levels = len(rough) if rough is not None else levels
+    total = len(prefilter.check_levels(size, levels, rough))
+    with Progress(total, desc="prefilter", enabled=progress_enabled(ctx, progress)) as bar:
+        fn = prefilter.prefilter_cube if layout == "faces" else prefilter.prefilter_latlong
+        result = fn(em, size=size, levels=n_levels, roughness=rough,
+                    progress=lambda done, _n: bar.update(1))
+    table = prefilter.brdf_lut(lut_size) if lut else None
+    out.mkdir(exist_ok=True)
+    written = prefilter.write_prefiltered(out, result, ext=suffix, lut=table, source=str(env))
+    say(ctx, f"{Path(env).name}: {em.describe()} -> {len(result.levels)} levels "
+             f"({', '.join(f'{lv.size}:{lv.roughness:.3g}' for lv in result.levels)} "
+             f"size:roughness), {layout}")
+    say(ctx, f"wrote {len(written)} files into {output}")
+
+
+def _rotated(em, rot):
+    """The map resampled so that it shows L'(ω) = L(R⁻¹ω) (conventions §4), as a lat-long of
+    the same pixel count."""
+    import math
+
+    import numpy as np
+
+    from .. import envmap
+
+    h = max(2, int(2 ** round(math.log2(math.sqrt(em.n_pixels / 2.0)))))
+    dirs = envmap.latlong_directions(2 * h, h).reshape(-1, 3) @ rot     # rows: (R⁻¹ω)ᵀ
+    img = em.lookup(dirs).reshape(h, 2 * h, 3)
+    return envmap.EnvMap("latlong", em.path, image=np.ascontiguousarray(img, np.float32))

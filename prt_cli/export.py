@@ -1,0 +1,167 @@
+"""Exporting to other tools: the Python API behind ``prt export`` (and ``prt project``'s
+engine targets), one exporter registry behind both (:mod:`prt_cli.formats.registry`).
+
+- :func:`export_lighting` — a lighting to three.js, glTF, Filament, Unity, Babylon (or prt's
+  own npz/json/GAMES202 files);
+- :func:`export_mesh` — a mesh with its transport (and colours baked with a lighting) to
+  ``.glb``, ``.ply`` or GAMES202's ``transport.txt``;
+- :func:`baked_colors` — the per-vertex exit radiance, with prt's own diffuse PRT shader.
+
+What a target cannot hold is refused before anything is written (more bands than it stores,
+lights, a transport kind, a transport of another mesh) or written in a reduced form that the
+report says (:attr:`~prt_cli.formats.ExportReport.notes`). Nothing is truncated in silence: a
+lighting with more bands than the target holds is refused unless ``bands`` asks for the first
+ones, and the report then says what was dropped and how much it changes the irradiance.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from . import sh
+from .errors import MismatchError, OutputError, ParameterError
+from .formats import Lighting, registry
+from .formats.sh9 import dropped_irradiance
+
+
+def rotated_lighting(lighting: Lighting, rotation) -> Lighting:
+    """The lighting under a rotation R (3, 3) (conventions §4): coefficients and lights."""
+    from .rotation import rotate_coeffs
+
+    if rotation is None:
+        return lighting
+    r = np.asarray(rotation, dtype=np.float64)
+    meta = dict(lighting.meta)
+    meta["rotation"] = np.round(r, 12).reshape(-1).tolist()
+    return dataclasses.replace(lighting, coeffs=rotate_coeffs(lighting.coeffs, r), meta=meta,
+                               lights=lighting.lights.rotated(r))
+
+
+def fit_bands(lighting: Lighting, exporter, bands: int | None, path) -> tuple[Lighting, list]:
+    """The lighting with the band count ``exporter`` holds: unchanged when it fits; its first
+    ``bands`` bands when asked (with a note on what that drops); otherwise OutputError naming
+    ``path`` and the ``bands`` parameter that would make it fit."""
+    most = exporter.holds.max_bands
+    have = lighting.bands
+    if bands is None:
+        if have <= most:
+            return lighting, []
+        change = dropped_irradiance(lighting.coeffs, most)
+        raise OutputError("{name} holds {most} bands ({n} coefficients) and the lighting has "
+                          "{have}; {bands} {most} keeps the first {n} (the irradiance changes by "
+                          "up to {change} of its maximum)", path, name=exporter.name, most=most,
+                          n=most * most, have=have, change=f"{100 * change:.3g}%")
+    nb = sh.check_bands(bands, what="bands")
+    if nb > have:
+        raise ParameterError("{bands} {nb} is more than the lighting's {have} bands", nb=nb,
+                             have=have)
+    if nb > most:
+        raise ParameterError("{bands} must be at most {most} for {name}, got {nb}", most=most,
+                             name=exporter.name, nb=nb)
+    if nb == have:
+        return lighting, []
+    change = dropped_irradiance(lighting.coeffs, nb)
+    note = (f"kept the first {nb * nb} of {have * have} coefficients (bands {nb}-{have - 1} "
+            f"dropped): the irradiance changes by up to {100 * change:.3g}% of its maximum")
+    return dataclasses.replace(lighting, coeffs=lighting.coeffs[: nb * nb].copy()), [note]
+
+
+def prefiltered_specular(env, size: int = 256, levels: int | None = None):
+    """The prefiltered cube of an environment map for ``EXT_lights_image_based``: a list of
+    mips, each six (s, s, 3) float32 faces in prt's face order (:mod:`prt_cli.prefilter`)."""
+    from .prefilter import prefilter_cube
+
+    result = prefilter_cube(env, size=size, levels=levels)
+    return [lvl.faces for lvl in result.levels]
+
+
+def export_lighting(lighting: Lighting, path, fmt: str | None = None, *, bands: int | None = None,
+                    rotation=None, equirect: bool = False, specular=None):
+    """Write ``lighting`` to ``path`` with the exporter of its extension (or ``fmt``, which
+    must agree with it).
+
+    bands : keep the first ``bands`` bands (for a target that holds fewer than the lighting
+    has). rotation : (3, 3) applied first (conventions §4). equirect : three.js only — line the
+    probe up with a three.js equirect background. specular : glTF only — the prefiltered cube
+    (:func:`prefiltered_specular`). Returns the :class:`~prt_cli.formats.ExportReport`.
+    """
+    exporter = registry.pick("lighting", path, fmt)
+    options = {}
+    if equirect:
+        if "equirect" not in exporter.options:
+            raise ParameterError("{equirect} applies to three.js only (the target is {name})",
+                                 name=exporter.name)
+        options["equirect"] = True
+    if specular is not None:
+        if "specular" not in exporter.options:
+            raise ParameterError("{env} is for a glTF environment only (the target is {name})",
+                                 name=exporter.name)
+    if "specular" in exporter.options:
+        options["specular"] = specular
+    lit, notes = fit_bands(rotated_lighting(lighting, rotation), exporter, bands, path)
+    report = registry.export(exporter, path, lighting=lit, **options)
+    return dataclasses.replace(report, notes=notes + report.notes)
+
+
+def baked_colors(mesh, transport, lighting: Lighting) -> np.ndarray:
+    """The exit radiance of every vertex, (V, 3) float64: albedo(v) · Σ_i l_i T_v,i per
+    channel (conventions §5), computed by the renderer's diffuse shader
+    (:class:`~prt_cli.render.shading.DiffuseShader`) on the first min(n_light, n_transport)²
+    coefficients. ``lighting`` is used as given (rotate it first with
+    :func:`rotated_lighting`). Split-off lights need their shadows traced, so a lighting with
+    lights is refused (ParameterError)."""
+    from .render.shading import SHADERS, make_shader
+    from .render.surface import resolve_surface
+
+    if len(lighting.lights):
+        raise ParameterError("baking colours under the {k} light(s) split off the map needs "
+                             "their shadows (the lights' shader); export without {light} or "
+                             "with a lighting that has no lights", k=len(lighting.lights))
+    if transport.kind not in SHADERS:
+        raise ParameterError("a {kind} transport has no shader to bake colours with",
+                             kind=transport.kind)
+    surface = resolve_surface(mesh, "vertex")
+    shader = make_shader(surface, transport)
+    light = shader.vertex_light(np.asarray(lighting.coeffs, dtype=np.float64))
+    return np.asarray(light, dtype=np.float64) * surface.vertex_albedo
+
+
+def export_mesh(mesh, transport, path, fmt: str | None = None, *, lighting: Lighting | None = None,
+                rotation=None, exposure: float = 0.0, specular=None):
+    """Write ``mesh`` with its ``transport`` to ``path`` (``.glb``, ``.ply``, GAMES202
+    ``transport.txt``; ``fmt`` must agree with the extension).
+
+    lighting : bake ``COLOR_0`` / PLY colours with it (rotated by ``rotation`` first) and, in a
+    GLB, store it. exposure : stops applied to the display colours (the exact radiance is kept
+    beside them). specular : the prefiltered cube for a GLB's ``EXT_lights_image_based``.
+    A transport baked for another mesh is refused (MismatchError). Returns the report.
+    """
+    exporter = registry.pick("mesh+transport", path, fmt)
+    fp = transport.fingerprint
+    if fp and fp != mesh.fingerprint:
+        raise MismatchError("the transport belongs to another mesh (fingerprint {theirs}, this "
+                            "mesh {ours}); bake it for this mesh", transport.path or path,
+                            theirs=fp, ours=mesh.fingerprint)
+    if transport.n_vertices != mesh.n_vertices:
+        raise MismatchError("the transport has {t} vertices and the mesh {m}",
+                            transport.path or path, t=transport.n_vertices, m=mesh.n_vertices)
+    options = {}
+    lit = None
+    if lighting is not None:
+        if "lighting" not in exporter.optional:
+            raise ParameterError("{light} does not apply to {name}: it holds no lighting or "
+                                 "colours", name=exporter.name)
+        lit = rotated_lighting(lighting, rotation)
+        options["colors"] = baked_colors(mesh, transport, lit)
+        options["exposure"] = float(exposure)
+    elif rotation is not None:
+        raise ParameterError("{rotation} rotates the lighting: give one with {light}")
+    if specular is not None:
+        if "specular" not in exporter.options:
+            raise ParameterError("{env} is for a glTF environment only (the target is {name})",
+                                 name=exporter.name)
+        options["specular"] = specular
+    return registry.export(exporter, path, mesh=mesh, transport=transport, lighting=lit,
+                           **options)
