@@ -16,15 +16,25 @@ depends on r·l alone. :func:`prefilter_reference` evaluates this integral by br
 every pixel of the source map (exact per-pixel solid angles, conventions §3): the reference the
 tests and the benchmark measure against.
 
-**The fast path** (:func:`prefilter_directions`) is filtered importance sampling [3]: a
-deterministic set of M half vectors drawn from the GGX distribution (the Fibonacci lattice,
-θ_h by inverting the GGX CDF) gives M directions l_j with the same local coordinates for every
-r, each weighted by n·l_j (Karis's estimator), and each read from a mip pyramid of the source
-at the level whose texel matches the sample's share of the lobe,
-lod_j = ½ log₂(Ω_j / Ω_texel) with Ω_j = 1 / (M pdf(l_j)) and pdf(l) = D_α / 4. Every sample is
-one vectorised cube lookup for all output texels at once. The source is first resampled onto a
-base cube (:func:`cube_pyramid`, face size matched to the source's resolution, 2×2
-supersampled) and box-filtered into mips.
+**The fast path** (:func:`prefilter_latlong_rows`) is the same sum, exactly, organised so that
+it is cheap. On a lat-long grid, the weight between an output direction on row θ and a source
+pixel on row θ' depends on their columns only through the azimuth difference Δφ, so the sum over
+each source row is a circular convolution along φ: one FFT per source row, and for each output
+row the spectra of the kernel rows times the source rows, summed, and one inverse FFT. The lobe
+out to an angle of :data:`NEAR_ALPHAS`·α is summed over the source's own pixels (only the source
+rows that close to the output row contribute; the source mip used has pixels ≤ α /
+:data:`PIXELS_PER_ALPHA` and ≤ :data:`MAX_SOURCE_PIXEL`); GGX's long tail (∝ α²/γ⁴) beyond
+it, split off with a smooth partition of unity, is summed over a coarser mip
+(:data:`FAR_PIXELS`). Whenever a mip stands in for the map, the :data:`BRIGHT_PIXELS`
+brightest pixels are taken out of it and summed exactly at their own centres (a mip would
+move a sun to the centre of its pixel block). Cube levels are computed on a pole-to-pole lat-long grid at least as fine as their texels
+and the lobe (:data:`GRID_OVERSAMPLE`, :data:`GRID_PER_ALPHA`) and read with Catmull–Rom
+bicubic interpolation at the texel centres. Measured against
+:func:`prefilter_reference` on the shared 1k HDR maps (a sun holding half the energy in 0.1 %
+of the sphere included): ≤ 0.06 % relative RMSE at every level (bench/bench_prefilter.py,
+docs/accuracy.md). Filtered importance sampling [3] was tried first: with 128 GGX samples per
+texel it stayed 6–17 % from brute force on the sunny map, because the sun is either missed by
+the samples or smeared over a mip texel.
 
 **Outputs** are in the layouts prt reads (conventions §3): each level a folder of six cube
 faces ``posx … negz`` (the OpenGL faces of three.js, Babylon and glTF's
@@ -34,15 +44,17 @@ Level k of N has roughness k/(N−1) (level 0 is the map itself, roughness 0) an
 
 **The BRDF table** (:func:`brdf_lut`): A(n·v, r) and B(n·v, r) with
 ∫ f (n·l) dl = F0·A + B for Schlick's Fresnel, the GGX distribution and Smith–Schlick
-visibility with k = α/2 (Karis's choice for image-based lighting [1]), integrated by the same
-GGX importance sampling.
+visibility with k = α/2 (Karis's choice for image-based lighting [1]), integrated by GGX importance
+sampling of the half vector on the Fibonacci lattice (the BRDF is smooth: no source image to
+miss), checked against plain quadrature over the hemisphere (:func:`brdf_reference`).
 
 References
 [1] B. Karis, "Real Shading in Unreal Engine 4", SIGGRAPH 2013 course notes (split sum,
     prefiltered environment map, environment BRDF).
 [2] B. Walter, S. Marschner, H. Li, K. Torrance, "Microfacet Models for Refraction through
     Rough Surfaces", EGSR 2007 (GGX).
-[3] J. Křivánek, M. Colbert, "Real-time Shading with Filtered Importance Sampling", EGSR 2008.
+[3] J. Křivánek, M. Colbert, "Real-time Shading with Filtered Importance Sampling", EGSR 2008
+    (the approach measured and not kept, see above).
 [4] T. Duff et al., "Building an Orthonormal Basis, Revisited", JCGT 6(1), 2017.
 """
 
@@ -61,15 +73,10 @@ from .sampling import fibonacci_lattice
 LAYOUTS = ("faces", "latlong")
 #: Largest output face size (and base cube size): 2048² × 6 float32 is 300 MB per level.
 MAX_SIZE = 2048
-#: Samples per output texel for a level with roughness > 0 (the benchmark and the tests measure
-#: the error at this count against brute force: docs/accuracy.md).
-DEFAULT_SAMPLES = 128
-#: Side of the split-sum BRDF table, and its samples per entry.
+#: Side of the split-sum BRDF table, and its samples per entry (≤ 3e-3 from plain quadrature
+#: down to n·v = 0.05, ~1e-4 elsewhere: tests/test_prefilter.py).
 LUT_SIZE = 128
-LUT_SAMPLES = 512
-
-_FRAMES = np.stack([np.stack(FACE_TABLE[n]) for n in FACE_NAMES])        # (6, [C, S, T], 3)
-
+LUT_SAMPLES = 4096
 
 # --------------------------------------------------------------------------- GGX
 
@@ -138,20 +145,20 @@ def _onb(n: np.ndarray):
 #: and is summed over a coarser mip. 24α keeps ≥ 99.3 % of the lobe's weight in the exact part.
 NEAR_ALPHAS = 24.0
 #: The source pixel must be at most α / this wide for the exact sum to resolve the lobe …
-PIXELS_PER_ALPHA = 2.0
+PIXELS_PER_ALPHA = 8.0
 #: … and at most this wide (rad) whatever α: a bright source smaller than a pixel (the sun)
 #: is placed at the pixel's centre, which a wide lobe still sees (π/256: 0.7°).
 MAX_SOURCE_PIXEL = math.pi / 256
 #: The tail beyond NEAR_ALPHAS·α is summed over a mip with pixels of at most that angle / this.
 FAR_PIXELS = 16.0
-#: A cube level is computed on a lat-long grid with this many rows per cube texel angle (and
-#: at least MIN_GRID_ROWS), then read bilinearly: 2 keeps the interpolation error ≤ 0.2 % at
-#: every level (bench/bench_prefilter.py).
-GRID_OVERSAMPLE = 2
+#: A cube level is computed on a pole-to-pole lat-long grid with at least this many rows per
+#: cube texel angle (and GRID_PER_ALPHA per α, at least MIN_GRID_ROWS), then read bicubically:
+#: the interpolation adds ≤ 0.2 % at every level (bench/bench_prefilter.py).
+GRID_OVERSAMPLE = 1
 MIN_GRID_ROWS = 32
 
 
-def latlong_pyramid(env) -> list:
+def _latlong_levels(env) -> list:
     """The map as a lat-long image and its mips: [(H, 2H, 3) float64, …] halving down to 2×1.
 
     A lat-long map is used as stored; any other layout is resampled (2×2 bilinear lookups
@@ -168,6 +175,13 @@ def latlong_pyramid(env) -> list:
         img = env.lookup(fine).astype(np.float64).reshape(2 * h, 2, 2 * h, 2, 3)
         om = latlong_row_solid_angles(4 * h, 2 * h).reshape(h, 2)
         img = (img * om[:, :, None, None, None]).sum(axis=(1, 3)) / (2.0 * om.sum(axis=1))[:, None, None]
+    return _mips(img)
+
+
+def _mips(img: np.ndarray) -> list:
+    """``img`` and its solid-angle-weighted 2×2 means down to 2 rows."""
+    from .envmap.latlong import latlong_row_solid_angles
+
     levels = [img]
     while levels[-1].shape[0] >= 2 and levels[-1].shape[0] % 2 == 0 and levels[-1].shape[1] % 2 == 0:
         a = levels[-1]
@@ -178,6 +192,50 @@ def latlong_pyramid(env) -> list:
         if h < 2:
             break
     return levels
+
+
+#: The brightest pixels (by energy Ω·L) taken out of the mips and summed exactly. A mip moves a
+#: compact bright source (the sun) to the centre of its pixel block: an error of first order in
+#: the pixel size where the lobe is steep (0.6 % at roughness 0.43 on the 1k winter sky with its
+#: 1.9e5-bright sun), which summing these pixels at their own centres removes.
+BRIGHT_PIXELS = 1024
+
+
+@dataclass
+class Source:
+    """A map prepared for prefiltering: ``levels`` its lat-long mips (see
+    :func:`latlong_pyramid`); ``rest`` the same with the :data:`BRIGHT_PIXELS` brightest
+    pixels of the base level set to 0; ``bright_dirs`` (K, 3) their directions and
+    ``bright_energy`` (K, 3) their Ω·L."""
+
+    levels: list
+    rest: list
+    bright_dirs: np.ndarray
+    bright_energy: np.ndarray
+
+
+def latlong_pyramid(env) -> Source:
+    """The map as lat-long mips [(H, 2H, 3) float64, …] halving down to 2×1, and the same
+    without its brightest pixels (:class:`Source`).
+
+    A lat-long map is used as stored; any other layout is resampled (2×2 bilinear lookups
+    per pixel) at the power-of-two height with about as many pixels as the map. Each mip is
+    the solid-angle-weighted mean of 2×2 pixels, so every level integrates the map exactly
+    as the level above."""
+    from .envmap.latlong import latlong_directions, latlong_row_solid_angles
+
+    levels = _latlong_levels(env)
+    base = levels[0]
+    h, w = base.shape[:2]
+    omega = np.repeat(latlong_row_solid_angles(w, h)[:, None], w, axis=1).reshape(-1)
+    energy = base.reshape(-1, 3) * omega[:, None]
+    k = min(BRIGHT_PIXELS, energy.shape[0])
+    pick = np.argpartition(energy.max(axis=1), -k)[-k:]
+    rest_base = base.copy().reshape(-1, 3)
+    rest_base[pick] = 0.0
+    rest = _mips(rest_base.reshape(h, w, 3))
+    dirs = latlong_directions(w, h).reshape(-1, 3)[pick]
+    return Source(levels, rest, dirs, energy[pick])
 
 
 def _pick_level(levels: list, texel: float) -> np.ndarray:
@@ -263,44 +321,133 @@ def _at_columns(spectrum: np.ndarray, w: int, w_out: int) -> np.ndarray:
     return np.fft.irfft(spec, n=w_out, axis=1) * (w_out / w)
 
 
-def prefilter_latlong_rows(levels: list, height: int, alpha: float) -> np.ndarray:
-    """P_α on a lat-long grid of ``height`` rows (2:1, conventions §3), (H, 2H, 3) float64:
-    exact sums over the source's pixels for the lobe out to :data:`NEAR_ALPHAS`·α (the
-    source mip with pixels ≤ α / :data:`PIXELS_PER_ALPHA`), the tail over a mip with pixels
-    ≤ 1/8 of that angle."""
-    theta = (np.arange(height) + 0.5) * math.pi / height
-    w_out = 2 * height
+def _level_sums(src: Source, theta: np.ndarray, w_out: int, alpha: float):
+    """The sums of :func:`_row_sums` (near part and tail) for rows ``theta`` and ``w_out``
+    columns, and whether they left the brightest pixels out (``split``: the caller adds
+    :func:`_bright_sums`). The exact near part on the base level keeps every pixel; on a mip
+    it runs on the mips without the brightest pixels, and so does the tail."""
     near = min(math.pi, NEAR_ALPHAS * alpha)
-    fine = _pick_level(levels, min(alpha / PIXELS_PER_ALPHA, MAX_SOURCE_PIXEL))
+    want = min(alpha / PIXELS_PER_ALPHA, MAX_SOURCE_PIXEL)
+    index = max((i for i, lv in enumerate(src.levels) if math.pi / lv.shape[0] <= want),
+                default=0)
+    split = index > 0
+    pyramid = src.rest if split else src.levels
+    fine = pyramid[index]
     if fine.shape[1] < w_out or fine.shape[1] % w_out:
-        fine = next((lv for lv in reversed(levels)
-                     if lv.shape[1] >= w_out and lv.shape[1] % w_out == 0), levels[0])
+        j = next((i for i in range(len(pyramid) - 1, -1, -1)
+                  if pyramid[i].shape[1] >= w_out and pyramid[i].shape[1] % w_out == 0), 0)
+        fine = pyramid[j]
+        split = split and j > 0
+        pyramid = src.rest if split else src.levels
+        fine = pyramid[j]
     sums, totals = _row_sums(fine, theta, w_out, alpha, near, "near")
     if near < math.pi:
-        coarse = _pick_level(levels, near / FAR_PIXELS)
+        coarse = _pick_level(pyramid, near / FAR_PIXELS)
         far_sums, far_totals = _row_sums(coarse, theta, w_out, alpha, near, "far")
         sums += far_sums
         totals += far_totals
+    return sums, totals, split
+
+
+def _bright_sums(src: Source, dirs: np.ndarray, alpha: float, chunk: int = 65536) -> np.ndarray:
+    """Σ_k K_α(r·l_k) Ω_k L_k over the brightest pixels, at unit ``dirs`` (N, 3): (N, 3)."""
+    out = np.empty((dirs.shape[0], 3))
+    for s0 in range(0, dirs.shape[0], chunk):
+        t = dirs[s0:s0 + chunk] @ src.bright_dirs.T
+        out[s0:s0 + chunk] = lobe_weight(t, alpha) @ src.bright_energy
+    return out
+
+
+def prefilter_latlong_rows(src: Source, height: int, alpha: float,
+                           theta: np.ndarray | None = None, width: int | None = None) -> np.ndarray:
+    """P_α on a lat-long grid of ``height`` rows (2:1, conventions §3), (H, 2H, 3) float64:
+    exact sums over the source's pixels for the lobe out to :data:`NEAR_ALPHAS`·α (the
+    source mip with pixels ≤ α / :data:`PIXELS_PER_ALPHA`), the tail over a mip with pixels
+    ≤ 1/:data:`FAR_PIXELS` of that angle, the brightest pixels at their own centres.
+    ``theta`` : the rows' polar angles (default the pixel centres (i + ½)π/H); ``width`` :
+    the columns (default 2H), always pixel-centred in φ."""
+    from .envmap.latlong import latlong_dir
+
+    if theta is None:
+        theta = (np.arange(height) + 0.5) * math.pi / height
+    w_out = 2 * height if width is None else int(width)
+    sums, totals, split = _level_sums(src, theta, w_out, alpha)
+    if split:
+        u = (np.arange(w_out) + 0.5) / w_out
+        grid = latlong_dir(u[None, :], (theta / math.pi)[:, None]).reshape(-1, 3)
+        sums += _bright_sums(src, grid, alpha).reshape(len(theta), w_out, 3)
     return sums / totals[:, None, None]
 
 
-def prefilter_directions(levels: list, dirs: np.ndarray, alpha: float,
+def prefilter_directions(src: Source, dirs: np.ndarray, alpha: float,
                          height: int | None = None) -> np.ndarray:
-    """P_α along any unit ``dirs`` (N, 3), (N, 3) float32: computed on a lat-long grid of
-    ``height`` rows (default twice as fine as the lobe, at most the source's) and read
-    bilinearly. ``alpha`` = 0 reads the map itself (its finest level)."""
+    """P_α along any unit ``dirs`` (N, 3), (N, 3) float32: computed on a grid of ``height``
+    rows from pole to pole (θ_i = iπ/(H−1), so the poles are samples) and 2(H−1)
+    pixel-centred columns, then read with Catmull–Rom bicubic interpolation (periodic in φ, continued across
+    the poles). Default height: :data:`GRID_PER_ALPHA` rows per α. ``alpha`` = 0 reads the map
+    itself (its finest level, bilinearly)."""
     from .envmap.load import EnvMap
 
     d = np.asarray(dirs, dtype=np.float64).reshape(-1, 3)
     if alpha <= 0.0:
-        img = levels[0]
-    else:
-        if height is None:
-            height = min(levels[0].shape[0], 2 ** int(math.ceil(math.log2(
-                max(2.0, 2.0 * math.pi * PIXELS_PER_ALPHA / alpha)))))
-        img = prefilter_latlong_rows(levels, height, alpha)
-    grid = EnvMap("latlong", "", image=np.ascontiguousarray(img, dtype=np.float32))
-    return grid.lookup(d)
+        grid = EnvMap("latlong", "", image=np.ascontiguousarray(src.levels[0], np.float32))
+        return grid.lookup(d)
+    if height is None:
+        height = grid_rows(alpha)
+    theta = np.arange(height) * math.pi / (height - 1)
+    sums, totals, split = _level_sums(src, theta, 2 * (height - 1), alpha)
+    # the kernel's total weight depends on θ only through the discretisation: linear in θ
+    total_at = np.interp(np.arccos(np.clip(d[:, 1], -1.0, 1.0)), theta, totals)
+    out = _bicubic_polar(sums / totals[:, None, None], d)
+    if split:                        # the brightest pixels, exactly at each direction
+        out += _bright_sums(src, d, alpha) / total_at[:, None]
+    return out.astype(np.float32)
+
+
+#: Rows of the interpolation grid per α of lobe width (bicubic: ≤ 0.2 % at every level of the
+#: benchmark's maps), and the fewest rows.
+GRID_PER_ALPHA = 3.0
+
+
+def grid_rows(alpha: float, texel: float | None = None) -> int:
+    """Rows (a power of two plus one, pole to pole) of the grid a level is computed on:
+    :data:`GRID_PER_ALPHA` per α and :data:`GRID_OVERSAMPLE` per output texel angle."""
+    need = max(GRID_PER_ALPHA * math.pi / alpha,
+               GRID_OVERSAMPLE * math.pi / texel if texel else 0.0, MIN_GRID_ROWS)
+    return int(min(MAX_SIZE, 2 ** math.ceil(math.log2(need)))) + 1
+
+
+def _catmull_rom(t: np.ndarray) -> np.ndarray:
+    """The four Catmull–Rom weights (N, 4) of the taps at −1, 0, 1, 2 for fractions t."""
+    t2, t3 = t * t, t * t * t
+    return np.stack([-0.5 * t3 + t2 - 0.5 * t, 1.5 * t3 - 2.5 * t2 + 1.0,
+                     -1.5 * t3 + 2.0 * t2 + 0.5 * t, 0.5 * t3 - 0.5 * t2], axis=1)
+
+
+def _bicubic_polar(img: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """Bicubic lookup of a pole-to-pole grid ``img`` (H, W, 3) (rows θ_i = iπ/(H−1), columns
+    φ_j = 2π(j + ½)/W in prt's lat-long mapping, conventions §3) at unit directions ``d``."""
+    h, w = img.shape[:2]
+    # rows beyond a pole continue on the opposite meridian: row −k is row k at φ + π
+    half = w // 2
+    top = np.roll(img[1:3][::-1], half, axis=1)
+    bottom = np.roll(img[-3:-1][::-1], half, axis=1)
+    padded = np.concatenate([top, img, bottom])                          # rows −2 … H+1
+    theta = np.arccos(np.clip(d[:, 1], -1.0, 1.0))
+    phi = np.mod(np.arctan2(d[:, 0], -d[:, 2]), 2.0 * math.pi)
+    y = theta / (math.pi / (h - 1))
+    x = phi / (2.0 * math.pi / w) - 0.5
+    y0 = np.clip(np.floor(y).astype(np.int64), 0, h - 2)
+    x0 = np.floor(x).astype(np.int64)
+    wy = _catmull_rom(y - y0)
+    wx = _catmull_rom(x - x0)
+    flat = padded.reshape(-1, img.shape[2])
+    out = np.zeros((d.shape[0], img.shape[2]))
+    for i in range(4):
+        base = (y0 + i + 1) * w                                          # padded row y0+i−1
+        for j in range(4):
+            out += (wy[:, i] * wx[:, j])[:, None] * flat[base + (x0 + j - 1) % w]
+    return out
 
 
 def prefilter_reference(env, dirs: np.ndarray, alpha: float, chunk: int = 8) -> np.ndarray:
@@ -400,16 +547,14 @@ def prefilter_cube(env, size: int = 256, levels: int | None = None, roughness=No
         dirs = cube_directions(s).reshape(-1, 3)
         texel = 0.5 * math.pi / s
         if rough == 0.0:
-            img = _resample(pyramid, dirs, texel)
+            img = _resample(pyramid.levels, dirs, texel)
         else:
             alpha = rough ** 2
-            height = min(pyramid[0].shape[0], max(MIN_GRID_ROWS, 2 ** int(math.ceil(math.log2(max(
-                GRID_OVERSAMPLE * math.pi / texel, math.pi * PIXELS_PER_ALPHA / alpha))))))
-            img = prefilter_directions(pyramid, dirs, alpha, height=height)
+            img = prefilter_directions(pyramid, dirs, alpha, height=grid_rows(alpha, texel))
         out.append(PrefilterLevel(float(rough), s, img.reshape(6, s, s, 3)))
         if progress is not None:
             progress(k + 1, len(r))
-    return Prefiltered(out, {"layout": "faces", "source_height": pyramid[0].shape[0]})
+    return Prefiltered(out, {"layout": "faces", "source_height": pyramid.levels[0].shape[0]})
 
 
 def prefilter_latlong(env, size: int = 256, levels: int | None = None, roughness=None,
@@ -424,21 +569,17 @@ def prefilter_latlong(env, size: int = 256, levels: int | None = None, roughness
     for k, rough in enumerate(r):
         h = max(1, size >> k)
         if rough == 0.0:
-            same = [lv for lv in pyramid if lv.shape[0] == h]
+            same = [lv for lv in pyramid.levels if lv.shape[0] == h]
             img = (same[0].astype(np.float32) if same else
-                   _resample(pyramid, latlong_directions(2 * h, h).reshape(-1, 3), math.pi / h)
+                   _resample(pyramid.levels, latlong_directions(2 * h, h).reshape(-1, 3),
+                             math.pi / h)
                    .reshape(h, 2 * h, 3))
         else:
             img = prefilter_latlong_rows(pyramid, h, rough ** 2).astype(np.float32)
         out.append(PrefilterLevel(float(rough), h, img.reshape(h, 2 * h, 3)))
         if progress is not None:
             progress(k + 1, len(r))
-    return Prefiltered(out, {"layout": "latlong", "source_height": pyramid[0].shape[0]})
-
-
-def _check_samples(samples) -> None:
-    if not (isinstance(samples, (int, np.integer)) and 1 <= samples <= 65536):
-        raise ParameterError("{samples} must be from 1 to 65536, got {got}", got=samples)
+    return Prefiltered(out, {"layout": "latlong", "source_height": pyramid.levels[0].shape[0]})
 
 
 # --------------------------------------------------------------------------- BRDF table
@@ -453,24 +594,27 @@ def smith_schlick_g1(cos_t, alpha: float) -> np.ndarray:
 def brdf_lut(size: int = LUT_SIZE, samples: int = LUT_SAMPLES) -> np.ndarray:
     """The split-sum environment BRDF [1]: (size, size, 2) float32, entry [j, i] = (A, B) at
     n·v = (i + ½)/size and roughness = (j + ½)/size (row 0 = the smoothest; α = roughness²),
-    with ∫ f_GGX (n·l) dl = F0·A + B under Schlick's Fresnel."""
-    nv = (np.arange(size) + 0.5) / size
+    with ∫ f_GGX (n·l) dl = F0·A + B under Schlick's Fresnel.
+
+    ``samples`` GGX half vectors per entry (the Fibonacci lattice)."""
+    nv = ((np.arange(size) + 0.5) / size).astype(np.float32)
     rough = (np.arange(size) + 0.5) / size
     u = fibonacci_lattice(int(samples))
     out = np.zeros((size, size, 2), dtype=np.float64)
-    v = np.stack([np.sqrt(1.0 - nv * nv), np.zeros(size), nv], axis=1)        # (size, 3)
+    vx = np.sqrt(1.0 - nv * nv)
     for j, r in enumerate(rough):
         alpha = r * r
-        h = ggx_half_vectors(u, alpha)                                       # (M, 3)
-        vh = v @ h.T                                                          # (size, M)
-        nl = 2.0 * vh * h[None, :, 2] - nv[:, None]                           # l = 2(v·h)h − v
-        nh = h[None, :, 2]
-        ok = nl > 0.0
-        g = smith_schlick_g1(nv[:, None], alpha) * smith_schlick_g1(np.maximum(nl, 1e-12), alpha)
-        g_vis = np.where(ok, g * vh / (nh * nv[:, None]), 0.0)
-        fc = (1.0 - vh) ** 5
-        out[j, :, 0] = ((1.0 - fc) * g_vis).mean(axis=1)
-        out[j, :, 1] = (fc * g_vis).mean(axis=1)
+        h = ggx_half_vectors(u, alpha).astype(np.float32)                 # (M, 3)
+        vh = vx[:, None] * h[None, :, 0] + nv[:, None] * h[None, :, 2]   # (size, M)
+        nl = 2.0 * vh * h[None, :, 2] - nv[:, None]                       # l = 2(v·h)h − v
+        k = np.float32(alpha / 2.0)
+        g_v = nv / (nv * (1 - k) + k)
+        with np.errstate(divide="ignore", invalid="ignore"):     # nl ≤ 0 is masked below
+            g_l = nl / (nl * (1 - k) + k)
+        g_vis = np.where(nl > 0, g_l * (g_v[:, None] * vh / (h[None, :, 2] * nv[:, None])), 0)
+        fc = (1 - vh) ** 5
+        out[j, :, 0] = ((1 - fc) * g_vis).mean(axis=1, dtype=np.float64)
+        out[j, :, 1] = (fc * g_vis).mean(axis=1, dtype=np.float64)
     return out.astype(np.float32)
 
 

@@ -27,8 +27,9 @@ V1 = Path(__file__).parent / "data" / "v1"
 #: three.js's SphericalHarmonics3 constants are printed to 6 significant digits (0.886227 for
 #: π·Y00 = 0.88622693), ≤ 6e-7 relative each; the issue's bar for getIrradianceAt is 1e-5.
 THREEJS_REL_TOL = 1e-5
-#: Babylon's FromPolynomial constants (0.376127, 0.977204, 1.16538 …) have 6 digits: ≤ 5e-6.
-BABYLON_REL_TOL = 1e-5
+#: Babylon's FromPolynomial constants (0.376127, 0.376126, 1.34567, 0.977204 …) have 6 digits;
+#: relative to E/π they reach 2.2e-5 on the test sky, where E/π is small beside its terms.
+BABYLON_REL_TOL = 5e-5
 #: Babylon's own cube-map projection (CubeMapToSphericalPolynomialTools) uses texel centres
 #: (midpoint rule, O(h²): ~1e-4 on 32² faces of a smooth map) and has 0.886277 for π·Y00 =
 #: 0.886227 (+5.6e-5 in the DC term); prt integrates each texel exactly.
@@ -215,6 +216,18 @@ def test_blender_imports_split_off_lights_as_suns(scene, tmp_path):
 
 
 # --------------------------------------------------------------------------- Babylon
+
+def test_babylon_reads_the_sky_export_as_prts_irradiance(scene, tmp_path):
+    _cli("-q", "export", scene / "light.npz", "--to", "babylon", "-o", tmp_path / "b.json")
+    normals = np.concatenate([np.eye(3), -np.eye(3), sh.fibonacci_sphere(200)])
+    (tmp_path / "q.json").write_text(json.dumps(
+        {"normals": (normals * np.array([-1.0, 1.0, 1.0])).tolist()}))
+    r = node_json("babylon_sh.mjs", tmp_path / "b.json", tmp_path / "q.json",
+                  out=tmp_path / "r.json")
+    ours = _irradiance_over_pi(load_lighting(scene / "light.npz").coeffs, normals)
+    rel = np.abs(np.array(r["irradiance"]) - ours) / np.abs(ours)
+    assert rel.max() <= BABYLON_REL_TOL, rel.max()
+
 
 def test_babylon_spherical_polynomial_evaluates_to_prt_irradiance(tmp_path):
     """prt's Babylon export read by Babylon's own .env reader, evaluated as its PBR shader
