@@ -11,7 +11,7 @@ For each map (the shared 1k HDR maps when they are there; a synthetic sunny sky 
 * per level, the relative RMSE against brute force at ``--texels`` random texels;
 * the split-sum BRDF table (128², 4096 samples) time.
 
-Usage: python bench/bench_prefilter.py [--runs 3] [--texels 300] [--maps sky,apartment]
+Usage: python bench/bench_prefilter.py [--runs 3] [--texels 150] [--maps sky,apartment]
 """
 
 from __future__ import annotations
@@ -76,7 +76,7 @@ def fft_ceiling(env) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=3)
-    ap.add_argument("--texels", type=int, default=300)
+    ap.add_argument("--texels", type=int, default=150)
     ap.add_argument("--maps", default=",".join(MAPS))
     args = ap.parse_args()
     envs = []

@@ -34,6 +34,10 @@ BABYLON_REL_TOL = 5e-5
 #: (midpoint rule, O(h²): ~1e-4 on 32² faces of a smooth map) and has 0.886277 for π·Y00 =
 #: 0.886227 (+5.6e-5 in the DC term); prt integrates each texel exactly.
 BABYLON_CUBE_TOL = 2e-3
+#: Babylon's glTF loader makes its SphericalPolynomial with FromHarmonics, which keeps the
+#: harmonics it was given: preScaledHarmonics are then H itself, exact to rounding (measured
+#: 1.3e-15), not a round trip through the 6-digit polynomial constants.
+BABYLON_GLTF_TOL = 1e-12
 #: Blender keeps COLOR_0 as an 8-bit sRGB colour attribute, converted by its own sRGB code:
 #: measured within 0.504 of a step of exact rounding, so one step is the bound.
 BLENDER_COLOR_STEP = 1.0 / 255 + 1e-6
@@ -134,6 +138,23 @@ def test_gltf_validator_environment_glb(scene, tmp_path):
     ibl = doc["extensions"]["EXT_lights_image_based"]["lights"][0]
     assert len(ibl["specularImages"]) == 3 and ibl["specularImageSize"] == 32
     assert all(len(m) == 6 for m in ibl["specularImages"])
+
+
+def test_babylons_gltf_loader_reads_the_image_based_light(scene, tmp_path):
+    """Babylon's own EXT_lights_image_based loader (@babylonjs/loaders) on prt's GLB."""
+    out = tmp_path / "env.glb"
+    _cli("-q", "export", scene / "light.npz", "--to", "gltf", "--env", scene / "sky.exr",
+         "--specular-size", 32, "-o", out)
+    normals = np.concatenate([np.eye(3), -np.eye(3), sh.fibonacci_sphere(200)])
+    (tmp_path / "q.json").write_text(json.dumps(
+        {"normals": (normals * np.array([-1.0, 1.0, 1.0])).tolist()}))      # Babylon's frame
+    r = node_json("babylon_gltf.mjs", out, tmp_path / "q.json", out=tmp_path / "r.json")
+    assert r["name"] == "prt environment" and r["level"] == 1
+    assert r["mips"] == 3 and r["faces"] == [6, 6, 6]
+    assert r["lodScale"] == pytest.approx((3 - 1) / 5)                     # log2(32) = 5
+    ours = _irradiance_over_pi(load_lighting(scene / "light.npz").coeffs, normals)
+    rel = np.abs(np.array(r["irradiance"]) - ours) / np.abs(ours)
+    assert rel.max() <= BABYLON_GLTF_TOL, rel.max()
 
 
 def test_gltf_validator_mesh_glb_with_transport_colours_lights_and_ibl(scene, tmp_path):

@@ -26,6 +26,11 @@ exporter registry (:mod:`.registry`: :func:`~.registry.pick`, :func:`~.registry.
   [[r, g, b], …], …}`` in prt's own convention.
 - ``games202`` (:mod:`.games202`): the GAMES202 homework-2 ``light.txt`` (in GAMES202's
   OpenGL cube-map frame, prt's world mirrored in x) and ``transport.txt`` (×π, per face corner).
+- other tools (docs/interop.md), each conversion in its own module on the 3-band tables of
+  :mod:`.sh9`: ``threejs`` (:mod:`.threejs`, LightProbe JSON), ``filament`` (:mod:`.filament`,
+  cmgen's ``sh.txt``), ``unity`` (:mod:`.unity`), ``babylon`` (:mod:`.babylon`), ``gltf``
+  (:mod:`.gltf`: a ``.glb`` with ``EXT_lights_image_based``, ``KHR_lights_punctual``, a mesh
+  with its transport and baked ``COLOR_0``) and ``ply`` (:mod:`.ply`).
 
 ``prt info`` describes every one of them (:mod:`.info`).
 """
