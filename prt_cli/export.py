@@ -34,7 +34,9 @@ def rotated_lighting(lighting: Lighting, rotation) -> Lighting:
         return lighting
     r = np.asarray(rotation, dtype=np.float64)
     meta = dict(lighting.meta)
-    meta["rotation"] = np.round(r, 12).reshape(-1).tolist()
+    before = np.asarray(meta.get("rotation", np.eye(3)), dtype=np.float64)
+    total = r @ before if before.shape == (3, 3) else r      # rotations compose: R_new·R_old
+    meta["rotation"] = np.round(total, 12)
     return dataclasses.replace(lighting, coeffs=rotate_coeffs(lighting.coeffs, r), meta=meta,
                                lights=lighting.lights.rotated(r))
 

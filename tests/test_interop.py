@@ -96,9 +96,16 @@ def test_each_conversion_has_an_exact_inverse(to, back):
     np.testing.assert_allclose(back(to(c)), c, atol=EXACT)
 
 
-def test_conversions_take_exactly_three_bands():
-    with pytest.raises(ValueError, match="9 coefficients"):
+def test_conversions_take_at_most_three_bands_and_pad_fewer(tmp_path, prt):
+    with pytest.raises(ValueError, match="at most 9 coefficients"):
         filament.lighting_to_filament(random_lighting(0, 4))
+    two = random_lighting(0, 2)
+    save_lighting(tmp_path / "l2.npz", two)
+    r = prt("-q", "export", tmp_path / "l2.npz", "--to", "threejs", "-o", tmp_path / "p.json")
+    assert r.exit_code == 0, r.output
+    back = threejs.read_threejs_probe(tmp_path / "p.json")[0]
+    np.testing.assert_allclose(back[:4], two, atol=EXACT)
+    assert not back[4:].any()
 
 
 # --------------------------------------------------------------------------- Filament

@@ -57,11 +57,14 @@ def condon_shortley_signs(n_bands: int = 3) -> np.ndarray:
 
 
 def three_bands(coeffs) -> np.ndarray:
-    """``coeffs`` (9, …) as float64; ValueError unless it has exactly 3 bands (the exporters
-    truncate explicitly, with a note, before they convert)."""
+    """``coeffs`` as (9, …) float64: a lighting of 1 or 2 bands is padded with zeros (exact:
+    its higher bands are zero); more than 3 bands is a ValueError (the exporters truncate
+    explicitly, with a note, before they convert)."""
     c = np.asarray(coeffs, dtype=np.float64)
-    if c.shape[0] != N_COEFFS:
-        raise ValueError(f"expected 9 coefficients (3 bands), got {c.shape[0]}")
+    if c.shape[0] > N_COEFFS or c.shape[0] not in (1, 4, 9):
+        raise ValueError(f"expected at most 9 coefficients (3 bands), got {c.shape[0]}")
+    if c.shape[0] < N_COEFFS:
+        c = np.concatenate([c, np.zeros((N_COEFFS - c.shape[0],) + c.shape[1:])])
     return c
 
 
