@@ -76,6 +76,13 @@ def test_worked_example_of_interop_notes():
     assert abs(three_at_x - 4.20409) < 5e-6
 
 
+def test_equirect_rotation_is_plus_90_about_y():
+    from prt_cli.rotation import parse_rotation
+
+    np.testing.assert_allclose(threejs.EQUIRECT_ROTATION, parse_rotation("y:90"), atol=1e-15)
+    np.testing.assert_allclose(threejs.EQUIRECT_ROTATION @ [0, 0, 1.0], [1.0, 0, 0], atol=1e-15)
+
+
 def test_basis_constants_are_prts_basis():
     n = sh.fibonacci_sphere(50)
     np.testing.assert_allclose(sh9.polynomials(n) * sh9.BASIS_CONSTANTS, sh.eval_sh(n, 3),
@@ -254,6 +261,10 @@ def test_glb_holds_lights_as_khr_lights_punctual(tmp_path):
         np.testing.assert_allclose(np.array(lt["color"]) * lt["intensity"], lights.irradiance[k],
                                    rtol=1e-12)
     assert "KHR_lights_punctual" in doc["extensionsUsed"] and "extensionsRequired" not in doc
+    faces = [np.ones((4, 4, 3), np.float32)] * 6
+    report = registry.export(registry.get("lighting", "gltf"), tmp_path / "s.glb", lighting=lit,
+                             specular=[faces])
+    assert any("counts them twice" in n for n in report.notes)
     np.testing.assert_allclose(doc["scenes"][0]["extras"]["prt"]["lighting"]["coeffs"],
                                lit.coeffs, atol=EXACT)
 

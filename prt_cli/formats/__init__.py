@@ -43,7 +43,6 @@ from .info import describe
 from .lighting import LIGHTING_FORMAT, Lighting, load_lighting, save_lighting
 from .lighting_json import read_lighting_json, write_lighting_json
 from .npz import FORMAT_VERSION, OLDEST_VERSION, read_npz, save_npz
-from .registry import EXPORTERS, ExportReport, Exporter, Holds, export, pick
 from .transport import (KINDS, TRANSPORT_FORMAT, Member, Transport, TransportKind,
                         diffuse_kind_of, load_transport, save_transport, transport_kind)
 
@@ -57,6 +56,11 @@ __all__ = ["LIGHTING_FORMAT", "TRANSPORT_FORMAT", "FORMAT_VERSION", "OLDEST_VERS
            "EXPORTERS", "Exporter", "ExportReport", "Holds", "export", "pick"]
 
 
+#: What the exporter registry gives this package, loaded on first use: the registry imports
+#: every target's module, which `prt info` (describing a file) does not need.
+_REGISTRY_NAMES = ("EXPORTERS", "ExportReport", "Exporter", "Holds", "export", "pick")
+
+
 def __getattr__(name: str):
     # The fingerprint belongs to the mesh (prt_cli.meshio.mesh); it stays importable from here,
     # but loading the mesh readers only when asked keeps `prt info` quick to start.
@@ -64,4 +68,8 @@ def __getattr__(name: str):
         from ..meshio.mesh import mesh_fingerprint
 
         return mesh_fingerprint
+    if name in _REGISTRY_NAMES:
+        from . import registry
+
+        return getattr(registry, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

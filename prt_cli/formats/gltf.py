@@ -414,6 +414,11 @@ MAX_GPU_ATTRIBUTES = 16
 
 def _lighting_notes(lighting, specular) -> list:
     notes = []
+    if len(lighting.lights) and specular is not None:
+        notes.append(f"the specular cube is prefiltered from the map as given: if it still holds "
+                     f"the {len(lighting.lights)} light(s) split off the lighting, a viewer that "
+                     "also shines the KHR_lights_punctual lights counts them twice in its "
+                     "specular (the SH hold the map without them)")
     if lighting.bands > 3 and specular is not None:
         notes.append(f"EXT_lights_image_based holds 3 bands: its irradiance uses the first 9 of "
                      f"{lighting.bands ** 2} coefficients (all of them are in "

@@ -32,7 +32,6 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FormatError, InputError
-from ..rotation import rotate_coeffs, rotation_from_axis_angle
 from ._text import _write_text
 from .sh9 import condon_shortley_signs, three_bands
 
@@ -41,8 +40,8 @@ THREEJS_FORMAT = "prt-threejs-probe"
 #: The Object JSON version three.js r187's ``toJSON`` writes.
 OBJECT_JSON_VERSION = 4.7
 #: prt lighting → a three.js scene with the same equirect image as background: +90° about +y
-#: (prt's lat-long centre +z → three.js's equirectUv centre +x).
-EQUIRECT_ROTATION = rotation_from_axis_angle((0.0, 1.0, 0.0), 90.0)
+#: (prt's lat-long centre +z → three.js's equirectUv centre +x; conventions §4), exactly.
+EQUIRECT_ROTATION = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
 
 
 def lighting_to_threejs(coeffs, *, equirect: bool = False) -> np.ndarray:
@@ -51,6 +50,8 @@ def lighting_to_threejs(coeffs, *, equirect: bool = False) -> np.ndarray:
     k_i = (−1)^m c_i (three.js drops the Condon–Shortley phase); with ``equirect`` the lighting
     is first rotated by :data:`EQUIRECT_ROTATION` (see the module docstring).
     """
+    from ..rotation import rotate_coeffs
+
     c = three_bands(coeffs)
     if equirect:
         c = rotate_coeffs(c, EQUIRECT_ROTATION)
@@ -59,6 +60,8 @@ def lighting_to_threejs(coeffs, *, equirect: bool = False) -> np.ndarray:
 
 def threejs_to_lighting(k, *, equirect: bool = False) -> np.ndarray:
     """The inverse of :func:`lighting_to_threejs`: three.js coefficients (9, 3) → prt's."""
+    from ..rotation import rotate_coeffs
+
     c = three_bands(k) * condon_shortley_signs(3)[:, None]
     if equirect:
         c = rotate_coeffs(c, EQUIRECT_ROTATION.T)
