@@ -28,10 +28,10 @@ from .interreflect import bounce_rows, first_bounce_input
 from .kernel import (BLOCK_RAYS, CHUNK_RAYS, EPSILON_REL, MAX_BOUNCES, MAX_SAMPLES,
                      MODE_KERNELS, MODES, SAMPLERS, BakeScene, BakeSettings, ChunkRows,
                      ChunkSpec, Mode, bake_chunk, plan)
-from .local import BakeResult, bake, run_chunks, trace_direct
+from .local import BakeResult, bake, run_chunks, run_here, trace_direct
 
 __all__ = ["BLOCK_RAYS", "BakeResult", "BakeScene", "BakeSettings", "CHUNK_RAYS", "ChunkRows",
            "ChunkSpec", "EPSILON_REL", "MAX_BOUNCES", "MAX_SAMPLES", "MAX_SEED", "MODES",
            "MODE_KERNELS", "Mode", "SAMPLERS", "bake", "bake_chunk", "bake_unshadowed",
-           "bounce_rows", "first_bounce_input", "plan", "rotate_to_world", "run_chunks",
+           "bounce_rows", "first_bounce_input", "plan", "rotate_to_world", "run_chunks", "run_here",
            "trace_direct", "zonal_cosine"]

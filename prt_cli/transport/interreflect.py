@@ -109,11 +109,26 @@ def bounce_rows(gather_rows, albedo: np.ndarray, previous: np.ndarray) -> np.nda
     ρ ⊙ T^k is element-wise and a CSR row product sums that row's entries in their stored
     order, so each row's bytes do not depend on which other rows are in ``gather_rows``.
     """
+    return apply_gather(gather_rows, reflected(albedo, previous), previous.ndim == 3)
+
+
+def reflected(albedo: np.ndarray, previous: np.ndarray) -> np.ndarray:
+    """ρ ⊙ T^k as the matrix the gather multiplies: (V, n²) for a grey T^k (channel 0 of the
+    albedo), (V, 3n²) for a per-channel one (V, n², 3). The half of :func:`bounce_rows` that
+    is the same for every chunk: a distributed bake computes it once per bounce and
+    broadcasts it."""
     rho = np.asarray(albedo, dtype=np.float64)
     if previous.ndim == 2:
-        return gather_rows @ (rho[:, :1] * previous)
+        return rho[:, :1] * previous
     nv, k, _ = previous.shape
-    return (gather_rows @ (rho[:, None, :] * previous).reshape(nv, k * 3)).reshape(-1, k, 3)
+    return (rho[:, None, :] * previous).reshape(nv, k * 3)
+
+
+def apply_gather(gather_rows, reflected_input: np.ndarray, per_channel: bool) -> np.ndarray:
+    """The other half of :func:`bounce_rows`: the gather rows (n, V) times
+    :func:`reflected`'s (V, m) matrix, as (n, n²) or, ``per_channel``, (n, n², 3) float64."""
+    out = gather_rows @ reflected_input
+    return out.reshape(out.shape[0], -1, 3) if per_channel else out
 
 
 def bounce(direct: np.ndarray, g, albedo: np.ndarray, bounces: int) -> np.ndarray:

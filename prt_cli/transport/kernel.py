@@ -16,8 +16,9 @@ scheduler later (issue 13). A bake is a frozen :class:`BakeSettings`, a :class:`
 ``bake_chunk`` needs nothing but its three arguments: no shared state, no random generator
 carried from one chunk to the next, no knowledge of the other chunks. Its result is written
 into the output wherever and whenever it arrives. A distributed bake keeps each chunk's
-gather rows on the worker that traced them and broadcasts T^k for every bounce
-(:func:`bounce_rows` takes any set of rows).
+gather rows on the worker that traced them and broadcasts ρ ⊙ T^k for every bounce
+(:func:`bounce_rows` takes any set of rows; :func:`reflected` and :func:`apply_gather` are its
+two halves, the first computed once per bounce, the second per chunk).
 
 Modes are entries of :data:`MODE_KERNELS` (name → :class:`Mode`); :data:`MODES` lists them.
 A mode is a chunk function over the same plan and the same block loop. The glossy mode of
@@ -80,7 +81,8 @@ import numpy as np
 from ..conventions import MAX_SEED
 from ..errors import ParameterError
 from . import diffuse, interreflect
-from .interreflect import bounce_rows, first_bounce_input  # noqa: F401  (the kernel API)
+from .interreflect import (apply_gather, bounce_rows, first_bounce_input,  # noqa: F401
+                           reflected)  # (the kernel API)
 
 #: Samplers :func:`bake` accepts. ``lattice`` (default) takes the fast shared-set path; the
 #: others (for comparisons) give every vertex its own local directions.
@@ -254,7 +256,9 @@ def blocks(spec: ChunkSpec, settings: BakeSettings) -> list[tuple[int, int]]:
 class ChunkRows:
     """What :func:`bake_chunk` returns for one chunk of n = spec.size vertices.
 
-    direct : (n, n²) float64, the direct transport T⁰ of the chunk's vertices;
+    direct : (n, n²) float64, the direct transport T⁰ of the chunk's vertices — the chunk's
+    rows of the output before any bounce; a mode with more numbers per vertex gives them a
+    trailing shape here, (n, …), and the executors write them unchanged (:func:`new_output`);
     gather : scipy CSR (n, V) float64, the chunk's rows of the gather matrix G
     (interreflection with bounces ≥ 1), else None; rays : rays traced.
     """
@@ -263,6 +267,13 @@ class ChunkRows:
     direct: np.ndarray
     gather: object = None
     rays: int = 0
+
+
+def new_output(n_vertices: int, rows: ChunkRows) -> np.ndarray:
+    """The (V, …) array every chunk's ``direct`` rows are written into, shaped and typed like
+    the first chunk's rows, so that the executors need no change for a mode whose rows are not
+    n² numbers."""
+    return np.empty((int(n_vertices),) + rows.direct.shape[1:], rows.direct.dtype)
 
 
 class BakeScene:

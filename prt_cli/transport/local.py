@@ -30,7 +30,9 @@ import numpy as np
 from ..parallel import available_cores, blas_threads, check_threads, shared_pool
 from . import interreflect
 from .diffuse import bake_unshadowed
-from .kernel import BLOCK_RAYS, CHUNK_RAYS, BakeScene, BakeSettings, bake_chunk, plan
+from ..errors import ParameterError
+from .kernel import (BLOCK_RAYS, CHUNK_RAYS, BakeScene, BakeSettings, bake_chunk, new_output,
+                     plan)
 
 #: Chunks queued per thread: one running, one waiting, so no thread idles between chunks.
 IN_FLIGHT_PER_THREAD = 2
@@ -50,8 +52,8 @@ class BakeResult:
 def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bounces: int = 1,
          seed: int = 0, threads: int | None = None, progress=None, *, two_sided: bool = False,
          sampler: str = "lattice", control_variate: bool = True, epsilon: float | None = None,
-         robust: bool = False, chunk_rays: int = CHUNK_RAYS, caster=None,
-         block_rays: int = BLOCK_RAYS) -> BakeResult:
+         robust: bool = False, chunk_rays: int | None = None, caster=None,
+         block_rays: int = BLOCK_RAYS, executor=None) -> BakeResult:
     """Bake the transport of a :class:`~prt_cli.meshio.Mesh`.
 
     mode : ``unshadowed`` | ``shadowed`` | ``interreflected``; n_bands : 1 … 16;
@@ -63,8 +65,14 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
     control_variate : subtract the occluded part from the closed form (default) rather than
     summing the visible part; epsilon : ray-origin offset (default EPSILON_REL × diagonal);
     robust : Embree's watertight traversal; chunk_rays : rays per chunk (scheduling only, the
-    bytes do not depend on it); caster : a :class:`~prt_cli.raycast.RayCaster` to trace
-    against instead of the mesh's own; block_rays : see :data:`.kernel.BLOCK_RAYS`.
+    bytes do not depend on it; default: the executor's, CHUNK_RAYS here); caster : a
+    :class:`~prt_cli.raycast.RayCaster` to trace against instead of the mesh's own;
+    block_rays : see :data:`.kernel.BLOCK_RAYS`; executor : where the traced part runs
+    (chunks, then bounces) — a callable ``executor(scene, settings, albedo, progress,
+    chunk_rays) -> (transport (V, …) float64, rays, info dict)`` such as
+    :class:`prt_cli.transport.dask.DaskExecutor`; default (None): this machine's ``threads``
+    (:func:`run_here`). ``info`` may give ``threads`` and ``workers`` for the metadata and
+    ``trace_seconds``; it is returned as ``stats["executor"]``.
 
     Returns :class:`BakeResult` with transport (V, n²) float32, or (V, n², 3) when the mode is
     interreflected, bounces ≥ 1 and the albedo is not grey.
@@ -93,25 +101,49 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
         meta["bake_seconds"] = dt
         return BakeResult(t, meta, {"rays": 0, "bake_seconds": dt})
 
-    with BakeScene.from_mesh(mesh, robust=robust, caster=caster) as scene, blas_threads(1):
-        direct, g, rays = run_chunks(scene, settings, _plan(mesh, settings, chunk_rays),
-                                     n_threads, progress)
-        t_trace = time.perf_counter() - t0
-        total = (interreflect.bounce(direct, g, mesh.vertex_albedo, settings.bounces)
-                 if settings.gathers else direct)
+    if executor is None:
+        def executor(scene, settings, albedo, progress, chunk_rays):
+            return run_here(scene, settings, albedo, progress, chunk_rays, n_threads)
+    elif caster is not None:
+        raise ParameterError("{caster} traces on this machine: it cannot be used with "
+                             "{executor}")
+    with BakeScene.from_mesh(mesh, robust=robust, caster=caster) as scene:
+        total, rays, info = executor(scene, settings, mesh.vertex_albedo, progress, chunk_rays)
     dt = time.perf_counter() - t0
+    t_trace = info.get("trace_seconds", dt)
     meta["bake_seconds"] = dt
     meta["rays"] = rays
-    meta["threads"] = n_threads
+    meta["threads"] = int(info.get("threads", n_threads))
+    if "workers" in info:
+        meta["workers"] = int(info["workers"])
     stats = {"rays": rays, "bake_seconds": dt, "trace_seconds": t_trace,
-             "rays_per_second": rays / max(t_trace, 1e-12)}
+             "rays_per_second": rays / max(t_trace, 1e-12), "executor": info}
     return BakeResult(total.astype(np.float32), meta, stats)
+
+
+def run_here(scene: BakeScene, settings: BakeSettings, albedo: np.ndarray, progress=None,
+             chunk_rays: int | None = None, threads: int | None = None):
+    """The default executor of :func:`bake`: the chunks on this machine's ``threads``
+    (default every core), then the bounces on the whole gather matrix.
+
+    albedo : (V, 3) float64, linear. Returns (transport (V, …) float64, rays,
+    {"threads", "trace_seconds"}).
+    """
+    n_threads = check_threads(threads) or available_cores()
+    t0 = time.perf_counter()
+    with blas_threads(1):
+        specs = plan(scene.n_vertices, settings, chunk_vertices(settings, chunk_rays))
+        direct, g, rays = run_chunks(scene, settings, specs, n_threads, progress)
+        t_trace = time.perf_counter() - t0
+        total = (interreflect.bounce(direct, g, albedo, settings.bounces)
+                 if settings.gathers else direct)
+    return total, rays, {"threads": n_threads, "trace_seconds": t_trace}
 
 
 def trace_direct(mesh, n_bands: int, samples: int, seed: int = 0, *, gather: bool = False,
                  two_sided: bool = False, threads: int | None = None, sampler: str = "lattice",
                  control_variate: bool = True, epsilon: float | None = None,
-                 caster=None, chunk_rays: int = CHUNK_RAYS, progress=None,
+                 caster=None, chunk_rays: int | None = None, progress=None,
                  block_rays: int = BLOCK_RAYS):
     """The ray-traced part of :func:`bake`: direct transport and the gather matrix.
 
@@ -124,12 +156,15 @@ def trace_direct(mesh, n_bands: int, samples: int, seed: int = 0, *, gather: boo
                             two_sided, block_rays)
     n_threads = check_threads(threads) or available_cores()
     with BakeScene.from_mesh(mesh, caster=caster) as scene, blas_threads(1):
-        return run_chunks(scene, settings, _plan(mesh, settings, chunk_rays), n_threads,
-                          progress)
+        return run_chunks(scene, settings,
+                          plan(mesh.n_vertices, settings, chunk_vertices(settings, chunk_rays)),
+                          n_threads, progress)
 
 
-def _plan(mesh, settings: BakeSettings, chunk_rays: int):
-    return plan(mesh.n_vertices, settings, max(1, int(chunk_rays) // settings.samples))
+def chunk_vertices(settings: BakeSettings, chunk_rays: int | None) -> int:
+    """Vertices per chunk for ``chunk_rays`` rays per chunk (None: :data:`.kernel.CHUNK_RAYS`)."""
+    rays = CHUNK_RAYS if chunk_rays is None else int(chunk_rays)
+    return max(1, rays // max(settings.rays_per_vertex, 1))
 
 
 def run_chunks(scene: BakeScene, settings: BakeSettings, specs, threads: int, progress=None):
@@ -140,13 +175,14 @@ def run_chunks(scene: BakeScene, settings: BakeSettings, specs, threads: int, pr
     interrupted), the queued chunks are cancelled and the running ones finish before the
     exception propagates, so no thread outlives the scene.
     """
-    nb = settings.n_bands
-    direct = np.empty((scene.n_vertices, nb * nb))
+    direct = None
     gather = [None] * len(specs)
     rays = 0
 
     def land(rows) -> None:
-        nonlocal rays
+        nonlocal rays, direct
+        if direct is None:
+            direct = new_output(scene.n_vertices, rows)
         direct[rows.spec.start:rows.spec.stop] = rows.direct
         gather[rows.spec.index] = rows.gather
         rays += rows.rays
@@ -176,6 +212,8 @@ def run_chunks(scene: BakeScene, settings: BakeSettings, specs, threads: int, pr
                 f.cancel()
             wait(pending)
             raise
+    if direct is None:                                 # no vertices, no chunks
+        direct = np.empty((scene.n_vertices, settings.n_bands ** 2))
     g = None
     if settings.gathers:
         import scipy.sparse as sp
