@@ -102,3 +102,8 @@ class ParameterError(PrtError):
 
 class OutputError(PrtError):
     """An output file cannot be written."""
+
+
+class ClusterError(PrtError):
+    """A Dask cluster cannot be used: dask.distributed is not installed, its scheduler does
+    not answer or was lost, it has no workers, or a worker cannot run prt."""

@@ -1,12 +1,14 @@
 """``prt bake MESH -o mesh.prt.npz``: per-vertex SH transport (unshadowed/shadowed/interreflected).
 
 Thin: parse options, check the output can be written, call :func:`prt_cli.meshio.load_mesh`
-and :func:`prt_cli.transport.bake`, write with :func:`prt_cli.formats.save_transport`, print the
-phase times.
+and :func:`prt_cli.transport.bake` (on a Dask cluster with --scheduler/--workers, through
+:mod:`prt_cli.transport.dask`), write with :func:`prt_cli.formats.save_transport`, print the
+phase times and where the work ran.
 """
 
 from __future__ import annotations
 
+import contextlib
 import time
 
 import click
@@ -39,6 +41,28 @@ def parse_albedo(text: str) -> tuple[float, float, float]:
     return vals
 
 
+def check_cluster_options(scheduler, workers, threads, scheduler_timeout) -> bool:
+    """Whether the bake goes to a Dask cluster; refuses option combinations that cannot work
+    and, before any work, a missing dask.distributed."""
+    if scheduler is not None and workers is not None:
+        raise ParameterError("--scheduler and --workers exclude each other: send the bake to "
+                             "a running cluster, or start one here")
+    if scheduler is not None and threads is not None:
+        raise ParameterError("--threads does not apply with --scheduler: each Dask worker's "
+                             "own --nthreads sets its threads")
+    if workers is not None and workers < 1:
+        raise ParameterError(f"--workers must be at least 1, got {workers}")
+    if not scheduler_timeout > 0:
+        raise ParameterError(f"--scheduler-timeout must be a positive number of seconds, "
+                             f"got {scheduler_timeout:g}")
+    if scheduler is None and workers is None:
+        return False
+    from ..transport.dask import require_distributed
+
+    require_distributed()
+    return True
+
+
 @click.command("bake")
 @click.argument("mesh", metavar="MESH")
 @output_opt
@@ -69,11 +93,20 @@ def parse_albedo(text: str) -> tuple[float, float, float]:
 @click.option("--sampler", type=LazyChoice("prt_cli.transport:SAMPLERS"), default="lattice", show_default=True,
               help="Hemisphere sampling (lattice: cosine-weighted Fibonacci lattice, randomly "
                    "rotated per vertex; the others are for comparisons).")
+@click.option("--scheduler", default=None, metavar="ADDRESS",
+              help="Bake on the Dask cluster of this scheduler (tcp://HOST:8786, or its "
+                   "scheduler file): the same bytes as a bake here (docs/cluster.md).")
+@click.option("--workers", type=int, default=None, metavar="N",
+              help="Bake on a Dask cluster of N worker processes started on this machine "
+                   "(each with --threads threads; default: the cores shared out).")
+@click.option("--scheduler-timeout", type=float, default=10.0, show_default=True,
+              metavar="SECONDS", help="How long the Dask scheduler may take to answer.")
 @progress_opt
 @quiet_opt
 @click.pass_context
 def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, albedo,
-            texture_path, flip_normals, two_sided, fmt, sampler, progress, reproducible):
+            texture_path, flip_normals, two_sided, fmt, sampler, progress, reproducible,
+            scheduler, workers, scheduler_timeout):
     """Bake per-vertex SH transport of MESH (OBJ, PLY, GLB/glTF, STL, OFF).
 
     Rows of the output are the file's vertices, in file order. Exit radiance at
@@ -87,6 +120,7 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
       prt bake mary.obj -o mary.prt.npz --samples 1024 --format games202
       prt bake mary.obj -o mary.prt.npz --mode interreflected --texture mary.png
       prt bake room.ply -o room.prt.npz --mode interreflected --bounces 3 --albedo 0.7,0.6,0.5
+      prt bake scan.ply -o scan.prt.npz --samples 1024 --scheduler tcp://head:8786
     """
     import numpy as np
 
@@ -103,6 +137,7 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
         raise ParameterError(f"--threads must be at least 1, got {threads}")
     if mode != "unshadowed" and samples < 1:
         raise ParameterError(f"--samples must be at least 1, got {samples}")
+    on_cluster = check_cluster_options(scheduler, workers, threads, scheduler_timeout)
     out = check_writable(output)
     if out.suffix.lower() != ".npz":
         # save_transport writes a zip whatever the name: 'b.exr', 'b.json' or the mesh itself
@@ -134,9 +169,24 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     s_eff = samples if mode != "unshadowed" else 1
     bar = Progress(m.n_vertices, desc=f"bake {mode}", unit="rays" if mode != "unshadowed" else "",
                    scale=s_eff, enabled=progress_enabled(ctx, progress))
-    with bar:
-        res = bake(m, mode, bands, samples, bounces, seed, threads, bar, two_sided=two_sided,
-                   sampler=sampler)
+    if on_cluster and mode == "unshadowed":
+        warn(ctx, "unshadowed transport is a closed form without rays: it is computed here, "
+                  "not on the Dask cluster")
+        on_cluster = False
+    t_cluster = None
+    with contextlib.ExitStack() as stack:
+        executor = None
+        if on_cluster:
+            from ..transport import dask
+
+            t0 = time.perf_counter()
+            client = stack.enter_context(dask.connect(
+                scheduler, workers, threads, scheduler_timeout=scheduler_timeout))
+            executor = dask.DaskExecutor(client, scheduler_timeout=scheduler_timeout)
+            t_cluster = time.perf_counter() - t0
+        with bar:
+            res = bake(m, mode, bands, samples, bounces, seed, threads, bar,
+                       two_sided=two_sided, sampler=sampler, executor=executor)
     t_bake = res.stats["bake_seconds"]
 
     meta = dict(res.meta)
@@ -148,7 +198,8 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
                 n_unreferenced=m.n_unreferenced)
     if reproducible:
         # Wall-clock times and the thread count describe the run, not the result.
-        meta = {k: v for k, v in meta.items() if not k.endswith("_seconds") and k != "threads"}
+        meta = {k: v for k, v in meta.items()
+                if not k.endswith("_seconds") and k not in ("threads", "workers")}
     baked = Transport(res.transport, meta)
     if txt is not None:
         # What the target cannot hold is refused before either file is written.
@@ -164,9 +215,19 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     rate = f", {rays / max(t_bake, 1e-12) / 1e6:.1f} M rays/s" if rays else ""
     say(ctx, f"{out}: {mode} transport {shape} ({m.n_vertices} vertices, {m.n_faces} faces, "
              f"{res.meta['bands']} bands{rate})")
+    report = res.stats.get("executor", {}).get("cluster")
+    if report is not None:
+        for line in report.lines():
+            say(ctx, line)
+        for note in report.warnings:
+            warn(ctx, note)
+        if report.lost:
+            warn(ctx, f"{len(report.lost)} Dask worker(s) left during the bake and their "
+                      f"chunks were rerun: {', '.join(report.lost)}")
     if txt is not None:
         say(ctx, f"{txt}: {beside.summary}")
         for note in beside.notes:
             warn(ctx, f"{txt}: {note}")
-    say(ctx, f"time: load {t_load:.2f} s, bake {t_bake:.2f} s, write {t_write:.2f} s, "
+    cluster = "" if t_cluster is None else f"cluster {t_cluster:.2f} s, "
+    say(ctx, f"time: load {t_load:.2f} s, {cluster}bake {t_bake:.2f} s, write {t_write:.2f} s, "
              f"total {time.perf_counter() - t_start:.2f} s")
