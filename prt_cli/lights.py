@@ -11,8 +11,23 @@ Directions are also given as azimuth and elevation in prt's frame (conventions �
 azimuth is measured from +z towards +x, the elevation above the horizon (+y up), so
 d = (sin a · cos e, sin e, cos a · cos e) — the same angles as ``prt sky``'s sun.
 
-This module holds the container and its geometry; sampling a cap for shadow rays and the SH
-projection of the lights (what a target that holds only SH receives) belong here too.
+This module holds the container, its geometry, the sampling of a cap for shadow rays (a
+sample / pdf / invert triple in pbrt's style [1], like :mod:`prt_cli.sampling`'s warps) and
+the exact SH projection of the lights (what a target that holds only SH receives, and what an
+interreflected transport carries to other surfaces):
+
+- :func:`sample_uniform_cap`, :func:`uniform_cap_pdf`, :func:`invert_uniform_cap` — uniform
+  directions on a cap of solid angle Ω about +z (pdf 1/Ω), written in terms of 1 − cos θ so
+  that a sun-sized cap (1 − cos α ≈ 1e-5) keeps all its digits;
+- :func:`cap_zonal_factors` — k_l(α) = 2π ∫_{cos α}^1 P_l(t) dt, the Funk–Hecke factors of
+  the cap's indicator [2]: ∫_cap Y_lm(ω) dω = k_l(α) Y_lm(d); :meth:`Lights.sh` adds the
+  lights up, l_lm = Σ_k L_k k_l(α_k) Y_lm(d_k).
+
+References
+[1] M. Pharr, W. Jakob, G. Humphreys, "Physically Based Rendering", 4th ed., §A.5.4
+    (SampleUniformCone, 2023).
+[2] R. Ramamoorthi, P. Hanrahan, "A Signal-Processing Framework for Inverse Rendering",
+    SIGGRAPH 2001 (the Funk–Hecke theorem for zonal kernels).
 """
 
 from __future__ import annotations
@@ -82,6 +97,38 @@ class Lights:
         """The lights under a rotation R (3, 3) of the lighting (conventions §4): d → R d."""
         r = np.asarray(rotation, dtype=np.float64).reshape(3, 3)
         return Lights(self.direction @ r.T, self.radiance, self.solid_angle)
+
+    def frames(self) -> np.ndarray:
+        """(K, 3, 3) float64 rotations whose third column is each light's direction: a local
+        cap direction w (about +z) is the world direction ``frames[k] @ w``."""
+        return cap_frames(self.direction)
+
+    def sample(self, u: np.ndarray) -> np.ndarray:
+        """World directions uniform over each cap: u (K, M, 2) in [0, 1)² → (K, M, 3) float64
+        unit (density 1/Ω_k on light k's cap, :func:`uniform_cap_pdf`)."""
+        u = np.asarray(u, dtype=np.float64)
+        if u.ndim != 3 or u.shape[0] != len(self) or u.shape[2] != 2:
+            raise ValueError(f"u must be ({len(self)}, M, 2), got {u.shape}")
+        local = sample_uniform_cap(u, self.solid_angle[:, None])              # (K, M, 3)
+        return np.einsum("kij,kmj->kmi", self.frames(), local)
+
+    def sh(self, n_bands: int) -> np.ndarray:
+        """The lights' own SH projection, (n², 3) float64: l_lm = Σ_k L_k k_l(α_k) Y_lm(d_k)
+        (:func:`cap_zonal_factors`), exact for uniform caps. Added to a split lighting's
+        ``coeffs`` it gives back the SH of the whole map (conventions §7)."""
+        from . import sh as _sh
+
+        nb = _sh.check_bands(n_bands)
+        if not len(self):
+            return np.zeros((nb * nb, 3))
+        zonal = cap_zonal_factors(self.solid_angle, nb)[:, _sh.degrees(nb)]   # (K, n²)
+        return (_sh.eval_sh(self.direction, nb) * zonal).T @ self.radiance
+
+    @property
+    def energy(self) -> np.ndarray:
+        """(K, 3) float64: L·Ω, the radiant power per unit area each light takes out of the map
+        (∫_cap L dω, what its pixels carried above the background, conventions §7)."""
+        return self.radiance * self.solid_angle[:, None]
 
     def to_arrays(self) -> dict:
         """The file members (:data:`MEMBERS`), float32."""
@@ -163,3 +210,100 @@ def direction_from_azimuth_elevation(azimuth_deg, elevation_deg) -> np.ndarray:
     e = np.radians(np.asarray(elevation_deg, dtype=np.float64))
     a, e = np.broadcast_arrays(a, e)
     return np.stack([np.sin(a) * np.cos(e), np.sin(e), np.cos(a) * np.cos(e)], axis=-1).reshape(-1, 3)
+
+
+# --------------------------------------------------------------------------- cap sampling
+
+def _one_minus_cos_max(solid_angle) -> np.ndarray:
+    """1 − cos α = Ω/2π for a cap of solid angle Ω (exact, no cancellation)."""
+    return np.asarray(solid_angle, dtype=np.float64) / (2.0 * math.pi)
+
+
+def sample_uniform_cap(u: np.ndarray, solid_angle) -> np.ndarray:
+    """Uniform directions on the cap of solid angle Ω about +z (pbrt's SampleUniformCone [1]).
+
+    u : (..., 2) in [0, 1)²; solid_angle : Ω in (0, 2π], broadcast against u[..., 0].
+    Returns (..., 3) float64 unit: 1 − cos θ = u₀ · Ω/2π, φ = 2π u₁ (u₀ = 0 is the axis).
+    sin θ = √(s (2 − s)) with s = 1 − cos θ, so tiny caps keep their digits.
+    """
+    u = np.asarray(u, dtype=np.float64)
+    s = u[..., 0] * _one_minus_cos_max(solid_angle)
+    sin_t = np.sqrt(np.maximum(s * (2.0 - s), 0.0))
+    phi = 2.0 * math.pi * u[..., 1]
+    return np.stack([sin_t * np.cos(phi), sin_t * np.sin(phi), 1.0 - s], axis=-1)
+
+
+def uniform_cap_pdf(w: np.ndarray, solid_angle) -> np.ndarray:
+    """Density of :func:`sample_uniform_cap` per steradian: 1/Ω inside the cap, 0 outside.
+
+    w : (..., 3) unit; inside means 1 − cos θ ≤ Ω/2π (computed as (x² + y²)/(1 + z) on the
+    upper hemisphere, exact for tiny caps).
+    """
+    w = np.asarray(w, dtype=np.float64)
+    omega = np.asarray(solid_angle, dtype=np.float64)
+    inside = _one_minus_cos(w) <= _one_minus_cos_max(omega) * (1.0 + 1e-12)
+    return np.where(inside, 1.0 / omega, 0.0)
+
+
+def invert_uniform_cap(w: np.ndarray, solid_angle) -> np.ndarray:
+    """Inverse of :func:`sample_uniform_cap`: (..., 3) unit directions in the cap → (..., 2)."""
+    w = np.asarray(w, dtype=np.float64)
+    u0 = _one_minus_cos(w) / _one_minus_cos_max(solid_angle)
+    u1 = np.mod(np.arctan2(w[..., 1], w[..., 0]) / (2.0 * math.pi), 1.0)
+    return np.stack([u0, u1], axis=-1)
+
+
+def _one_minus_cos(w: np.ndarray) -> np.ndarray:
+    """1 − z of unit vectors, as (x² + y²)/(1 + z) where z > 0 (no cancellation near +z)."""
+    z = w[..., 2]
+    r2 = w[..., 0] ** 2 + w[..., 1] ** 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(z > 0.0, r2 / (1.0 + z), 1.0 - z)
+
+
+def cap_frames(direction) -> np.ndarray:
+    """(K, 3, 3) float64 rotations with third column d_k (unit (K, 3)): columns (t, b, d),
+    t ⟂ d built from the world axis least aligned with d (Frisvad-style, no singularity)."""
+    d = np.asarray(direction, dtype=np.float64).reshape(-1, 3)
+    helper = np.zeros_like(d)
+    helper[np.arange(d.shape[0]), np.argmin(np.abs(d), axis=1)] = 1.0
+    t = np.cross(helper, d)
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    b = np.cross(d, t)
+    return np.stack([t, b, d], axis=2)
+
+
+# --------------------------------------------------------------------------- SH projection
+
+#: Gauss–Legendre nodes for ∫ P_l over [cos α, 1]: P_l has degree l ≤ 15 (16 bands), and 16
+#: nodes integrate polynomials up to degree 31 exactly.
+_ZONAL_NODES = 16
+
+
+def cap_zonal_factors(solid_angle, n_bands: int) -> np.ndarray:
+    """k_l(α) = 2π ∫_{cos α}^1 P_l(t) dt for l < n_bands, (K, n_bands) float64.
+
+    The Funk–Hecke factors of a cap's indicator [2]: ∫_cap Y_lm(ω) dω = k_l Y_lm(d), with
+    k_0 = Ω. Integrated exactly (Gauss–Legendre on t = 1 − s·Ω/2π, s ∈ [0, 1]: the integrand
+    is a polynomial of degree l), which avoids the cancellation of the closed form
+    (P_{l−1}(cos α) − P_{l+1}(cos α))/(2l + 1) for small caps.
+    """
+    omc = np.atleast_1d(_one_minus_cos_max(solid_angle))                 # (K,)
+    x, w = np.polynomial.legendre.leggauss(_ZONAL_NODES)
+    s = 0.5 * (x + 1.0)                                                   # nodes on [0, 1]
+    t = 1.0 - omc[:, None] * s[None, :]                                   # (K, q)
+    p = legendre_polynomials(t, n_bands)                                  # (n, K, q)
+    integral = 0.5 * np.einsum("lkq,q->kl", p, w) * omc[:, None]          # ∫ P_l dt
+    return 2.0 * math.pi * integral
+
+
+def legendre_polynomials(t: np.ndarray, n_bands: int) -> np.ndarray:
+    """P_l(t) for l < n_bands by Bonnet's recurrence, (n_bands, *t.shape) float64."""
+    t = np.asarray(t, dtype=np.float64)
+    out = np.empty((n_bands,) + t.shape)
+    out[0] = 1.0
+    if n_bands > 1:
+        out[1] = t
+    for l in range(1, n_bands - 1):
+        out[l + 1] = ((2 * l + 1) * t * out[l] - l * out[l - 1]) / (l + 1)
+    return out
