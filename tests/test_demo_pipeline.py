@@ -57,7 +57,8 @@ def pipeline(tmp_path_factory):
     turntable = d / "turntable"
     turntable.mkdir()
     run("render", mesh, "--transport", d / "shadowed.prt.npz", "--light", d / "light.npz",
-        "-o", turntable / "frame.png", "--frames", 4, "--spin-axis", "y", *camera)
+        "-o", turntable / "frame.png", "--frames", 4, "--spin-axis", "y", "--exposure", -5,
+        *camera)
     return d
 
 
@@ -84,6 +85,7 @@ def test_shadowed_is_darker_where_geometry_occludes(pipeline):
 
 
 def test_rotating_light_changes_the_frames(pipeline):
+    # (--exposure -5: a sunlit surface of `prt sky` is ~20, white in a PNG without it)
     frames = [read_image(p) for p in sorted((pipeline / "turntable").glob("frame_*.png"))]
     for a, b in zip(frames, frames[1:]):
         assert np.abs(a - b).mean() > 1e-3

@@ -127,7 +127,8 @@ def test_negative_reconstruction_is_reported_and_stored(prt, tmp_path):
     img = np.full((32, 64, 3), 0.01, np.float32)
     img[10:12, 20:22] = 500.0  # a small sun: low-band ringing goes negative
     write_image(tmp_path / "sun.exr", img)
-    r = prt("project", tmp_path / "sun.exr", "-o", tmp_path / "l.npz", "--bands", "6")
+    r = prt("project", tmp_path / "sun.exr", "-o", tmp_path / "l.npz", "--bands", "6",
+            "--lights", "0")                                # all of it in SH
     assert r.exit_code == 0
     assert "negative" in r.stderr and "--window" in r.stderr
     m = _load(tmp_path / "l.npz").meta
@@ -502,9 +503,9 @@ def test_ringing_advice_does_not_repeat_the_window_in_use(prt, tmp_path):
     img = (1.0 + 1e4 * (d[..., 2:3] > 0.995)).astype(np.float32) * np.ones(3, np.float32)
     spot = tmp_path / "spot.exr"
     write_image(spot, img)
-    r = prt("project", spot, "-o", tmp_path / "n.npz", "--bands", 8)
+    r = prt("project", spot, "-o", tmp_path / "n.npz", "--bands", 8, "--lights", 0)
     assert "try --window hann" in r.stderr
     r = prt("project", spot, "-o", tmp_path / "w.npz", "--bands", 8, "--window", "hann",
-            "--window-strength", 0.3)
+            "--window-strength", 0.3, "--lights", 0)
     assert "negative somewhere" in r.stderr and "try --window hann" not in r.stderr
     assert "--window-strength" in r.stderr

@@ -56,14 +56,39 @@ def test_pick_refusals_name_the_parameter(name, fmt, error, text):
             "--format must" if fmt == "exr" else "--format json writes")
 
 
-def test_sh_only_targets_refuse_lights_that_npz_keeps(tmp_path):
-    lit = lighting(lights=Lights([[0.0, 1, 0]], [[5.0, 5, 5]], [0.01]))
+def test_sh_only_targets_get_the_lights_folded_in_that_npz_keeps(tmp_path):
+    """conventions §7: JSON and GAMES202 light.txt hold SH only, so they receive coeffs + the
+    lights' own SH projection (the whole map); the .npz keeps the lights as lights."""
+    lights = Lights([[0.0, 1, 0]], [[5.0, 4, 3]], [0.01])
+    lit = lighting(lights=lights)
+    whole = lit.coeffs + lights.sh(3)
     for name in ("json", "games202"):
-        with pytest.raises(OutputError, match=f"{name} holds SH only.*1 light"):
-            registry.export(registry.get("lighting", name), tmp_path / f"l.{name}", lighting=lit)
-        assert not (tmp_path / f"l.{name}").exists()
+        report = registry.export(registry.get("lighting", name), tmp_path / f"l.{name}",
+                                 lighting=lit)
+        assert len(report.notes) == 1 and "folded into its 3-band SH" in report.notes[0]
+        # byte for byte what the same target writes for a lighting that is the whole map
+        registry.export(registry.get("lighting", name), tmp_path / f"w.{name}",
+                        lighting=formats.Lighting(whole, {**lit.meta, "folded_lights": 1}))
+        assert (tmp_path / f"l.{name}").read_bytes() == (tmp_path / f"w.{name}").read_bytes()
+    coeffs, doc = formats.read_lighting_json(tmp_path / "l.json")
+    np.testing.assert_allclose(coeffs, whole, rtol=1e-12)
+    assert doc["folded_lights"] == 1
+    assert np.abs(whole - lit.coeffs).max() > 0.01            # the fold changed something
     report = registry.export(registry.get("lighting", "npz"), tmp_path / "l.npz", lighting=lit)
     assert report.notes == [] and len(formats.load_lighting(tmp_path / "l.npz").lights) == 1
+
+
+def test_the_fold_applies_the_lightings_own_window(tmp_path):
+    from prt_cli import sh
+
+    lights = Lights([[0.6, 0, 0.8]], [[50.0, 50, 50]], [0.002])
+    lit = formats.Lighting(np.zeros((16, 3)), {"window": "hann", "window_strength": 1.5}, None,
+                           lights)
+    folded = formats.fold_lights(lit)
+    np.testing.assert_allclose(folded.coeffs, sh.apply_window(lights.sh(4), "hann", 1.5),
+                               rtol=1e-12)
+    assert len(folded.lights) == 0 and folded.meta["folded_lights"] == 1
+    assert formats.fold_lights(folded) is folded
 
 
 def test_games202_light_notes_the_band_count_its_client_reads(tmp_path):

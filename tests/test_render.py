@@ -506,8 +506,6 @@ def test_shaders_are_chosen_by_the_transport_kind_not_the_array_shape(monkeypatc
         assert isinstance(r.shader, _ProbeShader) and r.kind == "test-probe"
     with pytest.raises(ParameterError, match="exponent"):
         R.Renderer(mesh, T, shading={"exponent": 8})       # diffuse takes no options
-    with pytest.raises(NotImplementedError):
-        R.DiffuseShader(R.resolve_surface(mesh), T).frame(constant_light(2), None, [object()])
 
 
 # --------------------------------------------------------------------------- backgrounds

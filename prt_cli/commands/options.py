@@ -21,7 +21,7 @@ PARAM_FLAGS = {
     "n_bands": "--bands", "layout": "--layout", "gamma": "--gamma", "sanitize": "--sanitize",
     "exposure": "--exposure", "scale": "--scale", "window": "--window",
     "window_strength": "--window-strength", "rotation": "--rotate", "tonemap": "--tonemap",
-    "preview_width": "--preview-width",
+    "preview_width": "--preview-width", "lights": "--lights",
     "fmt": "--format",
     # bake
     "mode": "--mode", "samples": "--samples", "bounces": "--bounces", "seed": "--seed",
@@ -31,7 +31,7 @@ PARAM_FLAGS = {
     "origin": "--camera-origin", "target": "--camera-target", "up": "--camera-up",
     "fov": "--fov", "background": "--background", "env": "--env", "width": "--width",
     "height": "--height", "spp": "--spp", "frames": "--frames", "gif": "--gif",
-    "sheet": "--sheet", "spin_axis": "--spin-axis",
+    "sheet": "--sheet", "spin_axis": "--spin-axis", "light_samples": "--light-samples",
     # sky
     "sun_elevation": "--sun-elevation", "sun_azimuth": "--sun-azimuth",
     "turbidity": "--turbidity", "ground_albedo": "--ground-albedo", "sun_scale": "--sun-scale",

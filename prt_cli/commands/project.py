@@ -60,6 +60,13 @@ def _check_image_output(path: str | None, option: str) -> None:
               help="Per-band deringing window: none, hann, lanczos or sinc.")
 @click.option("--window-strength", type=float, default=1.0, show_default=True,
               help="Window width = bands / strength; larger removes more ringing.")
+@click.option("--lights", "lights", default="auto", show_default=True, metavar="auto|N|0",
+              help="Split bright compact sources (the sun, studio lights) off the map as lights "
+                   "(direction, radiance, solid angle; rendered with shadow rays) and project "
+                   "the rest. A light is a group of pixels brighter than 20x the map's mean "
+                   "luminance that carries >= 1% of its energy and fits a cap of <= 0.2 sr; "
+                   "auto takes every such light (at most 8), N the N most energetic, 0 none. "
+                   "Targets that hold only SH (.json, .txt, previews) get the whole map.")
 @click.option("--reproducible", is_flag=True,
               help="Leave the timing fields out of the file, so the same map and options give "
                    "byte-identical output (as prt bake --reproducible).")
@@ -84,7 +91,7 @@ def _check_image_output(path: str | None, option: str) -> None:
 @quiet_opt
 @click.pass_context
 def command(ctx, env, output, bands, layout, gamma, rotate, exposure, scale, window,
-            window_strength, sanitize, fmt, preview, irradiance_preview, compare,
+            window_strength, lights, sanitize, fmt, preview, irradiance_preview, compare,
             preview_width, tonemap, reproducible) -> None:
     """Project an environment map onto spherical harmonics (lighting coefficients).
 
@@ -93,17 +100,24 @@ def command(ctx, env, output, bands, layout, gamma, rotate, exposure, scale, win
     l_i = ∫ L(ω) Y_i(ω) dω (real orthonormal SH with Condon–Shortley phase, +y up, front +z);
     a constant map of radiance 1 gives coeffs[0] = 3.5449.
 
+    With --lights auto (the default) the sun and other bright compact sources are kept as
+    lights beside the coefficients, which then hold the rest of the map; the energy that
+    leaves the map is exactly what the lights carry (docs/lights.md).
+
     \b
     Examples:
-      prt project sky.hdr -o light.npz                  # 3 bands = 9 coefficients
+      prt project sky.hdr -o light.npz                  # 3 bands = 9 coefficients + the sun
       prt project campus_probe.hdr --bands 8 --window hann -o campus.npz
       prt project cubemap/ --gamma 2.2 --format games202 -o light.txt
       prt project sky.exr --rotate y:90 --exposure -2 -o l.npz --compare sheet.png
+      prt project studio.hdr --lights 1 -o studio.npz   # only the brightest light
+      prt project sky.hdr --lights 0 -o pure_sh.npz     # everything in SH
     """
     import numpy as np
 
     from .. import envmap, sh
     from ..atomic import check_distinct, check_writable
+    from ..envmap.split import parse_light_count
     from ..formats import Lighting, registry
     from ..imageio import TONEMAPS, write_image
     from ..rotation import parse_rotation
@@ -115,6 +129,7 @@ def command(ctx, env, output, bands, layout, gamma, rotate, exposure, scale, win
         lay = envmap.canonical_layout(layout)
         sh.window_factors(nb, window, window_strength)
         envmap.exposure_scale(exposure, scale)
+        want = parse_light_count(lights)
         rot = parse_rotation(rotate)
         exporter = _infer_format(output, fmt)
         if tonemap not in TONEMAPS:
@@ -136,8 +151,11 @@ def command(ctx, env, output, bands, layout, gamma, rotate, exposure, scale, win
 
     result = envmap.project_file(env, nb, layout=lay, gamma=gamma, rotation=rot,
                                  exposure=exposure, scale=scale, window=window,
-                                 window_strength=window_strength, sanitize=sanitize)
+                                 window_strength=window_strength, sanitize=sanitize,
+                                 lights=want)
     coeffs, meta, em = result.coeffs, result.meta, result.env
+    # Previews and the contact sheet show the whole map: the SH part plus the lights' own SH.
+    whole = result.whole()
     if reproducible:
         meta = {k: v for k, v in meta.items() if not k.startswith("time_")}
 
@@ -145,9 +163,9 @@ def command(ctx, env, output, bands, layout, gamma, rotate, exposure, scale, win
     # between never leaves a new lighting file beside missing previews.
     w, h = preview_width, preview_width // 2
     if preview:
-        write_image(preview, envmap.reconstruct_latlong(coeffs, w, h), tonemap=tonemap)
+        write_image(preview, envmap.reconstruct_latlong(whole, w, h), tonemap=tonemap)
     if irradiance_preview:
-        irr = envmap.reconstruct_latlong(sh.irradiance_coeffs(coeffs) / np.pi, w, h)
+        irr = envmap.reconstruct_latlong(sh.irradiance_coeffs(whole) / np.pi, w, h)
         write_image(irradiance_preview, irr, tonemap=tonemap)
     if compare:
         # in float64 and clipped: a bright pixel × the factor may pass float32's range even
@@ -157,17 +175,20 @@ def command(ctx, env, output, bands, layout, gamma, rotate, exposure, scale, win
         original = np.clip(original, 0.0, envmap.FLOAT32_MAX).astype(np.float32)
         original = _rotate_latlong(original, rot) if rotate else original
         # the window is recomputed for each band count shown
-        sheet = envmap.contact_sheet(original, result.unwindowed, envmap.compare_band_counts(nb),
+        sheet = envmap.contact_sheet(original, result.whole(windowed=False),
+                                     envmap.compare_band_counts(nb),
                                      window=window, strength=window_strength)
         write_image(compare, sheet, tonemap=tonemap)
 
-    report = registry.export(exporter, output, lighting=Lighting(coeffs, meta))
+    report = registry.export(exporter, output,
+                             lighting=Lighting(coeffs, meta, lights=result.lights))
 
     name = os.path.basename(os.path.normpath(env))
     say(ctx, f"{name}: {em.describe()} -> {nb} bands ({nb * nb} coefficients), "
              f"window {window}, {exporter.name} in {result.timings['read'] + result.timings['project']:.2f} s")
-    dc = coeffs[0] / np.sqrt(4.0 * np.pi)
+    dc = whole[0] / np.sqrt(4.0 * np.pi)
     say(ctx, f"mean radiance (r g b): {dc[0]:.6g} {dc[1]:.6g} {dc[2]:.6g}")
+    _report_lights(ctx, want, result)
     say(ctx, f"minimum over the sphere: radiance {result.min_radiance.min():.6g}, "
              f"irradiance {result.min_irradiance.min():.6g}")
     if gamma is not None and "gamma" not in em.encoding:
@@ -188,6 +209,30 @@ def command(ctx, env, output, bands, layout, gamma, rotate, exposure, scale, win
         warn(ctx, note)
     outs = [output] + [p for p in (preview, irradiance_preview, compare) if p]
     say(ctx, "wrote " + ", ".join(outs))
+
+
+def _report_lights(ctx, want, result) -> None:
+    """One line per light split off the map, and a warning when fewer were found than asked."""
+    import numpy as np
+
+    if want == 0:
+        return
+    lights, split = result.lights, result.split
+    k = len(lights)
+    rule = "auto" if want == "auto" else f"up to {want}"
+    taken = sum(s.share for s in split.sources)
+    say(ctx, f"lights ({rule}): {k} split off the map, {taken:.1%} of its energy"
+        if k else f"lights ({rule}): none (no compact bright source)")
+    azel = lights.azimuth_elevation()
+    radius = np.degrees(lights.half_angle)
+    for i, src in enumerate(split.sources):
+        size = f"radius {radius[i]:.3g}°" + ("" if src.resolved else " (unresolved: smaller "
+                                                                       "than its pixels)")
+        say(ctx, f"  light {i + 1}: azimuth {azel[i, 0]:.4g}°, elevation {azel[i, 1]:.4g}°, "
+                 f"{size}, {src.share:.1%} of the energy")
+    if want != "auto" and split.found < want:
+        warn(ctx, f"--lights {want}: the map has only {split.found} compact bright "
+                  f"source{'s' if split.found != 1 else ''}; split off {k}")
 
 
 def _rotate_latlong(img, rot):

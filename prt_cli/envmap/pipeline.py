@@ -1,8 +1,10 @@
 """From a map file to lighting coefficients: the whole of ``prt project`` but the output
-(exposure and scale, the float32 range of the lighting file, minima, provenance)."""
+(the lights split off the map, exposure and scale, the float32 range of the lighting file,
+minima, provenance)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from dataclasses import dataclass
@@ -10,8 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import sh
-from ..conventions import FLOAT32_MAX, MAX_EXPOSURE
+from ..conventions import FLOAT32_MAX, MAX_EXPOSURE, MAX_RADIANCE
 from ..errors import InputError, ParameterError
+from ..lights import Lights
 from .load import EnvMap, load_envmap
 from .projection import project_envmap
 from .reconstruct import sphere_minimum_latlong
@@ -19,8 +22,12 @@ from .reconstruct import sphere_minimum_latlong
 @dataclass
 class Projection:
     """Result of :func:`project_file`: lighting ``coeffs`` (n², 3) float64 (scaled, rotated and
-    windowed as asked), ``unwindowed`` (the same before the window), the map it came from,
-    minima over the sphere (per channel) and provenance ``meta``."""
+    windowed as asked; the SH of the map without its ``lights`` when lights were split off),
+    ``unwindowed`` (the same before the window), the map it came from (``env``, as read),
+    minima over the sphere of the SH part (per channel), provenance ``meta``, and the split:
+    ``lights`` (:class:`~prt_cli.lights.Lights`, scaled and rotated like the coefficients) and
+    ``split`` (:class:`~.split.Split`: the residual map and the accounting; None when no split
+    was asked for)."""
 
     coeffs: np.ndarray
     unwindowed: np.ndarray
@@ -29,6 +36,21 @@ class Projection:
     min_irradiance: np.ndarray
     meta: dict
     timings: dict
+    lights: Lights = dataclasses.field(default_factory=Lights.none)
+    split: object = None
+
+    def whole(self, windowed: bool = True) -> np.ndarray:
+        """The SH of the whole map, (n², 3): the coefficients plus the lights' own SH
+        projection (conventions §7), the latter windowed like the coefficients when
+        ``windowed`` — what previews and targets that hold only SH show."""
+        base = self.coeffs if windowed else self.unwindowed
+        if not len(self.lights):
+            return base
+        extra = self.lights.sh(sh.bands_from_coeffs(base.shape[0]))
+        if windowed:
+            extra = sh.apply_window(extra, self.meta.get("window", "none"),
+                                    self.meta.get("window_strength", 1.0))
+        return base + extra
 
 
 def exposure_scale(exposure: float = 0.0, scale: float = 1.0) -> float:
@@ -77,29 +99,46 @@ def check_float32_lighting(raw: np.ndarray, coeffs: np.ndarray, path) -> None:
 def project_file(path, n_bands: int = 3, *, layout: str | None = None, gamma: float | None = None,
                  rotation: np.ndarray | None = None, exposure: float = 0.0, scale: float = 1.0,
                  window: str = "none", window_strength: float = 1.0,
-                 sanitize: bool = False) -> Projection:
+                 sanitize: bool = False, lights="auto") -> Projection:
     """Read, validate and project an environment map: the whole of ``prt project`` but output.
 
     Parameters are validated before the file is read (bands 1 … 16, window name and strength,
-    :func:`exposure_scale`). Lighting outside the float32 range is refused
-    (:func:`check_float32_lighting`). The coefficients are
-    l_i = scale · 2^exposure · w_l · ∫ L(R⁻¹ω) Y_i(ω) dω with w_l the per-band window. ``meta`` carries everything the lighting file records.
+    :func:`exposure_scale`, ``lights``). ``lights`` : ``"auto"``, N or 0 — the bright compact
+    sources split off the map first (:func:`~.split.split_lights`, conventions §7), so that the
+    coefficients are those of the rest of the map. Lighting outside the float32 range is
+    refused (:func:`check_float32_lighting`). The coefficients are
+    l_i = scale · 2^exposure · w_l · ∫ L'(R⁻¹ω) Y_i(ω) dω with w_l the per-band window and L'
+    the map without its lights; each light's radiance is scaled by the same factor and its
+    direction rotated by R. ``meta`` carries everything the lighting file records.
     """
     import time
+
+    from .split import parse_light_count, split_lights
 
     nb = sh.check_bands(n_bands)
     sh.window_factors(nb, window, window_strength)          # validates name and strength
     factor = exposure_scale(exposure, scale)
+    want = parse_light_count(lights)
     rot = np.eye(3) if rotation is None else np.asarray(rotation, dtype=np.float64)
     t0 = time.perf_counter()
     env = load_envmap(path, layout=layout, gamma=gamma, sanitize=sanitize)
     t1 = time.perf_counter()
+    split = split_lights(env, want) if want != 0 else None
+    residual = env if split is None else split.env
+    found = Lights.none() if split is None else split.lights
+    t_split = time.perf_counter()
     # Huge pixels (up to float32's 3.4e38) or factors overflow here: the inf/NaN is caught by
     # the check below, as one line, instead of RuntimeWarnings from deep inside numpy.
     with np.errstate(over="ignore", invalid="ignore"):
-        raw = project_envmap(env, nb, rotation=rotation) * factor
+        raw = project_envmap(residual, nb, rotation=rotation) * factor
         coeffs = sh.apply_window(raw, window, window_strength)
+        radiance = found.radiance * factor
     check_float32_lighting(raw, coeffs, path)
+    if len(found) and not np.all(np.isfinite(radiance) & (radiance <= MAX_RADIANCE)):
+        raise InputError("the lights split off the map are too bright for the lighting file "
+                         "(radiance x scale beyond {limit:g}; lower {scale} or {exposure})",
+                         path, limit=MAX_RADIANCE)
+    lights_out = Lights(found.direction @ rot.T, radiance, found.solid_angle)
     t2 = time.perf_counter()
     minima = sphere_minimum_latlong(np.concatenate([coeffs, sh.irradiance_coeffs(coeffs)], 1))
     min_rad, min_irr = minima[:3], minima[3:]
@@ -120,8 +159,12 @@ def project_file(path, n_bands: int = 3, *, layout: str | None = None, gamma: fl
         "sanitized_negative": int(env.sanitized["negative"]),
         "min_radiance": min_rad,
         "min_irradiance": min_irr,
+        "split": str(want),
+        "split_found": 0 if split is None else int(split.found),
         "time_read_s": t1 - t0,
-        "time_project_s": t2 - t1,
+        "time_split_s": t_split - t1,
+        "time_project_s": t2 - t_split,
     }
     return Projection(coeffs, raw, env, min_rad, min_irr, meta,
-                      {"read": t1 - t0, "project": t2 - t1, "minimum": t3 - t2})
+                      {"read": t1 - t0, "split": t_split - t1, "project": t2 - t_split,
+                       "minimum": t3 - t2}, lights_out, split)

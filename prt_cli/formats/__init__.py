@@ -35,7 +35,7 @@ from __future__ import annotations
 from .games202 import (lighting_to_games202, mirror_x_signs, read_games202, read_games202_light,
                        transport_to_games202, write_games202_light, write_games202_transport)
 from .info import describe
-from .lighting import LIGHTING_FORMAT, Lighting, load_lighting, save_lighting
+from .lighting import LIGHTING_FORMAT, Lighting, fold_lights, load_lighting, save_lighting
 from .lighting_json import read_lighting_json, write_lighting_json
 from .npz import FORMAT_VERSION, OLDEST_VERSION, read_npz, save_npz
 from .registry import EXPORTERS, ExportReport, Exporter, Holds, export, pick
@@ -43,7 +43,7 @@ from .transport import (KINDS, TRANSPORT_FORMAT, Member, Transport, TransportKin
                         diffuse_kind_of, load_transport, save_transport, transport_kind)
 
 __all__ = ["LIGHTING_FORMAT", "TRANSPORT_FORMAT", "FORMAT_VERSION", "OLDEST_VERSION",
-           "Lighting", "Transport", "load_lighting", "save_lighting", "load_transport",
+           "Lighting", "Transport", "fold_lights", "load_lighting", "save_lighting", "load_transport",
            "save_transport", "KINDS", "TransportKind", "Member", "transport_kind",
            "diffuse_kind_of", "mesh_fingerprint", "read_npz", "save_npz", "describe",
            "mirror_x_signs", "lighting_to_games202", "transport_to_games202",

@@ -28,8 +28,12 @@ from .npz import (COMMON_FIELDS, FORMAT_VERSION, _check_storable, _from_array, c
 
 LIGHTING_FORMAT = "prt-lighting"
 
-#: The metadata fields prt reads from a lighting file, with their types.
-LIGHTING_FIELDS = dict(COMMON_FIELDS)
+#: The metadata fields prt reads from a lighting file, with their types: ``split`` is what
+#: ``prt project --lights`` asked for (auto, N or 0), ``split_found`` how many compact bright
+#: sources the map had, ``folded_lights`` how many lights a target holding only SH received
+#: folded into its coefficients.
+LIGHTING_FIELDS = {**COMMON_FIELDS, "split": "text", "split_found": "int",
+                   "folded_lights": "int", "window": "text", "window_strength": "float"}
 
 
 @dataclass
@@ -45,6 +49,28 @@ class Lighting:
     @property
     def bands(self) -> int:
         return sh.bands_from_coeffs(self.coeffs.shape[0])
+
+    def whole(self) -> np.ndarray:
+        """The SH of the whole map, (n², 3) float64: ``coeffs`` plus the lights' own SH
+        projection (:meth:`~prt_cli.lights.Lights.sh`, conventions §7), windowed like
+        ``coeffs`` were (the ``window`` and ``window_strength`` of ``meta``, if any)."""
+        if not len(self.lights):
+            return self.coeffs
+        extra = self.lights.sh(self.bands)
+        window = str(self.meta.get("window") or "none")
+        if window != "none":
+            extra = sh.apply_window(extra, window, float(self.meta.get("window_strength", 1.0)))
+        return self.coeffs + extra
+
+
+def fold_lights(lighting: Lighting) -> Lighting:
+    """What a target that holds only SH receives (conventions §7): a lighting without lights
+    whose coefficients are the whole map's, :meth:`Lighting.whole`; ``meta`` records how many
+    lights were folded (``folded_lights``). A lighting without lights is returned as it is."""
+    if not len(lighting.lights):
+        return lighting
+    meta = {**lighting.meta, "folded_lights": len(lighting.lights)}
+    return Lighting(lighting.whole(), meta, lighting.path, Lights.none())
 
 
 def save_lighting(path, coeffs: np.ndarray, meta: dict | None = None,

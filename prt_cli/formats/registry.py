@@ -11,8 +11,10 @@ one line, what it can hold only in a reduced form is written so and said
 (:attr:`ExportReport.notes`); nothing is truncated in silence. The commands find their targets here (``prt project`` by the -o extension, ``prt bake
 --format``), so a new target is one :func:`register` call and no command changes.
 
-A target that holds only SH receives the SH of the whole map (conventions §7); until the lights'
-SH projection exists (:mod:`prt_cli.lights`), a lighting with lights is refused by such a target.
+A target that holds only SH (``Holds.lights`` False: JSON, GAMES202 ``light.txt`` and any
+exporter registered so) receives the SH of the whole map (conventions §7): :func:`export` folds
+the lights into the coefficients (:func:`~.lighting.fold_lights`: ``coeffs`` plus the lights'
+own SH projection) for every such exporter, in this one place, and says so in a note.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from typing import Callable
 from ..conventions import MAX_BANDS
 from ..errors import MismatchError, OutputError, ParameterError
 from .games202 import write_games202_light, write_games202_transport
-from .lighting import save_lighting
+from .lighting import fold_lights, save_lighting
 from .lighting_json import write_lighting_json
 from .transport import save_transport
 
@@ -158,20 +160,22 @@ def check(exporter: Exporter, path, *, lighting=None, transport=None, mesh=None)
 
     lighting : :class:`~prt_cli.formats.Lighting`; transport : :class:`~prt_cli.formats.Transport`;
     mesh : :class:`~prt_cli.meshio.Mesh` — those that ``exporter.takes`` names are required.
-    Raises OutputError (naming ``path``) for what the target cannot hold (more bands, lights,
-    a transport kind), MismatchError for a transport of another mesh. Returns the notes: what
-    the target will hold in a reduced form, and the exporter's own advice.
+    Raises OutputError (naming ``path``) for what the target cannot hold (more bands, a
+    transport kind), MismatchError for a transport of another mesh. Returns the notes: what
+    the target will hold in a reduced form (lights folded into its SH, a per-channel transport
+    averaged), and the exporter's own advice.
     """
     e = exporter
     inputs = _inputs(e, lighting=lighting, transport=transport, mesh=mesh)
     notes = []
     if lighting is not None:
         _check_bands(e, lighting.bands, "lighting", path)
-        if len(lighting.lights) and not e.holds.lights:
+        k = len(lighting.lights)
+        if k and not e.holds.lights:
             # conventions §7: an SH-only target gets coeffs + the lights' own SH projection.
-            raise OutputError("{name} holds SH only, and folding the {k} light(s) into it "
-                              "(conventions §7) is not available yet", path, name=e.name,
-                              k=len(lighting.lights))
+            notes.append(f"{e.label} holds SH only: the {k} light{'s' if k > 1 else ''} split "
+                         f"off the map {'were' if k > 1 else 'was'} folded into its "
+                         f"{lighting.bands}-band SH (the whole map)")
     if transport is not None:
         _check_bands(e, transport.bands, "transport", path)
         kinds = e.holds.kinds
@@ -192,12 +196,15 @@ def check(exporter: Exporter, path, *, lighting=None, transport=None, mesh=None)
 
 
 def export(exporter: Exporter, path, *, lighting=None, transport=None, mesh=None) -> ExportReport:
-    """:func:`check` the inputs, then write ``path`` with ``exporter`` (atomically).
+    """:func:`check` the inputs, then write ``path`` with ``exporter`` (atomically); a
+    lighting with lights reaches a target that holds only SH folded (:func:`fold_lights`).
 
     Returns an :class:`ExportReport` (the notes of :func:`check` and a one-line summary).
     """
     e = exporter
     notes = check(e, path, lighting=lighting, transport=transport, mesh=mesh)
+    if lighting is not None and not e.holds.lights:
+        lighting = fold_lights(lighting)
     inputs = _inputs(e, lighting=lighting, transport=transport, mesh=mesh)
     e.write(path, **inputs)
     summary = e.summary(**inputs) if e.summary is not None else e.label

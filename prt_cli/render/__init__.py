@@ -16,7 +16,10 @@ The package, one concept per module:
   rays and hits, samples → pixels (straight alpha).
 - :mod:`~prt_cli.render.surface` — the mesh as shaders see it, with its albedo resolved.
 - :mod:`~prt_cli.render.shading` — the shading seam (``Shader``, ``FrameShader``,
-  :class:`Hits`, the :data:`SHADERS` registry keyed by transport kind) and the diffuse shader.
+  :class:`Hits`, the :data:`SHADERS` registry keyed by transport kind, :class:`SumFrame`) and
+  the diffuse shader.
+- :mod:`~prt_cli.render.lights` — the direct light of lights split off the map, shadowed with
+  rays per pixel (what a shader sums with its SH frame when the lighting has lights).
 - :mod:`~prt_cli.render.background` — env / sh / colour / transparent backgrounds.
 - :mod:`~prt_cli.render.frames` — turntables: the light's spin, frame names, contact sheets,
   GIF timing, all-or-nothing writing.
@@ -41,7 +44,9 @@ from .renderer import BACKFACE_WARN, CACHE_SAMPLES, Renderer, RenderResult, rend
 from .settings import (ALBEDO_MODES, MAX_GIF_FRAMES, MAX_GIF_PIXELS, MAX_PIXELS, MAX_SAMPLES,
                        MAX_SIDE, MAX_SPP, check_exposure, check_image_size, check_seed,
                        check_turntable_extras, parse_albedo, parse_spin_axis)
-from .shading import (SHADERS, DiffuseShader, FrameShader, Hits, Shader, make_shader,
+from .lights import (LIGHT_SAMPLES, MAX_LIGHT_SAMPLES, DirectLights, LightsFrame,
+                     cap_irradiance, check_light_samples)
+from .shading import (SHADERS, DiffuseShader, FrameShader, Hits, Shader, SumFrame, make_shader,
                       transport_kind)
 from .surface import Surface, resolve_surface
 
@@ -58,7 +63,10 @@ __all__ = [
     "stratification",
     # surface and shading
     "Surface", "resolve_surface", "SHADERS", "DiffuseShader", "FrameShader", "Hits", "Shader",
-    "make_shader", "transport_kind",
+    "SumFrame", "make_shader", "transport_kind",
+    # split-off lights
+    "LIGHT_SAMPLES", "MAX_LIGHT_SAMPLES", "DirectLights", "LightsFrame", "cap_irradiance",
+    "check_light_samples",
     # background
     "BACKGROUND_KINDS", "SH_BLOCK", "Background", "background_radiance", "parse_background",
     # frames

@@ -110,6 +110,8 @@ class Hits:
         self._ray_dirs = ray_dirs
         self._first = int(first_sample)
         self._index = index
+        #: What a frame shader keeps between its ``shadow_rays`` and ``shade`` of this chunk.
+        self.scratch: dict = {}
 
     def __len__(self) -> int:
         return int(self.prim.shape[0])
@@ -211,6 +213,43 @@ class FrameShader(Protocol):
     def shade(self, hits: Hits, occluded: np.ndarray | None) -> np.ndarray: ...
 
 
+class SumFrame:
+    """The sum of frame shaders, e.g. an SH frame and the direct light of split-off lights
+    (:class:`~prt_cli.render.lights.LightsFrame`): their shadow rays are traced in one batch
+    and each part shades with the answers to its own rays."""
+
+    def __init__(self, *parts):
+        self.parts = [p for p in parts if p is not None]
+        self.shadow_rays_per_hit = sum(p.shadow_rays_per_hit for p in self.parts)
+
+    def radiance_bound(self) -> float:
+        return float(sum(p.radiance_bound() for p in self.parts))
+
+    def shadow_rays(self, hits: Hits):
+        batches = [p.shadow_rays(hits) for p in self.parts]
+        counts = [0 if b is None else len(b[0]) for b in batches]
+        hits.scratch["sum"] = counts
+        given = [b for b in batches if b is not None]
+        if not given:
+            return None
+        if len(given) == 1:
+            return given[0]
+        tfar = [np.broadcast_to(np.asarray(b[2], np.float32), (len(b[0]),)) for b in given]
+        return (np.concatenate([b[0] for b in given]), np.concatenate([b[1] for b in given]),
+                np.concatenate(tfar))
+
+    def shade(self, hits: Hits, occluded: np.ndarray | None) -> np.ndarray:
+        counts = hits.scratch.pop("sum", [0] * len(self.parts))
+        out = None
+        start = 0
+        for part, n in zip(self.parts, counts):
+            answer = occluded[start:start + n] if occluded is not None and n else None
+            start += n
+            vals = part.shade(hits, answer)
+            out = vals if out is None else out + vals
+        return out
+
+
 class Shader(Protocol):
     """A transport kind's shader (see the module docstring)."""
 
@@ -229,11 +268,20 @@ class DiffuseShader:
     surface : :class:`~prt_cli.render.surface.Surface`. transport : a
     :class:`~prt_cli.formats.Transport` of kind ``diffuse`` (V, n²) or ``diffuse-rgb``
     (V, n², 3), or the bare array. per_channel : which of the two kinds. T already carries
-    the 1/π of the diffuse BRDF (conventions §5). The diffuse kinds take no render-time
-    options and no split-off lights (those are the light shader's, issue 9).
+    the 1/π of the diffuse BRDF (conventions §5). light_samples : shadow rays per split-off
+    light per pixel sample (:mod:`~prt_cli.render.lights`); the only render-time option.
+
+    Lights split off the map (conventions §7) are shaded exactly, per pixel, with shadow
+    rays (:class:`~prt_cli.render.lights.DirectLights`), beside the SH part: the frame is the
+    sum of the SH frame and the lights' frame (:class:`SumFrame`). A direct transport lets
+    nothing of the lights' SH through (the rays give their whole direct light); the lights
+    cast shadows unless the transport was baked ``unshadowed`` (its ``mode``).
     """
 
-    def __init__(self, surface: Surface, transport, *, per_channel: bool = False, **options):
+    def __init__(self, surface: Surface, transport, *, per_channel: bool = False,
+                 light_samples: int | None = None, **options):
+        from .lights import LIGHT_SAMPLES, DirectLights
+
         self.kind = "diffuse-rgb" if per_channel else "diffuse"
         if options:
             raise ParameterError("{shading} options {names} do not apply to a {kind} transport",
@@ -245,6 +293,11 @@ class DiffuseShader:
         self.surface = surface
         self.transport = t
         self.bands = sh.bands_from_coeffs(t.shape[1])
+        # The lights are shadowed like the SH part: not at all for an unshadowed bake.
+        mode = str((getattr(transport, "meta", None) or {}).get("mode", "shadowed"))
+        self.direct_lights = DirectLights(surface, LIGHT_SAMPLES if light_samples is None
+                                          else light_samples,
+                                          shadowed=mode != "unshadowed")
 
     def bands_for(self, light_bands: int) -> int:
         """SH bands used with a light of ``light_bands``: min(n_light, n_transport)."""
@@ -286,13 +339,15 @@ class DiffuseShader:
         table = np.concatenate([light, uv], axis=0)                     # (5, 3, F)
         return np.ascontiguousarray(table.transpose(1, 0, 2)).reshape(-1, len(faces))
 
-    def frame(self, coeffs: np.ndarray, rotation=None, lights=None) -> "DiffuseFrame":
-        """The frame's corner table (:meth:`corner_table`) of the rotated ``coeffs``."""
-        if lights is not None and len(lights):
-            raise NotImplementedError("the diffuse shader renders SH lighting only; split-off "
-                                      "lights need a shader that traces their shadows")
-        return DiffuseFrame(self.corner_table(coeffs),
+    def frame(self, coeffs: np.ndarray, rotation=None, lights=None):
+        """The frame's corner table (:meth:`corner_table`) of the rotated ``coeffs``, summed
+        with the direct light of ``lights`` (rotated by ``rotation`` here) when there are any."""
+        base = DiffuseFrame(self.corner_table(coeffs),
                             self.surface.texture if self.surface.textured else None)
+        if lights is None or not len(lights):
+            return base
+        world = lights if rotation is None else lights.rotated(rotation)
+        return SumFrame(base, self.direct_lights.frame(world))
 
 
 class DiffuseFrame:

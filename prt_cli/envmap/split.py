@@ -1,0 +1,405 @@
+"""Bright, compact sources split off an environment map as lights (conventions §7).
+
+A sun or a studio softbox cannot live in a few SH bands: its shadow becomes a coloured blob
+with rings. Production renderers therefore take the brightest sources out of the environment,
+shadow them exactly with rays and keep the smooth rest in SH [1, 2]. This module finds them
+and takes them out, on every layout (it sees a map only through :meth:`EnvMap.regions`:
+pixel views with their directions and solid angles), and returns the lights and the residual.
+
+**What a light is** (the rule ``--lights auto`` applies, :data:`CONTRAST`, :data:`MIN_SHARE`,
+:data:`MAX_SOLID_ANGLE`, :data:`AUTO_MAX_LIGHTS`):
+
+1. *bright*: pixels whose luminance exceeds CONTRAST = 20 × the map's mean luminance
+   (Y = 0.2126 R + 0.7152 G + 0.0722 B; the mean is ∫ Y dω / 4π);
+2. *grouped on the sphere*: bright pixels within 1.5 pixel steps of each other are one
+   source (a k-d tree on their unit directions and the connected components of that graph:
+   the seam of a lat-long and the edges of cube faces join like any other neighbours);
+3. *its energy*: each group's pixels and those within :data:`SUPPORT_STEPS` pixel steps of it
+   (the falloff of the source below the threshold) give up what they carry above the
+   *background*, the per-channel median of the pixels :data:`SUPPORT_STEPS` to
+   :data:`RING_STEPS` steps away that are not bright; the residual keeps min(L, background)
+   there, so it has no hole and no negative pixel. A source is a light if that energy is at
+   least MIN_SHARE = 1 % of the map's (∫ Y dω) and its cap (below) is *compact*, at most
+   MAX_SOLID_ANGLE = 0.2 sr (a cap 14.5° in radius, 1.6 % of the sphere).
+
+``auto`` takes every light (at most 8, the most energetic first); ``N`` takes the N most
+energetic (fewer if the map has fewer: :attr:`Split.found` says how many it has); ``0`` none.
+
+**Each light** (:class:`~prt_cli.lights.Lights`): the energy per channel is exactly what its
+pixels gave up, E = Σ_p Ω_p (L_p − L'_p) (float64 sums of the float32 changes, so the map
+loses exactly what the lights carry); the direction d is the energy-weighted mean direction
+(weights Ω_p Y(L_p − L'_p)); the solid angle comes from the energy's angular spread: a uniform
+cap of solid angle Ω has E[1 − d·ω] = Ω/4π exactly, so Ω = 4π (m − f) with m the measured
+weighted mean of 1 − d·ω_p. f corrects for the pixel footprint: a pixel spreads what it holds
+over its own area, which adds its second moment to the measured one; for a pixel whose
+centre steps to its neighbours are a and b (radians) that is (a² + b²)/24 (a box of sides a,
+b: E[|Δ|²]/2 = (a² + b²)/24). A source no larger than its pixels (a sub-pixel sun) is
+unresolved; its cap is kept at no less than :data:`UNRESOLVED_FRACTION` of the footprint's
+spread (half a pixel's rms radius) rather than shrinking to a point. The radiance is
+L = E/Ω.
+
+References
+[1] P. Debevec, "A Median Cut Algorithm for Light Probe Sampling", SIGGRAPH 2005 posters.
+[2] S. Hill, S. McAuley et al., "Physically Based Shading in Theory and Practice", SIGGRAPH
+    course 2015 (the sun split off the sky probe and shadowed with a shadow map, the rest in
+    SH / prefiltered probes).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..conventions import MAX_RADIANCE
+from ..errors import ParameterError
+from ..lights import Lights
+from .load import EnvMap
+
+#: Rec. 709 luminance weights of linear RGB.
+LUMA = np.array([0.2126, 0.7152, 0.0722])
+#: A light's pixels are brighter than CONTRAST × the map's mean luminance. 20 keeps the
+#: windows of an indoor map (apartment.hdr: at most 15× its mean over 0.1 % of the sphere)
+#: and the bright clouds of a sky in the SH, and catches suns (10⁴×) and studio lights
+#: (60–1500×) with their falloff (measured on ../shared/assets/envmaps).
+CONTRAST = 20.0
+#: A light carries at least this share of the map's energy ∫ Y dω (above its background).
+MIN_SHARE = 0.01
+#: A light's cap is at most this solid angle (sr): 0.2 sr is a cap 14.5° in radius.
+MAX_SOLID_ANGLE = 0.2
+#: ``auto`` takes at most this many lights (each costs shadow rays at every pixel).
+AUTO_MAX_LIGHTS = 8
+#: The most lights ``--lights N`` may ask for.
+MAX_LIGHTS = 64
+#: Bright pixels closer than this many pixel steps are one source (diagonal neighbours are
+#: √2 steps apart).
+LINK_STEPS = 1.5
+#: A light takes the energy of the pixels within this many steps of its bright pixels.
+SUPPORT_STEPS = 2.0
+#: Its background is the median of the pixels from SUPPORT_STEPS to this many steps away.
+RING_STEPS = 5.0
+#: An unresolved source keeps at least this fraction of its pixels' footprint spread (1/4:
+#: a cap whose rms radius is half the pixel's).
+UNRESOLVED_FRACTION = 0.25
+#: Rows of a region whose directions are computed at once (bounds the temporaries).
+_ROW_BLOCK = 256
+
+
+@dataclass
+class Source:
+    """One light as found: its ``share`` of the map's energy (luminance), the pixels it took
+    energy from, the ``background`` (3,) its pixels were lowered to, the bright pixels of its
+    group, and whether its size was ``resolved`` (else it is kept at the footprint floor)."""
+
+    share: float
+    pixels: int
+    bright_pixels: int
+    background: np.ndarray
+    resolved: bool
+
+
+@dataclass
+class Split:
+    """What :func:`split_lights` found.
+
+    lights : the :class:`~prt_cli.lights.Lights` taken out (energy order, largest first).
+    env : the residual map (a copy; the input map is left as it was).
+    sources : one :class:`Source` per light. found : how many lights the map has under the rule
+    (``lights`` may hold fewer when fewer were asked for). requested : ``"auto"`` or the N asked.
+    energy : (3,) ∫ L dω of the input map, Σ_p Ω_p L_p. removed : (3,) what left the map
+    (equal to Σ_k L_k Ω_k).
+    """
+
+    lights: Lights
+    env: EnvMap
+    sources: list = field(default_factory=list)
+    found: int = 0
+    requested: object = "auto"
+    energy: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    removed: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+
+def parse_light_count(value) -> int | str:
+    """``"auto"`` or a whole number 0 … :data:`MAX_LIGHTS` (the ``lights`` parameter).
+
+    Accepts the strings the command line passes (``"auto"``, ``"3"``) and ints; raises
+    ParameterError naming ``lights`` otherwise.
+    """
+    if isinstance(value, str):
+        text = value.strip().lower()
+        if text == "auto":
+            return "auto"
+        try:
+            value = int(text, 10)
+        except ValueError:
+            raise ParameterError("{lights} must be auto or a whole number from 0 to {hi}, "
+                                 "got {got!r}", hi=MAX_LIGHTS, got=value) from None
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
+            or not 0 <= value <= MAX_LIGHTS:
+        raise ParameterError("{lights} must be auto or a whole number from 0 to {hi}, got "
+                             "{got!r}", hi=MAX_LIGHTS, got=value)
+    return int(value)
+
+
+# --------------------------------------------------------------------------- pixel access
+
+class _Pixels:
+    """The map's used pixels, region by region: luminance and solid angle as (H, W) arrays;
+    directions and footprint steps computed on demand for the pixels asked for."""
+
+    def __init__(self, env: EnvMap):
+        self.regions = env.regions()
+        self.omega = []
+        self.luma = []
+        for r in self.regions:
+            om = np.asarray(r.solid_angles(), dtype=np.float64)
+            if r.used is not None:
+                om = np.where(r.used, om, 0.0)
+            self.omega.append(om)
+            self.luma.append(r.pixels @ LUMA)                      # float64: no overflow
+
+    def energy(self) -> np.ndarray:
+        """(3,) Σ_p Ω_p L_p of the current pixels, float64."""
+        return sum(np.einsum("hw,hwc->c", om, r.pixels, dtype=np.float64)
+                   for r, om in zip(self.regions, self.omega))
+
+    def geometry(self, k: int, rows: np.ndarray, cols: np.ndarray):
+        """Directions (n, 3) and footprint steps (n, 2) (radians between the pixel's centre
+        and its column and row neighbours) of pixels (rows, cols) of region k."""
+        region = self.regions[k]
+        h = region.shape[0]
+        dirs = np.empty((rows.size, 3))
+        steps = np.empty((rows.size, 2))
+        order = np.argsort(rows, kind="stable")
+        r_sorted = rows[order]
+        for r0 in range(int(r_sorted[0]) if rows.size else 0, int(r_sorted[-1]) + 1 if rows.size else 0,
+                        _ROW_BLOCK):
+            r1 = min(h, r0 + _ROW_BLOCK)
+            a, b = np.searchsorted(r_sorted, [r0, r1])
+            if a == b:
+                continue
+            sel = order[a:b]
+            d, s = self._block(region, r0, r1)
+            dirs[sel] = d[rows[sel] - r0, cols[sel]]
+            steps[sel] = s[rows[sel] - r0, cols[sel]]
+        return dirs, steps
+
+    def scan(self, centre: np.ndarray, cos_limit: float):
+        """Every used pixel within the angle acos(cos_limit) of ``centre``: a list of
+        (region index, rows, cols, directions, steps) per region that has some."""
+        out = []
+        for k, region in enumerate(self.regions):
+            h = region.shape[0]
+            for r0 in range(0, h, _ROW_BLOCK):
+                r1 = min(h, r0 + _ROW_BLOCK)
+                d = region.directions(slice(r0, r1))
+                near = (d @ centre) >= cos_limit
+                if region.used is not None:
+                    near &= region.used[r0:r1]
+                if not near.any():
+                    continue
+                rr, cc = np.nonzero(near)
+                dd, ss = self._block(region, r0, r1)
+                out.append((k, rr + r0, cc, dd[rr, cc], ss[rr, cc]))
+        return out
+
+    @staticmethod
+    def _block(region, r0: int, r1: int):
+        """Directions (r1−r0, W, 3) and steps (r1−r0, W, 2) of rows r0 … r1−1, the steps from
+        centred differences (one-sided at the region's edges) of the unit directions."""
+        h = region.shape[0]
+        lo, hi = max(0, r0 - 1), min(h, r1 + 1)
+        d = region.directions(slice(lo, hi))
+        if d.shape[1] > 1:
+            along_cols = np.linalg.norm(np.gradient(d, axis=1), axis=-1)
+        else:
+            along_cols = np.zeros(d.shape[:2])
+        if d.shape[0] > 1:
+            along_rows = np.linalg.norm(np.gradient(d, axis=0), axis=-1)
+        else:
+            along_rows = along_cols
+        steps = np.stack([along_cols, along_rows], axis=-1)
+        return d[r0 - lo:r1 - lo], steps[r0 - lo:r1 - lo]
+
+
+# --------------------------------------------------------------------------- the split
+
+def split_lights(env: EnvMap, lights="auto") -> Split:
+    """Find the bright compact sources of ``env`` and take them out as lights.
+
+    env : any :class:`~prt_cli.envmap.EnvMap` (not changed). lights : ``"auto"``, a whole
+    number N (the N most energetic, at most :data:`MAX_LIGHTS`) or 0 (:func:`parse_light_count`).
+    Returns a :class:`Split`: the lights, the residual map and the accounting (see the module
+    docstring for the rule). Vectorised over pixels; the k-d tree holds the bright pixels only.
+    """
+    want = parse_light_count(lights)
+    limit = AUTO_MAX_LIGHTS if want == "auto" else want
+    work = env.copy()
+    px = _Pixels(work)
+    energy = px.energy()
+    split = Split(Lights.none(), work, [], 0, want, energy, np.zeros(3))
+    total_y = float(energy @ LUMA)
+    if limit == 0 or not total_y > 0:
+        return split
+    threshold = CONTRAST * total_y / (4.0 * math.pi)
+    groups = _bright_groups(px, threshold, total_y)
+    accepted = []
+    for group in groups:
+        found = _measure(px, group, threshold, total_y)
+        if found is None:
+            continue
+        split.found += 1
+        if len(accepted) < limit:
+            accepted.append(found)
+            _apply(px, found)
+    # what each light took, measured after its pixels were rounded to float32
+    directions, radiances, omegas = [], [], []
+    for f in accepted:
+        directions.append(f["direction"])
+        omegas.append(f["solid_angle"])
+        radiances.append(f["energy"] / f["solid_angle"])
+        split.sources.append(Source(float(f["energy"] @ LUMA) / total_y, f["pixels"],
+                                    f["bright"], f["background"], f["resolved"]))
+    if accepted:
+        order = np.argsort([-s.share for s in split.sources], kind="stable")
+        split.sources = [split.sources[i] for i in order]
+        split.lights = Lights(np.array(directions)[order], np.array(radiances)[order],
+                              np.array(omegas)[order])
+        split.removed = energy - px.energy()
+    return split
+
+
+def _bright_groups(px: _Pixels, threshold: float, total_y: float) -> list[dict]:
+    """The connected groups of pixels brighter than ``threshold``, as dicts of their pixels
+    (region, rows, cols, directions, steps, luminance, solid angle), the most energetic
+    first; only groups that could reach MIN_SHARE are kept (their own energy above the
+    threshold is the part no background can take away)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    parts = []
+    for k, region in enumerate(px.regions):
+        bright = px.luma[k] > threshold
+        if region.used is not None:
+            bright &= region.used
+        rows, cols = np.nonzero(bright)
+        if rows.size:
+            d, s = px.geometry(k, rows, cols)
+            parts.append((np.full(rows.size, k), rows, cols, d, s,
+                          px.luma[k][rows, cols], px.omega[k][rows, cols]))
+    if not parts:
+        return []
+    reg, rows, cols, dirs, steps, luma, omega = (np.concatenate([p[i] for p in parts])
+                                                 for i in range(7))
+    reach = LINK_STEPS * steps.max(axis=1)
+    n = dirs.shape[0]
+    if n > 1:
+        tree = cKDTree(dirs)
+        pairs = tree.query_pairs(float(reach.max()), output_type="ndarray")
+        if pairs.size:
+            dist = np.linalg.norm(dirs[pairs[:, 0]] - dirs[pairs[:, 1]], axis=1)
+            keep = dist <= np.maximum(reach[pairs[:, 0]], reach[pairs[:, 1]])
+            pairs = pairs[keep]
+        graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+        count, label = connected_components(graph, directed=False)
+    else:
+        count, label = 1, np.zeros(1, dtype=np.int64)
+    excess = np.bincount(label, weights=omega * (luma - threshold), minlength=count)
+    groups = []
+    for g in np.argsort(-excess, kind="stable"):
+        # Energy above the threshold is a lower bound of what the group gives up; a group whose
+        # whole energy (with a margin for its falloff) cannot reach the share is skipped.
+        sel = label == g
+        if np.sum(omega[sel] * luma[sel]) * 2.0 < MIN_SHARE * total_y:
+            continue
+        groups.append({"region": reg[sel], "rows": rows[sel], "cols": cols[sel],
+                       "dirs": dirs[sel], "steps": steps[sel]})
+    return groups
+
+
+def _measure(px: _Pixels, group: dict, threshold: float, total_y: float) -> dict | None:
+    """The light a bright group makes on the current pixels, or None if it is not one (too
+    little energy, not compact). Nothing is changed here (:func:`_apply` does it)."""
+    from scipy.spatial import cKDTree
+
+    gd = group["dirs"]
+    centre = gd.sum(axis=0)
+    centre /= np.linalg.norm(centre)
+    radius = float(np.max(np.arccos(np.clip(gd @ centre, -1.0, 1.0))))
+    margin = RING_STEPS * float(group["steps"].max()) * 1.5
+    if radius + margin >= math.pi:
+        return None
+    near = px.scan(centre, math.cos(radius + margin))
+    tree = cKDTree(gd)
+    support, ring = [], []
+    for k, rr, cc, dd, ss in near:
+        dist, _ = tree.query(dd)
+        step = ss.max(axis=1)
+        inner = dist <= SUPPORT_STEPS * step
+        outer = (~inner) & (dist <= RING_STEPS * step)
+        if inner.any():
+            support.append((k, rr[inner], cc[inner], dd[inner], ss[inner]))
+        if outer.any():
+            ring.append((k, rr[outer], cc[outer]))
+    ring_values = [px.regions[k].pixels[rr, cc] for k, rr, cc in ring]
+    ring_luma = [px.luma[k][rr, cc] for k, rr, cc in ring]
+    if ring_values:
+        values = np.concatenate(ring_values).astype(np.float64)
+        dim = np.concatenate(ring_luma) <= threshold
+        background = np.median(values[dim] if dim.any() else values, axis=0)
+    else:
+        background = np.zeros(3)
+    background32 = background.astype(np.float32)
+    # what every support pixel gives up: L − min(L, background), exactly as it will be stored
+    taken, weights, dirs, foot = [], [], [], []
+    for k, rr, cc, dd, ss in support:
+        old = px.regions[k].pixels[rr, cc]
+        new = np.minimum(old, background32)
+        om = px.omega[k][rr, cc]
+        delta = old.astype(np.float64) - new.astype(np.float64)
+        taken.append(delta * om[:, None])
+        weights.append(om * (delta @ LUMA))
+        dirs.append(dd)
+        foot.append((ss ** 2).sum(axis=1) / 24.0)
+    if not taken:
+        return None
+    taken = np.concatenate(taken)
+    w = np.concatenate(weights)
+    dirs = np.concatenate(dirs)
+    foot = np.concatenate(foot)
+    e = taken.sum(axis=0)
+    ey = float(e @ LUMA)
+    if not ey >= MIN_SHARE * total_y or not w.sum() > 0:
+        return None
+    mean = (w[:, None] * dirs).sum(axis=0) / w.sum()
+    d = mean / np.linalg.norm(mean)
+    # 1 − d·ω = |ω − d|²/2, without the cancellation of 1 − cos near the centre
+    spread = float(np.sum(w * np.sum((dirs - d) ** 2, axis=1)) / 2.0 / w.sum())
+    footprint = float(np.sum(w * foot) / w.sum())
+    resolved = spread - footprint >= UNRESOLVED_FRACTION * footprint
+    omega = 4.0 * math.pi * max(spread - footprint, UNRESOLVED_FRACTION * footprint)
+    if not 0.0 < omega <= MAX_SOLID_ANGLE:
+        return None
+    if not float(e.max()) / omega <= MAX_RADIANCE:
+        return None            # a light file could not hold it: it stays in the SH (§10)
+    return {"direction": d, "solid_angle": omega, "energy": e, "support": support,
+            "background": background32, "pixels": int(taken.shape[0]),
+            "bright": int(gd.shape[0]), "resolved": bool(resolved)}
+
+
+def _apply(px: _Pixels, found: dict) -> None:
+    """Lower the support pixels of a light to min(L, background), in the map itself, and
+    record the energy they gave up exactly (float64 sums of the float32 changes)."""
+    bg = found["background"]
+    energy = np.zeros(3)
+    for k, rr, cc, _, _ in found["support"]:
+        region = px.regions[k]
+        old = region.pixels[rr, cc]
+        new = np.minimum(old, bg)
+        region.pixels[rr, cc] = new
+        px.luma[k][rr, cc] = new @ LUMA
+        energy += ((old.astype(np.float64) - new.astype(np.float64))
+                   * px.omega[k][rr, cc][:, None]).sum(axis=0)
+    found["energy"] = energy

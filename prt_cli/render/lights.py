@@ -1,0 +1,222 @@
+"""The direct light of the lights split off a map (conventions §7), shadowed with rays per pixel.
+
+A shader whose lighting carries lights composes its SH frame with a :class:`LightsFrame`
+(:class:`~prt_cli.render.shading.SumFrame`), which adds, at every primary hit x with shading
+normal n and albedo ρ,
+
+    L_lights(x) = ρ/π · Σ_k L_k ∫_cap_k V(x, ω) max(0, n·ω) dω,
+
+the visibility V coming from shadow rays traced through Embree from x towards K stratified
+points of each cap (``light_samples``). The estimator is the ratio
+
+    ∫_cap L V max(0, n·ω) dω  ≈  L · E_k(n) · Σ_j V_j c_j / Σ_j c_j,    c_j = max(0, n·ω_j),
+
+with E_k(n) = ∫_cap max(0, n·ω) dω in closed form (:func:`cap_irradiance`, a cap clipped by
+the horizon included): exact, without noise, wherever the cap is wholly seen or wholly hidden,
+so that noise is confined to the penumbrae; its bias there is O(1/K) times the variation of c
+over the cap, far below its noise (a sun's c varies by 1e-4 across its disc).
+
+Sampling: every frame warps :data:`PATTERNS` independent stratified (jittered) sets of K
+points of [0, 1)² onto each light's cap once (:meth:`prt_cli.lights.Lights.sample`), and every
+sample picks one set by a hash of (seed, frame-wide sample index, light), so pixels get
+decorrelated patterns that do not depend on how the frame is cut into chunks, and the per-ray
+work is a gather, not a warp. Rays start at the hit offset along the triangle's geometric
+normal (turned towards the light) by EPSILON_REL of the scene's diagonal, the bake's offset;
+only samples above the shading horizon (c_j > 0) are traced.
+
+References
+[1] J. M. Snyder, "Area Light Sources for Real-Time Graphics", Microsoft Research
+    MSR-TR-96-11, 1996 (the irradiance of a spherical source cut by the horizon).
+[2] M. Pharr, W. Jakob, G. Humphreys, "Physically Based Rendering", 4th ed., §12.5
+    (sampling spherical lights by the cone they subtend).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..lights import Lights
+from ..sampling import jittered_point_sets
+
+#: Shadow-ray samples per light per pixel sample (``--light-samples``): 16 stratified points
+#: resolve a sun's penumbra to a few percent per sample before pixel filtering.
+LIGHT_SAMPLES = 16
+#: The most ``--light-samples`` accepts (rays per light per pixel sample).
+MAX_LIGHT_SAMPLES = 1024
+#: Stratified sets warped per light and frame; each sample picks one.
+PATTERNS = 256
+#: Shadow-ray origins are offset by this fraction of the scene's bounding-box diagonal (the
+#: bake's offset, :data:`prt_cli.transport.EPSILON_REL`).
+EPSILON_REL = 1e-4
+
+
+def check_light_samples(k) -> int:
+    """``light_samples``: a whole number 1 … :data:`MAX_LIGHT_SAMPLES` (ParameterError)."""
+    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 1 <= k <= MAX_LIGHT_SAMPLES:
+        raise ParameterError("{light_samples} must be a whole number from 1 to {hi}, got {got!r}",
+                             hi=MAX_LIGHT_SAMPLES, got=k)
+    return int(k)
+
+
+def cap_irradiance(cos_beta: np.ndarray, half_angle) -> np.ndarray:
+    """E/L = ∫_cap max(0, n·ω) dω of a uniform cap of angular radius α whose axis makes the
+    angle β with the normal n, in closed form (Snyder [1]), broadcast over both.
+
+    Fully above the horizon (cos β ≥ sin α) it is π sin²α cos β; fully below (cos β ≤ −sin α)
+    0; in between, with x = cot α and y = −x cot β,
+    (cos β · acos y − x sin β √(1 − y²)) sin²α + atan(sin β √(1 − y²) / x).
+    """
+    c = np.clip(np.asarray(cos_beta, dtype=np.float64), -1.0, 1.0)
+    a = np.asarray(half_angle, dtype=np.float64)
+    s2 = np.sin(a) ** 2
+    out = math.pi * s2 * np.maximum(c, 0.0)
+    partial = c * c <= s2
+    if np.any(partial):
+        c_p, s2_p, a_p = np.broadcast_arrays(c, s2, a)
+        c_p, s2_p, a_p = c_p[partial], s2_p[partial], a_p[partial]
+        sin_b = np.sqrt(np.maximum(1.0 - c_p * c_p, 0.0))
+        x = np.cos(a_p) / np.sin(a_p)
+        y = np.clip(-x * c_p / np.maximum(sin_b, 1e-300), -1.0, 1.0)
+        q = sin_b * np.sqrt(np.maximum(1.0 - y * y, 0.0))
+        value = (c_p * np.arccos(y) - x * q) * s2_p + np.arctan2(q, x)
+        out = np.array(np.broadcast_to(out, np.broadcast(c, a).shape))
+        out[partial] = np.maximum(value, 0.0)
+    return out
+
+
+def _mix64(x: np.ndarray) -> np.ndarray:
+    """SplitMix64's finaliser on uint64 arrays: a counter-based hash (wrapping arithmetic)."""
+    x = x ^ (x >> np.uint64(30))
+    x = x * np.uint64(0xBF58476D1CE4E5B9)
+    x = x ^ (x >> np.uint64(27))
+    x = x * np.uint64(0x94D049BB133111EB)
+    return x ^ (x >> np.uint64(31))
+
+
+def pattern_index(seed: int, samples: np.ndarray, light: int, n_patterns: int) -> np.ndarray:
+    """(K,) int64 pattern of each frame-wide sample index for one light: a hash of (seed,
+    sample, light), independent of chunking and threads."""
+    key = _mix64(np.uint64(seed) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(light + 1))
+    h = _mix64(np.asarray(samples, dtype=np.uint64) ^ key)
+    return (h % np.uint64(n_patterns)).astype(np.int64)
+
+
+class DirectLights:
+    """The direct light of split-off lights on a surface: makes one :class:`LightsFrame` per
+    frame. surface : :class:`~prt_cli.render.surface.Surface`. samples : K shadow rays per
+    light per pixel sample (:func:`check_light_samples`). shadowed : trace shadow rays (False
+    for an ``unshadowed`` transport, whose SH part has no shadows either: the lights then give
+    E_k(n) exactly, with no rays)."""
+
+    def __init__(self, surface, samples: int = LIGHT_SAMPLES, *, shadowed: bool = True):
+        self.surface = surface
+        self.samples = check_light_samples(samples)
+        self.shadowed = bool(shadowed)
+        v = surface.vertices
+        f = surface.faces
+        lo, hi = v.min(axis=0), v.max(axis=0)
+        self.epsilon = EPSILON_REL * max(float(np.linalg.norm(hi - lo)), 1e-30)
+        n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+        n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+        self.face_normals = n.astype(np.float32)               # (F, 3) geometric normals
+        self._cache = {}
+
+    def _patterns(self, count: int) -> np.ndarray:
+        """(PATTERNS, K, 2) stratified point sets, the same for every frame."""
+        key = (count,)
+        if key not in self._cache:
+            rng = np.random.default_rng([0x5EED, self.samples])
+            self._cache[key] = jittered_point_sets(PATTERNS, self.samples, rng)
+        return self._cache[key]
+
+    def frame(self, lights: Lights) -> "LightsFrame | None":
+        """The frame's light term for ``lights`` (world frame, already rotated), None if none."""
+        if lights is None or not len(lights):
+            return None
+        u = self._patterns(self.samples)
+        u = np.broadcast_to(u.reshape(1, -1, 2), (len(lights), PATTERNS * self.samples, 2))
+        table = lights.sample(u).reshape(len(lights), PATTERNS, self.samples, 3)
+        return LightsFrame(self, lights, table.astype(np.float32))
+
+
+class LightsFrame:
+    """One frame of :class:`DirectLights`: shadow rays from every hit towards each light's
+    cap, and their shaded result (see the module docstring)."""
+
+    def __init__(self, owner: DirectLights, lights: Lights, table: np.ndarray):
+        self.owner = owner
+        self.lights = lights
+        self.table = table                                      # (n_l, P, K, 3) float32
+        self.samples = owner.samples
+        self.shadowed = owner.shadowed
+        self.shadow_rays_per_hit = len(lights) * owner.samples if owner.shadowed else 0
+        self.radiance = lights.radiance.astype(np.float32)      # (n_l, 3)
+
+    def radiance_bound(self) -> float:
+        """ρ/π · L · π sin²α summed over the lights, albedo ≤ 1: a bound of the light term."""
+        return float(np.sum(self.lights.radiance.max(axis=1) * np.sin(self.lights.half_angle) ** 2))
+
+    def shadow_rays(self, hits):
+        """Rays towards each light from every hit: origins (M, 3), directions (M, 3) float32,
+        tfar ∞ (the lights are at infinity). Keeps the cosines for :meth:`shade` in
+        ``hits.scratch``."""
+        if not self.shadowed:
+            return None
+        n_hit = len(hits)
+        normals = hits.normals                                     # (H, 3) float32
+        pos = hits.positions                                       # (H, 3) float64
+        fn = self.owner.face_normals[hits.prim]                    # (H, 3) float32
+        # geometric normals turned to the side of the shading normal
+        flip = np.einsum("ij,ij->i", fn, normals) < 0
+        fn[flip] *= -1
+        origins, dirs, masks, cosines = [], [], [], []
+        eps = self.owner.epsilon
+        for j in range(len(self.lights)):
+            pick = pattern_index(hits.seed, hits.samples, j, PATTERNS)
+            w = self.table[j][pick]                                # (H, K, 3)
+            cos = np.einsum("hkc,hc->hk", w, normals)              # (H, K)
+            lit = cos > 0
+            side = np.where((fn @ self.lights.direction[j].astype(np.float32)) >= 0,
+                            np.float32(eps), np.float32(-eps))
+            o = (pos + (fn * side[:, None]).astype(np.float64)).astype(np.float32)
+            rows = np.nonzero(lit)
+            origins.append(o[rows[0]])
+            dirs.append(w[rows])
+            masks.append(lit)
+            cosines.append(np.where(lit, cos, np.float32(0)))
+        hits.scratch["lights"] = (masks, cosines)
+        if n_hit == 0:
+            return None
+        return np.concatenate(origins), np.concatenate(dirs), math.inf
+
+    def shade(self, hits, occluded) -> np.ndarray:
+        """ρ/π Σ_k L_k E_k(n) Σ_j V_j c_j / Σ_j c_j at every hit: (3, H) float32 (the ratio is
+        1 without shadow rays)."""
+        normals = hits.normals
+        out = np.zeros((len(hits), 3), dtype=np.float32)
+        if not self.shadowed:
+            for j in range(len(self.lights)):
+                e = cap_irradiance(normals @ self.lights.direction[j].astype(np.float32),
+                                   self.lights.half_angle[j]).astype(np.float32)
+                out += (e / np.float32(math.pi))[:, None] * self.radiance[j]
+            out *= hits.albedo
+            return out.T
+        masks, cosines = hits.scratch.pop("lights")
+        start = 0
+        for j in range(len(self.lights)):
+            lit, cos = masks[j], cosines[j]
+            n_rays = int(np.count_nonzero(lit))
+            visible = np.zeros(lit.shape, dtype=np.float32)
+            visible[lit] = ~occluded[start:start + n_rays]
+            start += n_rays
+            total = cos.sum(axis=1)
+            seen = (visible * cos).sum(axis=1)
+            ratio = np.divide(seen, total, out=np.zeros_like(seen), where=total > 0)
+            e = cap_irradiance(normals @ self.lights.direction[j].astype(np.float32),
+                               self.lights.half_angle[j]).astype(np.float32)
+            out += (ratio * e / np.float32(math.pi))[:, None] * self.radiance[j]
+        out *= hits.albedo
+        return out.T
