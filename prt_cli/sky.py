@@ -247,11 +247,14 @@ def _sun_cap_directions(s: np.ndarray, n: int) -> np.ndarray:
             + (sin_a * np.sin(psi))[:, None] * e2)
 
 
-def make_sky(width: int = 512, params: SkyParams | None = None) -> tuple[np.ndarray, SkyInfo]:
+def make_sky(width: int = 512, params: SkyParams | None = None, *,
+             sun_disc: bool = True) -> tuple[np.ndarray, SkyInfo]:
     """Render the sky + sun + ground as a lat-long map, width × width/2.
 
-    width : even, 8 … :data:`MAX_WIDTH`. Returns ((H, W, 3) float32 linear sRGB, luminance in
-    kcd/m² × ``scale``; :class:`SkyInfo`).
+    width : even, 8 … :data:`MAX_WIDTH`. sun_disc : splat the sun disc into the map (False:
+    the sky and the ground without it — the ground still lit by it — for a lighting that keeps
+    the sun as a light, :func:`sun_light`). Returns ((H, W, 3) float32 linear sRGB, luminance
+    in kcd/m² × ``scale``; :class:`SkyInfo`).
     """
     p = (params or SkyParams()).checked()
     if int(width) != width or width < 8 or width > MAX_WIDTH or width % 2:
@@ -260,7 +263,28 @@ def make_sky(width: int = 512, params: SkyParams | None = None) -> tuple[np.ndar
     # Huge --scale/--sun-scale overflow float64 on the way (Inf, or Inf·0 = NaN for a black
     # ground): compute quietly and refuse the result in _check_float32.
     with np.errstate(over="ignore", invalid="ignore"):
-        return _make_sky(int(width), p)
+        return _make_sky(int(width), p, sun_disc)
+
+
+def sun_light(info: SkyInfo, params: SkyParams | None = None):
+    """The sun of :func:`make_sky` as a light (conventions §7): its direction, its radiance ×
+    ``scale`` and its solid angle Ω_sun, exactly what the disc splatted into the map carries
+    (Σ ΔL Ω_pixel = L_sun Ω_sun). Returns :class:`~prt_cli.lights.Lights` (none when the sun
+    has no radiance, ``sun_scale`` 0). Raises ParameterError when the scaled radiance is beyond
+    what a lighting file holds (:data:`~prt_cli.conventions.MAX_RADIANCE`)."""
+    from .conventions import MAX_RADIANCE
+    from .lights import Lights
+
+    p = (params or SkyParams()).checked()
+    radiance = np.asarray(info.sun_radiance, dtype=np.float64) * p.scale
+    if not np.any(radiance > 0):
+        return Lights.none()
+    if not np.all(radiance <= MAX_RADIANCE):
+        raise ParameterError("{scale} {s:g} with {sun_scale} {ss:g} makes the sun's radiance "
+                             "{peak:.3g}, beyond a lighting file's {hi:g}; lower them",
+                             s=p.scale, ss=p.sun_scale, peak=float(radiance.max()),
+                             hi=MAX_RADIANCE)
+    return Lights(info.sun_direction[None], radiance[None], [info.sun_solid_angle])
 
 
 def _check_float32(img: np.ndarray, p: SkyParams) -> None:
@@ -275,7 +299,7 @@ def _check_float32(img: np.ndarray, p: SkyParams) -> None:
                              what=what, hi=FLOAT32_MAX)
 
 
-def _make_sky(width: int, p: SkyParams) -> tuple[np.ndarray, SkyInfo]:
+def _make_sky(width: int, p: SkyParams, sun_disc: bool = True) -> tuple[np.ndarray, SkyInfo]:
     w, h = width, width // 2
     dirs = latlong_directions(w, h)
     omega_row = latlong_solid_angles(w, h)
@@ -294,7 +318,7 @@ def _make_sky(width: int, p: SkyParams) -> tuple[np.ndarray, SkyInfo]:
     ground = np.asarray(p.ground_albedo) * (e_sky + e_sun) / math.pi
     img[~upper] = ground
 
-    if p.sun_scale > 0:
+    if p.sun_scale > 0 and sun_disc:
         cap = _sun_cap_directions(s, SUN_SAMPLES)
         i, j = latlong_pixel(cap, w, h)
         counts = np.bincount(j * w + i, minlength=w * h).reshape(h, w)

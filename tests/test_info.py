@@ -38,9 +38,15 @@ def test_info_shows_the_lights_with_azimuth_elevation_and_angular_radius(prt, tm
     assert got["lights"] == "2"
     assert got["light 1 direction"] == "(0.433013, 0.5, -0.75): azimuth 150°, elevation 30°"
     assert got["light 1 radiance"] == "(20000, 19000, 18000)"
-    assert got["light 1 solid angle"] == "6.72041e-05 sr, angular radius 0.265°"
+    assert got["light 1 solid angle"] == "6.72041e-05 sr, angular radius 0.265° (0.53° across)"
     assert "elevation -90°" in got["light 2 direction"]
-    assert got["light 2 solid angle"] == "6.28319 sr, angular radius 90°"
+    assert got["light 2 solid angle"] == "6.28319 sr, angular radius 90° (180° across)"
+    # shares of ∫ Y dω: the rest of the map is √(4π)·coeffs[0] (Y of (1, 1, 1) is 1), each light
+    # L Ω; by hand: Y(light 1) = 0.2126·2e4 + 0.7152·1.9e4 + 0.0722·1.8e4 = 19140.4
+    e1, e2 = 19140.4 * solid_angle(math.radians(0.265)), 2 * math.pi
+    total = math.sqrt(4 * math.pi) + e1 + e2
+    assert got["light 1 energy"] == f"{e1:.6g} (luminance x sr): {e1 / total:.1%} of the map's"
+    assert got["light 2 energy"].endswith(f"{e2 / total:.1%} of the map's")
     assert "lights_direction" not in got          # shown as lights, not as raw members
 
 

@@ -237,3 +237,66 @@ def test_cli_refuses_8bit_output(prt, tmp_path):
 def test_cli_help_has_an_example(prt):
     res = prt("sky", "--help")
     assert res.exit_code == 0 and "prt sky -o scenes/sky.exr" in res.output
+
+
+# --------------------------------------------------------------------------- the sun as a light
+
+def test_the_sun_as_an_exact_light_and_the_sky_without_it(prt, tmp_path):
+    from prt_cli import formats
+    from prt_cli.envmap import EnvMap, load_envmap, project_envmap
+
+    out, light = tmp_path / "sky.exr", tmp_path / "sky.light.npz"
+    res = prt("sky", "-o", out, "--width", 256, "--sun-elevation", 30, "--sun-azimuth", 150,
+              "--lighting", light, "--bands", 5)
+    assert res.exit_code == 0, res.output
+    lit = formats.load_lighting(light)
+    params = sky.SkyParams(30, 150)
+    with_sun, info = sky.make_sky(256, params)
+    without, _ = sky.make_sky(256, params, sun_disc=False)
+    # the light is the model's sun: direction, radiance, solid angle
+    assert len(lit.lights) == 1
+    np.testing.assert_allclose(lit.lights.direction[0], sky.sun_direction(30, 150), atol=1e-7)
+    np.testing.assert_allclose(lit.lights.radiance[0], info.sun_radiance, rtol=1e-7)
+    assert lit.lights.solid_angle[0] == pytest.approx(sky.sun_solid_angle(), rel=1e-7)
+    # the coefficients are the map without its disc, whose ground is still sunlit
+    np.testing.assert_allclose(lit.coeffs, project_envmap(EnvMap("latlong", "", image=without), 5),
+                               rtol=1e-6, atol=1e-6)
+    assert np.all(without <= with_sun) and without[70:].mean() == pytest.approx(
+        with_sun[70:].mean(), rel=1e-6)         # the ground (rows below the horizon)
+    # sky + sun: the energy of the full map (the disc carries exactly L_sun Ω_sun)
+    full = project_envmap(load_envmap(out), 1)[0]
+    np.testing.assert_allclose(lit.whole()[0], full, rtol=ENERGY_RTOL)
+    # and what prt project estimates from the map agrees with the exact light
+    res = prt("project", out, "-o", tmp_path / "est.npz", "--bands", 5)
+    assert res.exit_code == 0 and "lights (auto): 1 split off" in res.stdout
+    est = formats.load_lighting(tmp_path / "est.npz").lights
+    assert math.degrees(math.acos(min(1.0, est.direction[0] @ lit.lights.direction[0]))) < 0.5
+    np.testing.assert_allclose(est.energy[0], lit.lights.energy[0], rtol=0.01)
+
+
+def test_no_sun_disc_and_sh_only_lighting_targets(prt, tmp_path):
+    from prt_cli import formats
+
+    res = prt("sky", "-o", tmp_path / "dome.exr", "--width", 64, "--no-sun-disc",
+              "--lighting", tmp_path / "l.json", "--bands", 3)
+    assert res.exit_code == 0, res.output
+    img = read_image(tmp_path / "dome.exr")
+    ref, _ = sky.make_sky(64, sky.SkyParams(), sun_disc=False)
+    np.testing.assert_allclose(img, ref, rtol=1e-6)
+    assert luminance(img).max() < 100              # no disc of ~10⁶ kcd/m²
+    # JSON holds SH only: it gets the sky and the sun folded together, and says so
+    assert "folded into its 3-band SH" in res.stderr
+    coeffs, doc = formats.read_lighting_json(tmp_path / "l.json")
+    assert doc["folded_lights"] == 1
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--lighting", "l.exr"], "a lighting file is named"),
+    (["--lighting", "l.npz", "--bands", "0"], "--bands"),
+    (["--lighting", "s.exr"], "s.exr"),
+])
+def test_lighting_bad_input_writes_nothing(prt, tmp_path, args, needle):
+    args = [str(tmp_path / a) if a.startswith(("l.", "s.")) else a for a in args]
+    res = prt("sky", "-o", tmp_path / "s.exr", "--width", 32, *args)
+    assert res.exit_code == 2 and needle in res.stderr and len(res.stderr.splitlines()) == 1
+    assert not list(tmp_path.iterdir())

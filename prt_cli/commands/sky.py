@@ -8,7 +8,7 @@ import click
 
 from ..errors import OutputError, ParameterError
 from ..values import parse_triple
-from .options import output_opt, quiet_opt, say
+from .options import bands_opt, output_opt, quiet_opt, say, warn
 
 
 def _albedo(text: str) -> tuple:
@@ -34,10 +34,19 @@ def _albedo(text: str) -> tuple:
               help="Multiply the sun disc's radiance (0 = sky only).")
 @click.option("--scale", type=float, default=1.0, show_default=True,
               help="Multiply every pixel (1 = luminance in kcd/m²).")
+@click.option("--lighting", "lighting_path", default=None, type=click.Path(dir_okay=False),
+              help="Also write a lighting file: the SH of the sky without its sun disc, and the "
+                   "sun as an exact light (its direction, radiance and solid angle), as "
+                   "`prt project --lights` would estimate them. .npz keeps the light; .json and "
+                   ".txt (SH only) get the whole sky.")
+@bands_opt(3)
+@click.option("--sun-disc/--no-sun-disc", default=True, show_default=True,
+              help="Draw the sun disc into the -o map (--no-sun-disc: the sky and the sunlit "
+                   "ground only, to pair with the light of --lighting).")
 @quiet_opt
 @click.pass_context
 def command(ctx, output, width, sun_elevation, sun_azimuth, turbidity, ground_albedo,
-            sun_scale, scale) -> None:
+            sun_scale, scale, lighting_path, bands, sun_disc) -> None:
     """Write a physically based clear sky with a sun as a lat-long environment map.
 
     Preetham et al. 1999 sky (Perez luminance distribution, turbidity-dependent colour),
@@ -51,6 +60,7 @@ def command(ctx, output, width, sun_elevation, sun_azimuth, turbidity, ground_al
       prt sky -o scenes/sky.exr
       prt sky -o sunset.hdr --width 1024 --sun-elevation 5 --sun-azimuth -60 --turbidity 4
       prt sky -o dome.exr --sun-scale 0 --ground-albedo 0
+      prt sky -o sky.exr --lighting sky.light.npz --bands 6   # the sun as an exact light
     """
     from ..imageio import FLOAT_EXTENSIONS, write_image
     from ..sky import SkyParams, make_sky
@@ -60,8 +70,17 @@ def command(ctx, output, width, sun_elevation, sun_azimuth, turbidity, ground_al
                           f"not {Path(output).suffix or '(no extension)'!r}", output)
     params = SkyParams(sun_elevation, sun_azimuth, turbidity, _albedo(ground_albedo),
                        sun_scale, scale)
-    img, info = make_sky(width, params)
+    exporter = _lighting_target(lighting_path, bands, output)
+    img, info = make_sky(width, params, sun_disc=sun_disc)
+    lighting = None
+    if exporter is not None:
+        lighting = _sky_lighting(img if not sun_disc else None, width, params, info, bands)
     write_image(output, img)
+    report = None
+    if lighting is not None:
+        from ..formats import registry
+
+        report = registry.export(exporter, lighting_path, lighting=lighting)
     d = info.sun_direction
     say(ctx, f"sky {img.shape[1]}x{img.shape[0]}, turbidity {turbidity:g}: sun at elevation "
              f"{sun_elevation:g}°, azimuth {sun_azimuth:g}° (direction {d[0]:.3f},{d[1]:.3f},"
@@ -69,4 +88,46 @@ def command(ctx, output, width, sun_elevation, sun_azimuth, turbidity, ground_al
     say(ctx, f"zenith {info.zenith_luminance:.3g} kcd/m², sun {info.sun_radiance.max():.3g} "
              f"kcd/m² over {info.sun_solid_angle:.3g} sr; horizontal illuminance: sky "
              f"{info.sky_illuminance:.3g} klx, sun {info.sun_illuminance:.3g} klx")
-    say(ctx, f"wrote {output}")
+    if report is not None:
+        k = len(lighting.lights)
+        say(ctx, f"lighting: {bands} bands of the sky without its sun"
+                 + (f" + the sun as a light ({info.sun_solid_angle:.3g} sr)" if k else ""))
+        for note in report.notes:
+            warn(ctx, note)
+    say(ctx, f"wrote {output}" + (f", {lighting_path}" if report is not None else ""))
+
+
+def _lighting_target(path, bands: int, output):
+    """The lighting exporter of --lighting (checked before anything is computed), or None."""
+    if path is None:
+        return None
+    from .. import sh
+    from ..atomic import check_distinct, check_writable
+    from ..formats import registry
+
+    sh.check_bands(bands)
+    exporter = registry.pick("lighting", path)
+    check_writable(path)
+    check_distinct([output, path], [])
+    return exporter
+
+
+def _sky_lighting(without_sun, width: int, params, info, bands: int):
+    """The SH of the sky without its sun disc (the ground lit by it) plus the sun as a light."""
+    import numpy as np
+
+    from ..envmap import EnvMap, project_envmap
+    from ..formats import Lighting
+    from ..sky import make_sky, sun_light
+
+    if without_sun is None:
+        without_sun, _ = make_sky(width, params, sun_disc=False)
+    env = EnvMap("latlong", "prt sky", image=without_sun)
+    coeffs = project_envmap(env, bands)
+    p = params.checked()
+    meta = {"source": "prt sky", "layout": "latlong", "source_size": f"{width}x{width // 2}",
+            "sky_model": "Preetham 1999 + sun disc", "sun_elevation": p.sun_elevation,
+            "sun_azimuth": p.sun_azimuth, "turbidity": p.turbidity,
+            "ground_albedo": np.asarray(p.ground_albedo), "sun_scale": p.sun_scale,
+            "scale": p.scale, "window": "none", "window_strength": 1.0, "split": "exact"}
+    return Lighting(coeffs, meta, lights=sun_light(info, params))

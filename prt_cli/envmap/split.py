@@ -104,7 +104,8 @@ class Split:
     """What :func:`split_lights` found.
 
     lights : the :class:`~prt_cli.lights.Lights` taken out (energy order, largest first).
-    env : the residual map (a copy; the input map is left as it was).
+    env : the residual map: a copy when lights were taken out (the input map is left as it
+    was), else the input map itself.
     sources : one :class:`Source` per light. found : how many lights the map has under the rule
     (``lights`` may hold fewer when fewer were asked for). requested : ``"auto"`` or the N asked.
     energy : (3,) ∫ L dω of the input map, Σ_p Ω_p L_p. removed : (3,) what left the map
@@ -152,11 +153,13 @@ class _Pixels:
         self.regions = env.regions()
         self.omega = []
         self.luma = []
+        same = {}     # the six faces of a cube are congruent: one solid-angle table for all
         for r in self.regions:
-            om = np.asarray(r.solid_angles(), dtype=np.float64)
-            if r.used is not None:
-                om = np.where(r.used, om, 0.0)
-            self.omega.append(om)
+            key = (r.layout.name, r.shape)
+            if key not in same:
+                om = np.asarray(r.solid_angles(), dtype=np.float64)
+                same[key] = om if r.used is None else np.where(r.used, om, 0.0)
+            self.omega.append(same[key])
             self.luma.append(r.pixels @ LUMA)                      # float64: no overflow
 
     def energy(self) -> np.ndarray:
@@ -235,10 +238,9 @@ def split_lights(env: EnvMap, lights="auto") -> Split:
     """
     want = parse_light_count(lights)
     limit = AUTO_MAX_LIGHTS if want == "auto" else want
-    work = env.copy()
-    px = _Pixels(work)
+    px = _Pixels(env)
     energy = px.energy()
-    split = Split(Lights.none(), work, [], 0, want, energy, np.zeros(3))
+    split = Split(Lights.none(), env, [], 0, want, energy, np.zeros(3))
     total_y = float(energy @ LUMA)
     if limit == 0 or not total_y > 0:
         return split
@@ -251,6 +253,9 @@ def split_lights(env: EnvMap, lights="auto") -> Split:
             continue
         split.found += 1
         if len(accepted) < limit:
+            if split.env is env:          # the first light: from now on work on a copy
+                split.env = env.copy()
+                px.regions = split.env.regions()
             accepted.append(found)
             _apply(px, found)
     # what each light took, measured after its pixels were rounded to float32

@@ -43,7 +43,8 @@ def describe(path) -> tuple[str, Rows]:
     if kind == LIGHTING_FORMAT:
         lighting = lighting_from_arrays(data, path)
         shown = {k: v for k, v in data.items() if not k.startswith("lights_")}
-        return kind, _describe_members(shown) + _describe_lights(lighting.lights)
+        return kind, _describe_members(shown) + _describe_lights(lighting.lights,
+                                                                 lighting.coeffs)
     if kind == TRANSPORT_FORMAT:
         transport = transport_from_arrays(data, path)
         shown = dict(data)
@@ -58,10 +59,19 @@ def _describe_members(data: dict) -> Rows:
     return [(k, _describe_array(data[k])) for k in sorted(data, key=lambda k: (data[k].ndim == 0, k))]
 
 
-def _describe_lights(lights) -> Rows:
+#: Rec. 709 luminance weights: a light's share of the map's energy is that of ∫ Y dω.
+_LUMA = np.array([0.2126, 0.7152, 0.0722])
+
+
+def _describe_lights(lights, coeffs: np.ndarray) -> Rows:
+    """One block of rows per light. Its share of the map's energy (luminance) follows from the
+    file alone: the rest of the map holds ∫ L dω = √(4π) coeffs[0] (conventions §5; no window
+    changes band 0) and light k holds L_k Ω_k (conventions §7)."""
     rows = [("lights", str(len(lights)))]
     azel = lights.azimuth_elevation()
     radius = np.degrees(lights.half_angle)
+    carried = lights.energy @ _LUMA
+    total = float(np.sqrt(4.0 * np.pi) * coeffs[0] @ _LUMA + carried.sum())
     for k in range(len(lights)):
         d, rad = lights.direction[k], lights.radiance[k]
         name = f"light {k + 1}"
@@ -70,7 +80,10 @@ def _describe_lights(lights) -> Rows:
                                   f"{azel[k, 0]:.4g}°, elevation {azel[k, 1]:.4g}°"),
             (f"{name} radiance", f"({rad[0]:.6g}, {rad[1]:.6g}, {rad[2]:.6g})"),
             (f"{name} solid angle", f"{lights.solid_angle[k]:.6g} sr, angular radius "
-                                    f"{radius[k]:.4g}°"),
+                                    f"{radius[k]:.4g}° ({2 * radius[k]:.4g}° across)"),
+            (f"{name} energy", f"{carried[k]:.6g} (luminance x sr): "
+                               + (f"{carried[k] / total:.1%} of the map's" if total > 0
+                                  else "the map's only")),
         ]
     return rows
 

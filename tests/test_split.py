@@ -1,0 +1,307 @@
+"""prt_cli.envmap.split: bright compact sources taken out of a map as lights (conventions §7).
+
+Synthetic maps of known content (a band-limited sky plus uniform caps painted in by their exact
+pixel coverage, in lat-long and in cube faces) must give the caps back; real maps must conserve
+energy to rounding, keep no hole and no negative pixel, and find no light where there is none.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from conftest import asset
+from prt_cli import sh
+from prt_cli.envmap import EnvMap, latlong_dir, load_envmap, project_envmap
+from prt_cli.envmap.cube import FACE_NAMES, FACE_TABLE, Face
+from prt_cli.envmap.split import (AUTO_MAX_LIGHTS, MAX_LIGHTS, parse_light_count,
+                                  split_lights)
+from prt_cli.errors import ParameterError
+from prt_cli.lights import direction_from_azimuth_elevation, solid_angle
+
+#: The issue's targets for the synthetic maps: directions within 0.5°, energy within 1 %,
+#: the residual's SH equal to the sky's within 1 %.
+DIRECTION_TOL_DEG = 0.5
+ENERGY_TOL = 0.01
+RESIDUAL_SH_TOL = 0.01
+#: What leaves the map is what the lights carry: both are float64 sums of the same float32
+#: differences, so they agree to summation rounding (measured ≤ 3e-13); 1e-9 leaves room.
+PIXEL_ENERGY_TOL = 1e-9
+#: The same identity seen through the projection (band 0): the projection turns pixel-centre
+#: samples into pixel averages with the stencil L − ΔL/24, which moves ~h²/24 of a light's
+#: energy between its pixels and their neighbours of other solid angles (measured 1.6e-6 on
+#: the 1k lat-long maps, 1.2e-5 for campus_cross's 11° light across cube texels).
+PROJECTED_ENERGY_TOL = 3e-5
+#: Supersampling per pixel axis when painting a cap (coverage error ≲ 1e-3 of a cap's energy).
+SUPERSAMPLE = 32
+
+#: A positive band-limited sky (3 bands): brighter above, bluish, a little asymmetric.
+SKY = np.zeros((9, 3))
+SKY[0] = np.array([1.0, 0.9, 1.2]) * math.sqrt(4 * math.pi)
+SKY[1] = [-0.8, -0.7, -0.9]
+SKY[2] = [0.3, 0.2, 0.1]
+SKY[6] = [0.2, 0.2, 0.3]
+SKY[8] = [0.15, 0.1, 0.05]
+
+
+# --------------------------------------------------------------------------- painting maps
+
+def _latlong_subpixels(h, w, rows, cols, s):
+    o = (np.arange(s) + 0.5) / s
+    u = (cols[:, None, None] + o[None, :, None]) / w
+    v = (rows[:, None, None] + o[None, None, :]) / h
+    return latlong_dir(u, v).reshape(len(rows), s * s, 3)
+
+
+def _face_subpixels(face, rows, cols, s):
+    n = face.size
+    o = (np.arange(s) + 0.5) / s
+    a, b = np.broadcast_arrays(2 * (cols[:, None, None] + o[None, :, None]) / n - 1,
+                               2 * (rows[:, None, None] + o[None, None, :]) / n - 1)
+    d = face.C + a[..., None] * face.S + b[..., None] * face.T
+    return (d / np.linalg.norm(d, axis=-1, keepdims=True)).reshape(len(rows), s * s, 3)
+
+
+def painted_map(layout: str, size: int, caps, sky=SKY, clip: float | None = None) -> EnvMap:
+    """A map of ``sky`` (SH, sampled at the pixel centres) plus uniform caps, each added with
+    its pixel coverage (``SUPERSAMPLE``² points per pixel). caps: (direction, half-angle rad,
+    radiance (3,)). ``clip`` caps every pixel value, as a saturated camera would."""
+    if layout == "latlong":
+        env = EnvMap("latlong", "synthetic.hdr",
+                     image=np.zeros((size // 2, size, 3), np.float32))
+        subs = [lambda rr, cc, s: _latlong_subpixels(size // 2, size, rr, cc, s)]
+    else:
+        faces = [Face(n, np.zeros((size, size, 3), np.float32), *FACE_TABLE[n], f"{n}.hdr")
+                 for n in FACE_NAMES]
+        env = EnvMap("faces", "synthetic", faces=faces)
+        subs = [(lambda f: lambda rr, cc, s: _face_subpixels(f, rr, cc, s))(f) for f in faces]
+    for region, sub in zip(env.regions(), subs):
+        d = region.directions()
+        region.pixels[...] = np.maximum(sh.reconstruct(sky, d.reshape(-1, 3)), 0).reshape(
+            region.pixels.shape)
+        for direction, alpha, radiance in caps:
+            rr, cc = np.nonzero(d @ direction >= math.cos(alpha + math.radians(1.5)))
+            if rr.size:
+                cover = (sub(rr, cc, SUPERSAMPLE) @ direction >= math.cos(alpha)).mean(axis=1)
+                region.pixels[rr, cc] += (cover[:, None] * radiance).astype(np.float32)
+        if clip is not None:
+            np.minimum(region.pixels, np.float32(clip), out=region.pixels)
+    return env
+
+
+def map_energy(env: EnvMap) -> np.ndarray:
+    return sum(np.einsum("hw,hwc->c", r.solid_angles(), r.pixels.astype(np.float64))
+               for r in env.regions())
+
+
+def angle_deg(a, b) -> float:
+    return math.degrees(math.acos(min(1.0, float(np.dot(a, b)))))
+
+
+#: The issue's synthetic map: a sun (0.27° radius, ~36 % of the energy) and a 3° cap.
+SUN_DIR = direction_from_azimuth_elevation(40.0, 35.0)[0]
+SUN_ALPHA = math.radians(0.27)
+SUN_RADIANCE = np.array([1.0, 0.95, 0.85]) * 8.0 / solid_angle(SUN_ALPHA)
+CAP_DIR = direction_from_azimuth_elevation(-120.0, 10.0)[0]
+CAP_ALPHA = math.radians(3.0)
+CAP_RADIANCE = np.array([0.8, 0.9, 1.0]) * 2.0 / solid_angle(CAP_ALPHA)
+CAPS = [(SUN_DIR, SUN_ALPHA, SUN_RADIANCE), (CAP_DIR, CAP_ALPHA, CAP_RADIANCE)]
+
+
+@pytest.mark.parametrize("layout, size", [("latlong", 1024), ("faces", 256)])
+def test_a_sun_and_a_cap_come_back_and_the_residual_is_the_sky(layout, size):
+    env = painted_map(layout, size, CAPS)
+    split = split_lights(env)
+    assert split.found == 2 and len(split.lights) == 2
+    for k, (direction, alpha, radiance) in enumerate(CAPS):   # the sun carries more energy
+        light = split.lights
+        assert angle_deg(light.direction[k], direction) <= DIRECTION_TOL_DEG
+        exact = radiance * solid_angle(alpha)
+        np.testing.assert_allclose(light.energy[k], exact, rtol=ENERGY_TOL)
+        # the size comes from the energy's spread, the pixel footprint taken out (measured:
+        # 0.269° and 3.00° in lat-long, 0.274° and 3.00° in cube faces)
+        assert light.half_angle[k] == pytest.approx(alpha, rel=0.1)
+    residual = project_envmap(split.env, 6)
+    expected = np.zeros_like(residual)
+    expected[:9] = SKY
+    assert np.linalg.norm(residual - expected) <= RESIDUAL_SH_TOL * np.linalg.norm(expected)
+    # the input map is untouched
+    np.testing.assert_allclose(map_energy(env), map_energy(split.env) + split.lights.energy.sum(0),
+                               rtol=PIXEL_ENERGY_TOL)
+
+
+@pytest.mark.parametrize("radius_deg, azimuth, elevation, clip", [
+    (0.1, 40.0, 35.0, None),        # sub-pixel: one or two pixels of a 1k map
+    (0.27, 180.0, 20.0, None),      # on the lat-long's seam (u = 0 = 1)
+    (0.27, 17.0, 86.0, None),       # near the pole, where the pixels are slivers
+    (0.27, 40.0, 35.0, 3e4),        # clipped at 3e4, as a camera saturates
+    (0.5, -75.0, 2.0, 1e5),         # clipped, just above the horizon
+])
+def test_small_suns_anywhere_clipped_or_not(radius_deg, azimuth, elevation, clip):
+    d = direction_from_azimuth_elevation(azimuth, elevation)[0]
+    alpha = math.radians(radius_deg)
+    radiance = np.array([1.0, 0.9, 0.8]) * 10.0 / solid_angle(alpha)
+    env = painted_map("latlong", 1024, [(d, alpha, radiance)], clip=clip)
+    split = split_lights(env)
+    assert len(split.lights) == 1
+    assert angle_deg(split.lights.direction[0], d) <= DIRECTION_TOL_DEG
+    taken = split.lights.energy[0]
+    if clip is None:
+        np.testing.assert_allclose(taken, radiance * solid_angle(alpha), rtol=ENERGY_TOL)
+    else:
+        # a clipped sun carries what is left of it: the map's energy above the sky
+        sky_only = painted_map("latlong", 1024, [])
+        np.testing.assert_allclose(taken, map_energy(env) - map_energy(sky_only),
+                                   rtol=ENERGY_TOL)
+        assert np.all(taken < radiance * solid_angle(alpha))
+    assert np.all(split.removed == pytest.approx(split.lights.energy.sum(0),
+                                                 rel=PIXEL_ENERGY_TOL))
+
+
+def test_a_sun_across_cube_face_edges_is_one_light():
+    # the corner shared by +x, +y and +z faces, and an edge
+    for d in (np.array([1.0, 1.0, 1.0]) / math.sqrt(3), np.array([0.0, 1.0, 1.0]) / math.sqrt(2)):
+        alpha = math.radians(1.0)
+        radiance = np.full(3, 5.0 / solid_angle(alpha))
+        split = split_lights(painted_map("faces", 128, [(d, alpha, radiance)]))
+        assert len(split.lights) == 1
+        assert angle_deg(split.lights.direction[0], d) <= DIRECTION_TOL_DEG
+        np.testing.assert_allclose(split.lights.energy[0], radiance * solid_angle(alpha),
+                                   rtol=ENERGY_TOL)
+
+
+def test_the_same_sun_in_every_layout_gives_the_same_light(tmp_path):
+    from prt_cli.imageio import write_image
+
+    env = painted_map("latlong", 512, [(SUN_DIR, math.radians(1.0), np.full(3, 2e3))])
+    lat = split_lights(env).lights
+    # resample it into an angular map and a cross (bilinear lookup, as prt reads any layout)
+    from prt_cli.envmap import angular_directions
+    from prt_cli.envmap.cube import VCROSS_SLOTS
+
+    n = 512
+    ang = env.lookup(angular_directions(n).reshape(-1, 3)).reshape(n, n, 3)
+    write_image(tmp_path / "probe.exr", ang)
+    f = 128
+    cross = np.zeros((4 * f, 3 * f, 3), np.float32)
+    for name, (row, col, c, r, dd) in VCROSS_SLOTS.items():
+        face = Face(name, np.zeros((f, f, 3), np.float32), c, r, dd)
+        from prt_cli.envmap import face_directions
+
+        cross[row * f:(row + 1) * f, col * f:(col + 1) * f] = env.lookup(
+            face_directions(face).reshape(-1, 3)).reshape(f, f, 3)
+    write_image(tmp_path / "cross.exr", cross)
+    for path in ("probe.exr", "cross.exr"):
+        other = split_lights(load_envmap(tmp_path / path)).lights
+        assert len(other) == 1
+        assert angle_deg(other.direction[0], lat.direction[0]) <= DIRECTION_TOL_DEG
+        # resampling blurs and moves a little energy; the lights still agree to a few percent
+        np.testing.assert_allclose(other.energy[0], lat.energy[0], rtol=0.05)
+
+
+# --------------------------------------------------------------------------- real maps
+
+REAL_MAPS = [("envmaps/sky.hdr", None, 1), ("envmaps/winter_sky_1k.hdr", None, 1),
+             ("envmaps/studio.hdr", None, 2), ("envmaps/apartment.hdr", None, 0),
+             ("envmaps/debevec/campus_probe.hdr", None, 1),
+             ("envmaps/debevec/campus_cross.hdr", None, 1),
+             ("envmaps/games202_cubemaps/GraceCathedral", 2.2, 0)]
+
+
+@pytest.mark.parametrize("path, gamma, count", REAL_MAPS, ids=[p[0].split("/")[-1] for p in REAL_MAPS])
+def test_real_maps_conserve_energy_and_keep_no_hole(path, gamma, count):
+    env = load_envmap(asset(path), gamma=gamma)
+    before = [r.pixels.copy() for r in env.regions()]
+    split = split_lights(env)
+    assert len(split.lights) == count == split.found
+    for r, b in zip(env.regions(), before):          # the input map is left as it was
+        np.testing.assert_array_equal(r.pixels, b)
+    if not count:
+        assert split.env is env
+        return
+    carried = split.lights.energy.sum(axis=0)
+    np.testing.assert_allclose(split.removed, carried, rtol=PIXEL_ENERGY_TOL)
+    np.testing.assert_allclose(map_energy(env) - map_energy(split.env), carried,
+                               rtol=PIXEL_ENERGY_TOL)
+    c_map, c_res = project_envmap(env, 1)[0], project_envmap(split.env, 1)[0]
+    np.testing.assert_allclose(c_map - c_res, split.lights.sh(1)[0], rtol=PROJECTED_ENERGY_TOL)
+    # No negative pixel and no hole: every pixel that changed is now its light's background,
+    # never below it (per channel: min(L, background)).
+    backgrounds = np.array([s.background for s in split.sources])
+    for r, b in zip(split.env.regions(), before):
+        assert np.all(r.pixels >= 0) and np.all(np.isfinite(r.pixels))
+        changed = np.any(r.pixels != b, axis=-1)
+        if changed.any():
+            new = r.pixels[changed]
+            at_a_background = np.any(np.all(np.isclose(new[:, None, :], backgrounds[None], rtol=0)
+                                            | (new[:, None, :] == b[changed][:, None, :]),
+                                            axis=-1), axis=1)
+            assert np.all(at_a_background)
+    assert sum(s.share for s in split.sources) < 1
+
+
+def test_real_suns_where_they_are():
+    sky = split_lights(load_envmap(asset("envmaps/sky.hdr")))
+    winter = split_lights(load_envmap(asset("envmaps/winter_sky_1k.hdr")))
+    # the brightest pixel of each map, found by hand (row 119, column 609 of sky.hdr; row 203,
+    # column 826 of winter_sky_1k.hdr), gives the sun's direction to within a pixel or two
+    for split, (row, col) in ((sky, (119.5, 609.5)), (winter, (203.5, 826.5))):
+        d = latlong_dir(col / 1024, row / 512)
+        assert angle_deg(split.lights.direction[0], d) <= 0.7
+    # sky.hdr's sun carries ~52 % of the map's energy (SOURCES.md: 53 % in 0.1 % of the sphere),
+    # winter_sky_1k.hdr's ~84 %
+    assert sky.sources[0].share == pytest.approx(0.52, abs=0.02)
+    assert winter.sources[0].share == pytest.approx(0.84, abs=0.02)
+    # the winter sun is resolved at about the real sun's size (0.27° radius)
+    assert math.degrees(winter.lights.half_angle[0]) == pytest.approx(0.27, abs=0.1)
+
+
+def test_a_constant_map_and_soft_light_have_no_lights():
+    env = EnvMap("latlong", "white.hdr", image=np.full((64, 128, 3), 2.5, np.float32))
+    split = split_lights(env)
+    assert len(split.lights) == 0 and split.found == 0 and split.env is env
+    # a soft band-limited sky neither
+    assert len(split_lights(painted_map("latlong", 256, [])).lights) == 0
+    # nor a black map
+    black = EnvMap("latlong", "black.hdr", image=np.zeros((64, 128, 3), np.float32))
+    assert len(split_lights(black).lights) == 0
+
+
+def test_n_takes_the_most_energetic_and_says_how_many_there_are():
+    env = painted_map("latlong", 512, CAPS)
+    one = split_lights(env, 1)
+    assert len(one.lights) == 1 and one.found == 2
+    assert angle_deg(one.lights.direction[0], SUN_DIR) <= DIRECTION_TOL_DEG
+    many = split_lights(env, 5)
+    assert len(many.lights) == 2 and many.found == 2 and many.requested == 5
+    none = split_lights(env, 0)
+    assert len(none.lights) == 0 and none.env is env
+
+
+def test_a_light_too_faint_or_too_large_stays_in_the_sh():
+    # 0.5 % of the energy: below the 1 % share
+    faint = np.full(3, 0.005 * 4 * math.pi / solid_angle(math.radians(0.5)) * 1.05)
+    env = painted_map("latlong", 512, [(SUN_DIR, math.radians(0.5), faint)])
+    assert len(split_lights(env).lights) == 0
+    # a bright disc 25° across: not compact (0.6 sr > 0.2 sr)
+    big = np.full(3, 60.0)
+    env = painted_map("latlong", 256, [(SUN_DIR, math.radians(25.0), big)])
+    assert len(split_lights(env).lights) == 0
+
+
+@pytest.mark.parametrize("value, expected", [("auto", "auto"), ("AUTO", "auto"), ("0", 0),
+                                             ("3", 3), (2, 2), (MAX_LIGHTS, MAX_LIGHTS)])
+def test_light_counts(value, expected):
+    assert parse_light_count(value) == expected
+    assert AUTO_MAX_LIGHTS <= MAX_LIGHTS
+
+
+@pytest.mark.parametrize("value", ["-1", "two", "1.5", "", str(MAX_LIGHTS + 1), -1, 1.5, True,
+                                   None])
+def test_bad_light_counts_name_the_parameter(value):
+    with pytest.raises(ParameterError) as info:
+        parse_light_count(value)
+    assert info.value.params == ["lights"]
+    assert "must be auto or a whole number from 0 to 64" in str(info.value)
