@@ -21,8 +21,8 @@ points of [0, 1)² onto each light's cap once (:meth:`prt_cli.lights.Lights.samp
 sample picks one set by a hash of (seed, frame-wide sample index, light), so pixels get
 decorrelated patterns that do not depend on how the frame is cut into chunks, and the per-ray
 work is a gather, not a warp. Rays start at the hit offset along the triangle's geometric
-normal (turned towards the light) by EPSILON_REL of the scene's diagonal, the bake's offset;
-only samples above the shading horizon (c_j > 0) are traced.
+normal (turned towards the light) by :data:`EPSILON_REL` of the scene's size; only samples
+above the shading horizon (c_j > 0) are traced.
 
 References
 [1] J. M. Snyder, "Area Light Sources for Real-Time Graphics", Microsoft Research
@@ -48,9 +48,12 @@ LIGHT_SAMPLES = 16
 MAX_LIGHT_SAMPLES = 1024
 #: Stratified sets warped per light and frame; each sample picks one.
 PATTERNS = 256
-#: Shadow-ray origins are offset by this fraction of the scene's bounding-box diagonal (the
-#: bake's offset, :data:`prt_cli.transport.EPSILON_REL`).
-EPSILON_REL = 1e-4
+#: Shadow-ray origins are offset along the geometric normal by this fraction of the scene's
+#: size (the larger of its bounding-box diagonal and its largest |coordinate|). The origin is
+#: on the triangle to float64 rounding; Embree's float32 copy of both is off by at most
+#: ~1.2e-7 of the largest coordinate, so 1e-5 leaves a margin of 80 while moving a shadow's
+#: edge by no more than 1e-5 of the scene (the bake's 1e-4 starts rays at exact vertices).
+EPSILON_REL = 1e-5
 
 
 def check_light_samples(k) -> int:
@@ -87,6 +90,13 @@ def cap_irradiance(cos_beta: np.ndarray, half_angle) -> np.ndarray:
     return out
 
 
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Σ_c a[..., c] b[..., c] component by component (broadcast): the same rounding for every
+    element whatever the array's length, unlike a BLAS product, so that an image does not
+    depend on how its frame is cut into chunks."""
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
+
+
 def _mix64(x: np.ndarray) -> np.ndarray:
     """SplitMix64's finaliser on uint64 arrays: a counter-based hash (wrapping arithmetic)."""
     x = x ^ (x >> np.uint64(30))
@@ -99,7 +109,9 @@ def _mix64(x: np.ndarray) -> np.ndarray:
 def pattern_index(seed: int, samples: np.ndarray, light: int, n_patterns: int) -> np.ndarray:
     """(K,) int64 pattern of each frame-wide sample index for one light: a hash of (seed,
     sample, light), independent of chunking and threads."""
-    key = _mix64(np.uint64(seed) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(light + 1))
+    # (one-element arrays: numpy wraps uint64 arithmetic on arrays silently, on scalars it warns)
+    key = np.array([int(seed) & 0xFFFFFFFFFFFFFFFF], dtype=np.uint64)
+    key = _mix64(key * np.uint64(0x9E3779B97F4A7C15) + np.uint64(light + 1))
     h = _mix64(np.asarray(samples, dtype=np.uint64) ^ key)
     return (h % np.uint64(n_patterns)).astype(np.int64)
 
@@ -118,7 +130,8 @@ class DirectLights:
         v = surface.vertices
         f = surface.faces
         lo, hi = v.min(axis=0), v.max(axis=0)
-        self.epsilon = EPSILON_REL * max(float(np.linalg.norm(hi - lo)), 1e-30)
+        size = max(float(np.linalg.norm(hi - lo)), float(np.abs(v).max()) if v.size else 0.0)
+        self.epsilon = EPSILON_REL * max(size, 1e-30)
         n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
         n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
         self.face_normals = n.astype(np.float32)               # (F, 3) geometric normals
@@ -170,16 +183,16 @@ class LightsFrame:
         pos = hits.positions                                       # (H, 3) float64
         fn = self.owner.face_normals[hits.prim]                    # (H, 3) float32
         # geometric normals turned to the side of the shading normal
-        flip = np.einsum("ij,ij->i", fn, normals) < 0
+        flip = _dot(fn, normals) < 0
         fn[flip] *= -1
         origins, dirs, masks, cosines = [], [], [], []
         eps = self.owner.epsilon
         for j in range(len(self.lights)):
             pick = pattern_index(hits.seed, hits.samples, j, PATTERNS)
             w = self.table[j][pick]                                # (H, K, 3)
-            cos = np.einsum("hkc,hc->hk", w, normals)              # (H, K)
+            cos = _dot(w, normals[:, None, :])                     # (H, K)
             lit = cos > 0
-            side = np.where((fn @ self.lights.direction[j].astype(np.float32)) >= 0,
+            side = np.where(_dot(fn, self.lights.direction[j].astype(np.float32)) >= 0,
                             np.float32(eps), np.float32(-eps))
             o = (pos + (fn * side[:, None]).astype(np.float64)).astype(np.float32)
             rows = np.nonzero(lit)
@@ -199,7 +212,7 @@ class LightsFrame:
         out = np.zeros((len(hits), 3), dtype=np.float32)
         if not self.shadowed:
             for j in range(len(self.lights)):
-                e = cap_irradiance(normals @ self.lights.direction[j].astype(np.float32),
+                e = cap_irradiance(_dot(normals, self.lights.direction[j].astype(np.float32)),
                                    self.lights.half_angle[j]).astype(np.float32)
                 out += (e / np.float32(math.pi))[:, None] * self.radiance[j]
             out *= hits.albedo
@@ -215,7 +228,7 @@ class LightsFrame:
             total = cos.sum(axis=1)
             seen = (visible * cos).sum(axis=1)
             ratio = np.divide(seen, total, out=np.zeros_like(seen), where=total > 0)
-            e = cap_irradiance(normals @ self.lights.direction[j].astype(np.float32),
+            e = cap_irradiance(_dot(normals, self.lights.direction[j].astype(np.float32)),
                                self.lights.half_angle[j]).astype(np.float32)
             out += (ratio * e / np.float32(math.pi))[:, None] * self.radiance[j]
         out *= hits.albedo
