@@ -9,7 +9,6 @@ at 3 bands and 6.3 % at 6; with the split 0.97 % and 0.56 %; the reference's own
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 from conftest import asset

@@ -189,6 +189,9 @@ def test_bad_lighting_files_are_refused(prt, scene, tmp_path, light, needle):
     (["--frames", 0], "--frames"),
     (["--albedo", "2,0,0"], "--albedo"),
     (["--threads", 0], "--threads"),
+    (["--light-samples", 0], "--light-samples must be a whole number from 1 to 1024"),
+    (["--light-samples", 5000], "--light-samples"),
+    (["--light-samples", "many"], "--light-samples"),
 ])
 def test_bad_options_are_one_line_errors(prt, scene, tmp_path, extra, needle):
     out = tmp_path / "o.png"
@@ -372,3 +375,42 @@ def test_ctrl_c_during_a_turntable_leaves_no_frames_and_keeps_old_ones(scene, tm
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(old)
     assert {n: (tmp_path / n).read_bytes() for n in old} == old
+
+
+def test_a_lighting_with_a_sun_renders_its_shadow_through_the_cli(prt, tmp_path):
+    """A sphere over a plane under a sun light alone: the ground under the sphere is black
+    (rays find the sphere), the sunlit ground is L·E(n)·ρ/π exactly, and the summary says so."""
+    from prt_cli import scenes
+    from prt_cli.lights import Lights, solid_angle
+    from prt_cli.render import cap_irradiance
+
+    v, f, n = scenes.merge(scenes.icosphere(2, 0.5, (0, 1.0, 0)), scenes.plane_part(8, 4.0, 0.0))
+    write_obj(tmp_path / "s.obj", v, f, n)
+    mesh = load_mesh(tmp_path / "s.obj")
+    save_transport(tmp_path / "s.prt.npz", np.zeros((len(v), 1), np.float32),
+                   dict(mode="shadowed", fingerprint=mesh.fingerprint, n_faces=mesh.n_faces))
+    alpha = math.radians(0.27)
+    save_lighting(tmp_path / "sun.npz", np.zeros((1, 3)), {},
+                  Lights([[0.0, 1.0, 0.0]], [[10.0, 10.0, 10.0]], [solid_angle(alpha)]))
+    out = tmp_path / "o.exr"
+    res = prt("render", tmp_path / "s.obj", "-t", tmp_path / "s.prt.npz", "-l",
+              tmp_path / "sun.npz", "-o", out, "--camera-origin", "0,6,0.001", "--camera-target",
+              "0,0,0", "--fov", 30, "--width", 64, "--height", 64, "--albedo", "1,1,1",
+              "--background", "color:0,0,0", "--light-samples", 8)
+    assert res.exit_code == 0, res.output
+    assert "+ 1 light (8 shadow rays each per sample)" in res.stdout
+    img = read_image(out)[..., :3]
+    lit = 10.0 * cap_irradiance(1.0, alpha) / math.pi
+    corner = img[2, 2]                            # bare ground, far from the sphere
+    np.testing.assert_allclose(corner, lit, rtol=1e-5)
+    # looking straight down the sun's axis, the sphere hides its own shadow; its top is lit
+    # (its interpolated normal a little off +y there: n·d ≈ 0.998)
+    assert np.all(img[32, 32] >= 0.99 * lit) and np.all(img <= lit * (1 + 1e-5))
+    # seen from aside, the shadow is black
+    res = prt("render", tmp_path / "s.obj", "-t", tmp_path / "s.prt.npz", "-l",
+              tmp_path / "sun.npz", "-o", out, "--camera-origin", "0,1.5,5", "--camera-target",
+              "0,0,0", "--width", 64, "--height", 48, "--albedo", "1,1,1", "-q",
+              "--background", "color:0,0,0")
+    img = read_image(out)[..., :3]
+    assert res.exit_code == 0 and img.max() == pytest.approx(lit, rel=1e-5)
+    assert (img[..., 0] == 0).sum() > 50          # the shadow on the ground (and the underside)

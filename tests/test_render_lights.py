@@ -233,3 +233,25 @@ def test_light_samples_are_checked():
         with pytest.raises(ParameterError) as info:
             R.check_light_samples(bad)
         assert info.value.params == ["light_samples"]
+
+
+def test_the_sh_background_shows_the_whole_map():
+    """--background sh is the lighting's SH: with lights split off, the SH part plus the
+    lights' own SH (conventions §7), rotated like both."""
+    from prt_cli import sh
+    from prt_cli.rotation import rotate_coeffs
+
+    lights = Lights([LIGHT_DIR], [RADIANCE * 50], [solid_angle(math.radians(5.0))])
+    coeffs = np.zeros((16, 3))
+    coeffs[0] = 1.0
+    lighting = formats.Lighting(coeffs, {}, None, lights)
+    up = R.look_at((0.0, 5.0, 0.0), (0.3, 10.0, 0.0), up=(0.0, 0.0, -1.0), fov=120)
+    r = rotation_from_axis_angle([0, 0, 1], -30.0)
+    with R.Renderer(shadow_scene(), np.zeros((8, 16), np.float32)) as ren:
+        res = ren.render(lighting, up, 32, 24, background="sh", rotation=r)
+    assert res.coverage == 0
+    d = up.ray_dirs(32, 24, np.tile(np.arange(32) + 0.5, 24), np.repeat(np.arange(24) + 0.5, 32))
+    whole = rotate_coeffs(coeffs + lights.sh(4), r)
+    expected = sh.reconstruct(whole, d.astype(np.float64)).reshape(24, 32, 3)
+    np.testing.assert_allclose(res.image[..., :3], expected, rtol=1e-4, atol=1e-5)
+    assert res.image[..., 0].max() > 2 * coeffs[0, 0] / math.sqrt(4 * math.pi)   # the light shows

@@ -46,6 +46,10 @@ def _load_env(path, layout: str, gamma: float | None):
 @click.option("--height", type=int, default=480, show_default=True, help="Image height, pixels.")
 @click.option("--spp", type=int, default=1, show_default=True,
               help="Samples per pixel (1 = pixel centre; more = stratified jitter, antialiased).")
+@click.option("--light-samples", type=int, default=16, show_default=True, metavar="K",
+              help="Shadow rays per light per sample for the lights split off the map "
+                   "(`prt project --lights`): K stratified points of each light's cap; more "
+                   "gives smoother penumbrae (1 … 1024).")
 @click.option("--camera-origin", metavar="X,Y,Z", default=None,
               help="Camera position (default: frame the mesh's bounding sphere from the front, "
                    "20° above).")
@@ -91,7 +95,8 @@ def _load_env(path, layout: str, gamma: float | None):
 @progress_opt
 @quiet_opt
 @click.pass_context
-def command(ctx, mesh, transport_path, light_path, output, width, height, spp, camera_origin,
+def command(ctx, mesh, transport_path, light_path, output, width, height, spp, light_samples,
+            camera_origin,
             camera_target, camera_up, fov, background, env_path, env_layout, env_gamma,
             exposure, tonemap, albedo,
             texture_path, rotate, frames, spin_axis, gif, sheet, threads, seed, progress) -> None:
@@ -99,6 +104,9 @@ def command(ctx, mesh, transport_path, light_path, output, width, height, spp, c
 
     Exit radiance per vertex = albedo · (lighting · transport), interpolated across
     triangles (Gouraud); textures are applied per pixel. Rotating the light needs no re-bake.
+    Lights split off the map (the sun, studio lights) are added per pixel, shadowed with
+    --light-samples rays each towards its disc (crisp shadows, real penumbrae); they turn
+    with --rotate and in turntables like the SH part.
 
     \b
     Examples:
@@ -135,6 +143,7 @@ def command(ctx, mesh, transport_path, light_path, output, width, height, spp, c
         raise OutputError(f"unknown image extension {out.suffix or '(none)'!r}; expected one "
                           f"of {' '.join(OUTPUT_EXTENSIONS)}", output)
     R.check_image_size(width, height, spp)
+    R.check_light_samples(light_samples)
     if frames < 1 or frames > 100000:
         raise ParameterError(f"--frames must be from 1 to 100000, got {frames}")
     R.check_exposure(exposure)
@@ -187,7 +196,8 @@ def command(ctx, mesh, transport_path, light_path, output, width, height, spp, c
                       "background")
     renderer = R.Renderer(mesh_obj, transport, albedo="auto" if isinstance(alb, tuple) else alb,
                           texture=texture, threads=threads, mesh_path=mesh,
-                          transport_path=transport_path)
+                          transport_path=transport_path,
+                          shading={"light_samples": light_samples})
     if origin is None and target is None:
         camera = R.frame_bounding_sphere(renderer.vertices, width, height, fov=fov, up=up)
     elif origin is None:
@@ -240,7 +250,10 @@ def command(ctx, mesh, transport_path, light_path, output, width, height, spp, c
             bar.update(1)
 
     what = f"{frames} frames" if frames > 1 else "image"
-    say(ctx, f"rendered {what} {width}x{height}, {spp} spp, {bands} bands, "
+    n_lights = len(lighting.lights)
+    with_lights = (f" + {n_lights} light{'s' if n_lights > 1 else ''} ({light_samples} shadow "
+                   "rays each per sample)" if n_lights else "")
+    say(ctx, f"rendered {what} {width}x{height}, {spp} spp, {bands} bands{with_lights}, "
              f"{renderer.albedo_mode} albedo, background {bg.kind}; mesh covers "
              f"{stats['coverage']:.1%} of the samples")
     say(ctx, f"time: load {t_load:.2f} s, render {stats['total']:.2f} s (rays "

@@ -21,8 +21,7 @@ points of [0, 1)² onto each light's cap once (:meth:`prt_cli.lights.Lights.samp
 sample picks one set by a hash of (seed, frame-wide sample index, light), so pixels get
 decorrelated patterns that do not depend on how the frame is cut into chunks, and the per-ray
 work is a gather, not a warp. Rays start at the hit offset along the triangle's geometric
-normal (turned towards the light) by :data:`EPSILON_REL` of the scene's size; only samples
-above the shading horizon (c_j > 0) are traced.
+normal (turned towards the light) by :data:`EPSILON_REL` of the scene's size.
 
 References
 [1] J. M. Snyder, "Area Light Sources for Real-Time Graphics", Microsoft Research
@@ -38,7 +37,7 @@ import math
 import numpy as np
 
 from ..errors import ParameterError
-from ..lights import Lights
+from ..lights import Lights, sample_uniform_cap
 from ..sampling import jittered_point_sets
 
 #: Shadow-ray samples per light per pixel sample (``--light-samples``): 16 stratified points
@@ -150,19 +149,23 @@ class DirectLights:
         if lights is None or not len(lights):
             return None
         u = self._patterns(self.samples)
-        u = np.broadcast_to(u.reshape(1, -1, 2), (len(lights), PATTERNS * self.samples, 2))
-        table = lights.sample(u).reshape(len(lights), PATTERNS, self.samples, 3)
-        return LightsFrame(self, lights, table.astype(np.float32))
+        local = sample_uniform_cap(u, lights.solid_angle[:, None, None])   # (n_l, P, K, 3)
+        table = np.einsum("lij,lpkj->lkpi", lights.frames(), local)    # (n_l, K, P, 3)
+        return LightsFrame(self, lights, np.ascontiguousarray(table, dtype=np.float32),
+                           np.ascontiguousarray(np.moveaxis(local, -1, 1), dtype=np.float32))
 
 
 class LightsFrame:
     """One frame of :class:`DirectLights`: shadow rays from every hit towards each light's
     cap, and their shaded result (see the module docstring)."""
 
-    def __init__(self, owner: DirectLights, lights: Lights, table: np.ndarray):
+    def __init__(self, owner: DirectLights, lights: Lights, table: np.ndarray,
+                 local: np.ndarray):
         self.owner = owner
         self.lights = lights
-        self.table = table                                      # (n_l, P, K, 3) float32
+        self.table = table                                      # (n_l, K, P, 3) float32 world
+        self.local = local                                      # (n_l, 3, P, K) float32 planar
+        self.frames = lights.frames().astype(np.float32)        # (n_l, 3, 3): t, b, d columns
         self.samples = owner.samples
         self.shadowed = owner.shadowed
         self.shadow_rays_per_hit = len(lights) * owner.samples if owner.shadowed else 0
@@ -174,35 +177,44 @@ class LightsFrame:
 
     def shadow_rays(self, hits):
         """Rays towards each light from every hit: origins (M, 3), directions (M, 3) float32,
-        tfar ∞ (the lights are at infinity). Keeps the cosines for :meth:`shade` in
+        tfar ∞ (the lights are at infinity), M = lights × K × hits (light-major, then
+        sample-major: ray (j, s, h) is sample s of hit h towards light j). Samples below the shading
+        horizon are traced too (their weight c_j is 0): masking them out would cost more numpy
+        work per ray than the few rays it saves. Keeps the weights for :meth:`shade` in
         ``hits.scratch``."""
         if not self.shadowed:
             return None
         n_hit = len(hits)
-        normals = hits.normals                                     # (H, 3) float32
-        pos = hits.positions                                       # (H, 3) float64
-        fn = self.owner.face_normals[hits.prim]                    # (H, 3) float32
-        # geometric normals turned to the side of the shading normal
-        flip = _dot(fn, normals) < 0
-        fn[flip] *= -1
-        origins, dirs, masks, cosines = [], [], [], []
-        eps = self.owner.epsilon
-        for j in range(len(self.lights)):
-            pick = pattern_index(hits.seed, hits.samples, j, PATTERNS)
-            w = self.table[j][pick]                                # (H, K, 3)
-            cos = _dot(w, normals[:, None, :])                     # (H, K)
-            lit = cos > 0
-            side = np.where(_dot(fn, self.lights.direction[j].astype(np.float32)) >= 0,
-                            np.float32(eps), np.float32(-eps))
-            o = (pos + (fn * side[:, None]).astype(np.float64)).astype(np.float32)
-            rows = np.nonzero(lit)
-            origins.append(o[rows[0]])
-            dirs.append(w[rows])
-            masks.append(lit)
-            cosines.append(np.where(lit, cos, np.float32(0)))
-        hits.scratch["lights"] = (masks, cosines)
         if n_hit == 0:
             return None
+        k = self.samples
+        normals = hits.normals                                     # (H, 3) float32
+        fn = self.owner.face_normals[hits.prim]                    # (H, 3) float32
+        # geometric normals turned to the side of the shading normal
+        fn[_dot(fn, normals) < 0] *= -1
+        eps = self.owner.epsilon
+        origins, dirs, weights = [], [], []
+        for j in range(len(self.lights)):
+            pick = pattern_index(hits.seed, hits.samples, j, PATTERNS)
+            # rays sample-major: K runs of every hit (the origins are then K contiguous
+            # copies of the hits', far cheaper than repeating each hit's row K times)
+            w = np.take(self.table[j], pick, axis=1)               # (K, H, 3) float32
+            # n·ω_j from the samples' coordinates in the light's frame (t, b, d) and n's:
+            # three gathers of contiguous (H, K) rows, not a product over a length-3 axis
+            nt = normals @ self.frames[j]                          # (H, 3): n·t, n·b, n·d
+            c = np.take(self.local[j, 2], pick, axis=0) * nt[:, 2:3]
+            c += np.take(self.local[j, 0], pick, axis=0) * nt[:, 0:1]
+            c += np.take(self.local[j, 1], pick, axis=0) * nt[:, 1:2]
+            np.maximum(c, 0, out=c)
+            side = np.where(_dot(fn, self.lights.direction[j].astype(np.float32)) >= 0,
+                            eps, -eps)
+            o = (hits.positions + fn * side[:, None]).astype(np.float32)
+            origins.append(np.tile(o, (k, 1)))
+            dirs.append(w.reshape(-1, 3))
+            weights.append(c)                                      # (H, K), hit-major
+        hits.scratch["lights"] = weights
+        if len(origins) == 1:
+            return origins[0], dirs[0], math.inf
         return np.concatenate(origins), np.concatenate(dirs), math.inf
 
     def shade(self, hits, occluded) -> np.ndarray:
@@ -217,16 +229,14 @@ class LightsFrame:
                 out += (e / np.float32(math.pi))[:, None] * self.radiance[j]
             out *= hits.albedo
             return out.T
-        masks, cosines = hits.scratch.pop("lights")
-        start = 0
+        weights = hits.scratch.pop("lights")
+        n_hit = len(hits)
+        k = self.samples
         for j in range(len(self.lights)):
-            lit, cos = masks[j], cosines[j]
-            n_rays = int(np.count_nonzero(lit))
-            visible = np.zeros(lit.shape, dtype=np.float32)
-            visible[lit] = ~occluded[start:start + n_rays]
-            start += n_rays
-            total = cos.sum(axis=1)
-            seen = (visible * cos).sum(axis=1)
+            c = weights[j]
+            hidden = occluded[j * n_hit * k:(j + 1) * n_hit * k].reshape(k, n_hit).T
+            total = c.sum(axis=1)
+            seen = total - np.where(hidden, c, np.float32(0)).sum(axis=1)
             ratio = np.divide(seen, total, out=np.zeros_like(seen), where=total > 0)
             e = cap_irradiance(_dot(normals, self.lights.direction[j].astype(np.float32)),
                                self.lights.half_angle[j]).astype(np.float32)

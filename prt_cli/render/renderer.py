@@ -52,7 +52,8 @@ class RenderResult:
     image : (H, W, 4) float32 linear RGBA, straight alpha.
     coverage : fraction of samples that hit the mesh. bands : SH bands used;
     light_bands, transport_bands : what the inputs had. backfacing : fraction of visible
-    surface facing away from the camera. timings : seconds per stage ("rays", "shade").
+    surface facing away from the camera. timings : seconds per stage ("rays", "shade",
+    "total") and the count of shadow rays traced ("shadow_rays").
     warnings : one-line messages (camera sees nothing, camera inside the mesh, …).
     """
 
@@ -197,7 +198,9 @@ class Renderer:
         """Render one frame.
 
         lighting : a :class:`~prt_cli.formats.Lighting` or coefficients (n², 3) (l_i =
-            ∫ L Y_i dω, conventions §5). camera : :class:`Camera`. width, height : pixels.
+            ∫ L Y_i dω, conventions §5); a Lighting's ``lights`` (conventions §7) are shaded
+            with shadow rays by the shader, and the ``sh`` background shows them folded into
+            its SH. camera : :class:`Camera`. width, height : pixels.
         spp : samples per pixel (1 = pixel centre). background : :class:`Background` or its
             text. env : an :class:`~prt_cli.envmap.EnvMap` (needed for the ``env``
             background). rotation : (3, 3) orthogonal or None, applied to the lighting
@@ -252,10 +255,15 @@ class Renderer:
         if R is not None and np.allclose(R, np.eye(3), rtol=0, atol=1e-15):
             R = None
         rotated = coeffs if R is None else rotate_coeffs(coeffs, R)
+        lights = getattr(lighting, "lights", None)
+        # The SH background shows the whole map: the SH part plus the lights' own SH (§7).
+        shown = rotated
+        if bg.kind == "sh" and lights is not None and len(lights):
+            shown = rotated + (lights if R is None else lights.rotated(R)).sh(light_bands)
         with np.errstate(over="ignore", invalid="ignore"):
-            shader = self.shader.frame(rotated, R, getattr(lighting, "lights", None))
+            shader = self.shader.frame(rotated, R, lights)
             peak = shader.radiance_bound()
-        self._check_radiance(lighting, rotated, peak, bg)
+        self._check_radiance(lighting, shown, peak, bg)
         shade_setup = time.perf_counter() - t_start
 
         image = np.empty((height, width, 4), dtype=np.float32)
@@ -287,8 +295,9 @@ class Renderer:
                     progress.update(tr.n)
             t1 = time.perf_counter()
             block, samples = sample_buffer(image, p0, n_pix, spp)
-            fill_background(samples, tr, bg, rows, rotated, env, R)
+            fill_background(samples, tr, bg, rows, shown, env, R)
             t_shadow = 0.0
+            n_shadow = 0
             if tr.hit.size:
                 hit = tr.hit
                 hits = Hits(surface, tr.prim, tr.u, tr.v, camera.origin,
@@ -300,6 +309,7 @@ class Renderer:
                     ts = time.perf_counter()
                     occluded = caster.occluded(*shadow)
                     t_shadow = time.perf_counter() - ts
+                    n_shadow = len(occluded)
                 vals = shader.shade(hits, occluded)
                 for ch in range(3):
                     samples[hit, ch] = vals[ch]
@@ -308,7 +318,7 @@ class Renderer:
             resolve_samples(block, samples, spp, bg.transparent)
             return (tr if keep_traces else None, tr.hit.size, tr.backfacing,
                     (0.0 if cached else t1 - t0) + t_shadow,
-                    time.perf_counter() - t1 - t_shadow)
+                    time.perf_counter() - t1 - t_shadow, n_shadow)
 
         out = self._map_chunks(work, list(enumerate(chunks)))
         if keep_traces:
@@ -331,7 +341,8 @@ class Renderer:
         return RenderResult(image, coverage, self.bands_for(light_bands), light_bands,
                             self.transport_bands, backfacing,
                             {"rays": rays, "shade": shade,
-                             "total": time.perf_counter() - t_start}, warnings)
+                             "total": time.perf_counter() - t_start,
+                             "shadow_rays": sum(o[5] for o in out)}, warnings)
 
     def turntable(self, lighting, camera: Camera, width: int, height: int, frames: int, *,
                   spin_axis="y", spp: int = 1, background="color:0,0,0", env=None,
