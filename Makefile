@@ -57,8 +57,17 @@ $(LIGHT): scenes/sky.exr
 
 DEMO_IMAGES := $(foreach m,$(MODES),$(OUT)/$(DEMO_MESH).$(m).png)
 
-$(OUT)/comparison.png: $(DEMO_IMAGES) scenes/montage.py
-	$(PY) scenes/montage.py -o $@ $(DEMO_IMAGES) --labels $(MODES)
+# The same sky with everything in SH (no light split off): the "before" of the comparison.
+$(OUT)/sky.sh-only.light.npz: scenes/sky.exr | $(OUT)
+	$(PRT) project $< -o $@ --bands $(BANDS) --lights 0 $(PROJECT_FLAGS)
+
+$(OUT)/$(DEMO_MESH).sh-only.png: $(OUT)/$(DEMO_MESH).shadowed.prt.npz $(OUT)/sky.sh-only.light.npz
+	$(PRT) render scenes/$(DEMO_MESH).obj --transport $< --light $(OUT)/sky.sh-only.light.npz \
+	    -o $@ --spp $(SPP) --width $(WIDTH) --height $(HEIGHT) $(RENDER_FLAGS)
+
+$(OUT)/comparison.png: $(OUT)/$(DEMO_MESH).sh-only.png $(DEMO_IMAGES) scenes/montage.py
+	$(PY) scenes/montage.py -o $@ $(OUT)/$(DEMO_MESH).sh-only.png $(DEMO_IMAGES) \
+	    --labels "shadowed, sun in SH" $(foreach m,$(MODES),"$(m), sun split off")
 
 $(OUT)/turntable/.done: $(OUT)/$(DEMO_MESH).shadowed.prt.npz $(LIGHT) | $(OUT)
 	mkdir -p $(OUT)/turntable
@@ -70,7 +79,7 @@ $(OUT)/turntable/.done: $(OUT)/$(DEMO_MESH).shadowed.prt.npz $(LIGHT) | $(OUT)
 demo: $(STAMP) scenes $(OUT)/comparison.png $(OUT)/turntable/.done
 	@echo
 	@echo "demo done:"
-	@echo "  $(OUT)/comparison.png     unshadowed | shadowed | interreflected ($(DEMO_MESH), $(BANDS) bands)"
+	@echo "  $(OUT)/comparison.png     sun in SH | unshadowed | shadowed | interreflected, sun split off ($(DEMO_MESH), $(BANDS) bands)"
 	@echo "  $(OUT)/turntable/         $(FRAMES) frames of a rotating sky (+ animated GIF)"
 	@echo "  $(OUT)/*.prt.npz, $(OUT)/sky.light.npz   transport and lighting (see: $(PRT) info FILE)"
 

@@ -256,6 +256,12 @@ def test_real_suns_where_they_are():
     assert winter.sources[0].share == pytest.approx(0.84, abs=0.02)
     # the winter sun is resolved at about the real sun's size (0.27° radius)
     assert math.degrees(winter.lights.half_angle[0]) == pytest.approx(0.27, abs=0.1)
+    # what an SH-only target receives, the residual's SH + the caps' own, is the map's SH:
+    # a sun is a cap to within its shape (measured 2.9e-4 and 5.7e-4 at 6 bands)
+    for path, split in (("envmaps/sky.hdr", sky), ("envmaps/winter_sky_1k.hdr", winter)):
+        whole = project_envmap(split.env, 6) + split.lights.sh(6)
+        original = project_envmap(load_envmap(asset(path)), 6)
+        assert np.linalg.norm(whole - original) <= 1e-3 * np.linalg.norm(original)
 
 
 def test_a_constant_map_and_soft_light_have_no_lights():
