@@ -509,3 +509,86 @@ def test_ringing_advice_does_not_repeat_the_window_in_use(prt, tmp_path):
             "--window-strength", 0.3, "--lights", 0)
     assert "negative somewhere" in r.stderr and "try --window hann" not in r.stderr
     assert "--window-strength" in r.stderr
+
+
+# --------------------------------------------------------------------------- --lights
+
+def _sunny(tmp_path, suns=((0.3, 0.6, 0.74),)):
+    """_sky() at 128×256 with small bright discs (each ~10 % of the energy) at ``suns``."""
+    img = _sky(128)
+    d = E.latlong_directions(256, 128)
+    for s in suns:
+        s = np.asarray(s) / np.linalg.norm(s)
+        img[d @ s > np.cos(np.radians(1.5))] += 150.0
+    path = tmp_path / "sunny.exr"
+    write_image(path, img)
+    return path
+
+
+def test_lights_auto_is_the_default_and_is_reported(prt, tmp_path):
+    src = _sunny(tmp_path)
+    r = prt("project", src, "-o", tmp_path / "l.npz", "--bands", 4)
+    assert r.exit_code == 0, r.output
+    assert "lights (auto): 1 split off the map" in r.stdout
+    assert "light 1: azimuth" in r.stdout and "of the energy" in r.stdout
+    lit = _load(tmp_path / "l.npz")
+    assert len(lit.lights) == 1 and lit.meta["split"] == "auto" and lit.meta["split_found"] == 1
+    # the previews show the whole map: with the light, brighter than the residual's SH alone
+    r = prt("project", src, "-o", tmp_path / "p.npz", "--preview", tmp_path / "p.exr",
+            "--preview-width", 64, "-q")
+    whole = read_image(tmp_path / "p.exr")
+    residual = E.reconstruct_latlong(_load(tmp_path / "p.npz").coeffs, 64, 32)
+    assert np.abs(whole - residual).max() > 0.1 * residual.max()
+    np.testing.assert_allclose(whole, E.reconstruct_latlong(_load(tmp_path / "p.npz").whole(), 64,
+                                                            32), rtol=1e-5, atol=1e-5)
+
+
+def test_lights_zero_keeps_everything_in_sh(prt, tmp_path):
+    src = _sunny(tmp_path)
+    prt("project", src, "-o", tmp_path / "a.npz", "--lights", 0, "-q")
+    prt("project", src, "-o", tmp_path / "b.npz", "-q")
+    a, b = _load(tmp_path / "a.npz"), _load(tmp_path / "b.npz")
+    assert len(a.lights) == 0 and a.meta["split"] == "0"
+    # the split loses nothing: whole-map SH of b = a's (a cap is a disc to its shape)
+    np.testing.assert_allclose(b.whole(), a.coeffs, rtol=2e-3, atol=2e-3 * a.coeffs[0].max())
+
+
+def test_more_lights_asked_than_found_is_said_not_refused(prt, tmp_path):
+    src = _sunny(tmp_path, suns=((0.3, 0.6, 0.74), (-0.8, 0.2, -0.5)))
+    r = prt("project", src, "-o", tmp_path / "l.npz", "--lights", 5)
+    assert r.exit_code == 0, r.output
+    assert "lights (up to 5): 2 split off" in r.stdout
+    assert "--lights 5: the map has only 2 compact bright sources; split off 2" in r.stderr
+    r = prt("project", src, "-o", tmp_path / "one.npz", "--lights", 1, "-q")
+    assert r.exit_code == 0 and len(_load(tmp_path / "one.npz").lights) == 1
+
+
+def test_rotation_and_exposure_move_and_scale_the_lights(prt, tmp_path):
+    src = _sunny(tmp_path)
+    prt("project", src, "-o", tmp_path / "a.npz", "-q")
+    prt("project", src, "-o", tmp_path / "b.npz", "--rotate", "y:90", "--exposure", 1, "-q")
+    a, b = _load(tmp_path / "a.npz"), _load(tmp_path / "b.npz")
+    from prt_cli.rotation import parse_rotation, rotate_coeffs
+
+    r = parse_rotation("y:90")
+    np.testing.assert_allclose(b.lights.direction, a.lights.direction @ r.T, atol=1e-6)
+    np.testing.assert_allclose(b.lights.radiance, 2 * a.lights.radiance, rtol=1e-6)
+    np.testing.assert_allclose(b.coeffs, 2 * rotate_coeffs(a.coeffs, r), rtol=1e-4, atol=1e-4)
+
+
+def test_sh_only_outputs_get_the_whole_map(prt, tmp_path):
+    src = _sunny(tmp_path)
+    prt("project", src, "-o", tmp_path / "l.npz", "--bands", 4, "-q")
+    r = prt("project", src, "-o", tmp_path / "l.json", "--bands", 4)
+    assert r.exit_code == 0 and "folded into its 4-band SH" in r.stderr
+    coeffs, doc = formats.read_lighting_json(tmp_path / "l.json")
+    np.testing.assert_allclose(coeffs, _load(tmp_path / "l.npz").whole(), rtol=1e-6)
+    assert doc["folded_lights"] == 1
+
+
+@pytest.mark.parametrize("value", ["-1", "two", "1.5", "65"])
+def test_bad_light_counts_are_one_line_and_write_nothing(prt, sky, tmp_path, value):
+    r = prt("project", sky, "-o", tmp_path / "l.npz", "--lights", value)
+    assert r.exit_code == 2 and len(r.stderr.splitlines()) == 1
+    assert "--lights must be auto or a whole number from 0 to 64" in r.stderr
+    assert str(sky) in r.stderr and not (tmp_path / "l.npz").exists()

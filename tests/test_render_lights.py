@@ -255,3 +255,57 @@ def test_the_sh_background_shows_the_whole_map():
     expected = sh.reconstruct(whole, d.astype(np.float64)).reshape(24, 32, 3)
     np.testing.assert_allclose(res.image[..., :3], expected, rtol=1e-4, atol=1e-5)
     assert res.image[..., 0].max() > 2 * coeffs[0, 0] / math.sqrt(4 * math.pi)   # the light shows
+
+
+# --------------------------------------------------------------------------- interreflection
+
+def test_the_lights_sh_goes_through_the_indirect_part_only():
+    """L_o = ρ [T·l + (T − T⁰)·l_L] + the lights' rays: with the direct part T⁰ kept beside the
+    total T, the lights' own SH l_L adds only what bounced (conventions §5, §7)."""
+    from prt_cli import sh
+
+    mesh = shadow_scene()
+    rng = np.random.default_rng(4)
+    n = 3
+    total = rng.normal(size=(8, n * n, 3)).astype(np.float32)
+    direct = rng.normal(size=(8, n * n)).astype(np.float32)
+    c = rng.normal(size=(n * n, 3))
+    lights = Lights([[0.0, -1.0, 0.0]], [[4.0, 5.0, 6.0]], [0.3])
+    t = formats.Transport(total, {"mode": "interreflected", "bounces": 2}, None,
+                          {"direct": direct})
+    shader = R.DiffuseShader(R.resolve_surface(mesh), t, per_channel=True)
+    c_l = lights.sh(n)
+    expected = np.einsum("vic,ic->vc", total, c) + np.einsum(
+        "vic,ic->vc", total - direct[:, :, None], c_l)
+    np.testing.assert_allclose(shader.vertex_light(c, c_l), expected, rtol=1e-5, atol=1e-5)
+    frame = shader.frame(c, None, lights)
+    assert frame.warnings == []
+    np.testing.assert_allclose(frame.parts[0].table, shader.corner_table(c, c_l), rtol=1e-6)
+    # without its direct part the same bake renders the lights' rays only, and says so
+    old = formats.Transport(total, {"mode": "interreflected", "bounces": 2}, "old.prt.npz")
+    frame = R.DiffuseShader(R.resolve_surface(mesh), old, per_channel=True).frame(c, None, lights)
+    assert len(frame.warnings) == 1 and "old.prt.npz keeps no direct part" in frame.warnings[0]
+    np.testing.assert_allclose(frame.parts[0].table, shader.corner_table(c), rtol=1e-6)
+    # a shadowed (direct) transport has no indirect part and nothing to warn about
+    flat = formats.Transport(total[..., 0], {"mode": "shadowed"})
+    assert R.DiffuseShader(R.resolve_surface(mesh), flat).frame(c, None, lights).warnings == []
+    assert sh.bands_from_coeffs(c_l.shape[0]) == n
+
+
+def test_a_version_1_interreflected_transport_renders_with_lights_and_a_warning():
+    from pathlib import Path
+
+    from prt_cli.meshio import load_mesh
+
+    v1 = Path(__file__).parent / "data" / "v1"
+    mesh = load_mesh(v1 / "tiny.obj")
+    t = formats.load_transport(v1 / "tiny.interreflected.prt.npz")
+    coeffs = np.zeros((t.bands ** 2, 3))
+    coeffs[0] = 1.0
+    lighting = formats.Lighting(coeffs, {}, None,
+                                Lights([[0.0, 1.0, 0.0]], [[5.0, 5.0, 5.0]], [0.01]))
+    res = R.render(mesh, t, lighting, None, 24, 16)
+    assert any("keeps no direct part" in w for w in res.warnings)
+    assert np.isfinite(res.image).all() and res.coverage > 0
+    res = R.render(mesh, t, formats.Lighting(coeffs, {}), None, 24, 16)
+    assert not any("direct part" in w for w in res.warnings)

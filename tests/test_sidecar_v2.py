@@ -189,8 +189,33 @@ def test_a_new_kind_is_one_table_entry(tmp_path, monkeypatch):
 
 def test_kind_table_shapes_are_documented_as_the_conventions_say():
     assert {k: [m.shape_text() for m in spec.members] for k, spec in formats.KINDS.items()} == {
-        "diffuse": ["(V, n²)"], "diffuse-rgb": ["(V, n², 3)"]}
+        "diffuse": ["(V, n²)", "(V, n²)"], "diffuse-rgb": ["(V, n², 3)", "(V, n²)"]}
     assert all(spec.members[0].name == "transport" for spec in formats.KINDS.values())
+    # the direct part of an interreflected transport (conventions §5): optional, so that files
+    # written before it existed still read
+    assert all(spec.members[1].name == "direct" and spec.members[1].optional
+               and not spec.members[0].optional for spec in formats.KINDS.values())
+
+
+def test_the_direct_part_is_optional_and_checked(tmp_path):
+    rng = np.random.default_rng(3)
+    total, direct = rng.random((5, 4, 3)), rng.random((5, 4))
+    p = tmp_path / "ir.npz"
+    formats.save_transport(p, total, {"fingerprint": "f", "mode": "interreflected"},
+                           arrays={"direct": direct})
+    t = formats.load_transport(p)
+    assert t.kind == "diffuse-rgb" and t.arrays["direct"].dtype == np.float32
+    np.testing.assert_allclose(t.arrays["direct"], direct, rtol=1e-7)
+    formats.save_transport(tmp_path / "old.npz", total, {"fingerprint": "f"})
+    assert "direct" not in formats.load_transport(tmp_path / "old.npz").arrays
+    with pytest.raises(ValueError, match=r"'direct' must be \(V, n²\) with V = 5 as in "
+                                         r"'transport', got \(4, 4\)"):
+        formats.save_transport(p, total, {}, arrays={"direct": direct[:4]})
+    d = raw(p)
+    d["direct"] = d["direct"].astype(np.float64) * np.nan
+    np.savez(p, **d)
+    with pytest.raises(FormatError, match="'direct' contains NaN or Inf"):
+        formats.load_transport(p)
 
 
 # --------------------------------------------------------------------------- lights in files

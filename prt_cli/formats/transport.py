@@ -49,12 +49,15 @@ class Member:
     dtype : the storage type written (float32 unless a writer chooses one of ``also``);
         reading accepts any dtype of the same kind (float or integer).
     also : other storage types a writer may choose (e.g. float16 for large glossy matrices).
+    optional : a file of the kind may leave it out (a member added after files of the kind
+        were written, e.g. the direct part of an interreflected transport).
     """
 
     name: str
     shape: tuple
     dtype: str = "float32"
     also: tuple = ()
+    optional: bool = False
 
     def shape_text(self) -> str:
         """``(V, n², 3)``: the shape as the messages and the docs write it."""
@@ -92,9 +95,11 @@ class TransportKind:
         where: dict = {}
         for m in self.members:
             a = arrays.get(m.name)
+            if a is None and m.optional:
+                continue
             if a is None:
                 raise ValueError(f"has no {m.name!r} array (a {self.name} transport holds "
-                                 f"{', '.join(repr(x.name) for x in self.members)})")
+                                 f"{', '.join(repr(x.name) for x in self.members if not x.optional)})")
             want = np.dtype(m.dtype).kind
             ok = a.ndim == len(m.shape) and a.dtype.kind == want
             for axis, sym in enumerate(m.shape if ok else ()):
@@ -113,13 +118,19 @@ class TransportKind:
         return dims
 
 
+#: The direct part T⁰ (V, n²) of an interreflected transport, kept beside the total so that
+#: the SH of lights split off the map (conventions §7) reaches the image through the indirect
+#: part only (their direct light is traced per pixel). The same for every colour channel: the
+#: direct part carries no albedo. Files baked before it existed leave it out.
+DIRECT = Member("direct", ("V", "C"), optional=True)
+
 #: Every transport kind prt reads and writes (conventions §5). A new kind is one entry: its
 #: members and shapes; the loader, the writer and ``prt info`` follow from the table.
 KINDS = {k.name: k for k in (
-    TransportKind("diffuse", (Member("transport", ("V", "C")),), per_channel=False,
+    TransportKind("diffuse", (Member("transport", ("V", "C")), DIRECT), per_channel=False,
                   summary="diffuse transport, the same for every colour channel"),
-    TransportKind("diffuse-rgb", (Member("transport", ("V", "C", 3)),), per_channel=True,
-                  summary="diffuse transport, one vector per colour channel"),
+    TransportKind("diffuse-rgb", (Member("transport", ("V", "C", 3)), DIRECT),
+                  per_channel=True, summary="diffuse transport, one vector per colour channel"),
 )}
 
 
@@ -194,7 +205,8 @@ def save_transport(path, transport: np.ndarray, meta: dict, *, kind: str | None 
 
     transport : (V, n²) or (V, n², 3), the diffuse part. meta : should carry fingerprint,
     n_faces, mode, … kind : a key of :data:`KINDS`; default ``meta["kind"]``, else the diffuse
-    kind of the array's shape. arrays : the kind's other members ({name: ndarray}).
+    kind of the array's shape. arrays : the kind's other members ({name: ndarray}); optional
+    members may be left out.
     Raises ParameterError for an unknown kind, ValueError for arrays that do not fit it,
     OutputError for values a float32 file cannot hold.
     """
@@ -209,6 +221,8 @@ def save_transport(path, transport: np.ndarray, meta: dict, *, kind: str | None 
     bands = sh.bands_from_coeffs(dims["C"])
     stored = {}
     for m in spec.members:
+        if m.name not in members:
+            continue                                     # an optional member left out
         a = members[m.name]
         if a.dtype.kind == "f":
             _check_storable(a, m.name, path)
@@ -269,14 +283,15 @@ def transport_from_arrays(data: dict, path) -> Transport:
     if not typed(data, "fingerprint", "text", path):
         # Without it a transport could be applied to the wrong mesh in silence.
         raise FormatError("has no mesh 'fingerprint'; bake it again with prt bake", path)
-    for m in spec.members:
+    present = [m for m in spec.members if m.name in data]
+    for m in present:
         if data[m.name].dtype.kind == "f" and not np.all(np.isfinite(data[m.name])):
             raise FormatError("'{name}' contains NaN or Inf", path, name=m.name)
     if spec.check is not None:
-        problem = spec.check({m.name: data[m.name] for m in spec.members})
+        problem = spec.check({m.name: data[m.name] for m in present})
         if problem:
             raise FormatError("{problem}", path, problem=problem)
-    members = {m.name: data.pop(m.name) for m in spec.members}
+    members = {m.name: data.pop(m.name) for m in present}
     meta = {k: _from_array(v) for k, v in data.items()}
     meta["kind"] = kind
     t = members.pop("transport")

@@ -331,7 +331,7 @@ class Renderer:
         back = np.sum([o[2] for o in out], axis=0)
         coverage = hit_total / (width * height * spp)
         backfacing = float(back[0] / back[1]) if back[1] else 0.0
-        warnings = []
+        warnings = list(getattr(shader, "warnings", []))
         if hit_total == 0:
             warnings.append(f"the camera sees nothing of the mesh ({camera.describe()}); the "
                             "image shows only the background — check --camera-origin/-target")

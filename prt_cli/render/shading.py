@@ -218,9 +218,11 @@ class SumFrame:
     (:class:`~prt_cli.render.lights.LightsFrame`): their shadow rays are traced in one batch
     and each part shades with the answers to its own rays."""
 
-    def __init__(self, *parts):
+    def __init__(self, *parts, warnings=()):
         self.parts = [p for p in parts if p is not None]
         self.shadow_rays_per_hit = sum(p.shadow_rays_per_hit for p in self.parts)
+        #: one-line messages for the render's result (e.g. light a transport cannot carry)
+        self.warnings = list(warnings)
 
     def radiance_bound(self) -> float:
         return float(sum(p.radiance_bound() for p in self.parts))
@@ -275,7 +277,14 @@ class DiffuseShader:
     rays (:class:`~prt_cli.render.lights.DirectLights`), beside the SH part: the frame is the
     sum of the SH frame and the lights' frame (:class:`SumFrame`). A direct transport lets
     nothing of the lights' SH through (the rays give their whole direct light); the lights
-    cast shadows unless the transport was baked ``unshadowed`` (its ``mode``).
+    cast shadows unless the transport was baked ``unshadowed`` (its ``mode``). An
+    interreflected transport that keeps its direct part T⁰ (member ``direct``) carries the
+    light the lights put on other surfaces: with c the lighting and c_L the lights' own SH,
+
+        L_o = albedo · [Σ_i c_i T_i + Σ_i c_L,i (T_i − T⁰_i)]  +  the lights' rays,
+
+    so that nothing of their direct light is counted twice. A file baked before ``direct``
+    existed renders without their bounce light, and the frame says so (``warnings``).
     """
 
     def __init__(self, surface: Surface, transport, *, per_channel: bool = False,
@@ -293,8 +302,15 @@ class DiffuseShader:
         self.surface = surface
         self.transport = t
         self.bands = sh.bands_from_coeffs(t.shape[1])
+        meta = getattr(transport, "meta", None) or {}
+        direct = (getattr(transport, "arrays", None) or {}).get("direct")
+        self.direct = None if direct is None else np.asarray(direct, dtype=np.float32)
+        self.path = getattr(transport, "path", None) or "the transport"
+        #: an interreflected bake whose bounces carry light of their own
+        self.interreflected = (str(meta.get("mode", "")) == "interreflected"
+                               and int(meta.get("bounces", 1) or 0) > 0)
         # The lights are shadowed like the SH part: not at all for an unshadowed bake.
-        mode = str((getattr(transport, "meta", None) or {}).get("mode", "shadowed"))
+        mode = str(meta.get("mode", "shadowed"))
         self.direct_lights = DirectLights(surface, LIGHT_SAMPLES if light_samples is None
                                           else light_samples,
                                           shadowed=mode != "unshadowed")
@@ -303,27 +319,39 @@ class DiffuseShader:
         """SH bands used with a light of ``light_bands``: min(n_light, n_transport)."""
         return min(int(light_bands), self.bands)
 
-    def vertex_light(self, coeffs: np.ndarray) -> np.ndarray:
+    def vertex_light(self, coeffs: np.ndarray, lights_coeffs: np.ndarray | None = None
+                     ) -> np.ndarray:
         """Σ_i l_i T_v,i over the first min(n_light, n_transport)² terms: (V, 3) float32.
 
         ``coeffs`` : (n², 3) lighting (already rotated). This is the exit radiance of a white
         (albedo 1) surface: T already carries the 1/π of the diffuse BRDF (conventions §5).
+        ``lights_coeffs`` : (≥ n², 3) the split-off lights' own SH, added through the indirect
+        part T − T⁰ when the transport keeps its direct part (else ignored), computed as
+        T·(l + l_L) − T⁰·l_L so that no (V, n², 3) difference is ever stored.
         """
         k = self.bands_for(sh.bands_from_coeffs(coeffs.shape[0])) ** 2
-        c = np.asarray(coeffs[:k], dtype=np.float32)
+        c = np.asarray(coeffs[:k], dtype=np.float64)
+        use_lights = lights_coeffs is not None and self.direct is not None
+        if use_lights:
+            cl = np.asarray(lights_coeffs[:k], dtype=np.float64)
+            c = c + cl
+        c = c.astype(np.float32)
         t = self.transport[:, :k]
-        if t.ndim == 2:
-            return t @ c
-        return np.einsum("vic,ic->vc", t, c, dtype=np.float32)
+        out = t @ c if t.ndim == 2 else np.einsum("vic,ic->vc", t, c, dtype=np.float32)
+        if use_lights:
+            out -= self.direct[:, :k] @ cl.astype(np.float32)
+        return out
 
-    def corner_table(self, coeffs: np.ndarray) -> np.ndarray:
+    def corner_table(self, coeffs: np.ndarray, lights_coeffs: np.ndarray | None = None
+                     ) -> np.ndarray:
         """Per-face corner values to interpolate: (3·C, F) float32, row k·C + c = channel c
         at corner k of every face (faces last, so that gathering the hit faces and blending
         the corners are long contiguous vector operations).
 
         C = 3 (exit radiance albedo·Σ l T) without texture, C = 5 (Σ l T, u, v) with one.
+        ``lights_coeffs`` : see :meth:`vertex_light`.
         """
-        s = self.vertex_light(coeffs)
+        s = self.vertex_light(coeffs, lights_coeffs)
         surf = self.surface
         faces = surf.faces
         if not surf.textured:
@@ -342,12 +370,20 @@ class DiffuseShader:
     def frame(self, coeffs: np.ndarray, rotation=None, lights=None):
         """The frame's corner table (:meth:`corner_table`) of the rotated ``coeffs``, summed
         with the direct light of ``lights`` (rotated by ``rotation`` here) when there are any."""
-        base = DiffuseFrame(self.corner_table(coeffs),
-                            self.surface.texture if self.surface.textured else None)
+        texture = self.surface.texture if self.surface.textured else None
         if lights is None or not len(lights):
-            return base
+            return DiffuseFrame(self.corner_table(coeffs), texture)
         world = lights if rotation is None else lights.rotated(rotation)
-        return SumFrame(base, self.direct_lights.frame(world))
+        warnings = []
+        lights_sh = None
+        if self.direct is not None:
+            lights_sh = world.sh(self.bands)
+        elif self.interreflected:
+            warnings.append(f"{self.path} keeps no direct part (baked before prt kept it): the "
+                            "light the split-off lights put on other surfaces is left out; bake "
+                            "it again to include it")
+        base = DiffuseFrame(self.corner_table(coeffs, lights_sh), texture)
+        return SumFrame(base, self.direct_lights.frame(world), warnings=warnings)
 
 
 class DiffuseFrame:
