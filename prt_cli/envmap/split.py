@@ -84,6 +84,8 @@ RING_STEPS = 5.0
 UNRESOLVED_FRACTION = 0.25
 #: Rows of a region whose directions are computed at once (bounds the temporaries).
 _ROW_BLOCK = 256
+#: The coarse pass of :meth:`_Pixels.scan` looks at every this-many-th row.
+_COARSE = 8
 
 
 @dataclass
@@ -171,33 +173,47 @@ class _Pixels:
         """Directions (n, 3) and footprint steps (n, 2) (radians between the pixel's centre
         and its column and row neighbours) of pixels (rows, cols) of region k."""
         region = self.regions[k]
-        h = region.shape[0]
         dirs = np.empty((rows.size, 3))
         steps = np.empty((rows.size, 2))
         order = np.argsort(rows, kind="stable")
         r_sorted = rows[order]
-        for r0 in range(int(r_sorted[0]) if rows.size else 0, int(r_sorted[-1]) + 1 if rows.size else 0,
-                        _ROW_BLOCK):
-            r1 = min(h, r0 + _ROW_BLOCK)
-            a, b = np.searchsorted(r_sorted, [r0, r1])
-            if a == b:
-                continue
-            sel = order[a:b]
-            d, s = self._block(region, r0, r1)
-            dirs[sel] = d[rows[sel] - r0, cols[sel]]
-            steps[sel] = s[rows[sel] - r0, cols[sel]]
+        # runs of consecutive rows (at most _ROW_BLOCK long): only the rows that hold pixels
+        # asked for are computed
+        unique = np.unique(r_sorted)
+        cuts = np.flatnonzero(np.diff(unique) > 1) + 1
+        for run in np.split(unique, cuts):
+            for r0 in range(int(run[0]), int(run[-1]) + 1, _ROW_BLOCK):
+                r1 = min(int(run[-1]) + 1, r0 + _ROW_BLOCK)
+                a, b = np.searchsorted(r_sorted, [r0, r1])
+                sel = order[a:b]
+                d, st = self._block(region, r0, r1)
+                dirs[sel] = d[rows[sel] - r0, cols[sel]]
+                steps[sel] = st[rows[sel] - r0, cols[sel]]
         return dirs, steps
 
-    def scan(self, centre: np.ndarray, cos_limit: float):
-        """Every used pixel within the angle acos(cos_limit) of ``centre``: a list of
-        (region index, rows, cols, directions, steps) per region that has some."""
+    def scan(self, centre: np.ndarray, angle: float):
+        """Every used pixel within ``angle`` (radians) of ``centre``: a list of (region index,
+        rows, cols, directions, steps) per region that has some.
+
+        Coarse to fine: the directions of every :data:`_COARSE`-th row first; the rows between
+        coarse rows j and j+1 are within the angle between those two rows of row j (same
+        column), so only the row blocks whose coarse row comes within ``angle`` + that step
+        are looked at pixel by pixel — a light costs a fraction of the map, not all of it."""
         out = []
         for k, region in enumerate(self.regions):
             h = region.shape[0]
-            for r0 in range(0, h, _ROW_BLOCK):
-                r1 = min(h, r0 + _ROW_BLOCK)
+            coarse = region.directions(slice(0, h, _COARSE))             # (B, W, 3)
+            if coarse.shape[0] > 1:
+                chord = np.linalg.norm(np.diff(coarse, axis=0), axis=-1).max()
+                step = 2.0 * math.asin(min(1.0, chord / 2.0))
+            else:
+                step = math.pi
+            limit = math.cos(min(math.pi, angle + step))
+            blocks = np.flatnonzero(np.any(coarse @ centre >= limit, axis=1))
+            for b in blocks:
+                r0, r1 = int(b) * _COARSE, min(h, (int(b) + 1) * _COARSE)
                 d = region.directions(slice(r0, r1))
-                near = (d @ centre) >= cos_limit
+                near = (d @ centre) >= math.cos(angle)
                 if region.used is not None:
                     near &= region.used[r0:r1]
                 if not near.any():
@@ -336,7 +352,7 @@ def _measure(px: _Pixels, group: dict, threshold: float, total_y: float) -> dict
     margin = RING_STEPS * float(group["steps"].max()) * 1.5
     if radius + margin >= math.pi:
         return None
-    near = px.scan(centre, math.cos(radius + margin))
+    near = px.scan(centre, radius + margin)
     tree = cKDTree(gd)
     support, ring = [], []
     for k, rr, cc, dd, ss in near:
