@@ -543,6 +543,20 @@ def test_lights_auto_is_the_default_and_is_reported(prt, tmp_path):
                                                             32), rtol=1e-5, atol=1e-5)
 
 
+def test_the_residual_preview_has_no_hole_and_no_sun(prt, tmp_path):
+    src = _sunny(tmp_path)
+    r = prt("project", src, "-o", tmp_path / "l.npz", "--residual-preview", tmp_path / "r.exr",
+            "--preview-width", 256, "-q")
+    assert r.exit_code == 0, r.output
+    rest, original = read_image(tmp_path / "r.exr"), read_image(src)
+    assert original.max() > 100 and rest.max() < 3           # the sun is out, the sky stays
+    assert rest.min() > 0.1                                   # and nowhere a hole
+    # without lights it is the map itself
+    prt("project", src, "-o", tmp_path / "z.npz", "--lights", 0, "-q", "--residual-preview",
+        tmp_path / "z.exr", "--preview-width", 256)
+    np.testing.assert_allclose(read_image(tmp_path / "z.exr"), original, rtol=1e-6)
+
+
 def test_lights_zero_keeps_everything_in_sh(prt, tmp_path):
     src = _sunny(tmp_path)
     prt("project", src, "-o", tmp_path / "a.npz", "--lights", 0, "-q")

@@ -81,6 +81,9 @@ def _check_image_output(path: str | None, option: str) -> None:
 @click.option("--irradiance-preview", type=click.Path(dir_okay=False), default=None,
               help="Write the cosine-convolved irradiance E(n)/π as a lat-long image "
                    "(the radiance of a white diffuse surface facing n).")
+@click.option("--residual-preview", type=click.Path(dir_okay=False), default=None,
+              help="Write the map with its lights taken out (what the SH part holds, no holes) "
+                   "as a lat-long image.")
 @click.option("--compare", type=click.Path(dir_okay=False), default=None,
               help="Write a contact sheet: the original beside reconstructions at 1, 2, 3, "
                    "4, 6, … bands up to --bands.")
@@ -91,8 +94,8 @@ def _check_image_output(path: str | None, option: str) -> None:
 @quiet_opt
 @click.pass_context
 def command(ctx, env, output, bands, layout, gamma, rotate, exposure, scale, window,
-            window_strength, lights, sanitize, fmt, preview, irradiance_preview, compare,
-            preview_width, tonemap, reproducible) -> None:
+            window_strength, lights, sanitize, fmt, preview, irradiance_preview,
+            residual_preview, compare, preview_width, tonemap, reproducible) -> None:
     """Project an environment map onto spherical harmonics (lighting coefficients).
 
     ENV is an image (.hdr .exr .pfm .tif linear; .png .jpg decoded from sRGB) in lat-long,
@@ -143,10 +146,10 @@ def command(ctx, env, output, bands, layout, gamma, rotate, exposure, scale, win
         raise
     check_writable(output)
     for path, opt in ((preview, "--preview"), (irradiance_preview, "--irradiance-preview"),
-                      (compare, "--compare")):
+                      (residual_preview, "--residual-preview"), (compare, "--compare")):
         _check_image_output(path, opt)
     # No output may replace the map (or a face of it) or another output.
-    check_distinct(outputs=[output, preview, irradiance_preview, compare],
+    check_distinct(outputs=[output, preview, irradiance_preview, residual_preview, compare],
                    inputs=envmap.input_files(env))
 
     result = envmap.project_file(env, nb, layout=lay, gamma=gamma, rotation=rot,
@@ -167,13 +170,12 @@ def command(ctx, env, output, bands, layout, gamma, rotate, exposure, scale, win
     if irradiance_preview:
         irr = envmap.reconstruct_latlong(sh.irradiance_coeffs(whole) / np.pi, w, h)
         write_image(irradiance_preview, irr, tonemap=tonemap)
+    if residual_preview:
+        rest = em if result.split is None else result.split.env
+        write_image(residual_preview, _shown_latlong(rest, w, h, exposure, scale, rot, rotate),
+                    tonemap=tonemap)
     if compare:
-        # in float64 and clipped: a bright pixel × the factor may pass float32's range even
-        # when the lighting (an integral) does not
-        with np.errstate(over="ignore"):
-            original = envmap.envmap_to_latlong(em, w, h) * envmap.exposure_scale(exposure, scale)
-        original = np.clip(original, 0.0, envmap.FLOAT32_MAX).astype(np.float32)
-        original = _rotate_latlong(original, rot) if rotate else original
+        original = _shown_latlong(em, w, h, exposure, scale, rot, rotate)
         # the window is recomputed for each band count shown
         sheet = envmap.contact_sheet(original, result.whole(windowed=False),
                                      envmap.compare_band_counts(nb),
@@ -207,7 +209,7 @@ def command(ctx, env, output, bands, layout, gamma, rotate, exposure, scale, win
                   f" {advice}")
     for note in report.notes:
         warn(ctx, note)
-    outs = [output] + [p for p in (preview, irradiance_preview, compare) if p]
+    outs = [output] + [p for p in (preview, irradiance_preview, residual_preview, compare) if p]
     say(ctx, "wrote " + ", ".join(outs))
 
 
@@ -233,6 +235,20 @@ def _report_lights(ctx, want, result) -> None:
     if want != "auto" and split.found < want:
         warn(ctx, f"--lights {want}: the map has only {split.found} compact bright "
                   f"source{'s' if split.found != 1 else ''}; split off {k}")
+
+
+def _shown_latlong(em, w, h, exposure, scale, rot, rotate):
+    """A map as the lat-long image the previews show: scaled and rotated like the lighting,
+    in float64 and clipped (a bright pixel × the factor may pass float32's range even when
+    the lighting, an integral, does not)."""
+    import numpy as np
+
+    from .. import envmap
+
+    with np.errstate(over="ignore"):
+        img = envmap.envmap_to_latlong(em, w, h) * envmap.exposure_scale(exposure, scale)
+    img = np.clip(img, 0.0, envmap.FLOAT32_MAX).astype(np.float32)
+    return _rotate_latlong(img, rot) if rotate else img
 
 
 def _rotate_latlong(img, rot):
