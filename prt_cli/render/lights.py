@@ -151,8 +151,9 @@ class DirectLights:
         u = self._patterns(self.samples)
         local = sample_uniform_cap(u, lights.solid_angle[:, None, None])   # (n_l, P, K, 3)
         table = np.einsum("lij,lpkj->lkpi", lights.frames(), local)    # (n_l, K, P, 3)
+        planar = np.moveaxis(local, (3, 1), (1, 3))                       # (n_l, 3, K, P)
         return LightsFrame(self, lights, np.ascontiguousarray(table, dtype=np.float32),
-                           np.ascontiguousarray(np.moveaxis(local, -1, 1), dtype=np.float32))
+                           np.ascontiguousarray(planar, dtype=np.float32))
 
 
 class LightsFrame:
@@ -164,7 +165,7 @@ class LightsFrame:
         self.owner = owner
         self.lights = lights
         self.table = table                                      # (n_l, K, P, 3) float32 world
-        self.local = local                                      # (n_l, 3, P, K) float32 planar
+        self.local = local                                      # (n_l, 3, K, P) float32 planar
         self.frames = lights.frames().astype(np.float32)        # (n_l, 3, 3): t, b, d columns
         self.samples = owner.samples
         self.shadowed = owner.shadowed
@@ -202,16 +203,16 @@ class LightsFrame:
             # n·ω_j from the samples' coordinates in the light's frame (t, b, d) and n's:
             # three gathers of contiguous (H, K) rows, not a product over a length-3 axis
             nt = normals @ self.frames[j]                          # (H, 3): n·t, n·b, n·d
-            c = np.take(self.local[j, 2], pick, axis=0) * nt[:, 2:3]
-            c += np.take(self.local[j, 0], pick, axis=0) * nt[:, 0:1]
-            c += np.take(self.local[j, 1], pick, axis=0) * nt[:, 1:2]
+            c = np.take(self.local[j, 2], pick, axis=1) * nt[:, 2]     # (K, H)
+            c += np.take(self.local[j, 0], pick, axis=1) * nt[:, 0]
+            c += np.take(self.local[j, 1], pick, axis=1) * nt[:, 1]
             np.maximum(c, 0, out=c)
             side = np.where(_dot(fn, self.lights.direction[j].astype(np.float32)) >= 0,
                             eps, -eps)
             o = (hits.positions + fn * side[:, None]).astype(np.float32)
             origins.append(np.tile(o, (k, 1)))
             dirs.append(w.reshape(-1, 3))
-            weights.append(c)                                      # (H, K), hit-major
+            weights.append(c)                                      # (K, H), like the rays
         hits.scratch["lights"] = weights
         if len(origins) == 1:
             return origins[0], dirs[0], math.inf
@@ -233,10 +234,11 @@ class LightsFrame:
         n_hit = len(hits)
         k = self.samples
         for j in range(len(self.lights)):
-            c = weights[j]
-            hidden = occluded[j * n_hit * k:(j + 1) * n_hit * k].reshape(k, n_hit).T
-            total = c.sum(axis=1)
-            seen = total - np.where(hidden, c, np.float32(0)).sum(axis=1)
+            c = weights[j]                                         # (K, H)
+            hidden = occluded[j * n_hit * k:(j + 1) * n_hit * k].reshape(k, n_hit)
+            total = c.sum(axis=0)
+            np.multiply(c, ~hidden, out=c)                         # the weights of rays seen
+            seen = c.sum(axis=0)
             ratio = np.divide(seen, total, out=np.zeros_like(seen), where=total > 0)
             e = cap_irradiance(_dot(normals, self.lights.direction[j].astype(np.float32)),
                                self.lights.half_angle[j]).astype(np.float32)
