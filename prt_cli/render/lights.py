@@ -20,8 +20,11 @@ Sampling: every frame warps :data:`PATTERNS` independent stratified (jittered) s
 points of [0, 1)² onto each light's cap once (:meth:`prt_cli.lights.Lights.sample`), and every
 sample picks one set by a hash of (seed, frame-wide sample index, light), so pixels get
 decorrelated patterns that do not depend on how the frame is cut into chunks, and the per-ray
-work is a gather, not a warp. Rays start at the hit offset along the triangle's geometric
-normal (turned towards the light) by :data:`EPSILON_REL` of the scene's size.
+work is a gather, not a warp. The rays are laid out sample-major (sample s of every hit, then
+sample s + 1), so their origins are K contiguous copies of the hits', and the cosine weights
+come from the samples' planar coordinates in the light's frame. Rays start at the hit offset
+along the triangle's geometric normal (turned towards the light) by :data:`EPSILON_REL` of the
+scene's size.
 
 References
 [1] J. M. Snyder, "Area Light Sources for Real-Time Graphics", Microsoft Research
@@ -134,22 +137,16 @@ class DirectLights:
         n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
         n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
         self.face_normals = n.astype(np.float32)               # (F, 3) geometric normals
-        self._cache = {}
-
-    def _patterns(self, count: int) -> np.ndarray:
-        """(PATTERNS, K, 2) stratified point sets, the same for every frame."""
-        key = (count,)
-        if key not in self._cache:
-            rng = np.random.default_rng([0x5EED, self.samples])
-            self._cache[key] = jittered_point_sets(PATTERNS, self.samples, rng)
-        return self._cache[key]
+        # (PATTERNS, K, 2) stratified point sets of [0, 1)², the same for every frame
+        rng = np.random.default_rng([0x5EED, self.samples])
+        self.patterns = jittered_point_sets(PATTERNS, self.samples, rng)
 
     def frame(self, lights: Lights) -> "LightsFrame | None":
         """The frame's light term for ``lights`` (world frame, already rotated), None if none."""
         if lights is None or not len(lights):
             return None
-        u = self._patterns(self.samples)
-        local = sample_uniform_cap(u, lights.solid_angle[:, None, None])   # (n_l, P, K, 3)
+        local = sample_uniform_cap(self.patterns, lights.solid_angle[:, None, None])
+        # local: (n_l, P, K, 3) about each light's axis; the world table is sample-major
         table = np.einsum("lij,lpkj->lkpi", lights.frames(), local)    # (n_l, K, P, 3)
         planar = np.moveaxis(local, (3, 1), (1, 3))                       # (n_l, 3, K, P)
         return LightsFrame(self, lights, np.ascontiguousarray(table, dtype=np.float32),
