@@ -26,6 +26,11 @@ exporter registry (:mod:`.registry`: :func:`~.registry.pick`, :func:`~.registry.
   [[r, g, b], …], …}`` in prt's own convention.
 - ``games202`` (:mod:`.games202`): the GAMES202 homework-2 ``light.txt`` (in GAMES202's
   OpenGL cube-map frame, prt's world mirrored in x) and ``transport.txt`` (×π, per face corner).
+- other tools (docs/interop.md), each conversion in its own module on the 3-band tables of
+  :mod:`.sh9`: ``threejs`` (:mod:`.threejs`, LightProbe JSON), ``filament`` (:mod:`.filament`,
+  cmgen's ``sh.txt``), ``unity`` (:mod:`.unity`), ``babylon`` (:mod:`.babylon`), ``gltf``
+  (:mod:`.gltf`: a ``.glb`` with ``EXT_lights_image_based``, ``KHR_lights_punctual``, a mesh
+  with its transport and baked ``COLOR_0``) and ``ply`` (:mod:`.ply`).
 
 ``prt info`` describes every one of them (:mod:`.info`).
 """
@@ -38,7 +43,6 @@ from .info import describe
 from .lighting import LIGHTING_FORMAT, Lighting, fold_lights, load_lighting, save_lighting
 from .lighting_json import read_lighting_json, write_lighting_json
 from .npz import FORMAT_VERSION, OLDEST_VERSION, read_npz, save_npz
-from .registry import EXPORTERS, ExportReport, Exporter, Holds, export, pick
 from .transport import (KINDS, TRANSPORT_FORMAT, Member, Transport, TransportKind,
                         diffuse_kind_of, load_transport, save_transport, transport_kind)
 
@@ -52,6 +56,11 @@ __all__ = ["LIGHTING_FORMAT", "TRANSPORT_FORMAT", "FORMAT_VERSION", "OLDEST_VERS
            "EXPORTERS", "Exporter", "ExportReport", "Holds", "export", "pick"]
 
 
+#: What the exporter registry gives this package, loaded on first use: the registry imports
+#: every target's module, which `prt info` (describing a file) does not need.
+_REGISTRY_NAMES = ("EXPORTERS", "ExportReport", "Exporter", "Holds", "export", "pick")
+
+
 def __getattr__(name: str):
     # The fingerprint belongs to the mesh (prt_cli.meshio.mesh); it stays importable from here,
     # but loading the mesh readers only when asked keeps `prt info` quick to start.
@@ -59,4 +68,8 @@ def __getattr__(name: str):
         from ..meshio.mesh import mesh_fingerprint
 
         return mesh_fingerprint
+    if name in _REGISTRY_NAMES:
+        from . import registry
+
+        return getattr(registry, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
