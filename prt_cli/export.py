@@ -111,23 +111,28 @@ def baked_colors(mesh, transport, lighting: Lighting) -> np.ndarray:
     """The exit radiance of every vertex, (V, 3) float64: albedo(v) · Σ_i l_i T_v,i per
     channel (conventions §5), computed by the renderer's diffuse shader
     (:class:`~prt_cli.render.shading.DiffuseShader`) on the first min(n_light, n_transport)²
-    coefficients. ``lighting`` is used as given (rotate it first with
-    :func:`rotated_lighting`). Split-off lights need their shadows traced, so a lighting with
-    lights is refused (ParameterError)."""
+    coefficients, plus the direct light of the lighting's split-off lights (conventions §7)
+    at each vertex, shadowed with rays like ``prt render`` shades them
+    (:func:`~prt_cli.render.lights.direct_light_at_vertices`; unshadowed for an unshadowed
+    transport), and their bounce light through an interreflected transport's indirect part.
+    ``lighting`` is used as given (rotate it first with :func:`rotated_lighting`)."""
+    from .render.lights import direct_light_at_vertices
     from .render.shading import SHADERS, make_shader
     from .render.surface import resolve_surface
 
-    if len(lighting.lights):
-        raise ParameterError("baking colours under the {k} light(s) split off the map needs "
-                             "their shadows (the lights' shader); export without {light} or "
-                             "with a lighting that has no lights", k=len(lighting.lights))
     if transport.kind not in SHADERS:
         raise ParameterError("a {kind} transport has no shader to bake colours with",
                              kind=transport.kind)
     surface = resolve_surface(mesh, "vertex")
     shader = make_shader(surface, transport)
-    light = shader.vertex_light(np.asarray(lighting.coeffs, dtype=np.float64))
-    return np.asarray(light, dtype=np.float64) * surface.vertex_albedo
+    lights = lighting.lights
+    lights_sh = lights.sh(shader.bands) if len(lights) else None
+    light = shader.vertex_light(np.asarray(lighting.coeffs, dtype=np.float64), lights_sh)
+    colours = np.asarray(light, dtype=np.float64) * surface.vertex_albedo
+    if len(lights):
+        colours += direct_light_at_vertices(mesh, lights,
+                                            shadowed=shader.direct_lights.shadowed)
+    return colours
 
 
 def export_mesh(mesh, transport, path, fmt: str | None = None, *, lighting: Lighting | None = None,

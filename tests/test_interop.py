@@ -415,9 +415,11 @@ def test_options_that_do_not_apply_are_refused(tmp_path, prt):
     assert r.exit_code == 2 and "needs --transport" in r.stderr
     lights = Lights([[0.0, 1, 0]], [[5.0, 5, 5]], [0.01])
     save_lighting(tmp_path / "lights.npz", random_lighting(10), lights=lights)
+    # a lighting with split-off lights bakes them into the colours too (their direct light
+    # per vertex, shadowed like prt render's; tests/test_render_lights.py checks the values)
     r = prt("export", V1 / "tiny.obj", "-t", V1 / "tiny.unshadowed.prt.npz", "-l",
             tmp_path / "lights.npz", "-o", tmp_path / "m.glb")
-    assert r.exit_code == 2 and "light(s) split off the map needs their shadows" in r.stderr
+    assert r.exit_code == 0 and (tmp_path / "m.glb").exists(), r.output
 
 
 def test_export_api_names_its_parameters():

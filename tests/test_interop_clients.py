@@ -89,7 +89,8 @@ def test_threejs_objectloader_and_get_irradiance_at_match_prt(scene, tmp_path):
                   out=tmp_path / "r.json")
     assert r["revision"] == "187" and r["type"] == "LightProbe"
     theirs = np.array(r["irradiance"])
-    ours = np.pi * _irradiance_over_pi(load_lighting(scene / "light.npz").coeffs, normals)
+    # three.js holds SH only: it receives the whole map, the sun of the sky folded in (§7)
+    ours = np.pi * _irradiance_over_pi(load_lighting(scene / "light.npz").whole(), normals)
     assert ours.min() > 0
     rel = np.abs(theirs - ours) / np.abs(ours)
     assert rel.max() <= THREEJS_REL_TOL, rel.max()
@@ -114,7 +115,7 @@ def test_threejs_equirect_option_lines_up_with_threejs_equirect_uv(scene, tmp_pa
     back = dirs @ threejs.EQUIRECT_ROTATION                            # rows: R⁻¹ d
     np.testing.assert_allclose(seen_by_prt, back, atol=1e-9)
     assert np.abs(seen_by_prt - dirs).max() > 0.5                      # the rotation matters
-    coeffs = load_lighting(scene / "light.npz").coeffs
+    coeffs = load_lighting(scene / "light.npz").whole()                 # SH only: folded
     ours = np.pi * _irradiance_over_pi(coeffs, back)
     rel = np.abs(np.array(r["irradiance"]) - ours) / np.abs(ours)
     assert rel.max() <= THREEJS_REL_TOL, rel.max()
@@ -245,7 +246,8 @@ def test_babylon_reads_the_sky_export_as_prts_irradiance(scene, tmp_path):
         {"normals": (normals * np.array([-1.0, 1.0, 1.0])).tolist()}))
     r = node_json("babylon_sh.mjs", tmp_path / "b.json", tmp_path / "q.json",
                   out=tmp_path / "r.json")
-    ours = _irradiance_over_pi(load_lighting(scene / "light.npz").coeffs, normals)
+    # Babylon's .json holds SH only: the sky's sun is folded in (conventions §7)
+    ours = _irradiance_over_pi(load_lighting(scene / "light.npz").whole(), normals)
     rel = np.abs(np.array(r["irradiance"]) - ours) / np.abs(ours)
     assert rel.max() <= BABYLON_REL_TOL, rel.max()
 

@@ -309,3 +309,31 @@ def test_a_version_1_interreflected_transport_renders_with_lights_and_a_warning(
     assert np.isfinite(res.image).all() and res.coverage > 0
     res = R.render(mesh, t, formats.Lighting(coeffs, {}), None, 24, 16)
     assert not any("direct part" in w for w in res.warnings)
+
+
+def test_baked_vertex_colours_carry_the_lights_and_their_shadows():
+    """prt export's COLOR_0 (prt_cli.export.baked_colors): the SH part plus each light's direct
+    light at the vertex, shadowed with rays; a vertex in the sphere's shadow gets only the SH
+    part, a bare one the SH part + ρ/π L E(n) exactly."""
+    from prt_cli.export import baked_colors
+
+    v, f, n = scenes.merge(scenes.icosphere(2, 0.5, (0.0, 1.0, 0.0)),
+                           scenes.plane_part(21, 4.0, 0.0))
+    mesh = scenes.to_mesh(v, f, n, albedo=0.5)
+    t = formats.Transport(np.zeros((len(v), 4), np.float32), {"mode": "shadowed"})
+    coeffs = np.zeros((4, 3))
+    coeffs[0] = 0.3
+    alpha = math.radians(0.27)
+    lights = Lights([[0.0, 1.0, 0.0]], [[1e3, 1e3, 1e3]], [solid_angle(alpha)])
+    colours = baked_colors(mesh, t, formats.Lighting(coeffs, {}, None, lights))
+    plane = np.arange(len(v)) >= len(scenes.icosphere(2)[0])
+    under = plane & (np.hypot(v[:, 0], v[:, 2]) < 0.3)
+    bare = plane & (np.hypot(v[:, 0], v[:, 2]) > 1.0)
+    lit = 0.5 / math.pi * 1e3 * R.cap_irradiance(1.0, alpha)
+    np.testing.assert_allclose(colours[bare], lit, rtol=1e-5)
+    assert under.sum() >= 4 and np.all(colours[under] == 0)
+    # an unshadowed transport: no shadow under the sphere either
+    flat = formats.Transport(t.transport, {"mode": "unshadowed"})
+    np.testing.assert_allclose(baked_colors(mesh, flat, formats.Lighting(coeffs, {}, None,
+                                                                         lights))[under],
+                               lit, rtol=1e-5)

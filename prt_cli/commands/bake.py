@@ -149,12 +149,12 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     if reproducible:
         # Wall-clock times and the thread count describe the run, not the result.
         meta = {k: v for k, v in meta.items() if not k.endswith("_seconds") and k != "threads"}
-    baked = Transport(res.transport, meta)
+    baked = Transport(res.transport, meta, arrays=res.arrays)
     if txt is not None:
         # What the target cannot hold is refused before either file is written.
         registry.check(beside[fmt], txt, transport=baked, mesh=m)
     t0 = time.perf_counter()
-    save_transport(out, res.transport, meta)
+    save_transport(out, res.transport, meta, arrays=res.arrays)
     if txt is not None:
         beside = registry.export(beside[fmt], txt, transport=baked, mesh=m)
     t_write = time.perf_counter() - t0

@@ -174,31 +174,47 @@ class LightsFrame:
         return float(np.sum(self.lights.radiance.max(axis=1) * np.sin(self.lights.half_angle) ** 2))
 
     def shadow_rays(self, hits):
-        """Rays towards each light from every hit: origins (M, 3), directions (M, 3) float32,
-        tfar ∞ (the lights are at infinity), M = lights × K × hits (light-major, then
-        sample-major: ray (j, s, h) is sample s of hit h towards light j). Samples below the shading
-        horizon are traced too (their weight c_j is 0): masking them out would cost more numpy
-        work per ray than the few rays it saves. Keeps the weights for :meth:`shade` in
+        """Rays towards each light from every hit (:meth:`rays_at` of the hits' positions,
+        shading normals and triangles' normals); keeps the weights for :meth:`shade` in
         ``hits.scratch``."""
-        if not self.shadowed:
+        if not self.shadowed or len(hits) == 0:
             return None
-        n_hit = len(hits)
-        if n_hit == 0:
-            return None
-        k = self.samples
         normals = hits.normals                                     # (H, 3) float32
         fn = self.owner.face_normals[hits.prim]                    # (H, 3) float32
-        # geometric normals turned to the side of the shading normal
+        rays, weights = self.rays_at(hits.positions, normals, fn, hits.samples, hits.seed)
+        hits.scratch["lights"] = weights
+        return rays
+
+    def shade(self, hits, occluded) -> np.ndarray:
+        """:meth:`shade_at` the hits: (3, H) float32."""
+        weights = hits.scratch.pop("lights", None)
+        return self.shade_at(hits.normals, hits.albedo, weights, occluded).T
+
+    def rays_at(self, positions, normals, geometric, sample_ids, seed: int):
+        """Shadow rays from points towards each light, and the cosine weights of their samples.
+
+        positions (H, 3) float64, normals (H, 3) float32 unit shading normals, geometric (H, 3)
+        float32 the surface's normals for the ray offset (turned here to the side of the
+        shading normal), sample_ids (H,) int64 frame-wide indices choosing each point's
+        pattern, seed : the render's seed. Returns ((origins (M, 3), directions (M, 3)
+        float32, tfar ∞ — the lights are at infinity), weights): M = lights × K × H, light-
+        major, then sample-major (ray (j, s, h) is sample s of point h towards light j), and
+        weights[j] (K, H) float32 the c_s = max(0, n·ω_s). Samples below the shading horizon
+        are traced too (their weight is 0): masking them out would cost more numpy work per
+        ray than the few rays it saves.
+        """
+        k = self.samples
+        fn = np.array(geometric, dtype=np.float32)
         fn[_dot(fn, normals) < 0] *= -1
         eps = self.owner.epsilon
         origins, dirs, weights = [], [], []
         for j in range(len(self.lights)):
-            pick = pattern_index(hits.seed, hits.samples, j, PATTERNS)
-            # rays sample-major: K runs of every hit (the origins are then K contiguous
-            # copies of the hits', far cheaper than repeating each hit's row K times)
+            pick = pattern_index(seed, sample_ids, j, PATTERNS)
+            # rays sample-major: K runs of every point (the origins are then K contiguous
+            # copies of the points', far cheaper than repeating each point's row K times)
             w = np.take(self.table[j], pick, axis=1)               # (K, H, 3) float32
-            # n·ω_j from the samples' coordinates in the light's frame (t, b, d) and n's:
-            # three gathers of contiguous (H, K) rows, not a product over a length-3 axis
+            # n·ω_s from the samples' coordinates in the light's frame (t, b, d) and n's:
+            # three gathers of contiguous rows, not a product over a length-3 axis
             nt = normals @ self.frames[j]                          # (H, 3): n·t, n·b, n·d
             c = np.take(self.local[j, 2], pick, axis=1) * nt[:, 2]     # (K, H)
             c += np.take(self.local[j, 0], pick, axis=1) * nt[:, 0]
@@ -206,39 +222,55 @@ class LightsFrame:
             np.maximum(c, 0, out=c)
             side = np.where(_dot(fn, self.lights.direction[j].astype(np.float32)) >= 0,
                             eps, -eps)
-            o = (hits.positions + fn * side[:, None]).astype(np.float32)
+            o = (positions + fn * side[:, None]).astype(np.float32)
             origins.append(np.tile(o, (k, 1)))
             dirs.append(w.reshape(-1, 3))
-            weights.append(c)                                      # (K, H), like the rays
-        hits.scratch["lights"] = weights
+            weights.append(c)
         if len(origins) == 1:
-            return origins[0], dirs[0], math.inf
-        return np.concatenate(origins), np.concatenate(dirs), math.inf
+            return (origins[0], dirs[0], math.inf), weights
+        return (np.concatenate(origins), np.concatenate(dirs), math.inf), weights
 
-    def shade(self, hits, occluded) -> np.ndarray:
-        """ρ/π Σ_k L_k E_k(n) Σ_j V_j c_j / Σ_j c_j at every hit: (3, H) float32 (the ratio is
-        1 without shadow rays)."""
-        normals = hits.normals
-        out = np.zeros((len(hits), 3), dtype=np.float32)
-        if not self.shadowed:
-            for j in range(len(self.lights)):
-                e = cap_irradiance(_dot(normals, self.lights.direction[j].astype(np.float32)),
-                                   self.lights.half_angle[j]).astype(np.float32)
-                out += (e / np.float32(math.pi))[:, None] * self.radiance[j]
-            out *= hits.albedo
-            return out.T
-        weights = hits.scratch.pop("lights")
-        n_hit = len(hits)
+    def shade_at(self, normals, albedo, weights, occluded) -> np.ndarray:
+        """ρ/π Σ_k L_k E_k(n) Σ_s V_s c_s / Σ_s c_s at points: (H, 3) float32. normals (H, 3)
+        unit, albedo (H, 3); weights and occluded: :meth:`rays_at`'s weights and the answers
+        to its rays (the ratio is 1 without shadow rays, when the lights are unshadowed)."""
+        out = np.zeros((normals.shape[0], 3), dtype=np.float32)
+        n_hit = normals.shape[0]
         k = self.samples
         for j in range(len(self.lights)):
-            c = weights[j]                                         # (K, H)
-            hidden = occluded[j * n_hit * k:(j + 1) * n_hit * k].reshape(k, n_hit)
-            total = c.sum(axis=0)
-            np.multiply(c, ~hidden, out=c)                         # the weights of rays seen
-            seen = c.sum(axis=0)
-            ratio = np.divide(seen, total, out=np.zeros_like(seen), where=total > 0)
             e = cap_irradiance(_dot(normals, self.lights.direction[j].astype(np.float32)),
                                self.lights.half_angle[j]).astype(np.float32)
-            out += (ratio * e / np.float32(math.pi))[:, None] * self.radiance[j]
-        out *= hits.albedo
-        return out.T
+            if self.shadowed:
+                c = weights[j]                                     # (K, H)
+                hidden = occluded[j * n_hit * k:(j + 1) * n_hit * k].reshape(k, n_hit)
+                total = c.sum(axis=0)
+                np.multiply(c, ~hidden, out=c)                     # the weights of rays seen
+                seen = c.sum(axis=0)
+                e *= np.divide(seen, total, out=np.zeros_like(seen), where=total > 0)
+            out += (e / np.float32(math.pi))[:, None] * self.radiance[j]
+        out *= albedo
+        return out
+
+
+def direct_light_at_vertices(mesh, lights: Lights, *, samples: int = LIGHT_SAMPLES,
+                             shadowed: bool = True, seed: int = 0, threads=None) -> np.ndarray:
+    """The lights' direct exit radiance at every vertex of ``mesh`` (its albedo ρ, normals n),
+    (V, 3) float64: ρ/π Σ_k L_k ∫_cap V max(0, n·ω) dω with ``samples`` shadow rays per light
+    from each vertex, offset along its normal (``shadowed`` False: no rays, the closed form) —
+    what :func:`prt_cli.export.baked_colors` adds to the SH part. ``lights`` in the world
+    frame (already rotated)."""
+    from ..raycast import RayCaster
+    from .surface import resolve_surface
+
+    surface = resolve_surface(mesh, "vertex")
+    frame = DirectLights(surface, samples, shadowed=shadowed).frame(lights)
+    if frame is None:
+        return np.zeros((surface.n_vertices, 3))
+    normals = np.asarray(surface.normals, dtype=np.float32)
+    ids = np.arange(surface.n_vertices, dtype=np.int64)
+    weights = occluded = None
+    if shadowed:
+        rays, weights = frame.rays_at(surface.vertices, normals, normals, ids, seed)
+        with RayCaster(surface.vertices, surface.faces, threads=threads) as caster:
+            occluded = caster.occluded(*rays)
+    return frame.shade_at(normals, surface.vertex_albedo, weights, occluded).astype(np.float64)

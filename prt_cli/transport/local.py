@@ -38,11 +38,21 @@ IN_FLIGHT_PER_THREAD = 2
 
 @dataclass
 class BakeResult:
-    """transport : (V, n²) or (V, n², 3) float32; meta : file metadata; stats : timings."""
+    """transport : (V, n²) or (V, n², 3) float32; meta : file metadata; stats : timings;
+    direct : (V, n²) float32, the direct part T⁰ of an interreflected transport (bounces ≥ 1),
+    else None — kept beside the total so that lights split off a map reach the image through
+    the indirect part only (conventions §5, §7); :attr:`arrays` gives it as file members."""
 
     transport: np.ndarray
     meta: dict = field(default_factory=dict)
     stats: dict = field(default_factory=dict)
+    direct: np.ndarray | None = None
+
+    @property
+    def arrays(self) -> dict:
+        """The transport kind's members beside ``transport`` ({name: array}) for
+        :func:`~prt_cli.formats.save_transport`."""
+        return {} if self.direct is None else {"direct": self.direct}
 
 
 # --------------------------------------------------------------------------- bake
@@ -105,7 +115,9 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
     meta["threads"] = n_threads
     stats = {"rays": rays, "bake_seconds": dt, "trace_seconds": t_trace,
              "rays_per_second": rays / max(t_trace, 1e-12)}
-    return BakeResult(total.astype(np.float32), meta, stats)
+    # The bounces only add to T⁰, which is already here: keeping it costs V·n² floats.
+    kept = direct.astype(np.float32) if settings.gathers else None
+    return BakeResult(total.astype(np.float32), meta, stats, kept)
 
 
 def trace_direct(mesh, n_bands: int, samples: int, seed: int = 0, *, gather: bool = False,
