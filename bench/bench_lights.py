@@ -12,8 +12,8 @@ closed-form one marked shadowed (the render's cost does not depend on its values
 1. The frame without lights (the same SH coefficients, the lights dropped) and with them:
    wall-clock medians; the difference is what the lights cost.
 2. The frame's shadow rays, recorded once, traced again by a bare ``scene.run(...,
-   query="OCCLUDED")`` loop on the same number of threads, each thread its share in
-   contiguous pieces as the render's workers trace them — nothing but Embree.
+   query="OCCLUDED")`` loop on the same number of threads, run by run (each run shares its
+   origins, as the render's caster traces them) — nothing but Embree.
 3. Shadow rays per second in the render = shadow rays / (time with − time without); the
    target is ≥ 80 % of the ceiling's rays per second. Render and ceiling alternate, so both
    see the same load; ``--split`` also prints where the render's extra time goes.
@@ -91,9 +91,16 @@ def ceiling(vertices, faces, batches, threads):
     scene.run(batches[0][0][:1], batches[0][1][:1], query="OCCLUDED")    # commit first
     pool = ThreadPoolExecutor(threads)
 
+    # the render's batches share their origins between runs of rays (RayCaster.occluded):
+    # trace each run with the same origins, in pieces as the caster cuts them
+    pieces = []
+    for o, d in batches:
+        m = len(o)
+        pieces += [(o, d[k:k + m]) for k in range(0, len(d), m)]
+
     def run() -> float:
         t0 = time.perf_counter()
-        list(pool.map(lambda b: scene.run(b[0], b[1], query="OCCLUDED"), batches))
+        list(pool.map(lambda b: scene.run(b[0], b[1], query="OCCLUDED"), pieces))
         return time.perf_counter() - t0
 
     return run, pool
@@ -122,7 +129,7 @@ def main(argv=None) -> None:
     with R.Renderer(mesh, transport, threads=args.threads, shading=shading) as r:
         threads = r.n_threads
         batches = record_shadow_rays(r, lit, camera, w, h)
-        n_shadow = sum(len(b[0]) for b in batches)
+        n_shadow = sum(len(b[1]) for b in batches)
         run_ceiling, pool = ceiling(r.vertices, r.faces, batches, threads)
         r.render(unlit, camera, w, h)                            # warm-up
         run_ceiling()

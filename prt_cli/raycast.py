@@ -174,7 +174,9 @@ class RayCaster:
         return [(a, min(a + size, n)) for a in range(0, n, size)]
 
     def _submit(self, fn, n: int, out) -> "Pending":
-        spans = self._spans(n)
+        return self._submit_spans(fn, self._spans(n), out)
+
+    def _submit_spans(self, fn, spans, out) -> "Pending":
         if self._pool is None or len(spans) == 1:
             for a, b in spans:
                 fn(a, b)
@@ -195,9 +197,11 @@ class RayCaster:
     def occluded(self, origins, dirs, tfar=math.inf) -> np.ndarray:
         """Any-hit test of N rays ``origins + t·dirs``, 0 < t < ``tfar``.
 
-        origins, dirs : (N, 3) float (directions need not be unit; t is in their units).
-        tfar : float or (N,) float, far limit (default: infinite).
-        Returns (N,) bool, True where the ray hits any triangle.
+        origins : (N, 3) float, or (N/k, 3) shared by k runs of N/k rays (ray i starts at
+        origins[i mod N/k]: several rays from each of a set of points, sample-major, as the
+        render's shadow rays are, without k copies of the points). dirs : (N, 3) float
+        (directions need not be unit; t is in their units). tfar : float or (N,) float, far
+        limit (default: infinite). Returns (N,) bool, True where the ray hits any triangle.
         """
         return self.occluded_async(origins, dirs, tfar).result()
 
@@ -205,8 +209,10 @@ class RayCaster:
         """:meth:`occluded` queued on the pool; returns at once (the caller may prepare the
         next batch meanwhile). The inputs must not be modified until ``result()``."""
         o = _f32_rows(origins, "origins")
-        d = _f32_rows(dirs, "dirs", o.shape[0])
-        n = o.shape[0]
+        d = _f32_rows(dirs, "dirs")
+        n, m = d.shape[0], o.shape[0]
+        if m != n and (m == 0 or n % m):
+            raise ValueError(f"origins has {m} rows: expected {n} or a divisor of it")
         out = np.empty(n, dtype=bool)
         if n == 0:
             return Pending([], out)
@@ -214,11 +220,15 @@ class RayCaster:
         scene = self._scene
 
         def work(a: int, b: int) -> None:
-            r = scene.run(o[a:b], d[a:b], dists=None if tf is None else tf[a:b],
-                          query="OCCLUDED")
+            start = a - a % m                     # the run holding rays a … b − 1
+            r = scene.run(o[a - start:b - start], d[a:b],
+                          dists=None if tf is None else tf[a:b], query="OCCLUDED")
             np.equal(r, 0, out=out[a:b])  # embreex: 0 = geometry 0 hit, −1 = unoccluded
 
-        return self._submit(work, n, out)
+        if m == n:
+            return self._submit(work, n, out)
+        spans = [(k + a, k + b) for k in range(0, n, m) for a, b in self._spans(m)]
+        return self._submit_spans(work, spans, out)
 
     def intersect(self, origins, dirs, tfar=math.inf) -> Hits:
         """Closest hit of N rays ``origins + t·dirs``, 0 < t < ``tfar``.

@@ -155,6 +155,20 @@ def test_results_do_not_depend_on_threads_or_chunking(blob):
         assert np.array_equal(x, y)
 
 
+def test_origins_shared_by_runs_of_rays(blob):
+    """occluded(origins (m, 3), dirs (k·m, 3)): ray i starts at origins[i mod m], the same
+    answers as with the origins spelled out (the render's shadow rays, sample-major)."""
+    v, f = blob
+    rng = np.random.default_rng(7)
+    o, _ = random_rays(rng, 20_000)
+    _, d = random_rays(rng, 5 * 20_000)
+    for threads, chunk in ((1, 1 << 17), (2, 3001)):
+        with RayCaster(v, f, threads=threads, chunk=chunk) as rc:
+            assert np.array_equal(rc.occluded(o, d), rc.occluded(np.tile(o, (5, 1)), d))
+            with pytest.raises(ValueError, match="origins has 7 rows"):
+                rc.occluded(o[:7], d[:100])
+
+
 def test_scale_is_bounding_box_diagonal():
     v = np.array([[0, 0, 0], [2, 0, 0], [0, 3, 0], [0, 0, 6.0]])
     f = np.array([[0, 1, 2], [0, 2, 3]])

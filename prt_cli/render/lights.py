@@ -21,10 +21,10 @@ points of [0, 1)² onto each light's cap once (:meth:`prt_cli.lights.Lights.samp
 sample picks one set by a hash of (seed, frame-wide sample index, light), so pixels get
 decorrelated patterns that do not depend on how the frame is cut into chunks, and the per-ray
 work is a gather, not a warp. The rays are laid out sample-major (sample s of every hit, then
-sample s + 1), so their origins are K contiguous copies of the hits', and the cosine weights
-come from the samples' planar coordinates in the light's frame. Rays start at the hit offset
-along the triangle's geometric normal (turned towards the light) by :data:`EPSILON_REL` of the
-scene's size.
+sample s + 1), so that every run of them shares the hits as its origins (the ray caster takes
+origins shared by runs: no copy per ray), and the cosine weights come from the samples' planar
+coordinates in the light's frame. Rays start at the hit offset along the triangle's geometric
+normal (turned to the side of the shading normal) by :data:`EPSILON_REL` of the scene's size.
 
 References
 [1] J. M. Snyder, "Area Light Sources for Real-Time Graphics", Microsoft Research
@@ -196,22 +196,23 @@ class LightsFrame:
         positions (H, 3) float64, normals (H, 3) float32 unit shading normals, geometric (H, 3)
         float32 the surface's normals for the ray offset (turned here to the side of the
         shading normal), sample_ids (H,) int64 frame-wide indices choosing each point's
-        pattern, seed : the render's seed. Returns ((origins (M, 3), directions (M, 3)
+        pattern, seed : the render's seed. Returns ((origins (H, 3), directions (M, 3)
         float32, tfar ∞ — the lights are at infinity), weights): M = lights × K × H, light-
-        major, then sample-major (ray (j, s, h) is sample s of point h towards light j), and
-        weights[j] (K, H) float32 the c_s = max(0, n·ω_s). Samples below the shading horizon
-        are traced too (their weight is 0): masking them out would cost more numpy work per
-        ray than the few rays it saves.
+        major, then sample-major (ray (j, s, h) is sample s of point h towards light j, from
+        origins[h]: :meth:`~prt_cli.raycast.RayCaster.occluded` takes origins shared by runs
+        of rays, so the points are never copied K times), and weights[j] (K, H) float32 the
+        c_s = max(0, n·ω_s). Every ray starts ε off the surface on the side of the shading
+        normal: a light below the triangle's own plane is then hidden by it (as it is), not
+        seen from inside the object. Samples below the shading horizon are traced too (their
+        weight is 0): masking them out would cost more numpy work per ray than the few rays
+        it saves.
         """
-        k = self.samples
         fn = np.array(geometric, dtype=np.float32)
         fn[_dot(fn, normals) < 0] *= -1
-        eps = self.owner.epsilon
-        origins, dirs, weights = [], [], []
+        origins = (positions + fn * self.owner.epsilon).astype(np.float32)
+        dirs, weights = [], []
         for j in range(len(self.lights)):
             pick = pattern_index(seed, sample_ids, j, PATTERNS)
-            # rays sample-major: K runs of every point (the origins are then K contiguous
-            # copies of the points', far cheaper than repeating each point's row K times)
             w = np.take(self.table[j], pick, axis=1)               # (K, H, 3) float32
             # n·ω_s from the samples' coordinates in the light's frame (t, b, d) and n's:
             # three gathers of contiguous rows, not a product over a length-3 axis
@@ -220,15 +221,10 @@ class LightsFrame:
             c += np.take(self.local[j, 0], pick, axis=1) * nt[:, 0]
             c += np.take(self.local[j, 1], pick, axis=1) * nt[:, 1]
             np.maximum(c, 0, out=c)
-            side = np.where(_dot(fn, self.lights.direction[j].astype(np.float32)) >= 0,
-                            eps, -eps)
-            o = (positions + fn * side[:, None]).astype(np.float32)
-            origins.append(np.tile(o, (k, 1)))
             dirs.append(w.reshape(-1, 3))
             weights.append(c)
-        if len(origins) == 1:
-            return (origins[0], dirs[0], math.inf), weights
-        return (np.concatenate(origins), np.concatenate(dirs), math.inf), weights
+        d = dirs[0] if len(dirs) == 1 else np.concatenate(dirs)
+        return (origins, d, math.inf), weights
 
     def shade_at(self, normals, albedo, weights, occluded) -> np.ndarray:
         """ρ/π Σ_k L_k E_k(n) Σ_s V_s c_s / Σ_s c_s at points: (H, 3) float32. normals (H, 3)

@@ -27,7 +27,8 @@ and knows nothing of what the surface is made of. What it asks of a shader:
     shadow_rays(hits) -> (origins (M, 3) float32, dirs (M, 3) float32,
                           tfar float | (M,) float32) | None
                                     rays the loop traces any-hit, on the worker's own
-                                    single-threaded caster, before shading
+                                    single-threaded caster, before shading (origins may be
+                                    (M/k, 3), shared by k runs of rays: RayCaster.occluded)
     shade(hits, occluded) -> (3, K) float32
                                     linear RGB radiance of every hit, channels first;
                                     occluded : (M,) bool answers to shadow_rays (None if none)
@@ -229,15 +230,17 @@ class SumFrame:
 
     def shadow_rays(self, hits: Hits):
         batches = [p.shadow_rays(hits) for p in self.parts]
-        counts = [0 if b is None else len(b[0]) for b in batches]
+        counts = [0 if b is None else len(b[1]) for b in batches]
         hits.scratch["sum"] = counts
         given = [b for b in batches if b is not None]
         if not given:
             return None
         if len(given) == 1:
             return given[0]
-        tfar = [np.broadcast_to(np.asarray(b[2], np.float32), (len(b[0]),)) for b in given]
-        return (np.concatenate([b[0] for b in given]), np.concatenate([b[1] for b in given]),
+        # origins shared by runs of rays (the lights' layout) are spelled out to one per ray
+        origins = [np.tile(b[0], (len(b[1]) // len(b[0]), 1)) for b in given]
+        tfar = [np.broadcast_to(np.asarray(b[2], np.float32), (len(b[1]),)) for b in given]
+        return (np.concatenate(origins), np.concatenate([b[1] for b in given]),
                 np.concatenate(tfar))
 
     def shade(self, hits: Hits, occluded: np.ndarray | None) -> np.ndarray:
