@@ -40,3 +40,23 @@ def test_version_and_help_import_neither_numpy_nor_a_command():
                              text=True)
         assert res.returncode == 0 and res.stdout, res.stderr
         assert res.stderr.strip() == "", f"prt {arg} imported {res.stderr.strip()}"
+
+
+def test_the_front_door_is_cheap_to_import_and_lists_what_users_call():
+    code = ("import sys, prt_cli; assert 'numpy' not in sys.modules, 'numpy loaded'; "
+            "import pydoc; text = pydoc.render_doc(prt_cli, renderer=pydoc.plaintext); "
+            "print(text)")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    for name in ("load_envmap", "project_file", "load_mesh", "bake", "Renderer",
+                 "render_image", "load_lighting", "save_transport", "export_mesh"):
+        assert any(f"\n    {name}{sep}" in res.stdout for sep in ("(", " = ")) or \
+            f"class {name}(" in res.stdout, name
+
+
+def test_version_is_the_package_version():
+    from importlib.metadata import version
+
+    import prt_cli
+
+    assert prt_cli.__version__ == version("prt-cli")
