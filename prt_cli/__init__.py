@@ -8,8 +8,8 @@ most programs need — is importable from here; each is documented where it live
     proj = prt.project_file("sky.hdr", n_bands=6)          # env map → SH lighting (+ lights)
     mesh = prt.load_mesh("bunny.obj")                      # the file's own vertex rows
     baked = prt.bake(mesh, "shadowed", n_bands=6, samples=512, seed=1)
-    prt.save_transport("bunny.prt.npz", baked.transport, baked.meta)
-    image = prt.render_image(mesh, baked.transport, proj.coeffs, None, 640, 480).image
+    prt.save_transport("bunny.prt.npz", baked.transport, baked.meta, arrays=baked.arrays)
+    image = prt.render_image(mesh, baked.transport, proj, None, 640, 480).image  # SH + sun
 
 =================  ==========================================================================
 load_envmap        read an environment map in any layout (``prt_cli.envmap``)

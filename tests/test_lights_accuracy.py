@@ -9,6 +9,7 @@ at 3 bands and 6.3 % at 6; with the split 0.97 % and 0.56 %; the reference's own
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from conftest import asset
@@ -50,3 +51,15 @@ def test_the_split_sun_is_within_two_percent_where_pure_sh_is_not(sunny):
     assert pure >= PURE_SH_AT_LEAST
     # and the split at 3 bands already beats pure SH at 6
     assert render_error(sunny, 3, "auto") < pure / 2
+
+
+def test_a_projection_renders_with_its_lights(sunny):
+    """The front door's example: render(mesh, transport, project_file(...)) renders the SH part
+    and the split-off lights (a Projection is a lighting: coeffs and lights)."""
+    path, mesh, camera, t, ref, cover = sunny
+    p = project_file(path, 6)
+    as_projection = R.render(mesh, t, p, camera, 32, 24).image
+    as_lighting = R.render(mesh, t, formats.Lighting(p.coeffs, p.meta, None, p.lights), camera,
+                           32, 24).image
+    np.testing.assert_array_equal(as_projection, as_lighting)
+    assert np.abs(R.render(mesh, t, p.coeffs, camera, 32, 24).image - as_lighting).max() > 0.1
