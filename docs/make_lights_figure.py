@@ -11,6 +11,10 @@ only), each labelled with its 4×4-block relative RMSE against the reference.
 ``--table``: the same measurement on the real maps of ../shared/assets/envmaps (the accuracy
 scene of tests/test_lights_accuracy.py, a blob over a plane, 160×120) at 3 and 6 bands, with
 and without the split, printed as a Markdown table.
+
+``--interreflection``: the same scene at 128×96, interreflected bake (6 bands, 512 samples, 2
+bounces) against the reference as a path tracer with 2 bounces, SH only / split with the
+transport's direct part kept / split without it (the lights' bounce light lost).
 """
 
 from __future__ import annotations
@@ -101,14 +105,45 @@ def table(samples: int) -> None:
               + f" | {noise:.2%} |")
 
 
+def interreflection(samples: int) -> None:
+    w, h = 128, 96
+    mesh, camera = blob_on_plane()
+    baked = transport.bake(mesh, "interreflected", 6, 512, bounces=2, seed=1)
+    meta = {"mode": "interreflected", "bounces": 2}
+    kept = formats.Transport(baked.transport, meta, None, baked.arrays)
+    lost = formats.Transport(baked.transport, meta, "old.prt.npz")
+    print("| map | SH only | split, direct part kept | split, without it (lights' bounce "
+          "lost) | reference noise |")
+    print("|---|---|---|---|---|")
+    for name in ("sky.hdr", "winter_sky_1k.hdr", "studio.hdr", "apartment.hdr"):
+        path = ASSETS / "envmaps" / name
+        if not path.exists():
+            print(f"| {name} | (not found) |")
+            continue
+        img = load_envmap(path).image
+        ref, cover = reference_image(mesh, img, camera, w, h, samples, 0, bounces=2, paths=64)
+        ref2, _ = reference_image(mesh, img, camera, w, h, samples, 1, bounces=2, paths=64)
+        noise = block_relative_rmse(ref2, ref, cover) / np.sqrt(2)
+        errors = []
+        for lights, t in ((0, kept), ("auto", kept), ("auto", lost)):
+            p = project_file(path, 6, lights=lights)
+            lit = formats.Lighting(p.coeffs, p.meta, None, p.lights)
+            errors.append(block_relative_rmse(R.render(mesh, t, lit, camera, w, h)
+                                              .image[..., :3], ref, cover))
+        print(f"| {name} | " + " | ".join(f"{e:.2%}" for e in errors) + f" | {noise:.2%} |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--table", action="store_true")
+    ap.add_argument("--interreflection", action="store_true")
     ap.add_argument("--samples", type=int, default=256)
     ap.add_argument("-o", "--output", default=str(REPO / "docs" / "lights_before_after.png"))
     args = ap.parse_args()
     if args.table:
         table(args.samples)
+    elif args.interreflection:
+        interreflection(args.samples)
     else:
         figure(args.samples, Path(args.output))
 
