@@ -25,7 +25,7 @@ MODES := unshadowed shadowed interreflected
 
 include prt.mk
 
-.PHONY: all install test test-all demo bench scenes clean distclean
+.PHONY: all install browser test test-all demo bench scenes clean distclean
 
 all: demo
 
@@ -37,11 +37,26 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
-test: $(STAMP)
+# The viewer's browser tests drive the system's Chromium through playwright (its own browser
+# download cannot work offline). As root, install Debian's when it is missing; elsewhere say
+# what to install (or point PRT_CHROMIUM at a Chrome/Chromium binary).
+browser:
+	@if [ -n "$$PRT_CHROMIUM" ] || command -v chromium >/dev/null 2>&1; then :; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+	  echo "installing Debian's chromium for the viewer's browser tests"; \
+	  export DEBIAN_FRONTEND=noninteractive; \
+	  apt-get install -y -qq --no-install-recommends chromium >/dev/null 2>&1 || \
+	  { apt-get update -qq && apt-get install -y -qq --no-install-recommends chromium >/dev/null; }; \
+	else \
+	  echo "note: the viewer's browser tests need Chromium: apt-get install chromium" \
+	       "(as root), or set PRT_CHROMIUM=/path/to/chromium" >&2; \
+	fi
+
+test: $(STAMP) browser
 	$(PY) -m pytest -q
 
 # Includes the slow cases that a faster test already covers.
-test-all: $(STAMP)
+test-all: $(STAMP) browser
 	$(PY) -m pytest -q -m ''
 
 # ---------------------------------------------------------------- the bundled scene

@@ -126,6 +126,7 @@ def cli(ctx: click.Context, quiet: bool, verbose: bool) -> None:
     prt project ENV -o light.npz        environment map -> SH lighting
     prt bake MESH -o mesh.prt.npz       mesh -> per-vertex SH transport
     prt render MESH --transport T --light L -o out.png
+    prt view MESH -t T -l L -o site/    a real-time WebGL2 viewer (--serve to open it)
     prt sky -o sky.exr                  an analytic sky with a sun (for demos)
     prt info FILE                       describe any prt file
 
@@ -147,6 +148,9 @@ COMMANDS = {
              "Bake per-vertex SH transport of MESH (OBJ, PLY, GLB/glTF, STL, OFF)."),
     "render": ("prt_cli.commands.render",
                "Render a mesh lit by SH lighting through its baked transport (PRT)."),
+    "view": ("prt_cli.commands.view",
+             "Write a real-time WebGL2 viewer of a mesh's PRT: orbit, rotate the light, switch "
+             "transports."),
     "info": ("prt_cli.commands.info",
              "Describe a prt file: metadata, array shapes, transport kind and lights."),
     "sky": ("prt_cli.commands.sky",

@@ -32,6 +32,8 @@ PARAM_FLAGS = {
     "fov": "--fov", "background": "--background", "env": "--env", "width": "--width",
     "height": "--height", "spp": "--spp", "frames": "--frames", "gif": "--gif",
     "sheet": "--sheet", "spin_axis": "--spin-axis",
+    # view
+    "port": "--port",
     # sky
     "sun_elevation": "--sun-elevation", "sun_azimuth": "--sun-azimuth",
     "turbidity": "--turbidity", "ground_albedo": "--ground-albedo", "sun_scale": "--sun-scale",
@@ -41,6 +43,7 @@ PARAM_FLAGS = {
 #: with the same loader as ``prt project`` but calls those options --env-layout/--env-gamma.
 COMMAND_PARAM_FLAGS = {
     "render": {"layout": "--env-layout", "gamma": "--env-gamma"},
+    "view": {"layout": "--env-layout", "gamma": "--env-gamma"},
 }
 
 

@@ -188,15 +188,8 @@ def command(ctx, mesh, transport_path, light_path, output, width, height, spp, c
     renderer = R.Renderer(mesh_obj, transport, albedo="auto" if isinstance(alb, tuple) else alb,
                           texture=texture, threads=threads, mesh_path=mesh,
                           transport_path=transport_path)
-    if origin is None and target is None:
-        camera = R.frame_bounding_sphere(renderer.vertices, width, height, fov=fov, up=up)
-    elif origin is None:
-        auto = R.frame_bounding_sphere(renderer.vertices, width, height, fov=fov, up=up)
-        centre, _ = R.bounding_sphere(renderer.vertices)
-        camera = R.look_at(auto.origin - centre + target, target, up, fov)
-    else:
-        camera = R.look_at(origin, target if target is not None
-                           else R.bounding_sphere(renderer.vertices)[0], up, fov)
+    camera = R.resolve_camera(renderer.vertices, width, height, origin=origin, target=target,
+                              up=up, fov=fov)
     t_load = time.perf_counter() - t0
 
     bands = renderer.bands_for(lighting.bands)

@@ -32,7 +32,7 @@ from ..conventions import MAX_EXPOSURE, MAX_RADIANCE
 from .background import (BACKGROUND_KINDS, SH_BLOCK, Background, background_radiance,
                          parse_background)
 from .camera import (AUTO_FOV, AUTO_MARGIN, AUTO_VIEW, Camera, bounding_sphere, format_vec,
-                     frame_bounding_sphere, look_at)
+                     frame_bounding_sphere, look_at, resolve_camera)
 from .frames import (NO_ALPHA_EXTENSIONS, contact_sheet, frame_paths, gif_frame_ms,
                      turntable_rotations, write_frames)
 from .pixels import (BACKFACE_PROBE, CHUNK_SAMPLES, ChunkRays, pixel_chunks, sample_offsets,
@@ -48,7 +48,7 @@ from .surface import Surface, resolve_surface
 __all__ = [
     # camera
     "AUTO_FOV", "AUTO_MARGIN", "AUTO_VIEW", "Camera", "bounding_sphere", "format_vec",
-    "frame_bounding_sphere", "look_at",
+    "frame_bounding_sphere", "look_at", "resolve_camera",
     # settings and limits
     "ALBEDO_MODES", "MAX_EXPOSURE", "MAX_GIF_FRAMES", "MAX_GIF_PIXELS", "MAX_PIXELS",
     "MAX_RADIANCE", "MAX_SAMPLES", "MAX_SIDE", "MAX_SPP", "check_exposure", "check_image_size",

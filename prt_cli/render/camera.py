@@ -162,3 +162,21 @@ def frame_bounding_sphere(vertices, width: int, height: int, *, fov: float = AUT
     w = _vec3(view, "view")
     w /= np.linalg.norm(w)
     return look_at(c + dist * w, c, up, fov)
+
+
+def resolve_camera(vertices, width: int, height: int, *, origin=None, target=None,
+                   up=(0.0, 1.0, 0.0), fov: float = AUTO_FOV) -> Camera:
+    """The camera of ``prt render`` (and ``prt view``) from the user's optional choices.
+
+    Neither ``origin`` nor ``target``: :func:`frame_bounding_sphere`. Only ``target``: the
+    automatic camera moved so that it looks at ``target`` from the same offset. Only
+    ``origin``: looking at the bounding sphere's centre. ``fov`` horizontal, degrees.
+    """
+    if origin is None:
+        auto = frame_bounding_sphere(vertices, width, height, fov=fov, up=up)
+        if target is None:
+            return auto
+        centre, _ = bounding_sphere(vertices)
+        return look_at(auto.origin - centre + _vec3(target, "target"), target, up, fov)
+    return look_at(origin, target if target is not None else bounding_sphere(vertices)[0],
+                   up, fov)

@@ -1,0 +1,199 @@
+"""``prt view``: mesh + transports + lightings → a static WebGL2 viewer folder (and a local server)."""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+
+import click
+
+from ..errors import ParameterError
+from . import render as render_command
+from .options import quiet_opt, say, warn
+
+#: The options ``prt view`` shares with ``prt render``, taken from render's own command so that
+#: names, types and defaults cannot drift; the help of a few says what they mean here.
+RENDER_OPTIONS = {
+    "width": "Canvas width, pixels (the first frame is prt render's image of this size).",
+    "height": "Canvas height, pixels.",
+    "camera_origin": None, "camera_target": None, "camera_up": None, "fov": None,
+    "background": "env (the --env map, rotated with the light) | sh (the lighting's SH "
+                  "reconstruction) | color:R,G,B (linear) | transparent: the first view's "
+                  "background (a menu switches). auto = env with --env, else sh.",
+    "env_path": None, "env_layout": None, "env_gamma": None,
+    "exposure": "Stops (×2^EV, -64 … 64) of the first view; the page has a slider.",
+    "tonemap": "Display mapping of the first view (the page has a menu): clamp = clip to "
+               "[0,1]; reinhard = x/(1+x); aces = Narkowicz's ACES filmic fit.",
+    "albedo": None, "texture_path": None, "rotate": None,
+}
+
+
+def _with_render_options(cmd: click.Command) -> click.Command:
+    """Append render's options of :data:`RENDER_OPTIONS` to ``cmd`` (before -q/--help)."""
+    shared = []
+    for p in render_command.command.params:
+        if p.name in RENDER_OPTIONS:
+            q = copy.copy(p)
+            if RENDER_OPTIONS[p.name]:
+                q.help = RENDER_OPTIONS[p.name]
+            shared.append(q)
+    tail = [p for p in cmd.params if p.name == "quiet"]
+    cmd.params = [p for p in cmd.params if p.name != "quiet"] + shared + tail
+    return cmd
+
+
+@click.command("view")
+@click.argument("mesh", type=click.Path(dir_okay=False))
+@click.option("--transport", "-t", "transport_paths", required=True, multiple=True,
+              type=click.Path(dir_okay=False),
+              help="Transport file from `prt bake` for this mesh; repeat for several (the page "
+                   "switches between them: unshadowed / shadowed / interreflected).")
+@click.option("--light", "-l", "light_paths", required=True, multiple=True,
+              type=click.Path(dir_okay=False),
+              help="Lighting file from `prt project`; repeat for several (a menu switches).")
+@click.option("-o", "--output", required=True, type=click.Path(file_okay=False),
+              help="Folder to write the viewer into (created; an existing folder may hold only "
+                   "an earlier viewer's files unless --force). Written all-or-nothing.")
+@click.option("--force", is_flag=True,
+              help="Write into an existing folder that holds other files (they are kept).")
+@click.option("--serve", is_flag=True,
+              help="Then serve the folder on http://127.0.0.1 (this machine only, read-only) "
+                   "until Ctrl-C.")
+@click.option("--port", type=int, default=None,
+              help="Port of --serve (default: a free one).")
+@quiet_opt
+@click.pass_context
+def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port, width, height,
+            camera_origin, camera_target, camera_up, fov, background, env_path, env_layout,
+            env_gamma, exposure, tonemap, albedo, texture_path, rotate) -> None:
+    """Write a real-time WebGL2 viewer of a mesh's PRT: orbit, rotate the light, switch transports.
+
+    The page's vertex shader computes exit radiance = albedo · Σ lighting · transport exactly
+    as `prt render` does (per-channel transport, textures per pixel, the same camera, exposure
+    and tone mapping), so the same options give the same first frame. Drag to orbit,
+    shift-drag (or right-drag) to rotate the lighting with the exact SH rotation, ctrl-drag to
+    pan, wheel to zoom; menus switch transports, lightings, backgrounds and tone maps. Lights
+    split off the map (a lighting file's lights, conventions §7) are shadowed with a shadow
+    map, softened by their angular size. The folder is static (HTML, JS, GLSL and one data file, nothing
+    fetched from elsewhere): open it through any web server, e.g. with --serve.
+
+    \b
+    Examples:
+      prt view knot.obj -t knot.shadowed.prt.npz -t knot.interreflected.prt.npz \\
+          -l sky.light.npz -o knot-view/ --serve
+      prt view bunny.obj -t bunny.prt.npz -l light.npz -o site/ --width 800 --height 600 \\
+          --camera-origin 0,0.3,1.2 --fov 35 --background env --env sky.hdr --tonemap aces
+
+    Limits: the data must fit the textures every WebGL2 browser has (transport textures of
+    2048 texels per row and at most 256 layers, albedo and background maps up to 8192 on a
+    side) and stay below 2 GiB; what does not fit is refused before anything is written.
+    """
+    from .. import render as R
+    from ..atomic import check_distinct
+    from ..formats import load_lighting, load_transport
+    from ..imageio import read_image
+    from ..meshio import load_mesh
+    from ..rotation import parse_rotation
+    from .. import viewer as V
+    from ..viewer.data import MAX_TEXTURE_SIDE
+
+    # ---- cheap checks first: nothing is loaded, bound or written when an option is wrong
+    R.check_image_size(width, height)
+    if max(width, height) > MAX_TEXTURE_SIDE:
+        raise ParameterError(f"--width/--height: a {width}x{height} canvas is larger than the "
+                             f"{MAX_TEXTURE_SIDE}x{MAX_TEXTURE_SIDE} browsers draw")
+    R.check_exposure(exposure)
+    if env_gamma is not None and not (math.isfinite(env_gamma) and env_gamma > 0):
+        raise ParameterError(f"--env-gamma must be a positive number, got {env_gamma:g}")
+    rot = parse_rotation(rotate)
+    bg = R.parse_background("env" if background == "auto" and env_path else
+                            "sh" if background == "auto" else background)
+    if bg.kind == "env" and not env_path:
+        raise ParameterError("--background env needs --env FILE (the environment map to show)")
+    if env_path and bg.kind != "env":
+        warn(ctx, f"--env is only shown with --background env (not {bg.kind}); ignored")
+    alb = R.parse_albedo(albedo)
+    origin = render_command._vec3(camera_origin, "--camera-origin")
+    target = render_command._vec3(camera_target, "--camera-target")
+    up = render_command._vec3(camera_up, "--camera-up")
+    if not (0.0 < fov < 180.0):
+        raise ParameterError(f"--fov must be between 0 and 180 degrees (horizontal), got {fov:g}")
+    if port is not None and not serve:
+        warn(ctx, "--port only applies with --serve; ignored")
+    folder = V.check_output_folder(output, force)
+    check_distinct([folder / name for name in V.SITE_FILES],
+                   [mesh, *transport_paths, *light_paths, texture_path,
+                    env_path if bg.kind == "env" else None])
+    server = V.bind(folder, port) if serve else None
+
+    try:
+        # ---- load: the same objects, checks and messages as prt render
+        t0 = time.perf_counter()
+        mesh_obj = load_mesh(mesh, albedo=alb if isinstance(alb, tuple) else (0.8, 0.8, 0.8))
+        for w in getattr(mesh_obj, "warnings", []):
+            warn(ctx, f"{mesh}: {w}")
+        texture = None if texture_path is None else read_image(texture_path)[:, :, :3]
+        transports, surface, vertices = [], None, None
+        for path in transport_paths:
+            t = load_transport(path)
+            renderer = R.Renderer(mesh_obj, t, albedo="auto" if isinstance(alb, tuple) else alb,
+                                  texture=texture, mesh_path=mesh, transport_path=path)
+            if surface is None:
+                surface, vertices = renderer.surface, renderer.vertices
+            extra = sorted(set(t.arrays) - {"transport"})
+            if extra:
+                warn(ctx, f"{path}: a {t.kind} transport; the viewer shows its diffuse part "
+                          f"(not {', '.join(extra)})")
+            transports.append((t, path))
+        lightings = [(load_lighting(p), p) for p in light_paths]
+        for t, tp in transports:
+            for lt, lp in lightings:
+                if lt.bands != t.bands:
+                    say(ctx, f"{lp} has {lt.bands} bands, {tp} {t.bands}: the page uses the "
+                             f"first {min(lt.bands, t.bands)} with it")
+        env = None
+        if bg.kind == "env":
+            env, clamped = render_command._load_env(env_path, env_layout, env_gamma)
+            if clamped:
+                warn(ctx, f"{env_path}: {clamped} NaN/Inf or negative pixel(s) shown as 0 in "
+                          "the background")
+        camera = R.resolve_camera(vertices, width, height, origin=origin, target=target, up=up,
+                                  fov=fov)
+        pivot = target if target is not None else R.bounding_sphere(vertices)[0]
+        data = V.build_view_data(surface, transports, lightings, camera=camera, width=width,
+                                 height=height, exposure=exposure, tonemap=tonemap,
+                                 rotation=rot, background=bg, env=env, target=pivot, up=up,
+                                 mesh_path=mesh, rotation_text=rotate or "")
+        V.check_limits(data, f"the viewer data of {mesh}")
+        t_load = time.perf_counter() - t0
+
+        # ---- write
+        t1 = time.perf_counter()
+        size = V.write_site(folder, data, force)
+        t_write = time.perf_counter() - t1
+    except BaseException:
+        if server is not None:
+            server.server_close()
+        raise
+
+    shown = f"{size / 1e6:.1f} MB" if size >= 1e6 else f"{size / 1e3:.0f} kB"
+    say(ctx, f"wrote {folder}/ (index.html and {V.DATA_NAME}, {shown}): "
+             f"{surface.n_vertices} vertices, {len(transports)} transport(s), "
+             f"{len(lightings)} lighting(s), {width}x{height} canvas")
+    say(ctx, f"time: load and lay out {t_load:.2f} s, write {t_write:.2f} s")
+    if server is None:
+        say(ctx, "open it through a web server (browsers do not let a page opened as a file "
+                 f"read its data): prt view … --serve, or e.g. python3 -m http.server -d "
+                 f"{folder}")
+        return
+    say(ctx, f"serving {folder}/ at {server.url} (this machine only; Ctrl-C to stop)")
+    try:
+        server.serve_forever()
+    except KeyboardInterrupt:
+        say(ctx, "stopped serving")
+    finally:
+        server.server_close()
+
+
+_with_render_options(command)

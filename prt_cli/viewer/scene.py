@@ -1,0 +1,239 @@
+"""What the viewer shows, gathered from prt's own objects into one :class:`~.data.ViewData`.
+
+:func:`build_view_data` takes the same inputs as ``prt render`` — the resolved
+:class:`~prt_cli.render.Surface` (albedo chosen exactly as the renderer chooses it), transports,
+lightings, the camera and the display settings — and lays them out for WebGL2: vertex arrays,
+one texture array per transport (:class:`~.data.TextureLayout`), the albedo texture, the
+lat-long background, and a JSON header holding the lightings and the first view.
+
+What the page computes from them is what :class:`~prt_cli.render.DiffuseShader` computes
+(conventions §5): per vertex Σ_i l_i T_v,i (l the rotated lighting, the first
+min(n_light, n_transport)² terms, per channel for a ``diffuse-rgb`` transport), times the vertex
+albedo or — with a texture — times the albedo looked up per pixel; Gouraud interpolation.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..imageio import linear_to_srgb
+from .data import (DATA_VERSION, MAX_ENV_WIDTH, MAX_VIEW_LIGHTS, TextureLayout, TransportArray,
+                   ViewData, json_floats, transport_stride)
+
+#: A texture is stored as 8-bit sRGB (4 B/texel, decoded by the GPU) when that reproduces it
+#: to within this much (an 8-bit sRGB source decoded by prt round-trips to ~1e-7); otherwise
+#: as float16 (11-bit mantissa: ≤ 2.5e-4 relative, below a tenth of an 8-bit display step).
+SRGB8_ROUND_TRIP = 1e-6
+
+
+def split_uv_seams(faces: np.ndarray, corner_uv: np.ndarray):
+    """Vertices split along UV seams, as a GPU draws per-corner UVs.
+
+    faces : (F, 3) int, corner_uv : (F, 3, 2). Each distinct (vertex, UV) pair becomes one
+    drawn vertex. Returns (vid (V',) uint32 — the original vertex of each drawn vertex,
+    uv (V', 2) float32, index (F, 3) uint32 into the drawn vertices).
+    """
+    f = np.asarray(faces, dtype=np.int64).reshape(-1)
+    uv = np.ascontiguousarray(np.asarray(corner_uv, dtype=np.float32).reshape(-1, 2))
+    uv = uv + np.float32(0.0)                      # −0.0 → +0.0: one key per value
+    key = np.empty(f.shape[0], dtype=[("v", "<i8"), ("u", "<u4"), ("w", "<u4")])
+    key["v"] = f
+    bits = uv.view(np.uint32)
+    key["u"], key["w"] = bits[:, 0], bits[:, 1]
+    uniq, inverse = np.unique(key, return_inverse=True)
+    uv_out = np.stack([uniq["u"], uniq["w"]], axis=1).astype(np.uint32).view(np.float32)
+    return (uniq["v"].astype(np.uint32), uv_out,
+            inverse.reshape(-1, 3).astype(np.uint32))
+
+
+def texture_array(texture: np.ndarray) -> tuple[np.ndarray, str]:
+    """The albedo texture as the page uploads it: (H, W, 4) uint8 sRGB (``"srgb8"``) when
+    8 bits reproduce it (:data:`SRGB8_ROUND_TRIP`), else (H, W, 4) float16 linear."""
+    from ..imageio import srgb_to_linear
+
+    t = np.clip(np.asarray(texture, dtype=np.float32)[:, :, :3], 0.0, 1.0)
+    codes = np.rint(linear_to_srgb(t) * 255.0).astype(np.uint8)
+    back = srgb_to_linear(codes.astype(np.float32) / np.float32(255.0))
+    alpha = np.full(t.shape[:2] + (1,), 255, dtype=np.uint8)
+    if float(np.max(np.abs(back - t), initial=0.0)) <= SRGB8_ROUND_TRIP:
+        return np.concatenate([codes, alpha], axis=2), "srgb8"
+    return np.concatenate([t, np.ones(t.shape[:2] + (1,), np.float32)], axis=2).astype(
+        np.float16), "float16"
+
+
+def latlong_background(env) -> np.ndarray:
+    """The ``--background env`` map as a lat-long (H, W, 3) float32 (conventions §3).
+
+    A lat-long up to :data:`~.data.MAX_ENV_WIDTH` wide is kept pixel for pixel, so the page's
+    bilinear lookup is ``prt render``'s own; wider ones are box-filtered down by an integer
+    factor, other layouts resampled (bilinear) to a lat-long of about their resolution.
+    """
+    from ..envmap import envmap_to_latlong
+
+    if env.layout == "latlong":
+        h, w = env.image.shape[:2]
+        if w <= MAX_ENV_WIDTH:
+            return np.ascontiguousarray(env.image[:, :, :3], dtype=np.float32)
+        k = -(-w // MAX_ENV_WIDTH)
+        while w % k or h % k:
+            k += 1
+        return envmap_to_latlong(env, w // k, h // k)
+    side = max(env.width, env.height)
+    width = int(min(MAX_ENV_WIDTH, max(256, 2 * side))) // 2 * 2
+    return envmap_to_latlong(env, width, width // 2)
+
+
+def _name(path) -> str:
+    return os.path.basename(str(path)) if path is not None else "(memory)"
+
+
+def transport_entry(transport, path, index: int) -> tuple[dict, TransportArray]:
+    """Header entry and texel array of one transport (its diffuse part: ``transport``)."""
+    t = np.asarray(getattr(transport, "transport", transport))
+    per_channel = t.ndim == 3
+    n_coeffs = int(t.shape[1])
+    bands = int(round(n_coeffs ** 0.5))
+    layout = TextureLayout.for_vertices(int(t.shape[0]), transport_stride(n_coeffs, per_channel))
+    meta = getattr(transport, "meta", {}) or {}
+    kind = str(getattr(transport, "kind", "diffuse-rgb" if per_channel else "diffuse"))
+    extra = sorted(set((getattr(transport, "arrays", None) or {})) - {"transport"})
+    entry = {
+        "name": _name(path), "kind": kind, "mode": str(meta.get("mode", "") or ""),
+        "bands": bands, "coeffs": n_coeffs, "per_channel": per_channel,
+        "array": f"transport{index}", "layout": layout.to_json(),
+        # Kinds with more than the diffuse part (glossy): the page shows the diffuse part.
+        "shown": "diffuse part" if extra else "all",
+    }
+    return entry, TransportArray(t, layout)
+
+
+def lighting_entry(lighting, path) -> dict:
+    """Header entry of one lighting: coefficients (n², 3) and its split-off lights."""
+    c = np.asarray(getattr(lighting, "coeffs", lighting), dtype=np.float64)
+    if c.ndim == 1:
+        c = np.repeat(c[:, None], 3, axis=1)
+    lights = getattr(lighting, "lights", None)
+    n_lights = 0 if lights is None else len(lights)
+    if n_lights > MAX_VIEW_LIGHTS:
+        raise ParameterError("has {n} lights; the viewer shadows at most {hi} in real time",
+                             path, n=n_lights, hi=MAX_VIEW_LIGHTS)
+    entry = {"name": _name(path), "bands": int(round(c.shape[0] ** 0.5)),
+             "coeffs": json_floats(c.astype(np.float32)), "lights": []}
+    for k in range(n_lights):
+        entry["lights"].append({
+            "direction": json_floats(lights.direction[k]),
+            "radiance": json_floats(np.asarray(lights.radiance[k], np.float32)),
+            "solid_angle": float(np.float32(lights.solid_angle[k]))})
+    return entry
+
+
+def build_view_data(surface, transports, lightings, *, camera, width: int, height: int,
+                    exposure: float = 0.0, tonemap: str = "clamp", rotation=None,
+                    background=None, env=None, target=None, up=None, mesh_path=None,
+                    rotation_text: str = "") -> ViewData:
+    """The data file of a viewer site.
+
+    surface : :class:`~prt_cli.render.Surface` (from a :class:`~prt_cli.render.Renderer`, so
+    the albedo is resolved exactly as for ``prt render``). transports : [(Transport, path)],
+    each already checked against the mesh. lightings : [(Lighting, path)]. camera :
+    :class:`~prt_cli.render.Camera` of the first view; width, height : canvas pixels.
+    exposure (stops), tonemap (:data:`~prt_cli.imageio.TONEMAPS`), rotation (3, 3) or None,
+    background : :class:`~prt_cli.render.Background`; env : the
+    :class:`~prt_cli.envmap.EnvMap` shown by the ``env`` background. target : the point the
+    orbit turns about (default: the point of the view ray nearest the bounding sphere's
+    centre); up : the world up the orbit keeps (default: the camera's image up).
+    rotation_text : the ``--rotate`` text, shown by the page.
+    """
+    from ..render import bounding_sphere
+
+    if not transports:
+        raise ParameterError("{transport} is required: at least one transport file")
+    if not lightings:
+        raise ParameterError("{light} is required: at least one lighting file")
+    data = ViewData({})
+    faces = np.asarray(surface.faces, dtype=np.int64)
+    vertices = np.asarray(surface.vertices, dtype=np.float64)
+    normals = np.asarray(surface.normals, dtype=np.float32)
+    vid = None
+    uv = None
+    if surface.textured and surface.corner_uv is not None:
+        vid, uv, index = split_uv_seams(faces, surface.corner_uv)
+        pos, nrm = vertices[vid], normals[vid]
+    else:
+        index = faces.astype(np.uint32)
+        pos, nrm = vertices, normals
+        if surface.textured:
+            uv = np.asarray(surface.uv, dtype=np.float32)
+    data.add("position", pos, "<f4")
+    data.add("normal", nrm, "<f4")
+    data.add("index", index, "<u4")
+    if vid is not None:
+        data.add("vid", vid, "<u4")
+    texture = None
+    if surface.textured:
+        data.add("uv", uv, "<f4")
+        tex, fmt = texture_array(surface.texture)
+        data.add("texture", tex)
+        texture = {"array": "texture", "format": fmt, "width": int(tex.shape[1]),
+                   "height": int(tex.shape[0])}
+    else:
+        data.add("albedo", np.asarray(surface.vertex_albedo, dtype=np.float32)[vid
+                 if vid is not None else slice(None)], "<f4")
+
+    t_entries = []
+    for k, (t, path) in enumerate(transports):
+        entry, arr = transport_entry(t, path, k)
+        t_entries.append(entry)
+        data.add(entry["array"], arr)
+    l_entries = [lighting_entry(lt, path) for lt, path in lightings]
+
+    env_entry = None
+    if background is not None and background.kind == "env":
+        if env is None:
+            raise ParameterError("{background} env needs an environment map: pass {env}")
+        img = latlong_background(env)
+        data.add("env", img, "<f4")
+        env_entry = {"array": "env", "width": int(img.shape[1]), "height": int(img.shape[0]),
+                     "name": _name(getattr(env, "path", None))}
+
+    centre, radius = bounding_sphere(vertices)
+    rot = np.eye(3) if rotation is None else np.asarray(rotation, dtype=np.float64)
+    bg = background
+    pivot = (camera.origin + camera.forward * _target_distance(camera, centre)
+             if target is None else np.asarray(target, dtype=np.float64))
+    data.header = {
+        "format": "prt-view", "version": DATA_VERSION,
+        "mesh": {"name": _name(mesh_path), "vertices": int(vertices.shape[0]),
+                 "drawn_vertices": int(pos.shape[0]), "faces": int(faces.shape[0]),
+                 "albedo": surface.albedo_mode, "split": vid is not None,
+                 "centre": json_floats(centre), "radius": float(max(radius, 1e-6))},
+        "texture": texture,
+        "transports": t_entries,
+        "lightings": l_entries,
+        "env": env_entry,
+        "view": {
+            "width": int(width), "height": int(height),
+            "camera": {"origin": json_floats(camera.origin),
+                       "target": json_floats(pivot),
+                       "up": json_floats(camera.up if up is None else up),
+                       "fov": float(camera.fov)},
+            "exposure": float(exposure), "tonemap": str(tonemap),
+            "rotation": json_floats(rot), "rotation_text": rotation_text,
+            "background": {"kind": bg.kind if bg is not None else "color",
+                           "color": json_floats(bg.color if bg is not None else (0, 0, 0))},
+            "transport": 0, "lighting": 0,
+        },
+    }
+    return data
+
+
+def _target_distance(camera, centre) -> float:
+    """Distance along the view direction to the point the orbit turns about: the depth of
+    the bounding sphere's centre (≥ a small positive value)."""
+    d = float(np.dot(np.asarray(centre) - camera.origin, camera.forward))
+    return max(d, 1e-3 * max(1.0, float(np.linalg.norm(camera.origin - centre))))
+
+

@@ -1,0 +1,164 @@
+// Reading the viewer's data file (scene.prtv; written by prt_cli/viewer/data.py, whose
+// docstring is the format): a 16-byte preamble (b"PRTV", uint32 version, uint32 header length,
+// uint32 0), a JSON header, then little-endian arrays at 16-byte-aligned offsets, returned as
+// zero-copy typed-array views. Every check a damaged or foreign file can fail says so in words.
+
+export const DATA_VERSION = 1;
+
+export class DataError extends Error {}
+
+const DTYPES = {
+  float32: Float32Array, float16: Uint16Array, uint32: Uint32Array, uint8: Uint8Array,
+};
+
+function fail(name, problem) {
+  throw new DataError(`${name}: ${problem}`);
+}
+
+/** Fetch and parse `url`; resolves to {header, arrays, bytes} or rejects with a DataError. */
+export async function loadScene(url, onProgress) {
+  const name = url.split("/").pop();
+  let response;
+  try {
+    response = await fetch(url, { cache: "no-cache" });
+  } catch (err) {
+    if (location.protocol === "file:") {
+      fail(name, "cannot be read from a page opened as a file; serve this folder over HTTP " +
+        "(prt view … --serve, or any static web server) and open its http:// address");
+    }
+    fail(name, `cannot be fetched (${err.message})`);
+  }
+  if (!response.ok) {
+    fail(name, response.status === 404
+      ? "not found next to index.html (HTTP 404): the viewer folder is incomplete; " +
+        "write it again with prt view"
+      : `cannot be fetched (HTTP ${response.status} ${response.statusText})`);
+  }
+  const buffer = await readBody(response, onProgress);
+  return { ...parseScene(buffer, name), bytes: buffer.byteLength };
+}
+
+async function readBody(response, onProgress) {
+  const total = Number(response.headers.get("Content-Length")) || 0;
+  if (!response.body || !onProgress || !total) return response.arrayBuffer();
+  const out = new Uint8Array(total);
+  const reader = response.body.getReader();
+  let got = 0;
+  for (;;) {
+    const { done, value } = await reader.read();
+    if (done) break;
+    if (got + value.length > total) return concatRest(out, got, value, reader);
+    out.set(value, got);
+    got += value.length;
+    onProgress(got / total);
+  }
+  return got === total ? out.buffer : out.buffer.slice(0, got);
+}
+
+async function concatRest(head, got, value, reader) {
+  const parts = [head.subarray(0, got), value];
+  for (;;) {
+    const { done, value: v } = await reader.read();
+    if (done) break;
+    parts.push(v);
+  }
+  return new Blob(parts).arrayBuffer();
+}
+
+/** Parse a data file already in memory: {header, arrays}. */
+export function parseScene(buffer, name = "scene.prtv") {
+  if (buffer.byteLength < 16) fail(name, `is not a prt viewer data file (${buffer.byteLength} bytes)`);
+  const view = new DataView(buffer);
+  const magic = String.fromCharCode(...new Uint8Array(buffer, 0, 4));
+  if (magic !== "PRTV") fail(name, "is not a prt viewer data file (no PRTV signature): damaged or foreign");
+  const version = view.getUint32(4, true);
+  if (version !== DATA_VERSION) {
+    fail(name, `is viewer data version ${version}; this page reads version ${DATA_VERSION} — ` +
+      "write the folder again with this prt");
+  }
+  const headLength = view.getUint32(8, true);
+  if (16 + headLength > buffer.byteLength) fail(name, "is truncated (its header runs past the end)");
+  let header;
+  try {
+    header = JSON.parse(new TextDecoder("utf-8", { fatal: true }).decode(
+      new Uint8Array(buffer, 16, headLength)));
+  } catch (err) {
+    fail(name, `has a damaged header (${err.message})`);
+  }
+  if (!header || header.format !== "prt-view") fail(name, "has no prt-view header");
+  const base = 16 + headLength;
+  const arrays = {};
+  for (const [key, spec] of Object.entries(header.arrays || {})) {
+    const Type = DTYPES[spec.dtype];
+    if (!Type) fail(name, `array ${key} has an unknown type ${spec.dtype}`);
+    const count = spec.shape.reduce((a, b) => a * b, 1);
+    const offset = base + spec.offset;
+    if (spec.bytes !== count * Type.BYTES_PER_ELEMENT || offset % Type.BYTES_PER_ELEMENT) {
+      fail(name, `array ${key} has an inconsistent size or alignment`);
+    }
+    if (offset + spec.bytes > buffer.byteLength) {
+      fail(name, `is truncated: array ${key} runs past the end of the file ` +
+        `(${buffer.byteLength} bytes, needs ${offset + spec.bytes})`);
+    }
+    arrays[key] = new Type(buffer, offset, count);
+    arrays[key].shape = spec.shape;
+  }
+  checkScene(header, arrays, name);
+  return { header, arrays };
+}
+
+function checkScene(h, a, name) {
+  const need = (key, cols) => {
+    if (!a[key]) fail(name, `has no ${key} array`);
+    const s = a[key].shape;
+    if (cols !== undefined && (s.length !== 2 || s[1] !== cols)) {
+      fail(name, `array ${key} must have ${cols} columns, has shape ${JSON.stringify(s)}`);
+    }
+    return s[0];
+  };
+  const drawn = need("position", 3);
+  if (need("normal", 3) !== drawn) fail(name, "normal and position disagree in length");
+  need("index", 3);
+  if (!h.mesh || !h.view || !Array.isArray(h.transports) || !Array.isArray(h.lightings)) {
+    fail(name, "header lacks the mesh, view, transports or lightings");
+  }
+  if (!h.transports.length || !h.lightings.length) fail(name, "holds no transport or no lighting");
+  const idx = a.index;
+  let max = 0;
+  for (let i = 0; i < idx.length; i++) if (idx[i] > max) max = idx[i];
+  if (idx.length && max >= drawn) fail(name, `a triangle uses vertex ${max} of ${drawn}`);
+  if (h.texture) {
+    need("uv", 2);
+    if (!a.texture) fail(name, "has no texture array");
+  } else if (need("albedo", 3) !== drawn) {
+    fail(name, "albedo and position disagree in length");
+  }
+  const vertices = h.mesh.vertices;
+  if (a.vid) {
+    for (let i = 0; i < a.vid.length; i++) {
+      if (a.vid[i] >= vertices) fail(name, `vertex row ${a.vid[i]} is beyond the ${vertices} vertices`);
+    }
+  } else if (drawn !== vertices) {
+    fail(name, "drawn vertices differ from the mesh's but no vid array maps them");
+  }
+  for (const t of h.transports) {
+    const arr = a[t.array];
+    if (!arr) fail(name, `has no ${t.array} array for transport ${t.name}`);
+    const L = t.layout;
+    const s = arr.shape;
+    if (s[0] !== L.layers || s[1] !== L.height || s[2] !== L.width || s[3] !== 4 ||
+        L.per_row * L.stride !== L.width ||
+        L.layers * L.height * L.per_row < vertices) {
+      fail(name, `transport ${t.name}: its texture layout does not fit its array`);
+    }
+    if (t.bands < 1 || t.bands > 16 || t.coeffs !== t.bands * t.bands) {
+      fail(name, `transport ${t.name} has ${t.coeffs} coefficients, not 1 to 16 bands`);
+    }
+  }
+  for (const l of h.lightings) {
+    if (!Array.isArray(l.coeffs) || l.coeffs.length !== l.bands * l.bands ||
+        l.bands < 1 || l.bands > 16) {
+      fail(name, `lighting ${l.name} must hold n² coefficients of 1 to 16 bands`);
+    }
+  }
+}

@@ -1,0 +1,442 @@
+// WebGL2: the scene's buffers and textures, the shadow maps of the split-off lights, and one
+// frame = (shadow passes when the light moved) → surface → background, all in raw WebGL2.
+//
+// Texture units: 0 transport (RGBA32F texture array, texelFetch), 1 albedo texture,
+// 2 shadow maps with depth comparison (hardware 2×2 PCF), 3 the same maps read raw (blocker
+// search), 4 the lat-long environment (RGB32F, texelFetch + bilinear in the shader). Units that
+// a scene does not use hold a 1×1 placeholder of the right type, so no draw ever samples an
+// incomplete texture.
+
+import { lookAt, viewProjection, depthRange, cross, normalize, dot } from "./camera.js";
+import { apply, rotateCoeffs } from "./shrotation.js";
+
+export class ViewerError extends Error {}
+
+const ATTR = { position: 0, normal: 1, albedo: 2, uv: 3, vid: 4 };
+const TONEMAPS = { clamp: 0, reinhard: 1, aces: 2 };
+const BACKGROUNDS = { color: 0, env: 1, sh: 2, transparent: -1 };
+/** Shadow-map side: 2048 texels for one or two lights, 1024 for more (memory). */
+const shadowSize = (lights) => (lights <= 2 ? 2048 : 1024);
+
+function compile(gl, type, source, name) {
+  const s = gl.createShader(type);
+  gl.shaderSource(s, source);
+  gl.compileShader(s);
+  if (!gl.getShaderParameter(s, gl.COMPILE_STATUS)) {
+    throw new ViewerError(`${name} does not compile: ${gl.getShaderInfoLog(s)}`);
+  }
+  return s;
+}
+
+function program(gl, vs, fs, names) {
+  const p = gl.createProgram();
+  gl.attachShader(p, compile(gl, gl.VERTEX_SHADER, vs, names[0]));
+  gl.attachShader(p, compile(gl, gl.FRAGMENT_SHADER, fs, names[1]));
+  for (const [name, loc] of Object.entries(ATTR)) gl.bindAttribLocation(p, loc, `a_${name}`);
+  gl.linkProgram(p);
+  if (!gl.getProgramParameter(p, gl.LINK_STATUS)) {
+    throw new ViewerError(`${names.join(" + ")} do not link: ${gl.getProgramInfoLog(p)}`);
+  }
+  const uniforms = {};
+  const n = gl.getProgramParameter(p, gl.ACTIVE_UNIFORMS);
+  for (let i = 0; i < n; i++) {
+    const info = gl.getActiveUniform(p, i);
+    const base = info.name.replace(/\[0\]$/, "");
+    uniforms[base] = gl.getUniformLocation(p, info.name);
+  }
+  return { program: p, u: uniforms };
+}
+
+const HEADER = "#version 300 es\nprecision highp float;\nprecision highp int;\n";
+
+/** The lighting uniform: coefficients i < `count` of channel c at vec4 c·64 + ⌊i/4⌋. */
+function lightUniform(rotated, count) {
+  const out = new Float32Array(192 * 4);
+  for (let i = 0; i < count; i++) {
+    for (let c = 0; c < 3; c++) out[(c * 64 + (i >> 2)) * 4 + (i & 3)] = rotated[i * 3 + c];
+  }
+  return out;
+}
+
+export class Renderer {
+  constructor(gl, scene, sources) {
+    this.gl = gl;
+    this.scene = scene;
+    this.header = scene.header;
+    const h = this.header;
+    this.width = h.view.width;
+    this.height = h.view.height;
+    this.checkLimits();
+    const fragHead = HEADER + sources["common.glsl"] + "\n";
+    this.surface = program(gl, HEADER + sources["surface.vert"], fragHead + sources["surface.frag"],
+                           ["surface.vert", "surface.frag"]);
+    this.background = program(gl, HEADER + sources["background.vert"],
+                              fragHead + sources["background.frag"],
+                              ["background.vert", "background.frag"]);
+    this.shadow = program(gl, HEADER + sources["shadow.vert"], HEADER + sources["shadow.frag"],
+                          ["shadow.vert", "shadow.frag"]);
+    this.buildGeometry();
+    this.buildTextures();
+    this.transportTextures = new Map();
+    this.cache = {};
+    this.shadowKey = null;
+    this.frames = 0;
+  }
+
+  checkLimits() {
+    const gl = this.gl, h = this.header;
+    const maxTex = gl.getParameter(gl.MAX_TEXTURE_SIZE);
+    const maxLayers = gl.getParameter(gl.MAX_ARRAY_TEXTURE_LAYERS);
+    const vp = gl.getParameter(gl.MAX_VIEWPORT_DIMS);
+    if (this.width > vp[0] || this.height > vp[1]) {
+      throw new ViewerError(`the canvas is ${this.width}×${this.height}, larger than this ` +
+        `browser's ${vp[0]}×${vp[1]} limit; write the viewer with a smaller --width/--height`);
+    }
+    for (const t of h.transports) {
+      if (t.layout.width > maxTex || t.layout.height > maxTex || t.layout.layers > maxLayers) {
+        throw new ViewerError(`transport ${t.name} needs a ${t.layout.width}×${t.layout.height}` +
+          `×${t.layout.layers} texture array; this browser allows ${maxTex}×${maxTex}×${maxLayers}`);
+      }
+    }
+    for (const [what, spec] of [["texture", h.texture], ["environment map", h.env]]) {
+      if (spec && Math.max(spec.width, spec.height) > maxTex) {
+        throw new ViewerError(`the ${what} is ${spec.width}×${spec.height}; this browser's ` +
+          `textures are at most ${maxTex}×${maxTex}`);
+      }
+    }
+  }
+
+  buildGeometry() {
+    const gl = this.gl, a = this.scene.arrays;
+    this.vao = gl.createVertexArray();
+    gl.bindVertexArray(this.vao);
+    const attrib = (name, size, integer) => {
+      const buf = gl.createBuffer();
+      gl.bindBuffer(gl.ARRAY_BUFFER, buf);
+      gl.bufferData(gl.ARRAY_BUFFER, a[name], gl.STATIC_DRAW);
+      gl.enableVertexAttribArray(ATTR[name]);
+      if (integer) gl.vertexAttribIPointer(ATTR[name], size, gl.UNSIGNED_INT, 0, 0);
+      else gl.vertexAttribPointer(ATTR[name], size, gl.FLOAT, false, 0, 0);
+    };
+    attrib("position", 3);
+    attrib("normal", 3);
+    if (a.albedo) attrib("albedo", 3); else gl.vertexAttrib3f(ATTR.albedo, 1, 1, 1);
+    if (a.uv) attrib("uv", 2); else gl.vertexAttrib2f(ATTR.uv, 0, 0);
+    if (a.vid) attrib("vid", 1, true); else gl.vertexAttribI4ui(ATTR.vid, 0, 0, 0, 0);
+    const ibuf = gl.createBuffer();
+    gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, ibuf);
+    gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, a.index, gl.STATIC_DRAW);
+    this.indexCount = a.index.length;
+    gl.bindVertexArray(null);
+    this.emptyVao = gl.createVertexArray();
+  }
+
+  buildTextures() {
+    const gl = this.gl, a = this.scene.arrays, h = this.header;
+    // albedo texture (unit 1)
+    this.albedoTex = gl.createTexture();
+    gl.activeTexture(gl.TEXTURE1);
+    gl.bindTexture(gl.TEXTURE_2D, this.albedoTex);
+    gl.pixelStorei(gl.UNPACK_ALIGNMENT, 1);
+    if (h.texture) {
+      const { width: w, height: ht, format } = h.texture;
+      if (format === "srgb8") {
+        gl.texImage2D(gl.TEXTURE_2D, 0, gl.SRGB8_ALPHA8, w, ht, 0, gl.RGBA, gl.UNSIGNED_BYTE, a.texture);
+      } else {
+        gl.texImage2D(gl.TEXTURE_2D, 0, gl.RGBA16F, w, ht, 0, gl.RGBA, gl.HALF_FLOAT, a.texture);
+      }
+      // prt_cli/texture.py's sample_uv: bilinear, repeat-wrapped, no mipmaps
+      gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, gl.LINEAR);
+      gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, gl.LINEAR);
+      gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_WRAP_S, gl.REPEAT);
+      gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_WRAP_T, gl.REPEAT);
+    } else {
+      gl.texImage2D(gl.TEXTURE_2D, 0, gl.RGBA8, 1, 1, 0, gl.RGBA, gl.UNSIGNED_BYTE,
+                    new Uint8Array([255, 255, 255, 255]));
+      gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
+    }
+    // environment (unit 4): float32 texels, filtered in the shader exactly as prt does
+    this.envTex = gl.createTexture();
+    gl.activeTexture(gl.TEXTURE4);
+    gl.bindTexture(gl.TEXTURE_2D, this.envTex);
+    if (h.env) {
+      gl.texImage2D(gl.TEXTURE_2D, 0, gl.RGB32F, h.env.width, h.env.height, 0, gl.RGB, gl.FLOAT, a.env);
+    } else {
+      gl.texImage2D(gl.TEXTURE_2D, 0, gl.RGB32F, 1, 1, 0, gl.RGB, gl.FLOAT, new Float32Array(3));
+    }
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
+    // shadow maps (units 2 and 3): one depth layer per light, at least a 1×1 placeholder
+    const most = Math.max(0, ...h.lightings.map((l) => l.lights.length));
+    this.shadowTexels = most ? shadowSize(most) : 1;
+    this.shadowTex = gl.createTexture();
+    gl.activeTexture(gl.TEXTURE2);
+    gl.bindTexture(gl.TEXTURE_2D_ARRAY, this.shadowTex);
+    gl.texStorage3D(gl.TEXTURE_2D_ARRAY, 1, gl.DEPTH_COMPONENT32F, this.shadowTexels,
+                    this.shadowTexels, Math.max(1, most));
+    gl.activeTexture(gl.TEXTURE3);
+    gl.bindTexture(gl.TEXTURE_2D_ARRAY, this.shadowTex);
+    this.compareSampler = gl.createSampler();
+    gl.samplerParameteri(this.compareSampler, gl.TEXTURE_COMPARE_MODE, gl.COMPARE_REF_TO_TEXTURE);
+    gl.samplerParameteri(this.compareSampler, gl.TEXTURE_COMPARE_FUNC, gl.LEQUAL);
+    for (const s of [gl.TEXTURE_MIN_FILTER, gl.TEXTURE_MAG_FILTER]) {
+      gl.samplerParameteri(this.compareSampler, s, gl.LINEAR);
+    }
+    this.rawSampler = gl.createSampler();
+    for (const s of [gl.TEXTURE_MIN_FILTER, gl.TEXTURE_MAG_FILTER]) {
+      gl.samplerParameteri(this.rawSampler, s, gl.NEAREST);
+    }
+    for (const sampler of [this.compareSampler, this.rawSampler]) {
+      gl.samplerParameteri(sampler, gl.TEXTURE_WRAP_S, gl.CLAMP_TO_EDGE);
+      gl.samplerParameteri(sampler, gl.TEXTURE_WRAP_T, gl.CLAMP_TO_EDGE);
+    }
+    gl.bindSampler(2, this.compareSampler);
+    gl.bindSampler(3, this.rawSampler);
+    this.shadowFbo = [];
+    for (let k = 0; k < most; k++) {
+      const fbo = gl.createFramebuffer();
+      gl.bindFramebuffer(gl.FRAMEBUFFER, fbo);
+      gl.framebufferTextureLayer(gl.FRAMEBUFFER, gl.DEPTH_ATTACHMENT, this.shadowTex, 0, k);
+      gl.drawBuffers([gl.NONE]);
+      gl.readBuffer(gl.NONE);
+      if (gl.checkFramebufferStatus(gl.FRAMEBUFFER) !== gl.FRAMEBUFFER_COMPLETE) {
+        throw new ViewerError("this browser cannot render shadow maps (depth texture arrays)");
+      }
+      this.shadowFbo.push(fbo);
+    }
+    gl.bindFramebuffer(gl.FRAMEBUFFER, null);
+    // the transport (unit 0) is uploaded on first use
+    gl.activeTexture(gl.TEXTURE0);
+    // samplers of each program
+    gl.useProgram(this.surface.program);
+    gl.uniform1i(this.surface.u.u_transport, 0);
+    gl.uniform1i(this.surface.u.u_albedoTex, 1);
+    gl.uniform1i(this.surface.u.u_shadow, 2);
+    gl.uniform1i(this.surface.u.u_shadowDepth, 3);
+    gl.useProgram(this.background.program);
+    gl.uniform1i(this.background.u.u_env, 4);
+  }
+
+  /** The RGBA32F texture array of transport `i` (uploaded once, when first shown). */
+  transportTexture(i) {
+    if (this.transportTextures.has(i)) return this.transportTextures.get(i);
+    const gl = this.gl, t = this.header.transports[i], L = t.layout;
+    const tex = gl.createTexture();
+    gl.activeTexture(gl.TEXTURE0);
+    gl.bindTexture(gl.TEXTURE_2D_ARRAY, tex);
+    gl.texParameteri(gl.TEXTURE_2D_ARRAY, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
+    gl.texParameteri(gl.TEXTURE_2D_ARRAY, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
+    gl.texImage3D(gl.TEXTURE_2D_ARRAY, 0, gl.RGBA32F, L.width, L.height, L.layers, 0, gl.RGBA,
+                  gl.FLOAT, this.scene.arrays[t.array]);
+    this.transportTextures.set(i, tex);
+    return tex;
+  }
+
+  /** Rotated coefficients of lighting `i` under rotation `r` (cached while they stay). */
+  rotated(i, r) {
+    const key = `${i}|${r.join(",")}`;
+    if (this.cache.key !== key) {
+      const l = this.header.lightings[i];
+      const t0 = performance.now();
+      this.cache = { key, coeffs: rotateCoeffs(l.coeffs.flat(), r, 3), ms: 0 };
+      this.cache.ms = performance.now() - t0;
+      this.rotationMs = this.cache.ms;
+    }
+    return this.cache.coeffs;
+  }
+
+  /** The orthographic frame of a light along `d` over the bounding sphere. */
+  lightFrame(d) {
+    const m = this.header.mesh, c = m.centre, rs = 1.02 * m.radius;
+    const helper = Math.abs(d[1]) < 0.9 ? [0, 1, 0] : [1, 0, 0];
+    const right = normalize(cross(helper, d)), up = cross(d, right);
+    // clip x = right·(p − c)/rs, y = up·(p − c)/rs, z = (rs − d·(p − c))/rs − 1 ∈ [−1, 1]
+    const rows = [
+      [...right.map((v) => v / rs), -dot(right, c) / rs],
+      [...up.map((v) => v / rs), -dot(up, c) / rs],
+      [...d.map((v) => -v / rs), dot(d, c) / rs],
+      [0, 0, 0, 1],
+    ];
+    const clip = new Float32Array(16), tex = new Float32Array(16);
+    for (let i = 0; i < 4; i++) {
+      for (let j = 0; j < 4; j++) {
+        clip[j * 4 + i] = rows[i][j];
+        // texture (u, v, depth) = clip · ½ + ½
+        tex[j * 4 + i] = i < 3 ? 0.5 * rows[i][j] + (j === 3 ? 0.5 : 0) : rows[i][j];
+      }
+    }
+    return { clip, tex, span: 2 * rs };
+  }
+
+  /** Render the depth of each light of lighting `li` rotated by `r` into its layer. */
+  renderShadows(li, r) {
+    const gl = this.gl, lights = this.header.lightings[li].lights;
+    const key = `${li}|${r.join(",")}`;
+    if (this.shadowKey === key) return this.lightState;
+    const state = { dirs: [], tex: [], span: 0 };
+    gl.useProgram(this.shadow.program);
+    gl.bindVertexArray(this.vao);
+    gl.viewport(0, 0, this.shadowTexels, this.shadowTexels);
+    gl.enable(gl.DEPTH_TEST);
+    gl.depthFunc(gl.LESS);
+    gl.depthMask(true);
+    gl.enable(gl.POLYGON_OFFSET_FILL);
+    gl.polygonOffset(2.0, 2.0);
+    lights.forEach((light, k) => {
+      const d = normalize(apply(r, light.direction));
+      const f = this.lightFrame(d);
+      gl.bindFramebuffer(gl.FRAMEBUFFER, this.shadowFbo[k]);
+      gl.clear(gl.DEPTH_BUFFER_BIT);
+      gl.uniformMatrix4fv(this.shadow.u.u_lightClip, false, f.clip);
+      gl.drawElements(gl.TRIANGLES, this.indexCount, gl.UNSIGNED_INT, 0);
+      state.dirs.push(d);
+      state.tex.push(f.tex);
+      state.span = f.span;
+    });
+    gl.disable(gl.POLYGON_OFFSET_FILL);
+    gl.bindFramebuffer(gl.FRAMEBUFFER, null);
+    this.shadowKey = key;
+    this.lightState = state;
+    return state;
+  }
+
+  /**
+   * Draw one frame of `view`: {transport, lighting, rotation (9, row-major), exposure (stops),
+   * tonemap, background: {kind, color}, camera: {origin, target, up, fov}}.
+   */
+  draw(view) {
+    const gl = this.gl, h = this.header;
+    const t = h.transports[view.transport], lt = h.lightings[view.lighting];
+    const frame = lookAt(view.camera.origin, view.camera.target, view.camera.up);
+    if (!frame) throw new ViewerError("the camera's up direction is parallel to its view direction");
+    const rot = this.rotated(view.lighting, view.rotation);
+    const lights = lt.lights.length ? this.renderShadows(view.lighting, view.rotation) : null;
+
+    gl.bindFramebuffer(gl.FRAMEBUFFER, null);
+    gl.viewport(0, 0, this.width, this.height);
+    const transparent = view.background.kind === "transparent";
+    gl.clearColor(0, 0, 0, transparent ? 0 : 1);
+    gl.clearDepth(1);
+    gl.enable(gl.DEPTH_TEST);
+    gl.depthFunc(gl.LESS);
+    gl.depthMask(true);
+    gl.disable(gl.CULL_FACE);         // prt render shades both sides of every triangle
+    gl.clear(gl.COLOR_BUFFER_BIT | gl.DEPTH_BUFFER_BIT);
+
+    const [near, far] = depthRange(view.camera.origin, h.mesh.centre, h.mesh.radius);
+    const exposure = Math.fround(Math.pow(2, view.exposure));
+    const tonemap = TONEMAPS[view.tonemap] ?? 0;
+
+    // surface
+    const s = this.surface, u = s.u;
+    gl.useProgram(s.program);
+    gl.activeTexture(gl.TEXTURE0);
+    gl.bindTexture(gl.TEXTURE_2D_ARRAY, this.transportTexture(view.transport));
+    gl.uniformMatrix4fv(u.u_viewProj, false,
+                        viewProjection(frame, view.camera.fov, this.width, this.height, near, far));
+    const k = Math.min(lt.bands, t.bands) ** 2;
+    gl.uniform4fv(u.u_light, lightUniform(rot, k));
+    gl.uniform1i(u.u_stride, t.layout.stride);
+    gl.uniform1i(u.u_perRow, t.layout.per_row);
+    gl.uniform1i(u.u_rowsPerLayer, t.layout.height);
+    gl.uniform1i(u.u_channelTexels, Math.ceil(t.coeffs / 4));
+    gl.uniform1i(u.u_texels, Math.ceil(k / 4));
+    gl.uniform1i(u.u_perChannel, t.per_channel ? 1 : 0);
+    gl.uniform1i(u.u_split, h.mesh.split ? 1 : 0);
+    gl.uniform1i(u.u_textured, h.texture ? 1 : 0);
+    gl.uniform1f(u.u_exposure, exposure);
+    gl.uniform1i(u.u_tonemap, tonemap);
+    gl.uniform1i(u.u_nLights, lights ? lights.dirs.length : 0);
+    if (lights) {
+      const n = lights.dirs.length;
+      gl.uniform3fv(u.u_lightDir, lights.dirs.flat());
+      gl.uniform3fv(u.u_lightRadiance, lt.lights.flatMap((l) => l.radiance));
+      const alpha = lt.lights.map((l) => 2 * Math.asin(Math.sqrt(Math.min(1, l.solid_angle / (4 * Math.PI)))));
+      gl.uniform1fv(u.u_lightSin2, alpha.map((a) => Math.sin(a) ** 2));
+      gl.uniform1fv(u.u_lightTan, alpha.map((a) => Math.tan(Math.min(a, 1.5))));
+      const mats = new Float32Array(16 * n);
+      lights.tex.forEach((m, i) => mats.set(m, 16 * i));
+      gl.uniformMatrix4fv(u.u_lightMatrix, false, mats);
+      gl.uniform1f(u.u_shadowSpan, lights.span);
+      gl.uniform1f(u.u_shadowTexels, this.shadowTexels);
+    }
+    gl.bindVertexArray(this.vao);
+    gl.drawElements(gl.TRIANGLES, this.indexCount, gl.UNSIGNED_INT, 0);
+
+    // background: only where the surface left the far plane
+    const kind = BACKGROUNDS[view.background.kind] ?? 0;
+    if (kind >= 0) {
+      const b = this.background, bu = b.u;
+      gl.useProgram(b.program);
+      gl.depthFunc(gl.LEQUAL);
+      gl.depthMask(false);
+      gl.uniform1i(bu.u_kind, kind === 1 && !h.env ? 0 : kind);
+      gl.uniform3fv(bu.u_color, view.background.color);
+      gl.uniform3fv(bu.u_forward, frame.forward);
+      gl.uniform3fv(bu.u_right, frame.right);
+      gl.uniform3fv(bu.u_up, frame.up);
+      const tn = Math.tan(view.camera.fov * Math.PI / 360);
+      gl.uniform2f(bu.u_tan, tn, tn * this.height / this.width);
+      gl.uniform2f(bu.u_size, this.width, this.height);
+      // GL matrices are column-major: pass Rᵀ's rows, i.e. R's columns
+      const r = view.rotation;
+      gl.uniformMatrix3fv(bu.u_rotation, false, [r[0], r[3], r[6], r[1], r[4], r[7], r[2], r[5], r[8]]);
+      gl.uniform1i(bu.u_bands, lt.bands);
+      if (kind === 2) gl.uniform4fv(bu.u_light, lightUniform(rot, lt.bands * lt.bands));
+      gl.uniform1f(bu.u_exposure, exposure);
+      gl.uniform1i(bu.u_tonemap, tonemap);
+      gl.bindVertexArray(this.emptyVao);
+      gl.drawArrays(gl.TRIANGLES, 0, 3);
+      gl.depthMask(true);
+    }
+    gl.bindVertexArray(null);
+    this.frames += 1;
+  }
+
+  /** Wait for the frame to be done (SwiftShader ignores gl.finish: a 1-pixel read does not).
+   *  Synchronous: for benchmarks (browsers log a performance warning about the stall). */
+  finish() {
+    const gl = this.gl, px = new Uint8Array(4);
+    gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px);
+    return px;
+  }
+
+  /** The canvas as RGBA bytes, rows top to bottom, read without stalling: into a pixel-pack
+   *  buffer behind a fence, fetched once the fence has signalled (call right after draw). */
+  async pixels() {
+    const gl = this.gl, w = this.width, hgt = this.height, n = w * hgt * 4;
+    const buf = gl.createBuffer();
+    gl.bindBuffer(gl.PIXEL_PACK_BUFFER, buf);
+    gl.bufferData(gl.PIXEL_PACK_BUFFER, n, gl.STREAM_READ);
+    gl.readPixels(0, 0, w, hgt, gl.RGBA, gl.UNSIGNED_BYTE, 0);
+    gl.bindBuffer(gl.PIXEL_PACK_BUFFER, null);
+    await this.done();
+    const px = new Uint8Array(n);
+    gl.bindBuffer(gl.PIXEL_PACK_BUFFER, buf);
+    gl.getBufferSubData(gl.PIXEL_PACK_BUFFER, 0, px);
+    gl.bindBuffer(gl.PIXEL_PACK_BUFFER, null);
+    gl.deleteBuffer(buf);
+    const out = new Uint8Array(n), row = w * 4;
+    for (let y = 0; y < hgt; y++) out.set(px.subarray((hgt - 1 - y) * row, (hgt - y) * row), y * row);
+    return out;
+  }
+
+  /** Resolves once every command issued so far has completed (a fence, polled). */
+  done() {
+    const gl = this.gl;
+    const sync = gl.fenceSync(gl.SYNC_GPU_COMMANDS_COMPLETE, 0);
+    gl.flush();
+    return new Promise((resolve) => {
+      const poll = () => {
+        const r = gl.clientWaitSync(sync, 0, 0);
+        if (r === gl.ALREADY_SIGNALED || r === gl.CONDITION_SATISFIED || r === gl.WAIT_FAILED) {
+          gl.deleteSync(sync);
+          resolve();
+        } else {
+          setTimeout(poll, 1);
+        }
+      };
+      poll();
+    });
+  }
+}

@@ -1,0 +1,114 @@
+// Gouraud-interpolated PRT radiance (times the texture's albedo per pixel where the mesh has
+// one, prt_cli/texture.py's sample_uv: bilinear, repeat, v up), plus the lights split off the
+// map (conventions §7), each albedo/π · L · ∫_cap V max(0, n·ω) dω with the visibility V from a
+// shadow map filtered over the light's angular size, then prt's display transform.
+
+uniform bool u_textured;
+uniform sampler2D u_albedoTex;
+
+#define MAX_LIGHTS 8
+uniform int u_nLights;
+uniform vec3 u_lightDir[MAX_LIGHTS];       // unit, towards the light, rotated with the lighting
+uniform vec3 u_lightRadiance[MAX_LIGHTS];  // L, mean radiance over the cap
+uniform float u_lightSin2[MAX_LIGHTS];     // sin² α of the cap's half-angle α
+uniform float u_lightTan[MAX_LIGHTS];      // tan α
+uniform mat4 u_lightMatrix[MAX_LIGHTS];    // world → shadow map (u, v, depth) in [0, 1]³
+uniform highp sampler2DArrayShadow u_shadow;
+uniform highp sampler2DArray u_shadowDepth;
+uniform float u_shadowSpan;    // world size of the shadow map's side (and of its depth range)
+uniform float u_shadowTexels;  // its resolution
+
+in vec3 v_radiance;
+in vec3 v_albedo;
+in vec2 v_uv;
+in vec3 v_normal;
+in vec3 v_world;
+
+out vec4 o_color;
+
+const float PI = 3.14159265358979;
+
+// ∫_cap max(0, n·ω) dω of a uniform cap of half-angle α at angle θ from the normal, exact
+// including the part of the cap below the horizon (Snyder 1996; the form of Lagarde & de
+// Rousiers, "Moving Frostbite to PBR", 2014, eq. 26): π sin²α cos θ when the cap is above.
+float capCosine(float cosTheta, float sin2) {
+  if (cosTheta * cosTheta > sin2) return PI * sin2 * max(cosTheta, 0.0);
+  float sinTheta = sqrt(max(1.0 - cosTheta * cosTheta, 0.0));
+  float x = sqrt(max(1.0 / sin2 - 1.0, 0.0));
+  float y = clamp(-x * cosTheta / max(sinTheta, 1e-7), -1.0, 1.0);
+  float sy = sinTheta * sqrt(max(1.0 - y * y, 0.0));
+  return max((cosTheta * acos(y) - x * sy) * sin2 + atan(sy, x), 0.0);
+}
+
+// Point i of n on a Fibonacci spiral in the unit disc: area-uniform (PCF over the cone's
+// disc), or with `radial` uniform in radius (the blocker search: denser near the receiver,
+// where the cone of a close blocker is narrow).
+vec2 disc(int i, int n, bool radial) {
+  float t = (float(i) + 0.5) / float(n);
+  float r = radial ? t : sqrt(t);
+  float a = float(i) * 2.39996323;
+  return r * vec2(cos(a), sin(a));
+}
+
+#define SEARCH_TAPS 24
+#define PCF_TAPS 32
+
+// Visibility of light k from a point: percentage-closer soft shadows (Fernando 2005) sized by
+// the cap. A receiver at depth z sees the cap through a cone of half-angle α; an occluder at
+// depth z_b cuts the cone in a disc of radius (z − z_b)·tan α, and the fraction of that disc it
+// covers is the fraction of the cap it hides. The blocker search looks over the widest such
+// disc and keeps the texels that lie inside the cone at their own depth (a blocker beside the
+// cone does not widen the penumbra; the receiver's own texel always counts, for contact
+// shadows); PCF — a hardware 2×2 compare per tap — then filters over the disc of the mean
+// blocker depth. Every tap compares against the receiver's own plane at that tap (receiver
+// plane depth bias: Isidoro 2006), so a wide kernel on a surface sloping away from the light
+// does not shadow the surface with itself.
+float visibility(int k, vec3 n, vec3 ng) {
+  float texel = u_shadowSpan / u_shadowTexels;
+  vec3 towards = dot(n, u_lightDir[k]) >= 0.0 ? n : -n;
+  vec3 p = v_world + towards * (1.5 * texel);            // normal offset against acne
+  vec3 s = (u_lightMatrix[k] * vec4(p, 1.0)).xyz;
+  if (any(lessThan(s, vec3(0.0))) || any(greaterThan(s, vec3(1.0)))) return 1.0;
+  // depth of the receiver's plane per unit of (u, v) offset, from its geometric normal in the
+  // light's frame (the matrix rows are right, up and −d, all scaled by 1/span)
+  vec3 ln = mat3(u_lightMatrix[k]) * ng;
+  vec2 grad = -ln.xy / (abs(ln.z) > 1e-3 ? ln.z : 1e-3);
+  float g = length(grad);
+  if (g > 8.0) grad *= 8.0 / g;
+  float zr = s.z - 1.5 / u_shadowTexels;                 // a texel and a half of depth bias
+  float tanA = u_lightTan[k];
+  float search = max(tanA * zr, 1.0 / u_shadowTexels);
+  float z0 = texture(u_shadowDepth, vec3(s.xy, float(k))).r;
+  float nearest = z0 < zr ? z0 : -1.0;
+  for (int i = 0; i < SEARCH_TAPS; i++) {
+    vec2 o = disc(i, SEARCH_TAPS, true) * search;
+    float zo = zr + dot(grad, o);
+    float zb = texture(u_shadowDepth, vec3(s.xy + o, float(k))).r;
+    if (zb < zo && length(o) <= max(tanA * (zo - zb), 1.0 / u_shadowTexels)) {
+      nearest = max(nearest, zr - (zo - zb));
+    }
+  }
+  if (nearest < 0.0) return 1.0;
+  float radius = max(tanA * (zr - nearest), 0.5 / u_shadowTexels);
+  float lit = 0.0;
+  for (int i = 0; i < PCF_TAPS; i++) {
+    vec2 o = disc(i, PCF_TAPS, false) * radius;
+    lit += texture(u_shadow, vec4(s.xy + o, float(k), zr + dot(grad, o)));
+  }
+  return lit / float(PCF_TAPS);
+}
+
+void main() {
+  vec3 albedo = u_textured ? texture(u_albedoTex, vec2(v_uv.x, 1.0 - v_uv.y)).rgb : v_albedo;
+  vec3 L = u_textured ? v_radiance * albedo : v_radiance;
+  if (u_nLights > 0) {
+    vec3 n = normalize(v_normal);
+    vec3 ng = normalize(cross(dFdx(v_world), dFdy(v_world)));   // the triangle's own plane
+    for (int k = 0; k < MAX_LIGHTS; k++) {
+      if (k >= u_nLights) break;
+      float c = capCosine(dot(n, u_lightDir[k]), u_lightSin2[k]);
+      if (c > 0.0) L += albedo * (u_lightRadiance[k] * (c / PI) * visibility(k, n, ng));
+    }
+  }
+  o_color = vec4(prtDisplay(L), 1.0);
+}
