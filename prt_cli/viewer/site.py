@@ -28,9 +28,9 @@ from .data import DATA_NAME, ViewData, write_data
 #: The page's static files, in the package's ``static`` folder and in every site.
 STATIC_FILES = (
     "index.html", "viewer.css",
-    "main.js", "data.js", "shrotation.js", "camera.js", "renderer.js", "ui.js",
-    "common.glsl", "surface.vert", "surface.frag", "background.vert", "background.frag",
-    "shadow.vert", "shadow.frag",
+    "main.js", "data.js", "shrotation.js", "shgrid.js", "camera.js", "renderer.js", "ui.js",
+    "common.glsl", "radiance.vert", "radiance.frag", "surface.vert", "surface.frag",
+    "background.vert", "background.frag", "shadow.vert", "shadow.frag",
 )
 #: Every file a site holds.
 SITE_FILES = STATIC_FILES + (DATA_NAME,)

@@ -16,7 +16,7 @@ window.prtReady = false;
 window.prtError = null;
 window.prtSH = sh;
 
-const SHADERS = ["common.glsl", "surface.vert", "surface.frag", "background.vert", "background.frag",
+const SHADERS = ["common.glsl", "radiance.vert", "radiance.frag", "surface.vert", "surface.frag", "background.vert", "background.frag",
                  "shadow.vert", "shadow.frag"];
 
 function showError(message) {

@@ -1,18 +1,26 @@
 // WebGL2: the scene's buffers and textures, the shadow maps of the split-off lights, and one
-// frame = (shadow passes when the light moved) → surface → background, all in raw WebGL2.
+// frame = (radiance pass and shadow passes, when the lighting or its rotation changed) →
+// surface → background, all in raw WebGL2.
+//
+// The radiance pass (radiance.vert) computes every drawn vertex's exit radiance Σ l·T into a
+// buffer by transform feedback; the surface pass reads it as an attribute. Orbiting the
+// camera redraws the surface only; turning the light re-runs the radiance pass (one vertex
+// shader invocation per vertex, not per triangle corner) and the shadow maps.
 //
 // Texture units: 0 transport (RGBA32F texture array, texelFetch), 1 albedo texture,
 // 2 shadow maps with depth comparison (hardware 2×2 PCF), 3 the same maps read raw (blocker
-// search), 4 the lat-long environment (RGB32F, texelFetch + bilinear in the shader). Units that
+// search), 4 the lat-long environment and 5 the SH background's grid (RGB32F, texelFetch +
+// bilinear in the shader). Units that
 // a scene does not use hold a 1×1 placeholder of the right type, so no draw ever samples an
 // incomplete texture.
 
 import { lookAt, viewProjection, depthRange, cross, normalize, dot } from "./camera.js";
 import { apply, rotateCoeffs } from "./shrotation.js";
+import { shGrid, GRID_WIDTH, GRID_HEIGHT } from "./shgrid.js";
 
 export class ViewerError extends Error {}
 
-const ATTR = { position: 0, normal: 1, albedo: 2, uv: 3, vid: 4 };
+const ATTR = { position: 0, normal: 1, albedo: 2, uv: 3, vid: 4, radiance: 5 };
 const TONEMAPS = { clamp: 0, reinhard: 1, aces: 2 };
 const BACKGROUNDS = { color: 0, env: 1, sh: 2, transparent: -1 };
 /** Shadow-map side: 2048 texels for one or two lights, 1024 for more (memory). */
@@ -28,11 +36,12 @@ function compile(gl, type, source, name) {
   return s;
 }
 
-function program(gl, vs, fs, names) {
+function program(gl, vs, fs, names, feedback) {
   const p = gl.createProgram();
   gl.attachShader(p, compile(gl, gl.VERTEX_SHADER, vs, names[0]));
   gl.attachShader(p, compile(gl, gl.FRAGMENT_SHADER, fs, names[1]));
   for (const [name, loc] of Object.entries(ATTR)) gl.bindAttribLocation(p, loc, `a_${name}`);
+  if (feedback) gl.transformFeedbackVaryings(p, feedback, gl.SEPARATE_ATTRIBS);
   gl.linkProgram(p);
   if (!gl.getProgramParameter(p, gl.LINK_STATUS)) {
     throw new ViewerError(`${names.join(" + ")} do not link: ${gl.getProgramInfoLog(p)}`);
@@ -68,17 +77,22 @@ export class Renderer {
     this.height = h.view.height;
     this.checkLimits();
     const fragHead = HEADER + sources["common.glsl"] + "\n";
+    this.radiance = program(gl, HEADER + sources["radiance.vert"], HEADER + sources["radiance.frag"],
+                            ["radiance.vert", "radiance.frag"], ["v_radiance"]);
     this.surface = program(gl, HEADER + sources["surface.vert"], fragHead + sources["surface.frag"],
                            ["surface.vert", "surface.frag"]);
-    this.background = program(gl, HEADER + sources["background.vert"],
-                              fragHead + sources["background.frag"],
-                              ["background.vert", "background.frag"]);
+    // one background program per kind (colour, env, sh): no branch between them per pixel
+    this.backgrounds = [0, 1, 2].map((kind) => program(
+      gl, HEADER + sources["background.vert"],
+      `${HEADER}#define KIND ${kind}\n${sources["common.glsl"]}\n${sources["background.frag"]}`,
+      ["background.vert", `background.frag (KIND ${kind})`]));
     this.shadow = program(gl, HEADER + sources["shadow.vert"], HEADER + sources["shadow.frag"],
                           ["shadow.vert", "shadow.frag"]);
     this.buildGeometry();
     this.buildTextures();
     this.transportTextures = new Map();
     this.cache = {};
+    this.radianceKey = null;
     this.shadowKey = null;
     this.frames = 0;
   }
@@ -108,26 +122,47 @@ export class Renderer {
 
   buildGeometry() {
     const gl = this.gl, a = this.scene.arrays;
-    this.vao = gl.createVertexArray();
-    gl.bindVertexArray(this.vao);
-    const attrib = (name, size, integer) => {
+    const buffer = (data, usage = gl.STATIC_DRAW) => {
       const buf = gl.createBuffer();
       gl.bindBuffer(gl.ARRAY_BUFFER, buf);
-      gl.bufferData(gl.ARRAY_BUFFER, a[name], gl.STATIC_DRAW);
+      gl.bufferData(gl.ARRAY_BUFFER, data, usage);
+      return buf;
+    };
+    const attrib = (buf, name, size, integer) => {
+      gl.bindBuffer(gl.ARRAY_BUFFER, buf);
       gl.enableVertexAttribArray(ATTR[name]);
       if (integer) gl.vertexAttribIPointer(ATTR[name], size, gl.UNSIGNED_INT, 0, 0);
       else gl.vertexAttribPointer(ATTR[name], size, gl.FLOAT, false, 0, 0);
     };
-    attrib("position", 3);
-    attrib("normal", 3);
-    if (a.albedo) attrib("albedo", 3); else gl.vertexAttrib3f(ATTR.albedo, 1, 1, 1);
-    if (a.uv) attrib("uv", 2); else gl.vertexAttrib2f(ATTR.uv, 0, 0);
-    if (a.vid) attrib("vid", 1, true); else gl.vertexAttribI4ui(ATTR.vid, 0, 0, 0, 0);
+    this.drawn = a.position.length / 3;
+    const position = buffer(a.position), normal = buffer(a.normal);
+    const albedo = a.albedo ? buffer(a.albedo) : null;
+    const uv = a.uv ? buffer(a.uv) : null;
+    const vid = a.vid ? buffer(a.vid) : null;
+    this.radianceBuf = buffer(this.drawn * 12, gl.DYNAMIC_COPY);
+    // the surface pass
+    this.vao = gl.createVertexArray();
+    gl.bindVertexArray(this.vao);
+    attrib(position, "position", 3);
+    attrib(normal, "normal", 3);
+    if (albedo) attrib(albedo, "albedo", 3);
+    if (uv) attrib(uv, "uv", 2);
+    attrib(this.radianceBuf, "radiance", 3);
     const ibuf = gl.createBuffer();
     gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, ibuf);
     gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, a.index, gl.STATIC_DRAW);
     this.indexCount = a.index.length;
+    // the radiance pass: one point per drawn vertex, its albedo and transport row
+    this.radianceVao = gl.createVertexArray();
+    gl.bindVertexArray(this.radianceVao);
+    if (albedo) attrib(albedo, "albedo", 3);
+    if (vid) attrib(vid, "vid", 1, true);
     gl.bindVertexArray(null);
+    // attributes a scene does not have read these constants
+    if (!albedo) gl.vertexAttrib3f(ATTR.albedo, 1, 1, 1);
+    if (!uv) gl.vertexAttrib2f(ATTR.uv, 0, 0);
+    if (!vid) gl.vertexAttribI4ui(ATTR.vid, 0, 0, 0, 0);
+    this.feedback = gl.createTransformFeedback();
     this.emptyVao = gl.createVertexArray();
   }
 
@@ -166,6 +201,14 @@ export class Renderer {
     }
     gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
     gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
+    // the SH background's grid (unit 5), filled when first shown
+    this.shGridTex = gl.createTexture();
+    gl.activeTexture(gl.TEXTURE5);
+    gl.bindTexture(gl.TEXTURE_2D, this.shGridTex);
+    gl.texStorage2D(gl.TEXTURE_2D, 1, gl.RGB32F, GRID_WIDTH, GRID_HEIGHT);
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
+    this.shGridKey = null;
     // shadow maps (units 2 and 3): one depth layer per light, at least a 1×1 placeholder
     const most = Math.max(0, ...h.lightings.map((l) => l.lights.length));
     this.shadowTexels = most ? shadowSize(most) : 1;
@@ -208,13 +251,16 @@ export class Renderer {
     // the transport (unit 0) is uploaded on first use
     gl.activeTexture(gl.TEXTURE0);
     // samplers of each program
+    gl.useProgram(this.radiance.program);
+    gl.uniform1i(this.radiance.u.u_transport, 0);
     gl.useProgram(this.surface.program);
-    gl.uniform1i(this.surface.u.u_transport, 0);
     gl.uniform1i(this.surface.u.u_albedoTex, 1);
     gl.uniform1i(this.surface.u.u_shadow, 2);
     gl.uniform1i(this.surface.u.u_shadowDepth, 3);
-    gl.useProgram(this.background.program);
-    gl.uniform1i(this.background.u.u_env, 4);
+    gl.useProgram(this.backgrounds[1].program);
+    gl.uniform1i(this.backgrounds[1].u.u_map, 4);
+    gl.useProgram(this.backgrounds[2].program);
+    gl.uniform1i(this.backgrounds[2].u.u_map, 5);
   }
 
   /** The RGBA32F texture array of transport `i` (uploaded once, when first shown). */
@@ -243,6 +289,53 @@ export class Renderer {
       this.rotationMs = this.cache.ms;
     }
     return this.cache.coeffs;
+  }
+
+  /** Exit radiance of every drawn vertex for transport `view.transport` and the rotated
+   *  lighting `rot`, by transform feedback into the radiance buffer (when they changed). */
+  updateRadiance(view, rot) {
+    const key = `${view.transport}|${view.lighting}|${view.rotation.join(",")}`;
+    if (this.radianceKey === key) return;
+    const gl = this.gl, h = this.header;
+    const t = h.transports[view.transport], lt = h.lightings[view.lighting];
+    const r = this.radiance, u = r.u;
+    gl.useProgram(r.program);
+    gl.activeTexture(gl.TEXTURE0);
+    gl.bindTexture(gl.TEXTURE_2D_ARRAY, this.transportTexture(view.transport));
+    const k = Math.min(lt.bands, t.bands) ** 2;
+    gl.uniform4fv(u.u_light, lightUniform(rot, k));
+    gl.uniform1i(u.u_stride, t.layout.stride);
+    gl.uniform1i(u.u_perRow, t.layout.per_row);
+    gl.uniform1i(u.u_rowsPerLayer, t.layout.height);
+    gl.uniform1i(u.u_channelTexels, Math.ceil(t.coeffs / 4));
+    gl.uniform1i(u.u_texels, Math.ceil(k / 4));
+    gl.uniform1i(u.u_perChannel, t.per_channel ? 1 : 0);
+    gl.uniform1i(u.u_split, h.mesh.split ? 1 : 0);
+    gl.uniform1i(u.u_textured, h.texture ? 1 : 0);
+    gl.bindVertexArray(this.radianceVao);
+    gl.bindTransformFeedback(gl.TRANSFORM_FEEDBACK, this.feedback);
+    gl.bindBufferBase(gl.TRANSFORM_FEEDBACK_BUFFER, 0, this.radianceBuf);
+    gl.enable(gl.RASTERIZER_DISCARD);
+    gl.beginTransformFeedback(gl.POINTS);
+    gl.drawArrays(gl.POINTS, 0, this.drawn);
+    gl.endTransformFeedback();
+    gl.disable(gl.RASTERIZER_DISCARD);
+    gl.bindBufferBase(gl.TRANSFORM_FEEDBACK_BUFFER, 0, null);
+    gl.bindTransformFeedback(gl.TRANSFORM_FEEDBACK, null);
+    gl.bindVertexArray(null);
+    this.radianceKey = key;
+  }
+
+  /** Tabulate the SH background of the rotated lighting (all its bands, as prt render). */
+  updateShGrid(li, r, rot) {
+    const key = `${li}|${r.join(",")}`;
+    if (this.shGridKey === key) return;
+    const gl = this.gl;
+    gl.activeTexture(gl.TEXTURE5);
+    gl.bindTexture(gl.TEXTURE_2D, this.shGridTex);
+    gl.texSubImage2D(gl.TEXTURE_2D, 0, 0, 0, GRID_WIDTH, GRID_HEIGHT, gl.RGB, gl.FLOAT, shGrid(rot));
+    gl.activeTexture(gl.TEXTURE0);
+    this.shGridKey = key;
   }
 
   /** The orthographic frame of a light along `d` over the bounding sphere. */
@@ -306,7 +399,7 @@ export class Renderer {
    */
   draw(view) {
     const gl = this.gl, h = this.header;
-    const t = h.transports[view.transport], lt = h.lightings[view.lighting];
+    const lt = h.lightings[view.lighting];
     const frame = lookAt(view.camera.origin, view.camera.target, view.camera.up);
     if (!frame) throw new ViewerError("the camera's up direction is parallel to its view direction");
     const rot = this.rotated(view.lighting, view.rotation);
@@ -328,21 +421,11 @@ export class Renderer {
     const tonemap = TONEMAPS[view.tonemap] ?? 0;
 
     // surface
+    this.updateRadiance(view, rot);
     const s = this.surface, u = s.u;
     gl.useProgram(s.program);
-    gl.activeTexture(gl.TEXTURE0);
-    gl.bindTexture(gl.TEXTURE_2D_ARRAY, this.transportTexture(view.transport));
     gl.uniformMatrix4fv(u.u_viewProj, false,
                         viewProjection(frame, view.camera.fov, this.width, this.height, near, far));
-    const k = Math.min(lt.bands, t.bands) ** 2;
-    gl.uniform4fv(u.u_light, lightUniform(rot, k));
-    gl.uniform1i(u.u_stride, t.layout.stride);
-    gl.uniform1i(u.u_perRow, t.layout.per_row);
-    gl.uniform1i(u.u_rowsPerLayer, t.layout.height);
-    gl.uniform1i(u.u_channelTexels, Math.ceil(t.coeffs / 4));
-    gl.uniform1i(u.u_texels, Math.ceil(k / 4));
-    gl.uniform1i(u.u_perChannel, t.per_channel ? 1 : 0);
-    gl.uniform1i(u.u_split, h.mesh.split ? 1 : 0);
     gl.uniform1i(u.u_textured, h.texture ? 1 : 0);
     gl.uniform1f(u.u_exposure, exposure);
     gl.uniform1i(u.u_tonemap, tonemap);
@@ -364,13 +447,14 @@ export class Renderer {
     gl.drawElements(gl.TRIANGLES, this.indexCount, gl.UNSIGNED_INT, 0);
 
     // background: only where the surface left the far plane
-    const kind = BACKGROUNDS[view.background.kind] ?? 0;
+    let kind = BACKGROUNDS[view.background.kind] ?? 0;
+    if (kind === 1 && !h.env) kind = 0;
     if (kind >= 0) {
-      const b = this.background, bu = b.u;
+      if (kind === 2) this.updateShGrid(view.lighting, view.rotation, rot);
+      const b = this.backgrounds[kind], bu = b.u;
       gl.useProgram(b.program);
       gl.depthFunc(gl.LEQUAL);
       gl.depthMask(false);
-      gl.uniform1i(bu.u_kind, kind === 1 && !h.env ? 0 : kind);
       gl.uniform3fv(bu.u_color, view.background.color);
       gl.uniform3fv(bu.u_forward, frame.forward);
       gl.uniform3fv(bu.u_right, frame.right);
@@ -378,11 +462,9 @@ export class Renderer {
       const tn = Math.tan(view.camera.fov * Math.PI / 360);
       gl.uniform2f(bu.u_tan, tn, tn * this.height / this.width);
       gl.uniform2f(bu.u_size, this.width, this.height);
-      // GL matrices are column-major: pass Rᵀ's rows, i.e. R's columns
+      // GL matrices are column-major: pass R's columns
       const r = view.rotation;
       gl.uniformMatrix3fv(bu.u_rotation, false, [r[0], r[3], r[6], r[1], r[4], r[7], r[2], r[5], r[8]]);
-      gl.uniform1i(bu.u_bands, lt.bands);
-      if (kind === 2) gl.uniform4fv(bu.u_light, lightUniform(rot, lt.bands * lt.bands));
       gl.uniform1f(bu.u_exposure, exposure);
       gl.uniform1i(bu.u_tonemap, tonemap);
       gl.bindVertexArray(this.emptyVao);

@@ -1,0 +1,199 @@
+"""Benchmark of ``prt view``: frames in headless Chromium (WebGL2 on SwiftShader, the CPU) beside
+``prt render``'s CPU time for the same image, measured in the same run.
+
+    .venv/bin/python bench/bench_viewer.py [--sizes 100000,1000000] [--bands 6]
+                                           [--width 800] [--height 600] [--frames 15]
+                                           [--screenshot docs/viewer.png]
+
+For each mesh size (a wavy height field of about that many vertices, closed-form unshadowed
+transport — the frame cost depends on the band count, not on how the transport was made):
+
+1. the site: data-file size, bytes per vertex, and the time to lay it out and write it;
+2. the page: load time (fetch + parse of the data file, per vertex) and the first frame
+   (shaders, uploads, draw) as the page reports them;
+3. frame time at W×H, median of ``--frames`` frames, each forced to completion with a
+   1-pixel readPixels (SwiftShader does not wait in gl.finish): the camera orbiting (the
+   vertex shader's Σ l·T for every vertex, raster, background), and the lighting turning
+   (plus the exact SH rotation in JavaScript);
+4. ``prt render`` of the same image on the same machine (all cores; medians of 3), i.e.
+   what the viewer replaces for interactive use;
+5. the exact SH rotation of a 16-band lighting in JavaScript, median of 200 (must be ≪ a
+   frame).
+
+``--screenshot PATH`` also renders the demo scene (the knot on a plane under prt's sky,
+shadowed transport) in the viewer and saves a screenshot of the page for the README.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from prt_cli import render as R  # noqa: E402
+from prt_cli import scenes  # noqa: E402
+from prt_cli.formats import Lighting, Transport  # noqa: E402
+from prt_cli.transport import bake_unshadowed  # noqa: E402
+from prt_cli.viewer import build_view_data, check_limits, write_site  # noqa: E402
+from prt_cli.viewer.headless import launch  # noqa: E402
+from prt_cli.viewer.serve import ViewerServer  # noqa: E402
+
+
+def height_field(n_vertices: int):
+    """A wavy square of about ``n_vertices`` vertices: (Mesh)."""
+    n = int(round(math.sqrt(n_vertices)))
+    v, f = scenes.grid(n, 4.0)
+    v[:, 1] = 0.15 * np.sin(3.0 * v[:, 0]) * np.cos(2.0 * v[:, 2])
+    return scenes.to_mesh(v, f)
+
+
+def lighting(n_bands: int, seed: int = 0) -> Lighting:
+    rng = np.random.default_rng(seed)
+    c = rng.normal(size=(n_bands * n_bands, 3)) * 0.3
+    c[0] += math.sqrt(4 * math.pi)
+    return Lighting(c)
+
+
+def open_page(context, url, timeout_ms=600000):
+    page = context.new_page()
+    page.goto(url)
+    page.wait_for_function("window.prtReady || window.prtError", timeout=timeout_ms)
+    err = page.evaluate("window.prtError")
+    if err:
+        raise RuntimeError(f"the page failed: {err}")
+    return page
+
+
+def bench_size(context, server, root, n_vertices, args):
+    mesh = height_field(n_vertices)
+    t = Transport(bake_unshadowed(mesh, args.bands),
+                  {"mode": "unshadowed", "fingerprint": mesh.fingerprint})
+    lights = [lighting(args.bands), lighting(16, 1)]
+    renderer = R.Renderer(mesh, t)
+    camera = R.frame_bounding_sphere(renderer.vertices, args.width, args.height,
+                                     view=(0.3, 0.8, 0.6))
+    t0 = time.perf_counter()
+    data = build_view_data(renderer.surface, [(t, "bench.prt.npz")],
+                           [(lights[0], "bench.npz"), (lights[1], "bench16.npz")],
+                           camera=camera, width=args.width, height=args.height,
+                           background=R.parse_background("sh"))
+    check_limits(data)
+    name = f"bench{n_vertices}"
+    size = write_site(root / name, data, force=True)
+    t_write = time.perf_counter() - t0
+
+    page = open_page(context, f"{server.url}{name}/index.html")
+    timings = page.evaluate("prtView.timings")
+    page.evaluate("prtView.benchmark(3, 'camera')")             # warm-up
+    cam = page.evaluate(f"prtView.benchmark({args.frames}, 'camera')")
+    light = page.evaluate(f"prtView.benchmark({args.frames}, 'light')")
+    page.evaluate("(s) => prtView.set(s)", {"lighting": 1})
+    rot16 = page.evaluate("prtView.rotationCost(200, 1)")
+    page.close()
+
+    cpu = []
+    with renderer:
+        for _ in range(3):
+            res = renderer.render(lights[0], camera, args.width, args.height, background="sh")
+            cpu.append(res.timings["total"])
+    v = mesh.n_vertices
+    return {
+        "vertices": v, "triangles": mesh.n_faces, "bytes": size, "write_s": t_write,
+        "load_ms": timings["loadMs"], "first_ms": timings["firstFrameMs"],
+        "camera_ms": cam["frameMs"], "light_ms": light["frameMs"],
+        "rotation_ms_frame": light["rotationMs"], "rot16_ms": rot16,
+        "cpu_ms": 1000 * statistics.median(cpu),
+    }
+
+
+def screenshot(context, server, root, path: Path):
+    """The demo scene in the viewer, saved as a PNG of the whole page."""
+    from click.testing import CliRunner
+
+    from prt_cli.cli import cli
+
+    d = root / "demo-inputs"
+    d.mkdir(exist_ok=True)
+    v, f, n = scenes.knot_on_plane()
+    obj = d / "knot_on_plane.obj"
+    lines = [f"v {a:.7g} {b:.7g} {c:.7g}" for a, b, c in v]
+    lines += [f"vn {a:.6g} {b:.6g} {c:.6g}" for a, b, c in n]
+    lines += [f"f {a + 1}//{a + 1} {b + 1}//{b + 1} {c + 1}//{c + 1}" for a, b, c in f]
+    obj.write_text("\n".join(lines) + "\n")
+
+    def run(*a):
+        res = CliRunner().invoke(cli, [str(x) for x in a], catch_exceptions=False)
+        if res.exit_code:
+            raise RuntimeError(res.output)
+
+    run("sky", "-o", d / "sky.exr", "--width", 512, "--sun-elevation", 30, "--sun-azimuth", 150)
+    run("project", d / "sky.exr", "-o", d / "sky.npz", "--bands", 6)
+    run("bake", obj, "-o", d / "shadowed.prt.npz", "--mode", "shadowed", "--bands", 6,
+        "--samples", 256)
+    run("bake", obj, "-o", d / "inter.prt.npz", "--mode", "interreflected", "--bands", 6,
+        "--samples", 256)
+    run("view", obj, "-t", d / "shadowed.prt.npz", "-t", d / "inter.prt.npz", "-l",
+        d / "sky.npz", "-o", root / "demo", "--force", "--camera-origin", "0,1.9,6.8",
+        "--camera-target", "0,0.45,0", "--fov", "52", "--width", 640, "--height", 400,
+        "--background", "env", "--env", d / "sky.exr", "--exposure", "-5.5", "--tonemap",
+        "aces", "--rotate", "0,-30,0")
+    page = open_page(context, f"{server.url}demo/index.html")
+    page.wait_for_timeout(300)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(path), full_page=True)
+    page.close()
+    print(f"wrote {path}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--sizes", default="100000,1000000")
+    ap.add_argument("--bands", type=int, default=6)
+    ap.add_argument("--width", type=int, default=800)
+    ap.add_argument("--height", type=int, default=600)
+    ap.add_argument("--frames", type=int, default=15)
+    ap.add_argument("--screenshot", type=Path, default=None)
+    args = ap.parse_args()
+    from playwright.sync_api import sync_playwright
+
+    with tempfile.TemporaryDirectory() as tmp, sync_playwright() as pw:
+        root = Path(tmp) / "sites"
+        root.mkdir()
+        context = launch(pw, Path(tmp) / "profile")
+        server = ViewerServer(root, 0)
+        server.start_thread()
+        try:
+            if args.screenshot:
+                screenshot(context, server, root, args.screenshot)
+            print(f"prt view, {args.width}x{args.height}, {args.bands} bands, headless Chromium "
+                  "(WebGL2 on SwiftShader) vs prt render on the CPU, same machine, same run")
+            print(f"{'vertices':>10} {'file MB':>8} {'B/vert':>7} {'load ms':>8} "
+                  f"{'ns/vert':>8} {'1st ms':>7} {'orbit ms':>9} {'light ms':>9} "
+                  f"{'render ms':>10} {'SH16 ms':>8}")
+            for n in (int(x) for x in args.sizes.split(",")):
+                r = bench_size(context, server, root, n, args)
+                print(f"{r['vertices']:>10,} {r['bytes'] / 1e6:>8.1f} "
+                      f"{r['bytes'] / r['vertices']:>7.0f} {r['load_ms']:>8.0f} "
+                      f"{1e6 * r['load_ms'] / r['vertices']:>8.0f} {r['first_ms']:>7.0f} "
+                      f"{r['camera_ms']:>9.1f} {r['light_ms']:>9.1f} {r['cpu_ms']:>10.1f} "
+                      f"{r['rot16_ms']:>8.3f}")
+            print("orbit/light: median frame time (camera moving / lighting turning), each "
+                  "forced to completion by a 1-pixel readPixels; render: prt render, same "
+                  "image, all cores; SH16: one exact 16-band rotation in JavaScript")
+        finally:
+            server.shutdown()
+            server.server_close()
+            context.close()
+
+
+if __name__ == "__main__":
+    main()

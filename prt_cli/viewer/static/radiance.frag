@@ -1,0 +1,2 @@
+// Nothing is rasterised in the radiance pass (transform feedback only).
+void main() {}
