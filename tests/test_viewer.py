@@ -72,6 +72,7 @@ def test_texture_layout_puts_vertex_v_at_texel_v_times_stride():
         assert lay.height <= TRANSPORT_TEXTURE_WIDTH
         assert lay.layers * lay.height * lay.per_row >= n_vertices      # every vertex fits
         assert (lay.layers - 1) * lay.height * lay.per_row < n_vertices  # no empty layer
+        assert lay.texels - n_vertices * stride < (lay.layers + 1) * lay.width  # < 1 row a layer
         v = n_vertices - 1
         row, col = divmod(v, lay.per_row)
         flat = (row // lay.height * lay.height + row % lay.height) * lay.width + col * stride

@@ -38,6 +38,9 @@ DEPTH_JUMP = 0.01
 CREASE_DEG = 45.0
 #: JS vs Python SH rotation (float64 in both; the issue's bound).
 ROTATION_TOL = 1e-5
+#: The SH background grid against prt's reconstruction, relative to its peak: computed in
+#: float64, stored as float32 (rounding 6e-8; the bound leaves room for the recurrences).
+GRID_TOL = 1e-5
 #: Every test's page must be ready (first frame drawn) within this many ms (SwiftShader).
 READY_MS = 60000
 
@@ -457,3 +460,64 @@ def test_a_split_off_light_is_shadowed_as_the_ray_traced_reference(
     # the shadow is really there: the umbra is much darker than the lit plane beside it
     umbra = mask & (vis < 0.01)
     assert umbra.sum() > 10 and got[umbra][:, 1].mean() < 0.7 * got[mask & (vis > 0.999)][:, 1].mean()
+
+
+def test_the_sh_background_grid_equals_prts_sh_reconstruction(main_page):
+    """shgrid.js tabulates Σ l_i Y_i at the lat-long's texel centres and at both poles."""
+    from prt_cli import sh
+    from prt_cli.envmap import latlong_dir
+
+    rng = np.random.default_rng(3)
+    for bands, (w, h) in ((1, (8, 4)), (5, (24, 12)), (16, (64, 32))):
+        c = rng.normal(size=(bands * bands, 3))
+        got = np.array(main_page.eval(
+            "async ([c, w, h]) => Array.from((await import('./shgrid.js')).shGrid(c, w, h))",
+            [c.ravel().tolist(), w, h])).reshape(h + 2, w, 3)
+        u = (np.arange(w) + 0.5) / w
+        v = np.concatenate([[0.0], (np.arange(h) + 0.5) / h, [1.0]])
+        want = sh.reconstruct(c, latlong_dir(u[None, :], v[:, None]).reshape(-1, 3))
+        err = np.max(np.abs(got - want.reshape(h + 2, w, 3))) / np.max(np.abs(want))
+        assert err <= GRID_TOL, f"{bands} bands: {err:.3g}"
+
+
+def test_orbit_pan_zoom_and_typed_angles(main_page):
+    page = main_page.page
+    main_page.eval("(s) => prtView.set(s)", {"euler": [0, 0, 0]})
+    page.click("#reset-view")
+    start = main_page.eval("prtView.state()")["camera"]
+    dist = lambda c: float(np.linalg.norm(np.subtract(c["origin"], c["target"])))  # noqa: E731
+    box = page.locator("#canvas").bounding_box()
+    x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    page.mouse.move(x, y)
+    page.mouse.down()
+    page.mouse.move(x + 40, y + 10, steps=4)
+    page.mouse.up()
+    orbit = main_page.eval("prtView.state()")["camera"]
+    assert orbit["target"] == start["target"]                       # turns about the target
+    assert abs(dist(orbit) - dist(start)) < 1e-9 * dist(start)
+    assert np.linalg.norm(np.subtract(orbit["origin"], start["origin"])) > 0.1
+    page.mouse.wheel(0, -200)
+    page.wait_for_function("(d) => { const c = prtView.state().camera; return Math.hypot("
+                           "...c.origin.map((v, i) => v - c.target[i])) < d; }", arg=dist(orbit))
+    zoom = main_page.eval("prtView.state()")["camera"]
+    page.keyboard.down("Control")
+    page.mouse.move(x, y)
+    page.mouse.down()
+    page.mouse.move(x + 30, y, steps=3)
+    page.mouse.up()
+    page.keyboard.up("Control")
+    pan = main_page.eval("prtView.state()")["camera"]
+    assert np.linalg.norm(np.subtract(pan["target"], zoom["target"])) > 1e-3   # moved …
+    np.testing.assert_allclose(np.subtract(pan["origin"], pan["target"]),      # … not turned
+                               np.subtract(zoom["origin"], zoom["target"]), atol=1e-9)
+    # typed Euler angles set the rotation of `--rotate RX,RY,RZ`
+    for axis, value in zip("xyz", ("12", "-40", "7.5")):
+        page.fill(f"#rot{axis}", value)
+        page.dispatch_event(f"#rot{axis}", "change")
+    from prt_cli.rotation import rotation_from_euler
+
+    r = np.array(main_page.eval("prtView.state()")["rotation"]).reshape(3, 3)
+    np.testing.assert_allclose(r, rotation_from_euler([12, -40, 7.5]), atol=1e-12)
+    page.click("#reset-view")
+    assert main_page.eval("prtView.state()")["camera"]["origin"] == start["origin"]
+    assert main_page.problems() == []

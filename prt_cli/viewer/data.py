@@ -104,8 +104,8 @@ class TextureLayout:
     def for_vertices(cls, n_vertices: int, stride: int) -> "TextureLayout":
         per_row = max(1, TRANSPORT_TEXTURE_WIDTH // stride)
         rows = max(1, -(-n_vertices // per_row))
-        height = min(rows, TRANSPORT_TEXTURE_WIDTH)
-        layers = -(-rows // height)
+        layers = -(-rows // TRANSPORT_TEXTURE_WIDTH)
+        height = -(-rows // layers)          # layers of equal height: < 1 row of padding each
         return cls(n_vertices, stride, per_row, per_row * stride, height, layers)
 
     @property

@@ -4,10 +4,9 @@
 // conventions §3); 2 the lighting's SH reconstruction Σ l_i Y_i(d). d is the primary ray of
 // the pixel centre (conventions §6).
 //
-// The SH reconstruction is tabulated on a grid in the SH basis's own angles (θ from +z,
-// φ = atan2(y, x), conventions §2) by shgrid.js whenever the lighting or its rotation changes,
-// and read bilinearly here: exact at the texel centres, and within ~(πn/W)²/2 of the band-n
-// amplitude between them.
+// The SH reconstruction is tabulated as a lat-long with a row at each pole (shgrid.js) whenever
+// the lighting or its rotation changes, and read bilinearly here: exact at the texel centres,
+// second-order accurate between them, poles included.
 
 uniform vec3 u_color;
 uniform vec3 u_forward;
@@ -51,10 +50,15 @@ void main() {
   if (phi < 0.0) phi += 2.0 * PI;
   vec3 L = bilinear(phi / (2.0 * PI) * size.x - 0.5, acos(clamp(w.y, -1.0, 1.0)) / PI * size.y - 0.5);
 #elif KIND == 2
-  // the grid holds the rotated lighting's reconstruction: look up d itself
-  float phi = atan(d.y, d.x);
+  // the grid holds the rotated lighting: look up d itself; rows 0 and H + 1 are the poles
+  float phi = atan(d.x, -d.z);
   if (phi < 0.0) phi += 2.0 * PI;
-  vec3 L = bilinear(phi / (2.0 * PI) * size.x - 0.5, acos(clamp(d.z, -1.0, 1.0)) / PI * size.y - 0.5);
+  float theta = acos(clamp(d.y, -1.0, 1.0));
+  float h = size.y - 2.0, t1 = 0.5 * PI / h;
+  float py = theta < t1 ? theta / t1
+           : theta > PI - t1 ? h + 1.0 - (PI - theta) / t1
+           : theta / PI * h + 0.5;
+  vec3 L = bilinear(phi / (2.0 * PI) * size.x - 0.5, py);
 #else
   vec3 L = u_color;
 #endif

@@ -57,6 +57,25 @@ function program(gl, vs, fs, names, feedback) {
 }
 
 const HEADER = "#version 300 es\nprecision highp float;\nprecision highp int;\n";
+/** Taps of the shadow filter (surface.frag). */
+const SEARCH_TAPS = 24, PCF_TAPS = 32;
+
+/** GLSL constants: `n` points of a Fibonacci spiral in the unit disc, area-uniform or, with
+ *  `radial`, uniform in radius (then also their radii). */
+function discConstants(name, n, radial) {
+  const pts = [], radii = [];
+  for (let i = 0; i < n; i++) {
+    const t = (i + 0.5) / n, r = radial ? t : Math.sqrt(t), a = i * 2.39996323;
+    pts.push(`vec2(${(r * Math.cos(a)).toFixed(8)}, ${(r * Math.sin(a)).toFixed(8)})`);
+    radii.push(r.toFixed(8));
+  }
+  let out = `const vec2 ${name}_DISC[${n}] = vec2[${n}](${pts.join(", ")});\n`;
+  if (radial) out += `const float ${name}_RADIUS[${n}] = float[${n}](${radii.join(", ")});\n`;
+  return out;
+}
+
+const SHADOW_TAPS = `#define SEARCH_TAPS ${SEARCH_TAPS}\n#define PCF_TAPS ${PCF_TAPS}\n` +
+  discConstants("SEARCH", SEARCH_TAPS, true) + discConstants("PCF", PCF_TAPS, false);
 
 /** The lighting uniform: coefficients i < `count` of channel c at vec4 c·64 + ⌊i/4⌋. */
 function lightUniform(rotated, count) {
@@ -79,7 +98,8 @@ export class Renderer {
     const fragHead = HEADER + sources["common.glsl"] + "\n";
     this.radiance = program(gl, HEADER + sources["radiance.vert"], HEADER + sources["radiance.frag"],
                             ["radiance.vert", "radiance.frag"], ["v_radiance"]);
-    this.surface = program(gl, HEADER + sources["surface.vert"], fragHead + sources["surface.frag"],
+    this.surface = program(gl, HEADER + sources["surface.vert"],
+                           fragHead + SHADOW_TAPS + sources["surface.frag"],
                            ["surface.vert", "surface.frag"]);
     // one background program per kind (colour, env, sh): no branch between them per pixel
     this.backgrounds = [0, 1, 2].map((kind) => program(
@@ -205,7 +225,7 @@ export class Renderer {
     this.shGridTex = gl.createTexture();
     gl.activeTexture(gl.TEXTURE5);
     gl.bindTexture(gl.TEXTURE_2D, this.shGridTex);
-    gl.texStorage2D(gl.TEXTURE_2D, 1, gl.RGB32F, GRID_WIDTH, GRID_HEIGHT);
+    gl.texStorage2D(gl.TEXTURE_2D, 1, gl.RGB32F, GRID_WIDTH, GRID_HEIGHT + 2);
     gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
     gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
     this.shGridKey = null;
@@ -333,7 +353,8 @@ export class Renderer {
     const gl = this.gl;
     gl.activeTexture(gl.TEXTURE5);
     gl.bindTexture(gl.TEXTURE_2D, this.shGridTex);
-    gl.texSubImage2D(gl.TEXTURE_2D, 0, 0, 0, GRID_WIDTH, GRID_HEIGHT, gl.RGB, gl.FLOAT, shGrid(rot));
+    gl.texSubImage2D(gl.TEXTURE_2D, 0, 0, 0, GRID_WIDTH, GRID_HEIGHT + 2, gl.RGB, gl.FLOAT,
+                     shGrid(rot));
     gl.activeTexture(gl.TEXTURE0);
     this.shGridKey = key;
   }

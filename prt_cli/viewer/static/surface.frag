@@ -40,18 +40,11 @@ float capCosine(float cosTheta, float sin2) {
   return max((cosTheta * acos(y) - x * sy) * sin2 + atan(sy, x), 0.0);
 }
 
-// Point i of n on a Fibonacci spiral in the unit disc: area-uniform (PCF over the cone's
-// disc), or with `radial` uniform in radius (the blocker search: denser near the receiver,
-// where the cone of a close blocker is narrow).
-vec2 disc(int i, int n, bool radial) {
-  float t = (float(i) + 0.5) / float(n);
-  float r = radial ? t : sqrt(t);
-  float a = float(i) * 2.39996323;
-  return r * vec2(cos(a), sin(a));
-}
-
-#define SEARCH_TAPS 24
-#define PCF_TAPS 32
+// The filter's taps, points of a Fibonacci spiral in the unit disc (constants the page
+// writes in front of this file, so no tap costs a sine): PCF_DISC area-uniform (PCF over the
+// cone's disc); SEARCH_DISC uniform in radius, with SEARCH_RADIUS = |point| (the blocker
+// search: denser near the receiver, where the cone of a close blocker is narrow).
+// #define SEARCH_TAPS, PCF_TAPS; const vec2 SEARCH_DISC[], PCF_DISC[]; const float SEARCH_RADIUS[]
 
 // Visibility of light k from a point: percentage-closer soft shadows (Fernando 2005) sized by
 // the cap. A receiver at depth z sees the cap through a cone of half-angle α; an occluder at
@@ -81,10 +74,10 @@ float visibility(int k, vec3 n, vec3 ng) {
   float z0 = texture(u_shadowDepth, vec3(s.xy, float(k))).r;
   float nearest = z0 < zr ? z0 : -1.0;
   for (int i = 0; i < SEARCH_TAPS; i++) {
-    vec2 o = disc(i, SEARCH_TAPS, true) * search;
+    vec2 o = SEARCH_DISC[i] * search;
     float zo = zr + dot(grad, o);
     float zb = texture(u_shadowDepth, vec3(s.xy + o, float(k))).r;
-    if (zb < zo && length(o) <= max(tanA * (zo - zb), 1.0 / u_shadowTexels)) {
+    if (zb < zo && SEARCH_RADIUS[i] * search <= max(tanA * (zo - zb), 1.0 / u_shadowTexels)) {
       nearest = max(nearest, zr - (zo - zb));
     }
   }
@@ -92,7 +85,7 @@ float visibility(int k, vec3 n, vec3 ng) {
   float radius = max(tanA * (zr - nearest), 0.5 / u_shadowTexels);
   float lit = 0.0;
   for (int i = 0; i < PCF_TAPS; i++) {
-    vec2 o = disc(i, PCF_TAPS, false) * radius;
+    vec2 o = PCF_DISC[i] * radius;
     lit += texture(u_shadow, vec4(s.xy + o, float(k), zr + dot(grad, o)));
   }
   return lit / float(PCF_TAPS);
