@@ -95,12 +95,10 @@ export class Renderer {
     this.width = h.view.width;
     this.height = h.view.height;
     this.checkLimits();
-    const fragHead = HEADER + sources["common.glsl"] + "\n";
     this.radiance = program(gl, HEADER + sources["radiance.vert"], HEADER + sources["radiance.frag"],
                             ["radiance.vert", "radiance.frag"], ["v_radiance"]);
-    this.surface = program(gl, HEADER + sources["surface.vert"],
-                           fragHead + SHADOW_TAPS + sources["surface.frag"],
-                           ["surface.vert", "surface.frag"]);
+    this.sources = sources;
+    this.surfaces = new Map();      // variants by split-off lights or not (surfaceProgram)
     // one background program per kind (colour, env, sh): no branch between them per pixel
     this.backgrounds = [0, 1, 2].map((kind) => program(
       gl, HEADER + sources["background.vert"],
@@ -273,14 +271,29 @@ export class Renderer {
     // samplers of each program
     gl.useProgram(this.radiance.program);
     gl.uniform1i(this.radiance.u.u_transport, 0);
-    gl.useProgram(this.surface.program);
-    gl.uniform1i(this.surface.u.u_albedoTex, 1);
-    gl.uniform1i(this.surface.u.u_shadow, 2);
-    gl.uniform1i(this.surface.u.u_shadowDepth, 3);
     gl.useProgram(this.backgrounds[1].program);
     gl.uniform1i(this.backgrounds[1].u.u_map, 4);
     gl.useProgram(this.backgrounds[2].program);
     gl.uniform1i(this.backgrounds[2].u.u_map, 5);
+  }
+
+  /** The surface program for this scene's texturing, with or without split-off lights
+   *  (compiled when first needed: each variant interpolates only what it uses). */
+  surfaceProgram(lights) {
+    const key = lights ? 1 : 0;
+    if (!this.surfaces.has(key)) {
+      const gl = this.gl, src = this.sources;
+      const defs = `#define TEXTURED ${this.header.texture ? 1 : 0}\n#define LIGHTS ${key}\n`;
+      const p = program(gl, HEADER + defs + src["surface.vert"],
+                        HEADER + defs + src["common.glsl"] + "\n" + SHADOW_TAPS + src["surface.frag"],
+                        ["surface.vert", `surface.frag (${defs.trim().replace(/\n/g, ", ")})`]);
+      gl.useProgram(p.program);
+      gl.uniform1i(p.u.u_albedoTex, 1);
+      gl.uniform1i(p.u.u_shadow, 2);
+      gl.uniform1i(p.u.u_shadowDepth, 3);
+      this.surfaces.set(key, p);
+    }
+    return this.surfaces.get(key);
   }
 
   /** The RGBA32F texture array of transport `i` (uploaded once, when first shown). */
@@ -443,11 +456,10 @@ export class Renderer {
 
     // surface
     this.updateRadiance(view, rot);
-    const s = this.surface, u = s.u;
+    const s = this.surfaceProgram(Boolean(lights)), u = s.u;
     gl.useProgram(s.program);
     gl.uniformMatrix4fv(u.u_viewProj, false,
                         viewProjection(frame, view.camera.fov, this.width, this.height, near, far));
-    gl.uniform1i(u.u_textured, h.texture ? 1 : 0);
     gl.uniform1f(u.u_exposure, exposure);
     gl.uniform1i(u.u_tonemap, tonemap);
     gl.uniform1i(u.u_nLights, lights ? lights.dirs.length : 0);

@@ -3,7 +3,6 @@
 // map (conventions §7), each albedo/π · L · ∫_cap V max(0, n·ω) dω with the visibility V from a
 // shadow map filtered over the light's angular size, then prt's display transform.
 
-uniform bool u_textured;
 uniform sampler2D u_albedoTex;
 
 #define MAX_LIGHTS 8
@@ -19,15 +18,22 @@ uniform float u_shadowSpan;    // world size of the shadow map's side (and of it
 uniform float u_shadowTexels;  // its resolution
 
 in vec3 v_radiance;
-in vec3 v_albedo;
+#if TEXTURED
 in vec2 v_uv;
+#endif
+#if LIGHTS
 in vec3 v_normal;
 in vec3 v_world;
+#if !TEXTURED
+in vec3 v_albedo;
+#endif
+#endif
 
 out vec4 o_color;
 
 const float PI = 3.14159265358979;
 
+#if LIGHTS
 // ∫_cap max(0, n·ω) dω of a uniform cap of half-angle α at angle θ from the normal, exact
 // including the part of the cap below the horizon (Snyder 1996; the form of Lagarde & de
 // Rousiers, "Moving Frostbite to PBR", 2014, eq. 26): π sin²α cos θ when the cap is above.
@@ -91,17 +97,26 @@ float visibility(int k, vec3 n, vec3 ng) {
   return lit / float(PCF_TAPS);
 }
 
+#endif
+
 void main() {
-  vec3 albedo = u_textured ? texture(u_albedoTex, vec2(v_uv.x, 1.0 - v_uv.y)).rgb : v_albedo;
-  vec3 L = u_textured ? v_radiance * albedo : v_radiance;
-  if (u_nLights > 0) {
-    vec3 n = normalize(v_normal);
-    vec3 ng = normalize(cross(dFdx(v_world), dFdy(v_world)));   // the triangle's own plane
-    for (int k = 0; k < MAX_LIGHTS; k++) {
-      if (k >= u_nLights) break;
-      float c = capCosine(dot(n, u_lightDir[k]), u_lightSin2[k]);
-      if (c > 0.0) L += albedo * (u_lightRadiance[k] * (c / PI) * visibility(k, n, ng));
-    }
+#if TEXTURED
+  vec3 albedo = texture(u_albedoTex, vec2(v_uv.x, 1.0 - v_uv.y)).rgb;
+  vec3 L = v_radiance * albedo;
+#else
+  vec3 L = v_radiance;
+#if LIGHTS
+  vec3 albedo = v_albedo;
+#endif
+#endif
+#if LIGHTS
+  vec3 n = normalize(v_normal);
+  vec3 ng = normalize(cross(dFdx(v_world), dFdy(v_world)));   // the triangle's own plane
+  for (int k = 0; k < MAX_LIGHTS; k++) {
+    if (k >= u_nLights) break;
+    float c = capCosine(dot(n, u_lightDir[k]), u_lightSin2[k]);
+    if (c > 0.0) L += albedo * (u_lightRadiance[k] * (c / PI) * visibility(k, n, ng));
   }
+#endif
   o_color = vec4(prtDisplay(L), 1.0);
 }
