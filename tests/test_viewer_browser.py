@@ -223,11 +223,21 @@ def test_first_frame_equals_prt_render_and_loads_cleanly(main_page, scene, tmp_p
 def test_every_view_equals_prt_render(main_page, scene, tmp_path, transport, index, tonemap,
                                       background, euler):
     kind, _, colour = background.partition(":")
-    main_page.eval("(s) => prtView.set(s)", {
-        "transport": index, "tonemap": tonemap, "euler": list(euler), "exposure": -4.0,
-        "background": {"kind": kind, "color": [float(c) for c in colour.split(",")]
-                       if colour else [0, 0, 0]}})
+    if colour:
+        main_page.eval("(s) => prtView.set(s)", {
+            "background": {"color": [float(c) for c in colour.split(",")]}})
+    # the menus, as a user picks them; the angles and exposure typed / slid
+    page = main_page.page
+    page.select_option("#transport", str(index))
+    page.select_option("#tonemap", tonemap)
+    page.select_option("#background", kind)
+    for axis, value in zip("xyz", euler):
+        page.fill(f"#rot{axis}", str(value))
+        page.dispatch_event(f"#rot{axis}", "change")
+    page.fill("#exposure", "-4")
     state = main_page.eval("prtView.state()")
+    assert (state["transport"], state["tonemap"], state["background"]["kind"],
+            state["exposure"]) == (index, tonemap, kind, -4)
     ref = reference(scene, tmp_path, transport, "--exposure", "-4", "--tonemap", tonemap,
                     "--background", background, "--rotate", state["rotate"])
     assert_equal_images(main_page.capture(), ref, scene["mask"], f"{transport} {tonemap}")

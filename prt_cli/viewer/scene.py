@@ -68,8 +68,9 @@ def latlong_background(env) -> np.ndarray:
     """The ``--background env`` map as a lat-long (H, W, 3) float32 (conventions §3).
 
     A lat-long up to :data:`~.data.MAX_ENV_WIDTH` wide is kept pixel for pixel, so the page's
-    bilinear lookup is ``prt render``'s own; wider ones are box-filtered down by an integer
-    factor, other layouts resampled (bilinear) to a lat-long of about their resolution.
+    bilinear lookup is ``prt render``'s own; wider ones are reduced by an integer factor (a box
+    filter when it divides the size, else bilinear), other layouts resampled (bilinear) to a
+    lat-long of about their resolution.
     """
     from ..envmap import envmap_to_latlong
 
@@ -78,9 +79,7 @@ def latlong_background(env) -> np.ndarray:
         if w <= MAX_ENV_WIDTH:
             return np.ascontiguousarray(env.image[:, :, :3], dtype=np.float32)
         k = -(-w // MAX_ENV_WIDTH)
-        while w % k or h % k:
-            k += 1
-        return envmap_to_latlong(env, w // k, h // k)
+        return envmap_to_latlong(env, w // k, max(1, h // k))
     side = max(env.width, env.height)
     width = int(min(MAX_ENV_WIDTH, max(256, 2 * side))) // 2 * 2
     return envmap_to_latlong(env, width, width // 2)
@@ -179,9 +178,8 @@ def build_view_data(surface, transports, lightings, *, camera, width: int, heigh
         data.add("texture", tex)
         texture = {"array": "texture", "format": fmt, "width": int(tex.shape[1]),
                    "height": int(tex.shape[0])}
-    else:
-        data.add("albedo", np.asarray(surface.vertex_albedo, dtype=np.float32)[vid
-                 if vid is not None else slice(None)], "<f4")
+    else:                                   # (vertices are split for textures only)
+        data.add("albedo", np.asarray(surface.vertex_albedo, dtype=np.float32), "<f4")
 
     t_entries = []
     for k, (t, path) in enumerate(transports):

@@ -75,6 +75,16 @@ async function main() {
   if (!gl) {
     throw new ViewerError("this browser has no WebGL2 (or it is switched off); the viewer needs it");
   }
+  if (gl.drawingBufferWidth !== h.view.width || gl.drawingBufferHeight !== h.view.height) {
+    throw new ViewerError(`this browser gives the canvas ${gl.drawingBufferWidth}×` +
+      `${gl.drawingBufferHeight} pixels, not ${h.view.width}×${h.view.height}; write the ` +
+      "viewer with a smaller --width/--height");
+  }
+  canvas.addEventListener("webglcontextlost", (e) => {
+    e.preventDefault();
+    showError("the browser took the WebGL context away (a GPU reset or too little memory); " +
+      "reload the page");
+  });
   const t1 = performance.now();
   const renderer = new Renderer(gl, scene, sources);
   const cam0 = h.view.camera;
