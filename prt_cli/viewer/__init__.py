@@ -9,17 +9,20 @@ lightings, and see split-off lights (conventions §7) shadowed with a shadow map
 
 One concept per module:
 
-- :mod:`.data`   the binary data file (``scene.prtv``): layout, texture limits, writer, reader;
-- :mod:`.scene`  prt's objects (surface, transports, lightings, camera, settings) → the data;
-- :mod:`.site`   the folder: the page's static files (package data in ``static/``) and the
+- :mod:`.data`     the binary data file (``scene.prtv``): layout, texture limits, writer, reader;
+- :mod:`.scene`    prt's objects (surface, transports, lightings, camera, settings) → the data;
+- :mod:`.site`     the folder: the page's static files (package data in ``static/``) and the
   all-or-nothing write;
-- :mod:`.serve`  the loopback, read-only HTTP server of ``--serve``.
+- :mod:`.serve`    the loopback, read-only HTTP server of ``--serve``;
+- :mod:`.headless` a headless Chromium for the tests and benchmarks.
 
-The page itself (``static/``): ``main.js`` (start-up, ``window.prtReady``/``prtError``),
-``data.js`` (reads the data file), ``shrotation.js`` (SH rotation, Euler angles),
-``camera.js`` (look-at, projection, orbit), ``renderer.js`` (WebGL2: buffers, textures, shadow
-maps, frames), ``ui.js`` (menus, slider, mouse); GLSL in ``*.vert``/``*.frag`` and
-``common.glsl`` (exposure, tone mapping, sRGB — the formulas of :mod:`prt_cli.imageio`).
+The page itself (``static/``): ``main.js`` (start-up, ``window.prtReady``/``prtError``/
+``prtView``), ``data.js`` (reads the data file), ``shrotation.js`` (SH rotation, Euler
+angles), ``shgrid.js`` (the SH background, tabulated), ``camera.js`` (look-at, projection,
+orbit), ``renderer.js`` (WebGL2: buffers, textures, the radiance pass by transform feedback,
+shadow maps, frames), ``ui.js`` (menus, slider, mouse); GLSL in ``radiance.vert`` (Σ l·T per
+vertex), ``surface.*``, ``background.*``, ``shadow.*`` and ``common.glsl`` (exposure, tone
+mapping, sRGB — the formulas of :mod:`prt_cli.imageio`).
 """
 
 from .data import (DATA_NAME, MAX_DATA_BYTES, MAX_TEXTURE_LAYERS, MAX_VIEW_LIGHTS,
