@@ -32,6 +32,8 @@ PARAM_FLAGS = {
     "fov": "--fov", "background": "--background", "env": "--env", "width": "--width",
     "height": "--height", "spp": "--spp", "frames": "--frames", "gif": "--gif",
     "sheet": "--sheet", "spin_axis": "--spin-axis", "light_samples": "--light-samples",
+    # view
+    "port": "--port",
     # sky
     "sun_elevation": "--sun-elevation", "sun_azimuth": "--sun-azimuth",
     "turbidity": "--turbidity", "ground_albedo": "--ground-albedo", "sun_scale": "--sun-scale",
@@ -46,6 +48,7 @@ COMMAND_PARAM_FLAGS = {
     "export": {"fmt": "--to", "light": "--light", "bands": "--bands", "equirect": "--equirect",
                "layout": "--env-layout", "gamma": "--env-gamma", "size": "--specular-size",
                "levels": "--specular-levels"},
+    "view": {"layout": "--env-layout", "gamma": "--env-gamma"},
 }
 
 
