@@ -35,9 +35,9 @@ import numpy as np
 
 from .. import sh
 from ..errors import FormatError
-from ._text import _write_text
+from ._text import load_json, plain, write_text
+from .exporter import Exporter, Holds
 from .sh9 import BASIS_CONSTANTS, irradiance, mirror_x, three_bands
-from .threejs import _load_json, _plain
 
 BABYLON_FORMAT = "prt-babylon-sh"
 #: Babylon's names of the nine harmonics, in prt's order.
@@ -92,13 +92,13 @@ def write_babylon_sh(path, coeffs, meta: dict | None = None) -> None:
            "irradiance": {k: [float(v) for v in poly[k]] for k in POLYNOMIAL}}
     for key in ("source", "layout", "window"):
         if meta and key in meta:
-            doc[key] = _plain(meta[key])
-    _write_text(path, json.dumps(doc, indent=1) + "\n")
+            doc[key] = plain(meta[key])
+    write_text(path, json.dumps(doc, indent=1) + "\n")
 
 
 def read_babylon_sh(path) -> tuple[np.ndarray, dict]:
     """Read prt's Babylon JSON: (prt radiance coefficients (9, 3), the document)."""
-    doc = _load_json(path)
+    doc = load_json(path)
     if not isinstance(doc, dict) or doc.get("format") != BABYLON_FORMAT:
         raise FormatError("not a prt Babylon SH file (expected format {f})", path,
                           f=repr(BABYLON_FORMAT))
@@ -121,7 +121,5 @@ def _write(path, *, lighting):
 
 
 def _exporter():
-    from .registry import Exporter, Holds
-
     return Exporter("babylon", "lighting", (".json",), _write, Holds(max_bands=3),
                     label="Babylon SphericalHarmonics JSON", writes="a JSON file")

@@ -23,7 +23,8 @@ import numpy as np
 
 from .. import sh
 from ..errors import FormatError, InputError
-from ._text import _write_text
+from ._text import write_text
+from .exporter import Exporter, Holds
 from .sh9 import BASIS_CONSTANTS, prescaled_irradiance, three_bands
 
 #: One line of a cmgen ``sh.txt``: three numbers in parentheses, then an optional comment.
@@ -52,7 +53,7 @@ def write_filament_sh(path, coeffs) -> None:
         r, g, b = p[i]
         lines.append(f"({r:18.15f}, {g:18.15f}, {b:18.15f}); // L{l}{m}, irradiance, "
                      "pre-scaled base\n")
-    _write_text(path, "".join(lines))
+    write_text(path, "".join(lines))
 
 
 def is_filament_sh(path) -> bool:
@@ -107,7 +108,5 @@ def _write(path, *, lighting):
 
 
 def _exporter():
-    from .registry import Exporter, Holds
-
     return Exporter("filament", "lighting", (".txt",), _write, Holds(max_bands=3),
                     label="Filament sh.txt", writes="a text file", file_name="sh.txt")

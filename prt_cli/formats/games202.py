@@ -18,7 +18,8 @@ import numpy as np
 from .. import sh
 from ..atomic import atomic_path
 from ..errors import FormatError, InputError
-from ._text import _write_text
+from ._text import write_text
+
 
 def mirror_x_signs(n_bands: int) -> np.ndarray:
     """Per-coefficient signs s with Y_i(−x, y, z) = s_i Y_i(x, y, z), (n²,) float64.
@@ -43,7 +44,7 @@ def transport_to_games202(transport: np.ndarray) -> np.ndarray:
 def write_games202_light(path, coeffs: np.ndarray) -> None:
     """Write GAMES202 ``light.txt``: n² lines ``r g b`` (converted frame)."""
     g = lighting_to_games202(coeffs)
-    _write_text(path, "".join(f"{r:.9g} {gr:.9g} {b:.9g}\n" for r, gr, b in g))
+    write_text(path, "".join(f"{r:.9g} {gr:.9g} {b:.9g}\n" for r, gr, b in g))
 
 
 def read_games202_light(path) -> np.ndarray:

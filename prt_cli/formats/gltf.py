@@ -42,6 +42,8 @@ import numpy as np
 from .. import __version__
 from ..atomic import atomic_path
 from ..errors import FormatError, InputError
+from ._text import plain
+from .exporter import Exporter, Holds
 from .sh9 import irradiance, mirror_x, three_bands
 
 GLB_MAGIC = b"glTF"
@@ -308,7 +310,7 @@ def _mesh(b: _Builder, mesh, transport, colors, exposure: float) -> dict:
             "packing": "coefficient 4k+j in component j of attribute k (zero-padded)",
             "convention": TRANSPORT_CONVENTION,
             "fingerprint": transport.fingerprint,
-            **{k: _plain(transport.meta[k]) for k in ("mode", "samples", "bounces", "seed")
+            **{k: plain(transport.meta[k]) for k in ("mode", "samples", "bounces", "seed")
                if k in transport.meta}}
     if colors is not None:
         meta["colors"] = {"_PRT_RADIANCE": "linear exit radiance, albedo * sum_i coeffs[i] * "
@@ -331,7 +333,7 @@ def _lighting_extras(lighting) -> dict:
            "coeffs": [[float(v) for v in row] for row in lighting.coeffs]}
     for key in ("source", "layout", "window", "rotation"):
         if key in lighting.meta:
-            out[key] = _plain(lighting.meta[key])
+            out[key] = plain(lighting.meta[key])
     return out
 
 
@@ -350,13 +352,6 @@ def _image_based_light(b: _Builder, lighting, specular) -> dict:
             "irradianceCoefficients": [[float(v) for v in row] for row in irr],
             "specularImageSize": int(specular[0][0].shape[0]), "specularImages": mips}
 
-
-def _plain(v):
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    if isinstance(v, np.generic):
-        return v.item()
-    return v
 
 
 # --------------------------------------------------------------------------- reading
@@ -480,8 +475,6 @@ def _summary_mesh(*, mesh, transport, lighting=None, colors=None, specular=None,
 
 
 def _exporters():
-    from .registry import Exporter, Holds
-
     lighting = Exporter("gltf", "lighting", (".glb",), _write_lighting,
                         Holds(lights=True, metadata=True), label="glTF binary",
                         writes="a glTF binary (.glb)", notes=_notes_lighting,

@@ -127,11 +127,12 @@ def _describe_value(v) -> str:
 
 
 def _describe_json(p: Path) -> tuple[str, Rows]:
+    from ._text import load_json
     from .babylon import BABYLON_FORMAT, read_babylon_sh
-    from .threejs import _load_json, read_threejs_probe
+    from .threejs import read_threejs_probe
     from .unity import UNITY_FORMAT, read_unity_sh
 
-    doc = _load_json(p)
+    doc = load_json(p)
     fmt = doc.get("format") if isinstance(doc, dict) else None
     if isinstance(doc, dict) and "object" in doc and "metadata" in doc:
         coeffs, doc = read_threejs_probe(p)

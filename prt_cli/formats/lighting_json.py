@@ -16,8 +16,8 @@ import numpy as np
 
 from .. import sh
 from ..conventions import LIGHTING_CONVENTION
-from ..errors import FormatError, InputError
-from ._text import _write_text
+from ..errors import FormatError
+from ._text import load_json, plain, write_text
 from .lighting import LIGHTING_FORMAT
 from .npz import FORMAT_VERSION
 
@@ -38,12 +38,8 @@ def write_lighting_json(path, coeffs: np.ndarray, meta: dict | None = None) -> N
     for k, v in (meta or {}).items():
         if k in doc:
             continue
-        if isinstance(v, np.ndarray):
-            v = v.tolist()
-        elif isinstance(v, np.generic):
-            v = v.item()
-        doc[k] = v
-    _write_text(path, json.dumps(doc, indent=1) + "\n")
+        doc[k] = plain(v)
+    write_text(path, json.dumps(doc, indent=1) + "\n")
 
 
 def read_lighting_json(path) -> tuple[np.ndarray, dict]:
@@ -54,13 +50,7 @@ def read_lighting_json(path) -> tuple[np.ndarray, dict]:
     of three finite numbers.
     """
     p = Path(path)
-    try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError("no such file", p) from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
-        raise FormatError("not a readable JSON file ({why})", p,
-                          why=exc.__class__.__name__) from None
+    doc = load_json(p)
     if not isinstance(doc, dict) or doc.get("format") != LIGHTING_FORMAT or "coeffs" not in doc:
         raise FormatError("not a prt lighting JSON file (expected format {expected})", p,
                           expected=repr(LIGHTING_FORMAT))

@@ -17,6 +17,7 @@ import numpy as np
 from ..atomic import atomic_path
 from ..conventions import TRANSPORT_CONVENTION
 from ..errors import FormatError, InputError
+from .exporter import Exporter, Holds
 from .gltf import display_colors
 
 #: ``comment`` line of the files prt writes.
@@ -117,8 +118,6 @@ def _notes(*, mesh, transport, lighting=None, colors=None, specular=None, exposu
 
 
 def _exporter():
-    from .registry import Exporter, Holds
-
     return Exporter("ply", "mesh+transport", (".ply",), _write,
                     Holds(kinds=("diffuse", "diffuse-rgb"), per_channel=True),
                     label="PLY with vertex colours", writes="a PLY file", notes=_notes,

@@ -27,12 +27,12 @@ from __future__ import annotations
 
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 
-from ..errors import FormatError, InputError
-from ._text import _write_text
+from ..errors import FormatError
+from ._text import load_json, plain, write_text
+from .exporter import Exporter, Holds
 from .sh9 import condon_shortley_signs, three_bands
 
 #: ``userData.prt.format`` of the files prt writes.
@@ -80,11 +80,11 @@ def write_threejs_probe(path, coeffs, meta: dict | None = None, *, equirect: boo
            "sh": "radiance SH without the Condon-Shortley phase (three.js SphericalHarmonics3)"}
     for key in ("source", "layout", "window"):
         if key in m:
-            prt[key] = _plain(m[key])
+            prt[key] = plain(m[key])
     doc = {"metadata": {"version": OBJECT_JSON_VERSION, "type": "Object", "generator": "prt"},
            "object": {"type": "LightProbe", "name": "prt light probe", "intensity": 1,
                       "sh": [float(v) for v in k.reshape(-1)], "userData": {"prt": prt}}}
-    _write_text(path, json.dumps(doc, indent=1) + "\n")
+    write_text(path, json.dumps(doc, indent=1) + "\n")
 
 
 def read_threejs_probe(path) -> tuple[np.ndarray, dict]:
@@ -93,7 +93,7 @@ def read_threejs_probe(path) -> tuple[np.ndarray, dict]:
     Any LightProbe Object JSON reads (three.js's own ``toJSON`` too); without prt's
     ``userData`` its frame is taken as three.js's cube-texture frame. FormatError otherwise.
     """
-    doc = _load_json(path)
+    doc = load_json(path)
     obj = doc.get("object") if isinstance(doc, dict) else None
     if not isinstance(obj, dict) or obj.get("type") != "LightProbe":
         raise FormatError("not a three.js LightProbe JSON (no object of type LightProbe)", path)
@@ -111,27 +111,6 @@ def read_threejs_probe(path) -> tuple[np.ndarray, dict]:
     return threejs_to_lighting(k * intensity, equirect=bool(prt.get("equirect"))), doc
 
 
-def _load_json(path):
-    p = Path(path)
-    try:
-        return json.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError("no such file", p) from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
-        raise FormatError("not a readable JSON file ({why})", p,
-                          why=exc.__class__.__name__) from None
-
-
-def _plain(v):
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    if isinstance(v, np.generic):
-        return v.item()
-    return v
-
-
-# --------------------------------------------------------------------------- the exporter
-
 def _write(path, *, lighting, equirect: bool = False):
     write_threejs_probe(path, lighting.coeffs, lighting.meta, equirect=equirect)
 
@@ -142,8 +121,6 @@ def _summary(*, lighting, equirect: bool = False):
 
 
 def _exporter():
-    from .registry import Exporter, Holds
-
     return Exporter("threejs", "lighting", (".json",), _write, Holds(max_bands=3),
                     label="three.js LightProbe JSON", writes="a JSON file",
                     summary=_summary, options=("equirect",))

@@ -34,9 +34,9 @@ import json
 import numpy as np
 
 from ..errors import FormatError
-from ._text import _write_text
+from ._text import load_json, plain, write_text
+from .exporter import Exporter, Holds
 from .sh9 import BASIS_CONSTANTS, mirror_x, prescaled_irradiance, three_bands
-from .threejs import _load_json, _plain
 
 UNITY_FORMAT = "prt-unity-sh"
 #: The shader constants, in the order :func:`unity_shader_constants` returns them.
@@ -83,13 +83,13 @@ def write_unity_sh(path, coeffs, meta: dict | None = None) -> None:
     doc.update({k: [float(x) for x in v] for k, v in unity_shader_constants(u).items()})
     for key in ("source", "layout", "window"):
         if meta and key in meta:
-            doc[key] = _plain(meta[key])
-    _write_text(path, json.dumps(doc, indent=1) + "\n")
+            doc[key] = plain(meta[key])
+    write_text(path, json.dumps(doc, indent=1) + "\n")
 
 
 def read_unity_sh(path) -> tuple[np.ndarray, dict]:
     """Read prt's Unity JSON: (prt radiance coefficients (9, 3), the document)."""
-    doc = _load_json(path)
+    doc = load_json(path)
     if not isinstance(doc, dict) or doc.get("format") != UNITY_FORMAT:
         raise FormatError("not a prt Unity SH file (expected format {f})", path,
                           f=repr(UNITY_FORMAT))
@@ -110,7 +110,5 @@ def _write(path, *, lighting):
 
 
 def _exporter():
-    from .registry import Exporter, Holds
-
     return Exporter("unity", "lighting", (".json",), _write, Holds(max_bands=3),
                     label="Unity SphericalHarmonicsL2 JSON", writes="a JSON file")
