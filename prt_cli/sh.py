@@ -69,24 +69,43 @@ def check_bands(n_bands: int, max_bands: int = MAX_BANDS, what: str = "n_bands")
     return nb
 
 
-def _polynomial_legendre(z: np.ndarray, n_bands: int) -> np.ndarray:
-    """Q[l, m](z) = K_l^m P_l^m(z) / sin^m θ for 0 ≤ m ≤ l < n_bands (Condon–Shortley phase).
+def _normalised_legendre(z: np.ndarray, n_bands: int):
+    """The one Legendre recurrence of prt: yields (l, m, Q_lm) for m = 0 … n−1, l = m … n−1,
+    where Q_lm(z) = K_l^m P_l^m(z) / sin^m θ (normalised, Condon–Shortley phase, without the
+    sin^m θ that the azimuthal part supplies).
 
-    ``z`` : (N,) float64. Returns (n_bands, n_bands, N) float64 (entries with m > l are 0).
+    ``z`` : float64 array of any shape. Q_mm is the constant K_m^m·(−1)^m (2m−1)!!, Q_{m+1,m} =
+    √(2m+3) z Q_mm, and Q_lm = a (z Q_{l−1,m} − b Q_{l−2,m}) on the normalised functions, so
+    no factorial appears and nothing overflows at high bands. The yielded array is a buffer the
+    next step overwrites: use it (or copy it) before advancing.
     """
-    q = np.zeros((n_bands, n_bands) + z.shape, dtype=np.float64)
+    z = np.asarray(z, dtype=np.float64)
+    q0 = np.empty(z.shape)
+    q1 = np.empty(z.shape)
+    q2 = np.empty(z.shape)
+    t = np.empty(z.shape)
     diag = 1.0 / math.sqrt(4.0 * math.pi)  # K_0^0
     for m in range(n_bands):
         if m > 0:
             diag *= -math.sqrt((2.0 * m + 1.0) / (2.0 * m))
-        q[m, m] = diag
-        if m + 1 < n_bands:
-            q[m + 1, m] = math.sqrt(2.0 * m + 3.0) * z * diag
-        for l in range(m + 2, n_bands):
+        q1.fill(diag)
+        yield m, m, q1
+        if m + 1 >= n_bands:
+            continue
+        np.multiply(z, math.sqrt(2.0 * m + 3.0) * diag, out=q0)
+        l = m + 1
+        while True:
+            yield l, m, q0
+            l += 1
+            if l >= n_bands:
+                break
             a = math.sqrt((4.0 * l * l - 1.0) / (l * l - m * m))
             b = math.sqrt(((l - 1.0) ** 2 - m * m) / (4.0 * (l - 1.0) ** 2 - 1.0))
-            q[l, m] = a * (z * q[l - 1, m] - b * q[l - 2, m])
-    return q
+            np.multiply(q1, -a * b, out=q2)
+            np.multiply(z, q0, out=t)
+            t *= a
+            q2 += t
+            q1, q0, q2 = q0, q2, q1
 
 
 def legendre_table(cos_theta: np.ndarray, sin_theta: np.ndarray, n_bands: int) -> np.ndarray:
@@ -95,43 +114,62 @@ def legendre_table(cos_theta: np.ndarray, sin_theta: np.ndarray, n_bands: int) -
     Includes the Condon–Shortley phase and the sin^m θ factor, excludes √2 and the azimuthal
     part, so that Y_lm = √2 Λ[l, |m|] (cos mφ | sin |m|φ) for m ≠ 0 and Y_l0 = Λ[l, 0].
 
-    ``cos_theta``, ``sin_theta`` : (N,) float64. Returns (n_bands, n_bands, N) float64.
+    ``cos_theta``, ``sin_theta`` : (N,) float64. Returns (n_bands, n_bands, N) float64
+    (entries with m > l are 0).
     """
     z = np.asarray(cos_theta, dtype=np.float64)
     s = np.asarray(sin_theta, dtype=np.float64)
-    q = _polynomial_legendre(z, n_bands)
+    out = np.zeros((n_bands, n_bands) + z.shape)
     s_pow = np.ones_like(s)
-    for m in range(n_bands):
-        q[:, m] *= s_pow
-        s_pow = s_pow * s
-    return q
+    current = 0
+    for l, m, q in _normalised_legendre(z, n_bands):
+        if m != current:
+            s_pow = s_pow * s
+            current = m
+        np.multiply(q, s_pow, out=out[l, m])
+    return out
+
+
+def sh_rows(x: np.ndarray, y: np.ndarray, z: np.ndarray, n_bands: int) -> np.ndarray:
+    """All real SH of ``n_bands`` bands at unit directions (x, y, z) (arrays of any shape S),
+    one basis function per contiguous row: (n², *S) float64, row ``l(l+1)+m`` holds Y_lm.
+
+    The row layout is what products with many samples want (``basis @ pixels`` in the
+    projection): each row is written once, contiguously. The azimuthal part is
+    √2 (Re, Im)(x + iy)^m = √2 sin^m θ (cos mφ, sin mφ), advanced by one complex product per m.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    z = np.asarray(z, dtype=np.float64)
+    out = np.empty((n_bands * n_bands,) + x.shape)
+    c = np.full(x.shape, math.sqrt(2.0))  # √2 Re (x+iy)^m
+    s = np.zeros(x.shape)                 # √2 Im (x+iy)^m
+    current = 0
+    for l, m, q in _normalised_legendre(z, n_bands):
+        i = l * (l + 1)
+        if m == 0:
+            out[i] = q
+            continue
+        if m != current:
+            c, s = c * x - s * y, c * y + s * x
+            current = m
+        np.multiply(q, c, out=out[i + m])
+        np.multiply(q, s, out=out[i - m])
+    return out
 
 
 def eval_sh(dirs: np.ndarray, n_bands: int) -> np.ndarray:
     """Evaluate all real SH basis functions of ``n_bands`` bands.
 
     ``dirs`` : (..., 3) float, unit world directions (not re-normalised).
-    Returns (..., n²) float64, column ``l(l+1)+m`` holds Y_lm.
+    Returns (..., n²) float64 (C-contiguous), column ``l(l+1)+m`` holds Y_lm: the transpose of
+    :func:`sh_rows`, the same numbers.
     """
     d = np.asarray(dirs, dtype=np.float64)
     shape = d.shape[:-1]
     d = d.reshape(-1, 3)
-    x, y, z = d[:, 0], d[:, 1], d[:, 2]
-    q = _polynomial_legendre(z, n_bands)
-    out = np.empty((d.shape[0], n_bands * n_bands), dtype=np.float64)
-    # (c_m, s_m) = (Re, Im) (x + i y)^m = sin^m θ (cos mφ, sin mφ)
-    c = np.ones_like(x)
-    s = np.zeros_like(x)
-    sqrt2 = math.sqrt(2.0)
-    for m in range(n_bands):
-        for l in range(m, n_bands):
-            if m == 0:
-                out[:, l * (l + 1)] = q[l, 0]
-            else:
-                out[:, l * (l + 1) + m] = sqrt2 * q[l, m] * c
-                out[:, l * (l + 1) - m] = sqrt2 * q[l, m] * s
-        c, s = c * x - s * y, c * y + s * x
-    return out.reshape(shape + (n_bands * n_bands,))
+    rows = sh_rows(d[:, 0], d[:, 1], d[:, 2], n_bands)
+    return np.ascontiguousarray(rows.T).reshape(shape + (n_bands * n_bands,))
 
 
 def eval_sh_slow(dirs: np.ndarray, n_bands: int) -> np.ndarray:
