@@ -25,7 +25,7 @@ MODES := unshadowed shadowed interreflected
 
 include prt.mk
 
-.PHONY: all install clients test test-all demo bench scenes clean distclean
+.PHONY: all install browser clients test test-all demo bench scenes clean distclean
 
 all: demo
 
@@ -36,6 +36,22 @@ $(STAMP): pyproject.toml
 	touch $@
 
 install: $(STAMP)
+
+# The viewer's browser tests drive the system's Chromium through playwright (its own browser
+# download cannot work offline). As root, install Debian's when it is missing; elsewhere say
+# what to install (or point PRT_CHROMIUM at a Chrome/Chromium binary).
+browser:
+	@if [ -n "$$PRT_CHROMIUM" ] || command -v chromium >/dev/null 2>&1; then :; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+	  echo "installing Debian's chromium for the viewer's browser tests"; \
+	  export DEBIAN_FRONTEND=noninteractive; \
+	  apt-get install -y -qq --no-install-recommends chromium >/dev/null 2>&1 || \
+	  { apt-get update -qq && apt-get install -y -qq --no-install-recommends chromium >/dev/null; }; \
+	else \
+	  echo "note: the viewer's browser tests need Chromium: apt-get install chromium" \
+	       "(as root), or set PRT_CHROMIUM=/path/to/chromium" >&2; \
+	fi
+
 
 # ---------------------------------------------------------------- the interop tests' clients
 # The real programs tests/test_interop_clients.py runs prt's exports through, kept out of
@@ -61,11 +77,11 @@ $(BLENDER_STAMP): $(CLIENTS)/requirements-blender.txt
 
 clients: $(NODE_STAMP) $(BLENDER_STAMP)
 
-test: $(STAMP) clients
+test: $(STAMP) browser clients
 	$(PY) -m pytest -q
 
 # Includes the slow cases that a faster test already covers.
-test-all: $(STAMP) clients
+test-all: $(STAMP) browser clients
 	$(PY) -m pytest -q -m ''
 
 # ---------------------------------------------------------------- the bundled scene
@@ -81,8 +97,17 @@ $(LIGHT): scenes/sky.exr
 
 DEMO_IMAGES := $(foreach m,$(MODES),$(OUT)/$(DEMO_MESH).$(m).png)
 
-$(OUT)/comparison.png: $(DEMO_IMAGES) scenes/montage.py
-	$(PY) scenes/montage.py -o $@ $(DEMO_IMAGES) --labels $(MODES)
+# The same sky with everything in SH (no light split off): the "before" of the comparison.
+$(OUT)/sky.sh-only.light.npz: scenes/sky.exr | $(OUT)
+	$(PRT) project $< -o $@ --bands $(BANDS) --lights 0 $(PROJECT_FLAGS)
+
+$(OUT)/$(DEMO_MESH).sh-only.png: $(OUT)/$(DEMO_MESH).shadowed.prt.npz $(OUT)/sky.sh-only.light.npz
+	$(PRT) render scenes/$(DEMO_MESH).obj --transport $< --light $(OUT)/sky.sh-only.light.npz \
+	    -o $@ --spp $(SPP) --width $(WIDTH) --height $(HEIGHT) $(RENDER_FLAGS)
+
+$(OUT)/comparison.png: $(OUT)/$(DEMO_MESH).sh-only.png $(DEMO_IMAGES) scenes/montage.py
+	$(PY) scenes/montage.py -o $@ $(OUT)/$(DEMO_MESH).sh-only.png $(DEMO_IMAGES) \
+	    --labels "shadowed, sun in SH" $(foreach m,$(MODES),"$(m), sun split off")
 
 $(OUT)/turntable/.done: $(OUT)/$(DEMO_MESH).shadowed.prt.npz $(LIGHT) | $(OUT)
 	mkdir -p $(OUT)/turntable
@@ -94,7 +119,7 @@ $(OUT)/turntable/.done: $(OUT)/$(DEMO_MESH).shadowed.prt.npz $(LIGHT) | $(OUT)
 demo: $(STAMP) scenes $(OUT)/comparison.png $(OUT)/turntable/.done
 	@echo
 	@echo "demo done:"
-	@echo "  $(OUT)/comparison.png     unshadowed | shadowed | interreflected ($(DEMO_MESH), $(BANDS) bands)"
+	@echo "  $(OUT)/comparison.png     sun in SH | unshadowed | shadowed | interreflected, sun split off ($(DEMO_MESH), $(BANDS) bands)"
 	@echo "  $(OUT)/turntable/         $(FRAMES) frames of a rotating sky (+ animated GIF)"
 	@echo "  $(OUT)/*.prt.npz, $(OUT)/sky.light.npz   transport and lighting (see: $(PRT) info FILE)"
 

@@ -36,3 +36,43 @@ def prt(runner):
         return runner.invoke(cli, [str(a) for a in args], catch_exceptions=False, **kw)
 
     return run
+
+
+# ------------------------------------------------------------------ a real browser (prt view)
+
+@pytest.fixture(scope="session")
+def browser(tmp_path_factory):
+    """One headless Chromium for the whole session (prt_cli.viewer.headless: SwiftShader, no
+    network). Fails — never skips — when there is no browser, saying what to install."""
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        pytest.fail("the viewer's browser tests need playwright (pip install -e '.[test]')")
+    from prt_cli.viewer.headless import launch
+
+    pw = sync_playwright().start()
+    try:
+        context = launch(pw, tmp_path_factory.mktemp("chromium-profile"))
+    except Exception as exc:
+        pw.stop()
+        pytest.fail(f"the viewer's browser tests cannot start Chromium: {exc}")
+    yield context
+    context.close()
+    pw.stop()
+
+
+@pytest.fixture(scope="session")
+def site_server(tmp_path_factory):
+    """One loopback server (prt view's own) for the session, serving a root of site folders:
+    a test writes its site into ``site_server.root / NAME`` and opens ``site_server.url_of(NAME)``."""
+    from prt_cli.viewer.serve import ViewerServer
+
+    class Sites(ViewerServer):
+        def url_of(self, name: str) -> str:
+            return f"{self.url}{name}/index.html"
+
+    server = Sites(tmp_path_factory.mktemp("sites"), 0)
+    server.start_thread()
+    yield server
+    server.shutdown()
+    server.server_close()

@@ -49,17 +49,19 @@ def cluster():
 
 
 def executor_run(client, mesh, settings, chunk_rays=None, in_flight=None, progress=None):
-    """The float64 transport (before the cast to float32) and the report of a cluster bake."""
+    """The float64 transport (before the cast to float32), its direct part T⁰ and the report of
+    a cluster bake."""
     scene = kernel.BakeScene.from_mesh(mesh)
     ex = tdask.DaskExecutor(client, max_in_flight=in_flight)
-    total, rays, info = ex(scene, settings, mesh.vertex_albedo, progress, chunk_rays)
-    return total, rays, info["cluster"]
+    total, direct, rays, info = ex(scene, settings, mesh.vertex_albedo, progress, chunk_rays)
+    return total, direct, rays, info["cluster"]
 
 
 def local_run(mesh, settings):
     with kernel.BakeScene.from_mesh(mesh) as scene:
-        total, rays, _ = transport.run_here(scene, settings, mesh.vertex_albedo, threads=2)
-    return total, rays
+        total, direct, rays, _ = transport.run_here(scene, settings, mesh.vertex_albedo,
+                                                    threads=2)
+    return total, direct, rays
 
 
 # --------------------------------------------------------------------------- same bytes
@@ -78,14 +80,15 @@ def test_every_mode_on_the_cluster_gives_the_bytes_of_a_local_bake(cluster, case
     mesh = between_floor_and_ceiling(albedo)
     settings = kernel.BakeSettings(mode, N_BANDS, SAMPLES, bounces, seed=11, sampler=sampler,
                                    two_sided=two_sided, block_rays=BLOCK * SAMPLES)
-    ref, ref_rays = local_run(mesh, settings)
+    ref, ref_direct, ref_rays = local_run(mesh, settings)
     assert ref.dtype == np.float64 and np.isfinite(ref).all()
     # One block per chunk (31 chunks) 4 at a time, 7 blocks (not dividing V) one at a time,
     # and the default plan.
     for chunk_rays, in_flight in ((BLOCK * SAMPLES, 4), (7 * BLOCK * SAMPLES, 1), (None, None)):
-        got, rays, report = executor_run(cluster, mesh, settings, chunk_rays, in_flight)
+        got, direct, rays, report = executor_run(cluster, mesh, settings, chunk_rays, in_flight)
         assert got.dtype == np.float64 and got.shape == ref.shape
         assert got.tobytes() == ref.tobytes(), (chunk_rays, in_flight)
+        assert direct.tobytes() == ref_direct.tobytes()       # T⁰, kept beside the bounces
         assert rays == ref_rays
         assert sum(w.chunks for w in report.workers.values()) == report.chunks
         assert report.peak_in_flight <= (in_flight or report.in_flight)
@@ -101,6 +104,9 @@ def test_the_bake_api_on_the_cluster_gives_the_same_result_and_metadata(cluster)
     there = transport.bake(mesh, *args, seed=3, executor=tdask.DaskExecutor(cluster))
     assert there.transport.dtype == np.float32 and there.transport.shape[1:] == (9, 3)
     assert there.transport.tobytes() == here.transport.tobytes()
+    # The direct part T⁰ an interreflected bake keeps beside the total (the 'direct' member).
+    assert set(there.arrays) == set(here.arrays) == {"direct"}
+    assert there.arrays["direct"].tobytes() == here.arrays["direct"].tobytes()
     run_keys = {"bake_seconds", "threads", "workers"}
     assert {k for k in there.meta if k not in run_keys} == {k for k in here.meta
                                                            if k not in run_keys}
@@ -237,7 +243,7 @@ def test_workers_with_other_software_are_named_in_a_warning(cluster, monkeypatch
     monkeypatch.setattr(prt_cli, "__version__", "0.0.0+test")
     mesh = between_floor_and_ceiling(0.7)
     settings = kernel.BakeSettings("shadowed", N_BANDS, 8)
-    _, _, report = executor_run(cluster, mesh, settings)
+    *_, report = executor_run(cluster, mesh, settings)
     assert len(report.warnings) == 2
     assert all("(here 0.0.0+test)" in w and "last bits" in w for w in report.warnings)
 
@@ -275,17 +281,18 @@ def test_a_worker_killed_mid_bake_costs_its_chunks_and_not_a_bit(cluster):
     v, f, n = scenes.sphere_on_plane(4, 64)
     mesh = scenes.to_mesh(v, f, n, albedo=(0.9, 0.5, 0.2))
     settings = kernel.BakeSettings("interreflected", N_BANDS, 64, 2, seed=5)
-    ref, _ = local_run(mesh, settings)
+    ref, ref_direct, _ = local_run(mesh, settings)
     starts = _Starts()
     cluster.cluster.scheduler.add_plugin(starts, name="prt-test-starts")
     try:
         killer = _KillAtFirstChunk(cluster)
-        got, _, report = executor_run(cluster, mesh, settings, 64 * 256, progress=killer)
+        got, direct, _, report = executor_run(cluster, mesh, settings, 64 * 256,
+                                              progress=killer)
     finally:
         cluster.cluster.scheduler.remove_plugin(name="prt-test-starts")
         cluster.wait_for_workers(2, timeout=60)      # the nanny restarts it, for later tests
     assert killer.killed is not None and report.chunks >= 20
-    assert got.tobytes() == ref.tobytes()
+    assert got.tobytes() == ref.tobytes() and direct.tobytes() == ref_direct.tobytes()
     assert report.lost == [killer.killed]
     rerun = [k for k, c in starts.started.items() if c > 1]
     assert rerun and all(k.startswith("prt-") for k in rerun), starts.started
@@ -305,7 +312,7 @@ def test_the_clients_memory_stays_bounded_on_a_bake_of_many_batches(cluster):
     executor_run(cluster, mesh, settings, 256 * 8, 4)          # warm (imports, connections)
     tracemalloc.start()
     try:
-        got, _, report = executor_run(cluster, mesh, settings, 256 * 8, 4)
+        got, _, _, report = executor_run(cluster, mesh, settings, 256 * 8, 4)
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()

@@ -356,14 +356,24 @@ def test_dropped_irradiance_is_measured():
     assert 0.01 < sh9.dropped_irradiance(c2, 3) < 0.5
 
 
-def test_sh_only_targets_refuse_lights_until_they_can_be_folded(tmp_path, prt):
+def test_sh_only_targets_get_the_lights_folded_in(tmp_path, prt):
+    """conventions §7: an engine target that holds SH only receives the whole map (the SH part
+    plus the lights' own SH), exactly what it writes for a lighting that is the whole map."""
     lights = Lights([[0.0, 1, 0]], [[5.0, 5, 5]], [0.01])
-    save_lighting(tmp_path / "l.npz", random_lighting(9), lights=lights)
+    coeffs = random_lighting(9)
+    save_lighting(tmp_path / "l.npz", coeffs, lights=lights)
+    save_lighting(tmp_path / "whole.npz", coeffs + lights.sh(3), {"folded_lights": 1})
     for to, name in (("threejs", "p.json"), ("filament", "sh.txt"), ("unity", "u.json"),
                      ("babylon", "b.json")):
         r = prt("export", tmp_path / "l.npz", "--to", to, "-o", tmp_path / name)
-        assert r.exit_code == 2 and f"{to} holds SH only" in r.stderr, r.stderr
-        assert not (tmp_path / name).exists()
+        assert r.exit_code == 0 and "folded into its 3-band SH" in r.stderr, r.stderr
+        r = prt("export", tmp_path / "whole.npz", "--to", to, "-o", tmp_path / f"w.{name}")
+        assert r.exit_code == 0, r.stderr
+        # the same file but for float32 rounding (whole.npz stores its sum as float32)
+        number = r"-?\d+\.?\d*(?:[eE][-+]?\d+)?"
+        a = [float(x) for x in re.findall(number, (tmp_path / name).read_text())]
+        b = [float(x) for x in re.findall(number, (tmp_path / f"w.{name}").read_text())]
+        assert len(a) == len(b) and np.allclose(a, b, rtol=1e-6, atol=1e-7), to
     assert registry.get("lighting", "gltf").holds.lights
     assert registry.get("mesh+transport", "gltf").holds.lights
     assert not any(registry.get("lighting", n).holds.lights
@@ -405,9 +415,11 @@ def test_options_that_do_not_apply_are_refused(tmp_path, prt):
     assert r.exit_code == 2 and "needs --transport" in r.stderr
     lights = Lights([[0.0, 1, 0]], [[5.0, 5, 5]], [0.01])
     save_lighting(tmp_path / "lights.npz", random_lighting(10), lights=lights)
+    # a lighting with split-off lights bakes them into the colours too (their direct light
+    # per vertex, shadowed like prt render's; tests/test_render_lights.py checks the values)
     r = prt("export", V1 / "tiny.obj", "-t", V1 / "tiny.unshadowed.prt.npz", "-l",
             tmp_path / "lights.npz", "-o", tmp_path / "m.glb")
-    assert r.exit_code == 2 and "light(s) split off the map needs their shadows" in r.stderr
+    assert r.exit_code == 0 and (tmp_path / "m.glb").exists(), r.output
 
 
 def test_export_api_names_its_parameters():

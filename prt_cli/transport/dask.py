@@ -414,7 +414,8 @@ class DaskExecutor:
     scheduler_timeout : seconds the scheduler may take to answer a check.
 
     Call it as :func:`prt_cli.transport.bake` does: ``executor(scene, settings, albedo,
-    progress, chunk_rays)`` → (transport (V, …) float64, rays, info) with info
+    progress, chunk_rays)`` → (transport (V, …) float64, direct part T⁰ (V, n²) float64, rays,
+    info) with info
     ``{"threads", "workers", "trace_seconds", "cluster": ClusterReport}``.
     """
 
@@ -461,8 +462,9 @@ class DaskExecutor:
                 scene_f = self._scatter(scene)
                 kept.append(scene_f)
                 report.scatter_seconds = time.perf_counter() - t0
-                total, rays = self._run(scene_f, scene_key(scene), scene.n_vertices, settings,
-                                        specs, albedo, progress, token, kept, report)
+                total, direct, rays = self._run(scene_f, scene_key(scene), scene.n_vertices,
+                                                settings, specs, albedo, progress, token, kept,
+                                                report)
                 finished = True
             finally:
                 self._release(kept, cancel=not finished)
@@ -473,7 +475,7 @@ class DaskExecutor:
                 report.workers.setdefault(a, WorkerStats()).threads = n
         info = {"threads": sum(end.values()) or threads, "workers": len(end) or len(start),
                 "trace_seconds": report.trace_seconds, "cluster": report}
-        return total, rays, info
+        return total, direct, rays, info
 
     def _run(self, scene_f, key, n_vertices, settings, specs, albedo, progress, token, kept,
              report):
@@ -511,7 +513,7 @@ class DaskExecutor:
         if direct is None:
             direct = np.empty((n_vertices, settings.n_bands ** 2))
         if not gathers:
-            return direct, out["rays"]
+            return direct, direct, out["rays"]
 
         # The bounces, as interreflect.bounce: total = T⁰ + T¹ + … with T^{k+1} = G (ρ ⊙ T^k).
         t1 = time.perf_counter()
@@ -537,7 +539,7 @@ class DaskExecutor:
             self._stream(specs, submit_bounce, land_bounce, report)
             refl_f.release()
         report.bounce_seconds = time.perf_counter() - t1
-        return total, out["rays"]
+        return total, direct, out["rays"]
 
     # ------------------------------------------------------------------ plumbing
     def _stream(self, specs, submit, land, report) -> None:

@@ -40,11 +40,21 @@ IN_FLIGHT_PER_THREAD = 2
 
 @dataclass
 class BakeResult:
-    """transport : (V, n²) or (V, n², 3) float32; meta : file metadata; stats : timings."""
+    """transport : (V, n²) or (V, n², 3) float32; meta : file metadata; stats : timings;
+    direct : (V, n²) float32, the direct part T⁰ of an interreflected transport (bounces ≥ 1),
+    else None — kept beside the total so that lights split off a map reach the image through
+    the indirect part only (conventions §5, §7); :attr:`arrays` gives it as file members."""
 
     transport: np.ndarray
     meta: dict = field(default_factory=dict)
     stats: dict = field(default_factory=dict)
+    direct: np.ndarray | None = None
+
+    @property
+    def arrays(self) -> dict:
+        """The transport kind's members beside ``transport`` ({name: array}) for
+        :func:`~prt_cli.formats.save_transport`."""
+        return {} if self.direct is None else {"direct": self.direct}
 
 
 # --------------------------------------------------------------------------- bake
@@ -69,8 +79,8 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
     :class:`~prt_cli.raycast.RayCaster` to trace against instead of the mesh's own;
     block_rays : see :data:`.kernel.BLOCK_RAYS`; executor : where the traced part runs
     (chunks, then bounces) — a callable ``executor(scene, settings, albedo, progress,
-    chunk_rays) -> (transport (V, …) float64, rays, info dict)`` such as
-    :class:`prt_cli.transport.dask.DaskExecutor`; default (None): this machine's ``threads``
+    chunk_rays) -> (transport (V, …) float64, direct (V, n²) float64 T⁰, rays, info dict)``
+    such as :class:`prt_cli.transport.dask.DaskExecutor`; default (None): this machine's ``threads``
     (:func:`run_here`). ``info`` may give ``threads`` and ``workers`` for the metadata and
     ``trace_seconds``; it is returned as ``stats["executor"]``.
 
@@ -108,7 +118,8 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
         raise ParameterError("{caster} traces on this machine: it cannot be used with "
                              "{executor}")
     with BakeScene.from_mesh(mesh, robust=robust, caster=caster) as scene:
-        total, rays, info = executor(scene, settings, mesh.vertex_albedo, progress, chunk_rays)
+        total, direct, rays, info = executor(scene, settings, mesh.vertex_albedo, progress,
+                                             chunk_rays)
     dt = time.perf_counter() - t0
     t_trace = info.get("trace_seconds", dt)
     meta["bake_seconds"] = dt
@@ -118,7 +129,9 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
         meta["workers"] = int(info["workers"])
     stats = {"rays": rays, "bake_seconds": dt, "trace_seconds": t_trace,
              "rays_per_second": rays / max(t_trace, 1e-12), "executor": info}
-    return BakeResult(total.astype(np.float32), meta, stats)
+    # The bounces only add to T⁰, which is already here: keeping it costs V·n² floats.
+    kept = direct.astype(np.float32) if settings.gathers else None
+    return BakeResult(total.astype(np.float32), meta, stats, kept)
 
 
 def run_here(scene: BakeScene, settings: BakeSettings, albedo: np.ndarray, progress=None,
@@ -126,7 +139,8 @@ def run_here(scene: BakeScene, settings: BakeSettings, albedo: np.ndarray, progr
     """The default executor of :func:`bake`: the chunks on this machine's ``threads``
     (default every core), then the bounces on the whole gather matrix.
 
-    albedo : (V, 3) float64, linear. Returns (transport (V, …) float64, rays,
+    albedo : (V, 3) float64, linear. Returns (transport (V, …) float64, the direct part T⁰
+    (V, n²) float64 — the transport itself unless the mode gathers —, rays,
     {"threads", "trace_seconds"}).
     """
     n_threads = check_threads(threads) or available_cores()
@@ -137,7 +151,7 @@ def run_here(scene: BakeScene, settings: BakeSettings, albedo: np.ndarray, progr
         t_trace = time.perf_counter() - t0
         total = (interreflect.bounce(direct, g, albedo, settings.bounces)
                  if settings.gathers else direct)
-    return total, rays, {"threads": n_threads, "trace_seconds": t_trace}
+    return total, direct, rays, {"threads": n_threads, "trace_seconds": t_trace}
 
 
 def trace_direct(mesh, n_bands: int, samples: int, seed: int = 0, *, gather: bool = False,
