@@ -17,13 +17,17 @@ transport — the frame cost depends on the band count, not on how the transport
    (plus the exact SH rotation in JavaScript);
 4. ``prt render`` of the same image on the same machine (all cores; medians of 3), i.e.
    what the viewer replaces for interactive use;
-5. the same two frame times with a split-off sun (one shadow map, PCSS), and
+5. the same two frame times with a split-off sun on a shadowed transport (one shadow map,
+   PCSS), and the light turning with the sun on an interreflected transport that keeps its
+   direct part (the sun's bounce light: the radiance pass reads T⁰ too) — the same values
+   labelled with each mode, since the cost depends on the path, not the values;
 6. the exact SH rotation of a 16-band lighting in JavaScript, median of 200 (must be ≪ a
    frame).
 
-``--screenshot PATH`` also renders the demo scene (the knot on a plane under prt's sky with
-its sun split off as a light, shadowed transport) in the viewer and saves a screenshot of the
-page for the README.
+``--screenshot PATH`` also renders the demo scene (the knot on a plane under prt's sky, its
+sun split off by ``prt project``'s default, interreflected transport: the sun shadow-mapped,
+its bounce light through T − T⁰) in the viewer and saves a screenshot of the page for the
+README.
 """
 
 from __future__ import annotations
@@ -77,37 +81,58 @@ def open_page(context, url, timeout_ms=600000):
     return page
 
 
-def bench_size(context, server, root, n_vertices, args):
-    mesh = height_field(n_vertices)
-    t = Transport(bake_unshadowed(mesh, args.bands),
-                  {"mode": "unshadowed", "fingerprint": mesh.fingerprint})
-    sun = Lights(direction_from_azimuth_elevation(40.0, 50.0), [[2.0e4] * 3], [6.8e-5])  # 0.27°
-    lights = [lighting(args.bands), lighting(16, 1), Lighting(lighting(args.bands).coeffs,
-                                                              lights=sun)]
-    renderer = R.Renderer(mesh, t)
-    camera = R.frame_bounding_sphere(renderer.vertices, args.width, args.height,
-                                     view=(0.3, 0.8, 0.6))
+def site(context, server, root, name, renderer, transport, lightings, camera, args):
+    """Write one site (``transport``, ``lightings`` [(Lighting, name)]) and open its page:
+    (page, data-file bytes, seconds to lay out and write)."""
     t0 = time.perf_counter()
-    data = build_view_data(renderer.surface, [(t, "bench.prt.npz")],
-                           [(lights[0], "bench.npz"), (lights[1], "bench16.npz"),
-                            (lights[2], "bench-sun.npz")],
+    data = build_view_data(renderer.surface, [(transport, f"{name}.prt.npz")], lightings,
                            camera=camera, width=args.width, height=args.height,
                            background=R.parse_background("sh"))
     check_limits(data)
-    name = f"bench{n_vertices}"
     size = write_site(root / name, data, force=True)
-    t_write = time.perf_counter() - t0
+    return open_page(context, f"{server.url}{name}/index.html"), size, time.perf_counter() - t0
 
-    page = open_page(context, f"{server.url}{name}/index.html")
+
+def bench_size(context, server, root, n_vertices, args):
+    mesh = height_field(n_vertices)
+    values = bake_unshadowed(mesh, args.bands)
+    # The frame cost depends on the bands and on which path the page takes, not on the
+    # values: the same closed-form transport, labelled with the mode that selects each path
+    # (prt render's shader decides it from the mode and the members, and so does the page).
+    meta = {"fingerprint": mesh.fingerprint}
+    t = Transport(values, {**meta, "mode": "unshadowed"})
+    shadowed = Transport(values, {**meta, "mode": "shadowed"})
+    bounce = Transport(values, {**meta, "mode": "interreflected", "bounces": 1},
+                       arrays={"direct": 0.9 * values})
+    sun = Lights(direction_from_azimuth_elevation(40.0, 50.0), [[2.0e4] * 3], [6.8e-5])  # 0.27°
+    lights = [lighting(args.bands), lighting(16, 1)]
+    with_sun = [(Lighting(lighting(args.bands).coeffs, lights=sun), "bench-sun.npz")]
+    renderer = R.Renderer(mesh, t)
+    camera = R.frame_bounding_sphere(renderer.vertices, args.width, args.height,
+                                     view=(0.3, 0.8, 0.6))
+    name = f"bench{n_vertices}"
+
+    page, size, t_write = site(context, server, root, name, renderer, t,
+                               [(lights[0], "bench.npz"), (lights[1], "bench16.npz")], camera,
+                               args)
     timings = page.evaluate("prtView.timings")
     page.evaluate("prtView.benchmark(3, 'camera')")             # warm-up
     cam = page.evaluate(f"prtView.benchmark({args.frames}, 'camera')")
     light = page.evaluate(f"prtView.benchmark({args.frames}, 'light')")
-    page.evaluate("(s) => prtView.set(s)", {"lighting": 2})
-    sun_cam = page.evaluate(f"prtView.benchmark({args.frames}, 'camera')")
-    sun_light = page.evaluate(f"prtView.benchmark({args.frames}, 'light')")
     page.evaluate("(s) => prtView.set(s)", {"lighting": 1})
     rot16 = page.evaluate("prtView.rotationCost(200, 1)")
+    page.close()
+    # a split-off sun on a shadowed transport: the shadow map and its filter
+    page, _, _ = site(context, server, root, f"{name}-sun", renderer, shadowed, with_sun,
+                      camera, args)
+    sun_cam = page.evaluate(f"prtView.benchmark({args.frames}, 'camera')")
+    sun_light = page.evaluate(f"prtView.benchmark({args.frames}, 'light')")
+    page.close()
+    # the same on an interreflected transport with T⁰: the sun's bounce light, a second set
+    # of texel reads in the radiance pass when the light turns
+    page, bounce_size, _ = site(context, server, root, f"{name}-bounce", renderer, bounce,
+                                with_sun, camera, args)
+    bounce_light = page.evaluate(f"prtView.benchmark({args.frames}, 'light')")
     page.close()
 
     cpu = []
@@ -118,10 +143,12 @@ def bench_size(context, server, root, n_vertices, args):
     v = mesh.n_vertices
     return {
         "vertices": v, "triangles": mesh.n_faces, "bytes": size, "write_s": t_write,
+        "bounce_bytes": bounce_size,
         "load_ms": timings["loadMs"], "first_ms": timings["firstFrameMs"],
         "camera_ms": cam["frameMs"], "light_ms": light["frameMs"],
         "rotation_ms_frame": light["rotationMs"], "rot16_ms": rot16,
         "sun_camera_ms": sun_cam["frameMs"], "sun_light_ms": sun_light["frameMs"],
+        "bounce_light_ms": bounce_light["frameMs"],
         "cpu_ms": 1000 * statistics.median(cpu),
     }
 
@@ -146,27 +173,15 @@ def screenshot(context, server, root, path: Path):
         if res.exit_code:
             raise RuntimeError(res.output)
 
+    # the demo's pipeline (Makefile): prt project splits the sun off by default (--lights
+    # auto); the interreflected bake keeps its direct part, so the sun's bounce light shows
     run("sky", "-o", d / "sky.exr", "--width", 512, "--sun-elevation", 30, "--sun-azimuth", 150)
     run("project", d / "sky.exr", "-o", d / "sky.npz", "--bands", 6)
-    # the sun split off by hand from prt sky's own sun (prt project --lights will do this):
-    # the SH of the sky without its disc, and the disc as a light (conventions §7)
-    from prt_cli.formats import load_lighting, save_lighting
-    from prt_cli.sky import SkyParams, make_sky
-
-    run("sky", "-o", d / "sky-nosun.exr", "--width", 512, "--sun-elevation", 30,
-        "--sun-azimuth", 150, "--sun-scale", 0)
-    run("project", d / "sky-nosun.exr", "-o", d / "sky-nosun.npz", "--bands", 6)
-    _, info = make_sky(512, SkyParams(sun_elevation=30, sun_azimuth=150))
-    save_lighting(d / "sky-sun.npz", load_lighting(d / "sky-nosun.npz").coeffs,
-                  {"source": "prt sky, sun split off"},
-                  Lights(info.sun_direction[None], info.sun_radiance[None],
-                         [info.sun_solid_angle]))
-    run("bake", obj, "-o", d / "shadowed.prt.npz", "--mode", "shadowed", "--bands", 6,
-        "--samples", 256)
-    run("bake", obj, "-o", d / "inter.prt.npz", "--mode", "interreflected", "--bands", 6,
-        "--samples", 256)
-    run("view", obj, "-t", d / "shadowed.prt.npz", "-t", d / "inter.prt.npz", "-l",
-        d / "sky-sun.npz", "-l", d / "sky.npz", "-o", root / "demo", "--force",
+    for mode in ("interreflected", "shadowed"):
+        run("bake", obj, "-o", d / f"{mode}.prt.npz", "--mode", mode, "--bands", 6,
+            "--samples", 256)
+    run("view", obj, "-t", d / "interreflected.prt.npz", "-t", d / "shadowed.prt.npz", "-l",
+        d / "sky.npz", "-o", root / "demo", "--force",
         "--camera-origin", "0,1.9,6.8", "--camera-target", "0,0.45,0", "--fov", "52",
         "--width", 640, "--height", 400, "--background", "env", "--env", d / "sky.exr",
         "--exposure", "-5.5", "--tonemap", "aces", "--rotate", "0,-30,0")
@@ -204,21 +219,24 @@ def main() -> None:
                   f"({os.cpu_count()} cores; other work on the machine slows both sides)")
             print(f"{'vertices':>10} {'file MB':>8} {'B/vert':>7} {'load ms':>8} "
                   f"{'ns/vert':>8} {'1st ms':>7} {'orbit ms':>9} {'light ms':>9} "
-                  f"{'sun orbit':>9} {'sun light':>9} {'render ms':>10} {'SH16 ms':>8}")
+                  f"{'sun orbit':>9} {'sun light':>9} {'bounce':>9} {'render ms':>10} "
+                  f"{'SH16 ms':>8}")
             for n in (int(x) for x in args.sizes.split(",")):
                 r = bench_size(context, server, root, n, args)
                 print(f"{r['vertices']:>10,} {r['bytes'] / 1e6:>8.1f} "
                       f"{r['bytes'] / r['vertices']:>7.0f} {r['load_ms']:>8.0f} "
                       f"{1e6 * r['load_ms'] / r['vertices']:>8.0f} {r['first_ms']:>7.0f} "
                       f"{r['camera_ms']:>9.1f} {r['light_ms']:>9.1f} "
-                      f"{r['sun_camera_ms']:>9.1f} {r['sun_light_ms']:>9.1f} {r['cpu_ms']:>10.1f} "
-                      f"{r['rot16_ms']:>8.3f}")
+                      f"{r['sun_camera_ms']:>9.1f} {r['sun_light_ms']:>9.1f} "
+                      f"{r['bounce_light_ms']:>9.1f} {r['cpu_ms']:>10.1f} {r['rot16_ms']:>8.3f}")
             print(f"load average after: {' '.join(f'{x:.1f}' for x in os.getloadavg())}")
             print("orbit/light: median frame time (camera moving / lighting turning), each "
                   "forced to completion by a 1-pixel readPixels; sun: the same with a split-off "
-                  "0.27° sun (shadow map re-rendered when the light turns); render: prt render "
-                  "of the same SH image, all cores; SH16: one exact 16-band rotation in "
-                  "JavaScript")
+                  "0.27° sun on a shadowed transport (shadow map re-rendered when the light "
+                  "turns); bounce: the light turning with the sun on an interreflected "
+                  "transport that keeps T⁰ (the sun's bounce light: T⁰ read too); render: prt "
+                  "render of the same SH image, all cores; SH16: one exact 16-band rotation "
+                  "in JavaScript")
         finally:
             server.shutdown()
             server.server_close()

@@ -44,6 +44,13 @@ def scene(tmp_path_factory):
     meta = dict(mode="unshadowed", fingerprint=mesh.fingerprint, n_faces=mesh.n_faces)
     save_transport(d / "ball.prt.npz", t, meta)
     save_transport(d / "rgb.prt.npz", np.stack([t, 0.5 * t, 0.25 * t], axis=2), meta)
+    # interreflected transports (values made up: only how the viewer lays them out matters
+    # here), with their direct part T⁰ and without it (a file baked before prt kept it)
+    inter = dict(meta, mode="interreflected", bounces=1)
+    rgb = np.stack([1.2 * t, 1.1 * t, 1.05 * t], axis=2)
+    save_transport(d / "inter.prt.npz", rgb, inter, arrays={"direct": t})
+    save_transport(d / "old.prt.npz", rgb, inter)
+    save_transport(d / "shadowed.prt.npz", t, dict(meta, mode="shadowed"))
     c = np.zeros((16, 3))
     c[0] = math.sqrt(4 * math.pi)
     c[3] = [-1.0, 0.0, 1.0]
@@ -120,6 +127,49 @@ def test_the_data_file_round_trips_prts_arrays(scene, tmp_path, per_channel):
     np.testing.assert_allclose(view["camera"]["origin"], [0, 0, 3])
     for name, spec in header["arrays"].items():
         assert (16 + len(data.encoded_header()) + spec["offset"]) % 16 == 0, name
+
+
+def test_the_data_says_how_lights_combine_with_each_transport_as_prt_render(scene, tmp_path):
+    """Per transport, what prt render's shader does with split-off lights (shadowed, bounce
+    light through T − T⁰, the note when it is left out); T⁰ round-trips bit for bit; per
+    lighting, the lights' exact SH (float64) at the bands the page needs."""
+    from prt_cli.formats import load_lighting, load_transport
+    from prt_cli.render import Renderer, look_at, parse_background
+    from prt_cli.viewer import build_view_data, write_data
+
+    mesh = load_mesh(scene / "ball.obj")
+    names = ("ball.prt.npz", "shadowed.prt.npz", "inter.prt.npz", "old.prt.npz")
+    ts = [(load_transport(scene / n), n) for n in names]
+    lts = [(load_lighting(scene / n), n) for n in ("light.npz", "sun.npz")]
+    surface = Renderer(mesh, ts[0][0]).surface
+    data = build_view_data(surface, ts, lts, camera=look_at((0, 0, 3), (0, 0, 0), (0, 1, 0), 40.0),
+                           width=32, height=24, background=parse_background("sh"))
+    write_data(tmp_path / DATA_NAME, data)
+    header, arrays = read_data(tmp_path / DATA_NAME)
+    got = {e["name"]: e for e in header["transports"]}
+    assert [got[n]["lights"]["shadowed"] for n in names] == [False, True, True, True]
+    assert [got[n]["lights"]["bounce"] for n in names] == [False, False, True, False]
+    assert [bool(got[n]["lights"]["note"]) for n in names] == [False, False, False, True]
+    assert "keeps no direct part" in got["old.prt.npz"]["lights"]["warnings"][0]
+    assert all(got[n]["shown"] == "all" for n in names)           # T⁰ is not a glossy lobe
+    assert [got[n]["direct"] is None for n in names] == [True, True, False, True]
+    d = got["inter.prt.npz"]["direct"]
+    back = unpack_transport(arrays[d["array"]], d["layout"], mesh.n_vertices, 9, False)
+    np.testing.assert_array_equal(back, ts[2][0].arrays["direct"])
+    plain, sun = header["lightings"]
+    assert plain["lights"] == [] and plain["lights_sh"] is None
+    lights = lts[1][0].lights
+    np.testing.assert_array_equal(np.array(sun["lights_sh"]), lights.sh(4))   # max(4, 3) bands
+    # the CLI says what prt render says of the file without T⁰ — with lights only
+    from click.testing import CliRunner
+    from prt_cli.cli import cli
+
+    for light, warned in (("sun.npz", True), ("light.npz", False)):
+        res = CliRunner().invoke(cli, [str(a) for a in view_args(
+            scene, tmp_path / f"site-{light}", transports=names, lights=(light,))])
+        assert res.exit_code == 0, res.output
+        assert ("old.prt.npz keeps no direct part" in res.stderr) is warned, res.stderr
+        assert "diffuse part" not in res.stderr
 
 
 def test_uv_seams_split_vertices_once_per_distinct_uv():

@@ -74,9 +74,12 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
     and tone mapping), so the same options give the same first frame. Drag to orbit,
     shift-drag (or right-drag) to rotate the lighting with the exact SH rotation, ctrl-drag to
     pan, wheel to zoom; menus switch transports, lightings, backgrounds and tone maps. Lights
-    split off the map (a lighting file's lights, conventions §7) are shadowed with a shadow
-    map, softened by their angular size. The folder is static (HTML, JS, GLSL and one data file, nothing
-    fetched from elsewhere): open it through any web server, e.g. with --serve.
+    split off the map (a lighting file's lights, conventions §7) are handled as prt render
+    handles them: their direct light shadowed with a shadow map softened by their angular
+    size (unshadowed with an unshadowed bake), their bounce light through an interreflected
+    transport's direct part, and the SH background showing the whole map. The folder is
+    static (HTML, JS, GLSL and one data file, nothing fetched from elsewhere): open it
+    through any web server, e.g. with --serve.
 
     \b
     Examples:
@@ -141,7 +144,7 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
                                   texture=texture, mesh_path=mesh, transport_path=path)
             if surface is None:
                 surface, vertices = renderer.surface, renderer.vertices
-            extra = sorted(set(t.arrays) - {"transport"})
+            extra = V.shown_parts(t)
             if extra:
                 warn(ctx, f"{path}: a {t.kind} transport; the viewer shows its diffuse part "
                           f"(not {', '.join(extra)})")
@@ -166,6 +169,11 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
                                  rotation=rot, background=bg, env=env, target=pivot, up=up,
                                  mesh_path=mesh, rotation_text=rotate or "")
         V.check_limits(data, f"the viewer data of {mesh}")
+        if any(len(lt["lights"]) for lt in data.header["lightings"]):
+            # what prt render says of these transports with lights, said here too
+            for entry in data.header["transports"]:
+                for msg in entry["lights"]["warnings"]:
+                    warn(ctx, msg)
         t_load = time.perf_counter() - t0
 
         # ---- write

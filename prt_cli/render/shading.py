@@ -377,16 +377,29 @@ class DiffuseShader:
         if lights is None or not len(lights):
             return DiffuseFrame(self.corner_table(coeffs), texture)
         world = lights if rotation is None else lights.rotated(rotation)
-        warnings = []
-        lights_sh = None
-        if self.direct is not None:
-            lights_sh = world.sh(self.bands)
-        elif self.interreflected:
-            warnings.append(f"{self.path} keeps no direct part (baked before prt kept it): the "
-                            "light the split-off lights put on other surfaces is left out; bake "
-                            "it again to include it")
+        lights_sh = world.sh(self.bands) if self.lights_bounce else None
         base = DiffuseFrame(self.corner_table(coeffs, lights_sh), texture)
-        return SumFrame(base, self.direct_lights.frame(world), warnings=warnings)
+        return SumFrame(base, self.direct_lights.frame(world), warnings=self.lights_warnings())
+
+    @property
+    def lights_bounce(self) -> bool:
+        """Whether the lights' own SH goes through the indirect part T − T⁰ (the transport
+        keeps its direct part): their bounce light is in the image."""
+        return self.direct is not None
+
+    @property
+    def lights_shadowed(self) -> bool:
+        """Whether the lights' direct light is shadowed (not for an ``unshadowed`` bake)."""
+        return self.direct_lights.shadowed
+
+    def lights_warnings(self) -> list:
+        """What a frame with split-off lights says about this transport (one line each):
+        an interreflected bake without its direct part loses the lights' bounce light."""
+        if self.direct is None and self.interreflected:
+            return [f"{self.path} keeps no direct part (baked before prt kept it): the light "
+                    "the split-off lights put on other surfaces is left out; bake it again to "
+                    "include it"]
+        return []
 
 
 class DiffuseFrame:

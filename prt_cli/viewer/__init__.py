@@ -21,18 +21,19 @@ The page itself (``static/``): ``main.js`` (start-up, ``window.prtReady``/``prtE
 angles), ``shgrid.js`` (the SH background, tabulated), ``camera.js`` (look-at, projection,
 orbit), ``renderer.js`` (WebGL2: buffers, textures, the radiance pass by transform feedback,
 shadow maps, frames), ``ui.js`` (menus, slider, mouse); GLSL in ``radiance.vert`` (Σ l·T per
-vertex), ``surface.*``, ``background.*``, ``shadow.*`` and ``common.glsl`` (exposure, tone
-mapping, sRGB — the formulas of :mod:`prt_cli.imageio`).
+vertex, and the lights' bounce light Σ l_L (T − T⁰)), ``surface.*`` (Gouraud, texture, the
+lights' direct light through the shadow maps), ``background.*``, ``shadow.*`` and
+``common.glsl`` (exposure, tone mapping, sRGB — the formulas of :mod:`prt_cli.imageio`).
 """
 
 from .data import (DATA_NAME, MAX_DATA_BYTES, MAX_TEXTURE_LAYERS, MAX_VIEW_LIGHTS,
                    TextureLayout, ViewData, check_limits, read_data, unpack_transport,
                    write_data)
-from .scene import build_view_data, split_uv_seams
+from .scene import build_view_data, shown_parts, split_uv_seams
 from .serve import ViewerServer, bind
 from .site import SITE_FILES, STATIC_FILES, check_output_folder, write_site
 
 __all__ = ["DATA_NAME", "MAX_DATA_BYTES", "MAX_TEXTURE_LAYERS", "MAX_VIEW_LIGHTS",
            "TextureLayout", "ViewData", "check_limits", "read_data", "unpack_transport",
-           "write_data", "build_view_data", "split_uv_seams", "ViewerServer", "bind",
-           "SITE_FILES", "STATIC_FILES", "check_output_folder", "write_site"]
+           "write_data", "build_view_data", "shown_parts", "split_uv_seams", "ViewerServer",
+           "bind", "SITE_FILES", "STATIC_FILES", "check_output_folder", "write_site"]

@@ -31,11 +31,20 @@ from the start of the array block, so the page takes zero-copy typed-array views
     the ``stride`` consecutive RGBA texels starting at texel v·stride of the array read in
     row-major order, n² coefficients padded with zeros to a multiple of 4 (per-channel
     transports hold the R, G and B vectors one after the other).
+``direct<k>`` (L, H, W, 4) float32
+    the direct part T⁰ (V, n²) of transport k, laid out the same way (mono), when split-off
+    lights send their bounce light through it (an interreflected transport that keeps it).
 ``env`` (H, W, 3) float32
     the ``--background env`` map as a lat-long (conventions §3), linear.
 
 Lighting coefficients (n² × 3) and lights (conventions §7) are small: they are in the header,
-as JSON numbers that round-trip float32 exactly.
+as JSON numbers that round-trip float32 exactly; with lights, also their own SH projection
+``lights_sh`` (float64). Each transport's ``lights`` entry says how the lights combine with it,
+as prt render's shader does: ``shadowed``, ``bounce`` (through T − T⁰) and the ``note`` the
+page shows when their bounce light is left out.
+
+Version 2 (the light-split issue) added ``direct<k>``, ``lights_sh`` and the transports'
+``lights``; a page reads only its own version (page and data are always written together).
 
 Limits (:func:`check_limits`): every texture must fit the sizes every WebGL2 implementation
 supports (:data:`TRANSPORT_TEXTURE_WIDTH`, :data:`MAX_TEXTURE_LAYERS`, :data:`MAX_TEXTURE_SIDE`),
@@ -55,7 +64,7 @@ import numpy as np
 from ..errors import FormatError, ParameterError
 
 MAGIC = b"PRTV"
-DATA_VERSION = 1
+DATA_VERSION = 2
 #: Every array starts at a multiple of this many bytes (typed arrays need their element size;
 #: 16 keeps every view aligned whatever the dtype).
 ALIGN = 16

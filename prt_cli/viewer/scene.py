@@ -10,6 +10,17 @@ What the page computes from them is what :class:`~prt_cli.render.DiffuseShader` 
 (conventions §5): per vertex Σ_i l_i T_v,i (l the rotated lighting, the first
 min(n_light, n_transport)² terms, per channel for a ``diffuse-rgb`` transport), times the vertex
 albedo or — with a texture — times the albedo looked up per pixel; Gouraud interpolation.
+
+With lights split off the map (conventions §7) the page adds their direct light per pixel
+(shadow-mapped, unshadowed for an ``unshadowed`` bake), and — for a transport that keeps its
+direct part T⁰ — their bounce light through the indirect part, exactly as the shader does:
+
+    Σ_i (l_i + l_L,i) T_v,i − Σ_i l_L,i T⁰_v,i,
+
+l_L the lights' own SH (:meth:`~prt_cli.lights.Lights.sh`, computed here once in the lighting's
+frame, float64) rotated in the page with the same exact SH rotation as l. Which of these applies
+to a transport is asked of prt render's own shader (:func:`~prt_cli.render.make_shader`), so the
+two cannot disagree.
 """
 
 from __future__ import annotations
@@ -89,8 +100,14 @@ def _name(path) -> str:
     return os.path.basename(str(path)) if path is not None else "(memory)"
 
 
-def transport_entry(transport, path, index: int) -> tuple[dict, TransportArray]:
-    """Header entry and texel array of one transport (its diffuse part: ``transport``)."""
+def transport_entry(transport, path, index: int, shader=None
+                    ) -> tuple[dict, TransportArray, TransportArray | None]:
+    """Header entry and texel arrays of one transport: its diffuse part (``transport``) and,
+    when the lights' bounce light goes through it, its direct part T⁰ (``direct``, mono).
+
+    shader : prt render's shader of the transport (:func:`~prt_cli.render.make_shader`), which
+    says how split-off lights combine with it; None for a bare array (no lights terms).
+    """
     t = np.asarray(getattr(transport, "transport", transport))
     per_channel = t.ndim == 3
     n_coeffs = int(t.shape[1])
@@ -98,19 +115,43 @@ def transport_entry(transport, path, index: int) -> tuple[dict, TransportArray]:
     layout = TextureLayout.for_vertices(int(t.shape[0]), transport_stride(n_coeffs, per_channel))
     meta = getattr(transport, "meta", {}) or {}
     kind = str(getattr(transport, "kind", "diffuse-rgb" if per_channel else "diffuse"))
-    extra = sorted(set((getattr(transport, "arrays", None) or {})) - {"transport"})
+    extra = shown_parts(transport)
+    bounce = bool(getattr(shader, "lights_bounce", False))
+    warnings = list(shader.lights_warnings()) if hasattr(shader, "lights_warnings") else []
     entry = {
         "name": _name(path), "kind": kind, "mode": str(meta.get("mode", "") or ""),
         "bands": bands, "coeffs": n_coeffs, "per_channel": per_channel,
         "array": f"transport{index}", "layout": layout.to_json(),
         # Kinds with more than the diffuse part (glossy): the page shows the diffuse part.
         "shown": "diffuse part" if extra else "all",
+        # Split-off lights (conventions §7), as prt render's shader combines them:
+        # shadowed or not, and whether their bounce light goes through T − T⁰.
+        "lights": {"shadowed": bool(getattr(shader, "lights_shadowed", True)),
+                   "bounce": bounce,
+                   "note": ("the lights' bounce light is left out: this interreflected "
+                            "transport keeps no direct part (bake it again)") if warnings else "",
+                   "warnings": warnings},
+        "direct": None,
     }
-    return entry, TransportArray(t, layout)
+    direct = None
+    if bounce:
+        t0 = np.asarray(shader.direct)
+        d_layout = TextureLayout.for_vertices(int(t0.shape[0]), transport_stride(n_coeffs, False))
+        entry["direct"] = {"array": f"direct{index}", "layout": d_layout.to_json()}
+        direct = TransportArray(t0, d_layout)
+    return entry, TransportArray(t, layout), direct
 
 
-def lighting_entry(lighting, path) -> dict:
-    """Header entry of one lighting: coefficients (n², 3) and its split-off lights."""
+def shown_parts(transport) -> list:
+    """Members of a transport beyond what the page draws (its diffuse ``transport`` and the
+    direct part ``direct``): a glossy kind's lobes, which the page leaves out."""
+    return sorted(set(getattr(transport, "arrays", None) or {}) - {"transport", "direct"})
+
+
+def lighting_entry(lighting, path, sh_bands: int = 0) -> dict:
+    """Header entry of one lighting: coefficients (n², 3) and its split-off lights, with the
+    lights' own SH (``lights_sh``, max(n, ``sh_bands``)² × 3 float64, in the lighting's frame:
+    the page rotates it with the coefficients) for the SH background and the bounce light."""
     c = np.asarray(getattr(lighting, "coeffs", lighting), dtype=np.float64)
     if c.ndim == 1:
         c = np.repeat(c[:, None], 3, axis=1)
@@ -119,13 +160,16 @@ def lighting_entry(lighting, path) -> dict:
     if n_lights > MAX_VIEW_LIGHTS:
         raise ParameterError("has {n} lights; the viewer shadows at most {hi} in real time",
                              path, n=n_lights, hi=MAX_VIEW_LIGHTS)
-    entry = {"name": _name(path), "bands": int(round(c.shape[0] ** 0.5)),
-             "coeffs": json_floats(c.astype(np.float32)), "lights": []}
+    bands = int(round(c.shape[0] ** 0.5))
+    entry = {"name": _name(path), "bands": bands,
+             "coeffs": json_floats(c.astype(np.float32)), "lights": [], "lights_sh": None}
     for k in range(n_lights):
         entry["lights"].append({
             "direction": json_floats(lights.direction[k]),
             "radiance": json_floats(np.asarray(lights.radiance[k], np.float32)),
             "solid_angle": float(np.float32(lights.solid_angle[k]))})
+    if n_lights:
+        entry["lights_sh"] = json_floats(lights.sh(min(16, max(bands, int(sh_bands)))))
     return entry
 
 
@@ -181,12 +225,18 @@ def build_view_data(surface, transports, lightings, *, camera, width: int, heigh
     else:                                   # (vertices are split for textures only)
         data.add("albedo", np.asarray(surface.vertex_albedo, dtype=np.float32), "<f4")
 
+    from ..render import make_shader
+
     t_entries = []
     for k, (t, path) in enumerate(transports):
-        entry, arr = transport_entry(t, path, k)
+        shader = make_shader(surface, t, path=path)
+        entry, arr, direct = transport_entry(t, path, k, shader)
         t_entries.append(entry)
         data.add(entry["array"], arr)
-    l_entries = [lighting_entry(lt, path) for lt, path in lightings]
+        if direct is not None:
+            data.add(entry["direct"]["array"], direct)
+    most = max(e["bands"] for e in t_entries)
+    l_entries = [lighting_entry(lt, path, most) for lt, path in lightings]
 
     env_entry = None
     if background is not None and background.kind == "env":

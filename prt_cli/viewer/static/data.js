@@ -3,7 +3,7 @@
 // uint32 0), a JSON header, then little-endian arrays at 16-byte-aligned offsets, returned as
 // zero-copy typed-array views. Every check a damaged or foreign file can fail says so in words.
 
-export const DATA_VERSION = 1;
+export const DATA_VERSION = 2;
 
 export class DataError extends Error {}
 
@@ -141,24 +141,41 @@ function checkScene(h, a, name) {
   } else if (drawn !== vertices) {
     fail(name, "drawn vertices differ from the mesh's but no vid array maps them");
   }
-  for (const t of h.transports) {
-    const arr = a[t.array];
-    if (!arr) fail(name, `has no ${t.array} array for transport ${t.name}`);
-    const L = t.layout;
+  const texels = (arrayName, L, what) => {
+    const arr = a[arrayName];
+    if (!arr) fail(name, `has no ${arrayName} array for ${what}`);
     const s = arr.shape;
     if (s[0] !== L.layers || s[1] !== L.height || s[2] !== L.width || s[3] !== 4 ||
         L.per_row * L.stride !== L.width ||
         L.layers * L.height * L.per_row < vertices) {
-      fail(name, `transport ${t.name}: its texture layout does not fit its array`);
+      fail(name, `${what}: its texture layout does not fit its array`);
     }
+  };
+  for (const t of h.transports) {
+    texels(t.array, t.layout, `transport ${t.name}`);
     if (t.bands < 1 || t.bands > 16 || t.coeffs !== t.bands * t.bands) {
       fail(name, `transport ${t.name} has ${t.coeffs} coefficients, not 1 to 16 bands`);
     }
+    if (!t.lights) fail(name, `transport ${t.name} does not say how lights combine with it`);
+    if (t.direct) {
+      texels(t.direct.array, t.direct.layout, `the direct part of transport ${t.name}`);
+      if (t.direct.layout.stride !== Math.ceil(t.coeffs / 4)) {
+        fail(name, `the direct part of transport ${t.name} has ${t.direct.layout.stride} texels a vertex`);
+      }
+    }
   }
+  const most = Math.max(...h.transports.map((t) => t.bands));
   for (const l of h.lightings) {
     if (!Array.isArray(l.coeffs) || l.coeffs.length !== l.bands * l.bands ||
         l.bands < 1 || l.bands > 16) {
       fail(name, `lighting ${l.name} must hold n² coefficients of 1 to 16 bands`);
+    }
+    if (!Array.isArray(l.lights)) fail(name, `lighting ${l.name} has no list of lights`);
+    if (l.lights.length) {
+      const n = Math.min(16, Math.max(l.bands, most));
+      if (!Array.isArray(l.lights_sh) || l.lights_sh.length !== n * n) {
+        fail(name, `lighting ${l.name} must hold its lights' SH (${n * n} coefficients)`);
+      }
     }
   }
 }

@@ -124,7 +124,8 @@ async function main() {
       `triangles · ${t.bands} bands${t.per_channel ? " RGB" : ""}` +
       (dt ? ` · ${dt.toFixed(1)} ms between frames` : "") +
       ` · light rotation ${(renderer.rotationMs || 0).toFixed(2)} ms` +
-      (t.shown !== "all" ? ` · shows the ${t.shown} of this ${t.kind} transport` : "");
+      (t.shown !== "all" ? ` · shows the ${t.shown} of this ${t.kind} transport` : "") +
+      (h.lightings[view.lighting].lights.length && t.lights.note ? ` · ${t.lights.note}` : "");
   };
 
   draw();

@@ -4,33 +4,53 @@
 // The transport is a texture array read with texelFetch (prt_cli/viewer/data.py,
 // TextureLayout): vertex v's `u_stride` RGBA texels start at texel v·stride, row-major.
 //
+// With lights split off the map and a transport that keeps its direct part T⁰ (u_bounce), the
+// lights' own SH l_L reaches the vertex through the indirect part only, as prt render computes
+// it: Σ_i (l_i + l_L,i) T_v,i − Σ_i l_L,i T⁰_v,i (u_light holds l + l_L, u_lightsSH l_L; T⁰ is
+// mono, the same for every channel). Their direct light is the surface pass's.
+//
 // Run as points with the rasteriser off, once per drawn vertex, whenever the lighting, its
 // rotation or the transport changes; transform feedback keeps the result in a buffer that
 // the surface pass (surface.vert) reads as an attribute, so a frame in which only the camera
 // moves does no PRT work at all.
 
 uniform highp sampler2DArray u_transport;
+uniform highp sampler2DArray u_direct;   // T⁰, when u_bounce
 uniform int u_stride;        // texels per vertex
 uniform int u_perRow;        // vertices per texture row
 uniform int u_rowsPerLayer;  // rows of one layer
 uniform int u_channelTexels; // texels per colour channel (per-channel transports)
 uniform int u_texels;        // texels used: ⌈min(n_light, n_transport)² / 4⌉
+uniform int u_directStride;  // the same three for T⁰'s own layout
+uniform int u_directPerRow;
+uniform int u_directRowsPerLayer;
 uniform bool u_perChannel;
+uniform bool u_bounce;       // subtract Σ l_L T⁰
 uniform bool u_split;        // drawn vertices carry their transport row in a_vid
 uniform bool u_textured;     // albedo per pixel from the texture (the fragment shader)
-uniform vec4 u_light[192];   // rotated lighting: R at 0…63, G at 64…127, B at 128…191
+
+// The rotated lighting in a uniform block (6 KB: two sets of 16 bands would overflow the 256
+// vec4 of plain vertex uniforms WebGL2 guarantees): channel c's coefficient i at vec4
+// c·64 + ⌊i/4⌋, component i mod 4.
+layout(std140) uniform Lighting {
+  vec4 u_light[192];     // l, or l + l_L with u_bounce
+  vec4 u_lightsSH[192];  // l_L (read with u_bounce only)
+};
 
 in vec3 a_albedo;
 in uint a_vid;
 
 out vec3 v_radiance;   // albedo · Σ l T, or Σ l T when the albedo comes from the texture
 
+ivec3 texelOf(int vid, int stride, int perRow, int rowsPerLayer) {
+  int row = vid / perRow;
+  int layer = row / rowsPerLayer;
+  return ivec3((vid - row * perRow) * stride, row - layer * rowsPerLayer, layer);
+}
+
 void main() {
   int vid = u_split ? int(a_vid) : gl_VertexID;
-  int row = vid / u_perRow;
-  int x0 = (vid - row * u_perRow) * u_stride;
-  int layer = row / u_rowsPerLayer;
-  ivec3 at = ivec3(x0, row - layer * u_rowsPerLayer, layer);
+  ivec3 at = texelOf(vid, u_stride, u_perRow, u_rowsPerLayer);
   vec3 s = vec3(0.0);
   if (u_perChannel) {
     int g = u_channelTexels, b = 2 * u_channelTexels;
@@ -44,6 +64,15 @@ void main() {
       vec4 t = texelFetch(u_transport, at + ivec3(k, 0, 0), 0);
       s += vec3(dot(t, u_light[k]), dot(t, u_light[64 + k]), dot(t, u_light[128 + k]));
     }
+  }
+  if (u_bounce) {
+    ivec3 d = texelOf(vid, u_directStride, u_directPerRow, u_directRowsPerLayer);
+    vec3 direct = vec3(0.0);
+    for (int k = 0; k < u_texels; k++) {
+      vec4 t = texelFetch(u_direct, d + ivec3(k, 0, 0), 0);
+      direct += vec3(dot(t, u_lightsSH[k]), dot(t, u_lightsSH[64 + k]), dot(t, u_lightsSH[128 + k]));
+    }
+    s -= direct;
   }
   v_radiance = u_textured ? s : s * a_albedo;
   gl_Position = vec4(0.0, 0.0, 0.0, 1.0);

@@ -7,12 +7,19 @@
 // camera redraws the surface only; turning the light re-runs the radiance pass (one vertex
 // shader invocation per vertex, not per triangle corner) and the shadow maps.
 //
+// Split-off lights (conventions §7) follow prt render's shader for each transport (the data
+// file's `lights` entry): their direct light per pixel, shadowed unless the bake is
+// `unshadowed`; their own SH l_L (rotated with the lighting) through the indirect part T − T⁰
+// of a transport that keeps its direct part; and in the SH background, which shows the whole
+// map (l + l_L, all the lighting's bands).
+//
 // Texture units: 0 transport (RGBA32F texture array, texelFetch), 1 albedo texture,
 // 2 shadow maps with depth comparison (hardware 2×2 PCF), 3 the same maps read raw (blocker
-// search), 4 the lat-long environment and 5 the SH background's grid (RGB32F, texelFetch +
-// bilinear in the shader). Units that
-// a scene does not use hold a 1×1 placeholder of the right type, so no draw ever samples an
-// incomplete texture.
+// search), 4 the lat-long environment, 5 the SH background's grid (RGB32F, texelFetch +
+// bilinear in the shader) and 6 the direct part T⁰ of the transport shown. Units that a scene
+// does not use hold a 1×1 placeholder of the right type, so no draw ever samples an
+// incomplete texture. The rotated lighting reaches the radiance pass in a uniform buffer
+// (binding 0).
 
 import { lookAt, viewProjection, depthRange, cross, normalize, dot } from "./camera.js";
 import { apply, rotateCoeffs } from "./shrotation.js";
@@ -77,11 +84,20 @@ function discConstants(name, n, radial) {
 const SHADOW_TAPS = `#define SEARCH_TAPS ${SEARCH_TAPS}\n#define PCF_TAPS ${PCF_TAPS}\n` +
   discConstants("SEARCH", SEARCH_TAPS, true) + discConstants("PCF", PCF_TAPS, false);
 
-/** The lighting uniform: coefficients i < `count` of channel c at vec4 c·64 + ⌊i/4⌋. */
-function lightUniform(rotated, count) {
-  const out = new Float32Array(192 * 4);
+/** vec4s of the radiance pass's `Lighting` block (radiance.vert): u_light then u_lightsSH. */
+const LIGHTING_VEC4 = 2 * 192;
+
+/** The `Lighting` block's data: coefficients i < `count` of channel c at vec4 c·64 + ⌊i/4⌋ —
+ *  of l (+ l_L when `lightsSH` is given, the bounce light through T − T⁰) in u_light, and of
+ *  l_L in u_lightsSH. Sums in float64, then float32: prt render's float32(l + l_L). */
+function lightingBlock(rotated, lightsSH, count) {
+  const out = new Float32Array(LIGHTING_VEC4 * 4);
   for (let i = 0; i < count; i++) {
-    for (let c = 0; c < 3; c++) out[(c * 64 + (i >> 2)) * 4 + (i & 3)] = rotated[i * 3 + c];
+    for (let c = 0; c < 3; c++) {
+      const at = (c * 64 + (i >> 2)) * 4 + (i & 3), extra = lightsSH ? lightsSH[i * 3 + c] : 0;
+      out[at] = rotated[i * 3 + c] + extra;
+      out[192 * 4 + at] = extra;
+    }
   }
   return out;
 }
@@ -97,6 +113,13 @@ export class Renderer {
     this.checkLimits();
     this.radiance = program(gl, HEADER + sources["radiance.vert"], HEADER + sources["radiance.frag"],
                             ["radiance.vert", "radiance.frag"], ["v_radiance"]);
+    const block = gl.getUniformBlockIndex(this.radiance.program, "Lighting");
+    if (block === gl.INVALID_INDEX) throw new ViewerError("radiance.vert has no Lighting block");
+    gl.uniformBlockBinding(this.radiance.program, block, 0);
+    this.lightingBuf = gl.createBuffer();
+    gl.bindBuffer(gl.UNIFORM_BUFFER, this.lightingBuf);
+    gl.bufferData(gl.UNIFORM_BUFFER, LIGHTING_VEC4 * 16, gl.DYNAMIC_DRAW);
+    gl.bindBuffer(gl.UNIFORM_BUFFER, null);
     this.sources = sources;
     this.surfaces = new Map();      // variants by split-off lights or not (surfaceProgram)
     // one background program per kind (colour, env, sh): no branch between them per pixel
@@ -111,6 +134,7 @@ export class Renderer {
     this.transportTextures = new Map();
     this.cache = {};
     this.radianceKey = null;
+    this.lightKey = null;
     this.shadowKey = null;
     this.frames = 0;
   }
@@ -125,9 +149,11 @@ export class Renderer {
         `browser's ${vp[0]}×${vp[1]} limit; write the viewer with a smaller --width/--height`);
     }
     for (const t of h.transports) {
-      if (t.layout.width > maxTex || t.layout.height > maxTex || t.layout.layers > maxLayers) {
-        throw new ViewerError(`transport ${t.name} needs a ${t.layout.width}×${t.layout.height}` +
-          `×${t.layout.layers} texture array; this browser allows ${maxTex}×${maxTex}×${maxLayers}`);
+      for (const L of [t.layout, t.direct && t.direct.layout].filter(Boolean)) {
+        if (L.width > maxTex || L.height > maxTex || L.layers > maxLayers) {
+          throw new ViewerError(`transport ${t.name} needs a ${L.width}×${L.height}` +
+            `×${L.layers} texture array; this browser allows ${maxTex}×${maxTex}×${maxLayers}`);
+        }
       }
     }
     for (const [what, spec] of [["texture", h.texture], ["environment map", h.env]]) {
@@ -266,11 +292,19 @@ export class Renderer {
       this.shadowFbo.push(fbo);
     }
     gl.bindFramebuffer(gl.FRAMEBUFFER, null);
+    // the direct part T⁰ (unit 6): a placeholder until a transport that has one is shown
+    this.directPlaceholder = gl.createTexture();
+    gl.activeTexture(gl.TEXTURE6);
+    gl.bindTexture(gl.TEXTURE_2D_ARRAY, this.directPlaceholder);
+    gl.texImage3D(gl.TEXTURE_2D_ARRAY, 0, gl.RGBA32F, 1, 1, 1, 0, gl.RGBA, gl.FLOAT, new Float32Array(4));
+    gl.texParameteri(gl.TEXTURE_2D_ARRAY, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
+    gl.texParameteri(gl.TEXTURE_2D_ARRAY, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
     // the transport (unit 0) is uploaded on first use
     gl.activeTexture(gl.TEXTURE0);
     // samplers of each program
     gl.useProgram(this.radiance.program);
     gl.uniform1i(this.radiance.u.u_transport, 0);
+    gl.uniform1i(this.radiance.u.u_direct, 6);
     gl.useProgram(this.backgrounds[1].program);
     gl.uniform1i(this.backgrounds[1].u.u_map, 4);
     gl.useProgram(this.backgrounds[2].program);
@@ -296,36 +330,42 @@ export class Renderer {
     return this.surfaces.get(key);
   }
 
-  /** The RGBA32F texture array of transport `i` (uploaded once, when first shown). */
-  transportTexture(i) {
-    if (this.transportTextures.has(i)) return this.transportTextures.get(i);
-    const gl = this.gl, t = this.header.transports[i], L = t.layout;
-    const tex = gl.createTexture();
+  /** The RGBA32F texture array `name` laid out as `L` (uploaded once, when first shown, to
+   *  texture `unit`, which it stays bound to). */
+  texelArray(name, L, unit) {
+    const gl = this.gl;
+    gl.activeTexture(gl.TEXTURE0 + unit);
+    if (!this.transportTextures.has(name)) {
+      const tex = gl.createTexture();
+      gl.bindTexture(gl.TEXTURE_2D_ARRAY, tex);
+      gl.texParameteri(gl.TEXTURE_2D_ARRAY, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
+      gl.texParameteri(gl.TEXTURE_2D_ARRAY, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
+      gl.texImage3D(gl.TEXTURE_2D_ARRAY, 0, gl.RGBA32F, L.width, L.height, L.layers, 0, gl.RGBA,
+                    gl.FLOAT, this.scene.arrays[name]);
+      this.transportTextures.set(name, tex);
+    }
+    gl.bindTexture(gl.TEXTURE_2D_ARRAY, this.transportTextures.get(name));
     gl.activeTexture(gl.TEXTURE0);
-    gl.bindTexture(gl.TEXTURE_2D_ARRAY, tex);
-    gl.texParameteri(gl.TEXTURE_2D_ARRAY, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
-    gl.texParameteri(gl.TEXTURE_2D_ARRAY, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
-    gl.texImage3D(gl.TEXTURE_2D_ARRAY, 0, gl.RGBA32F, L.width, L.height, L.layers, 0, gl.RGBA,
-                  gl.FLOAT, this.scene.arrays[t.array]);
-    this.transportTextures.set(i, tex);
-    return tex;
   }
 
-  /** Rotated coefficients of lighting `i` under rotation `r` (cached while they stay). */
+  /** Lighting `i` under rotation `r`: {coeffs, lightsSH} (flat n² × 3 Float64Arrays, lightsSH
+   *  null without lights), both turned by the same exact SH rotation (cached while they stay). */
   rotated(i, r) {
     const key = `${i}|${r.join(",")}`;
     if (this.cache.key !== key) {
       const l = this.header.lightings[i];
       const t0 = performance.now();
-      this.cache = { key, coeffs: rotateCoeffs(l.coeffs.flat(), r, 3), ms: 0 };
-      this.cache.ms = performance.now() - t0;
-      this.rotationMs = this.cache.ms;
+      const coeffs = rotateCoeffs(l.coeffs.flat(), r, 3);
+      const lightsSH = l.lights.length ? rotateCoeffs(l.lights_sh.flat(), r, 3) : null;
+      this.cache = { key, coeffs, lightsSH };
+      this.rotationMs = performance.now() - t0;
     }
-    return this.cache.coeffs;
+    return this.cache;
   }
 
   /** Exit radiance of every drawn vertex for transport `view.transport` and the rotated
-   *  lighting `rot`, by transform feedback into the radiance buffer (when they changed). */
+   *  lighting `rot` (:meth:`rotated`), by transform feedback into the radiance buffer (when
+   *  they changed). */
   updateRadiance(view, rot) {
     const key = `${view.transport}|${view.lighting}|${view.rotation.join(",")}`;
     if (this.radianceKey === key) return;
@@ -333,10 +373,20 @@ export class Renderer {
     const t = h.transports[view.transport], lt = h.lightings[view.lighting];
     const r = this.radiance, u = r.u;
     gl.useProgram(r.program);
-    gl.activeTexture(gl.TEXTURE0);
-    gl.bindTexture(gl.TEXTURE_2D_ARRAY, this.transportTexture(view.transport));
+    this.texelArray(t.array, t.layout, 0);
+    const bounce = Boolean(t.lights.bounce && t.direct && rot.lightsSH);
+    if (bounce) {
+      this.texelArray(t.direct.array, t.direct.layout, 6);
+      gl.uniform1i(u.u_directStride, t.direct.layout.stride);
+      gl.uniform1i(u.u_directPerRow, t.direct.layout.per_row);
+      gl.uniform1i(u.u_directRowsPerLayer, t.direct.layout.height);
+    }
+    gl.uniform1i(u.u_bounce, bounce ? 1 : 0);
     const k = Math.min(lt.bands, t.bands) ** 2;
-    gl.uniform4fv(u.u_light, lightUniform(rot, k));
+    gl.bindBuffer(gl.UNIFORM_BUFFER, this.lightingBuf);
+    gl.bufferSubData(gl.UNIFORM_BUFFER, 0, lightingBlock(rot.coeffs, bounce ? rot.lightsSH : null, k));
+    gl.bindBuffer(gl.UNIFORM_BUFFER, null);
+    gl.bindBufferBase(gl.UNIFORM_BUFFER, 0, this.lightingBuf);
     gl.uniform1i(u.u_stride, t.layout.stride);
     gl.uniform1i(u.u_perRow, t.layout.per_row);
     gl.uniform1i(u.u_rowsPerLayer, t.layout.height);
@@ -359,15 +409,20 @@ export class Renderer {
     this.radianceKey = key;
   }
 
-  /** Tabulate the SH background of the rotated lighting (all its bands, as prt render). */
+  /** Tabulate the SH background of the rotated lighting `rot` (:meth:`rotated`): the whole
+   *  map, l + l_L over all the lighting's bands, as prt render shows it. */
   updateShGrid(li, r, rot) {
     const key = `${li}|${r.join(",")}`;
     if (this.shGridKey === key) return;
     const gl = this.gl;
+    let shown = rot.coeffs;
+    if (rot.lightsSH) {
+      shown = Float64Array.from(rot.coeffs, (c, i) => c + rot.lightsSH[i]);
+    }
     gl.activeTexture(gl.TEXTURE5);
     gl.bindTexture(gl.TEXTURE_2D, this.shGridTex);
     gl.texSubImage2D(gl.TEXTURE_2D, 0, 0, 0, GRID_WIDTH, GRID_HEIGHT + 2, gl.RGB, gl.FLOAT,
-                     shGrid(rot));
+                     shGrid(shown));
     gl.activeTexture(gl.TEXTURE0);
     this.shGridKey = key;
   }
@@ -395,12 +450,31 @@ export class Renderer {
     return { clip, tex, span: 2 * rs };
   }
 
-  /** Render the depth of each light of lighting `li` rotated by `r` into its layer. */
-  renderShadows(li, r) {
-    const gl = this.gl, lights = this.header.lightings[li].lights;
+  /** The lights of lighting `li` rotated by `r`: their directions and shadow-map frames. */
+  lightFrames(li, r) {
     const key = `${li}|${r.join(",")}`;
-    if (this.shadowKey === key) return this.lightState;
-    const state = { dirs: [], tex: [], span: 0 };
+    if (this.lightKey !== key) {
+      const state = { dirs: [], tex: [], clip: [], span: 0 };
+      for (const light of this.header.lightings[li].lights) {
+        const d = normalize(apply(r, light.direction));
+        const f = this.lightFrame(d);
+        state.dirs.push(d);
+        state.tex.push(f.tex);
+        state.clip.push(f.clip);
+        state.span = f.span;
+      }
+      this.lightKey = key;
+      this.lightState = state;
+    }
+    return this.lightState;
+  }
+
+  /** Render the depth of each light of lighting `li` rotated by `r` into its layer (only
+   *  when a shadowed transport is shown: an unshadowed bake's lights cast no shadow). */
+  renderShadows(li, r) {
+    const gl = this.gl, state = this.lightFrames(li, r);
+    const key = `${li}|${r.join(",")}`;
+    if (this.shadowKey === key) return state;
     gl.useProgram(this.shadow.program);
     gl.bindVertexArray(this.vao);
     gl.viewport(0, 0, this.shadowTexels, this.shadowTexels);
@@ -409,21 +483,15 @@ export class Renderer {
     gl.depthMask(true);
     gl.enable(gl.POLYGON_OFFSET_FILL);
     gl.polygonOffset(2.0, 2.0);
-    lights.forEach((light, k) => {
-      const d = normalize(apply(r, light.direction));
-      const f = this.lightFrame(d);
+    state.clip.forEach((clip, k) => {
       gl.bindFramebuffer(gl.FRAMEBUFFER, this.shadowFbo[k]);
       gl.clear(gl.DEPTH_BUFFER_BIT);
-      gl.uniformMatrix4fv(this.shadow.u.u_lightClip, false, f.clip);
+      gl.uniformMatrix4fv(this.shadow.u.u_lightClip, false, clip);
       gl.drawElements(gl.TRIANGLES, this.indexCount, gl.UNSIGNED_INT, 0);
-      state.dirs.push(d);
-      state.tex.push(f.tex);
-      state.span = f.span;
     });
     gl.disable(gl.POLYGON_OFFSET_FILL);
     gl.bindFramebuffer(gl.FRAMEBUFFER, null);
     this.shadowKey = key;
-    this.lightState = state;
     return state;
   }
 
@@ -437,7 +505,10 @@ export class Renderer {
     const frame = lookAt(view.camera.origin, view.camera.target, view.camera.up);
     if (!frame) throw new ViewerError("the camera's up direction is parallel to its view direction");
     const rot = this.rotated(view.lighting, view.rotation);
-    const lights = lt.lights.length ? this.renderShadows(view.lighting, view.rotation) : null;
+    const shadowed = h.transports[view.transport].lights.shadowed;
+    const lights = !lt.lights.length ? null
+      : shadowed ? this.renderShadows(view.lighting, view.rotation)
+        : this.lightFrames(view.lighting, view.rotation);
 
     gl.bindFramebuffer(gl.FRAMEBUFFER, null);
     gl.viewport(0, 0, this.width, this.height);
@@ -464,6 +535,7 @@ export class Renderer {
     gl.uniform1i(u.u_tonemap, tonemap);
     gl.uniform1i(u.u_nLights, lights ? lights.dirs.length : 0);
     if (lights) {
+      gl.uniform1i(u.u_shadowed, shadowed ? 1 : 0);
       const n = lights.dirs.length;
       gl.uniform3fv(u.u_lightDir, lights.dirs.flat());
       gl.uniform3fv(u.u_lightRadiance, lt.lights.flatMap((l) => l.radiance));

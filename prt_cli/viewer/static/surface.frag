@@ -1,7 +1,9 @@
 // Gouraud-interpolated PRT radiance (times the texture's albedo per pixel where the mesh has
-// one, prt_cli/texture.py's sample_uv: bilinear, repeat, v up), plus the lights split off the
-// map (conventions §7), each albedo/π · L · ∫_cap V max(0, n·ω) dω with the visibility V from a
-// shadow map filtered over the light's angular size, then prt's display transform.
+// one, prt_cli/texture.py's sample_uv: bilinear, repeat, v up), plus the direct light of the
+// lights split off the map (conventions §7), each albedo/π · L · ∫_cap V max(0, n·ω) dω with
+// the visibility V from a shadow map filtered over the light's angular size (V = 1 with an
+// unshadowed transport, as prt render), then prt's display transform. (The lights' bounce
+// light is in the radiance pass's Σ l·T.)
 
 uniform sampler2D u_albedoTex;
 
@@ -16,6 +18,7 @@ uniform highp sampler2DArrayShadow u_shadow;
 uniform highp sampler2DArray u_shadowDepth;
 uniform float u_shadowSpan;    // world size of the shadow map's side (and of its depth range)
 uniform float u_shadowTexels;  // its resolution
+uniform bool u_shadowed;       // false for an unshadowed bake: its lights cast no shadow either
 
 in vec3 v_radiance;
 #if TEXTURED
@@ -115,7 +118,10 @@ void main() {
   for (int k = 0; k < MAX_LIGHTS; k++) {
     if (k >= u_nLights) break;
     float c = capCosine(dot(n, u_lightDir[k]), u_lightSin2[k]);
-    if (c > 0.0) L += albedo * (u_lightRadiance[k] * (c / PI) * visibility(k, n, ng));
+    if (c > 0.0) {
+      float v = u_shadowed ? visibility(k, n, ng) : 1.0;
+      L += albedo * (u_lightRadiance[k] * (c / PI) * v);
+    }
   }
 #endif
   o_color = vec4(prtDisplay(L), 1.0);

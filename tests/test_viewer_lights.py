@@ -1,0 +1,329 @@
+"""``prt view`` with lights split off the map, in headless Chromium, against ``prt render``.
+
+What prt render computes with lights (prt_cli/render/shading.py, conventions §7), the page must
+compute too: the SH part, the lights' direct light per pixel (shadowed unless the bake is
+``unshadowed``), for an interreflected transport that keeps its direct part T⁰ the lights'
+bounce light c_L·(T − T⁰) (c_L their own SH, rotated with the lighting), for one that does not
+the direct light only (and both say so), and the ``sh`` background showing the whole map.
+
+The lighting comes from real pipelines: ``prt sky`` then ``prt project`` (whose default
+``--lights auto`` splits the sun off), ``prt sky --lighting`` (the sun as an exact light), and a
+real sunny map (``../shared/assets/envmaps/sky.hdr``, projected the same way; skipped cleanly
+when the assets are absent).
+
+**Shadows.** The page's shadow map with percentage-closer filtering and prt render's shadow
+rays (16 stratified points of the cap per pixel) agree exactly wherever the cap is wholly seen
+or wholly hidden, and cannot be pixel-equal inside the penumbra: a sun's penumbra here is
+narrower than a pixel, so a pixel straddling it takes any value between lit and umbra depending
+on where each method puts the edge (the shadow map's texel, normal offset and depth bias move
+it by a fraction of a pixel), and prt render's own value there is noisy. So:
+
+- the **penumbra band** is found by an independent ray-traced reference written here
+  (test_viewer_browser's ``sun_reference``: Embree rays from every primary hit to 16 × 16
+  points of each cap): pixels whose visibility is strictly between 0 and 1, grown by one pixel;
+- everywhere else on the interior — **lit and umbra** — the issue's bounds hold (1/255 mean,
+  4/255 at the 99th percentile), and the test checks that there is an umbra to compare;
+- inside the band, (a) every viewer pixel lies within the range prt render has in the pixel's
+  3 × 3 neighbourhood, ± P99_TOL (the edge is at most a pixel off), and (b) the mean
+  difference is at most :data:`PENUMBRA_MEAN_TOL` plus prt render's own noise there, measured
+  in the same test as the mean difference between two renders with different seeds (by the
+  triangle inequality, |viewer − render| ≤ |viewer − converged| + |converged − render|, and
+  the second is below the seed-to-seed difference).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import asset
+from prt_cli import scenes
+from prt_cli.render import look_at
+from test_viewer_browser import (CAMERA, CAMERA_FLAGS, H, P99_TOL, W, Page,
+                                 assert_equal_images, compare, interior_mask, read_png, run,
+                                 sun_reference, write_obj)
+
+#: Mean difference (8-bit levels) allowed inside the penumbra band between the page and a
+#: converged ray-traced penumbra. The page's shadow edge lies a fraction of a pixel inside the
+#: rays' (the shadow map's normal offset and depth bias, 1.5 texels each: ~0.007 scene units
+#: here, where a pixel spans ~0.035 on the ground), so band pixels come out brighter on
+#: average: measured 1.2–2.3 levels against prt render with 1024 light samples (signed mean
+#: 0.8–2.3) in the five cases below; 3 leaves room. The test compares with prt render's
+#: default 16 samples and adds their noise (measured 0.75–2.3, seeds 0 and 1).
+PENUMBRA_MEAN_TOL = 3.0
+#: The ray-traced visibility is "partial" strictly between these (16 × 16 cap points: one
+#: point is 0.4 %).
+VIS_LO, VIS_HI = 0.001, 0.999
+#: A case must show this many interior pixels in the umbra, or it would not test shadows.
+MIN_UMBRA = 100
+#: Turntable of the drag test: frames, and the drag in pixels that turns the light by one
+#: frame's angle (360° / frames at the page's 0.5° per pixel).
+TURNTABLE_FRAMES = 12
+DRAG_PIXELS = 60
+
+
+def grow(m: np.ndarray, steps: int = 1) -> np.ndarray:
+    """``m`` dilated by ``steps`` pixels (4-neighbourhood)."""
+    g = m.copy()
+    for _ in range(steps):
+        h = g.copy()
+        h[1:] |= g[:-1]
+        h[:-1] |= g[1:]
+        h[:, 1:] |= g[:, :-1]
+        h[:, :-1] |= g[:, 1:]
+        g = h
+    return g
+
+
+def shadow_regions(mesh, lights, rotation):
+    """(band, umbra) (H, W) bool from the ray-traced visibility of every light: the penumbra
+    band (partly visible, grown by a pixel) and the umbra (a light wholly hidden, outside the
+    band)."""
+    from prt_cli.lights import Lights
+
+    partial = np.zeros((H, W), bool)
+    hidden = np.zeros((H, W), bool)
+    cam = look_at(**CAMERA)
+    for k in range(len(lights)):
+        one = Lights(lights.direction[k:k + 1], lights.radiance[k:k + 1],
+                     lights.solid_angle[k:k + 1])
+        _, vis = sun_reference(mesh, cam, one, rotation, W, H)
+        partial |= (vis > VIS_LO) & (vis < VIS_HI)
+        hidden |= vis <= VIS_LO
+    band = grow(partial)
+    return band, hidden & ~band
+
+
+def neighbourhood_range(img: np.ndarray):
+    """(min, max) of each pixel's 3 × 3 neighbourhood, (H, W, 3) int."""
+    a = np.pad(img[..., :3].astype(int), ((1, 1), (1, 1), (0, 0)), mode="edge")
+    stack = np.stack([a[1 + dy:1 + dy + img.shape[0], 1 + dx:1 + dx + img.shape[1]]
+                      for dy in (-1, 0, 1) for dx in (-1, 0, 1)])
+    return stack.min(axis=0), stack.max(axis=0)
+
+
+def assert_lit_view_equal(got, ref, ref_other_seed, mask, band, umbra, what, shadows=True):
+    """The comparison of the module docstring; returns its figures for the failure messages."""
+    if not shadows:                       # nothing is shadowed: the whole interior is exact
+        out = {"all": assert_equal_images(got, ref, mask, what)}
+        print(f"\n{what}: all {out['all']}")
+        return out
+    assert (mask & umbra).sum() >= MIN_UMBRA, (
+        f"{what}: only {(mask & umbra).sum()} umbra pixels in view: the case tests no shadow")
+    out = {"lit+umbra": assert_equal_images(got, ref, mask & ~band, f"{what}, lit and umbra"),
+           "umbra": compare(got, ref, mask & umbra)}
+    assert out["umbra"][0] <= 1.0, f"{what}: umbra mean {out['umbra'][0]:.2f} levels"
+    inside = mask & band
+    if inside.any():
+        lo, hi = neighbourhood_range(ref)
+        g = got[..., :3].astype(int)
+        off = ((g < lo - P99_TOL) | (g > hi + P99_TOL)).any(axis=2) & inside
+        assert not off.any(), (f"{what}: {off.sum()} penumbra pixels outside prt render's "
+                               "range of their 3x3 neighbourhood")
+        mean = compare(got, ref, inside)[0]
+        noise = compare(ref_other_seed, ref, inside)[0]
+        assert mean <= PENUMBRA_MEAN_TOL + noise, (
+            f"{what}: penumbra band mean {mean:.2f} levels > {PENUMBRA_MEAN_TOL} + prt render's "
+            f"own seed-to-seed {noise:.2f}")
+        out["band"] = (mean, noise, int(inside.sum()))
+    # the figures (pytest -s shows them; docs/viewer.md quotes them)
+    print(f"\n{what}: " + "; ".join(f"{k} {v}" for k, v in out.items()))
+    return out
+
+
+# ------------------------------------------------------------------ the scene
+
+@pytest.fixture(scope="module")
+def lit(tmp_path_factory):
+    """The sphere on a plane (coloured, and grey for a mono interreflected transport), prt's
+    sky with its sun split off by ``prt project`` (default) and by ``prt sky --lighting``, and
+    unshadowed / shadowed / interreflected transports (the last also stripped of its direct
+    part, as a file baked before prt kept it)."""
+    from prt_cli.formats import load_lighting, load_transport, save_transport
+    from prt_cli.meshio import load_mesh
+
+    d = tmp_path_factory.mktemp("viewer_lights")
+    v, f, n = scenes.sphere_on_plane(3, 24)
+    colours = np.where(np.arange(len(v))[:, None] < 642, [0.9, 0.35, 0.25], [0.75, 0.8, 0.7])
+    write_obj(d / "scene.obj", v, f, n, colours=colours)
+    write_obj(d / "grey.obj", v, f, n)
+    run("sky", "-o", d / "sky.exr", "--width", 128, "--lighting", d / "exact.npz", "--bands", 6)
+    res = run("project", d / "sky.exr", "-o", d / "sky.npz", "--bands", 6)
+    assert "1 split off the map" in res.output, res.output
+    common = ["--bands", 6, "--samples", 64, "--bounces", 1]
+    for mode in ("unshadowed", "shadowed", "interreflected"):
+        run("bake", d / "scene.obj", "-o", d / f"{mode}.prt.npz", "--mode", mode, *common)
+    run("bake", d / "grey.obj", "-o", d / "grey.prt.npz", "--mode", "interreflected", *common)
+    inter = load_transport(d / "interreflected.prt.npz")
+    assert inter.per_channel and "direct" in inter.arrays
+    assert not load_transport(d / "grey.prt.npz").per_channel
+    save_transport(d / "old.prt.npz", inter.transport, dict(inter.meta))      # no `direct`
+    assert len(load_lighting(d / "sky.npz").lights) == 1
+    mesh = load_mesh(d / "scene.obj")
+    return {"dir": d, "mesh": mesh,
+            "mask": interior_mask(mesh.vertices, mesh.faces, look_at(**CAMERA), W, H)}
+
+
+def view_and_render(lit, site_server, name, mesh, transport, lighting, flags,
+                    render_extra=()):
+    """Write the site ``name`` and render the reference (seeds 0 and 1) with the same flags;
+    returns (viewer output text, reference, reference of the other seed)."""
+    d = lit["dir"]
+    inputs = [mesh, "-t", transport, "-l", lighting]
+    res = run("view", *inputs, "-o", site_server.root / name, *CAMERA_FLAGS, *flags)
+    refs = []
+    for seed in (0, 1):
+        out = d / f"{name}-{seed}.png"
+        run("render", *inputs, "-o", out, *CAMERA_FLAGS, *flags, "--seed", seed, *render_extra)
+        refs.append(read_png(out))
+    return res.output, refs[0], refs[1]
+
+
+def open_view(browser, site_server, name):
+    """(capture, status line) of the site's first frame, checking it loaded cleanly."""
+    page = Page(browser, site_server.url_of(name))
+    try:
+        assert page.eval("window.prtError") is None, page.eval("window.prtError")
+        got = page.capture()
+        status = page.page.locator("#status").inner_text()
+        assert page.problems() == []
+        return got, status
+    finally:
+        page.close()
+
+
+# ------------------------------------------------------------------ the tests
+
+CASES = {
+    # name: (mesh, transport, lighting, rotate, background, tone map, exposure)
+    "shadowed-env": ("scene.obj", "shadowed.prt.npz", "sky.npz", "0,120,0", "env", "aces",
+                     -4.5),
+    "inter-rgb-sh": ("scene.obj", "interreflected.prt.npz", "sky.npz", "-10,140,5", "sh",
+                     "reinhard", -4.0),
+    "inter-mono-exact": ("grey.obj", "grey.prt.npz", "exact.npz", "0,100,0",
+                         "color:0.2,0.3,0.4", "clamp", -5.0),
+    "unshadowed": ("scene.obj", "unshadowed.prt.npz", "sky.npz", "0,120,0", "sh", "aces",
+                   -4.5),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_the_first_frame_with_lights_equals_prt_render(browser, site_server, lit, case):
+    from prt_cli.formats import load_lighting
+    from prt_cli.rotation import parse_rotation
+
+    mesh, transport, lighting, rotate, background, tonemap, ev = CASES[case]
+    d = lit["dir"]
+    flags = ["--rotate", rotate, "--background", background, "--tonemap", tonemap,
+             "--exposure", ev]
+    if background == "env":
+        flags += ["--env", d / "sky.exr"]
+    output, ref, ref1 = view_and_render(lit, site_server, case, d / mesh, d / transport,
+                                        d / lighting, flags)
+    assert "warning" not in output, output
+    got, status = open_view(browser, site_server, case)
+    assert "bounce light is left out" not in status
+    lights = load_lighting(d / lighting).lights
+    band, umbra = shadow_regions(lit["mesh"], lights, parse_rotation(rotate))
+    unshadowed = transport.startswith("unshadowed")
+    if unshadowed:     # prt render does not shadow an unshadowed bake's lights: nor may the page
+        assert (lit["mask"] & umbra).sum() >= MIN_UMBRA, "no shadow that could be wrongly drawn"
+    assert_lit_view_equal(got, ref, ref1, lit["mask"], band, umbra, case,
+                          shadows=not unshadowed)
+
+
+def test_the_bounce_light_of_the_lights_is_what_prt_render_adds(browser, site_server, lit):
+    """An interreflected transport with and without its direct part: prt render's images
+    differ by the lights' bounce light (so the comparison can fail), the page equals each,
+    and both say when it is left out."""
+    from prt_cli.formats import load_lighting
+    from prt_cli.rotation import parse_rotation
+
+    d = lit["dir"]
+    flags = ["--rotate", "0,120,0", "--background", "color:0.1,0.1,0.1", "--tonemap", "aces",
+             "--exposure", "-4.5"]
+    refs = {}
+    for name in ("interreflected", "old"):
+        output, ref, ref1 = view_and_render(lit, site_server, f"bounce-{name}", d / "scene.obj",
+                                            d / f"{name}.prt.npz", d / "sky.npz", flags)
+        got, status = open_view(browser, site_server, f"bounce-{name}")
+        left_out = name == "old"
+        assert ("keeps no direct part" in output) is left_out, output
+        assert ("the lights' bounce light is left out" in status) is left_out, status
+        band, umbra = shadow_regions(lit["mesh"], load_lighting(d / "sky.npz").lights,
+                                     parse_rotation("0,120,0"))
+        assert_lit_view_equal(got, ref, ref1, lit["mask"], band, umbra, f"bounce: {name}")
+        refs[name] = ref
+    # the bounce light matters here (under the sphere, lit by the sunny ground): the two
+    # references differ far beyond the bounds the page is held to (measured p99 26 levels),
+    # so a page that left it out, or added it to the file without T⁰, fails above
+    _, p99 = compare(refs["interreflected"], refs["old"], lit["mask"])
+    assert p99 > 2 * P99_TOL, f"the lights' bounce light changes the image by p99 {p99} only"
+
+
+@pytest.mark.parametrize("transport,rotate", [("shadowed.prt.npz", "0,200,0"),
+                                              ("interreflected.prt.npz", "20,240,0")])
+def test_a_real_sunny_map_equals_prt_render(browser, site_server, lit, transport, rotate):
+    """Poly Haven's sunny sky.hdr, its sun split off by prt project's default, the map itself
+    as the background (rotated with the lighting)."""
+    from prt_cli.formats import load_lighting
+    from prt_cli.rotation import parse_rotation
+
+    hdr = asset("envmaps/sky.hdr")
+    d = lit["dir"]
+    if not (d / "real.npz").exists():
+        res = run("project", hdr, "-o", d / "real.npz", "--bands", 6)
+        assert "1 split off the map" in res.output, res.output
+    name = f"real-{transport.split('.')[0]}"
+    flags = ["--rotate", rotate, "--background", "env", "--env", hdr, "--tonemap", "aces",
+             "--exposure", "-1"]
+    _, ref, ref1 = view_and_render(lit, site_server, name, d / "scene.obj", d / transport,
+                                   d / "real.npz", flags)
+    got, _ = open_view(browser, site_server, name)
+    band, umbra = shadow_regions(lit["mesh"], load_lighting(d / "real.npz").lights,
+                                 parse_rotation(rotate))
+    assert_lit_view_equal(got, ref, ref1, lit["mask"], band, umbra, name)
+
+
+def test_a_drag_turns_the_lights_like_a_prt_render_turntable(browser, site_server, lit):
+    """A shift-drag of DRAG_PIXELS to the right turns the lighting — SH part, the lights'
+    bounce light and their shadows — about +y by one turntable frame's angle: the page then
+    equals frame 1 of ``prt render --frames TURNTABLE_FRAMES`` from the same --rotate."""
+    from prt_cli.formats import load_lighting
+    from prt_cli.render.frames import turntable_rotations
+    from prt_cli.rotation import parse_rotation
+
+    d = lit["dir"]
+    r0 = "0,130,0"
+    flags = ["--rotate", r0, "--background", "sh", "--tonemap", "aces", "--exposure", "-4.5"]
+    inputs = [d / "scene.obj", "-t", d / "interreflected.prt.npz", "-l", d / "sky.npz"]
+    run("view", *inputs, "-o", site_server.root / "turntable", *CAMERA_FLAGS, *flags)
+    refs = []
+    for seed in (0, 1):
+        run("render", *inputs, "-o", d / f"tt{seed}.png", *CAMERA_FLAGS, *flags, "--seed", seed,
+            "--frames", TURNTABLE_FRAMES)
+        refs.append(read_png(d / f"tt{seed}_0001.png"))
+    page = Page(browser, site_server.url_of("turntable"))
+    try:
+        per_pixel = page.eval("prtView.degreesPerPixel")
+        assert DRAG_PIXELS * per_pixel == pytest.approx(360.0 / TURNTABLE_FRAMES)
+        before = page.capture()
+        box = page.page.locator("#canvas").bounding_box()
+        x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+        page.page.keyboard.down("Shift")
+        page.page.mouse.move(x, y)
+        page.page.mouse.down()
+        page.page.mouse.move(x + DRAG_PIXELS, y, steps=6)
+        page.page.mouse.up()
+        page.page.keyboard.up("Shift")
+        state = page.eval("prtView.state()")
+        got = page.capture()
+        assert page.problems() == []
+    finally:
+        page.close()
+    frame1 = turntable_rotations(TURNTABLE_FRAMES, "y", parse_rotation(r0))[1]
+    np.testing.assert_allclose(np.array(state["rotation"]).reshape(3, 3), frame1, atol=1e-9)
+    assert np.abs(got.astype(int) - before.astype(int)).mean() > 2.0, "the image did not change"
+    band, umbra = shadow_regions(lit["mesh"], load_lighting(d / "sky.npz").lights, frame1)
+    assert_lit_view_equal(got, refs[0], refs[1], lit["mask"], band, umbra,
+                          f"after a {DRAG_PIXELS}-pixel drag")
