@@ -2,7 +2,8 @@
 
 The bake is cut into chunks of vertices (so that threads today, and a cluster later, can
 share it); the bytes of the transport must not depend on how it was cut, in which order the
-pieces ran or on how many threads ran them — for every mode and every sampler. The plans
+pieces ran or on how many threads ran them — for every mode (the glossy mode's visibility
+too) and every sampler. The plans
 below run through an executor written here, the way a distributed one would: each chunk's
 gather rows stay with the chunk, and every bounce multiplies them by the whole previous
 bounce. The reference is :func:`prt_cli.transport.bake`, the local executor.
@@ -31,7 +32,8 @@ N_BANDS = 3
 BLOCK = 3
 
 #: (mode, bounces, albedo, two_sided): every mode, 0–2 bounces, grey and coloured albedo.
-CASES = [("unshadowed", 0, 0.7, False), ("shadowed", 0, 0.7, False)] + [
+CASES = [("unshadowed", 0, 0.7, False), ("shadowed", 0, 0.7, False),
+         ("glossy", 0, 0.7, False)] + [
     ("interreflected", b, albedo, two)
     for b in (0, 1, 2) for albedo in (0.7, (0.9, 0.5, 0.2)) for two in (False, True)]
 
@@ -56,9 +58,10 @@ def settings_of(case, sampler, block=BLOCK):
                                two_sided=two_sided, block_rays=block * SAMPLES)
 
 
-def run_plan(mesh, settings, specs, threads=1, shuffle=None):
+def run_plan(mesh, settings, specs, threads=1, shuffle=None, field="direct"):
     """The transport from running ``specs`` in the given (or a shuffled) order, before the
-    cast to float32 (float64 keeps every last-bit difference visible)."""
+    cast to float32 (float64 keeps every last-bit difference visible); ``field`` another
+    per-vertex field of the rows (the glossy mode's ``visibility``)."""
     specs = list(specs)
     if shuffle is not None:
         np.random.default_rng(shuffle).shuffle(specs)
@@ -69,9 +72,10 @@ def run_plan(mesh, settings, specs, threads=1, shuffle=None):
         else:
             with ThreadPoolExecutor(threads) as pool:
                 chunks = list(pool.map(lambda s: kernel.bake_chunk(scene, settings, s), specs))
-        direct = np.full((mesh.n_vertices, N_BANDS**2), np.nan)
+        width = kernel.row_widths(settings)[field]
+        direct = np.full((mesh.n_vertices, width), np.nan)
         for c in chunks:
-            direct[c.spec.start:c.spec.stop] = c.direct
+            direct[c.spec.start:c.spec.stop] = c.fields[field]
         if not settings.gathers:
             return direct
         albedo = mesh.vertex_albedo
@@ -113,22 +117,29 @@ def test_any_plan_order_and_thread_count_gives_the_same_bytes(case, sampler):
     mesh = between_floor_and_ceiling(albedo)
     settings = settings_of(case, sampler)
     assert mesh.n_vertices % BLOCK and mesh.n_vertices % (7 * BLOCK)
-    ref = transport.bake(mesh, mode, N_BANDS, SAMPLES, bounces, seed=11, threads=1,
-                         sampler=sampler, two_sided=two_sided,
-                         block_rays=BLOCK * SAMPLES).transport
+    baked = transport.bake(mesh, mode, N_BANDS, SAMPLES, bounces, seed=11, threads=1,
+                           sampler=sampler, two_sided=two_sided, block_rays=BLOCK * SAMPLES)
+    ref = baked.transport
     assert ref.dtype == np.float32 and np.isfinite(ref).all()
     assert ref.ndim == (3 if settings.gathers and isinstance(albedo, tuple) else 2)
-    runs = {name: run_plan(mesh, settings, specs(mesh.n_vertices, settings), threads, shuffle)
-            for name, (specs, threads, shuffle) in PLANS.items()}
-    first = runs["one chunk"]
-    assert first.astype(np.float32).tobytes() == ref.tobytes()
-    for name, got in runs.items():
-        assert got.dtype == np.float64 and got.tobytes() == first.tobytes(), name
+    fields = list(kernel.row_widths(settings))
+    assert fields == (["direct", "visibility"] if mode == "glossy" else ["direct"])
+    for field in fields:
+        runs = {name: run_plan(mesh, settings, specs(mesh.n_vertices, settings), threads,
+                               shuffle, field)
+                for name, (specs, threads, shuffle) in PLANS.items()}
+        first = runs["one chunk"]
+        stored = ref if field == "direct" else baked.arrays[field]
+        assert first.astype(np.float32).tobytes() == stored.tobytes(), field
+        for name, got in runs.items():
+            assert got.dtype == np.float64 and got.tobytes() == first.tobytes(), (field, name)
     # The local executor itself, in many chunks on two threads.
     two = transport.bake(mesh, mode, N_BANDS, SAMPLES, bounces, seed=11, threads=2,
                          sampler=sampler, two_sided=two_sided, chunk_rays=2 * SAMPLES,
-                         block_rays=BLOCK * SAMPLES).transport
-    assert two.tobytes() == ref.tobytes()
+                         block_rays=BLOCK * SAMPLES)
+    assert two.transport.tobytes() == ref.tobytes()
+    for name, values in baked.arrays.items():
+        assert two.arrays[name].tobytes() == values.tobytes(), name
 
 
 @pytest.mark.parametrize("sampler", ["lattice", "random"])
@@ -168,6 +179,25 @@ def test_a_chunk_is_the_same_in_any_plan_and_after_pickling():
     assert (a.gather != b.gather).nnz == 0 and a.gather.shape == (12, mesh.n_vertices)
 
 
+def test_a_glossy_chunk_is_the_same_after_pickling_and_lands_through_its_fields():
+    # What a Dask worker does with the glossy mode: the same call, one more field of rows.
+    mesh = between_floor_and_ceiling(0.7)
+    settings = settings_of(("glossy", 0, None, False), "lattice")
+    spec = kernel.plan(mesh.n_vertices, settings, 4 * BLOCK)[2]
+    with kernel.BakeScene.from_mesh(mesh) as scene, blas_threads(1):
+        a = kernel.bake_chunk(scene, settings, spec)
+        moved = pickle.loads(pickle.dumps((scene, settings, spec)))
+        b = kernel.bake_chunk(*moved)
+        moved[0].close()
+    widths = kernel.row_widths(settings)
+    assert widths == {"direct": N_BANDS ** 2, "visibility": (2 * N_BANDS - 1) ** 2}
+    assert set(a.fields) == set(widths)
+    for name, rows in a.fields.items():
+        assert rows.shape == (spec.size, widths[name])
+        assert rows.tobytes() == b.fields[name].tobytes()
+    assert a.gather is None and a.rays == spec.size * SAMPLES
+
+
 @pytest.mark.parametrize("n, chunk", [(1, 1), (92, 1), (92, 5), (92, 92), (92, 1000),
                                       (3000, 7)])
 def test_plan_covers_every_vertex_once_in_whole_blocks(n, chunk):
@@ -188,7 +218,9 @@ def test_a_chunk_off_the_block_grid_is_refused():
 
 
 @pytest.mark.parametrize("kw, param", [
-    (dict(mode="glossy"), "mode"), (dict(n_bands=0), "n_bands"), (dict(n_bands=2.5), "n_bands"),
+    (dict(mode="specular"), "mode"), (dict(n_bands=0), "n_bands"),
+    (dict(n_bands=2.5), "n_bands"), (dict(mode="glossy", n_bands=1), "n_bands"),
+    (dict(mode="glossy", n_bands=9), "n_bands"),
     (dict(samples=0), "samples"), (dict(samples=2**20 + 1), "samples"),
     (dict(mode="interreflected", bounces=-1), "bounces"), (dict(sampler="halton"), "sampler"),
     (dict(seed=-1), "seed"), (dict(seed=True), "seed"), (dict(block_rays=0), "block_rays")])

@@ -490,8 +490,8 @@ def test_shaders_are_chosen_by_the_transport_kind_not_the_array_shape(monkeypatc
     T = unshadowed_closed_form(mesh.normals, 2)
     cam = R.look_at((0, 0, 3), (0, 0, 0))
     # A kind without a shader is refused naming the file, whatever the array looks like.
-    with pytest.raises(FormatError, match=r"^seam\.prt\.npz: transport kind 'glossy'"):
-        R.Renderer(mesh, _Baked(T, "glossy"))
+    with pytest.raises(FormatError, match=r"^seam\.prt\.npz: transport kind 'anisotropic'"):
+        R.Renderer(mesh, _Baked(T, "anisotropic"))
     # The recorded kind rules: a diffuse-rgb file must hold (V, n², 3).
     with pytest.raises(ValueError, match="diffuse-rgb"):
         R.Renderer(mesh, _Baked(T, "diffuse-rgb"))

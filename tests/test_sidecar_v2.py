@@ -138,12 +138,12 @@ def test_stored_kind_is_checked_against_the_arrays(tmp_path):
 
 
 def test_unknown_or_missing_kind_is_refused(tmp_path):
-    with pytest.raises(FormatError, match="kind 'glossy', which this prt does not know"):
-        formats.load_transport(_v2_transport(tmp_path, kind="glossy"))
+    with pytest.raises(FormatError, match="kind 'anisotropic', which this prt does not know"):
+        formats.load_transport(_v2_transport(tmp_path, kind="anisotropic"))
     with pytest.raises(FormatError, match="has no transport 'kind'"):
         formats.load_transport(_v2_transport(tmp_path, kind=None))
-    with pytest.raises(ParameterError, match="kind must be one of diffuse, diffuse-rgb"):
-        formats.save_transport(tmp_path / "x.npz", np.zeros((3, 4)), {}, kind="glossy")
+    with pytest.raises(ParameterError, match="kind must be one of diffuse, diffuse-rgb, glossy"):
+        formats.save_transport(tmp_path / "x.npz", np.zeros((3, 4)), {}, kind="anisotropic")
 
 
 def test_newer_versions_are_refused(tmp_path):
@@ -153,31 +153,31 @@ def test_newer_versions_are_refused(tmp_path):
 
 
 def test_a_new_kind_is_one_table_entry(tmp_path, monkeypatch):
-    """What the glossy issue will add: a (V, n², n²) matrix beside the diffuse part, float16
-    allowed, and a free length shared by two members."""
+    """A kind of matrices beside the diffuse part, float16 allowed, and a free length shared by
+    two members: one table entry, nothing else."""
     K = transport_format
     glossy = K.TransportKind(
-        "glossy", (K.Member("transport", ("V", "C")),
+        "test-matrix", (K.Member("transport", ("V", "C")),
                    K.Member("transfer", ("V", "C", "C"), also=("float16",)),
                    K.Member("weights", ("V", "N")), K.Member("basis", ("N", "C"))),
         per_channel=False, summary="test kind")
-    monkeypatch.setitem(K.KINDS, "glossy", glossy)
+    monkeypatch.setitem(K.KINDS, "test-matrix", glossy)
     rng = np.random.default_rng(1)
     arrays = {"transfer": rng.random((3, 4, 4)).astype(np.float16),
               "weights": rng.random((3, 2)), "basis": rng.random((2, 4))}
     p = tmp_path / "g.npz"
-    formats.save_transport(p, rng.random((3, 4)), {"fingerprint": "f"}, kind="glossy",
+    formats.save_transport(p, rng.random((3, 4)), {"fingerprint": "f"}, kind="test-matrix",
                            arrays=arrays)
     t = formats.load_transport(p)
-    assert t.kind == "glossy" and t.arrays["transfer"].dtype == np.float16
+    assert t.kind == "test-matrix" and t.arrays["transfer"].dtype == np.float16
     assert t.arrays["weights"].dtype == np.float32 and t.transport.shape == (3, 4)
     np.testing.assert_array_equal(t.arrays["transfer"], arrays["transfer"])
     with pytest.raises(ValueError, match=r"'basis' must be \(N, n²\) with N = 2 as in "
                                          r"'weights', got \(3, 4\)"):
-        formats.save_transport(p, rng.random((3, 4)), {}, kind="glossy",
+        formats.save_transport(p, rng.random((3, 4)), {}, kind="test-matrix",
                                arrays={**arrays, "basis": rng.random((3, 4))})
     with pytest.raises(ValueError, match="has no 'transfer' array"):
-        formats.save_transport(p, rng.random((3, 4)), {}, kind="glossy",
+        formats.save_transport(p, rng.random((3, 4)), {}, kind="test-matrix",
                                arrays={"weights": arrays["weights"], "basis": arrays["basis"]})
     d = raw(p)
     d["transfer"] = d["transfer"][:, :, :3]
@@ -189,7 +189,9 @@ def test_a_new_kind_is_one_table_entry(tmp_path, monkeypatch):
 
 def test_kind_table_shapes_are_documented_as_the_conventions_say():
     assert {k: [m.shape_text() for m in spec.members] for k, spec in formats.KINDS.items()} == {
-        "diffuse": ["(V, n²)"], "diffuse-rgb": ["(V, n², 3)"]}
+        "diffuse": ["(V, n²)"], "diffuse-rgb": ["(V, n², 3)"],
+        "glossy": ["(V, n²)", "(V, W)"],
+        "glossy-cpca": ["(V, n²)", "(K, W)", "(K, N, W)", "(V, N)", "(V)"]}
     assert all(spec.members[0].name == "transport" for spec in formats.KINDS.values())
 
 

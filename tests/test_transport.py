@@ -381,7 +381,7 @@ def test_interrupt_from_progress_aborts_the_bake():
 
 
 @pytest.mark.parametrize("kw", [dict(samples=0), dict(n_bands=0), dict(n_bands=17),
-                                dict(mode="glossy"), dict(mode="interreflected", bounces=-1),
+                                dict(mode="specular"), dict(mode="interreflected", bounces=-1),
                                 dict(sampler="halton")])
 def test_bad_parameters_raise_parameter_error(kw):
     args = dict(mode="shadowed", n_bands=2, samples=4)

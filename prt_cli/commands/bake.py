@@ -1,8 +1,10 @@
-"""``prt bake MESH -o mesh.prt.npz``: per-vertex SH transport (unshadowed/shadowed/interreflected).
+"""``prt bake MESH -o mesh.prt.npz``: per-vertex SH transport (unshadowed/shadowed/interreflected/glossy).
 
-Thin: parse options, check the output can be written, call :func:`prt_cli.meshio.load_mesh`
-and :func:`prt_cli.transport.bake`, write with :func:`prt_cli.formats.save_transport`, print the
-phase times.
+Thin: parse options, check the output can be written (and, for a glossy bake, that memory and
+disk can hold it), call :func:`prt_cli.meshio.load_mesh` and :func:`prt_cli.transport.bake`,
+write with :func:`prt_cli.formats.save_transport` (a glossy bake streams its visibility into
+the file as it is baked, :class:`prt_cli.formats.TransportStream`; ``--compress`` runs
+:func:`prt_cli.transport.cpca.compress` first), print the phase times.
 """
 
 from __future__ import annotations
@@ -44,12 +46,22 @@ def parse_albedo(text: str) -> tuple[float, float, float]:
 @output_opt
 @click.option("--mode", type=LazyChoice("prt_cli.transport:MODES"), default="shadowed", show_default=True,
               help="unshadowed: closed form, no rays; shadowed: visibility rays; "
-                   "interreflected: shadowed plus --bounces of diffuse interreflection.")
+                   "interreflected: shadowed plus --bounces of diffuse interreflection; "
+                   "glossy: shadowed transfer matrices for a view-dependent lobe chosen at "
+                   "render time (2-8 bands; no bounces), with the diffuse part beside them.")
 @bands_opt(4)
 @click.option("--samples", type=int, default=256, show_default=True,
               help="Rays per vertex (shadowed, interreflected).")
 @click.option("--bounces", type=int, default=1, show_default=True,
               help="Interreflection bounces (interreflected mode).")
+@click.option("--storage", type=click.Choice(["float32", "float16"]), default="float32",
+              show_default=True,
+              help="Glossy: how the per-vertex visibility is stored (float16 halves the file; "
+                   "its rounding is measured in docs/accuracy.md).")
+@click.option("--compress", default=None, metavar="K:N",
+              help="Glossy: compress the transfer by CPCA into K clusters of N principal "
+                   "components each (e.g. 64:8); the renderer uses the compressed form "
+                   "directly. The bake prints the error and the ratio.")
 @seed_opt("Random seed (0 to 2**63-1); the same seed gives identical transport values (and, "
           "with --reproducible, identical file bytes).")
 @click.option("--reproducible", is_flag=True,
@@ -73,7 +85,8 @@ def parse_albedo(text: str) -> tuple[float, float, float]:
 @quiet_opt
 @click.pass_context
 def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, albedo,
-            texture_path, flip_normals, two_sided, fmt, sampler, progress, reproducible):
+            texture_path, flip_normals, two_sided, fmt, sampler, progress, reproducible,
+            storage, compress):
     """Bake per-vertex SH transport of MESH (OBJ, PLY, GLB/glTF, STL, OFF).
 
     Rows of the output are the file's vertices, in file order. Exit radiance at
@@ -87,6 +100,13 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
       prt bake mary.obj -o mary.prt.npz --samples 1024 --format games202
       prt bake mary.obj -o mary.prt.npz --mode interreflected --texture mary.png
       prt bake room.ply -o room.prt.npz --mode interreflected --bounces 3 --albedo 0.7,0.6,0.5
+      prt bake knot.obj -o knot.glossy.prt.npz --mode glossy --bands 6 --samples 512
+      prt bake knot.obj -o knot.cpca.prt.npz --mode glossy --bands 6 --compress 64:8
+
+    \b
+    Glossy: rows of 'visibility' ((2n-1)^2 numbers per vertex) hold each vertex's
+    n^2 x n^2 transfer matrix exactly (docs/glossy.md); the file's 'transport' is
+    the diffuse part, so every diffuse consumer reads it as before.
     """
     import numpy as np
 
@@ -103,6 +123,15 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
         raise ParameterError(f"--threads must be at least 1, got {threads}")
     if mode != "unshadowed" and samples < 1:
         raise ParameterError(f"--samples must be at least 1, got {samples}")
+    glossy = mode == "glossy"
+    if not glossy and (compress is not None or storage != "float32"):
+        raise ParameterError(f"--compress and --storage apply to --mode glossy, not {mode}")
+    if glossy:
+        from ..transport import cpca as cpca_mod
+        from ..transport.glossy import check_glossy_bands
+
+        check_glossy_bands(bands)
+        kn = None if compress is None else cpca_mod.parse_compress(compress)
     out = check_writable(output)
     if out.suffix.lower() != ".npz":
         # save_transport writes a zip whatever the name: 'b.exr', 'b.json' or the mesh itself
@@ -130,14 +159,39 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
         warn(ctx, f"{mesh}: {w}")
     for r in m.repairs():
         warn(ctx, f"{mesh}: {r}")
+    if glossy:
+        _check_glossy_fits(m, bands, storage, kn, threads, out)
 
     s_eff = samples if mode != "unshadowed" else 1
     bar = Progress(m.n_vertices, desc=f"bake {mode}", unit="rays" if mode != "unshadowed" else "",
                    scale=s_eff, enabled=progress_enabled(ctx, progress))
-    with bar:
-        res = bake(m, mode, bands, samples, bounces, seed, threads, bar, two_sided=two_sided,
-                   sampler=sampler)
+    stream = None
+    if glossy and kn is None:
+        from ..formats import TransportStream
+        from ..transport.glossy import visibility_size
+
+        # The visibility goes into the file as its chunks land (never held whole).
+        stream = TransportStream(out, "glossy", "visibility",
+                                 (m.n_vertices, visibility_size(bands)), storage)
+    try:
+        with bar:
+            res = bake(m, mode, bands, samples, bounces, seed, threads, bar,
+                       two_sided=two_sided, sampler=sampler, storage=storage,
+                       visibility_out=None if stream is None else stream.rows)
+    except BaseException:
+        if stream is not None:
+            stream.abort()
+        raise
     t_bake = res.stats["bake_seconds"]
+    t_compress = None
+    if glossy and kn is not None:
+        t0 = time.perf_counter()
+        cbar = Progress(cpca_mod.ITERATIONS, desc="compress", unit="rounds",
+                        enabled=progress_enabled(ctx, progress))
+        with cbar:
+            packed = cpca_mod.compress(res.arrays["visibility"], bands, *kn, seed=seed,
+                                       progress=cbar)
+        t_compress = time.perf_counter() - t0
 
     meta = dict(res.meta)
     meta.update(albedo=np.asarray(rgb, dtype=np.float64), flip_normals=bool(flip_normals),
@@ -146,15 +200,29 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
                 n_split_normals=m.n_split_normals, n_bad_file_normals=m.n_bad_file_normals,
                 n_triangulated=m.n_triangulated,
                 n_unreferenced=m.n_unreferenced)
+    if glossy and kn is not None:
+        meta.update(cpca_clusters=kn[0], cpca_components=kn[1], cpca_error=packed.error,
+                    cpca_iterations=packed.iterations, compress_seconds=t_compress)
+        meta["storage"] = "float32"
     if reproducible:
         # Wall-clock times and the thread count describe the run, not the result.
         meta = {k: v for k, v in meta.items() if not k.endswith("_seconds") and k != "threads"}
     baked = Transport(res.transport, meta)
     if txt is not None:
         # What the target cannot hold is refused before either file is written.
-        registry.check(beside[fmt], txt, transport=baked, mesh=m)
+        try:
+            registry.check(beside[fmt], txt, transport=baked, mesh=m)
+        except BaseException:
+            if stream is not None:
+                stream.abort()
+            raise
     t0 = time.perf_counter()
-    save_transport(out, res.transport, meta)
+    if stream is not None:
+        stream.finish(res.transport, meta)
+    elif glossy:
+        save_transport(out, res.transport, meta, kind="glossy-cpca", arrays=packed.arrays)
+    else:
+        save_transport(out, res.transport, meta)
     if txt is not None:
         beside = registry.export(beside[fmt], txt, transport=baked, mesh=m)
     t_write = time.perf_counter() - t0
@@ -164,9 +232,57 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     rate = f", {rays / max(t_bake, 1e-12) / 1e6:.1f} M rays/s" if rays else ""
     say(ctx, f"{out}: {mode} transport {shape} ({m.n_vertices} vertices, {m.n_faces} faces, "
              f"{res.meta['bands']} bands{rate})")
+    if glossy:
+        _say_glossy(ctx, m.n_vertices, bands, storage, kn, packed if kn else None, out)
     if txt is not None:
         say(ctx, f"{txt}: {beside.summary}")
         for note in beside.notes:
             warn(ctx, f"{txt}: {note}")
-    say(ctx, f"time: load {t_load:.2f} s, bake {t_bake:.2f} s, write {t_write:.2f} s, "
+    extra = "" if t_compress is None else f", compress {t_compress:.2f} s"
+    say(ctx, f"time: load {t_load:.2f} s, bake {t_bake:.2f} s{extra}, write {t_write:.2f} s, "
              f"total {time.perf_counter() - t_start:.2f} s")
+
+
+def _check_glossy_fits(mesh, bands: int, storage: str, kn, threads, out) -> None:
+    """Refuse, before baking, a glossy bake that memory or the output's disk cannot hold."""
+    from ..errors import InputError
+    from ..parallel import available_cores
+    from ..resources import available_memory, free_disk, size_text
+    from ..transport.glossy import bake_needs
+
+    need = bake_needs(mesh.n_vertices, mesh.n_faces, bands, storage, kn,
+                      threads or available_cores())
+    what = (f"a {bands}-band glossy bake of {mesh.n_vertices:,} vertices"
+            + (f" compressed {kn[0]}:{kn[1]}" if kn else f" ({storage})"))
+    mem = available_memory()
+    if mem is not None and need["memory"] > mem:
+        hint = ("; bake without --compress (the visibility is then streamed to the file)"
+                if kn else "")
+        raise InputError(f"{what} needs {size_text(need['memory'])} of memory, "
+                         f"{size_text(mem)} are available{hint}", mesh.path)
+    disk = free_disk(out)
+    if disk is not None and need["disk"] > disk:
+        hint = "; --storage float16 halves it" if storage == "float32" and not kn else ""
+        raise OutputError(f"{what} needs {size_text(need['disk'])} on disk, its folder has "
+                          f"{size_text(disk)} free{hint}", out)
+
+
+def _say_glossy(ctx, n_vertices: int, bands: int, storage: str, kn, packed, out) -> None:
+    from ..resources import size_text
+    from ..transport.glossy import packed_size, visibility_size
+
+    c, w = bands * bands, visibility_size(bands)
+    raw = n_vertices * w * 4
+    dense = n_vertices * packed_size(c) * 4
+    if packed is None:
+        size = n_vertices * w * (2 if storage == "float16" else 4)
+        say(ctx, f"  visibility {n_vertices}x{w} {storage}, {size_text(size)}: each vertex's "
+                 f"{c}x{c} transfer matrix exactly (packed matrices would take "
+                 f"{size_text(dense)} in float32)")
+        return
+    k, n = kn
+    size = sum(a.nbytes for a in packed.arrays.values())
+    say(ctx, f"  CPCA {k} clusters x {n} components: {size_text(size)}, {raw / size:.1f}x "
+             f"smaller than the float32 visibility ({dense / size:.0f}x than packed matrices); "
+             f"matrix error {100 * packed.error:.2f} % (relative RMS, Frobenius), "
+             f"{packed.iterations} rounds")

@@ -26,12 +26,14 @@ PARAM_FLAGS = {
     # bake
     "mode": "--mode", "samples": "--samples", "bounces": "--bounces", "seed": "--seed",
     "sampler": "--sampler", "threads": "--threads", "albedo": "--albedo",
-    "texture": "--texture", "two_sided": "--two-sided",
+    "texture": "--texture", "two_sided": "--two-sided", "storage": "--storage",
+    "compress": "--compress",
     # render
     "origin": "--camera-origin", "target": "--camera-target", "up": "--camera-up",
     "fov": "--fov", "background": "--background", "env": "--env", "width": "--width",
     "height": "--height", "spp": "--spp", "frames": "--frames", "gif": "--gif",
-    "sheet": "--sheet", "spin_axis": "--spin-axis",
+    "sheet": "--sheet", "spin_axis": "--spin-axis", "specular": "--specular",
+    "exponent": "--exponent",
     # sky
     "sun_elevation": "--sun-elevation", "sun_azimuth": "--sun-azimuth",
     "turbidity": "--turbidity", "ground_albedo": "--ground-albedo", "sun_scale": "--sun-scale",

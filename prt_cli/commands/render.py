@@ -78,6 +78,15 @@ def _load_env(path, layout: str, gamma: float | None):
 @click.option("--texture", "texture_path", default=None, type=click.Path(dir_okay=False),
               help="Albedo texture (sRGB PNG/JPG or linear float) mapped through the mesh's UVs, "
                    "for meshes whose material does not name one.")
+@click.option("--specular", default=None, metavar="R,G,B",
+              help="Glossy transport: the lobe's colour ks (linear, each in [0, 1]; default "
+                   "0.2 grey, stated when used).")
+@click.option("--exponent", default=None, metavar="S|NAME",
+              help="Glossy transport: the normalised Phong lobe's exponent s, or rough (2), "
+                   "satin (5), semigloss (10), glossy (20), polished (40). n bands hold well "
+                   "(<= 5 % of the lobe's energy beyond them): 3 bands s <= 2, 4: 4, 5: 7, "
+                   "6: 11, 7: 15, 8: 20; sharper lobes are blurred (prt warns, with the "
+                   "energy lost). Default: the sharpest the transport's bands hold well.")
 @rotate_opt
 @click.option("--frames", type=int, default=1, show_default=True,
               help="Turntable: render N frames of the light turning 360° (out_0000.png …).")
@@ -93,12 +102,14 @@ def _load_env(path, layout: str, gamma: float | None):
 @click.pass_context
 def command(ctx, mesh, transport_path, light_path, output, width, height, spp, camera_origin,
             camera_target, camera_up, fov, background, env_path, env_layout, env_gamma,
-            exposure, tonemap, albedo,
-            texture_path, rotate, frames, spin_axis, gif, sheet, threads, seed, progress) -> None:
+            exposure, tonemap, albedo, texture_path, specular, exponent, rotate, frames,
+            spin_axis, gif, sheet, threads, seed, progress) -> None:
     """Render a mesh lit by SH lighting through its baked transport (PRT).
 
     Exit radiance per vertex = albedo · (lighting · transport), interpolated across
     triangles (Gouraud); textures are applied per pixel. Rotating the light needs no re-bake.
+    A glossy transport (prt bake --mode glossy) adds ks times the Phong lobe about the
+    per-pixel mirror direction, seen through each vertex's transfer matrix.
 
     \b
     Examples:
@@ -152,6 +163,14 @@ def command(ctx, mesh, transport_path, light_path, output, width, height, spp, c
     if env_path and bg.kind != "env":
         warn(ctx, f"--env is only shown with --background env (not {bg.kind}); ignored")
     alb = R.parse_albedo(albedo)
+    shading = {}
+    if specular is not None or exponent is not None:
+        from ..render.glossy import parse_exponent, parse_specular
+
+        if specular is not None:
+            shading["specular"] = parse_specular(specular)
+        if exponent is not None:
+            shading["exponent"] = parse_exponent(exponent)
     origin = _vec3(camera_origin, "--camera-origin")
     target = _vec3(camera_target, "--camera-target")
     up = _vec3(camera_up, "--camera-up")
@@ -176,7 +195,12 @@ def command(ctx, mesh, transport_path, light_path, output, width, height, spp, c
     mesh_obj = load_mesh(mesh, albedo=alb if isinstance(alb, tuple) else (0.8, 0.8, 0.8))
     for w in getattr(mesh_obj, "warnings", []):
         warn(ctx, f"{mesh}: {w}")
+    _check_render_fits(transport_path, width, height, spp)
     transport = load_transport(transport_path)
+    if shading and not transport.kind.startswith("glossy"):
+        raise ParameterError(f"--specular and --exponent apply to a glossy transport; "
+                             f"{transport_path} is {transport.kind} (bake it with --mode "
+                             f"glossy)")
     lighting = load_lighting(light_path)
     texture = None if texture_path is None else read_image(texture_path)[:, :, :3]
     env = None
@@ -187,7 +211,9 @@ def command(ctx, mesh, transport_path, light_path, output, width, height, spp, c
                       "background")
     renderer = R.Renderer(mesh_obj, transport, albedo="auto" if isinstance(alb, tuple) else alb,
                           texture=texture, threads=threads, mesh_path=mesh,
-                          transport_path=transport_path)
+                          transport_path=transport_path, shading=shading)
+    for note in getattr(renderer.shader, "notes", ()):
+        warn(ctx, note)
     if origin is None and target is None:
         camera = R.frame_bounding_sphere(renderer.vertices, width, height, fov=fov, up=up)
     elif origin is None:
@@ -254,3 +280,23 @@ def command(ctx, mesh, transport_path, light_path, output, width, height, spp, c
     for extra in (gif_path, sheet_path):
         if extra:
             say(ctx, f"wrote {extra}")
+
+
+def _check_render_fits(transport_path, width: int, height: int, spp: int) -> None:
+    """Refuse, before reading it, a glossy transport this machine's memory cannot render."""
+    from ..errors import InputError
+    from ..formats.npz import member_shapes
+    from ..render.glossy import render_needs
+    from ..resources import available_memory, size_text
+
+    try:
+        shapes = member_shapes(transport_path)
+    except Exception:
+        return                      # load_transport reports what is wrong with the file
+    need = render_needs(shapes, width * height * spp)
+    mem = available_memory()
+    if need and mem is not None and need > mem:
+        raise InputError(f"rendering this glossy transport needs {size_text(need)} of memory "
+                         f"(its transfer and each frame's lit copy), {size_text(mem)} are "
+                         f"available; bake it with --compress K:N to shrink it",
+                         transport_path)

@@ -7,8 +7,8 @@ Lighting file (``format = "prt-lighting"``, :mod:`.lighting`)
     split off the map (:class:`~prt_cli.lights.Lights`); ``bands``, ``convention``, provenance.
 
 Transport file (``format = "prt-transport"``, :mod:`.transport`)
-    ``kind`` (:data:`KINDS`: ``diffuse`` (V, n²), ``diffuse-rgb`` (V, n², 3)) and the arrays the
-    kind names, ``transport`` first (dimensionless: the exit radiance at vertex v is
+    ``kind`` (:data:`KINDS`: ``diffuse`` (V, n²), ``diffuse-rgb`` (V, n², 3), ``glossy`` and
+    ``glossy-cpca`` (conventions §8)) and the arrays the kind names, ``transport`` first (dimensionless: the exit radiance at vertex v is
     ``albedo(v) · Σ_i coeffs[i] · transport[v, i]``); ``bands``, ``mode``, ``samples``,
     ``bounces``, ``seed``, ``n_vertices``, ``n_faces``, the mesh ``fingerprint``, ``convention``, …
 
@@ -42,14 +42,15 @@ from .games202 import (lighting_to_games202, mirror_x_signs, read_games202, read
 from .info import describe
 from .lighting import LIGHTING_FORMAT, Lighting, load_lighting, save_lighting
 from .lighting_json import read_lighting_json, write_lighting_json
-from .npz import FORMAT_VERSION, OLDEST_VERSION, read_npz, save_npz
+from .npz import FORMAT_VERSION, OLDEST_VERSION, NpzWriter, read_npz, save_npz
 from .transport import (KINDS, TRANSPORT_FORMAT, Member, Transport, TransportKind,
-                        diffuse_kind_of, load_transport, save_transport, transport_kind)
+                        TransportStream, diffuse_kind_of, load_transport, save_transport,
+                        transport_kind)
 
 __all__ = ["LIGHTING_FORMAT", "TRANSPORT_FORMAT", "FORMAT_VERSION", "OLDEST_VERSION",
            "Lighting", "Transport", "load_lighting", "save_lighting", "load_transport",
-           "save_transport", "KINDS", "TransportKind", "Member", "transport_kind",
-           "diffuse_kind_of", "mesh_fingerprint", "read_npz", "save_npz", "describe",
+           "save_transport", "TransportStream", "KINDS", "TransportKind", "Member", "transport_kind",
+           "diffuse_kind_of", "mesh_fingerprint", "read_npz", "save_npz", "NpzWriter", "describe",
            "mirror_x_signs", "lighting_to_games202", "transport_to_games202",
            "write_games202_light", "read_games202_light", "read_games202",
            "write_games202_transport", "write_lighting_json", "read_lighting_json",

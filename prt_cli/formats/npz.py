@@ -15,6 +15,7 @@ one :class:`~prt_cli.errors.FormatError` naming the file and the field, never an
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import zipfile
@@ -59,18 +60,199 @@ def _from_array(a: np.ndarray):
     return a
 
 
+def _meta_payload(meta: dict, taken) -> dict:
+    payload = {}
+    for k, v in meta.items():
+        if k in taken:
+            raise ValueError(f"metadata key {k!r} collides with an array")
+        payload[k] = _to_array(k, v)
+    return payload
+
+
 def save_npz(path: str | os.PathLike, arrays: dict, meta: dict) -> None:
     """Write arrays + metadata atomically as an uncompressed ``.npz``."""
     payload = {k: np.asarray(v) for k, v in arrays.items()}
-    for k, v in meta.items():
-        if k in payload:
-            raise ValueError(f"metadata key {k!r} collides with an array")
-        payload[k] = _to_array(k, v)
+    payload.update(_meta_payload(meta, payload))
     for k, v in payload.items():
         if v.dtype == object:
             raise TypeError(f"{k!r}: object arrays are not allowed")
     with atomic_path(path) as tmp:
         _write_npz_reproducibly(tmp, payload)
+
+
+class NpzWriter:
+    """An ``.npz`` written member by member, a large member row block by row block.
+
+    For arrays too large to hold in memory (a glossy bake's visibility): rows are written to
+    the file as they arrive and then forgotten. Atomic like :func:`save_npz` (a temporary file
+    beside the target, renamed when :meth:`close` succeeds; removed on any exception) and
+    byte for byte what :func:`save_npz` writes for the same members in the same order::
+
+        with NpzWriter(path) as out:
+            rows = out.rows("visibility", (V, W), "float16")   # any order of row blocks
+            rows[0:512] = block                                # cast, checked, written
+            ...
+            out.add("transport", t)                            # after the rows are complete
+            out.close(meta)
+
+    Only one member is open at a time (the zip format writes members one after the other).
+    """
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = path
+        self._atomic = atomic_path(path)
+        self._tmp = self._atomic.__enter__()
+        self._zip = zipfile.ZipFile(self._tmp, "w", compression=zipfile.ZIP_STORED,
+                                    allowZip64=True)
+        self._names: set = set()
+        self._open = None
+        self._closed = False
+
+    def _entry(self, name: str, nbytes: int):
+        if self._open is not None:
+            raise ValueError(f"member {self._open.name!r} is still being written")
+        if name in self._names:
+            raise ValueError(f"member {name!r} written twice")
+        self._names.add(name)
+        info = zipfile.ZipInfo(f"{name}.npy", date_time=_ZIP_EPOCH)
+        info.external_attr = 0o644 << 16
+        # zipfile decides Zip64 from the size for writestr; decide it the same way here.
+        return self._zip.open(info, "w", force_zip64=nbytes > zipfile.ZIP64_LIMIT)
+
+    def add(self, name: str, array) -> None:
+        """One whole member (an array or a metadata value)."""
+        import io
+
+        a = np.asanyarray(array)
+        if a.dtype == object:
+            raise TypeError(f"{name!r}: object arrays are not allowed")
+        buf = io.BytesIO()
+        np.lib.format.write_array(buf, a, allow_pickle=False)
+        data = buf.getvalue()
+        with self._entry(name, len(data)) as fh:
+            fh.write(data)
+
+    def rows(self, name: str, shape, dtype, *, check=None) -> "RowMember":
+        """Open member ``name`` of ``shape`` (rows first) and ``dtype`` for row blocks
+        (:class:`RowMember`); ``check(rows)`` may raise for values the file must not hold."""
+        return RowMember(self, name, tuple(int(n) for n in shape), np.dtype(dtype), check)
+
+    def close(self, meta: dict | None = None) -> None:
+        """Add the metadata, finish the archive and rename it into place."""
+        if self._open is not None:
+            self._open.close()
+        for k, v in _meta_payload(meta or {}, self._names).items():
+            self.add(k, v)
+        self._zip.close()
+        self._closed = True
+        self._atomic.__exit__(None, None, None)
+
+    def abort(self) -> None:
+        """Remove the temporary file (nothing reaches the target)."""
+        if self._closed:
+            return
+        self._closed = True
+        if self._open is not None:
+            self._open.abandon()
+        with contextlib.suppress(Exception):
+            self._zip.close()
+        # atomic_path removes its temporary file when an exception reaches it.
+        aborted = RuntimeError("aborted")
+        self._atomic.__exit__(RuntimeError, aborted, None)
+
+    def __enter__(self) -> "NpzWriter":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is not None or not self._closed:
+            self.abort()
+            if exc_type is None:
+                raise ValueError(f"{self.path}: NpzWriter left without close()")
+
+
+class RowMember:
+    """One ``.npy`` member of an :class:`NpzWriter`, written in row order as blocks arrive.
+
+    ``member[a:b] = rows`` takes blocks in any order: a block that continues the written rows
+    is written at once (and the blocks it makes contiguous after it); one that arrives early
+    waits in memory until its turn, so memory holds only the blocks that overtook a slower
+    one. Each block is cast to the member's dtype and passed to ``check`` first. The block
+    that completes the member closes it.
+    """
+
+    def __init__(self, writer: NpzWriter, name: str, shape: tuple, dtype: np.dtype, check):
+        self.name = name
+        self.shape = shape
+        self.dtype = dtype
+        self._check = check
+        self._next = 0
+        self._waiting: dict = {}
+        row = math.prod(shape[1:])
+        self._row_bytes = row * dtype.itemsize
+        header = {"descr": np.lib.format.dtype_to_descr(dtype), "fortran_order": False,
+                  "shape": shape}
+        import io
+
+        buf = io.BytesIO()
+        np.lib.format.write_array_header_1_0(buf, header)
+        head = buf.getvalue()
+        self._fh = writer._entry(name, len(head) + shape[0] * self._row_bytes)
+        writer._open = self
+        self._writer = writer
+        self._fh.write(head)
+
+    @property
+    def complete(self) -> bool:
+        return self._next == self.shape[0]
+
+    def __setitem__(self, index, rows) -> None:
+        if not isinstance(index, slice) or index.step not in (None, 1):
+            raise TypeError("rows are written by slices a:b")
+        a, b, _ = index.indices(self.shape[0])
+        with np.errstate(over="ignore", invalid="ignore"):      # check() sees what overflowed
+            block = np.ascontiguousarray(rows, dtype=self.dtype)
+        if block.shape != (b - a,) + self.shape[1:]:
+            raise ValueError(f"{self.name!r}: rows {a}:{b} must have shape "
+                             f"{(b - a,) + self.shape[1:]}, got {block.shape}")
+        if self._check is not None:
+            self._check(block)
+        if a < self._next or a in self._waiting:
+            raise ValueError(f"{self.name!r}: rows {a}:{b} written twice")
+        self._waiting[a] = block
+        while self._next in self._waiting:
+            block = self._waiting.pop(self._next)
+            self._fh.write(memoryview(block).cast("B"))
+            self._next += block.shape[0]
+        if self.complete:
+            self.close()
+
+    def close(self) -> None:
+        """Finish the member (done by the block that completes it); ValueError if rows are
+        missing."""
+        if not self.complete:
+            raise ValueError(f"{self.name!r}: only {self._next} of {self.shape[0]} rows were "
+                             f"written")
+        if self._writer._open is self:
+            self._fh.close()
+            self._writer._open = None
+
+    def abandon(self) -> None:
+        with contextlib.suppress(Exception):
+            self._fh.close()
+        self._writer._open = None
+
+
+def check_rows_storable(dtype, name: str, path):
+    """A ``check`` for :meth:`NpzWriter.rows`: refuse NaN/Inf and values beyond ``dtype``."""
+    limit = float(np.finfo(np.dtype(dtype)).max)
+
+    def check(block: np.ndarray) -> None:
+        if not np.all(np.isfinite(block)):
+            raise OutputError("refusing to write: '{name}' contains NaN, Inf or values beyond "
+                              "{dtype} ({limit:.5g})", path, name=name, dtype=str(dtype),
+                              limit=limit)
+
+    return check
 
 
 #: Zip entries carry this timestamp (the zip epoch) instead of the wall clock, so the same
@@ -148,21 +330,49 @@ def read_npz(path: str | os.PathLike) -> dict:
                           why=exc.__class__.__name__) from None
 
 
-def _read_member(fh, info: zipfile.ZipInfo, archive_size: int, path) -> np.ndarray:
-    """One ``.npy`` member: header first, checked, then exactly the bytes it announces."""
-    member = repr(info.filename)
+def member_shapes(path: str | os.PathLike) -> dict:
+    """{name: (shape, dtype)} of every array of an ``.npz``, from the headers alone (nothing
+    is allocated: what a caller checks before deciding to read a large file). Raises like
+    :func:`read_npz` for files that are not ``.npz`` archives of arrays."""
+    p = Path(path)
+    if not p.exists():
+        raise InputError("no such file", path)
+    if not zipfile.is_zipfile(p):
+        raise FormatError("not a readable .npz file (not a zip archive)", path)
+    out = {}
+    try:
+        with zipfile.ZipFile(p) as zf:
+            for info in zf.infolist():
+                if info.is_dir() or not info.filename.endswith(".npy"):
+                    continue
+                with zf.open(info) as fh:
+                    shape, _, dtype = _read_header(fh, repr(info.filename), path)
+                out[info.filename[:-4]] = (tuple(shape), dtype)
+    except (OSError, zipfile.BadZipFile, EOFError, NotImplementedError) as exc:
+        raise FormatError("not a readable .npz file ({why})", path,
+                          why=exc.__class__.__name__) from None
+    return out
+
+
+def _read_header(fh, member: str, path):
+    """(shape, fortran_order, dtype) of the ``.npy`` stream ``fh``; FormatError if damaged."""
     try:
         version = np.lib.format.read_magic(fh)
         if version == (1, 0):
-            shape, fortran, dtype = np.lib.format.read_array_header_1_0(fh, _MAX_HEADER)
-        elif version in ((2, 0), (3, 0)):
+            return np.lib.format.read_array_header_1_0(fh, _MAX_HEADER)
+        if version in ((2, 0), (3, 0)):
             # 3.0 differs from 2.0 only in allowing UTF-8 field names in the header.
-            shape, fortran, dtype = np.lib.format.read_array_header_2_0(fh, _MAX_HEADER)
-        else:
-            raise ValueError(version)
+            return np.lib.format.read_array_header_2_0(fh, _MAX_HEADER)
+        raise ValueError(version)
     except (ValueError, SyntaxError, TypeError, EOFError):
         raise FormatError("member {member} is not a readable .npy array (damaged header)", path,
                           member=member) from None
+
+
+def _read_member(fh, info: zipfile.ZipInfo, archive_size: int, path) -> np.ndarray:
+    """One ``.npy`` member: header first, checked, then exactly the bytes it announces."""
+    member = repr(info.filename)
+    shape, fortran, dtype = _read_header(fh, member, path)
     if dtype.hasobject:
         raise FormatError("contains pickled objects; prt never loads those", path)
     count = math.prod(shape)

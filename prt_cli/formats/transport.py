@@ -33,7 +33,9 @@ TRANSPORT_FORMAT = "prt-transport"
 TRANSPORT_FIELDS = {**COMMON_FIELDS, "kind": "text", "n_vertices": "int", "n_faces": "int",
                     "fingerprint": "text", "per_channel": "bool", "mode": "text",
                     "sampler": "text", "samples": "int", "bounces": "int", "seed": "int",
-                    "epsilon": "float", "two_sided": "bool"}
+                    "epsilon": "float", "two_sided": "bool", "storage": "text",
+                    "cpca_clusters": "int", "cpca_components": "int", "cpca_error": "float",
+                    "cpca_iterations": "int"}
 
 
 # --------------------------------------------------------------------------- kinds
@@ -113,6 +115,37 @@ class TransportKind:
         return dims
 
 
+def _glossy_bands_problem(arrays: dict, member: str) -> str | None:
+    """The visibility of an n-band glossy transport has (2n − 1)² columns (conventions §8)."""
+    nb = sh.bands_from_coeffs(arrays["transport"].shape[1])
+    w = arrays[member].shape[-1]
+    if w != (2 * nb - 1) ** 2:
+        return (f"{member!r} has {w} columns, but the visibility of a {nb}-band glossy "
+                f"transport has (2·{nb} − 1)² = {(2 * nb - 1) ** 2}")
+    return None
+
+
+def _check_glossy(arrays: dict) -> str | None:
+    return _glossy_bands_problem(arrays, "visibility")
+
+
+def _check_glossy_cpca(arrays: dict) -> str | None:
+    problem = _glossy_bands_problem(arrays, "cpca_mean")
+    if problem:
+        return problem
+    k = arrays["cpca_mean"].shape[0]
+    cluster = arrays["cpca_cluster"]
+    if k < 1:
+        return "'cpca_mean' holds no cluster"
+    if cluster.size and (cluster.min() < 0 or cluster.max() >= k):
+        return (f"'cpca_cluster' must index the {k} clusters (0 … {k - 1}), got values "
+                f"{cluster.min()} … {cluster.max()}")
+    return None
+
+
+#: The glossy kinds' diffuse part: the same for every colour channel (conventions §8).
+_GLOSSY_DIFFUSE = Member("transport", ("V", "C"))
+
 #: Every transport kind prt reads and writes (conventions §5). A new kind is one entry: its
 #: members and shapes; the loader, the writer and ``prt info`` follow from the table.
 KINDS = {k.name: k for k in (
@@ -120,6 +153,19 @@ KINDS = {k.name: k for k in (
                   summary="diffuse transport, the same for every colour channel"),
     TransportKind("diffuse-rgb", (Member("transport", ("V", "C", 3)),), per_channel=True,
                   summary="diffuse transport, one vector per colour channel"),
+    TransportKind("glossy", (_GLOSSY_DIFFUSE,
+                             Member("visibility", ("V", "W"), also=("float16",))),
+                  per_channel=False, check=_check_glossy,
+                  summary="glossy transfer (conventions §8): the diffuse part and each "
+                          "vertex's visibility at 2n − 1 bands, M_p = G·v_p"),
+    TransportKind("glossy-cpca", (_GLOSSY_DIFFUSE,
+                                  Member("cpca_mean", ("K", "W")),
+                                  Member("cpca_basis", ("K", "N", "W")),
+                                  Member("cpca_weights", ("V", "N"), also=("float16",)),
+                                  Member("cpca_cluster", ("V",), dtype="int32")),
+                  per_channel=False, check=_check_glossy_cpca,
+                  summary="glossy transfer compressed by CPCA (Sloan et al. 2003): K cluster "
+                          "means and N-vector bases of the visibility, per-vertex weights"),
 )}
 
 
@@ -188,6 +234,42 @@ class Transport:
         return str(self.meta.get("fingerprint", ""))
 
 
+def _prepare(path, transport, meta: dict, kind: str | None, arrays: dict | None,
+             streamed: dict | None = None):
+    """Check members against their kind and cast them: (stored members, file metadata).
+
+    streamed : {name: (shape, dtype)} of members written elsewhere (:class:`TransportStream`),
+    checked for shape and type only."""
+    t = np.asarray(transport)
+    kind = kind or meta.get("kind") or diffuse_kind_of(t)
+    spec = transport_kind(kind)
+    members = {"transport": t, **{k: np.asarray(v) for k, v in (arrays or {}).items()}}
+    for name, (shape, dtype) in (streamed or {}).items():
+        members[name] = np.broadcast_to(np.zeros((), dtype=dtype), shape)
+    extra = set(members) - {m.name for m in spec.members}
+    if extra:
+        raise ValueError(f"a {kind} transport has no member {sorted(extra)[0]!r}")
+    dims = spec.bind(members)
+    bands = sh.bands_from_coeffs(dims["C"])
+    if spec.check is not None:
+        problem = spec.check({m.name: members[m.name] for m in spec.members})
+        if problem:
+            raise ValueError(problem)
+    stored = {}
+    for m in spec.members:
+        if m.name in (streamed or {}):
+            continue
+        a = members[m.name]
+        if a.dtype.kind == "f":
+            _check_storable(a, m.name, path)
+        dtype = a.dtype if a.dtype.name in m.also else np.dtype(m.dtype)
+        stored[m.name] = a.astype(dtype, copy=False)
+    m = dict(meta)
+    m.update(format=TRANSPORT_FORMAT, version=FORMAT_VERSION, kind=kind, bands=bands,
+             n_vertices=dims["V"], per_channel=spec.per_channel, convention=TRANSPORT_CONVENTION)
+    return stored, m
+
+
 def save_transport(path, transport: np.ndarray, meta: dict, *, kind: str | None = None,
                    arrays: dict | None = None) -> None:
     """Write a transport file (sidecar version 2).
@@ -198,26 +280,58 @@ def save_transport(path, transport: np.ndarray, meta: dict, *, kind: str | None 
     Raises ParameterError for an unknown kind, ValueError for arrays that do not fit it,
     OutputError for values a float32 file cannot hold.
     """
-    t = np.asarray(transport)
-    kind = kind or meta.get("kind") or diffuse_kind_of(t)
-    spec = transport_kind(kind)
-    members = {"transport": t, **{k: np.asarray(v) for k, v in (arrays or {}).items()}}
-    extra = set(members) - {m.name for m in spec.members}
-    if extra:
-        raise ValueError(f"a {kind} transport has no member {sorted(extra)[0]!r}")
-    dims = spec.bind(members)
-    bands = sh.bands_from_coeffs(dims["C"])
-    stored = {}
-    for m in spec.members:
-        a = members[m.name]
-        if a.dtype.kind == "f":
-            _check_storable(a, m.name, path)
-        dtype = a.dtype if a.dtype.name in m.also else np.dtype(m.dtype)
-        stored[m.name] = a.astype(dtype, copy=False)
-    m = dict(meta)
-    m.update(format=TRANSPORT_FORMAT, version=FORMAT_VERSION, kind=kind, bands=bands,
-             n_vertices=dims["V"], per_channel=spec.per_channel, convention=TRANSPORT_CONVENTION)
+    stored, m = _prepare(path, transport, meta, kind, arrays)
     save_npz(path, stored, m)
+
+
+class TransportStream:
+    """A transport file written while it is baked: one member streamed by rows, then the rest.
+
+    ``rows`` takes row blocks in any order (``stream.rows[a:b] = block``, a
+    :class:`~.npz.RowMember`: the glossy bake's visibility is written as its chunks land and
+    never held whole); :meth:`finish` checks the other members against the kind as
+    :func:`save_transport` does, writes them and renames the file into place. Leaving the
+    ``with`` block without :meth:`finish` (an error, Ctrl-C) leaves nothing behind.
+
+    kind : a key of :data:`KINDS`; name : the streamed member; shape : its full shape;
+    dtype : its storage type (the member's own or one of its ``also`` types).
+    """
+
+    def __init__(self, path, kind: str, name: str, shape, dtype):
+        from .npz import NpzWriter, check_rows_storable
+
+        spec = transport_kind(kind)
+        member = {m.name: m for m in spec.members}.get(name)
+        if member is None:
+            raise ValueError(f"a {kind} transport has no member {name!r}")
+        dtype = np.dtype(dtype)
+        if dtype.name not in (member.dtype, *member.also):
+            raise ValueError(f"{name!r} is stored as {member.dtype} or "
+                             f"{', '.join(member.also) or 'nothing else'}, got {dtype}")
+        self.path, self.kind, self.name = path, kind, name
+        self.shape, self.dtype = tuple(int(n) for n in shape), dtype
+        self._writer = NpzWriter(path)
+        self.rows = self._writer.rows(name, self.shape, dtype,
+                                      check=check_rows_storable(dtype, name, path))
+
+    def finish(self, transport: np.ndarray, meta: dict, arrays: dict | None = None) -> None:
+        """Write the remaining members and the metadata, and rename the file into place."""
+        stored, m = _prepare(self.path, transport, {**meta, "kind": self.kind}, self.kind,
+                             arrays, {self.name: (self.shape, self.dtype)})
+        if not self.rows.complete:
+            self.rows.close()                      # raises: rows are missing
+        for name, a in stored.items():
+            self._writer.add(name, a)
+        self._writer.close(m)
+
+    def abort(self) -> None:
+        self._writer.abort()
+
+    def __enter__(self) -> "TransportStream":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self._writer.__exit__(exc_type, exc, tb)
 
 
 def load_transport(path) -> Transport:

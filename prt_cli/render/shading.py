@@ -334,9 +334,18 @@ class DiffuseFrame:
 #: Transport kind (conventions §5) → shader factory ``(surface, transport, **options) ->
 #: Shader``. ``options`` are the renderer's ``shading`` settings (render-time material
 #: parameters such as a glossy lobe); a kind's factory refuses options it does not know.
+def _glossy_shader(surface: Surface, transport, **options) -> Shader:
+    """The glossy kinds' shader (:mod:`~prt_cli.render.glossy`, imported when first used)."""
+    from .glossy import GlossyShader
+
+    return GlossyShader(surface, transport, **options)
+
+
 SHADERS: dict[str, Callable[..., Shader]] = {
     "diffuse": functools.partial(DiffuseShader, per_channel=False),
     "diffuse-rgb": functools.partial(DiffuseShader, per_channel=True),
+    "glossy": _glossy_shader,
+    "glossy-cpca": _glossy_shader,
 }
 
 

@@ -145,21 +145,30 @@ def vertex_randoms(sampler: str, samples: int, seed: int, start: int, stop: int)
     return sampling.vertex_uniforms(seed, stop - start, k, stream, start=start)
 
 
-@functools.lru_cache(maxsize=8)
-def _lattice_directions(samples: int) -> np.ndarray:
-    """The shared set: the cosine-weighted Fibonacci lattice in the local frame, (S, 3)."""
-    return sampling.sample_cosine_hemisphere(sampling.fibonacci_lattice(samples))
+#: How points of the unit square become hemisphere directions: ``cosine`` (Malley's method,
+#: density cos θ/π: the diffuse bake) or ``uniform`` (density 1/2π: the glossy bake, whose
+#: integrand has no cosine — see :mod:`.glossy`).
+WARPS = ("cosine", "uniform")
 
 
-@functools.lru_cache(maxsize=8)
-def _lattice_directions32(samples: int) -> np.ndarray:
-    return _lattice_directions(samples).astype(np.float32)
+@functools.lru_cache(maxsize=16)
+def lattice_directions(samples: int, warp: str = "cosine") -> np.ndarray:
+    """The shared set: the Fibonacci lattice in the local frame through ``warp``, (S, 3)."""
+    pts = sampling.fibonacci_lattice(samples)
+    if warp == "uniform":
+        return sampling.sample_uniform_hemisphere(pts)
+    return sampling.sample_cosine_hemisphere(pts)
+
+
+@functools.lru_cache(maxsize=16)
+def _lattice_directions32(samples: int, warp: str = "cosine") -> np.ndarray:
+    return lattice_directions(samples, warp).astype(np.float32)
 
 
 @functools.lru_cache(maxsize=8)
 def _lattice_tables(samples: int, n_bands: int):
     """Y of the shared set (S, n²) and the closed form of the local frame's normal +z (n²,)."""
-    y_local = sh.eval_sh(_lattice_directions(samples), n_bands)
+    y_local = sh.eval_sh(lattice_directions(samples), n_bands)
     exact_local = zonal_cosine(n_bands) * sh.eval_sh(np.array([0.0, 0.0, 1.0]), n_bands)
     return y_local, exact_local
 
@@ -171,13 +180,13 @@ def _base_points(sampler: str, samples: int) -> np.ndarray:
 
 
 def block_rays(vertices: np.ndarray, normals: np.ndarray, u: np.ndarray, sampler: str,
-               samples: int, epsilon: float):
+               samples: int, epsilon: float, warp: str = "cosine"):
     """The rays of one block of B vertices: (origins (B·S, 3) float32, dirs (B·S, 3) float32,
-    state for :func:`block_direct`).
+    state for :func:`block_direct` or :func:`.glossy.block_glossy`).
 
     vertices, normals : (B, 3) float64 (normals unit); u : (B, k), :func:`vertex_randoms` of
-    the block; epsilon : ray-origin offset along the normal (world units). Rays are
-    vertex-major: ray v·S + s is sample s of vertex v.
+    the block; epsilon : ray-origin offset along the normal (world units); warp : one of
+    :data:`WARPS`. Rays are vertex-major: ray v·S + s is sample s of vertex v.
     """
     s = samples
     n_c = vertices.shape[0]
@@ -188,11 +197,11 @@ def block_rays(vertices: np.ndarray, normals: np.ndarray, u: np.ndarray, sampler
         # Vertex-major rays (v, s): each vertex's S rays leave one origin one after the
         # other, which keeps Embree's BVH nodes near it in cache (17-25 % faster than
         # sample-major on the dragon and a 1 M-vertex field). d[v, s] = R_v ω_s.
-        dirs = np.matmul(_lattice_directions32(s)[None], frames.transpose(0, 2, 1))
+        dirs = np.matmul(_lattice_directions32(s, warp)[None], frames.transpose(0, 2, 1))
         state = (theta, phi, alpha)
     else:
         frames = sampling.zyz_frames(phi, theta, np.zeros(n_c))
-        loc, weight = _local_directions(sampler, u, s)
+        loc, weight = _local_directions(sampler, u, s, warp)
         d = np.einsum("vij,vsj->vsi", frames, loc)         # (B, S, 3)
         dirs = np.ascontiguousarray(d, dtype=np.float32)
         state = (d, weight)
@@ -228,8 +237,10 @@ def block_direct(blocked: np.ndarray, normals: np.ndarray, state, sampler: str, 
     return np.einsum("vs,vsk->vk", (~occ) * weight, y) / s
 
 
-def _local_directions(sampler: str, u: np.ndarray, s: int):
-    """Per-vertex local directions (B, S, 3) and estimator weights f/p ÷ (V·Y) (B, S)."""
+def _local_directions(sampler: str, u: np.ndarray, s: int, warp: str = "cosine"):
+    """Per-vertex local directions (B, S, 3) and the diffuse estimator's weights
+    f/p ÷ (V·Y) (B, S). With ``warp="uniform"`` every sampler's points are warped uniformly
+    (``random`` and ``uniform`` are then the same)."""
     n_c = u.shape[0]
     if sampler in ("lattice-cp", "sobol-cp"):
         pts = sampling.cranley_patterson(_base_points(sampler, s)[None, :, :], u[:, None, :])
@@ -237,7 +248,7 @@ def _local_directions(sampler: str, u: np.ndarray, s: int):
         pts = sampling.jittered_from_uniforms(u, s)
     else:
         pts = u.reshape(n_c, s, 2)
-    if sampler == "uniform":
+    if sampler == "uniform" or warp == "uniform":
         w = sampling.sample_uniform_hemisphere(pts)
         # f/p = V Y cos/π ÷ (1/2π) = 2 cos · V Y
         return w, 2.0 * w[..., 2]

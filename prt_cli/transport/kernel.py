@@ -20,11 +20,16 @@ gather rows on the worker that traced them and broadcasts T^k for every bounce
 (:func:`bounce_rows` takes any set of rows).
 
 Modes are entries of :data:`MODE_KERNELS` (name → :class:`Mode`); :data:`MODES` lists them.
-A mode is a chunk function over the same plan and the same block loop. The glossy mode of
-issue 10 (per-vertex n² × n² transfer matrices) is meant to be one more entry: it reuses
-:func:`blocks`, the per-vertex random numbers and the rays of :mod:`.diffuse`, projects the
-visibility onto matrices instead of vectors, and adds them as one more field of its rows;
-``plan``, ``BakeSettings`` and the executors' chunk loop stay as they are.
+A mode is a chunk function over the same plan and the same block loop. The glossy mode
+(per-vertex n² × n² transfer matrices, :mod:`.glossy`) is one of them: it reuses
+:func:`blocks`, the per-vertex random numbers and the rays of :mod:`.diffuse` (uniformly
+warped), projects the visibility without the cosine and at 2n − 1 bands (which holds the
+matrices exactly), and returns it as one more per-vertex field of its rows,
+``ChunkRows.visibility``. An executor lands every per-vertex
+field the same way — ``out[name][spec.start:spec.stop] = rows`` for each
+``(name, rows)`` of :attr:`ChunkRows.fields`, ``out`` sized by :func:`row_widths` — so it
+runs the glossy mode with no code of its own (the output of a field may be any object that
+takes slice assignment: an array, a memory map, a streaming file writer).
 
 Determinism — what makes the bytes of the transport the same for every plan (one chunk or
 many, any chunk size, any order, any number of threads or workers), given the settings:
@@ -79,7 +84,7 @@ import numpy as np
 
 from ..conventions import MAX_SEED
 from ..errors import ParameterError
-from . import diffuse, interreflect
+from . import diffuse, glossy, interreflect
 from .interreflect import bounce_rows, first_bounce_input  # noqa: F401  (the kernel API)
 
 #: Samplers :func:`bake` accepts. ``lattice`` (default) takes the fast shared-set path; the
@@ -124,7 +129,7 @@ def _whole(value) -> bool:
 class BakeSettings:
     """Everything a chunk's result depends on besides the mesh: frozen, hashable, picklable.
 
-    mode : a name of :data:`MODES`; n_bands : 1 … 16 (n² coefficients); samples : rays per
+    mode : a name of :data:`MODES`; n_bands : 1 … 16 (n² coefficients; glossy 2 … 8); samples : rays per
     vertex S (traced modes); bounces : interreflection bounces (interreflected mode); seed :
     0 … 2⁶³ − 1; sampler : one of :data:`SAMPLERS`; control_variate : subtract the occluded
     part from the closed form (default) rather than sum the visible part; epsilon : ray-origin
@@ -152,7 +157,8 @@ class BakeSettings:
             raise ParameterError("{mode} must be one of {choices}, got {got!r}",
                                  choices=", ".join(MODES), got=self.mode)
         set_ = object.__setattr__
-        set_(self, "n_bands", diffuse.check_n_bands(self.n_bands))
+        set_(self, "n_bands", glossy.check_glossy_bands(self.n_bands) if self.mode == "glossy"
+             else diffuse.check_n_bands(self.n_bands))
         if self.traced:
             if not _whole(self.samples) or not 1 <= self.samples <= MAX_SAMPLES:
                 raise ParameterError("{samples} must be between 1 and {hi}, got {got}",
@@ -189,6 +195,12 @@ class BakeSettings:
         return self.mode == "interreflected" and self.bounces > 0
 
     @property
+    def warp(self) -> str:
+        """How the mode's rays are distributed (:data:`.diffuse.WARPS`): uniform in solid
+        angle for the glossy matrices, cosine-weighted for the diffuse modes."""
+        return "uniform" if self.mode == "glossy" else "cosine"
+
+    @property
     def rays_per_vertex(self) -> int:
         return self.samples if self.traced else 0
 
@@ -200,7 +212,9 @@ class BakeSettings:
             return MAX_BLOCK_VERTICES
         rays = self.block_rays
         if self.sampler != "lattice":
-            rays = min(rays, MAX_BLOCK_SH_VALUES // (self.n_bands * self.n_bands))
+            per_ray = (glossy.visibility_size(self.n_bands) if self.mode == "glossy"
+                       else self.n_bands * self.n_bands)
+            rays = min(rays, MAX_BLOCK_SH_VALUES // per_ray)
         return max(1, min(MAX_BLOCK_VERTICES, rays // self.samples))
 
     def ray_offset(self, scale: float) -> float:
@@ -256,13 +270,35 @@ class ChunkRows:
 
     direct : (n, n²) float64, the direct transport T⁰ of the chunk's vertices;
     gather : scipy CSR (n, V) float64, the chunk's rows of the gather matrix G
-    (interreflection with bounces ≥ 1), else None; rays : rays traced.
+    (interreflection with bounces ≥ 1), else None; rays : rays traced;
+    visibility : (n, (2n−1)²) float64, the glossy mode's visibility, which holds the glossy
+    transfer matrices exactly (:mod:`.glossy`), else None.
     """
 
     spec: ChunkSpec
     direct: np.ndarray
     gather: object = None
     rays: int = 0
+    visibility: np.ndarray | None = None
+
+    @property
+    def fields(self) -> dict:
+        """The per-vertex rows of the chunk by field name (``direct``, and ``visibility`` in
+        the glossy mode): what an executor writes at rows spec.start … spec.stop − 1 of each
+        output (:func:`row_widths`)."""
+        out = {"direct": self.direct}
+        if self.visibility is not None:
+            out["visibility"] = self.visibility
+        return out
+
+
+def row_widths(settings: BakeSettings) -> dict:
+    """Columns of each per-vertex field the chunks of ``settings`` return ({name: width}):
+    ``direct`` n², and ``visibility`` (2n − 1)² in the glossy mode."""
+    out = {"direct": settings.n_bands ** 2}
+    if settings.mode == "glossy":
+        out["visibility"] = glossy.visibility_size(settings.n_bands)
+    return out
 
 
 class BakeScene:
@@ -412,6 +448,28 @@ def _direct_chunk(scene: BakeScene, settings: BakeSettings, spec: ChunkSpec) -> 
     return ChunkRows(spec, direct, gather, spec.size * s)
 
 
+def _glossy_chunk(scene: BakeScene, settings: BakeSettings, spec: ChunkSpec) -> ChunkRows:
+    """Glossy: the visibility that holds the transfer matrices, and the diffuse part they hold
+    (:mod:`.glossy`), from uniformly warped rays, block by block like :func:`_direct_chunk`."""
+    s, nb, sampler = settings.samples, settings.n_bands, settings.sampler
+    eps = settings.ray_offset(scene.scale)
+    caster = scene.caster
+    with _NUMPY_TURN:
+        u = diffuse.vertex_randoms(sampler, s, settings.seed, spec.start, spec.stop)
+        direct = np.empty((spec.size, nb * nb))
+        vis = np.empty((spec.size, glossy.visibility_size(nb)))
+    for a, b in blocks(spec, settings):
+        i, j = a - spec.start, b - spec.start
+        with _NUMPY_TURN:
+            origins, dirs, state = diffuse.block_rays(scene.vertices[a:b], scene.normals[a:b],
+                                                      u[i:j], sampler, s, eps, "uniform")
+        blocked = caster.occluded(origins, dirs)
+        with _NUMPY_TURN:
+            direct[i:j], vis[i:j] = glossy.block_glossy(
+                blocked, scene.normals[a:b], state, sampler, s, nb, settings.control_variate)
+    return ChunkRows(spec, direct, None, spec.size * s, vis)
+
+
 @dataclass(frozen=True)
 class Mode:
     """One bake mode: its name, whether it casts rays, and its chunk function
@@ -422,11 +480,12 @@ class Mode:
     chunk: Callable[[BakeScene, BakeSettings, ChunkSpec], ChunkRows]
 
 
-#: The modes by name (the glossy mode of issue 10 is meant to be one more entry).
+#: The modes by name.
 MODE_KERNELS: dict[str, Mode] = {
     m.name: m for m in (Mode("unshadowed", False, _unshadowed_chunk),
                         Mode("shadowed", True, _direct_chunk),
-                        Mode("interreflected", True, _direct_chunk))}
+                        Mode("interreflected", True, _direct_chunk),
+                        Mode("glossy", True, _glossy_chunk))}
 
 #: Mode names :func:`bake` accepts.
 MODES = tuple(MODE_KERNELS)

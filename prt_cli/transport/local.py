@@ -27,22 +27,38 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import ParameterError
 from ..parallel import available_cores, blas_threads, check_threads, shared_pool
 from . import interreflect
 from .diffuse import bake_unshadowed
-from .kernel import BLOCK_RAYS, CHUNK_RAYS, BakeScene, BakeSettings, bake_chunk, plan
+from .kernel import (BLOCK_RAYS, CHUNK_RAYS, BakeScene, BakeSettings, bake_chunk, plan,
+                     row_widths)
 
 #: Chunks queued per thread: one running, one waiting, so no thread idles between chunks.
 IN_FLIGHT_PER_THREAD = 2
 
+#: Storage types of the glossy visibility: float16 halves the file (|v_k| ≤ √(2π), so its
+#: rounding is ≤ 1.2e-3 absolute; docs/accuracy.md measures what it does to an image).
+GLOSSY_STORAGE = ("float32", "float16")
+
 
 @dataclass
 class BakeResult:
-    """transport : (V, n²) or (V, n², 3) float32; meta : file metadata; stats : timings."""
+    """transport : (V, n²) or (V, n², 3) float32, the diffuse part; meta : file metadata;
+    stats : timings; arrays : the kind's other members (the glossy mode's ``visibility``
+    (V, (2n−1)²), which holds its transfer matrices, or the output it was written to)."""
 
     transport: np.ndarray
     meta: dict = field(default_factory=dict)
     stats: dict = field(default_factory=dict)
+    arrays: dict = field(default_factory=dict)
+
+    @property
+    def kind(self) -> str:
+        """The transport kind of the result (conventions §5)."""
+        if "visibility" in self.arrays:
+            return "glossy"
+        return "diffuse-rgb" if self.transport.ndim == 3 else "diffuse"
 
 
 # --------------------------------------------------------------------------- bake
@@ -51,10 +67,12 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
          seed: int = 0, threads: int | None = None, progress=None, *, two_sided: bool = False,
          sampler: str = "lattice", control_variate: bool = True, epsilon: float | None = None,
          robust: bool = False, chunk_rays: int = CHUNK_RAYS, caster=None,
-         block_rays: int = BLOCK_RAYS) -> BakeResult:
+         block_rays: int = BLOCK_RAYS, visibility_out=None,
+         storage: str = "float32") -> BakeResult:
     """Bake the transport of a :class:`~prt_cli.meshio.Mesh`.
 
-    mode : ``unshadowed`` | ``shadowed`` | ``interreflected``; n_bands : 1 … 16;
+    mode : ``unshadowed`` | ``shadowed`` | ``interreflected`` | ``glossy``; n_bands : 1 … 16
+    (glossy: 2 … 8);
     samples : rays per vertex S; bounces : interreflection bounces (0 = shadowed only);
     seed : makes the output bitwise reproducible; threads : worker threads (default: every
     core); progress : object with ``update(n_vertices)`` (e.g. :class:`prt_cli.progress.Progress`),
@@ -65,9 +83,14 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
     robust : Embree's watertight traversal; chunk_rays : rays per chunk (scheduling only, the
     bytes do not depend on it); caster : a :class:`~prt_cli.raycast.RayCaster` to trace
     against instead of the mesh's own; block_rays : see :data:`.kernel.BLOCK_RAYS`.
+    visibility_out : where the glossy mode's visibility goes, rows written as chunks land
+    (anything taking ``out[a:b] = rows``: a streaming member of
+    :class:`prt_cli.formats.NpzWriter`, a memory map); default a new in-memory array of
+    ``storage`` (``float32`` or ``float16``).
 
     Returns :class:`BakeResult` with transport (V, n²) float32, or (V, n², 3) when the mode is
-    interreflected, bounces ≥ 1 and the albedo is not grey.
+    interreflected, bounces ≥ 1 and the albedo is not grey; the glossy mode's visibility is
+    ``result.arrays["visibility"]`` (:mod:`.glossy`: M_p = G·v_p).
     """
     settings = BakeSettings(mode, n_bands, samples, bounces, seed, sampler, control_variate,
                             epsilon, two_sided, block_rays)
@@ -93,9 +116,19 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
         meta["bake_seconds"] = dt
         return BakeResult(t, meta, {"rays": 0, "bake_seconds": dt})
 
+    outputs, arrays = {}, {}
+    if mode == "glossy":
+        if storage not in GLOSSY_STORAGE:
+            raise ParameterError("{storage} must be one of {names}, got {got!r}",
+                                 names=", ".join(GLOSSY_STORAGE), got=storage)
+        if visibility_out is None:
+            visibility_out = np.empty((mesh.n_vertices, row_widths(settings)["visibility"]),
+                                      dtype=storage)
+        outputs["visibility"] = arrays["visibility"] = visibility_out
+        meta["storage"] = str(np.dtype(getattr(visibility_out, "dtype", storage)))
     with BakeScene.from_mesh(mesh, robust=robust, caster=caster) as scene, blas_threads(1):
         direct, g, rays = run_chunks(scene, settings, _plan(mesh, settings, chunk_rays),
-                                     n_threads, progress)
+                                     n_threads, progress, outputs)
         t_trace = time.perf_counter() - t0
         total = (interreflect.bounce(direct, g, mesh.vertex_albedo, settings.bounces)
                  if settings.gathers else direct)
@@ -105,7 +138,7 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
     meta["threads"] = n_threads
     stats = {"rays": rays, "bake_seconds": dt, "trace_seconds": t_trace,
              "rays_per_second": rays / max(t_trace, 1e-12)}
-    return BakeResult(total.astype(np.float32), meta, stats)
+    return BakeResult(total.astype(np.float32), meta, stats, arrays)
 
 
 def trace_direct(mesh, n_bands: int, samples: int, seed: int = 0, *, gather: bool = False,
@@ -132,22 +165,33 @@ def _plan(mesh, settings: BakeSettings, chunk_rays: int):
     return plan(mesh.n_vertices, settings, max(1, int(chunk_rays) // settings.samples))
 
 
-def run_chunks(scene: BakeScene, settings: BakeSettings, specs, threads: int, progress=None):
+def run_chunks(scene: BakeScene, settings: BakeSettings, specs, threads: int, progress=None,
+               outputs: dict | None = None):
     """Run ``bake_chunk`` for every spec on ``threads`` threads; write rows as they arrive.
 
     Returns (direct (V, n²) float64, G (V, V) CSR or None, rays). ``progress.update(n)`` is
     called on this thread as each chunk of n vertices lands; if it raises (or the wait is
     interrupted), the queued chunks are cancelled and the running ones finish before the
     exception propagates, so no thread outlives the scene.
+
+    outputs : where each per-vertex field of the rows goes ({name: array-like taking
+    ``out[a:b] = rows``}, :func:`.kernel.row_widths`); ``direct`` defaults to a new float64
+    array. Every field the chunks return must have an output (the glossy matrices are too
+    large to be collected here unasked).
     """
     nb = settings.n_bands
-    direct = np.empty((scene.n_vertices, nb * nb))
+    outputs = dict(outputs or {})
+    direct = outputs.setdefault("direct", np.empty((scene.n_vertices, nb * nb)))
+    missing = set(row_widths(settings)) - set(outputs)
+    if missing:
+        raise ValueError(f"run_chunks needs an output for {sorted(missing)}")
     gather = [None] * len(specs)
     rays = 0
 
     def land(rows) -> None:
         nonlocal rays
-        direct[rows.spec.start:rows.spec.stop] = rows.direct
+        for name, values in rows.fields.items():
+            outputs[name][rows.spec.start:rows.spec.stop] = values
         gather[rows.spec.index] = rows.gather
         rays += rows.rays
         if progress is not None:

@@ -1,0 +1,306 @@
+"""The glossy shader: diffuse PRT plus a view-dependent Phong lobe through per-vertex transfer.
+
+Exit radiance (conventions §8), with c the (rotated) lighting, M_p the glossy transfer matrix of
+vertex p (held by its visibility: M_p = G·v_p, :mod:`prt_cli.transport.glossy`), n the
+interpolated shading normal, v the direction to the viewer and r = 2(n·v)n − v:
+
+    L_o = albedo · Σ_i c_i T_i  +  ks · Σ_l ρ_l Σ_m (M_p c)_lm Y_lm(r),
+
+the first term the diffuse shader's (Gouraud, textures per pixel), the second evaluated per
+pixel: M_p c is computed once per frame for every vertex (one matrix product with the lighting
+multiplied into G, or for a CPCA file with the lighting multiplied into each cluster's mean and
+basis once [2]), pre-scaled by ks·ρ_l, interpolated across the triangle with the hit's
+barycentrics and dotted with Y(r) of the per-pixel mirror direction — the per-pixel
+evaluation of Sloan et al.'s glossy PRT [1] (their per-vertex version shades the vertices).
+
+The lobe: the normalised Phong lobe (s+1)/(2π) max(0, r·ω)^s, chosen at render time
+(``specular`` ks per channel, ``exponent`` s or a named roughness, :data:`ROUGHNESS`). Its
+zonal weights are ρ_0 = 1, ρ_1 = (s+1)/(s+2), ρ_l = ρ_{l−2} (s−l+2)/(s+l+1). n bands hold the
+lobe's first n weights; the fraction of its energy (∫ f², by Parseval Σ_l (2l+1)/(4π) ρ_l²
+of (s+1)²/(2π(2s+1))) in the bands beyond is :func:`energy_beyond`. A lobe with more than
+:data:`WELL_REPRESENTED` of its energy beyond the transport's bands is blurred to a wider
+one and rings: the shader says so in :attr:`GlossyShader.notes`. Without an exponent the
+shader takes the sharpest one the bands represent well (:func:`sharpest_exponent`), without
+a specular colour :data:`DEFAULT_SPECULAR`, and says so too.
+
+Split-off lights (conventions §7) are not drawn by this shader yet; a lighting with lights is
+refused.
+
+References
+[1] P.-P. Sloan, J. Kautz, J. Snyder, "Precomputed Radiance Transfer for Real-Time Rendering
+    in Dynamic, Low-Frequency Lighting Environments", SIGGRAPH 2002, §5 and §7.
+[2] P.-P. Sloan, J. Hall, J. Hart, J. Snyder, "Clustered Principal Components for Precomputed
+    Radiance Transfer", SIGGRAPH 2003, §4.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+
+from .. import sh
+from ..errors import ParameterError
+from ..values import parse_triple
+from .shading import DiffuseShader, Hits
+from .surface import Surface
+
+#: ks when a glossy transport is rendered without ``specular``: a grey 0.2, so that with the
+#: default albedo 0.8 the surface reflects at most what it receives (kd + ks ≤ 1).
+DEFAULT_SPECULAR = (0.2, 0.2, 0.2)
+#: A lobe is represented well by n bands when at most this fraction of its energy lies in the
+#: bands beyond (the ringing of the truncated lobe then stays a few per cent of its peak).
+WELL_REPRESENTED = 0.05
+#: Exponents beyond this are refused: at s = 10⁴ the lobe is 1.2° wide, which even 16 bands
+#: (≈ 11°) cannot begin to resolve; such a value is a typo, not a material.
+MAX_EXPONENT = 1e4
+#: Named roughness → Phong exponent (``--exponent satin``).
+ROUGHNESS = {"rough": 2.0, "satin": 5.0, "semigloss": 10.0, "glossy": 20.0, "polished": 40.0}
+#: Hits shaded per batch: bounds the per-batch arrays ((K, n², 3) float32 interpolated
+#: transfer: 8 MB at 8 bands).
+SHADE_BATCH = 1 << 14
+
+
+# --------------------------------------------------------------------------- the lobe
+
+def lobe_weights(exponent: float, n_bands: int) -> np.ndarray:
+    """ρ_l = (s+1) ∫₀¹ t^s P_l(t) dt for l < n_bands: (n_bands,) float64 (conventions §8)."""
+    s = float(exponent)
+    rho = np.zeros(n_bands)
+    rho[0] = 1.0
+    if n_bands > 1:
+        rho[1] = (s + 1.0) / (s + 2.0)
+    for l in range(2, n_bands):
+        rho[l] = rho[l - 2] * (s - l + 2.0) / (s + l + 1.0)
+    return rho
+
+
+def energy_beyond(exponent: float, n_bands: int) -> float:
+    """Fraction of the lobe's energy ∫ f² dω in the bands ≥ n_bands (module docstring)."""
+    s = float(exponent)
+    rho = lobe_weights(s, n_bands)
+    kept = float(np.sum((2 * np.arange(n_bands) + 1) * rho ** 2)) / (4.0 * math.pi)
+    total = (s + 1.0) ** 2 / (2.0 * math.pi * (2.0 * s + 1.0))
+    return max(0.0, 1.0 - kept / total)
+
+
+def sharpest_exponent(n_bands: int, threshold: float = WELL_REPRESENTED) -> int:
+    """The largest whole exponent s ≥ 1 whose energy beyond ``n_bands`` is ≤ ``threshold``
+    (1 when none is: two bands hold no Phong lobe well)."""
+    best = 1
+    for s in range(1, int(MAX_EXPONENT) + 1):
+        if energy_beyond(s, n_bands) <= threshold:
+            best = s
+        elif s > 4 * n_bands * n_bands:
+            break
+    return best
+
+
+def parse_exponent(value) -> float:
+    """A Phong exponent: a number in (0, MAX_EXPONENT] or a name of :data:`ROUGHNESS`."""
+    if isinstance(value, str):
+        name = value.strip().lower()
+        if name in ROUGHNESS:
+            return ROUGHNESS[name]
+        if not re.fullmatch(r"[+-]?[0-9.eE+-]+", name):
+            raise ParameterError("{exponent} must be a number or one of {names}, got {got!r}",
+                                 names=", ".join(ROUGHNESS), got=value)
+    try:
+        s = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError("{exponent} must be a number or one of {names}, got {got!r}",
+                             names=", ".join(ROUGHNESS), got=value) from None
+    if not (math.isfinite(s) and 0.0 < s <= MAX_EXPONENT):
+        raise ParameterError("{exponent} must be > 0 and ≤ {hi:g} (a Phong exponent), got "
+                             "{got}", hi=MAX_EXPONENT, got=value)
+    return s
+
+
+def parse_specular(value) -> tuple[float, float, float]:
+    """ks: ``R,G,B`` or one grey value, each in [0, 1] (linear)."""
+    vals = parse_triple(value, lo=0.0, hi=1.0, grey=True)
+    if vals is None:
+        raise ParameterError("{specular} must be R,G,B (or one grey value), each in [0, 1], "
+                             "got {got!r}", got=value)
+    return vals
+
+
+# --------------------------------------------------------------------------- transfer
+
+class RawTransfer:
+    """Per-vertex visibility v (V, (2n−1)²): M_p c = v_p · (G c) for every vertex."""
+
+    def __init__(self, visibility: np.ndarray, n_bands: int):
+        self.visibility = np.ascontiguousarray(visibility, dtype=np.float32)
+        self.bands = n_bands
+
+    def transferred(self, table: np.ndarray) -> np.ndarray:
+        """(V, n²·3) float32 from the lit table ((2n−1)², n²·3)."""
+        return self.visibility @ table.astype(np.float32)
+
+
+class CpcaTransfer:
+    """The CPCA form: M_p c = m_k c + Σ_n w_pn (b_kn c), the lighting multiplied into each
+    cluster's mean and basis once per frame."""
+
+    def __init__(self, mean, basis, weights, cluster, n_bands: int):
+        self.mean = np.asarray(mean, dtype=np.float64)
+        self.basis = np.asarray(basis, dtype=np.float64)
+        self.weights = np.ascontiguousarray(weights, dtype=np.float32)
+        cluster = np.asarray(cluster, dtype=np.int64)
+        self.bands = n_bands
+        self.order = np.argsort(cluster, kind="stable")
+        self.bounds = np.searchsorted(cluster[self.order], np.arange(len(self.mean) + 1))
+        self.n_vertices = len(cluster)
+
+    def transferred(self, table: np.ndarray) -> np.ndarray:
+        k, n, w = self.basis.shape
+        lit_mean = (self.mean @ table).astype(np.float32)                    # (K, n²·3)
+        lit_basis = (self.basis.reshape(k * n, w) @ table).astype(np.float32)
+        lit_basis = lit_basis.reshape(k, n, -1)
+        out = np.empty((self.n_vertices, table.shape[1]), dtype=np.float32)
+        for c in range(k):
+            idx = self.order[self.bounds[c]:self.bounds[c + 1]]
+            if len(idx):
+                out[idx] = lit_mean[c] + self.weights[idx] @ lit_basis[c]
+        return out
+
+
+def transfer_of(transport, n_bands: int):
+    """The transfer of a glossy or glossy-cpca :class:`~prt_cli.formats.Transport`."""
+    arrays = getattr(transport, "arrays", {}) or {}
+    if "visibility" in arrays:
+        return RawTransfer(arrays["visibility"], n_bands)
+    if "cpca_mean" in arrays:
+        return CpcaTransfer(arrays["cpca_mean"], arrays["cpca_basis"], arrays["cpca_weights"],
+                            arrays["cpca_cluster"], n_bands)
+    raise ValueError("a glossy transport needs 'visibility' or the 'cpca_*' members")
+
+
+# --------------------------------------------------------------------------- shader
+
+class GlossyShader:
+    """Diffuse PRT plus the glossy lobe (module docstring), for the ``glossy`` and
+    ``glossy-cpca`` kinds.
+
+    surface : :class:`~prt_cli.render.surface.Surface`; transport : a
+    :class:`~prt_cli.formats.Transport` of one of those kinds; specular : ks (R, G, B) or its
+    text, default :data:`DEFAULT_SPECULAR`; exponent : s or a roughness name, default
+    :func:`sharpest_exponent` of the bands. :attr:`notes` says which defaults were taken and
+    whether the lobe is too sharp for the bands.
+    """
+
+    def __init__(self, surface: Surface, transport, *, specular=None, exponent=None):
+        self.kind = str(getattr(transport, "kind", "glossy"))
+        self.diffuse = DiffuseShader(surface, np.asarray(transport.transport), per_channel=False)
+        self.surface = surface
+        self.bands = self.diffuse.bands
+        self.notes: list[str] = []
+        defaults = []
+        if specular is None:
+            self.specular = DEFAULT_SPECULAR
+            defaults.append("specular 0.2 (grey)")
+        else:
+            self.specular = specular if isinstance(specular, tuple) else parse_specular(specular)
+        if exponent is None:
+            self.exponent = float(sharpest_exponent(self.bands))
+            defaults.append(f"exponent {self.exponent:g} (the sharpest lobe {self.bands} bands "
+                            f"hold well)")
+        else:
+            self.exponent = parse_exponent(exponent)
+        if defaults:
+            self.notes.append("glossy transport rendered with the default " + " and ".join(
+                defaults) + "; choose them with --specular and --exponent")
+        self.energy_beyond = energy_beyond(self.exponent, self.bands)
+        if self.energy_beyond > WELL_REPRESENTED:
+            self.notes.append(
+                f"exponent {self.exponent:g} is too sharp for {self.bands} bands: "
+                f"{100 * self.energy_beyond:.0f} % of the lobe's energy lies beyond them, so "
+                f"the highlight is blurred and rings; {self.bands} bands hold exponents up to "
+                f"{sharpest_exponent(self.bands)} well (bake more bands for sharper ones)")
+        self.transfer = transfer_of(transport, self.bands)
+        self.rho = lobe_weights(self.exponent, self.bands)
+
+    def bands_for(self, light_bands: int) -> int:
+        return min(int(light_bands), self.bands)
+
+    def lit(self, coeffs: np.ndarray) -> np.ndarray:
+        """ks · ρ_l · (M_p c)_i for every vertex: (V, n², 3) float32 (before Y(r))."""
+        from ..transport.glossy import lighting_table
+
+        nb = self.bands
+        table = lighting_table(coeffs, nb)                               # (W, n², 3)
+        table = table * (sh.per_coeff(self.rho)[None, :, None]
+                         * np.asarray(self.specular)[None, None, :])
+        g = self.transfer.transferred(table.reshape(table.shape[0], -1))
+        return g.reshape(-1, nb * nb, 3)
+
+    def frame(self, coeffs: np.ndarray, rotation=None, lights=None) -> "GlossyFrame":
+        if lights is not None and len(lights):
+            raise NotImplementedError("the glossy shader renders SH lighting only; split-off "
+                                      "lights are not drawn with a glossy transport yet")
+        base = self.diffuse.frame(coeffs, rotation, None)
+        return GlossyFrame(base, self.lit(coeffs), self.surface.faces, self.bands)
+
+
+class GlossyFrame:
+    """One frame of :class:`GlossyShader`: the diffuse frame plus the lit per-vertex transfer."""
+
+    shadow_rays_per_hit = 0
+
+    def __init__(self, base, lit: np.ndarray, faces: np.ndarray, n_bands: int):
+        self.base = base
+        self.lit = lit
+        self.faces = faces
+        self.bands = n_bands
+
+    def radiance_bound(self) -> float:
+        """The diffuse bound plus max_p ‖lit_p‖₂ · ‖Y(r)‖₂ (Cauchy–Schwarz, ‖Y(r)‖₂² = n²/4π
+        for every r; interpolation is a convex combination)."""
+        if not self.lit.size:
+            return self.base.radiance_bound()
+        norm = float(np.sqrt(np.max(np.sum(self.lit.astype(np.float64) ** 2, axis=1))))
+        return self.base.radiance_bound() + norm * self.bands / math.sqrt(4.0 * math.pi)
+
+    def shadow_rays(self, hits: Hits):
+        return None
+
+    def shade(self, hits: Hits, occluded=None) -> np.ndarray:
+        out = self.base.shade(hits, None)
+        n = hits.normals
+        v = hits.view
+        corners = self.faces[hits.prim]
+        w = hits.weights
+        for a in range(0, len(hits), SHADE_BATCH):
+            b = min(a + SHADE_BATCH, len(hits))
+            nn, vv = n[a:b], v[a:b]
+            r = 2.0 * np.sum(nn * vv, axis=1, keepdims=True) * nn - vv
+            y = sh.eval_sh(r, self.bands).astype(np.float32)            # (k, n²)
+            cc, ww = corners[a:b], w[a:b]
+            g = self.lit[cc[:, 0]] * ww[:, 0, None, None]
+            g += self.lit[cc[:, 1]] * ww[:, 1, None, None]
+            g += self.lit[cc[:, 2]] * ww[:, 2, None, None]
+            out[:, a:b] += np.einsum("kic,ki->ck", g, y)
+        return out
+
+
+def render_needs(shapes: dict, samples: int = 0) -> int | None:
+    """Bytes of memory rendering a transport file takes beyond the mesh, from its members'
+    ``{name: (shape, dtype)}`` (:func:`prt_cli.formats.npz.member_shapes`), or None for a
+    kind that is not glossy. The transfer in float32 (and the stored copy while it is read),
+    each frame's lit per-vertex transfer (V, n², 3) float32 and its gathered corners per
+    batch, and the frame's image buffers (``samples`` = width·height·spp)."""
+    if "transport" not in shapes or not ({"visibility", "cpca_weights"} & set(shapes)):
+        return None
+    v, c = shapes["transport"][0][:2]
+    total = 0
+    for name in ("visibility", "cpca_weights", "cpca_mean", "cpca_basis", "cpca_cluster"):
+        if name in shapes:
+            shape, dtype = shapes[name]
+            n = math.prod(shape)
+            total += n * np.dtype(dtype).itemsize + n * 4
+    total += v * c * 3 * 4 * 2 + v * c * 4
+    total += 8 * SHADE_BATCH * c * 3 * 4
+    total += int(samples) * 4 * 4 * 2
+    return int(total)

@@ -1,0 +1,361 @@
+"""Glossy transfer: M_p = ∫ Y_i V_p H_p Y_j dω per vertex, held exactly by a vector (Sloan et al. [1], §5).
+
+Definition (conventions §8). The glossy transfer matrix of vertex p maps the lighting vector c
+(l_j = ∫ L Y_j dω) to the SH vector of the *transferred incident radiance* L·V_p·H_p:
+
+    (M_p)_ij = ∫ Y_i(ω) V_p(ω) H_p(ω) Y_j(ω) dω,      i, j < n²,
+
+V_p the visibility of the sky from p, H_p = 1 above the tangent plane (light from below never
+arrives). M_p is symmetric, |M_ij| ≤ 1, and M_p ⪯ M⁰ (the unoccluded matrix) in the Loewner
+order.
+
+**What is stored: the visibility, not the matrix.** A product Y_i Y_j of two functions of bands
+< n is a polynomial of degree ≤ 2n − 2 on the sphere, so it is exactly a combination of the
+(2n − 1)² functions of bands < 2n − 1 with the real Gaunt coefficients G_ij,k = ∫ Y_i Y_j Y_k dω
+[2]. Hence, exactly,
+
+    M_p = G · v_p,      v_p,k = ∫ Y_k(ω) V_p(ω) H_p(ω) dω,   k < (2n − 1)²,
+
+the SH projection of V_p·H_p to 2n − 1 bands — and the Monte Carlo estimate of M_p from any set
+of rays equals G times the estimate of v_p from the same rays, because y_i(ω) y_j(ω) =
+Σ_k G_ij,k y_k(ω) holds direction by direction. So a glossy bake is a visibility bake at 2n − 1
+bands: (2n − 1)² numbers per vertex instead of the n²(n² + 1)/2 of a packed symmetric matrix
+(121 instead of 666 at 6 bands, 225 instead of 2,080 at 8), one matrix product per block of
+vertices instead of one per vertex, and the diffuse bake's vector rotation instead of a
+matrix rotation. :func:`matrices` expands M_p when it is wanted; the renderer never does: per
+frame it multiplies the lighting into G once (:func:`lighting_table`, (2n−1)² matrices
+G_k c) and each vertex's M_p c is then one row of a matrix product.
+
+Band 1 of the lighting side holds the diffuse transport: n·ω = (4π/3) Σ_m Y_1m(n) Y_1m(ω), so
+
+    T_i = (1/π) ∫ Y_i V H max(0, n·ω) dω = (1/π) Σ_{j ∈ band 1} (M_p)_ij (4π/3) Y_j(n),
+
+exact for the estimated M_p too. The bake stores that T beside v (the diffuse part of the file,
+conventions §5).
+
+**The estimator** — a control variate, as the diffuse bake's. The unoccluded part is exact:
+H_n is zonal about n with coefficients h_L = 2π ∫₀¹ P_L(t) dt (2π, π, 0, −π/4, 0, π/8, …), so
+v⁰_k = h_L Y_k(n) by Funk–Hecke. Only the blocked part is estimated, with S directions uniform
+in solid angle over the hemisphere (density 1/2π: the integrand has no cosine, and the diffuse
+bake's cosine-weighted rays would weigh a ray near the horizon by π/cos θ, whose variance
+diverges):
+
+    v_p = v⁰(n_p) − (2π/S) Σ_s [ray s blocked] Y(ω_s).
+
+An unoccluded vertex gets M⁰ exactly, and a convex mesh is exact.
+
+**Sampling.** The default set is the uniform-area Fibonacci lattice (z_i = (i + ½)/S,
+φ_i = 2πi/φ_golden) turned about the normal by the vertex's random angle α_v — the diffuse
+bake's lattice with the uniform warp instead of Malley's and the same per-vertex random numbers
+(:func:`.diffuse.vertex_randoms`): every vertex sees the same local directions, the local
+projection of a block is one product blocked (B, S) × Y (S, (2n−1)²), and each row is turned
+to the world by :func:`.diffuse.rotate_to_world`. The other samplers give each vertex its own
+points (warped uniformly too, so ``random`` and ``uniform`` are the same sampler) and evaluate
+the SH per ray, for comparisons.
+
+What this form cannot hold: interreflection. Light bounced off other surfaces arrives with a
+direction-dependent radiance of its own, and its transfer (∫ Y_i (1 − V) ρ T_k(h(ω)) dω) is not
+a product of two SH functions; a glossy bake with bounces would need full n² × n² matrices
+(a kind of its own). prt's glossy bake is direct (shadowed) only.
+
+References
+[1] P.-P. Sloan, J. Kautz, J. Snyder, "Precomputed Radiance Transfer for Real-Time Rendering
+    in Dynamic, Low-Frequency Lighting Environments", SIGGRAPH 2002.
+[2] R. Ng, R. Ramamoorthi, P. Hanrahan, "Triple Product Wavelet Integrals for All-Frequency
+    Relighting", SIGGRAPH 2004 (triple products of basis functions; Gaunt coefficients for SH).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+
+from .. import sh
+from ..errors import ParameterError
+from . import diffuse
+
+#: Band counts of a glossy bake: at least 2 (band 1 carries the diffuse part, above), at most
+#: 8 (64 × 64 matrices; the visibility then has 15 bands, 225 numbers per vertex).
+MIN_GLOSSY_BANDS = 2
+MAX_GLOSSY_BANDS = 8
+
+#: Y_10(ω) = √(3/4π) z: the local frame's cosine as an SH function.
+_Y10 = math.sqrt(3.0 / (4.0 * math.pi))
+
+
+def check_glossy_bands(n_bands) -> int:
+    """A glossy band count (2 … 8) as int; ParameterError naming ``n_bands`` otherwise."""
+    nb = diffuse.check_n_bands(n_bands)
+    if not MIN_GLOSSY_BANDS <= nb <= MAX_GLOSSY_BANDS:
+        raise ParameterError("{n_bands} of a glossy bake must be between {lo} and {hi}, got "
+                             "{got}", lo=MIN_GLOSSY_BANDS, hi=MAX_GLOSSY_BANDS, got=nb)
+    return nb
+
+
+def visibility_bands(n_bands: int) -> int:
+    """Bands of the stored visibility of an n-band glossy transport: 2n − 1."""
+    return 2 * int(n_bands) - 1
+
+
+def visibility_size(n_bands: int) -> int:
+    """Numbers per vertex of an n-band glossy transport's visibility: (2n − 1)²."""
+    return visibility_bands(n_bands) ** 2
+
+
+def bands_from_visibility(n_coeffs: int) -> int:
+    """The glossy band count n whose visibility has ``n_coeffs`` = (2n − 1)² numbers;
+    ValueError if there is none."""
+    w = sh.bands_from_coeffs(n_coeffs)
+    if w % 2 == 0:
+        raise ValueError(f"{n_coeffs} = {w}² coefficients is not the visibility of a glossy "
+                         "transport (an odd number of bands, 2n − 1)")
+    return (w + 1) // 2
+
+
+def packed_size(n_coeffs: int) -> int:
+    """Numbers in the upper triangle of an (n_coeffs, n_coeffs) symmetric matrix."""
+    return n_coeffs * (n_coeffs + 1) // 2
+
+
+# --------------------------------------------------------------------------- exact tables
+
+@functools.lru_cache(maxsize=None)
+def hemisphere_zonal(n_bands: int) -> np.ndarray:
+    """h_L = 2π ∫₀¹ P_L(t) dt, L < n_bands: the hemisphere indicator's zonal coefficients,
+    ∫ H_n(ω) Y_LM(ω) dω = h_L Y_LM(n). (n_bands,) float64.
+
+    The recurrence of the lobe weights of conventions §8 at s = 0: h_0 = 2π, h_1 = π,
+    h_L = h_{L−2} (2 − L)/(L + 1).
+    """
+    h = np.zeros(n_bands)
+    h[0] = 2.0 * math.pi
+    if n_bands > 1:
+        h[1] = math.pi
+    for L in range(2, n_bands):
+        h[L] = h[L - 2] * (2.0 - L) / (L + 1.0)
+    return h
+
+
+@functools.lru_cache(maxsize=None)
+def gaunt(n_bands: int) -> np.ndarray:
+    """G_ij,k = ∫ Y_i Y_j Y_k dω for i, j < n², k < (2n − 1)²: (n², n², (2n−1)²) float64.
+
+    The integrand is a polynomial of degree ≤ 4n − 4: Gauss–Legendre with 2n − 1 nodes in z
+    (exact to degree 4n − 3) times the trapezoid rule with 4n − 2 nodes in φ (exact for
+    trigonometric degree ≤ 4n − 3) integrates it exactly. Read-only.
+    """
+    nb = int(n_bands)
+    big = visibility_bands(nb)
+    z, wz = np.polynomial.legendre.leggauss(2 * nb - 1)
+    n_phi = 4 * nb - 2
+    phi = 2.0 * math.pi * (np.arange(n_phi) + 0.5) / n_phi
+    r = np.sqrt(1.0 - z * z)
+    d = np.stack([np.outer(r, np.cos(phi)), np.outer(r, np.sin(phi)),
+                  np.repeat(z[:, None], n_phi, axis=1)], axis=-1).reshape(-1, 3)
+    w = np.repeat(wz, n_phi) * (2.0 * math.pi / n_phi)
+    y = sh.eval_sh(d, nb)                                            # (Q, n²)
+    yk = sh.eval_sh(d, big) * w[:, None]                             # (Q, (2n−1)²)
+    c = nb * nb
+    g = (y[:, :, None] * y[:, None, :]).reshape(len(w), c * c).T @ yk
+    g = g.reshape(c, c, -1)
+    g = 0.5 * (g + g.transpose(1, 0, 2))
+    g[np.abs(g) < 1e-14] = 0.0          # the selection rules' zeros, exactly
+    g.setflags(write=False)
+    return g
+
+
+@functools.lru_cache(maxsize=None)
+def _diffuse_rows(n_bands: int) -> np.ndarray:
+    """(k, i) table with T_loc,i = Σ_k v_loc,k · table[k, i]: (1/π) M_loc[i, 2] / √(3/4π),
+    the diffuse part in the local frame (n = +z, cos θ = Y_10/√(3/4π)). ((2n−1)², n²)."""
+    return np.ascontiguousarray(gaunt(n_bands)[:, 2, :].T) / (math.pi * _Y10)
+
+
+def matrices(visibility: np.ndarray, n_bands: int | None = None) -> np.ndarray:
+    """The transfer matrices M = G · v: (N, n², n²) float64 from visibilities (N, (2n−1)²)."""
+    v = np.asarray(visibility, dtype=np.float64)
+    nb = n_bands or bands_from_visibility(v.shape[-1])
+    return np.einsum("ijk,nk->nij", gaunt(nb), v)
+
+
+def lighting_table(coeffs: np.ndarray, n_bands: int) -> np.ndarray:
+    """The lighting multiplied into G: A_k = G_k c, ((2n−1)², n², K) float64, so that each
+    vertex's transferred radiance is M_p c = Σ_k v_p,k A_k (one product (V, W) × (W, n²·K)).
+
+    coeffs : (m², K) lighting with m ≥ 1 bands; its first min(m, n)² coefficients are used (the
+    others are absent, conventions §5). Per frame, on the calling thread: (2n−1)² n⁴ K flops.
+    """
+    c = np.asarray(coeffs, dtype=np.float64)
+    if c.ndim == 1:
+        c = c[:, None]
+    k = min(sh.bands_from_coeffs(c.shape[0]), n_bands) ** 2
+    g = gaunt(n_bands)
+    return np.einsum("ijw,jc->wic", g[:, :k, :], c[:k])
+
+
+def transferred(visibility: np.ndarray, coeffs: np.ndarray, n_bands: int | None = None
+                ) -> np.ndarray:
+    """M_p c for every row of ``visibility`` (N, (2n−1)²): (N, n², K) float64."""
+    v = np.asarray(visibility, dtype=np.float64)
+    nb = n_bands or bands_from_visibility(v.shape[-1])
+    a = lighting_table(coeffs, nb)
+    return (v @ a.reshape(a.shape[0], -1)).reshape(len(v), nb * nb, -1)
+
+
+def diffuse_from_visibility(visibility: np.ndarray, normals: np.ndarray,
+                            n_bands: int | None = None) -> np.ndarray:
+    """T = (1/π) M c(n) with c(n)_j = (4π/3) Y_1j(n): the diffuse transport the glossy
+    transfer holds (module docstring). visibility : (N, (2n−1)²); normals : (N, 3) unit.
+    Returns (N, n²) float64."""
+    v = np.asarray(visibility, dtype=np.float64)
+    nb = n_bands or bands_from_visibility(v.shape[-1])
+    g1 = gaunt(nb)[:, 1:4, :]                                         # (n², 3, W)
+    y1 = sh.eval_sh(np.asarray(normals, dtype=np.float64), 2)[:, 1:4] * (4.0 * math.pi / 3.0)
+    m1 = np.einsum("ijk,nk->nij", g1, v)                              # (N, n², 3)
+    return np.einsum("nij,nj->ni", m1, y1) / math.pi
+
+
+def unshadowed_visibility(normals: np.ndarray, n_bands: int) -> np.ndarray:
+    """v⁰_k = h_L Y_k(n): the visibility of an unoccluded vertex, (N, (2n−1)²) float64,
+    exact (+, −, × on each row's own normal, like the diffuse closed form)."""
+    big = visibility_bands(n_bands)
+    return sh.eval_sh(np.asarray(normals, dtype=np.float64), big) * \
+        sh.per_coeff(hemisphere_zonal(big))
+
+
+# --------------------------------------------------------------------------- rotation
+#
+# D(R_v) c for R_v = Rz(φ) Ry(θ) Rz(α): the factorisation of :func:`.diffuse.rotate_to_world`,
+# Dz(φ) X⁻ Dz(θ) X⁺ Dz(α), applied band by band. Band l holds m = −l … l in columns
+# l² … (l+1)² − 1, so Dz's cos(mβ) and sin(mβ) (m = 1 … l) are the first columns of one small
+# (N, bands) table read through views, X± act on each band's own block, and no (N, n²) table
+# of cosines is ever gathered. Same operations per element as rotate_to_world, so the same
+# values to the bit.
+
+def _trig(angle: np.ndarray, n_bands: int):
+    """cos(kβ), sin(kβ) for k < n_bands: (N, n_bands) each."""
+    a = np.asarray(angle, dtype=np.float64)[:, None] * np.arange(n_bands, dtype=np.float64)
+    return np.cos(a), np.sin(a)
+
+
+@functools.lru_cache(maxsize=None)
+def _x_blocks(n_bands: int):
+    """The band blocks of X± = D(Rx(±90°)), transposed for right-multiplication."""
+    _, _, _, xp, xm = diffuse._rotation_tables(n_bands)
+    out = []
+    for x in (xp, xm):
+        out.append([np.ascontiguousarray(x[l * l:(l + 1) ** 2, l * l:(l + 1) ** 2].T)
+                    for l in range(n_bands)])
+    return out
+
+
+def _dz(c: np.ndarray, cs, n_bands: int) -> np.ndarray:
+    """Dz(β) c per row: (c_m, c_−m) → (cos mβ c_m − sin mβ c_−m, cos mβ c_−m + sin mβ c_m)."""
+    cos, sin = cs
+    out = np.empty_like(c)
+    out[:, 0] = c[:, 0]
+    for l in range(1, n_bands):
+        zero = l * (l + 1)
+        neg = c[:, zero - 1:zero - l - 1:-1] if zero - l - 1 >= 0 else c[:, zero - 1::-1]
+        pos = c[:, zero + 1:zero + l + 1]
+        k_cos, k_sin = cos[:, 1:l + 1], sin[:, 1:l + 1]
+        out[:, zero] = c[:, zero]
+        np.subtract(pos * k_cos, neg * k_sin, out=out[:, zero + 1:zero + l + 1])
+        o_neg = out[:, zero - 1:zero - l - 1:-1] if zero - l - 1 >= 0 else out[:, zero - 1::-1]
+        np.add(neg * k_cos, pos * k_sin, out=o_neg)
+    return out
+
+
+def _x(c: np.ndarray, blocks) -> np.ndarray:
+    out = np.empty_like(c)
+    for l, xt in enumerate(blocks):
+        s = slice(l * l, (l + 1) ** 2)
+        np.matmul(c[:, s], xt, out=out[:, s])
+    return out
+
+
+def _rotate_rows(c: np.ndarray, trig) -> np.ndarray:
+    """D(R_v) c_v for rows c (N, m²); ``trig`` = (α, θ, φ) tables of :func:`_trig` with at
+    least m bands."""
+    nb = sh.bands_from_coeffs(c.shape[1])
+    xp, xm = _x_blocks(nb)
+    ta, tt, tp = trig
+    c = _dz(c, ta, nb)
+    c = _x(c, xp)
+    c = _dz(c, tt, nb)
+    c = _x(c, xm)
+    return _dz(c, tp, nb)
+
+
+# --------------------------------------------------------------------------- Monte Carlo
+
+@functools.lru_cache(maxsize=8)
+def _lattice_tables(samples: int, n_bands: int):
+    """Y of the shared uniform set at 2n − 1 bands (S, (2n−1)²) and v⁰ of the local +z."""
+    big = visibility_bands(n_bands)
+    y = sh.eval_sh(diffuse.lattice_directions(samples, "uniform"), big)
+    exact = unshadowed_visibility(np.array([[0.0, 0.0, 1.0]]), n_bands)[0]
+    return y, exact
+
+
+def block_glossy(blocked: np.ndarray, normals: np.ndarray, state, sampler: str, samples: int,
+                 n_bands: int, control_variate: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The diffuse part T (B, n²) and the visibility v (B, (2n−1)²) of one block, float64.
+
+    blocked : (B·S,) bool from the block's rays (:func:`.diffuse.block_rays` with
+    ``warp="uniform"``); normals : (B, 3); state : from the same call. With
+    ``control_variate`` the blocked part is subtracted from v⁰, otherwise the visible part is
+    summed (module docstring).
+    """
+    s = samples
+    occ = blocked.reshape(-1, s)
+    scale = 2.0 * math.pi / s
+    if sampler == "lattice":
+        y_local, exact_local = _lattice_tables(s, n_bands)
+        theta, phi, alpha = state
+        if control_variate:
+            v_loc = exact_local[None, :] - (occ.astype(np.float64) @ y_local) * scale
+        else:
+            v_loc = ((~occ).astype(np.float64) @ y_local) * scale
+        t_loc = v_loc @ _diffuse_rows(n_bands)
+        trig = [_trig(a, visibility_bands(n_bands)) for a in (alpha, theta, phi)]
+        return _rotate_rows(t_loc, trig), _rotate_rows(v_loc, trig)
+    d, _ = state
+    y = sh.eval_sh(d, visibility_bands(n_bands))                       # (B, S, W)
+    if control_variate:
+        v = unshadowed_visibility(normals, n_bands) - \
+            np.einsum("vs,vsk->vk", occ.astype(np.float64), y) * scale
+    else:
+        v = np.einsum("vs,vsk->vk", (~occ).astype(np.float64), y) * scale
+    return diffuse_from_visibility(v, normals, n_bands), v
+
+
+
+# --------------------------------------------------------------------------- resources
+
+def bake_needs(n_vertices: int, n_faces: int, n_bands: int, storage: str = "float32",
+               compress: tuple[int, int] | None = None, threads: int = 2) -> dict:
+    """Bytes a glossy bake needs: {"memory": …, "disk": …} (estimates of what it allocates).
+
+    Without ``compress`` the visibility is streamed to the file as chunks land (memory holds
+    the mesh, its Embree scene, the diffuse part and a few chunks); with ``compress`` (K, N)
+    it is held in memory twice in float32 (the data and its whitened copy) while CPCA runs.
+    """
+    v, f = int(n_vertices), int(n_faces)
+    c, w = n_bands * n_bands, visibility_size(n_bands)
+    mesh = v * (3 * 8 * 2 + 3 * 4) + f * (3 * 8 + 3 * 4 * 3 + 64)    # arrays, Embree, BVH
+    diffuse_part = v * c * (8 + 4)                                     # float64 rows, float32 out
+    chunk = (1 << 17) // 16 * (c + w) * 8                              # a chunk at S = 16
+    memory = mesh + diffuse_part + 2 * threads * chunk
+    disk = v * c * 4
+    if compress is None:
+        disk += v * w * (2 if storage == "float16" else 4)
+    else:
+        k, n = compress
+        from .cpca import BLOCK_POINTS
+
+        memory += 2 * v * w * 4 + v * n * 8 + BLOCK_POINTS * k * (n + 1) * 8 * 3
+        disk += k * (n + 1) * w * 4 + v * (n + 1) * 4
+    return {"memory": memory, "disk": disk}
