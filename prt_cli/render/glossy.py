@@ -191,9 +191,11 @@ class GlossyShader:
     whether the lobe is too sharp for the bands.
     """
 
-    def __init__(self, surface: Surface, transport, *, specular=None, exponent=None):
+    def __init__(self, surface: Surface, transport, *, specular=None, exponent=None,
+                 light_samples: int | None = None):
         self.kind = str(getattr(transport, "kind", "glossy"))
-        self.diffuse = DiffuseShader(surface, np.asarray(transport.transport), per_channel=False)
+        self.diffuse = DiffuseShader(surface, np.asarray(transport.transport), per_channel=False,
+                                     light_samples=light_samples)
         self.surface = surface
         self.bands = self.diffuse.bands
         self.notes: list[str] = []

@@ -45,18 +45,30 @@ GLOSSY_STORAGE = ("float32", "float16")
 @dataclass
 class BakeResult:
     """transport : (V, n²) or (V, n², 3) float32, the diffuse part; meta : file metadata;
-    stats : timings; arrays : the kind's other members (the glossy mode's ``visibility``
-    (V, (2n−1)²), which holds its transfer matrices, or the output it was written to)."""
+    stats : timings; direct : (V, n²) float32, the direct part T⁰ of an interreflected
+    transport (bounces ≥ 1), else None — kept beside the total so that lights split off a map
+    reach the image through the indirect part only (conventions §5, §7); members : the kind's
+    other members (the glossy mode's ``visibility`` (V, (2n−1)²), which holds its transfer
+    matrices, or the output it was written to); :attr:`arrays` gives both as file members."""
 
     transport: np.ndarray
     meta: dict = field(default_factory=dict)
     stats: dict = field(default_factory=dict)
-    arrays: dict = field(default_factory=dict)
+    direct: np.ndarray | None = None
+    members: dict = field(default_factory=dict)
+
+    @property
+    def arrays(self) -> dict:
+        """The transport kind's members beside ``transport`` ({name: array}) for
+        :func:`~prt_cli.formats.save_transport`: ``direct`` when kept, and the mode's own."""
+        out = {} if self.direct is None else {"direct": self.direct}
+        out.update(self.members)
+        return out
 
     @property
     def kind(self) -> str:
         """The transport kind of the result (conventions §5)."""
-        if "visibility" in self.arrays:
+        if "visibility" in self.members:
             return "glossy"
         return "diffuse-rgb" if self.transport.ndim == 3 else "diffuse"
 
@@ -138,7 +150,10 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
     meta["threads"] = n_threads
     stats = {"rays": rays, "bake_seconds": dt, "trace_seconds": t_trace,
              "rays_per_second": rays / max(t_trace, 1e-12)}
-    return BakeResult(total.astype(np.float32), meta, stats, arrays)
+    # The bounces only add to T⁰, which is already here: keeping it costs V·n² floats.
+    # (The glossy mode has no bounces: its transport is its direct part.)
+    kept = direct.astype(np.float32) if settings.gathers else None
+    return BakeResult(total.astype(np.float32), meta, stats, kept, arrays)
 
 
 def trace_direct(mesh, n_bands: int, samples: int, seed: int = 0, *, gather: bool = False,
