@@ -48,19 +48,32 @@ def cluster():
         yield client
 
 
-def executor_run(client, mesh, settings, chunk_rays=None, in_flight=None, progress=None):
+def mode_outputs(mesh, settings) -> dict:
+    """Arrays for the per-vertex fields a mode returns besides ``direct`` (the glossy
+    visibility), as ``transport.bake`` gives the executors."""
+    return {name: np.full((mesh.n_vertices, w), np.nan)
+            for name, w in kernel.row_widths(settings).items() if name != "direct"}
+
+
+def executor_run(client, mesh, settings, chunk_rays=None, in_flight=None, progress=None,
+                 outputs=None):
     """The float64 transport (before the cast to float32), its direct part T⁰ and the report of
-    a cluster bake."""
+    a cluster bake; the mode's other fields are written into ``outputs``."""
     scene = kernel.BakeScene.from_mesh(mesh)
     ex = tdask.DaskExecutor(client, max_in_flight=in_flight)
-    total, direct, rays, info = ex(scene, settings, mesh.vertex_albedo, progress, chunk_rays)
+    if outputs is None:
+        outputs = mode_outputs(mesh, settings)
+    total, direct, rays, info = ex(scene, settings, mesh.vertex_albedo, progress, chunk_rays,
+                                   outputs)
     return total, direct, rays, info["cluster"]
 
 
-def local_run(mesh, settings):
+def local_run(mesh, settings, outputs=None):
+    if outputs is None:
+        outputs = mode_outputs(mesh, settings)
     with kernel.BakeScene.from_mesh(mesh) as scene:
         total, direct, rays, _ = transport.run_here(scene, settings, mesh.vertex_albedo,
-                                                    threads=2)
+                                                    threads=2, outputs=outputs)
     return total, direct, rays
 
 
@@ -70,7 +83,8 @@ def local_run(mesh, settings):
 #: interreflection with a per-channel albedo, two-sided, two bounces, and another sampler.
 CASES = [(m, 1, 0.7, False, "lattice") for m in transport.MODES] + [
     ("interreflected", 2, (0.9, 0.5, 0.2), True, "lattice"),
-    ("interreflected", 2, (0.9, 0.5, 0.2), False, "random")]
+    ("interreflected", 2, (0.9, 0.5, 0.2), False, "random"),
+    ("glossy", 1, 0.7, False, "random")]
 
 
 @pytest.mark.parametrize("case", CASES, ids=lambda c: f"{c[0]}-b{c[1]}-{c[4]}"
@@ -80,12 +94,19 @@ def test_every_mode_on_the_cluster_gives_the_bytes_of_a_local_bake(cluster, case
     mesh = between_floor_and_ceiling(albedo)
     settings = kernel.BakeSettings(mode, N_BANDS, SAMPLES, bounces, seed=11, sampler=sampler,
                                    two_sided=two_sided, block_rays=BLOCK * SAMPLES)
-    ref, ref_direct, ref_rays = local_run(mesh, settings)
+    ref_fields = mode_outputs(mesh, settings)
+    ref, ref_direct, ref_rays = local_run(mesh, settings, ref_fields)
     assert ref.dtype == np.float64 and np.isfinite(ref).all()
+    assert all(np.isfinite(a).all() for a in ref_fields.values())
+    assert ("visibility" in ref_fields) == (mode == "glossy")
     # One block per chunk (31 chunks) 4 at a time, 7 blocks (not dividing V) one at a time,
     # and the default plan.
     for chunk_rays, in_flight in ((BLOCK * SAMPLES, 4), (7 * BLOCK * SAMPLES, 1), (None, None)):
-        got, direct, rays, report = executor_run(cluster, mesh, settings, chunk_rays, in_flight)
+        fields = mode_outputs(mesh, settings)
+        got, direct, rays, report = executor_run(cluster, mesh, settings, chunk_rays, in_flight,
+                                                 outputs=fields)
+        for name, a in fields.items():                       # the glossy visibility
+            assert a.tobytes() == ref_fields[name].tobytes(), name
         assert got.dtype == np.float64 and got.shape == ref.shape
         assert got.tobytes() == ref.tobytes(), (chunk_rays, in_flight)
         assert direct.tobytes() == ref_direct.tobytes()       # T⁰, kept beside the bounces
@@ -126,8 +147,9 @@ def sphere_ply(tmp_path):
 
 @pytest.mark.parametrize("flags", [
     ("--samples", 256, "--seed", 5),
-    ("--mode", "interreflected", "--samples", 64, "--bounces", 2, "--albedo", "0.9,0.4,0.2")],
-    ids=["shadowed", "interreflected-rgb"])
+    ("--mode", "interreflected", "--samples", 64, "--bounces", 2, "--albedo", "0.9,0.4,0.2"),
+    ("--mode", "glossy", "--bands", 3, "--samples", 64, "--storage", "float16")],
+    ids=["shadowed", "interreflected-rgb", "glossy-streamed"])
 def test_prt_bake_on_a_scheduler_writes_the_bytes_of_a_local_bake(prt, cluster, tmp_path,
                                                                   flags):
     v, f, n = scenes.sphere_on_plane(3, 48)              # 2,946 vertices: several chunks
@@ -140,6 +162,13 @@ def test_prt_bake_on_a_scheduler_writes_the_bytes_of_a_local_bake(prt, cluster, 
             "--scheduler", cluster.scheduler.address)
     assert r.exit_code == 0, r.output
     assert here.read_bytes() == there.read_bytes()
+    # ... with the mode's own members: the interreflected bake's direct part T⁰, the glossy
+    # bake's visibility (streamed into the file as chunks land, in any order).
+    with np.load(there) as z:
+        members = set(z.files)
+    mode = flags[1] if flags[0] == "--mode" else "shadowed"
+    assert ("direct" in members) == (mode == "interreflected")
+    assert ("visibility" in members) == (mode == "glossy")
     # Where the work ran: the scheduler, workers × threads, chunks, rays/s per worker.
     head = re.search(r"ran on Dask at (\S+): 2 workers × 1 thread, (\d+) chunks", r.stdout)
     assert head and head.group(1) == cluster.scheduler.address, r.stdout
@@ -395,8 +424,12 @@ def scheduler_and_worker(folder):
             p.wait()
 
 
-@pytest.mark.parametrize("how", [signal.SIGKILL, signal.SIGSTOP], ids=["killed", "stopped"])
-def test_a_scheduler_lost_mid_bake_is_one_line_and_the_old_output_stays(tmp_path, how):
+@pytest.mark.parametrize("how, mode", [(signal.SIGKILL, "shadowed"), (signal.SIGSTOP, "shadowed"),
+                                       (signal.SIGKILL, "glossy")],
+                         ids=["killed", "stopped", "killed-glossy-streaming"])
+def test_a_scheduler_lost_mid_bake_is_one_line_and_the_old_output_stays(tmp_path, how, mode):
+    # The glossy bake streams its visibility into the output's temporary file as chunks land:
+    # that file goes too.
     v, f, n = scenes.sphere_on_plane(5, 160)              # ~36 k vertices: seconds of rays
     mesh_path = tmp_path / "big.ply"
     trimesh.Trimesh(v, f, vertex_normals=n, process=False).export(mesh_path)
@@ -405,7 +438,7 @@ def test_a_scheduler_lost_mid_bake_is_one_line_and_the_old_output_stays(tmp_path
     with scheduler_and_worker(tmp_path) as (scheduler, address):
         bake = subprocess.Popen(
             [sys.executable, "-m", "prt_cli.cli", "bake", str(mesh_path), "-o", str(out),
-             "--samples", "256", "--scheduler", address, "--scheduler-timeout", str(TIMEOUT),
+             "--samples", "256", "--mode", mode, "--bands", "3", "--scheduler", address, "--scheduler-timeout", str(TIMEOUT),
              "--progress"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         err = []
         reader = threading.Thread(target=lambda: err.extend(iter(

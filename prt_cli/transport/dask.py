@@ -44,9 +44,13 @@ connecting, or at a check whenever no chunk has completed for :data:`POLL_SECOND
 drops the connection, or that has had no workers for that long raises
 :class:`~prt_cli.errors.ClusterError`; the caller has written nothing.
 
-Glossy transfer matrices (issue 10) and any other mode of :data:`.kernel.MODE_KERNELS` run
-through the same path: the executor knows ``bake_chunk``, ``ChunkRows`` and the gather, not
-the modes.
+The glossy mode and any other mode of :data:`.kernel.MODE_KERNELS` run through the same
+path: the executor knows ``bake_chunk``, the gather and :attr:`.kernel.ChunkRows.fields`, not
+the modes. Every per-vertex field of a chunk's rows is written at its rows of an output —
+``direct`` into an array here, the others (the glossy visibility, (V, (2n−1)²)) into the
+``outputs`` the caller gives, such as the member of the file :class:`prt_cli.formats.
+TransportStream` is streaming (it takes blocks in any order). The interreflected bake returns
+its direct part T⁰ beside the total, as the local bake does (``BakeResult.direct``).
 
 References
 [1] M. Rocklin, "Dask: Parallel Computation with Blocked algorithms and Task Scheduling",
@@ -56,6 +60,7 @@ References
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import hashlib
 import json
 import logging
@@ -73,7 +78,8 @@ import numpy as np
 
 from ..errors import ClusterError, ParameterError, PrtError
 from .interreflect import apply_gather, first_bounce_input, reflected
-from .kernel import CHUNK_RAYS, BakeScene, BakeSettings, ChunkRows, bake_chunk, new_output, plan
+from .kernel import (CHUNK_RAYS, BakeScene, BakeSettings, ChunkRows, bake_chunk, plan,
+                     row_widths)
 from .local import chunk_vertices
 
 #: What to install when dask.distributed is missing (the one line the CLI prints).
@@ -98,6 +104,12 @@ IN_FLIGHT_PER_THREAD = 2
 #: the threads then stay within a chunk of each other), and never smaller than CHUNK_RAYS.
 MAX_CHUNK_RAYS = 1 << 20
 CHUNKS_PER_THREAD = 8
+
+#: How far (× the in-flight bound, in chunks) the submitted chunks may run ahead of the oldest
+#: unfinished one. A writer that must write rows in order — the streaming glossy file — keeps
+#: the chunks that overtook a slow one (say one rerun after its worker died) in memory until
+#: it lands; this bounds them, at the price of idling workers while that one chunk is late.
+REORDER_WINDOW = 4
 
 #: Meshes (BakeScene with its Embree scene) a worker process keeps between bakes.
 SCENES_KEPT = 2
@@ -414,8 +426,9 @@ class DaskExecutor:
     scheduler_timeout : seconds the scheduler may take to answer a check.
 
     Call it as :func:`prt_cli.transport.bake` does: ``executor(scene, settings, albedo,
-    progress, chunk_rays)`` → (transport (V, …) float64, direct part T⁰ (V, n²) float64, rays,
-    info) with info
+    progress, chunk_rays, outputs)`` → (transport (V, …) float64, direct part T⁰ (V, n²)
+    float64, rays, info), the fields other than ``direct`` written into ``outputs`` ({name:
+    anything taking ``out[a:b] = rows``}, one per :func:`.kernel.row_widths` entry), info
     ``{"threads", "workers", "trace_seconds", "cluster": ClusterReport}``.
     """
 
@@ -436,7 +449,7 @@ class DaskExecutor:
 
     # ------------------------------------------------------------------ the bake
     def __call__(self, scene: BakeScene, settings: BakeSettings, albedo: np.ndarray,
-                 progress=None, chunk_rays: int | None = None):
+                 progress=None, chunk_rays: int | None = None, outputs: dict | None = None):
         client = self.client
         report = ClusterReport(address=self.address)
         # as_current: distributed.wait finds the client through it, not as the global default.
@@ -464,7 +477,7 @@ class DaskExecutor:
                 report.scatter_seconds = time.perf_counter() - t0
                 total, direct, rays = self._run(scene_f, scene_key(scene), scene.n_vertices,
                                                 settings, specs, albedo, progress, token, kept,
-                                                report)
+                                                report, outputs)
                 finished = True
             finally:
                 self._release(kept, cancel=not finished)
@@ -478,11 +491,18 @@ class DaskExecutor:
         return total, direct, rays, info
 
     def _run(self, scene_f, key, n_vertices, settings, specs, albedo, progress, token, kept,
-             report):
+             report, outputs):
         client = self.client
         gathers = settings.gathers
         traced = {}
-        out = {"direct": None, "rays": 0}
+        out = {"rays": 0}
+        # Where each per-vertex field of the rows goes (the kernel's row_widths): direct here,
+        # the others (the glossy visibility) where the caller says — a file being streamed.
+        fields = dict(outputs or {})
+        fields.setdefault("direct", np.empty((n_vertices, settings.n_bands ** 2)))
+        missing = set(row_widths(settings)) - set(fields)
+        if missing:
+            raise ValueError(f"the Dask executor needs an output for {sorted(missing)}")
 
         def submit(spec):
             f = client.submit(_trace_task, scene_f, key, settings, spec,
@@ -495,9 +515,8 @@ class DaskExecutor:
 
         def land(spec, done):
             rows = done.rows
-            if out["direct"] is None:
-                out["direct"] = new_output(n_vertices, rows)
-            out["direct"][spec.start:spec.stop] = rows.direct
+            for name, values in rows.fields.items():     # direct, and a mode's own fields
+                fields[name][spec.start:spec.stop] = values
             out["rays"] += rows.rays
             w = report.workers.setdefault(done.worker, WorkerStats())
             w.chunks += 1
@@ -509,9 +528,7 @@ class DaskExecutor:
         t0 = time.perf_counter()
         self._stream(specs, submit, land, report)
         report.trace_seconds = time.perf_counter() - t0
-        direct = out["direct"]
-        if direct is None:
-            direct = np.empty((n_vertices, settings.n_bands ** 2))
+        direct = fields["direct"]
         if not gathers:
             return direct, direct, out["rays"]
 
@@ -543,16 +560,21 @@ class DaskExecutor:
 
     # ------------------------------------------------------------------ plumbing
     def _stream(self, specs, submit, land, report) -> None:
-        """Submit a task per spec, at most ``report.in_flight`` unfinished at a time; land
+        """Submit a task per spec, at most ``report.in_flight`` unfinished at a time and none
+        more than :data:`REORDER_WINDOW` × in_flight chunks past the oldest unfinished one; land
         each result on this thread as it completes, then release it."""
-        queue = iter(specs)
+        specs = list(specs)
+        window = REORDER_WINDOW * report.in_flight
+        nxt = 0
         pending = {}
         while True:
             c0 = time.perf_counter()
-            for spec in queue:
-                pending[submit(spec)] = spec
-                if len(pending) >= report.in_flight:
-                    break
+            oldest = min((sp.index for sp in pending.values()), default=None)
+            while (nxt < len(specs) and len(pending) < report.in_flight
+                   and (oldest is None or specs[nxt].index < oldest + window)):
+                pending[submit(specs[nxt])] = specs[nxt]
+                oldest = specs[nxt].index if oldest is None else oldest
+                nxt += 1
             report.peak_in_flight = max(report.peak_in_flight, len(pending))
             report.client_seconds += time.perf_counter() - c0
             if not pending:
@@ -785,8 +807,7 @@ def _trace_task(scene: BakeScene, key: str, settings: BakeSettings, spec) -> _Do
 
 def _direct_task(done: _Done) -> _Done:
     """The part of an interreflected chunk the client needs: its rows without the gather."""
-    r = done.rows
-    return _Done(ChunkRows(r.spec, r.direct, None, r.rays), done.worker, done.seconds)
+    return _Done(dataclasses.replace(done.rows, gather=None), done.worker, done.seconds)
 
 
 def _bounce_task(done: _Done, reflected_input: np.ndarray, per_channel: bool) -> np.ndarray:

@@ -27,34 +27,50 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import ParameterError
 from ..parallel import available_cores, blas_threads, check_threads, shared_pool
 from . import interreflect
 from .diffuse import bake_unshadowed
-from ..errors import ParameterError
-from .kernel import (BLOCK_RAYS, CHUNK_RAYS, BakeScene, BakeSettings, bake_chunk, new_output,
-                     plan)
+from .kernel import (BLOCK_RAYS, CHUNK_RAYS, BakeScene, BakeSettings, bake_chunk, plan,
+                     row_widths)
 
 #: Chunks queued per thread: one running, one waiting, so no thread idles between chunks.
 IN_FLIGHT_PER_THREAD = 2
 
+#: Storage types of the glossy visibility: float16 halves the file (|v_k| ≤ √(2π), so its
+#: rounding is ≤ 1.2e-3 absolute; docs/accuracy.md measures what it does to an image).
+GLOSSY_STORAGE = ("float32", "float16")
+
 
 @dataclass
 class BakeResult:
-    """transport : (V, n²) or (V, n², 3) float32; meta : file metadata; stats : timings;
-    direct : (V, n²) float32, the direct part T⁰ of an interreflected transport (bounces ≥ 1),
-    else None — kept beside the total so that lights split off a map reach the image through
-    the indirect part only (conventions §5, §7); :attr:`arrays` gives it as file members."""
+    """transport : (V, n²) or (V, n², 3) float32, the diffuse part; meta : file metadata;
+    stats : timings; direct : (V, n²) float32, the direct part T⁰ of an interreflected
+    transport (bounces ≥ 1), else None — kept beside the total so that lights split off a map
+    reach the image through the indirect part only (conventions §5, §7); members : the kind's
+    other members (the glossy mode's ``visibility`` (V, (2n−1)²), which holds its transfer
+    matrices, or the output it was written to); :attr:`arrays` gives both as file members."""
 
     transport: np.ndarray
     meta: dict = field(default_factory=dict)
     stats: dict = field(default_factory=dict)
     direct: np.ndarray | None = None
+    members: dict = field(default_factory=dict)
 
     @property
     def arrays(self) -> dict:
         """The transport kind's members beside ``transport`` ({name: array}) for
-        :func:`~prt_cli.formats.save_transport`."""
-        return {} if self.direct is None else {"direct": self.direct}
+        :func:`~prt_cli.formats.save_transport`: ``direct`` when kept, and the mode's own."""
+        out = {} if self.direct is None else {"direct": self.direct}
+        out.update(self.members)
+        return out
+
+    @property
+    def kind(self) -> str:
+        """The transport kind of the result (conventions §5)."""
+        if "visibility" in self.members:
+            return "glossy"
+        return "diffuse-rgb" if self.transport.ndim == 3 else "diffuse"
 
 
 # --------------------------------------------------------------------------- bake
@@ -63,10 +79,12 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
          seed: int = 0, threads: int | None = None, progress=None, *, two_sided: bool = False,
          sampler: str = "lattice", control_variate: bool = True, epsilon: float | None = None,
          robust: bool = False, chunk_rays: int | None = None, caster=None,
-         block_rays: int = BLOCK_RAYS, executor=None) -> BakeResult:
+         block_rays: int = BLOCK_RAYS, visibility_out=None,
+         storage: str = "float32", executor=None) -> BakeResult:
     """Bake the transport of a :class:`~prt_cli.meshio.Mesh`.
 
-    mode : ``unshadowed`` | ``shadowed`` | ``interreflected``; n_bands : 1 … 16;
+    mode : ``unshadowed`` | ``shadowed`` | ``interreflected`` | ``glossy``; n_bands : 1 … 16
+    (glossy: 2 … 8);
     samples : rays per vertex S; bounces : interreflection bounces (0 = shadowed only);
     seed : makes the output bitwise reproducible; threads : worker threads (default: every
     core); progress : object with ``update(n_vertices)`` (e.g. :class:`prt_cli.progress.Progress`),
@@ -77,15 +95,22 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
     robust : Embree's watertight traversal; chunk_rays : rays per chunk (scheduling only, the
     bytes do not depend on it; default: the executor's, CHUNK_RAYS here); caster : a
     :class:`~prt_cli.raycast.RayCaster` to trace against instead of the mesh's own;
-    block_rays : see :data:`.kernel.BLOCK_RAYS`; executor : where the traced part runs
-    (chunks, then bounces) — a callable ``executor(scene, settings, albedo, progress,
-    chunk_rays) -> (transport (V, …) float64, direct (V, n²) float64 T⁰, rays, info dict)``
-    such as :class:`prt_cli.transport.dask.DaskExecutor`; default (None): this machine's ``threads``
-    (:func:`run_here`). ``info`` may give ``threads`` and ``workers`` for the metadata and
-    ``trace_seconds``; it is returned as ``stats["executor"]``.
+    block_rays : see :data:`.kernel.BLOCK_RAYS`.
+    visibility_out : where the glossy mode's visibility goes, rows written as chunks land
+    (anything taking ``out[a:b] = rows``: a streaming member of
+    :class:`prt_cli.formats.NpzWriter`, a memory map); default a new in-memory array of
+    ``storage`` (``float32`` or ``float16``).
+    executor : where the traced part runs (chunks, then bounces) — a callable
+    ``executor(scene, settings, albedo, progress, chunk_rays, outputs) -> (transport (V, …)
+    float64, direct (V, n²) float64 T⁰, rays, info dict)`` that writes every per-vertex field
+    of the chunks' rows other than ``direct`` into ``outputs[name]`` (:func:`run_chunks`), such
+    as :class:`prt_cli.transport.dask.DaskExecutor`; default (None): this machine's
+    ``threads`` (:func:`run_here`). ``info`` may give ``threads`` and ``workers`` for the
+    metadata and ``trace_seconds``; it is returned as ``stats["executor"]``.
 
     Returns :class:`BakeResult` with transport (V, n²) float32, or (V, n², 3) when the mode is
-    interreflected, bounces ≥ 1 and the albedo is not grey.
+    interreflected, bounces ≥ 1 and the albedo is not grey; the glossy mode's visibility is
+    ``result.arrays["visibility"]`` (:mod:`.glossy`: M_p = G·v_p).
     """
     settings = BakeSettings(mode, n_bands, samples, bounces, seed, sampler, control_variate,
                             epsilon, two_sided, block_rays)
@@ -111,15 +136,25 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
         meta["bake_seconds"] = dt
         return BakeResult(t, meta, {"rays": 0, "bake_seconds": dt})
 
+    outputs, arrays = {}, {}
+    if mode == "glossy":
+        if storage not in GLOSSY_STORAGE:
+            raise ParameterError("{storage} must be one of {names}, got {got!r}",
+                                 names=", ".join(GLOSSY_STORAGE), got=storage)
+        if visibility_out is None:
+            visibility_out = np.empty((mesh.n_vertices, row_widths(settings)["visibility"]),
+                                      dtype=storage)
+        outputs["visibility"] = arrays["visibility"] = visibility_out
+        meta["storage"] = str(np.dtype(getattr(visibility_out, "dtype", storage)))
     if executor is None:
-        def executor(scene, settings, albedo, progress, chunk_rays):
-            return run_here(scene, settings, albedo, progress, chunk_rays, n_threads)
+        def executor(scene, settings, albedo, progress, chunk_rays, outputs):
+            return run_here(scene, settings, albedo, progress, chunk_rays, n_threads, outputs)
     elif caster is not None:
         raise ParameterError("{caster} traces on this machine: it cannot be used with "
                              "{executor}")
     with BakeScene.from_mesh(mesh, robust=robust, caster=caster) as scene:
         total, direct, rays, info = executor(scene, settings, mesh.vertex_albedo, progress,
-                                             chunk_rays)
+                                             chunk_rays, outputs)
     dt = time.perf_counter() - t0
     t_trace = info.get("trace_seconds", dt)
     meta["bake_seconds"] = dt
@@ -130,16 +165,19 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
     stats = {"rays": rays, "bake_seconds": dt, "trace_seconds": t_trace,
              "rays_per_second": rays / max(t_trace, 1e-12), "executor": info}
     # The bounces only add to T⁰, which is already here: keeping it costs V·n² floats.
+    # (The glossy mode has no bounces: its transport is its direct part.)
     kept = direct.astype(np.float32) if settings.gathers else None
-    return BakeResult(total.astype(np.float32), meta, stats, kept)
+    return BakeResult(total.astype(np.float32), meta, stats, kept, arrays)
 
 
 def run_here(scene: BakeScene, settings: BakeSettings, albedo: np.ndarray, progress=None,
-             chunk_rays: int | None = None, threads: int | None = None):
+             chunk_rays: int | None = None, threads: int | None = None,
+             outputs: dict | None = None):
     """The default executor of :func:`bake`: the chunks on this machine's ``threads``
     (default every core), then the bounces on the whole gather matrix.
 
-    albedo : (V, 3) float64, linear. Returns (transport (V, …) float64, the direct part T⁰
+    albedo : (V, 3) float64, linear; outputs : where the per-vertex fields other than
+    ``direct`` go (:func:`run_chunks`). Returns (transport (V, …) float64, the direct part T⁰
     (V, n²) float64 — the transport itself unless the mode gathers —, rays,
     {"threads", "trace_seconds"}).
     """
@@ -147,7 +185,7 @@ def run_here(scene: BakeScene, settings: BakeSettings, albedo: np.ndarray, progr
     t0 = time.perf_counter()
     with blas_threads(1):
         specs = plan(scene.n_vertices, settings, chunk_vertices(settings, chunk_rays))
-        direct, g, rays = run_chunks(scene, settings, specs, n_threads, progress)
+        direct, g, rays = run_chunks(scene, settings, specs, n_threads, progress, outputs)
         t_trace = time.perf_counter() - t0
         total = (interreflect.bounce(direct, g, albedo, settings.bounces)
                  if settings.gathers else direct)
@@ -181,23 +219,33 @@ def chunk_vertices(settings: BakeSettings, chunk_rays: int | None) -> int:
     return max(1, rays // max(settings.rays_per_vertex, 1))
 
 
-def run_chunks(scene: BakeScene, settings: BakeSettings, specs, threads: int, progress=None):
+def run_chunks(scene: BakeScene, settings: BakeSettings, specs, threads: int, progress=None,
+               outputs: dict | None = None):
     """Run ``bake_chunk`` for every spec on ``threads`` threads; write rows as they arrive.
 
     Returns (direct (V, n²) float64, G (V, V) CSR or None, rays). ``progress.update(n)`` is
     called on this thread as each chunk of n vertices lands; if it raises (or the wait is
     interrupted), the queued chunks are cancelled and the running ones finish before the
     exception propagates, so no thread outlives the scene.
+
+    outputs : where each per-vertex field of the rows goes ({name: array-like taking
+    ``out[a:b] = rows``}, :func:`.kernel.row_widths`); ``direct`` defaults to a new float64
+    array. Every field the chunks return must have an output (the glossy matrices are too
+    large to be collected here unasked).
     """
-    direct = None
+    nb = settings.n_bands
+    outputs = dict(outputs or {})
+    direct = outputs.setdefault("direct", np.empty((scene.n_vertices, nb * nb)))
+    missing = set(row_widths(settings)) - set(outputs)
+    if missing:
+        raise ValueError(f"run_chunks needs an output for {sorted(missing)}")
     gather = [None] * len(specs)
     rays = 0
 
     def land(rows) -> None:
-        nonlocal rays, direct
-        if direct is None:
-            direct = new_output(scene.n_vertices, rows)
-        direct[rows.spec.start:rows.spec.stop] = rows.direct
+        nonlocal rays
+        for name, values in rows.fields.items():
+            outputs[name][rows.spec.start:rows.spec.stop] = values
         gather[rows.spec.index] = rows.gather
         rays += rows.rays
         if progress is not None:
@@ -226,8 +274,6 @@ def run_chunks(scene: BakeScene, settings: BakeSettings, specs, threads: int, pr
                 f.cancel()
             wait(pending)
             raise
-    if direct is None:                                 # no vertices, no chunks
-        direct = np.empty((scene.n_vertices, settings.n_bands ** 2))
     g = None
     if settings.gathers:
         import scipy.sparse as sp
