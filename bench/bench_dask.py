@@ -89,7 +89,7 @@ def serialisation(mesh, samples, chunk_vertices, repeats=20):
     spec = kernel.plan(mesh.n_vertices, settings, chunk_vertices)[0]
     rows = kernel.ChunkRows(spec, np.random.default_rng(0).random((spec.size, N_BANDS ** 2)),
                             None, spec.size * samples)
-    done = tdask._Done(rows, "tcp://worker", 0.1)
+    done = tdask.worker._Done(rows, "tcp://worker", 0.1)
     ts = []
     for _ in range(repeats):
         t = time.perf_counter()

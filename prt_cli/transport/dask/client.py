@@ -1,0 +1,239 @@
+"""The client's side of a bake on Dask: :func:`connect` to a running scheduler or a cluster
+started here, and the calls that must never hang on a scheduler that stopped answering
+(:func:`bounded`), with prt's own one-line errors (:class:`~prt_cli.errors.ClusterError`)."""
+
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import re
+import threading
+from pathlib import Path
+from typing import Iterator
+
+
+from ...errors import ClusterError, ParameterError
+
+#: What to install when dask.distributed is missing (the one line the CLI prints).
+INSTALL_HINT = "pip install 'prt-cli[dask]' (or: pip install 'dask[distributed]')"
+
+#: Seconds to wait for a scheduler to answer — when connecting, and at each health check
+#: during a bake — and for a cluster to have a worker. Dask's own default (30 s) is meant
+#: for schedulers still starting; a bake is sent to one that runs.
+SCHEDULER_TIMEOUT = 10.0
+
+def require_distributed():
+    """``import distributed``, or a :class:`ClusterError` saying what to install."""
+    try:
+        import distributed
+    except ImportError as exc:
+        raise ClusterError(f"a bake on a Dask cluster needs dask.distributed, which is not "
+                           f"installed here ({exc}): {INSTALL_HINT}") from None
+    return distributed
+
+
+# --------------------------------------------------------------------------- the client
+
+def _is_scheduler_file(scheduler: str) -> bool:
+    return "://" not in scheduler and Path(scheduler).is_file()
+
+
+@contextlib.contextmanager
+def quiet_dask_logs(level: int = logging.CRITICAL) -> Iterator[None]:
+    """Keep Dask's own log lines off stderr for the duration: prt reports what matters (a lost
+    worker, a lost scheduler) in its own words, one line each."""
+    # Dask's configuration gives some of its loggers levels of their own
+    # (distributed.client: warning), so each one is set, not just their parent.
+    names = ["distributed"] + [n for n in logging.root.manager.loggerDict
+                               if n.startswith("distributed.")]
+    before = {n: logging.getLogger(n).level for n in names}
+    for n in names:
+        logging.getLogger(n).setLevel(level)
+    try:
+        yield
+    finally:
+        for n, lvl in before.items():
+            logging.getLogger(n).setLevel(lvl)
+
+
+@contextlib.contextmanager
+def connect(scheduler: str | None = None, workers: int | None = None,
+            threads: int | None = None, *, scheduler_timeout: float = SCHEDULER_TIMEOUT):
+    """A ``distributed.Client`` for one bake, closed on exit.
+
+    scheduler : the address of a running Dask scheduler (``tcp://HOST:8786``, ``tls://…``) or
+    the path of its scheduler file (``dask scheduler --scheduler-file``); workers : instead,
+    start a cluster of this many worker processes on this machine, each with ``threads``
+    threads (default: this machine's cores shared out, at least one); scheduler_timeout :
+    seconds to wait for the scheduler, and for a first worker.
+
+    Raises :class:`~prt_cli.errors.ParameterError` naming the parameter at fault, and
+    :class:`~prt_cli.errors.ClusterError` when dask.distributed is not installed, no scheduler
+    answers or it has no workers.
+    """
+    from ...parallel import available_cores, check_threads
+
+    if (scheduler is None) == (workers is None):
+        raise ParameterError("give either {scheduler} or {workers}, not "
+                             + ("both" if scheduler is not None else "neither"))
+    if not isinstance(scheduler_timeout, (int, float)) or not scheduler_timeout > 0:
+        raise ParameterError("{scheduler_timeout} must be a positive number of seconds, "
+                             "got {got!r}", got=scheduler_timeout)
+    if workers is not None:
+        if isinstance(workers, bool) or int(workers) != workers or workers < 1:
+            raise ParameterError("{workers} must be a whole number ≥ 1, got {got!r}",
+                                 got=workers)
+        workers = int(workers)
+        threads = check_threads(threads) or max(1, available_cores() // workers)
+    else:
+        scheduler = str(scheduler).strip()
+        if not scheduler:
+            raise ParameterError("{scheduler} must be a Dask scheduler address such as "
+                                 "tcp://HOST:8786 or a scheduler file, got ''")
+    distributed = require_distributed()
+    timeout = float(scheduler_timeout)
+    cluster = client = None
+    with quiet_dask_logs():
+        try:
+            if workers is not None:
+                cluster = distributed.LocalCluster(
+                    n_workers=workers, threads_per_worker=threads, processes=True,
+                    host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                    silence_logs=logging.CRITICAL)
+                client = distributed.Client(cluster, timeout=timeout, set_as_default=False)
+                where = "the local cluster"
+            else:
+                client = _client_of(distributed, scheduler, timeout)
+                where = scheduler
+            try:
+                bounded(timeout + GRACE_SECONDS, client.wait_for_workers, 1, timeout=timeout)
+            except TimeoutError:
+                raise ClusterError(f"the Dask scheduler at {where} has no workers (waited "
+                                   f"{timeout:g} s); start them with: dask worker "
+                                   f"{client.scheduler.address}") from None
+            yield client
+        finally:
+            _close(client, cluster, timeout)
+
+
+#: Beyond a call's own timeout, how long :func:`bounded` waits before it gives up on it.
+GRACE_SECONDS = 1.0
+
+
+class BoundedTimeout(TimeoutError):
+    """A call run by :func:`bounded` did not return in time."""
+
+
+def bounded(seconds: float, fn, *args, **kwargs):
+    """``fn(*args, **kwargs)``, or ``TimeoutError`` if it has not returned after ``seconds``.
+
+    Some of Dask's blocking calls can wait forever on a scheduler that accepted the TCP
+    connection but does not answer (distributed 2026.11: the handshake read of
+    ``distributed.comm.connect`` has no timeout, so ``Client(address, timeout=…)`` hangs on a
+    stopped scheduler). The call runs on a daemon thread, which is left behind if it hangs.
+    """
+    box = {}
+
+    def run():
+        try:
+            box["value"] = fn(*args, **kwargs)
+        except BaseException as exc:  # handed to the caller's thread
+            box["error"] = exc
+
+    t = threading.Thread(target=run, name="prt-dask-call", daemon=True)
+    t.start()
+    t.join(seconds)
+    if t.is_alive():
+        raise BoundedTimeout(f"no answer within {seconds:g} s")
+    if "error" in box:
+        raise box["error"]
+    return box["value"]
+
+
+def _client_of(distributed, scheduler: str, timeout: float):
+    where, kw = scheduler, {"address": scheduler}
+    if _is_scheduler_file(scheduler):
+        try:
+            address = json.loads(Path(scheduler).read_text())["address"]
+        except (OSError, ValueError, KeyError, TypeError):
+            raise ParameterError("{scheduler}: {got} is not a Dask scheduler file (JSON with "
+                                 "an \"address\")", got=scheduler) from None
+        where, kw = f"{address} (from {scheduler})", {"address": address}
+    else:
+        where = _checked_address(scheduler)
+        kw = {"address": where}
+    try:
+        return bounded(timeout + GRACE_SECONDS, distributed.Client, timeout=timeout,
+                       set_as_default=False, **kw)
+    except TimeoutError as exc:
+        if isinstance(exc, BoundedTimeout):
+            raise ClusterError(f"the Dask scheduler at {where} accepted the connection but "
+                               f"did not answer within {timeout:g} s") from None
+        raise ClusterError(f"no Dask scheduler answered at {where} within {timeout:g} s"
+                           ) from None
+    except OSError as exc:
+        raise ClusterError(f"no Dask scheduler answered at {where} within {timeout:g} s "
+                           f"({_root_cause(exc)})") from None
+
+
+#: The port ``dask scheduler`` listens on unless told otherwise.
+DEFAULT_PORT = 8786
+
+
+def _checked_address(scheduler: str) -> str:
+    """``scheduler`` as Dask parses it (``HOST`` alone gets :data:`DEFAULT_PORT`), or a
+    ParameterError — before any connection is tried."""
+    from distributed.comm import parse_address, registry
+    from distributed.comm.addressing import parse_host_port
+
+    def bad(why):
+        return ParameterError("{scheduler} must be a Dask scheduler address such as "
+                              "tcp://HOST:8786 or a scheduler file, got {got!r} ({why})",
+                              got=scheduler, why=why)
+
+    if any(c.isspace() for c in scheduler):
+        raise bad("it contains a space")
+    try:
+        scheme, loc = parse_address(scheduler)
+        registry.get_backend(scheme)
+        if scheme in ("tcp", "tls"):
+            if loc.rsplit("]", 1)[-1].count(":") == 0:
+                loc = f"{loc}:{DEFAULT_PORT}"
+            parse_host_port(loc)
+    except (ValueError, TypeError) as exc:
+        raise bad(str(exc).splitlines()[0]) from None
+    return f"{scheme}://{loc}"
+
+
+def _root_cause(exc: BaseException) -> str:
+    """The reason inside a chain of connection errors, e.g. 'connection refused'."""
+    chain = []
+    while exc is not None and all(exc is not e for e in chain):
+        chain.append(exc)
+        exc = exc.__cause__ or exc.__context__
+    for e in reversed(chain):
+        if isinstance(e, OSError) and e.strerror:
+            return e.strerror[0].lower() + e.strerror[1:]
+    for e in reversed(chain):
+        text = str(e).splitlines()[0] if str(e) else ""
+        for prefix in re.findall(r"in <[^>]*>: \w+: ", text):
+            text = text.replace(prefix, "")
+        if text:
+            return text
+    return type(chain[0]).__name__
+
+
+def _close(client, cluster, timeout: float) -> None:
+    """Close without ever hanging on a scheduler that has stopped answering."""
+    for thing in (client, cluster):
+        if thing is None:
+            continue
+        try:
+            wait = min(timeout, 5.0)
+            bounded(wait + GRACE_SECONDS, thing.close, timeout=wait)
+        except BaseException:  # a lost scheduler: nothing left to close politely
+            pass
+
+
