@@ -2,6 +2,7 @@
 projects for larger clusters (docs/benchmarks.md, docs/cluster.md).
 
     .venv/bin/python bench/bench_dask.py [--side 1000] [--samples 64] [--repeats 3]
+        [--workers 2 --worker-threads 1]
 
 - ``throughput``: a shadowed bake (4 bands) of a wavy height field of side² vertices
   (1,000,000 by default) on this machine's threads (2) and on a local Dask cluster of 2 worker
@@ -105,6 +106,11 @@ def main() -> None:
     ap.add_argument("--side", type=int, default=1000, help="height field side (side² vertices)")
     ap.add_argument("--samples", type=int, default=64)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--workers", type=int, default=2,
+                    help="local worker processes (the issue's comparison: 2 × 1 thread)")
+    ap.add_argument("--worker-threads", type=int, default=1,
+                    help="threads per worker (1 × 2 shares one scene between the two cores, "
+                         "as the threaded bake does; 2 × 1 holds one per process)")
     args = ap.parse_args()
 
     v, f = _height_field(args.side)
@@ -114,8 +120,9 @@ def main() -> None:
           f"{mesh.n_vertices:,} vertices ({rays / 1e6:.0f} M rays); medians of {args.repeats}")
 
     t0 = time.perf_counter()
-    with tdask.connect(workers=2, threads=1) as client:
-        print(f"local Dask cluster of 2 worker processes × 1 thread started in "
+    nw, nt = args.workers, args.worker_threads
+    with tdask.connect(workers=nw, threads=nt) as client:
+        print(f"local Dask cluster of {nw} worker processes × {nt} thread(s) started in "
               f"{time.perf_counter() - t0:.2f} s")
         # Warm-up: the workers import prt, numpy and Embree on their first task.
         small = scenes.to_mesh(*scenes.sphere_on_plane(2, 16))
@@ -137,7 +144,7 @@ def main() -> None:
         print("\n== throughput (whole bake call: plan, trace, write rows)")
         print(f"threads (2):              {tl:6.2f} s  {rays / tl / 1e6:6.2f} M rays/s  "
               f"(runs: {', '.join(f'{t:.2f}' for t in local_t)})")
-        print(f"Dask, 2 workers × 1:      {td:6.2f} s  {rays / td / 1e6:6.2f} M rays/s  "
+        print(f"Dask, {nw} workers × {nt}:      {td:6.2f} s  {rays / td / 1e6:6.2f} M rays/s  "
               f"(runs: {', '.join(f'{t:.2f}' for t in dask_t)})")
         print(f"ratio Dask / threads:     {tl / td:.2f}×  (target ≥ 0.8×); transport "
               f"byte-identical: {same}")
