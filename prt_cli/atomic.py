@@ -8,27 +8,88 @@ no target.
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import re
+import stat
 from pathlib import Path
 from typing import Iterator
 
 from .errors import OutputError
 
 
-def check_writable(path: str | os.PathLike) -> Path:
-    """Fail early, before long work, if ``path`` cannot be created (missing folder, no access)."""
+def temporary_overhead(suffix: str) -> int:
+    """Bytes a temporary's name adds to its target's: ``.`` + name + ``.XXXXXXXX.tmp`` + suffix
+    (:func:`atomic_path` and :class:`StagedFiles` name theirs alike)."""
+    return 1 + len(".XXXXXXXX.tmp") + len(os.fsencode(suffix))
+
+
+def check_writable(path: str | os.PathLike, temporaries: int = 1) -> Path:
+    """Fail early, before long work, if ``path`` cannot be created: a missing folder, no
+    access, a folder in the way, a symlink loop, or a name that is too long for the file
+    system *with the temporary name prt writes it through* (``temporaries`` levels of them: 2
+    for a staged file written by an atomic writer, e.g. a turntable's frames)."""
     if path is None or str(path).strip() == "":
         raise OutputError("the output path is empty")
     p = Path(path)
     parent = p.parent if str(p.parent) else Path(".")
-    if p.is_dir():
+    try:
+        st = os.stat(p)
+    except FileNotFoundError:
+        st = None
+        if os.path.islink(p):      # a dangling symlink: the write would create its target
+            target = Path(os.path.realpath(p))
+            if not target.parent.is_dir():
+                raise OutputError("cannot write: it is a symlink to {target}, whose folder does "
+                                  "not exist", path, target=str(target)) from None
+    except OSError as exc:
+        raise OutputError("cannot write: {reason}", path,
+                          reason=_path_reason(exc)) from None
+    if st is not None and stat.S_ISDIR(st.st_mode):
         raise OutputError("is a directory, not a file", path)
-    if not parent.is_dir():
-        raise OutputError(f"cannot write: folder {str(parent)!r} does not exist", path)
+    try:
+        parent_ok = stat.S_ISDIR(os.stat(parent).st_mode)
+    except OSError as exc:
+        if exc.errno not in (errno.ENOENT, errno.ENOTDIR):
+            raise OutputError("cannot write: {reason}", path,
+                              reason=_path_reason(exc)) from None
+        parent_ok = False
+    if not parent_ok:
+        raise OutputError("cannot write: folder {folder} does not exist", path,
+                          folder=repr(str(parent)))
     if not os.access(parent, os.W_OK):
         raise OutputError("cannot write: permission denied", path)
+    name_max = _pathconf(parent, "PC_NAME_MAX", 255)
+    longest = len(os.fsencode(p.name)) + temporaries * temporary_overhead(p.suffix)
+    if longest > name_max:
+        fits = name_max - temporaries * temporary_overhead(p.suffix)
+        raise OutputError("file name too long: prt writes it through a temporary name "
+                          "{extra} bytes longer and this folder allows {name_max}; shorten "
+                          "the name to at most {fits} bytes", path,
+                          extra=longest - len(os.fsencode(p.name)), name_max=name_max,
+                          fits=max(fits, 1))
+    path_max = _pathconf(parent, "PC_PATH_MAX", 4096)
+    if len(os.fsencode(os.path.abspath(p))) + temporaries * temporary_overhead(p.suffix) >= path_max:
+        raise OutputError("path too long (the file system allows {path_max} bytes)", path,
+                          path_max=path_max)
     return p
+
+
+def _pathconf(folder, name: str, default: int) -> int:
+    try:
+        return int(os.pathconf(folder, name))
+    except (OSError, ValueError):
+        return default
+
+
+def _path_reason(exc: OSError) -> str:
+    if exc.errno == errno.ELOOP:
+        return "symlink loop (the link points back to itself)"
+    if exc.errno == errno.ENAMETOOLONG:
+        return "file name too long"
+    if exc.errno == errno.ENOTDIR:
+        return "a part of the path is not a folder"
+    return exc.strerror or str(exc)
 
 
 @contextlib.contextmanager
@@ -41,8 +102,11 @@ def atomic_path(path: str | os.PathLike) -> Iterator[str]:
     import tempfile
 
     target = check_writable(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=f".tmp{target.suffix}",
-                               dir=str(target.parent) or ".")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=f".tmp{target.suffix}",
+                                   dir=str(target.parent) or ".")
+    except OSError as exc:
+        raise OutputError("cannot write: {reason}", path, reason=_path_reason(exc)) from None
     try:
         os.close(fd)
         # mkstemp creates 0600; give the result the permissions a plain open() would (umask).
@@ -64,13 +128,15 @@ def check_distinct(outputs, inputs=()) -> None:
     resolving symlinks and ``..``, so ``./a.exr`` and ``a.exr`` are the same file.
     """
     seen: dict[Path, str] = {}
+    # realpath, not Path.resolve: it never raises (a symlink loop stays a loop, refused by
+    # the reader or check_writable with its own message).
     for p in inputs:
         if p is not None:
-            seen[Path(p).resolve()] = f"input {p}"
+            seen[Path(os.path.realpath(p))] = f"input {p}"
     for p in outputs:
         if p is None:
             continue
-        key = Path(p).resolve()
+        key = Path(os.path.realpath(p))
         if key in seen:
             other = seen[key]
             what = f"is also the {other}"
@@ -158,18 +224,97 @@ class StagedFiles:
             self.discard()
 
 
+# --------------------------------------------------------------------------- signals
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP (what ``timeout``, a killed ``make -j``, a cancelled CI job or a closed
+    terminal send), raised like Ctrl-C's KeyboardInterrupt so that the same clean-up runs:
+    every ``except BaseException`` / ``finally`` that deletes temporaries. ``signum``."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+#: The signals prt stops on, each cleaning up like Ctrl-C.
+STOP_SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP")
+
+#: Process-wide signal state of :func:`on_stop_signal` (signals reach only the main thread).
+_signals = {"installed": False, "stopping": False, "deferring": 0, "pending": None}
+
+
+def _stop_exception(signum: int) -> KeyboardInterrupt:
+    import signal
+
+    return KeyboardInterrupt() if signum == signal.SIGINT else Terminated(signum)
+
+
+def on_stop_signal(signum, frame) -> None:
+    """prt's handler of :data:`STOP_SIGNALS` (:func:`install_signal_handlers`).
+
+    The first signal raises KeyboardInterrupt (:class:`Terminated` for SIGTERM/SIGHUP), so the
+    clean-up of every output runs; inside :func:`sigint_deferred` it is held until the block
+    ends. Every later signal is ignored: the clean-up itself cannot be interrupted (a second
+    Ctrl-C would otherwise abort the deletion of temporaries with a traceback, or surface as
+    "Exception ignored in …__del__")."""
+    if _signals["stopping"]:
+        return
+    if _signals["deferring"]:
+        _signals["pending"] = _signals["pending"] or signum
+        return
+    _signals["stopping"] = True
+    raise _stop_exception(signum)
+
+
+def install_signal_handlers() -> None:
+    """Make SIGTERM and SIGHUP stop prt as Ctrl-C does and make clean-up uninterruptible
+    (:func:`on_stop_signal`). For the command line (``prt_cli.cli.main``): a library caller
+    keeps its own handlers. Signals that were ignored at start-up (``nohup``) stay ignored."""
+    import signal
+
+    for name in STOP_SIGNALS:
+        sig = getattr(signal, name, None)
+        if sig is None:
+            continue
+        if signal.getsignal(sig) is signal.SIG_IGN:
+            continue
+        signal.signal(sig, on_stop_signal)
+    _signals["installed"] = True
+
+
+def stop_signal(exc: BaseException) -> int:
+    """The signal number behind an interrupt exception (SIGINT for a plain KeyboardInterrupt)."""
+    import signal
+
+    return exc.signum if isinstance(exc, Terminated) else int(signal.SIGINT)
+
+
 @contextlib.contextmanager
 def sigint_deferred() -> Iterator[None]:
-    """Hold a Ctrl-C until the block is done (then raise KeyboardInterrupt).
+    """Hold a Ctrl-C (or SIGTERM, SIGHUP) until the block is done, then raise it.
 
     An image writer interrupted inside its C library complains on stderr ("libpng error: No
     IDATs written") before the clean-up; one frame's write takes milliseconds, so deferring
-    costs no responsiveness. Only the main thread can own signal handlers, and a handler
-    other than Python's default is left alone.
+    costs no responsiveness. With prt's handlers installed (the command line) the handler
+    holds the signal itself; otherwise only the main thread can own signal handlers, and a
+    SIGINT handler other than Python's default is left alone.
     """
     import signal
     import threading
 
+    if _signals["installed"]:
+        _signals["deferring"] += 1
+        try:
+            yield
+        finally:
+            _signals["deferring"] -= 1
+            pending = _signals["pending"] if _signals["deferring"] == 0 else None
+            if pending is not None:
+                _signals["pending"] = None
+                if not _signals["stopping"]:
+                    _signals["stopping"] = True
+                    raise _stop_exception(pending)
+        return
     if (threading.current_thread() is not threading.main_thread()
             or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
         yield

@@ -42,13 +42,17 @@ References
 
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
 from pathlib import Path
+from typing import Iterator
 
 import numpy as np
 
 from .atomic import atomic_path, check_writable
 from .errors import InputError, OutputError, ParameterError
+from .paths import check_input, close_native, native_name
 
 #: Extensions :func:`read_image` accepts (lower case, with the dot).
 INPUT_EXTENSIONS = (".hdr", ".exr", ".pfm", ".tif", ".tiff", ".png", ".jpg", ".jpeg")
@@ -67,19 +71,6 @@ def _oiio():
     import OpenImageIO as oiio
 
     return oiio
-
-
-def _oiio_error(oiio, obj=None) -> str:
-    msg = ""
-    if obj is not None:
-        try:
-            msg = obj.geterror()
-        except Exception:  # noqa: BLE001 - best-effort message only
-            msg = ""
-    if not msg:
-        msg = oiio.geterror()
-    msg = " ".join(str(msg).split())
-    return msg or "unknown OpenImageIO error"
 
 
 # --------------------------------------------------------------------------- transfer functions
@@ -126,18 +117,64 @@ def tonemap(pixels: np.ndarray, kind: str = "clamp") -> np.ndarray:
 # --------------------------------------------------------------------------- reading
 
 def _check_input(path) -> tuple[Path, str]:
-    p = Path(path)
+    p = check_input(path)
     ext = p.suffix.lower()
-    if not p.exists():
-        raise InputError("no such file", path)
-    if p.is_dir():
-        raise InputError("is a directory, expected an image file", path)
     if ext not in INPUT_EXTENSIONS:
         raise InputError(f"unknown image extension {p.suffix or '(none)'!r}; "
                          f"expected one of {' '.join(INPUT_EXTENSIONS)}", path)
-    if not os.access(p, os.R_OK):
-        raise InputError("cannot read: permission denied", path)
     return p, ext
+
+
+#: What each extension promises about the file's content: OpenImageIO's format names. A file
+#: whose content is another format is read by its content, except that display-encoded content
+#: (PNG, JPEG) under a linear extension is refused: its 8-bit values would be taken as radiance.
+_FORMAT_OF_EXTENSION = {".hdr": "hdr", ".exr": "openexr", ".pfm": "pnm", ".tif": "tiff",
+                        ".tiff": "tiff", ".png": "png", ".jpg": "jpeg", ".jpeg": "jpeg"}
+_DISPLAY_FORMATS = {"png": "PNG", "jpeg": "JPEG"}
+
+
+@contextlib.contextmanager
+def c_stderr_captured() -> Iterator[list]:
+    """Capture what C libraries write to file descriptor 2 inside the block (libpng prints
+    ``libpng error: …`` itself before OpenImageIO reports the same failure through its error
+    state), so that prt's one line is the only one. Yields a list that receives the captured
+    text (one string) when the block ends. Process-wide: used only around image I/O, which
+    runs before any progress bar."""
+    import tempfile
+
+    captured: list = []
+    try:
+        saved = os.dup(2)
+    except OSError:            # no stderr at all: nothing to silence
+        yield captured
+        return
+    sink = tempfile.TemporaryFile()
+    try:
+        sys.stderr.flush()
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield captured
+        finally:
+            os.dup2(saved, 2)
+            sink.seek(0)
+            captured.append(sink.read().decode("utf-8", "replace"))
+    finally:
+        os.close(saved)
+        sink.close()
+
+
+def _first_error(oiio, obj=None) -> str:
+    """The first line of OpenImageIO's error (libraries repeat a failure on later lines)."""
+    msg = ""
+    if obj is not None:
+        try:
+            msg = obj.geterror()
+        except Exception:  # noqa: BLE001 - best-effort message only
+            msg = ""
+    if not msg:
+        msg = oiio.geterror()
+    first = next((ln.strip() for ln in str(msg).splitlines() if ln.strip()), "")
+    return first or "unknown OpenImageIO error"
 
 
 def read_image_info(path, *, gamma: float | None = None,
@@ -157,32 +194,16 @@ def read_image_info(path, *, gamma: float | None = None,
     config.attribute("pnm:pfmflip", 1)
     # Keep straight alpha as stored: OIIO would otherwise premultiply the display-encoded values.
     config.attribute("oiio:UnassociatedAlpha", 1)
-    inp = oiio.ImageInput.open(str(p), config)
-    if inp is None:
-        raise InputError(f"cannot read image ({_oiio_error(oiio)})", path)
+    name = native_name(p)
     try:
-        spec = inp.spec()
-        w, h, nch = spec.width, spec.height, spec.nchannels
-        if w <= 0 or h <= 0 or nch <= 0:
-            raise InputError(f"image has no pixels ({w}x{h}, {nch} channels)", path)
-        stored = str(spec.format)
-        alpha = spec.alpha_channel
-        has_alpha = 0 <= alpha < nch
-        # With the configuration above OIIO reports oiio:UnassociatedAlpha = 1 for files whose
-        # alpha is straight (PNG, TIFF tagged unassociated) and returns their values as
-        # stored; every other file with alpha (OpenEXR, TIFF tagged associated) is
-        # premultiplied.
-        straight = spec.get_int_attribute("oiio:UnassociatedAlpha", 0) == 1
-        integer = stored in ("uint8", "uint16")
-        display = integer and (ext in DISPLAY_EXTENSIONS or gamma is not None)
-        if display:
-            raw = inp.read_image(0, 0, 0, nch, stored)
-        else:
-            raw = inp.read_image(0, 0, 0, nch, "float")
-        if raw is None:
-            raise InputError(f"cannot read pixels ({_oiio_error(oiio, inp)})", path)
+        with c_stderr_captured():
+            pixels_raw = _read_pixels(oiio, name, config, ext, gamma, path)
     finally:
-        inp.close()
+        close_native(name)
+    raw, spec, stored, display, straight = pixels_raw
+    w, h, nch = spec.width, spec.height, spec.nchannels
+    alpha = spec.alpha_channel
+    has_alpha = 0 <= alpha < nch
     raw = np.asarray(raw)
     if raw.ndim == 2:
         raw = raw[:, :, None]
@@ -202,6 +223,42 @@ def read_image_info(path, *, gamma: float | None = None,
     info = {"width": w, "height": h, "channels": nch, "stored": stored, "encoding": encoding,
             "channel_names": tuple(spec.channelnames), "alpha": convention}
     return pixels, info
+
+
+def _read_pixels(oiio, name: str, config, ext: str, gamma, path):
+    """Open, read and close one image; every failure OpenImageIO records (also the ones it
+    reports only through its error state after returning pixels, e.g. a truncated JPEG's
+    "Premature end of JPEG file") is an InputError naming ``path``."""
+    inp = oiio.ImageInput.open(name, config)
+    if inp is None:
+        raise InputError("cannot read image ({why})", path, why=_first_error(oiio))
+    try:
+        spec = inp.spec()
+        w, h, nch = spec.width, spec.height, spec.nchannels
+        if w <= 0 or h <= 0 or nch <= 0:
+            raise InputError(f"image has no pixels ({w}x{h}, {nch} channels)", path)
+        content = inp.format_name()
+        if content in _DISPLAY_FORMATS and _FORMAT_OF_EXTENSION[ext] not in _DISPLAY_FORMATS:
+            raise InputError("is a {content} image named {ext}: its 8-bit values are "
+                             "display-encoded, not linear radiance; rename it to .{right}",
+                             path, content=_DISPLAY_FORMATS[content], ext=ext,
+                             right="png" if content == "png" else "jpg")
+        stored = str(spec.format)
+        # With the configuration above OIIO reports oiio:UnassociatedAlpha = 1 for files whose
+        # alpha is straight (PNG, TIFF tagged unassociated) and returns their values as
+        # stored; every other file with alpha (OpenEXR, TIFF tagged associated) is
+        # premultiplied.
+        straight = spec.get_int_attribute("oiio:UnassociatedAlpha", 0) == 1
+        integer = stored in ("uint8", "uint16")
+        display = integer and (ext in DISPLAY_EXTENSIONS or content in _DISPLAY_FORMATS
+                               or gamma is not None)
+        raw = inp.read_image(0, 0, 0, nch, stored if display else "float")
+        if raw is None or inp.has_error:
+            raise InputError("damaged or truncated image ({why})", path,
+                             why=_first_error(oiio, inp))
+    finally:
+        inp.close()
+    return raw, spec, stored, display, straight
 
 
 def _colour_channels(nch: int, alpha: int, z: int = -1) -> list[int]:
@@ -309,14 +366,28 @@ def write_image(path, pixels, *, exposure: float = 0.0, tonemap: str = "clamp") 
         spec.attribute("oiio:ColorSpace", "sRGB")
         if ext != ".png":
             spec.attribute("Compression", "jpeg:95")
-    with atomic_path(p) as tmp:
-        out = oiio.ImageOutput.create(tmp)
+    with atomic_path(p) as tmp, c_stderr_captured():
+        _write_pixels(oiio, tmp, ext, spec, data, path)
+
+
+def _write_pixels(oiio, tmp: str, ext: str, spec, data: np.ndarray, path) -> None:
+    """Write ``data`` to the file ``tmp`` (a name that is not UTF-8 through its descriptor)."""
+    fd = None
+    try:
+        tmp.encode("utf-8")
+        name = tmp
+    except UnicodeEncodeError:
+        fd = os.open(os.fsencode(tmp), os.O_WRONLY | os.O_TRUNC)
+        name = f"/proc/self/fd/{fd}"
+    try:
+        out = oiio.ImageOutput.create(tmp if fd is None else f"x{ext}")
         if out is None:
-            raise OutputError(f"cannot create writer ({_oiio_error(oiio)})", path)
+            raise OutputError("cannot create writer ({why})", path, why=_first_error(oiio))
         try:
-            if not out.open(tmp, spec):
-                raise OutputError(f"cannot write ({_oiio_error(oiio, out)})", path)
-            if not out.write_image(np.ascontiguousarray(data)):
-                raise OutputError(f"cannot write ({_oiio_error(oiio, out)})", path)
+            if not out.open(name, spec) or not out.write_image(np.ascontiguousarray(data)):
+                raise OutputError("cannot write ({why})", path, why=_first_error(oiio, out))
         finally:
             out.close()
+    finally:
+        if fd is not None:
+            os.close(fd)

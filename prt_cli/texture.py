@@ -75,3 +75,27 @@ def sample_uv(texture: np.ndarray, uv: np.ndarray) -> np.ndarray:
     uv = np.asarray(uv, dtype=np.float64)
     return bilinear(texture, uv[:, 0] * w - 0.5, (1.0 - uv[:, 1]) * h - 0.5,
                     wrap_x=True, wrap_y=True)
+
+
+# --------------------------------------------------------------------------- albedo texture files
+
+def read_texture(path) -> np.ndarray:
+    """An albedo texture file as (H, W, 3) float32 linear albedo.
+
+    Read through :func:`prt_cli.imageio.read_image` (sRGB PNG/JPG decoded, float files as
+    stored); grey is repeated into RGB, alpha dropped, values as stored (the bake clips them
+    to [0, 1]: :func:`prt_cli.meshio.apply_texture`). A texel that is NaN or ±Inf has no
+    albedo to clip to, and would spread NaN into every pixel that filters it: the file is
+    refused (InputError naming it and the count), as prt refuses such pixels in an
+    environment map.
+    """
+    from .errors import InputError
+    from .imageio import read_image
+
+    img = read_image(path)
+    rgb = np.repeat(img[:, :, :1], 3, axis=2) if img.shape[2] < 3 else img[:, :, :3]
+    bad = ~np.isfinite(rgb).all(axis=2)
+    if bad.any():
+        raise InputError("{count} NaN/Inf texel(s): an albedo texture must be finite", path,
+                         count=int(bad.sum()))
+    return np.ascontiguousarray(rgb, dtype=np.float32)

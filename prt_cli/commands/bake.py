@@ -120,9 +120,9 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     t0 = time.perf_counter()
     m = load_mesh(mesh, flip_normals=flip_normals, albedo=rgb)
     if texture_path is not None:
-        from ..imageio import read_image
+        from ..texture import read_texture
 
-        apply_texture(m, read_image(texture_path), source=f"--texture {texture_path}")
+        apply_texture(m, read_texture(texture_path), source=f"--texture {texture_path}")
     t_load = time.perf_counter() - t0
     for w in m.warnings:
         if texture_path is not None and "material" in w and "--albedo" in w:

@@ -132,7 +132,8 @@ def command(ctx, mesh, transport_path, light_path, output, width, height, spp, l
     from .. import render as R
     from ..atomic import check_distinct, check_writable
     from ..formats import load_lighting, load_transport
-    from ..imageio import OUTPUT_EXTENSIONS, read_image
+    from ..imageio import OUTPUT_EXTENSIONS
+    from ..texture import read_texture
     from ..meshio import load_mesh
     from ..progress import Progress
     from ..rotation import parse_rotation
@@ -167,10 +168,15 @@ def command(ctx, mesh, transport_path, light_path, output, width, height, spp, l
     if not (0.0 < fov < 180.0):
         raise ParameterError(f"--fov must be between 0 and 180 degrees (horizontal), got {fov:g}")
     paths = R.frame_paths(out, frames)
-    for p in paths:
-        check_writable(p)
     gif_path = out.with_suffix(".gif") if gif and frames > 1 else None
     sheet_path = out.with_name(f"{out.stem}_sheet.png") if sheet and frames > 1 else None
+    # Every target, before any work: a turntable's frames are staged temporaries written by
+    # the atomic image writer (two temporary names deep); the GIF and the sheet one.
+    for p in paths:
+        check_writable(p, temporaries=2 if frames > 1 else 1)
+    for p in (gif_path, sheet_path):
+        if p is not None:
+            check_writable(p)
     check_distinct([*paths, gif_path, sheet_path],
                    [mesh, transport_path, light_path, texture_path,
                     env_path if bg.kind == "env" else None])
@@ -187,7 +193,7 @@ def command(ctx, mesh, transport_path, light_path, output, width, height, spp, l
         warn(ctx, f"{mesh}: {w}")
     transport = load_transport(transport_path)
     lighting = load_lighting(light_path)
-    texture = None if texture_path is None else read_image(texture_path)[:, :, :3]
+    texture = None if texture_path is None else read_texture(texture_path)
     env = None
     if bg.kind == "env":
         env, clamped = _load_env(env_path, env_layout, env_gamma)

@@ -92,7 +92,7 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
     from .. import render as R
     from ..atomic import check_distinct
     from ..formats import load_lighting, load_transport
-    from ..imageio import read_image
+    from ..texture import read_texture
     from ..meshio import load_mesh
     from ..rotation import parse_rotation
     from .. import viewer as V
@@ -133,7 +133,7 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
         mesh_obj = load_mesh(mesh, albedo=alb if isinstance(alb, tuple) else (0.8, 0.8, 0.8))
         for w in getattr(mesh_obj, "warnings", []):
             warn(ctx, f"{mesh}: {w}")
-        texture = None if texture_path is None else read_image(texture_path)[:, :, :3]
+        texture = None if texture_path is None else read_texture(texture_path)
         transports, surface, vertices = [], None, None
         for path in transport_paths:
             t = load_transport(path)

@@ -22,6 +22,7 @@ import numpy as np
 from .. import texture
 from ..errors import InputError, ParameterError
 from ..imageio import INPUT_EXTENSIONS, read_image_info
+from ..paths import check_input
 from .base import Layout, Region
 from .cube import FACE_NAMES, FACE_SHORT_NAMES, FACE_TABLE, Face
 from . import layouts
@@ -200,9 +201,7 @@ def load_envmap(path, *, layout: str | None = None, gamma: float | None = None,
     folder with a missing or differently-sized face, or invalid pixels.
     """
     lay = canonical_layout(layout)
-    p = Path(path)
-    if not p.exists():
-        raise InputError("no such file or folder", path)
+    p = check_input(path, "any")
     if p.is_dir():
         if lay not in (None, "faces"):
             raise InputError("is a folder; {layout} {got} expects an image file "
@@ -231,7 +230,7 @@ def _load_faces(folder: Path, gamma) -> EnvMap:
     found = _find_faces(folder)
     faces = []
     first = None
-    encodings = set()
+    encodings: dict[str, list] = {}
     for name in FACE_NAMES:
         fp = found[name]
         pixels, info = read_image_info(fp, gamma=gamma, unpremultiply=False)
@@ -245,7 +244,18 @@ def _load_faces(folder: Path, gamma) -> EnvMap:
                              "the same size", fp, w=w, h=h, first=first[0].name, n=first[1])
         c, s, t = FACE_TABLE[name]
         faces.append(Face(name, _rgb(pixels), c, s, t, str(fp)))
-        encodings.add(info["encoding"])
+        encodings.setdefault(info["encoding"], []).append(fp)
+    if len(encodings) > 1:
+        # A float EXR among sRGB PNGs: one face in radiance, five in display values that were
+        # decoded to linear — their scales have nothing in common, so the map would be wrong
+        # without a sign. Name the odd face(s) out.
+        odd = min(encodings, key=lambda e: len(encodings[e]))
+        rest = ", ".join(sorted(e for e in encodings if e != odd))
+        raise InputError("face is {odd} ({what}) but the other faces are {rest}; all six faces "
+                         "must be of one kind (all float EXR/HDR, or all 8-bit PNG/JPG)",
+                         encodings[odd][0], odd=odd,
+                         what="float radiance" if odd == "linear" else "8-bit display values",
+                         rest=rest)
     return EnvMap(layout="faces", path=str(folder), faces=faces,
                   encoding=",".join(sorted(encodings)),
                   files=tuple(str(found[n]) for n in FACE_NAMES))

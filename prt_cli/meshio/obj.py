@@ -227,6 +227,9 @@ def _face_fields(tokens: np.ndarray, path: Path) -> np.ndarray:
     except ValueError:
         raise InputError("malformed 'f' line (indices must be integers like 3, 3/1, 3//2 "
                          "or 3/1/2)", path) from None
+    except OverflowError:        # an index beyond int64: no file has that many vertices
+        raise InputError("an 'f' line has an index beyond ±2^63 (no mesh has that many "
+                         "vertices)", path) from None
     return out
 
 
@@ -289,16 +292,15 @@ def _load_texture(folder: Path, line: str, parts: list[str], warnings: list[str]
     for c in candidates:
         p = folder / c
         if p.is_file():
-            try:
-                from ..imageio import read_image
+            from ..errors import PrtError
+            from ..texture import read_texture
 
-                img = read_image(p)
-            except Exception as exc:  # noqa: BLE001 - any decoder failure → warning
-                warnings.append(f"texture {c!r} cannot be read ({exc}); using the material colour")
+            try:
+                return read_texture(p)
+            except PrtError as exc:  # damaged, misnamed or NaN texels: the material colour
+                warnings.append(f"texture {c!r} cannot be used ({exc.message}); using the "
+                                "material colour")
                 return None
-            if img.shape[2] == 1:
-                img = np.repeat(img, 3, axis=2)
-            return np.clip(img[:, :, :3], 0.0, 1.0).astype(np.float32)
     warnings.append(f"texture {parts[-1]!r} not found; using the material colour")
     return None
 
