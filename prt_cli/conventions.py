@@ -35,5 +35,15 @@ MAX_RADIANCE = 1e30
 #: |exposure| limit in photographic stops: 2⁶⁴ ≈ 1.8e19 already maps any real radiance to
 #: black or white; beyond it 2**EV leaves float32 (2⁻¹⁴⁹ … 2¹²⁸).
 MAX_EXPOSURE = 64.0
+#: Largest |camera coordinate|: a hit distance's numerator is a triple product of differences
+#: between the ray origin and the vertices (see MAX_COORDINATE), so it leaves float32 from
+#: FLOAT32_MAX^(1/3) ≈ 7e12 on. (Framing a mesh at MAX_COORDINATE puts the camera at ~3e12.)
+MAX_CAMERA_COORDINATE = FLOAT32_MAX ** (1.0 / 3.0)
+#: Widest lat-long map prt writes (a sky, a preview): 16384x8192 float32 RGB is 1.6 GB, and
+#: no SH band count prt stores (≤ 16) has detail a quarter of that width would miss.
+MAX_MAP_WIDTH = 16384
+#: Most worker threads a user may ask for: far above any machine prt runs on (a thread per
+#: core is the useful maximum), low enough that a typo (10⁶) is refused instead of trying.
+MAX_THREADS = 1024
 #: Seeds feed numpy's SeedSequence (non-negative) and are stored as an int64 in the files.
 MAX_SEED = 2**63 - 1

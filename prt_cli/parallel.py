@@ -44,10 +44,14 @@ def check_threads(threads) -> int | None:
     """
     if threads is None:
         return None
-    if isinstance(threads, bool) or int(threads) != threads or threads < 1:
+    from .conventions import MAX_THREADS
+
+    if (isinstance(threads, bool) or int(threads) != threads or threads < 1
+            or threads > MAX_THREADS):
         from .errors import ParameterError
 
-        raise ParameterError("{threads} must be a whole number ≥ 1, got {got}", got=threads)
+        raise ParameterError("{threads} must be a whole number from 1 to {hi}, got {got}",
+                             hi=MAX_THREADS, got=threads)
     return int(threads)
 
 

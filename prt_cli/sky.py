@@ -64,7 +64,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .conventions import FLOAT32_MAX
+from .conventions import FLOAT32_MAX, MAX_MAP_WIDTH
 from .errors import ParameterError
 from .envmap import latlong_directions
 from .envmap import latlong_row_solid_angles as latlong_solid_angles
@@ -81,7 +81,7 @@ RGB_WAVELENGTHS_UM = (0.610, 0.550, 0.465)
 #: Ångström exponent of the aerosol optical depth.
 ANGSTROM_ALPHA = 1.3
 TURBIDITY_RANGE = (1.7, 10.0)
-MAX_WIDTH = 16384
+MAX_WIDTH = MAX_MAP_WIDTH
 
 # Perez coefficients A … E as (slope, intercept) in T, rows Y, x, y (Preetham [1], A.2).
 _PEREZ = np.array([

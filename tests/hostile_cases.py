@@ -14,8 +14,10 @@ in seconds in-process through click's CliRunner.
 from __future__ import annotations
 
 import io
+import json
 import math
 import struct
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -345,3 +347,385 @@ for _kind in ("cut-png", "cut-jpg", "float-exr", "float-hdr", "empty", "nan-exr"
     for _face in ("posx", "negz"):
         case("faces", f"{_kind}-{_face}", _face_set(_face, _kind),
              _FACE_NEEDLES.get(_kind, _face))
+
+
+# --------------------------------------------------------------------------- meshes
+
+#: (name, file name, content): meshes no loader should accept.
+BAD_MESHES = [
+    ("obj-index-beyond-int64", "m.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 99999999999999999999\n"),
+    ("obj-index-huge", "m.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9223372036854775807\n"),
+    ("obj-index-zero", "m.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n"),
+    ("obj-index-out-of-range", "m.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n"),
+    ("obj-negative-out-of-range", "m.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -1 -2 -4\n"),
+    ("obj-nan-vertex", "m.obj", "v nan 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"),
+    ("obj-inf-vertex", "m.obj", "v inf 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"),
+    ("obj-1e300-vertex", "m.obj", "v 1e300 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"),
+    ("obj-empty", "m.obj", ""),
+    ("obj-no-faces", "m.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\n"),
+    ("obj-two-corners", "m.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2\n"),
+    ("obj-two-coords", "m.obj", "v 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"),
+    ("obj-word-index", "m.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 two 3\n"),
+    ("obj-binary", "m.obj", bytes(range(256)) * 8),
+    ("obj-degenerate-only", "m.obj", "v 0 0 0\nv 0 0 0\nv 0 0 0\nf 1 2 3\n"),
+    ("ply-truncated", "m.ply", None),
+    ("ply-claims-1e12-vertices", "m.ply",
+     "ply\nformat binary_little_endian 1.0\nelement vertex 1000000000000\nproperty float x\n"
+     "property float y\nproperty float z\nelement face 1\nproperty list uchar int "
+     "vertex_indices\nend_header\n"),
+    ("ply-garbage", "m.ply", b"ply\n\x00\xff\x13 nonsense"),
+    ("stl-truncated", "m.stl", None),
+    ("stl-claims-1e9-triangles", "m.stl", b"\0" * 80 + struct.pack("<I", 10 ** 9) + b"\0" * 100),
+    ("glb-garbage", "m.glb", b"glTF\x02\x00\x00\x00" + b"\xff" * 40),
+    ("glb-huge-json-length", "m.glb",
+     b"glTF" + struct.pack("<II", 2, 64) + struct.pack("<I", 2 ** 31) + b"JSON" + b"{}"),
+    ("off-empty", "m.off", ""),
+    ("unknown-extension", "m.xyz", "v 0 0 0\n"),
+]
+
+
+def _bad_mesh(fname, content, name):
+    def make(d: Path, world: World):
+        p = d / fname
+        if name == "ply-truncated":
+            data = world.mesh_ply.read_bytes()
+            p.write_bytes(data[:len(data) * 2 // 3])
+        elif name == "stl-truncated":
+            import trimesh
+
+            buf = trimesh.creation.icosphere(subdivisions=1).export(file_type="stl")
+            p.write_bytes(buf[:len(buf) // 2])
+        elif name.startswith("mtl-texture"):
+            (d / "m.mtl").write_text("newmtl skin\nmap_Kd skin.exr\n" if name.endswith("nan")
+                                     else "newmtl skin\nmap_Kd skin.png\n")
+            if name.endswith("nan"):
+                px = env_pixels(4, 4)
+                px[1, 1] = np.nan
+                (d / "skin.exr").write_bytes(float_bytes(".exr", 4, 4, d, px))
+            else:
+                (d / "skin.png").write_bytes(png_bytes(8, 8)[:50])
+            p.write_text("mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\n"
+                         "usemtl skin\nf 1/1 2/2 3/3\n")
+        elif isinstance(content, bytes):
+            p.write_bytes(content)
+        else:
+            p.write_text(content)
+        return ["bake", p, "-o", d / "out.prt.npz"]
+    return make
+
+
+for _name, _fname, _content in BAD_MESHES:
+    case("meshes", _name, _bad_mesh(_fname, _content, _name), _fname)
+# A texture the .mtl names is optional (a missing one is common in downloaded models): a
+# damaged or NaN one is one warning naming it, and the material colour is used.
+for _name in ("mtl-texture-damaged", "mtl-texture-nan"):
+    case("meshes", _name, _bad_mesh("m.obj", None, _name), exit=0, outputs=("out.prt.npz",),
+         warn="skin.")
+
+
+def _render_bad_mesh(content):
+    def make(d: Path, world: World):
+        (d / "m.obj").write_text(content)
+        return ["render", d / "m.obj", "-t", world.transport, "-l", world.light,
+                "-o", d / "o.png", "--width", 8, "--height", 8]
+    return make
+
+
+case("meshes", "render-obj-index-beyond-int64",
+     _render_bad_mesh("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 99999999999999999999\n"), "m.obj")
+case("meshes", "render-obj-nan", _render_bad_mesh("v nan 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"),
+     "m.obj")
+
+
+# --------------------------------------------------------------------------- sidecars
+
+def _npz(members: dict) -> bytes:
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as zf:
+        for name, arr in members.items():
+            b = io.BytesIO()
+            np.lib.format.write_array(b, np.asanyarray(arr), allow_pickle=True)
+            zf.writestr(f"{name}.npy", b.getvalue())
+    return buf.getvalue()
+
+
+def _lighting_members(**over):
+    c = np.zeros((9, 3), np.float32)
+    c[0] = 3.5
+    m = {"format": np.array("prt-lighting"), "version": np.array(2), "bands": np.array(3),
+         "coeffs": c, "convention": np.array("prt-sh-v1")}
+    m.update(over)
+    return {k: v for k, v in m.items() if v is not None}
+
+
+def _transport_members(world, **over):
+    from prt_cli.formats import read_npz
+
+    m = dict(read_npz(world.transport))
+    m.update(over)
+    return {k: v for k, v in m.items() if v is not None}
+
+
+def _forged_header() -> bytes:
+    """A member whose .npy header announces 10¹² float32 values and holds a few bytes."""
+    hdr = "{'descr': '<f4', 'fortran_order': False, 'shape': (1000000000000,), }"
+    hdr = hdr + " " * (63 - len(hdr) % 64) + "\n"
+    npy = b"\x93NUMPY\x01\x00" + struct.pack("<H", len(hdr)) + hdr.encode() + b"\0" * 64
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as zf:
+        zf.writestr("format.npy", _npy(np.array("prt-lighting")))
+        zf.writestr("version.npy", _npy(np.array(2)))
+        zf.writestr("coeffs.npy", npy)
+    return buf.getvalue()
+
+
+def _npy(a) -> bytes:
+    b = io.BytesIO()
+    np.lib.format.write_array(b, a)
+    return b.getvalue()
+
+
+def _plain_zip() -> bytes:
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as zf:
+        zf.writestr("README.txt", "hello")
+    return buf.getvalue()
+
+
+def _empty_zip() -> bytes:
+    buf = io.BytesIO()
+    zipfile.ZipFile(buf, "w").close()
+    return buf.getvalue()
+
+
+LIGHTING_NPZ = {
+    "foreign": lambda w: _npz({"x": np.arange(3)}),
+    "version-abc": lambda w: _npz(_lighting_members(version=np.array("abc"))),
+    "version-bytes": lambda w: _npz(_lighting_members(version=np.array(b"2"))),
+    "version-2.5": lambda w: _npz(_lighting_members(version=np.array(2.5))),
+    "version-nan": lambda w: _npz(_lighting_members(version=np.array(np.nan))),
+    "version-array": lambda w: _npz(_lighting_members(version=np.array([2, 2]))),
+    "version-0": lambda w: _npz(_lighting_members(version=np.array(0))),
+    "version-99": lambda w: _npz(_lighting_members(version=np.array(99))),
+    "no-version": lambda w: _npz(_lighting_members(version=None)),
+    "format-bytes": lambda w: _npz(_lighting_members(format=np.array(b"prt-lighting"))),
+    "format-array": lambda w: _npz(_lighting_members(format=np.array(["prt-lighting"] * 2))),
+    "format-other": lambda w: _npz(_lighting_members(format=np.array("prt-transport"))),
+    "bands-nan": lambda w: _npz(_lighting_members(bands=np.array(np.nan))),
+    "bands-text": lambda w: _npz(_lighting_members(bands=np.array("three"))),
+    "bands-wrong": lambda w: _npz(_lighting_members(bands=np.array(5))),
+    "convention-int": lambda w: _npz(_lighting_members(convention=np.array(7))),
+    "coeffs-text": lambda w: _npz(_lighting_members(coeffs=np.array([["a", "b", "c"]] * 9))),
+    "coeffs-complex": lambda w: _npz(_lighting_members(coeffs=np.ones((9, 3), complex))),
+    "coeffs-nan": lambda w: _npz(_lighting_members(coeffs=np.full((9, 3), np.nan, np.float32))),
+    "coeffs-1d": lambda w: _npz(_lighting_members(coeffs=np.ones(9, np.float32))),
+    "coeffs-10-rows": lambda w: _npz(_lighting_members(coeffs=np.ones((10, 3), np.float32))),
+    "coeffs-missing": lambda w: _npz(_lighting_members(coeffs=None)),
+    "coeffs-pickled": lambda w: _npz(_lighting_members(coeffs=np.array([{"a": 1}], object))),
+    "header-1e12-floats": lambda w: _forged_header(),
+    "plain-zip": lambda w: _plain_zip(),
+    "empty-zip": lambda w: _empty_zip(),
+    "truncated": lambda w: w.light.read_bytes()[:200],
+    "text": lambda w: b"just some text\n",
+    "empty": lambda w: b"",
+}
+
+
+TRANSPORT_NPZ = {
+    "n-vertices-text": lambda w: _npz(_transport_members(w, n_vertices=np.array("three"))),
+    "fingerprint-int": lambda w: _npz(_transport_members(w, fingerprint=np.array(7))),
+    "bands-nan": lambda w: _npz(_transport_members(w, bands=np.array(np.nan))),
+    "kind-unknown": lambda w: _npz(_transport_members(w, kind=np.array("sparkly"))),
+    "kind-bytes": lambda w: _npz(_transport_members(w, kind=np.array(b"diffuse"))),
+    "transport-nan": lambda w: _npz(_transport_members(
+        w, transport=np.full((42, 9), np.nan, np.float32))),
+    "transport-3d": lambda w: _npz(_transport_members(w, transport=np.ones((2, 2, 2, 2)))),
+    "version-abc": lambda w: _npz(_transport_members(w, version=np.array("abc"))),
+}
+
+
+def _sidecar_info(data_fn, name, quiet):
+    def make(d: Path, world: World):
+        p = d / name
+        p.write_bytes(data_fn(world))
+        return (["-q"] if quiet else []) + ["info", p]
+    return make
+
+
+def _sidecar_render(data_fn, name, as_transport):
+    def make(d: Path, world: World):
+        p = d / name
+        p.write_bytes(data_fn(world))
+        args = _render(world, d / "o.png")
+        args[args.index("-t" if as_transport else "-l") + 1] = p
+        return args
+    return make
+
+
+for _k, _fn in LIGHTING_NPZ.items():
+    case("sidecars", f"lighting-{_k}-info-q", _sidecar_info(_fn, "l.npz", True), "l.npz")
+    case("sidecars", f"lighting-{_k}-render", _sidecar_render(_fn, "l.npz", False), "l.npz")
+for _k, _fn in TRANSPORT_NPZ.items():
+    case("sidecars", f"transport-{_k}-info-q", _sidecar_info(_fn, "t.prt.npz", True),
+         "t.prt.npz")
+    case("sidecars", f"transport-{_k}-render", _sidecar_render(_fn, "t.prt.npz", True),
+         "t.prt.npz")
+case("sidecars", "foreign-npz-info", _sidecar_info(LIGHTING_NPZ["foreign"], "f.npz", False),
+     "f.npz")
+
+
+TEXT_SIDECARS = {
+    # prt's JSON lighting
+    "json-ragged": ("l.json", json.dumps({"format": "prt-lighting", "coeffs": [[1, 2, 3], [1, 2]]})),
+    "json-words": ("l.json", json.dumps({"format": "prt-lighting", "coeffs": [["a", "b", "c"]]})),
+    "json-nan": ("l.json", '{"format": "prt-lighting", "coeffs": [[NaN, 0, 0]]}'),
+    "json-1e999": ("l.json", '{"format": "prt-lighting", "coeffs": [[1e999, 0, 0]]}'),
+    "json-list": ("l.json", "[1, 2, 3]"),
+    "json-truncated": ("l.json", '{"format": "prt-lighting", "coeffs": [[1, '),
+    "json-deep": ("l.json", "[" * 100000 + "]" * 100000),
+    "json-not-utf8": ("l.json", b'{"format": "\xff\xfe"}'),
+    "json-coeffs-object": ("l.json", json.dumps({"format": "prt-lighting", "coeffs": {"a": 1}})),
+    "json-empty": ("l.json", ""),
+    "threejs-short-sh": ("p.json", json.dumps({"metadata": {"version": 4.6},
+                                                "object": {"type": "LightProbe", "sh": [1, 2]}})),
+    # GAMES202 text files
+    "light-txt-empty": ("light.txt", ""),
+    "light-txt-nan": ("light.txt", "nan nan nan\n" * 9),
+    "light-txt-two-columns": ("light.txt", "1 2\n" * 9),
+    "light-txt-eight-rows": ("light.txt", "1 2 3\n" * 8),
+    "light-txt-words": ("light.txt", "one two three\n" * 9),
+    "light-txt-not-utf8": ("light.txt", b"\xff\xfe 1 2\n"),
+    "light-txt-1e999": ("light.txt", "1e999 0 0\n" * 9),
+    "transport-txt-ragged": ("transport.txt", "3\n1 2 3 4 5 6 7 8 9\n1 2 3\n"),
+    # other files prt info reads
+    "glb-garbage": ("m.glb", b"glTF\x02\x00\x00\x00garbage"),
+    "ply-garbage": ("m.ply", b"ply\nformat ascii 1.0\nelement vertex -5\nend_header\n"),
+    "unity-json-short": ("u.json", json.dumps({"format": "prt-unity-sh", "coefficients": [1]})),
+}
+
+
+def _text_sidecar(fname, content, quiet):
+    def make(d: Path, world: World):
+        p = d / fname
+        if isinstance(content, bytes):
+            p.write_bytes(content)
+        else:
+            p.write_text(content)
+        return (["-q"] if quiet else []) + ["info", p]
+    return make
+
+
+for _k, (_fname, _content) in TEXT_SIDECARS.items():
+    case("sidecars", f"{_k}-info-q", _text_sidecar(_fname, _content, True), _fname)
+    if _k.startswith(("json-ragged", "json-words", "light-txt-empty", "light-txt-nan")):
+        case("sidecars", f"{_k}-info", _text_sidecar(_fname, _content, False), _fname)
+
+
+# --------------------------------------------------------------------------- options
+
+def _opt(cmd, extra, needle):
+    def make(d: Path, world: World):
+        if cmd == "project":
+            return ["project", world.env, "-o", d / "out.npz", *extra]
+        if cmd == "render":
+            return [*_render(world, d / "out.png"), *extra]
+        if cmd == "bake":
+            return ["bake", world.mesh, "-o", d / "out.prt.npz", *extra]
+        if cmd == "sky":
+            return ["sky", "-o", d / "sky.exr", "--width", 16, *extra]
+        if cmd == "prefilter":
+            return ["prefilter", world.env, "-o", d / "ibl", "--size", 8, *extra]
+        if cmd == "view":
+            return ["view", world.mesh, "-t", world.transport, "-l", world.light,
+                    "-o", d / "site", *extra]
+        if cmd == "export":
+            return ["export", world.light, "--to", "gltf", "-o", d / "out.glb", *extra]
+        raise ValueError(cmd)
+    return make
+
+
+BAD_OPTIONS = [
+    ("project", ["--preview", "p.png", "--preview-width", 10 ** 9], "--preview-width"),
+    ("project", ["--preview", "p.png", "--preview-width", 0], "--preview-width"),
+    ("project", ["--preview", "p.png", "--preview-width", -4], "--preview-width"),
+    ("project", ["--compare", "c.png", "--preview-width", 10 ** 6], "--preview-width"),
+    ("project", ["--bands", 0], "--bands"),
+    ("project", ["--bands", 17], "--bands"),
+    ("project", ["--bands", 10 ** 20], "--bands"),
+    ("project", ["--scale", "inf"], "--scale"),
+    ("project", ["--scale", "nan"], "--scale"),
+    ("project", ["--scale", 0], "--scale"),
+    ("project", ["--exposure", "1e308"], "--exposure"),
+    ("project", ["--exposure", "nan"], "--exposure"),
+    ("project", ["--window", "hann", "--window-strength", 0], "--window-strength"),
+    ("project", ["--window", "hann", "--window-strength", "nan"], "--window-strength"),
+    ("project", ["--gamma", 0], "--gamma"),
+    ("project", ["--gamma", "nan"], "--gamma"),
+    ("project", ["--lights", -1], "--lights"),
+    ("project", ["--lights", 10 ** 9], "--lights"),
+    ("project", ["--rotate", "1,2"], "--rotate"),
+    ("project", ["--rotate", "y:nan"], "--rotate"),
+    ("project", ["--rotate", "quat:0,0,0,0"], "--rotate"),
+    ("project", ["--rotate", "axis:0,0,0,90"], "--rotate"),
+    ("render", ["--width", 0], "--width"),
+    ("render", ["--width", 10 ** 6], "--width"),
+    ("render", ["--height", 10 ** 7], "--height"),
+    ("render", ["--spp", 0], "--spp"),
+    ("render", ["--spp", 10 ** 9], "--spp"),
+    ("render", ["--frames", 0], "--frames"),
+    ("render", ["--frames", 10 ** 9], "--frames"),
+    ("render", ["--light-samples", 10 ** 9], "--light-samples"),
+    ("render", ["--fov", 0], "--fov"),
+    ("render", ["--fov", 180], "--fov"),
+    ("render", ["--fov", "nan"], "--fov"),
+    ("render", ["--exposure", 1000], "--exposure"),
+    ("render", ["--camera-origin", "1e300,0,0"], "--camera-origin"),
+    ("render", ["--camera-origin", "nan,0,0"], "--camera-origin"),
+    ("render", ["--camera-origin", "0,0,0", "--camera-target", "0,0,0"], "--camera-origin"),
+    ("render", ["--camera-origin", "0,5,0", "--camera-target", "0,0,0"], "--camera-up"),
+    ("render", ["--camera-up", "0,0,0"], "--camera-up"),
+    ("render", ["--camera-target", "1e300,1e300,1e300"], "--camera-target"),
+    ("render", ["--threads", 0], "--threads"),
+    ("render", ["--threads", 10 ** 6], "--threads"),
+    ("render", ["--spin-axis", "0,0,0", "--frames", 2], "--spin-axis"),
+    ("render", ["--albedo", "nan,0,0"], "--albedo"),
+    ("render", ["--background", "color:1,2"], "--background"),
+    ("bake", ["--samples", 0, "--mode", "shadowed"], "--samples"),
+    ("bake", ["--samples", 10 ** 12, "--mode", "shadowed"], "--samples"),
+    ("bake", ["--bounces", -1, "--mode", "interreflected"], "--bounces"),
+    ("bake", ["--bounces", 10 ** 6, "--mode", "interreflected"], "--bounces"),
+    ("bake", ["--bands", 17], "--bands"),
+    ("bake", ["--threads", 0], "--threads"),
+    ("bake", ["--albedo", "nan,0,0"], "--albedo"),
+    ("bake", ["--albedo", "2,0,0"], "--albedo"),
+    ("sky", ["--width", 0], "--width"),
+    ("sky", ["--width", 10 ** 7], "--width"),
+    ("sky", ["--turbidity", 0], "--turbidity"),
+    ("sky", ["--sun-elevation", 91], "--sun-elevation"),
+    ("sky", ["--lighting", "l.npz", "--bands", 0], "--bands"),
+    ("prefilter", ["--size", 10 ** 6], "--size"),
+    ("prefilter", ["--levels", 100], "--levels"),
+    ("prefilter", ["--lut-size", 10 ** 6], "--lut-size"),
+    ("prefilter", ["--lut-size", 0], "--lut-size"),
+    ("prefilter", ["--roughness", "0,2"], "--roughness"),
+    ("view", ["--width", 10 ** 6], "--width"),
+    ("view", ["--port", 70000, "--serve"], "--port"),
+    ("export", ["--specular-size", 10 ** 6, "--env", "ENV"], "--specular-size"),
+    ("export", ["--bands", 0], "--bands"),
+]
+
+
+def _bad_option(cmd, extra, needle):
+    make = _opt(cmd, extra, needle)
+
+    def with_env(d, world):
+        args = make(d, world)
+        return [world.env if a == "ENV" else (d / a if a in ("p.png", "c.png", "l.npz") else a)
+                for a in args]
+    return with_env
+
+
+for _i, (_cmd, _extra, _needle) in enumerate(BAD_OPTIONS):
+    _label = "-".join(str(x).lstrip("-").replace(",", "_").replace(".", "_")
+                      for x in _extra if x not in ("p.png", "c.png", "l.npz", "ENV"))[:48]
+    case("options", f"{_cmd}-{_label}", _bad_option(_cmd, _extra, _needle), _needle)

@@ -200,7 +200,9 @@ def test_info_flags_foreign_npz_and_quiet_only_checks(tmp_path, prt):
     foreign = tmp_path / "f.npz"
     np.savez(foreign, a=np.zeros(3))
     res = prt("info", foreign)
-    assert res.exit_code == 0 and "not a prt file" in res.stderr and "a" in res.output
+    # Its arrays are listed, but it is not a prt file: exit 2 with or without -q (issue 14).
+    assert res.exit_code == 2 and "not a prt file" in res.stderr and "a" in res.output
+    assert len(res.stderr.splitlines()) == 1
     good = tmp_path / "l.npz"
     formats.save_lighting(good, random_coeffs())
     for args in (("-q", "info", good), ("info", good, "-q")):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from .options import is_quiet, quiet_opt, warn
+from .options import is_quiet, quiet_opt
 
 
 @click.command("info")
@@ -27,13 +27,16 @@ def command(ctx: click.Context, file: str) -> None:
       prt info bunny.prt.npz
       prt -q info light.npz && echo valid
     """
+    from ..errors import FormatError
     from ..formats import describe
 
     kind, rows = describe(file)
+    if not is_quiet(ctx):
+        width = max((len(k) for k, _ in rows), default=0)
+        for key, value in rows:
+            click.echo(f"{key:<{width}}  {value}")
     if kind == "npz":
-        warn(ctx, f"{file}: not a prt file (no 'format' entry); showing its arrays")
-    if is_quiet(ctx):
-        return
-    width = max((len(k) for k, _ in rows), default=0)
-    for key, value in rows:
-        click.echo(f"{key:<{width}}  {value}")
+        # Listed (that helps), but `prt -q info F && …` must not call it valid.
+        raise FormatError("not a prt file (no prt 'format' entry)"
+                          + ("" if is_quiet(ctx) or not rows else "; its arrays are listed above")
+                          + ("" if rows else "; the archive holds no arrays"), file)

@@ -142,8 +142,11 @@ def command(ctx, env, output, bands, layout, gamma, rotate, exposure, scale, win
         exporter = _infer_format(output, fmt)
         if tonemap not in TONEMAPS:
             raise ParameterError(f"--tonemap must be one of {', '.join(TONEMAPS)}, got {tonemap!r}")
-        if preview_width < 8 or preview_width % 2:
-            raise ParameterError(f"--preview-width must be an even number >= 8, got {preview_width}")
+        from ..conventions import MAX_MAP_WIDTH
+
+        if preview_width < 8 or preview_width % 2 or preview_width > MAX_MAP_WIDTH:
+            raise ParameterError("{preview_width} must be an even number from 8 to {hi}, got "
+                                 "{got}", hi=MAX_MAP_WIDTH, got=preview_width)
     except ParameterError as exc:
         if exc.path is None:          # keep the template: the flags are named when it is shown
             exc.path = str(env)

@@ -18,7 +18,8 @@ from .. import sh
 from .games202 import read_games202
 from .lighting import LIGHTING_FORMAT, lighting_from_arrays
 from .lighting_json import read_lighting_json
-from .npz import read_npz
+from ..paths import check_input
+from .npz import read_npz, typed
 from .transport import TRANSPORT_FORMAT, transport_from_arrays
 
 Rows = list[tuple[str, str]]
@@ -28,7 +29,8 @@ def describe(path) -> tuple[str, Rows]:
     """Describe any file prt writes, for ``prt info``: (kind, [(key, value text), …]).
 
     kind is the ``format`` entry of a prt ``.npz`` (``"prt-lighting"``, ``"prt-transport"``),
-    ``"npz"`` for a foreign ``.npz`` (its arrays are still listed), ``"prt-lighting-json"``,
+    ``"npz"`` for a foreign ``.npz`` (no or an unknown ``format``; its arrays are still listed,
+    and ``prt info`` then fails: it is not a prt file), ``"prt-lighting-json"``,
     ``"games202-light"``, ``"games202-transport"``, or an export to another tool:
     ``"threejs-probe"``, ``"filament-sh"``, ``"unity-sh"``, ``"babylon-sh"``, ``"gltf"``,
     ``"ply"`` (each lighting export also shows the coefficients converted back to prt's
@@ -37,7 +39,7 @@ def describe(path) -> tuple[str, Rows]:
     """
     from .filament import is_filament_sh
 
-    p = Path(path)
+    p = check_input(path)
     ext = p.suffix.lower()
     if ext == ".json":
         return _describe_json(p)
@@ -48,8 +50,9 @@ def describe(path) -> tuple[str, Rows]:
     if ext == ".ply":
         return _describe_ply(p)
     data = read_npz(path)
-    fmt = data.get("format")
-    kind = str(fmt) if fmt is not None and fmt.ndim == 0 and fmt.dtype.kind == "U" else "npz"
+    # A 'format' member that is not text (bytes, an array) is a damaged prt file: say so.
+    fmt = typed(data, "format", "text", path)
+    kind = fmt if fmt in (LIGHTING_FORMAT, TRANSPORT_FORMAT) else "npz"
     if kind == LIGHTING_FORMAT:
         lighting = lighting_from_arrays(data, path)
         shown = {k: v for k, v in data.items() if not k.startswith("lights_")}

@@ -25,6 +25,7 @@ import numpy as np
 from ..atomic import atomic_path
 from ..conventions import FLOAT32_MAX
 from ..errors import FormatError, InputError, OutputError
+from ..paths import check_input
 
 #: The sidecar version this prt writes. Version 2 (conventions §5, §7): a transport file stores
 #: its ``kind``, a lighting file its lights, both their ``convention``.
@@ -122,10 +123,9 @@ def read_npz(path: str | os.PathLike) -> dict:
     file. A missing file or a folder raises InputError.
     """
     p = Path(path)
-    if not p.exists():
-        raise InputError("no such file", path)
     if p.is_dir():
         raise InputError("is a directory, expected a .npz file", path)
+    check_input(p)
     if not zipfile.is_zipfile(p):
         # np.load would fall back to unpickling a non-zip file: refuse before that.
         raise FormatError("not a readable .npz file (not a zip archive)", path)

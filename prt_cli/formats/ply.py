@@ -95,7 +95,10 @@ def read_ply_header(path) -> tuple[list, dict]:
     for line in lines:
         parts = line.split()
         if len(parts) == 3 and parts[0] == "element":
-            counts[parts[1]] = int(parts[2]) if parts[2].isdigit() else parts[2]
+            if not parts[2].isdigit():
+                raise FormatError("element {element} has count {count!r}, not a whole number",
+                                  path, element=parts[1], count=parts[2])
+            counts[parts[1]] = int(parts[2])
     return lines, counts
 
 

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..paths import check_input
 from ..texture import sample_uv as sample_texture
 from .mesh import (DEFAULT_ALBEDO, DEGENERATE_AREA, SPLIT_NORMAL_TOL, Mesh, _finish,
                    apply_texture, mesh_fingerprint, srgb_to_linear)
@@ -43,10 +44,9 @@ def load_mesh(path, *, flip_normals: bool = False, albedo=DEFAULT_ALBEDO) -> Mes
     Raises InputError (one line naming the file) for unreadable or invalid meshes.
     """
     p = Path(path)
-    if not p.exists():
-        raise InputError("no such file", path)
     if p.is_dir():
         raise InputError("is a directory, expected a mesh file", path)
+    check_input(p)
     default = np.clip(np.asarray(albedo, dtype=np.float64).reshape(3), 0.0, 1.0)
     ext = p.suffix.lower()
     if ext in OBJ_EXTENSIONS:

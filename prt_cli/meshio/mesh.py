@@ -226,6 +226,10 @@ def _finish(raw: _Raw, path: Path, flip_normals: bool) -> Mesh:
     cross = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
     area2 = np.linalg.norm(cross, axis=1)
     degenerate = area2 <= 2.0 * DEGENERATE_AREA * max(scale, 1e-300) ** 2
+    if degenerate.all():
+        # Nothing to cast rays at or shade: a bake would write transport of points.
+        raise InputError("every one of its {n} triangles is degenerate (zero area)", path,
+                         n=len(f))
     n_area = _scatter_sum(f, np.repeat(cross[:, None, :], 3, axis=1), nv)
 
     referenced = np.zeros(nv, dtype=bool)

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..conventions import MAX_CAMERA_COORDINATE
 from ..errors import ParameterError
 
 
@@ -100,11 +101,18 @@ def look_at(origin, target, up=(0.0, 1.0, 0.0), fov: float = 45.0) -> Camera:
 
     origin, target, up : (3,) float, world units. fov : horizontal, degrees, 0 < fov < 180.
     Raises ``ParameterError`` when origin = target, when up is zero or parallel to the view
-    direction, or for a field of view out of range.
+    direction, for a coordinate beyond ``MAX_CAMERA_COORDINATE`` or for a field of view out of range.
     """
     o = _vec3(origin, "origin")
     t = _vec3(target, "target")
     u = _vec3(up, "up")
+    # Beyond the scene's coordinate limit the view direction itself overflows (1e300 − 0 is
+    # fine, its square is not), and every later message would be about a symptom.
+    for param, v in (("target", t), ("origin", o)):   # an automatic origin follows the target
+        if np.abs(v).max() > MAX_CAMERA_COORDINATE:
+            raise ParameterError("{" + param + "} {got} is out of range: coordinates must be "
+                                 "within ±{limit:.3g} (float32 ray casting)",
+                                 got=format_vec(v), limit=MAX_CAMERA_COORDINATE)
     fov = float(fov)
     if not (0.0 < fov < 180.0):
         raise ParameterError("{fov} must be between 0 and 180 degrees (horizontal), got {got:g}",
