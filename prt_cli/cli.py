@@ -6,8 +6,15 @@ become **one line** on stderr and a non-zero exit code, never a traceback:
 - a :class:`~prt_cli.errors.PrtError` (bad input, bad option value, unwritable output) and a
   click usage error (unknown option, a value click cannot parse) → ``prt: <file>: <problem>``,
   exit 2;
-- Ctrl-C → exit 130 (outputs are atomic, so nothing partial is left);
+- an OSError that escaped the checks (a full disk, an I/O error) → ``prt: <file>: <reason>``,
+  exit 2: the environment, not prt, is at fault;
+- Ctrl-C → exit 130, SIGTERM and SIGHUP → 128 + the signal, with the same clean-up (outputs
+  are atomic, so nothing partial is left; a second signal cannot interrupt the clean-up:
+  :func:`prt_cli.atomic.install_signal_handlers`);
 - anything else is a bug in prt → ``prt: internal error: …``, exit 1.
+
+Every line is passed through :func:`prt_cli.errors.printable`, so a newline or a control
+character in a file name is shown escaped and the error stays one line.
 
 ``--verbose`` re-raises instead, with the traceback, for bug reports.
 """
@@ -21,10 +28,27 @@ import warnings
 import click
 
 from . import __version__
-from .errors import PrtError
+from .errors import PrtError, printable
 
 #: Exit codes: bad input / usage, an internal error, interrupted (128 + SIGINT).
 EXIT_USAGE, EXIT_INTERNAL, EXIT_INTERRUPTED = 2, 1, 130
+
+
+def _error(text: str) -> None:
+    """One line on stderr, escaped (:func:`~prt_cli.errors.printable`)."""
+    click.echo(printable(text), err=True)
+
+
+def _interrupted(exc: BaseException) -> int:
+    """Say that prt stopped on a signal; the exit code, 128 + the signal."""
+    from .atomic import stop_signal
+
+    import signal
+
+    signum = stop_signal(exc)
+    what = "" if signum == signal.SIGINT else f" ({signal.Signals(signum).name})"
+    _error(f"prt: interrupted{what}; no output was written")
+    return 128 + signum
 
 
 def _verbose(ctx: click.Context | None) -> bool:
@@ -75,24 +99,29 @@ class PrtGroup(click.Group):
                 raise
             from .commands.options import flag_names
 
-            click.echo(f"prt: {exc.with_path(flag_names(ctx.invoked_subcommand))}", err=True)
+            _error(f"prt: {exc.with_path(flag_names(ctx.invoked_subcommand))}")
             ctx.exit(EXIT_USAGE)
-        except KeyboardInterrupt:
-            click.echo("prt: interrupted; no output was written", err=True)
-            ctx.exit(EXIT_INTERRUPTED)
+        except KeyboardInterrupt as exc:
+            ctx.exit(_interrupted(exc))
         except BrokenPipeError:
             # `prt info x | head`: the reader left; stop quietly, as Unix tools do.
             devnull = os.open(os.devnull, os.O_WRONLY)
             os.dup2(devnull, sys.stdout.fileno())
             ctx.exit(0)
         except MemoryError:
-            click.echo("prt: out of memory; try fewer samples, bands or pixels", err=True)
+            _error("prt: out of memory; try fewer samples, bands or pixels")
+            ctx.exit(EXIT_USAGE)
+        except OSError as exc:   # the disk is full, a device failed: the environment's fault
+            if _verbose(ctx):
+                raise
+            reason = exc.strerror or str(exc)
+            _error(f"prt: {exc.filename}: {reason}" if exc.filename else f"prt: {reason}")
             ctx.exit(EXIT_USAGE)
         except Exception as exc:  # a bug: still one line, with a way to see the traceback
             if _verbose(ctx):
                 raise
-            click.echo(f"prt: internal error: {type(exc).__name__}: {exc} "
-                       "(run with --verbose for the traceback and please report it)", err=True)
+            _error(f"prt: internal error: {type(exc).__name__}: {exc} "
+                   "(run with --verbose for the traceback and please report it)")
             ctx.exit(EXIT_INTERNAL)
 
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
@@ -103,14 +132,16 @@ class PrtGroup(click.Group):
         except click.UsageError as exc:
             # One line instead of click's "Usage: … / Try … / Error: …" block.
             cmd = exc.ctx.command_path if exc.ctx is not None else "prt"
-            click.echo(f"prt: {exc.format_message()} (see '{cmd} --help')", err=True)
+            _error(f"prt: {exc.format_message()} (see '{cmd} --help')")
             sys.exit(exc.exit_code)
         except click.ClickException as exc:
-            click.echo(f"prt: {exc.format_message()}", err=True)
+            _error(f"prt: {exc.format_message()}")
             sys.exit(exc.exit_code)
-        except click.Abort:
-            click.echo("prt: interrupted; no output was written", err=True)
-            sys.exit(EXIT_INTERRUPTED)
+        except click.Abort as exc:
+            # click turns a KeyboardInterrupt outside a command (while parsing) into Abort.
+            cause = exc.__context__
+            sys.exit(_interrupted(cause) if isinstance(cause, KeyboardInterrupt)
+                     else EXIT_INTERRUPTED)
         sys.exit(rv if isinstance(rv, int) else 0)
 
 
@@ -166,7 +197,17 @@ COMMANDS = {
 
 
 def main() -> None:
-    """Console-script entry point."""
+    """Console-script entry point: SIGTERM/SIGHUP handled like Ctrl-C, then the command."""
+    from .atomic import install_signal_handlers
+
+    install_signal_handlers()
+    # Names that are not UTF-8 travel as surrogate escapes; print them back as their bytes
+    # (stdout) instead of failing to encode them.
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.reconfigure(errors="surrogateescape")
+        except (AttributeError, ValueError):
+            pass
     cli(prog_name="prt")
 
 

@@ -48,6 +48,22 @@ def _fill(template: str, values: dict) -> str:
         return template
 
 
+#: Characters that would break prt's one line or drive the terminal: C0 and C1 controls, DEL.
+_UNPRINTABLE = re.compile("[\x00-\x1f\x7f-\x9f]")
+#: Lone surrogates: the bytes of a file name that is not valid UTF-8 (``os.fsdecode``).
+_SURROGATE = re.compile("[\udc80-\udcff]")
+
+
+def printable(text: str) -> str:
+    """``text`` as one printable line: a newline, tab or other control character in a file name
+    becomes its escape (``\\n``, ``\\t``, ``\\x1b``), and each byte of a name that is not
+    valid UTF-8 becomes ``\\xNN`` — so an error stays exactly one line and names the file the
+    way ``ls -b`` would."""
+    text = _SURROGATE.sub(lambda m: f"\\x{ord(m.group()) - 0xDC00:02x}", text)
+    named = {"\n": "\\n", "\r": "\\r", "\t": "\\t"}
+    return _UNPRINTABLE.sub(lambda m: named.get(m.group(), f"\\x{ord(m.group()):02x}"), text)
+
+
 class PrtError(Exception):
     """Base class: an expected failure caused by the user's input or environment.
 

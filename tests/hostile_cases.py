@@ -16,6 +16,7 @@ from __future__ import annotations
 import io
 import json
 import math
+import os
 import struct
 import zipfile
 from dataclasses import dataclass, field
@@ -729,3 +730,243 @@ for _i, (_cmd, _extra, _needle) in enumerate(BAD_OPTIONS):
     _label = "-".join(str(x).lstrip("-").replace(",", "_").replace(".", "_")
                       for x in _extra if x not in ("p.png", "c.png", "l.npz", "ENV"))[:48]
     case("options", f"{_cmd}-{_label}", _bad_option(_cmd, _extra, _needle), _needle)
+
+
+# --------------------------------------------------------------------------- paths
+
+LONG = "a" * 249       # fits NAME_MAX (255) alone, not with prt's temporary prefix and suffix
+
+
+def _path_case(kind):
+    def make(d: Path, world: World):
+        if kind == "loop-input-project":
+            os.symlink("loop.exr", d / "loop.exr")
+            return ["project", d / "loop.exr", "-o", d / "out.npz"]
+        if kind == "loop-input-bake":
+            os.symlink("loop.obj", d / "loop.obj")
+            return ["bake", d / "loop.obj", "-o", d / "out.prt.npz"]
+        if kind == "loop-input-info":
+            os.symlink("loop.npz", d / "loop.npz")
+            return ["info", d / "loop.npz"]
+        if kind == "loop-input-render-light":
+            os.symlink("loop.npz", d / "loop.npz")
+            args = _render(world, d / "o.png")
+            args[args.index("-l") + 1] = d / "loop.npz"
+            return args
+        if kind == "loop-output-project":
+            os.symlink("loop.npz", d / "loop.npz")
+            return ["project", world.env, "-o", d / "loop.npz"]
+        if kind == "loop-output-render":
+            os.symlink("loop.png", d / "loop.png")
+            return _render(world, d / "loop.png")
+        if kind == "loop-folder-output":
+            os.symlink("sub", d / "sub")
+            return ["project", world.env, "-o", d / "sub" / "out.npz"]
+        if kind == "long-output-project":
+            return ["project", world.env, "-o", d / f"{LONG}.npz"]
+        if kind == "long-output-bake":
+            return ["bake", world.mesh, "-o", d / f"{LONG[:245]}.prt.npz"]
+        if kind == "long-output-render":
+            return _render(world, d / f"{LONG}.png")
+        if kind == "long-output-sky":
+            return ["sky", "-o", d / f"{LONG}.exr", "--width", 16]
+        if kind == "long-output-turntable":
+            return [*_render(world, d / f"{LONG[:246]}.png"), "--frames", 2]
+        if kind == "long-output-preview":
+            return ["project", world.env, "-o", d / "out.npz", "--preview", d / f"{LONG}.png"]
+        if kind == "long-output-gif":
+            return [*_render(world, d / f"{LONG[:240]}.png"), "--frames", 2, "--gif"]
+        if kind == "name-too-long-itself":
+            return ["project", world.env, "-o", d / ("b" * 300 + ".npz")]
+        if kind == "long-input-name":
+            return ["project", d / ("c" * 300 + ".exr"), "-o", d / "out.npz"]
+        if kind == "output-is-folder":
+            (d / "out.npz").mkdir()
+            return ["project", world.env, "-o", d / "out.npz"]
+        if kind == "output-folder-missing":
+            return ["project", world.env, "-o", d / "nope" / "out.npz"]
+        if kind == "output-under-a-file":
+            (d / "file").write_text("x")
+            return ["project", world.env, "-o", d / "file" / "out.npz"]
+        if kind == "input-under-a-file":
+            (d / "file").write_text("x")
+            return ["project", d / "file" / "env.exr", "-o", d / "out.npz"]
+        if kind == "output-empty":
+            return ["project", world.env, "-o", ""]
+        if kind == "output-equals-input":
+            (d / "env.exr").write_bytes(world.env.read_bytes())
+            return ["sky", "-o", d / "env.exr", "--width", 16, "--lighting", d / "env.exr"]
+        if kind == "newline-input-damaged":
+            (d / "bad\nname.png").write_bytes(b"")
+            return ["project", d / "bad\nname.png", "-o", d / "out.npz"]
+        if kind == "newline-input-missing":
+            return ["bake", d / "no\nsuch.obj", "-o", d / "out.prt.npz"]
+        if kind == "newline-output-folder":
+            return ["project", world.env, "-o", d / "new\nline" / "out.npz"]
+        if kind == "newline-sidecar":
+            (d / "l\n.npz").write_bytes(b"not a zip")
+            return ["info", d / "l\n.npz"]
+        if kind == "tab-and-escape-name":
+            (d / "a\tb\x1b[31m.npz").write_bytes(b"not a zip")
+            return ["info", d / "a\tb\x1b[31m.npz"]
+        if kind == "not-utf8-damaged":
+            p = os.fsdecode(os.fsencode(str(d)) + b"/bad\xff.png")
+            Path(p).write_bytes(b"\x89PNG junk")
+            return ["project", p, "-o", d / "out.npz"]
+        if kind == "fifo-input-info":
+            os.mkfifo(d / "pipe.npz")
+            return ["info", d / "pipe.npz"]
+        if kind == "fifo-input-project":
+            os.mkfifo(d / "pipe.exr")
+            return ["project", d / "pipe.exr", "-o", d / "out.npz"]
+        if kind == "fifo-input-bake":
+            os.mkfifo(d / "pipe.obj")
+            return ["bake", d / "pipe.obj", "-o", d / "out.prt.npz"]
+        if kind == "fifo-input-light":
+            os.mkfifo(d / "pipe.npz")
+            args = _render(world, d / "o.png")
+            args[args.index("-l") + 1] = d / "pipe.npz"
+            return args
+        if kind == "dev-zero-input-info":
+            return ["info", "/dev/zero"]
+        if kind == "dev-zero-input-bake":
+            return ["bake", "/dev/zero", "-o", d / "out.prt.npz"]
+        if kind == "folder-as-light":
+            (d / "l.npz").mkdir()
+            args = _render(world, d / "o.png")
+            args[args.index("-l") + 1] = d / "l.npz"
+            return args
+        if kind == "gif-target-is-folder":
+            (d / "f_0000.png").write_bytes(b"earlier run")
+            (d / "f.gif").mkdir()
+            return [*_render(world, d / "f.png"), "--frames", 2, "--gif"]
+        if kind == "sheet-target-is-folder":
+            (d / "f_0001.png").write_bytes(b"earlier run")
+            (d / "f_sheet.png").mkdir()
+            return [*_render(world, d / "f.png"), "--frames", 2, "--sheet"]
+        if kind == "frame-target-is-folder":
+            (d / "f_0000.png").write_bytes(b"earlier run")
+            (d / "f_0001.png").mkdir()
+            return [*_render(world, d / "f.png"), "--frames", 2]
+        if kind == "preview-equals-output":
+            return ["project", world.env, "-o", d / "o.npz", "--preview", d / "o.npz"]
+        raise ValueError(kind)
+    return make
+
+
+PATH_CASES = {
+    "loop-input-project": "loop.exr", "loop-input-bake": "loop.obj",
+    "loop-input-info": "loop.npz", "loop-input-render-light": "loop.npz",
+    "loop-output-project": "loop.npz", "loop-output-render": "loop.png",
+    "loop-folder-output": "sub",
+    "long-output-project": LONG, "long-output-bake": LONG[:245],
+    "long-output-render": LONG, "long-output-sky": LONG,
+    "long-output-turntable": LONG[:246], "long-output-preview": LONG,
+    "long-output-gif": LONG[:240],
+    "name-too-long-itself": "bbbb", "long-input-name": "cccc",
+    "output-is-folder": "out.npz", "output-folder-missing": "nope",
+    "output-under-a-file": "file", "input-under-a-file": "file",
+    "output-empty": "output", "output-equals-input": "env.exr",
+    "newline-input-damaged": "bad\\nname.png", "newline-input-missing": "no\\nsuch.obj",
+    "newline-output-folder": "new\\nline", "newline-sidecar": "l\\n.npz",
+    "tab-and-escape-name": "a\\tb\\x1b[31m.npz", "not-utf8-damaged": "bad\\xff.png",
+    "fifo-input-info": "pipe.npz", "fifo-input-project": "pipe.exr",
+    "fifo-input-bake": "pipe.obj", "fifo-input-light": "pipe.npz",
+    "dev-zero-input-info": "/dev/zero", "dev-zero-input-bake": "/dev/zero",
+    "folder-as-light": "l.npz",
+    "gif-target-is-folder": "f.gif", "sheet-target-is-folder": "f_sheet.png",
+    "frame-target-is-folder": "f_0001.png", "preview-equals-output": "o.npz",
+}
+
+for _kind, _needle in PATH_CASES.items():
+    case("paths", _kind, _path_case(_kind), _needle)
+
+
+# --------------------------------------------------------------------------- good inputs
+
+def _good(kind):
+    def make(d: Path, world: World):
+        if kind == "project-exr":
+            return ["project", world.env, "-o", d / "out.npz"]
+        if kind == "project-faces":
+            return ["project", world.faces, "-o", d / "out.npz"]
+        if kind == "project-jpg":
+            (d / "env.jpg").write_bytes(jpg_bytes(32, 16))
+            return ["project", d / "env.jpg", "-o", d / "out.npz"]
+        if kind == "project-hdr":
+            (d / "env.hdr").write_bytes(float_bytes(".hdr", 32, 16, d))
+            return ["project", d / "env.hdr", "-o", d / "out.npz"]
+        if kind == "project-png-named-jpg":
+            (d / "env.jpg").write_bytes(png_bytes(32, 16))
+            return ["project", d / "env.jpg", "-o", d / "out.npz"]
+        if kind == "project-unicode-names":
+            (d / "кадр é 雪.exr").write_bytes(world.env.read_bytes())
+            return ["project", d / "кадр é 雪.exr", "-o", d / "свет ☀.npz"]
+        if kind == "project-not-utf8-names":
+            raw = os.fsencode(str(d))
+            src = os.fsdecode(raw + b"/env\xff.exr")
+            Path(src).write_bytes(world.env.read_bytes())
+            return ["project", src, "-o", os.fsdecode(raw + b"/out\xfe.npz")]
+        if kind == "project-newline-names":
+            (d / "a\nb.exr").write_bytes(world.env.read_bytes())
+            return ["project", d / "a\nb.exr", "-o", d / "c\nd.npz"]
+        if kind == "project-long-name-fits":
+            # 255 − len(".") − len(".XXXXXXXX.tmp.npz") = 237 characters with ".npz"
+            return ["project", world.env, "-o", d / ("n" * 233 + ".npz")]
+        if kind == "bake-obj":
+            return ["bake", world.mesh, "-o", d / "out.prt.npz"]
+        if kind == "bake-obj-latin1-comment":
+            (d / "m.obj").write_bytes(b"# caf\xe9\n" + world.mesh.read_bytes())
+            return ["bake", d / "m.obj", "-o", d / "out.prt.npz"]
+        if kind == "bake-ply":
+            return ["bake", world.mesh_ply, "-o", d / "out.prt.npz"]
+        if kind == "render-png":
+            return _render(world, d / "out.png")
+        if kind == "render-symlinked-inputs":
+            os.symlink(world.light, d / "l.npz")
+            args = _render(world, d / "out.png")
+            args[args.index("-l") + 1] = d / "l.npz"
+            return args
+        if kind == "render-turntable":
+            (d / "f_0000.png").write_bytes(b"old")
+            return [*_render(world, d / "f.png"), "--frames", 2, "--gif"]
+        if kind == "info-light":
+            return ["info", world.light]
+        if kind == "info-q-transport":
+            return ["-q", "info", world.transport]
+        if kind == "sky":
+            return ["sky", "-o", d / "sky.exr", "--width", 16]
+        if kind in ("texture-grey-png", "texture-negative-exr"):
+            from PIL import Image
+
+            (d / "quad.obj").write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\n"
+                                        "vt 1 1\nvt 0 1\nf 1/1 2/2 3/3\nf 1/1 3/3 4/4\n")
+            if kind == "texture-grey-png":
+                Image.fromarray(np.full((4, 4), 128, np.uint8)).save(d / "t.png")
+                tex = d / "t.png"
+            else:
+                px = env_pixels(4, 4)
+                px[0, 0] = -1.0
+                tex = d / "t.exr"
+                tex.write_bytes(float_bytes(".exr", 4, 4, d, px))
+            return ["bake", d / "quad.obj", "-o", d / "out.prt.npz", "--texture", tex]
+        raise ValueError(kind)
+    return make
+
+
+GOOD = {
+    "project-exr": ("out.npz",), "project-faces": ("out.npz",), "project-jpg": ("out.npz",),
+    "project-hdr": ("out.npz",), "project-png-named-jpg": ("out.npz",),
+    "project-unicode-names": ("свет ☀.npz",), "project-not-utf8-names": ("out\udcfe.npz",),
+    "project-newline-names": ("c\nd.npz",), "project-long-name-fits": ("n" * 233 + ".npz",),
+    "bake-obj": ("out.prt.npz",), "bake-obj-latin1-comment": ("out.prt.npz",),
+    "bake-ply": ("out.prt.npz",), "render-png": ("out.png",),
+    "render-symlinked-inputs": ("out.png",),
+    "render-turntable": ("f_0000.png", "f_0001.png", "f.gif"),
+    "info-light": (), "info-q-transport": (), "sky": ("sky.exr",),
+    "texture-grey-png": ("out.prt.npz",),
+    "texture-negative-exr": ("out.prt.npz",),
+}
+
+for _kind, _outs in GOOD.items():
+    case("good", _kind, _good(_kind), exit=0, outputs=_outs)

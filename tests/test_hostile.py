@@ -15,8 +15,11 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -108,3 +111,104 @@ def test_hostile_input(case, world, tmp_path, capfd):
         assert made | changed == {o for o in case.outputs}, (made, changed)
         if case.warn:
             assert len(lines) == 1 and case.warn in lines[0], err
+
+
+# --------------------------------------------------------------------------- signals
+
+def _icosphere_obj(path, subdivisions):
+    import trimesh
+
+    from hostile_cases import write_obj
+
+    s = trimesh.creation.icosphere(subdivisions=subdivisions)
+    write_obj(path, s.vertices, s.faces)
+
+
+def _wait_for(predicate, proc, deadline_s=60):
+    deadline = time.monotonic() + deadline_s
+    while not predicate():
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline, "the process never got to work"
+        time.sleep(0.02)
+
+
+def _hidden(folder):
+    return [p for p in folder.iterdir() if p.name.startswith(".")]
+
+
+#: (name, signals sent, seconds between them, expected exit code)
+SIGNAL_CASES = [
+    ("sigterm", [signal.SIGTERM], 0, 128 + signal.SIGTERM),
+    ("sighup", [signal.SIGHUP], 0, 128 + signal.SIGHUP),
+    ("sigint-twice-during-cleanup", [signal.SIGINT, signal.SIGINT], 0.002, 130),
+    ("sigint-five-times", [signal.SIGINT] * 5, 0.001, 130),
+    # Two signals that arrive while the main thread is inside C code are handled in signal
+    # number order (SIGINT first): either code is right, the clean-up is what is tested.
+    ("sigterm-then-sigint", [signal.SIGTERM, signal.SIGINT], 0.002,
+     (128 + signal.SIGTERM, 130)),
+]
+
+
+@pytest.mark.parametrize("name,signals,gap,expected", SIGNAL_CASES,
+                         ids=[f"signals-turntable-{c[0]}" for c in SIGNAL_CASES])
+def test_signal_mid_turntable_leaves_the_folder_as_it_was(world, tmp_path, name, signals, gap,
+                                                          expected):
+    old = {"f_0000.png": b"earlier run", "f_0001.png": b"earlier run"}
+    for k, v in old.items():
+        (tmp_path / k).write_bytes(v)
+    args = ["render", world.mesh, "-t", world.transport, "-l", world.light,
+            "-o", tmp_path / "f.png", "--width", 24, "--height", 16, "--frames", 10000,
+            "--gif", "--no-progress"]
+    proc = subprocess.Popen([sys.executable, "-m", "prt_cli.cli", *map(str, args)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        _wait_for(lambda: len(_hidden(tmp_path)) >= 5, proc)
+        for k, sig in enumerate(signals):
+            if k:
+                time.sleep(gap)
+            proc.send_signal(sig)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode in (expected if isinstance(expected, tuple) else (expected,)), err
+    assert "Traceback" not in err and "Exception ignored" not in err, err
+    assert len(err.strip().splitlines()) == 1 and err.startswith("prt: "), err
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(old)
+    assert {k: (tmp_path / k).read_bytes() for k in old} == old
+
+
+BAKE_SIGNALS = [("sigterm", [signal.SIGTERM], 128 + signal.SIGTERM),
+                ("sigint-twice", [signal.SIGINT, signal.SIGINT], 130),
+                ("sighup", [signal.SIGHUP], 128 + signal.SIGHUP)]
+
+
+@pytest.mark.parametrize("name,signals,expected", BAKE_SIGNALS,
+                         ids=[f"signals-bake-{c[0]}" for c in BAKE_SIGNALS])
+def test_signal_mid_bake_writes_nothing(tmp_path, name, signals, expected):
+    _icosphere_obj(tmp_path / "ball.obj", 4)
+    out = tmp_path / "ball.prt.npz"
+    proc = subprocess.Popen([sys.executable, "-m", "prt_cli.cli", "bake", str(tmp_path / "ball.obj"),
+                             "-o", str(out), "--mode", "interreflected", "--samples", "4096",
+                             "--bounces", "3", "--progress"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        # The progress bar's first line says the bake has started (past imports and loading).
+        first = proc.stderr.read(1)
+        assert first, proc.communicate()
+        time.sleep(0.3)
+        for k, sig in enumerate(signals):
+            if k:
+                time.sleep(0.002)
+            proc.send_signal(sig)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    last = [ln for ln in re.split(r"[\r\n]", err) if ln.strip()][-1:]
+    assert proc.returncode == expected, err
+    assert "Traceback" not in err and "Exception ignored" not in err, err
+    assert last and last[0].startswith("prt: interrupted"), err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ball.obj"]

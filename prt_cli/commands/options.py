@@ -82,7 +82,15 @@ class LazyChoice(click.Choice):
         self._choices = tuple(value)
 
 
+def _non_empty_path(ctx, param, value):
+    """An empty ``-o ''`` (an unset Make variable) names no file: refuse it while parsing."""
+    if value is not None and str(value).strip() == "":
+        raise click.BadParameter("the output path is empty")
+    return value
+
+
 output_opt = click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+                          callback=_non_empty_path,
                           help="Output file (written atomically: temp file + rename).")
 
 
@@ -123,7 +131,9 @@ def say(ctx: click.Context, message: str) -> None:
 def warn(ctx: click.Context, message: str) -> None:
     """Print a warning on stderr unless ``-q``."""
     if not is_quiet(ctx):
-        click.echo(f"prt: warning: {message}", err=True)
+        from ..errors import printable
+
+        click.echo(printable(f"prt: warning: {message}"), err=True)
 
 
 def progress_enabled(ctx: click.Context, flag: bool | None) -> bool | None:
