@@ -20,6 +20,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 
 import pytest
@@ -212,3 +213,20 @@ def test_signal_mid_bake_writes_nothing(tmp_path, name, signals, expected):
     assert "Traceback" not in err and "Exception ignored" not in err, err
     assert last and last[0].startswith("prt: interrupted"), err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ball.obj"]
+
+
+# --------------------------------------------------------------------------- the docs
+
+def case_counts() -> Counter:
+    counts = Counter(c.klass for c in CASES)
+    counts["signals"] += len(SIGNAL_CASES) + len(BAKE_SIGNALS)
+    return counts
+
+
+def test_counts_in_docs():
+    """docs/hostile.md states the count of every class; keep it true."""
+    text = (REPO / "docs" / "hostile.md").read_text()
+    counts = case_counts()
+    for klass, n in counts.items():
+        assert re.search(rf"\|\s*{klass}\s*\|\s*{n}\s*\|", text), (klass, n)
+    assert re.search(rf"\|\s*\*\*total\*\*\s*\|\s*\*\*{sum(counts.values())}\*\*\s*\|", text)
