@@ -69,6 +69,7 @@ class World:
 
     def __getattr__(self, name):            # world.mesh → root/"mesh.obj" etc.
         files = {"mesh": "mesh.obj", "transport": "mesh.prt.npz", "light": "light.npz",
+                 "glossy": "mesh.glossy.prt.npz",
                  "env": "env.exr", "faces": "faces", "texture": "tex.png",
                  "mesh_ply": "mesh.ply"}
         if name in files:
@@ -95,12 +96,24 @@ def make_world(root: Path) -> World:
     c[0] = math.sqrt(4 * math.pi)
     c[2] = 0.5
     save_lighting(root / "light.npz", c, dict(source="hostile"))
+    _bake_glossy(root / "mesh.obj", root / "mesh.glossy.prt.npz")
     write_image(root / "env.exr", env_pixels(32, 16))
     (root / "faces").mkdir()
     for name in ("posx", "negx", "posy", "negy", "posz", "negz"):
         (root / "faces" / f"{name}.png").write_bytes(png_bytes(8, 8))
     (root / "tex.png").write_bytes(png_bytes(8, 8))
     return World(root)
+
+
+def _bake_glossy(mesh, out) -> None:
+    """A small glossy transport (issue 12's --mode glossy), through the CLI as a user makes it."""
+    from click.testing import CliRunner
+
+    from prt_cli.cli import cli
+
+    res = CliRunner().invoke(cli, ["-q", "bake", str(mesh), "-o", str(out), "--mode", "glossy",
+                                   "--bands", "3", "--samples", "16"], prog_name="prt")
+    assert res.exit_code == 0, res.output
 
 
 def write_obj(path, v, f, extra: str = "") -> None:
@@ -542,7 +555,24 @@ TRANSPORT_NPZ = {
         w, transport=np.full((42, 9), np.nan, np.float32))),
     "transport-3d": lambda w: _npz(_transport_members(w, transport=np.ones((2, 2, 2, 2)))),
     "version-abc": lambda w: _npz(_transport_members(w, version=np.array("abc"))),
+    # a glossy transport (issue 12) whose transfer matrices are damaged
+    "glossy-visibility-nan": lambda w: _npz(_glossy_members(w, "nan")),
+    "glossy-visibility-shape": lambda w: _npz(_glossy_members(w, "shape")),
+    "glossy-visibility-missing": lambda w: _npz(_glossy_members(w, "missing")),
 }
+
+
+def _glossy_members(w, damage):
+    from prt_cli.formats import read_npz
+
+    m = dict(read_npz(w.glossy))
+    if damage == "nan":
+        m["visibility"] = np.full_like(m["visibility"], np.nan)
+    elif damage == "shape":
+        m["visibility"] = m["visibility"][:, :5]
+    else:
+        del m["visibility"]
+    return m
 
 
 def _sidecar_info(data_fn, name, quiet):
@@ -630,6 +660,10 @@ def _opt(cmd, extra, needle):
             return ["project", world.env, "-o", d / "out.npz", *extra]
         if cmd == "render":
             return [*_render(world, d / "out.png"), *extra]
+        if cmd == "render-glossy":
+            args = _render(world, d / "out.png")
+            args[args.index("-t") + 1] = world.glossy
+            return [*args, *extra]
         if cmd == "bake":
             return ["bake", world.mesh, "-o", d / "out.prt.npz", *extra]
         if cmd == "sky":
@@ -713,6 +747,17 @@ BAD_OPTIONS = [
     ("view", ["--port", 70000, "--serve"], "--port"),
     ("export", ["--specular-size", 10 ** 6, "--env", "ENV"], "--specular-size"),
     ("export", ["--bands", 0], "--bands"),
+    # glossy PRT (issue 12), as it landed
+    ("bake", ["--mode", "glossy", "--bands", 9], "--bands"),
+    ("bake", ["--mode", "glossy", "--compress", "0:8"], "--compress"),
+    ("bake", ["--mode", "glossy", "--compress", "abc"], "--compress"),
+    ("bake", ["--mode", "glossy", "--compress", "100000000:8"], "--compress"),
+    ("bake", ["--compress", "64:8"], "--compress"),
+    ("render-glossy", ["--specular", "nan,0,0"], "--specular"),
+    ("render-glossy", ["--specular", "2,0,0"], "--specular"),
+    ("render-glossy", ["--exponent", 0], "--exponent"),
+    ("render-glossy", ["--exponent", "1e9"], "--exponent"),
+    ("render-glossy", ["--exponent", "shiny"], "--exponent"),
 ]
 
 
