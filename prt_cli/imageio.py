@@ -386,8 +386,16 @@ def _write_pixels(oiio, tmp: str, ext: str, spec, data: np.ndarray, path) -> Non
         try:
             if not out.open(name, spec) or not out.write_image(np.ascontiguousarray(data)):
                 raise OutputError("cannot write ({why})", path, why=_first_error(oiio, out))
-        finally:
+        except BaseException:
             out.close()
+            raise
+        # A full disk often shows only here (the PNG and JPEG writers flush on close) or not
+        # at all (an empty file): check both, so a failed write is never renamed into place.
+        if not out.close():
+            raise OutputError("cannot write ({why})", path, why=_first_error(oiio, out))
+        size = os.fstat(fd).st_size if fd is not None else os.path.getsize(tmp)
+        if size == 0:
+            raise OutputError("cannot write: nothing was written (is the disk full?)", path)
     finally:
         if fd is not None:
             os.close(fd)

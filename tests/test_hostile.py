@@ -215,11 +215,72 @@ def test_signal_mid_bake_writes_nothing(tmp_path, name, signals, expected):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ball.obj"]
 
 
+# --------------------------------------------------------------------------- a full disk
+
+class _FullDiskWriter:
+    """An OpenImageIO ImageOutput on a full disk: open and write "succeed" (buffered), close
+    fails and the file stays empty — what OIIO's PNG writer does when the disk fills up."""
+
+    def __init__(self, real):
+        self.real = real
+
+    def open(self, name, spec):
+        return True
+
+    def write_image(self, data):
+        return True
+
+    def close(self):
+        return False
+
+    def geterror(self):
+        return "No space left on device"
+
+
+@pytest.fixture
+def full_disk(monkeypatch):
+    import prt_cli.imageio as imageio
+
+    real = imageio._oiio()
+
+    class FullDisk:
+        def __getattr__(self, name):
+            return getattr(real, name)
+
+        class ImageOutput:
+            @staticmethod
+            def create(name):
+                return _FullDiskWriter(real.ImageOutput.create(name))
+
+    monkeypatch.setattr(imageio, "_oiio", lambda: FullDisk())
+
+
+DISK_FULL_CASES = {
+    "single-image": ([], "out.png"),
+    "turntable": (["--frames", 3, "--gif"], "out_0000.png"),
+}
+
+
+@pytest.mark.parametrize("name", list(DISK_FULL_CASES), ids=[f"disk-full-{k}" for k in DISK_FULL_CASES])
+def test_a_full_disk_is_one_line_and_leaves_nothing(world, tmp_path, capfd, full_disk, name):
+    extra, needle = DISK_FULL_CASES[name]
+    (tmp_path / "out_0000.png").write_bytes(b"earlier run")
+    before = snapshot(tmp_path)
+    code, err, _ = run_in_process(["render", world.mesh, "-t", world.transport, "-l",
+                                   world.light, "-o", tmp_path / "out.png", "--width", 8,
+                                   "--height", 8, *extra], capfd)
+    lines = err.splitlines()
+    assert code == 2 and len(lines) == 1 and needle in lines[0], err
+    assert "No space left" in lines[0] and ".tmp" not in lines[0], err
+    assert snapshot(tmp_path) == before
+
+
 # --------------------------------------------------------------------------- the docs
 
 def case_counts() -> Counter:
     counts = Counter(c.klass for c in CASES)
     counts["signals"] += len(SIGNAL_CASES) + len(BAKE_SIGNALS)
+    counts["disk-full"] += len(DISK_FULL_CASES)
     return counts
 
 

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Iterable
 import numpy as np
 
 from ..atomic import StagedFiles, sigint_deferred
-from ..errors import ParameterError
+from ..errors import ParameterError, PrtError
 from ..rotation import rotation_from_axis_angle
 from .settings import check_exposure, parse_spin_axis
 
@@ -99,8 +99,12 @@ def write_frames(results: Iterable[RenderResult], paths, *, alpha: bool = False,
             tw = time.perf_counter()
             img = res.image if alpha else res.image[:, :, :3]
             with sigint_deferred():
-                imageio.write_image(staged.temp(paths[k]), img, exposure=exposure,
-                                    tonemap=tonemap)
+                try:
+                    imageio.write_image(staged.temp(paths[k]), img, exposure=exposure,
+                                        tonemap=tonemap)
+                except PrtError as exc:       # name the frame, not its hidden temporary
+                    exc.path = str(paths[k])
+                    raise
             if keep_display:
                 display.append(imageio.encode_display(img, exposure=exposure,
                                                       tonemap_kind=tonemap))
