@@ -893,6 +893,11 @@ def _path_case(kind):
             (d / "f_0000.png").write_bytes(b"earlier run")
             (d / "f_0001.png").mkdir()
             return [*_render(world, d / "f.png"), "--frames", 2]
+        if kind == "loop-output-prefilter":
+            os.symlink("ibl", d / "ibl")
+            return ["prefilter", world.env, "-o", d / "ibl", "--size", 8]
+        if kind == "long-output-export":
+            return ["export", world.light, "--to", "threejs", "-o", d / f"{LONG}.json"]
         if kind == "preview-equals-output":
             return ["project", world.env, "-o", d / "o.npz", "--preview", d / "o.npz"]
         raise ValueError(kind)
@@ -921,6 +926,7 @@ PATH_CASES = {
     "folder-as-light": "l.npz",
     "gif-target-is-folder": "f.gif", "sheet-target-is-folder": "f_sheet.png",
     "frame-target-is-folder": "f_0001.png", "preview-equals-output": "o.npz",
+    "loop-output-prefilter": "ibl", "long-output-export": LONG,
 }
 
 for _kind, _needle in PATH_CASES.items():

@@ -3,6 +3,7 @@ split-sum BRDF table (Karis 2013), in the layouts prt reads."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import click
@@ -85,7 +86,10 @@ def command(ctx, env, output, size, levels, roughness, layout, ext, layout_in, g
         raise OutputError("exists and is not a folder", output)
     if not (out.parent if str(out.parent) else Path(".")).is_dir():
         raise OutputError(f"cannot write: folder {str(out.parent)!r} does not exist", output)
-    if out.resolve() in [Path(p).resolve() for p in envmap.input_files(env)]:
+    if out.is_symlink() and not out.exists():
+        raise OutputError("is a symlink to nowhere (broken, or a loop)", output)
+    # realpath, not resolve(): it never raises, also on a symlink loop among the inputs
+    if Path(os.path.realpath(out)) in [Path(os.path.realpath(p)) for p in envmap.input_files(env)]:
         raise OutputError("is the input map; choose another folder", output)
 
     em = envmap.load_envmap(env, layout=envmap.canonical_layout(layout_in), gamma=gamma)
