@@ -3,7 +3,6 @@
 
     .venv/bin/python bench/bench_viewer.py [--sizes 100000,1000000] [--bands 6]
                                            [--width 800] [--height 600] [--frames 15]
-                                           [--screenshot docs/viewer.png]
 
 For each mesh size (a wavy height field of about that many vertices, closed-form unshadowed
 transport — the frame cost depends on the band count, not on how the transport was made):
@@ -24,10 +23,9 @@ transport — the frame cost depends on the band count, not on how the transport
 6. the exact SH rotation of a 16-band lighting in JavaScript, median of 200 (must be ≪ a
    frame).
 
-``--screenshot PATH`` also renders the demo scene (the knot on a plane under prt's sky, its
-sun split off by ``prt project``'s default, interreflected transport: the sun shadow-mapped,
-its bounce light through T − T⁰) in the viewer and saves a screenshot of the page for the
-README.
+The README's screenshot (docs/viewer.png) is taken by the tests, which also check it equals
+``prt render``: ``PRT_VIEWER_SCREENSHOT=docs/viewer.png .venv/bin/python -m pytest
+tests/test_viewer_lights.py -k readme``.
 """
 
 from __future__ import annotations
@@ -153,46 +151,6 @@ def bench_size(context, server, root, n_vertices, args):
     }
 
 
-def screenshot(context, server, root, path: Path):
-    """The demo scene in the viewer, saved as a PNG of the whole page."""
-    from click.testing import CliRunner
-
-    from prt_cli.cli import cli
-
-    d = root / "demo-inputs"
-    d.mkdir(exist_ok=True)
-    v, f, n = scenes.knot_on_plane()
-    obj = d / "knot_on_plane.obj"
-    lines = [f"v {a:.7g} {b:.7g} {c:.7g}" for a, b, c in v]
-    lines += [f"vn {a:.6g} {b:.6g} {c:.6g}" for a, b, c in n]
-    lines += [f"f {a + 1}//{a + 1} {b + 1}//{b + 1} {c + 1}//{c + 1}" for a, b, c in f]
-    obj.write_text("\n".join(lines) + "\n")
-
-    def run(*a):
-        res = CliRunner().invoke(cli, [str(x) for x in a], catch_exceptions=False)
-        if res.exit_code:
-            raise RuntimeError(res.output)
-
-    # the demo's pipeline (Makefile): prt project splits the sun off by default (--lights
-    # auto); the interreflected bake keeps its direct part, so the sun's bounce light shows
-    run("sky", "-o", d / "sky.exr", "--width", 512, "--sun-elevation", 30, "--sun-azimuth", 150)
-    run("project", d / "sky.exr", "-o", d / "sky.npz", "--bands", 6)
-    for mode in ("interreflected", "shadowed"):
-        run("bake", obj, "-o", d / f"{mode}.prt.npz", "--mode", mode, "--bands", 6,
-            "--samples", 256)
-    run("view", obj, "-t", d / "interreflected.prt.npz", "-t", d / "shadowed.prt.npz", "-l",
-        d / "sky.npz", "-o", root / "demo", "--force",
-        "--camera-origin", "0,1.9,6.8", "--camera-target", "0,0.45,0", "--fov", "52",
-        "--width", 640, "--height", 400, "--background", "env", "--env", d / "sky.exr",
-        "--exposure", "-5.5", "--tonemap", "aces", "--rotate", "0,-30,0")
-    page = open_page(context, f"{server.url}demo/index.html")
-    page.wait_for_timeout(300)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    page.locator("main").screenshot(path=str(path))
-    page.close()
-    print(f"wrote {path}")
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--sizes", default="100000,1000000")
@@ -200,7 +158,6 @@ def main() -> None:
     ap.add_argument("--width", type=int, default=800)
     ap.add_argument("--height", type=int, default=600)
     ap.add_argument("--frames", type=int, default=15)
-    ap.add_argument("--screenshot", type=Path, default=None)
     args = ap.parse_args()
     from playwright.sync_api import sync_playwright
 
@@ -211,8 +168,6 @@ def main() -> None:
         server = ViewerServer(root, 0)
         server.start_thread()
         try:
-            if args.screenshot:
-                screenshot(context, server, root, args.screenshot)
             print(f"prt view, {args.width}x{args.height}, {args.bands} bands, headless Chromium "
                   "(WebGL2 on SwiftShader) vs prt render on the CPU, same machine, same run")
             print(f"load average before: {' '.join(f'{x:.1f}' for x in os.getloadavg())} "

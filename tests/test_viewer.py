@@ -251,7 +251,8 @@ def test_a_folder_with_other_files_is_refused_unless_force(prt, scene, tmp_path)
 
 
 @pytest.mark.parametrize("case", ["mismatch", "no-parent", "is-file", "bad-port", "bad-fov",
-                                  "bad-exposure", "env-missing", "missing-transport", "big"])
+                                  "bad-exposure", "env-missing", "missing-transport", "big",
+                                  "layers"])
 def test_bad_input_is_one_line_and_writes_nothing(prt, scene, tmp_path, case, monkeypatch):
     out = tmp_path / "site"
     extra, kw, needles = [], {}, []
@@ -276,6 +277,9 @@ def test_bad_input_is_one_line_and_writes_nothing(prt, scene, tmp_path, case, mo
     elif case == "big":
         monkeypatch.setattr("prt_cli.viewer.data.MAX_DATA_BYTES", 5_000)
         needles = ["GiB", "a browser can load"]
+    elif case == "layers":          # a transport texture deeper than WebGL2 guarantees
+        monkeypatch.setattr("prt_cli.viewer.data.MAX_TEXTURE_LAYERS", 0)
+        needles = ["ball.obj", "transport0", "texture layers", "WebGL2", "fewer bands"]
     before = sorted(os.listdir(tmp_path))
     res = prt(*view_args(scene, out, *extra, **kw))
     assert_one_line_error(res, *needles)

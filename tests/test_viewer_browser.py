@@ -128,6 +128,8 @@ def assert_equal_images(viewer, reference, mask, what):
     assert mean <= MEAN_TOL and p99 <= P99_TOL, (
         f"{what}: viewer vs prt render mean {mean:.3f}, p99 {p99:.1f} levels (limits "
         f"{MEAN_TOL}, {P99_TOL})")
+    worst = int(np.abs(viewer[..., :3].astype(int) - reference[..., :3].astype(int))[mask].max())
+    print(f"\n{what}: mean {mean:.3f}, p99 {p99:.0f}, max {worst}")   # pytest -s: docs/viewer.md
     return mean, p99
 
 
@@ -467,6 +469,7 @@ def test_a_split_off_light_is_shadowed_as_the_ray_traced_reference(
     assert_equal_images(got, ref, mask & ~shadow, f"sun of {half_angle_deg}°, lit")
     err = np.abs(got[..., :3].astype(int) - ref[..., :3].astype(int))[shadow].mean()
     assert err <= SHADOW_MEAN_TOL, f"in the shadow: mean {err:.2f} levels"
+    print(f"\nsun of {half_angle_deg}°, in the shadow: mean {err:.2f}")
     # the shadow is really there: the umbra is much darker than the lit plane beside it
     umbra = mask & (vis < 0.01)
     assert umbra.sum() > 10 and got[umbra][:, 1].mean() < 0.7 * got[mask & (vis > 0.999)][:, 1].mean()

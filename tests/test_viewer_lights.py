@@ -15,7 +15,7 @@ when the assets are absent).
 rays (16 stratified points of the cap per pixel) agree exactly wherever the cap is wholly seen
 or wholly hidden, and cannot be pixel-equal inside the penumbra: a sun's penumbra here is
 narrower than a pixel, so a pixel straddling it takes any value between lit and umbra depending
-on where each method puts the edge (the shadow map's texel, normal offset and depth bias move
+on where each method puts the edge (the shadow map's texel, its offset and depth bias move
 it by a fraction of a pixel), and prt render's own value there is noisy. So:
 
 - the **penumbra band** is found by an independent ray-traced reference written here
@@ -28,10 +28,22 @@ it by a fraction of a pixel), and prt render's own value there is noisy. So:
   difference is at most :data:`PENUMBRA_MEAN_TOL` plus prt render's own noise there, measured
   in the same test as the mean difference between two renders with different seeds (by the
   triangle inequality, |viewer − render| ≤ |viewer − converged| + |converged − render|, and
-  the second is below the seed-to-seed difference).
+  the second is below the seed-to-seed difference);
+- the **shadow terminator** is kept out of (a) — not of (b): pixels whose triangle faces away
+  from a light while the interpolated normal faces it (n_g·ω < 0 < n·ω, grown by a pixel),
+  where prt render's rays leave the flat facet and hit its neighbours (the shadow-terminator
+  problem of smooth normals on a tessellated surface; Hanika, "Hacking the shadow terminator",
+  Ray Tracing Gems II, 2021) while the shadow map's bias keeps the facet lit, so the two
+  disagree by design over several pixels of a curved surface lit at grazing incidence (the
+  knot of the README screenshot, at n·ω < 0.12).
 """
 
 from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -44,13 +56,14 @@ from test_viewer_browser import (CAMERA, CAMERA_FLAGS, H, P99_TOL, W, Page,
                                  sun_reference, write_obj)
 
 #: Mean difference (8-bit levels) allowed inside the penumbra band between the page and a
-#: converged ray-traced penumbra. The page's shadow edge lies a fraction of a pixel inside the
-#: rays' (the shadow map's normal offset and depth bias, 1.5 texels each: ~0.007 scene units
-#: here, where a pixel spans ~0.035 on the ground), so band pixels come out brighter on
-#: average: measured 1.2–2.3 levels against prt render with 1024 light samples (signed mean
-#: 0.8–2.3) in the five cases below; 3 leaves room. The test compares with prt render's
-#: default 16 samples and adds their noise (measured 0.75–2.3, seeds 0 and 1).
-PENUMBRA_MEAN_TOL = 3.0
+#: converged ray-traced penumbra. The page's shadow edge may lie a fraction of a pixel off the
+#: rays' (the shadow map's texels, its depth bias of 1.5 texels), and a pixel straddling a
+#: sun's sub-pixel penumbra takes any value between lit and umbra: measured 0.5–1.0 levels
+#: against prt render with 1024 light samples in the seven cases below (1.2–2.3 before the
+#: shadow lookup was offset towards the light instead of along the normal); 1.5 leaves room.
+#: The test compares with prt render's default 16 samples and adds their noise (measured
+#: 0.75–2.3, seeds 0 and 1).
+PENUMBRA_MEAN_TOL = 1.5
 #: The ray-traced visibility is "partial" strictly between these (16 × 16 cap points: one
 #: point is 0.4 %).
 VIS_LO, VIS_HI = 0.001, 0.999
@@ -75,35 +88,60 @@ def grow(m: np.ndarray, steps: int = 1) -> np.ndarray:
     return g
 
 
-def shadow_regions(mesh, lights, rotation):
-    """(band, umbra) (H, W) bool from the ray-traced visibility of every light: the penumbra
-    band (partly visible, grown by a pixel) and the umbra (a light wholly hidden, outside the
-    band)."""
-    from prt_cli.lights import Lights
+class Regions(NamedTuple):
+    """Where the shadow comparison differs (module docstring), each (height, width) bool."""
+    band: np.ndarray          # penumbra: partly visible, grown by a pixel
+    umbra: np.ndarray         # a light wholly hidden, outside the band
+    terminator: np.ndarray    # n_g·ω < 0 < n·ω for a light, grown by a pixel
 
-    partial = np.zeros((H, W), bool)
-    hidden = np.zeros((H, W), bool)
-    cam = look_at(**CAMERA)
+
+def shadow_regions(mesh, lights, rotation, camera=CAMERA, width=W, height=H) -> Regions:
+    """The :class:`Regions` of ``lights`` turned by ``rotation``, from the ray-traced
+    visibility of every light and a hit buffer of the camera (``camera``: look_at's
+    keywords)."""
+    from prt_cli.lights import Lights
+    from prt_cli.raycast import RayCaster
+
+    partial = np.zeros((height, width), bool)
+    hidden = np.zeros((height, width), bool)
+    cam = look_at(**camera)
     for k in range(len(lights)):
         one = Lights(lights.direction[k:k + 1], lights.radiance[k:k + 1],
                      lights.solid_angle[k:k + 1])
-        _, vis = sun_reference(mesh, cam, one, rotation, W, H)
+        _, vis = sun_reference(mesh, cam, one, rotation, width, height)
         partial |= (vis > VIS_LO) & (vis < VIS_HI)
         hidden |= vis <= VIS_LO
     band = grow(partial)
-    return band, hidden & ~band
+
+    dirs = cam.row_dirs(width, height, 0, height)
+    origins = np.broadcast_to(cam.origin.astype(np.float32), dirs.shape).copy()
+    with RayCaster(mesh.vertices, mesh.faces, threads=1) as rc:
+        h = rc.intersect(origins, dirs)
+    hit = np.flatnonzero(h.prim >= 0)
+    tri = mesh.vertices[mesh.faces[h.prim[hit]]]
+    geometric = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    w = np.stack([1 - h.u[hit] - h.v[hit], h.u[hit], h.v[hit]], 1)
+    shading = np.einsum("kc,kcd->kd", w, mesh.normals[mesh.faces[h.prim[hit]]])
+    world = lights.direction @ np.asarray(rotation).T                    # (L, 3)
+    flat = np.zeros(height * width, bool)
+    flat[hit] = ((geometric @ world.T < 0) & (shading @ world.T > 0)).any(axis=1)
+    return Regions(band, hidden & ~band, grow(flat.reshape(height, width)))
 
 
-def neighbourhood_range(img: np.ndarray):
-    """(min, max) of each pixel's 3 × 3 neighbourhood, (H, W, 3) int."""
-    a = np.pad(img[..., :3].astype(int), ((1, 1), (1, 1), (0, 0)), mode="edge")
-    stack = np.stack([a[1 + dy:1 + dy + img.shape[0], 1 + dx:1 + dx + img.shape[1]]
-                      for dy in (-1, 0, 1) for dx in (-1, 0, 1)])
+def neighbourhood_range(img: np.ndarray, radius: int = 1):
+    """(min, max) of each pixel's (2·radius + 1)² neighbourhood, (H, W, 3) int."""
+    r = radius
+    a = np.pad(img[..., :3].astype(int), ((r, r), (r, r), (0, 0)), mode="edge")
+    stack = np.stack([a[r + dy:r + dy + img.shape[0], r + dx:r + dx + img.shape[1]]
+                      for dy in range(-r, r + 1) for dx in range(-r, r + 1)])
     return stack.min(axis=0), stack.max(axis=0)
 
 
-def assert_lit_view_equal(got, ref, ref_other_seed, mask, band, umbra, what, shadows=True):
-    """The comparison of the module docstring; returns its figures for the failure messages."""
+def assert_lit_view_equal(got, ref, ref_other_seed, mask, regions: Regions, what,
+                          shadows=True, edge_pixels=1):
+    """The comparison of the module docstring; returns its figures for the failure messages.
+    ``edge_pixels``: how far the page's shadow edge may lie from the rays' in check (a)."""
+    band, umbra = regions.band, regions.umbra
     if not shadows:                       # nothing is shadowed: the whole interior is exact
         out = {"all": assert_equal_images(got, ref, mask, what)}
         print(f"\n{what}: all {out['all']}")
@@ -115,17 +153,19 @@ def assert_lit_view_equal(got, ref, ref_other_seed, mask, band, umbra, what, sha
     assert out["umbra"][0] <= 1.0, f"{what}: umbra mean {out['umbra'][0]:.2f} levels"
     inside = mask & band
     if inside.any():
-        lo, hi = neighbourhood_range(ref)
+        lo, hi = neighbourhood_range(ref, edge_pixels)
         g = got[..., :3].astype(int)
         off = ((g < lo - P99_TOL) | (g > hi + P99_TOL)).any(axis=2) & inside
+        off &= ~regions.terminator
         assert not off.any(), (f"{what}: {off.sum()} penumbra pixels outside prt render's "
-                               "range of their 3x3 neighbourhood")
+                               f"range within {edge_pixels} pixel(s)")
         mean = compare(got, ref, inside)[0]
         noise = compare(ref_other_seed, ref, inside)[0]
         assert mean <= PENUMBRA_MEAN_TOL + noise, (
             f"{what}: penumbra band mean {mean:.2f} levels > {PENUMBRA_MEAN_TOL} + prt render's "
             f"own seed-to-seed {noise:.2f}")
         out["band"] = (mean, noise, int(inside.sum()))
+        out["terminator"] = int((inside & regions.terminator).sum())
     # the figures (pytest -s shows them; docs/viewer.md quotes them)
     print(f"\n{what}: " + "; ".join(f"{k} {v}" for k, v in out.items()))
     return out
@@ -224,11 +264,11 @@ def test_the_first_frame_with_lights_equals_prt_render(browser, site_server, lit
     got, status = open_view(browser, site_server, case)
     assert "bounce light is left out" not in status
     lights = load_lighting(d / lighting).lights
-    band, umbra = shadow_regions(lit["mesh"], lights, parse_rotation(rotate))
+    regions = shadow_regions(lit["mesh"], lights, parse_rotation(rotate))
     unshadowed = transport.startswith("unshadowed")
     if unshadowed:     # prt render does not shadow an unshadowed bake's lights: nor may the page
-        assert (lit["mask"] & umbra).sum() >= MIN_UMBRA, "no shadow that could be wrongly drawn"
-    assert_lit_view_equal(got, ref, ref1, lit["mask"], band, umbra, case,
+        assert (lit["mask"] & regions.umbra).sum() >= MIN_UMBRA, "no shadow that could be wrongly drawn"
+    assert_lit_view_equal(got, ref, ref1, lit["mask"], regions, case,
                           shadows=not unshadowed)
 
 
@@ -250,9 +290,9 @@ def test_the_bounce_light_of_the_lights_is_what_prt_render_adds(browser, site_se
         left_out = name == "old"
         assert ("keeps no direct part" in output) is left_out, output
         assert ("the lights' bounce light is left out" in status) is left_out, status
-        band, umbra = shadow_regions(lit["mesh"], load_lighting(d / "sky.npz").lights,
+        regions = shadow_regions(lit["mesh"], load_lighting(d / "sky.npz").lights,
                                      parse_rotation("0,120,0"))
-        assert_lit_view_equal(got, ref, ref1, lit["mask"], band, umbra, f"bounce: {name}")
+        assert_lit_view_equal(got, ref, ref1, lit["mask"], regions, f"bounce: {name}")
         refs[name] = ref
     # the bounce light matters here (under the sphere, lit by the sunny ground): the two
     # references differ far beyond the bounds the page is held to (measured p99 26 levels),
@@ -280,9 +320,9 @@ def test_a_real_sunny_map_equals_prt_render(browser, site_server, lit, transport
     _, ref, ref1 = view_and_render(lit, site_server, name, d / "scene.obj", d / transport,
                                    d / "real.npz", flags)
     got, _ = open_view(browser, site_server, name)
-    band, umbra = shadow_regions(lit["mesh"], load_lighting(d / "real.npz").lights,
+    regions = shadow_regions(lit["mesh"], load_lighting(d / "real.npz").lights,
                                  parse_rotation(rotate))
-    assert_lit_view_equal(got, ref, ref1, lit["mask"], band, umbra, name)
+    assert_lit_view_equal(got, ref, ref1, lit["mask"], regions, name)
 
 
 def test_a_drag_turns_the_lights_like_a_prt_render_turntable(browser, site_server, lit):
@@ -324,6 +364,79 @@ def test_a_drag_turns_the_lights_like_a_prt_render_turntable(browser, site_serve
     frame1 = turntable_rotations(TURNTABLE_FRAMES, "y", parse_rotation(r0))[1]
     np.testing.assert_allclose(np.array(state["rotation"]).reshape(3, 3), frame1, atol=1e-9)
     assert np.abs(got.astype(int) - before.astype(int)).mean() > 2.0, "the image did not change"
-    band, umbra = shadow_regions(lit["mesh"], load_lighting(d / "sky.npz").lights, frame1)
-    assert_lit_view_equal(got, refs[0], refs[1], lit["mask"], band, umbra,
+    regions = shadow_regions(lit["mesh"], load_lighting(d / "sky.npz").lights, frame1)
+    assert_lit_view_equal(got, refs[0], refs[1], lit["mask"], regions,
                           f"after a {DRAG_PIXELS}-pixel drag")
+
+
+#: The README's screenshot (docs/viewer.png): the demo's scene, camera and display flags
+#: (Makefile: CAMERA, RENDER_FLAGS), the sky turned by 30° so the sun's shadow falls across
+#: the plane, at a README-sized canvas.
+SHOT_W, SHOT_H = 640, 400
+SHOT_CAMERA = dict(origin=(0.0, 1.9, 6.8), target=(0.0, 0.45, 0.0), up=(0.0, 1.0, 0.0),
+                   fov=52.0)
+SHOT_FLAGS = ["--camera-origin", "0,1.9,6.8", "--camera-target", "0,0.45,0", "--fov", "52",
+              "--width", SHOT_W, "--height", SHOT_H, "--background", "env", "--exposure",
+              "-5.5", "--tonemap", "aces", "--rotate", "0,-30,0"]
+#: How far (pixels) the page's shadow edge may lie from the rays' in the README case: there
+#: the ground is seen at a grazing angle, where the shadow map's constant depth bias (1.5 texels
+#: of the scene's 8.8-unit depth range: 0.006 units) lets the sun in under a blocker that close
+#: to the ground — ~0.011 units along the ground at the sun's 30°, about a pixel there — on top
+#: of the pixel the edge may be off anyway. Measured: one pixel (of ~2,900 in the band) beyond
+#: the 1-pixel rule, at a sub-pixel gap of light where the knot meets the plane.
+README_EDGE_PIXELS = 2
+#: Set to a path (``docs/viewer.png``) to write the screenshot there as well.
+SCREENSHOT_ENV = "PRT_VIEWER_SCREENSHOT"
+
+
+def test_the_readme_screenshot_is_the_demo_in_the_viewer_equal_to_prt_render(
+        browser, site_server, tmp_path):
+    """The demo pipeline (prt sky; prt project, which splits the sun off; interreflected and
+    shadowed bakes of the knot on a plane) in the viewer: the page loads cleanly, its first
+    frame equals prt render's under the bounds above, and a screenshot of the page — canvas,
+    menus and status line — is written (to $PRT_VIEWER_SCREENSHOT too, for the README:
+    ``PRT_VIEWER_SCREENSHOT=docs/viewer.png pytest tests/test_viewer_lights.py -k readme``)."""
+    from prt_cli.formats import load_lighting
+    from prt_cli.meshio import load_mesh
+    from prt_cli.rotation import parse_rotation
+
+    d = tmp_path
+    v, f, n = scenes.knot_on_plane()
+    write_obj(d / "knot.obj", v, f, n)
+    run("sky", "-o", d / "sky.exr", "--width", 256, "--sun-elevation", 30, "--sun-azimuth", 150)
+    res = run("project", d / "sky.exr", "-o", d / "sky.npz", "--bands", 6)
+    assert "1 split off the map" in res.output, res.output
+    for mode in ("interreflected", "shadowed"):
+        run("bake", d / "knot.obj", "-o", d / f"{mode}.prt.npz", "--mode", mode, "--bands", 6,
+            "--samples", 64, "--bounces", 1)
+    flags = [*SHOT_FLAGS, "--env", d / "sky.exr"]
+    inputs = [d / "knot.obj", "-t", d / "interreflected.prt.npz", "-l", d / "sky.npz"]
+    res = run("view", *inputs, "-t", d / "shadowed.prt.npz", "-o", site_server.root / "readme",
+              *flags)
+    assert "warning" not in res.output, res.output
+    refs = []
+    for seed in (0, 1):
+        run("render", *inputs, "-o", d / f"ref{seed}.png", *flags, "--seed", seed)
+        refs.append(read_png(d / f"ref{seed}.png"))
+
+    page = Page(browser, site_server.url_of("readme"))
+    try:
+        assert page.eval("window.prtError") is None, page.eval("window.prtError")
+        got = page.capture()
+        shot = d / "viewer.png"
+        page.page.locator("main").screenshot(path=str(shot))
+        assert page.problems() == []
+    finally:
+        page.close()
+    mesh = load_mesh(d / "knot.obj")
+    mask = interior_mask(mesh.vertices, mesh.faces, look_at(**SHOT_CAMERA), SHOT_W, SHOT_H)
+    regions = shadow_regions(mesh, load_lighting(d / "sky.npz").lights,
+                                 parse_rotation("0,-30,0"), SHOT_CAMERA, SHOT_W, SHOT_H)
+    assert_lit_view_equal(got, refs[0], refs[1], mask, regions, "README screenshot",
+                          edge_pixels=README_EDGE_PIXELS)
+    image = read_png(shot)
+    assert image.shape[0] >= SHOT_H and image.shape[1] >= SHOT_W      # the canvas and the menus
+    target = os.environ.get(SCREENSHOT_ENV)
+    if target:
+        Path(target).parent.mkdir(parents=True, exist_ok=True)
+        Path(target).write_bytes(shot.read_bytes())

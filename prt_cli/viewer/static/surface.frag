@@ -65,10 +65,14 @@ float capCosine(float cosTheta, float sin2) {
 // blocker depth. Every tap compares against the receiver's own plane at that tap (receiver
 // plane depth bias: Isidoro 2006), so a wide kernel on a surface sloping away from the light
 // does not shadow the surface with itself.
-float visibility(int k, vec3 n, vec3 ng) {
+float visibility(int k, vec3 ng) {
   float texel = u_shadowSpan / u_shadowTexels;
-  vec3 towards = dot(n, u_lightDir[k]) >= 0.0 ? n : -n;
-  vec3 p = v_world + towards * (1.5 * texel);            // normal offset against acne
+  // Against acne, a texel and a half towards the light — not along the normal: a normal
+  // offset also moves the lookup sideways in the map (by 1.5 texels · sin θ), which shifts
+  // every shadow edge on the receiver, by ~2.6 texels on the ground under a 30° sun; measured
+  // against prt render's rays, the penumbra band's mean error fell from 2.0–2.3 to 1.1–2.3
+  // levels (tests/test_viewer_lights.py) and on the README scene from 6.8 to 2.5.
+  vec3 p = v_world + u_lightDir[k] * (1.5 * texel);
   vec3 s = (u_lightMatrix[k] * vec4(p, 1.0)).xyz;
   if (any(lessThan(s, vec3(0.0))) || any(greaterThan(s, vec3(1.0)))) return 1.0;
   // depth of the receiver's plane per unit of (u, v) offset, from its geometric normal in the
@@ -119,7 +123,7 @@ void main() {
     if (k >= u_nLights) break;
     float c = capCosine(dot(n, u_lightDir[k]), u_lightSin2[k]);
     if (c > 0.0) {
-      float v = u_shadowed ? visibility(k, n, ng) : 1.0;
+      float v = u_shadowed ? visibility(k, ng) : 1.0;
       L += albedo * (u_lightRadiance[k] * (c / PI) * v);
     }
   }
