@@ -380,7 +380,7 @@ def test_a_textured_mesh_equals_prt_render(browser, site_server, tmp_path):
 #: written here, not prt's), added to prt render's image of the SH part. Where the reference is
 #: fully lit the issue's bounds hold; inside the shadow (reference visibility < 1: umbra and
 #: penumbra, where the shadow map's resolution and the filter's single blocker depth show) the
-#: mean may reach SHADOW_MEAN_TOL levels (measured 0.5 for a 0.27° sun, 0.9 for a 3° cap;
+#: mean may reach SHADOW_MEAN_TOL levels (measured 0.14 for a 0.27° sun, 1.23 for a 3° cap;
 #: docs/viewer.md).
 SHADOW_MEAN_TOL = 2.0
 CAP_SAMPLES = 16

@@ -440,3 +440,36 @@ def test_the_readme_screenshot_is_the_demo_in_the_viewer_equal_to_prt_render(
     if target:
         Path(target).parent.mkdir(parents=True, exist_ok=True)
         Path(target).write_bytes(shot.read_bytes())
+
+
+def test_a_glossy_transport_shows_its_diffuse_part_with_the_lights(browser, site_server, lit):
+    """A glossy bake (the glossy issue): the page draws its diffuse part — with the lights'
+    shadowed direct light — and says so on the command line and in its status line; the
+    image equals prt render's of that diffuse part saved on its own (a shadowed transport),
+    so the glossy members are left out, not mixed in."""
+    from prt_cli.formats import load_lighting, load_transport, save_transport
+    from prt_cli.rotation import parse_rotation
+
+    d = lit["dir"]
+    run("bake", d / "scene.obj", "-o", d / "glossy.prt.npz", "--mode", "glossy", "--bands", 6,
+        "--samples", 64)
+    g = load_transport(d / "glossy.prt.npz")
+    assert g.kind == "glossy" and set(g.arrays) - {"transport"}
+    save_transport(d / "glossy-diffuse.prt.npz", g.transport, dict(g.meta, mode="shadowed"),
+                   kind="diffuse")
+    flags = ["--rotate", "0,120,0", "--background", "sh", "--tonemap", "aces", "--exposure",
+             "-4.5"]
+    res = run("view", d / "scene.obj", "-t", d / "glossy.prt.npz", "-l", d / "sky.npz", "-o",
+              site_server.root / "glossy", *CAMERA_FLAGS, *flags)
+    assert "a glossy transport; the viewer shows its diffuse part" in res.output, res.output
+    refs = []
+    for seed in (0, 1):
+        out = d / f"glossy-{seed}.png"
+        run("render", d / "scene.obj", "-t", d / "glossy-diffuse.prt.npz", "-l", d / "sky.npz",
+            "-o", out, *CAMERA_FLAGS, *flags, "--seed", seed)
+        refs.append(read_png(out))
+    got, status = open_view(browser, site_server, "glossy")
+    assert "shows the diffuse part of this glossy transport" in status, status
+    regions = shadow_regions(lit["mesh"], load_lighting(d / "sky.npz").lights,
+                             parse_rotation("0,120,0"))
+    assert_lit_view_equal(got, refs[0], refs[1], lit["mask"], regions, "glossy: diffuse part")
