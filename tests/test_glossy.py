@@ -479,3 +479,113 @@ def test_shadowed_glossy_matches_an_independent_monte_carlo_renderer(blob_scene)
                                   N_BANDS)
     assert err(unshadowed) > 3 * MC_BLOCK_TOL
     assert err(t, exponent=3.0) > 2 * MC_BLOCK_TOL
+
+
+# --------------------------------------------------------------------------- split-off lights
+
+#: The glossy highlight of a split-off light against the Monte Carlo reference below (relative
+#: RMSE of 4×4 block means, as for the SH part). prt traces LIGHT_RAYS shadow rays per pixel,
+#: the reference 256, both stratified on the cap: measured 0.33 %, of which the reference's own
+#: noise is 0.22 % (two seeds of it differ by that); exponent 3 instead of 8 gives 58 %, no
+#: shadow rays 66 %. The bound is three times the measurement.
+LIGHTS_BLOCK_TOL = 0.01
+LIGHT_RAYS = 64
+#: A small light behind the blob, 26° up: the plane mirrors it towards the camera, and the blob
+#: hides part of that reflection (the shadow rays decide which pixels keep the highlight).
+SMALL_LIGHT_DIR = np.array([-0.15, 0.45, -1.0]) / np.linalg.norm([-0.15, 0.45, -1.0])
+SMALL_LIGHT_HALF_ANGLE = math.radians(6.0)
+SMALL_LIGHT_RADIANCE = np.array([40.0, 30.0, 20.0])
+
+
+def monte_carlo_light_highlight(mesh, cam, width, height, s, direction, half_angle, radiance,
+                                k=16, seed=1):
+    """Per pixel ∫_cap L V H (s+1)/(2π) max(0, r·ω)^s dω by k² stratified points uniform on the
+    cap (pdf 1/Ω), shadow rays from p + 1e-4·scale·n: written here, not prt's light code."""
+    hit, p, n, view = pixel_geometry(mesh, cam, width, height)
+    r = mirror(n, view)
+    d = np.asarray(direction, float)
+    helper = np.array([1.0, 0, 0]) if abs(d[0]) < 0.8 else np.array([0, 0, 1.0])
+    t1 = np.cross(d, helper)
+    t1 /= np.linalg.norm(t1)
+    t2 = np.cross(d, t1)
+    omega = 2 * math.pi * (1 - math.cos(half_angle))
+    grid = (np.stack(np.meshgrid(np.arange(k), np.arange(k)), -1).reshape(-1, 2) + 0.5) / k
+    rng = np.random.default_rng(seed)
+    out = np.zeros((len(p), 3))
+    eps = 1e-4 * mesh.scale
+    with RayCaster(mesh.vertices, mesh.faces) as caster:
+        for a in range(0, len(p), 256):
+            sl = slice(a, a + 256)
+            m = len(p[sl])
+            u = (grid[None] + rng.random((m, 1, 2))) % 1.0
+            cos_t = 1.0 - u[..., 0] * (1.0 - math.cos(half_angle))
+            sin_t = np.sqrt(np.maximum(0.0, 1 - cos_t ** 2))
+            phi = 2 * math.pi * u[..., 1]
+            w = ((sin_t * np.cos(phi))[..., None] * t1 + (sin_t * np.sin(phi))[..., None] * t2
+                 + cos_t[..., None] * d)                                 # (m, k², 3)
+            above = np.einsum("msc,mc->ms", w, n[sl]) > 0
+            org = np.repeat(p[sl] + eps * n[sl], k * k, axis=0)
+            visible = ~caster.occluded(org, w.reshape(-1, 3)).reshape(m, -1)
+            lobe = (s + 1) / (2 * math.pi) * np.maximum(
+                0.0, np.einsum("msc,mc->ms", w, r[sl])) ** s
+            out[sl] = omega * (lobe * above * visible).mean(axis=1)[:, None] * radiance
+    img = np.zeros((width * height, 3))
+    img[hit] = out
+    return img.reshape(height, width, 3), hit.reshape(height, width)
+
+
+def test_a_split_off_light_gets_its_glossy_highlight_with_shadow_rays(blob_scene):
+    from prt_cli.formats import Lighting
+    from prt_cli.lights import Lights, solid_angle
+
+    mesh, t = blob_scene
+    s, width, height = 8.0, 96, 72
+    cam = R.look_at((0.3, 2.4, 3.3), (0, 0.75, 0), (0, 1, 0), 48)
+    lights = Lights(SMALL_LIGHT_DIR[None], SMALL_LIGHT_RADIANCE[None],
+                    solid_angle(np.array([SMALL_LIGHT_HALF_ANGLE])))
+    # The SH part is zero: what lights the image is the light alone.
+    lighting = Lighting(np.zeros((N_BANDS * N_BANDS, 3)), {}, None, lights)
+    ref, hit = monte_carlo_light_highlight(mesh, cam, width, height, s, SMALL_LIGHT_DIR,
+                                           SMALL_LIGHT_HALF_ANGLE, SMALL_LIGHT_RADIANCE)
+    blocks_ref = block_means(ref, hit)
+    assert np.count_nonzero(blocks_ref.max(axis=1) > 0.05 * blocks_ref.max()) > 30
+
+    def render(exponent=s, shadowed=True, specular=(1, 1, 1)):
+        with R.Renderer(mesh, t, albedo=(0, 0, 0),
+                        shading={"specular": specular, "exponent": exponent,
+                                 "light_samples": LIGHT_RAYS}) as r:
+            r.shader.diffuse.direct_lights.shadowed = shadowed
+            return r.render(lighting, cam, width, height, background="transparent").image
+
+    def err(img):
+        a = block_means(img[..., :3], hit)
+        return float(np.sqrt(np.mean((a - blocks_ref) ** 2)) / np.mean(blocks_ref))
+
+    e = err(render())
+    assert e <= LIGHTS_BLOCK_TOL, f"relative RMSE of 4×4 blocks {e:.4f}"
+    # It can fail: with another lobe, or without the shadow rays, it does.
+    assert err(render(exponent=3.0)) > 3 * LIGHTS_BLOCK_TOL
+    assert err(render(shadowed=False)) > 3 * LIGHTS_BLOCK_TOL
+    # ks = 0 leaves the light's diffuse term, exactly the diffuse shader's (albedo 0 here: none)
+    assert np.all(render(specular=(0, 0, 0))[..., :3] == 0)
+
+
+def test_with_lights_the_glossy_image_is_the_diffuse_one_plus_the_highlights(blob_scene):
+    # kd > 0, ks = 0: the glossy shader draws the lights' diffuse light (shadow rays, same
+    # patterns) and the residual SH exactly as the diffuse shader does with the same transport.
+    from prt_cli.formats import Lighting
+    from prt_cli.lights import Lights, solid_angle
+
+    mesh, t = blob_scene
+    lights = Lights(SMALL_LIGHT_DIR[None], SMALL_LIGHT_RADIANCE[None],
+                    solid_angle(np.array([SMALL_LIGHT_HALF_ANGLE])))
+    lighting = Lighting(project_exactly(LIGHT, N_BANDS), {}, None, lights)
+    cam = R.look_at((0.3, 2.4, 3.3), (0, 0.75, 0), (0, 1, 0), 48)
+    rot = rotation_from_euler((0, 40, 0))
+    diffuse = Transport(t.transport, {"kind": "diffuse", "mode": "shadowed"})
+    imgs = []
+    for tr, shading in ((diffuse, {}), (t, {"specular": (0, 0, 0), "exponent": 8.0})):
+        with R.Renderer(mesh, tr, albedo=(0.6, 0.5, 0.4), shading=shading) as r:
+            imgs.append(r.render(lighting, cam, 64, 48, rotation=rot).image)
+    np.testing.assert_allclose(imgs[1], imgs[0], rtol=1e-5, atol=1e-6)
+    assert imgs[0][..., :3].max() > 0.1

@@ -125,6 +125,27 @@ def test_render_states_the_default_lobe_and_warns_of_a_sharp_one(scene, tmp_path
     assert r.exit_code == 0 and r.output == ""
 
 
+def test_a_lighting_with_split_off_lights_renders_their_highlight(scene, tmp_path):
+    from prt_cli.lights import Lights, solid_angle
+
+    with_lights = tmp_path / "lit.npz"
+    c = read_npz(scene["light"])["coeffs"]
+    d = np.array([0.3, 0.9, 0.3]) / np.linalg.norm([0.3, 0.9, 0.3])
+    save_lighting(with_lights, c, {}, Lights([d], [[30.0, 30.0, 30.0]],
+                                             [float(solid_angle(np.radians(4.0)))]))
+    images = []
+    for light in (scene["light"], with_lights):
+        out = tmp_path / f"{light.stem}.exr"
+        r = run("render", scene["mesh"], "-t", scene["glossy"], "-l", light, "-o", out,
+                "--width", 48, "--height", 36, "--specular", 0.5, "--exponent", 4,
+                "--light-samples", 8, "-q")
+        assert r.exit_code == 0 and r.output == "", r.output
+        from prt_cli.imageio import read_image
+
+        images.append(read_image(out)[..., :3])
+    assert images[1].max() > images[0].max() + 0.1        # the light's diffuse and glossy light
+
+
 @pytest.mark.parametrize("args, needle", [
     (("--exponent", 0), "--exponent"), (("--exponent", -2), "--exponent"),
     (("--exponent", "nan"), "--exponent"), (("--exponent", "inf"), "--exponent"),

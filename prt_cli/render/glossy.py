@@ -23,8 +23,17 @@ one and rings: the shader says so in :attr:`GlossyShader.notes`. Without an expo
 shader takes the sharpest one the bands represent well (:func:`sharpest_exponent`), without
 a specular colour :data:`DEFAULT_SPECULAR`, and says so too.
 
-Split-off lights (conventions §7) are not drawn by this shader yet; a lighting with lights is
-refused.
+Split-off lights (conventions §7) are shaded per pixel with the diffuse shader's shadow rays
+(:class:`~prt_cli.render.lights.DirectLights`): their diffuse light as the diffuse shader draws
+it, and their glossy highlight exactly, from the same rays. With the K stratified points ω_j of
+light k's cap (solid angle Ω_k, radiance L_k), the visibility V_j of each shadow ray and the
+horizon H_j = [n·ω_j > 0] (the transfer matrices' V_p is 0 below the tangent plane too),
+
+    ks · (s+1)/2π · ∫_cap L V H max(0, r·ω)^s dω  ≈  ks · (s+1)/2π · L_k Ω_k/K · Σ_j V_j H_j max(0, r·ω_j)^s,
+
+unbiased (the points are uniform on the cap). The SH part is the lighting's residual SH (the
+map without the lights) through M_p, as for the diffuse part of a direct transport: the glossy
+bake has no bounces, so no part of the lights' own SH belongs in the image.
 
 References
 [1] P.-P. Sloan, J. Kautz, J. Snyder, "Precomputed Radiance Transfer for Real-Time Rendering
@@ -43,7 +52,7 @@ import numpy as np
 from .. import sh
 from ..errors import ParameterError
 from ..values import parse_triple
-from .shading import DiffuseShader, Hits
+from .shading import DiffuseFrame, DiffuseShader, Hits, SumFrame
 from .surface import Surface
 
 #: ks when a glossy transport is rendered without ``specular``: a grey 0.2, so that with the
@@ -239,23 +248,92 @@ class GlossyShader:
         return g.reshape(-1, nb * nb, 3)
 
     def frame(self, coeffs: np.ndarray, rotation=None, lights=None) -> "GlossyFrame":
+        """The frame of the rotated ``coeffs`` (the residual SH when lights were split off) and
+        of ``lights`` (rotated by ``rotation`` here): module docstring."""
+        texture = self.surface.texture if self.surface.textured else None
+        base = DiffuseFrame(self.diffuse.corner_table(coeffs), texture)
         if lights is not None and len(lights):
-            raise NotImplementedError("the glossy shader renders SH lighting only; split-off "
-                                      "lights are not drawn with a glossy transport yet")
-        base = self.diffuse.frame(coeffs, rotation, None)
+            world = lights if rotation is None else lights.rotated(rotation)
+            base = SumFrame(base, GlossyLightsFrame(self.diffuse.direct_lights.frame(world),
+                                                    self.specular, self.exponent))
         return GlossyFrame(base, self.lit(coeffs), self.surface.faces, self.bands)
+
+
+def mirror_directions(hits: Hits) -> np.ndarray:
+    """(K, 3) float32 r = 2(n·v)n − v of every hit (interpolated shading normal n, view v)."""
+    n, v = hits.normals, hits.view
+    return 2.0 * np.sum(n * v, axis=1, keepdims=True) * n - v
+
+
+class GlossyLightsFrame:
+    """The split-off lights at each hit: their diffuse light (the wrapped
+    :class:`~prt_cli.render.lights.LightsFrame`) plus their glossy highlight from the same
+    shadow rays (module docstring). specular : ks (R, G, B); exponent : s."""
+
+    def __init__(self, lights_frame, specular, exponent: float):
+        self.inner = lights_frame
+        self.specular = np.asarray(specular, dtype=np.float32)
+        self.exponent = float(exponent)
+        self.shadow_rays_per_hit = lights_frame.shadow_rays_per_hit
+        lights = lights_frame.lights
+        #: (n_l, 3) ks·(s+1)/2π·L_k·Ω_k / K: the weight of one sample of light k
+        self.scale = ((self.exponent + 1.0) / (2.0 * math.pi)
+                      * lights.radiance * lights.solid_angle[:, None]
+                      / lights_frame.samples * self.specular[None, :]).astype(np.float32)
+
+    def radiance_bound(self) -> float:
+        """The diffuse bound plus Σ_k max_c ks·(s+1)/2π·L_k·Ω_k (max(0, r·ω)^s ≤ 1)."""
+        return self.inner.radiance_bound() + float(
+            np.sum(self.scale.max(axis=1)) * self.inner.samples)
+
+    def shadow_rays(self, hits: Hits):
+        rays = self.inner.shadow_rays(hits)
+        if rays is None and len(hits):
+            # An unshadowed transport traces no rays: the highlight still needs the points.
+            rays, _ = self.inner.rays_at(hits.positions, hits.normals,
+                                         self.inner.owner.face_normals[hits.prim],
+                                         hits.samples, hits.seed)
+            hits.scratch["glossy_lights"] = (rays[1], None)
+            return None
+        if rays is not None:
+            # H_j before the diffuse part scales its weights by the answers in place
+            above = [w > 0 for w in hits.scratch["lights"]]
+            hits.scratch["glossy_lights"] = (rays[1], above)
+        return rays
+
+    def shade(self, hits: Hits, occluded) -> np.ndarray:
+        out = self.inner.shade(hits, occluded)                         # (3, H) diffuse light
+        dirs, above = hits.scratch.pop("glossy_lights", (None, None))
+        n_hit = len(hits)
+        if dirs is None or n_hit == 0:
+            return out
+        k = self.inner.samples
+        r = mirror_directions(hits)
+        dirs = dirs.reshape(-1, k, n_hit, 3)                           # (n_l, K, H, 3)
+        for j in range(dirs.shape[0]):
+            d = dirs[j]
+            c = d[..., 0] * r[:, 0] + d[..., 1] * r[:, 1] + d[..., 2] * r[:, 2]   # (K, H)
+            np.maximum(c, 0, out=c)
+            c **= np.float32(self.exponent)
+            if above is not None:
+                c *= above[j]
+                c *= ~occluded[j * n_hit * k:(j + 1) * n_hit * k].reshape(k, n_hit)
+            else:
+                c *= (d[..., 0] * hits.normals[:, 0] + d[..., 1] * hits.normals[:, 1]
+                      + d[..., 2] * hits.normals[:, 2]) > 0
+            out += self.scale[j][:, None] * c.sum(axis=0)[None, :]
+        return out
 
 
 class GlossyFrame:
     """One frame of :class:`GlossyShader`: the diffuse frame plus the lit per-vertex transfer."""
-
-    shadow_rays_per_hit = 0
 
     def __init__(self, base, lit: np.ndarray, faces: np.ndarray, n_bands: int):
         self.base = base
         self.lit = lit
         self.faces = faces
         self.bands = n_bands
+        self.shadow_rays_per_hit = base.shadow_rays_per_hit
 
     def radiance_bound(self) -> float:
         """The diffuse bound plus max_p ‖lit_p‖₂ · ‖Y(r)‖₂ (Cauchy–Schwarz, ‖Y(r)‖₂² = n²/4π
@@ -266,19 +344,16 @@ class GlossyFrame:
         return self.base.radiance_bound() + norm * self.bands / math.sqrt(4.0 * math.pi)
 
     def shadow_rays(self, hits: Hits):
-        return None
+        return self.base.shadow_rays(hits)
 
     def shade(self, hits: Hits, occluded=None) -> np.ndarray:
-        out = self.base.shade(hits, None)
-        n = hits.normals
-        v = hits.view
+        out = self.base.shade(hits, occluded)
+        rr = mirror_directions(hits)
         corners = self.faces[hits.prim]
         w = hits.weights
         for a in range(0, len(hits), SHADE_BATCH):
             b = min(a + SHADE_BATCH, len(hits))
-            nn, vv = n[a:b], v[a:b]
-            r = 2.0 * np.sum(nn * vv, axis=1, keepdims=True) * nn - vv
-            y = sh.eval_sh(r, self.bands).astype(np.float32)            # (k, n²)
+            y = sh.eval_sh(rr[a:b], self.bands).astype(np.float32)      # (k, n²)
             cc, ww = corners[a:b], w[a:b]
             g = self.lit[cc[:, 0]] * ww[:, 0, None, None]
             g += self.lit[cc[:, 1]] * ww[:, 1, None, None]
