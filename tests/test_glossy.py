@@ -485,7 +485,7 @@ def test_shadowed_glossy_matches_an_independent_monte_carlo_renderer(blob_scene)
 
 #: The glossy highlight of a split-off light against the Monte Carlo reference below (relative
 #: RMSE of 4×4 block means, as for the SH part). prt traces LIGHT_RAYS shadow rays per pixel,
-#: the reference 256, both stratified on the cap: measured 0.33 %, of which the reference's own
+#: the reference 256, both stratified on the cap: measured 0.31 %, of which the reference's own
 #: noise is 0.22 % (two seeds of it differ by that); exponent 3 instead of 8 gives 58 %, no
 #: shadow rays 66 %. The bound is three times the measurement.
 LIGHTS_BLOCK_TOL = 0.01

@@ -23,14 +23,17 @@ decorrelated patterns that do not depend on how the frame is cut into chunks, an
 work is a gather, not a warp. The rays are laid out sample-major (sample s of every hit, then
 sample s + 1), so that every run of them shares the hits as its origins (the ray caster takes
 origins shared by runs: no copy per ray), and the cosine weights come from the samples' planar
-coordinates in the light's frame. Rays start at the hit offset along the triangle's geometric
-normal (turned to the side of the shading normal) by :data:`EPSILON_REL` of the scene's size.
+coordinates in the light's frame. Rays start at the hit lifted onto the smooth surface of the
+vertex normals (:func:`terminator_safe`), offset along the triangle's geometric normal (turned
+to the side of the shading normal) by :data:`EPSILON_REL` of the scene's size.
 
 References
 [1] J. M. Snyder, "Area Light Sources for Real-Time Graphics", Microsoft Research
     MSR-TR-96-11, 1996 (the irradiance of a spherical source cut by the horizon).
 [2] M. Pharr, W. Jakob, G. Humphreys, "Physically Based Rendering", 4th ed., §12.5
     (sampling spherical lights by the cone they subtend).
+[3] J. Hanika, "Hacking the Shadow Terminator", Ray Tracing Gems II, ch. 4, 2021 (shadow-ray
+    origins on the surface the vertex normals describe).
 """
 
 from __future__ import annotations
@@ -118,6 +121,25 @@ def pattern_index(seed: int, samples: np.ndarray, light: int, n_patterns: int) -
     return (h % np.uint64(n_patterns)).astype(np.int64)
 
 
+def terminator_safe(hits) -> np.ndarray:
+    """(H, 3) float64 shadow-ray origins lifted off a coarse mesh's flat triangles onto the
+    smooth surface its vertex normals describe (Hanika [3]): p' = p − Σ_i w_i min(0,
+    (p − v_i)·n_i) n_i over the hit triangle's corners (barycentric weights w_i, positions v_i,
+    unit normals n_i). Where the shading normal still sees a light that the flat neighbouring
+    triangles hide (the shadow terminator), p' is above their planes, so the shadow does not
+    come in early in triangle-shaped steps; on flat parts p' = p."""
+    s = hits.surface
+    corners = s.faces[hits.prim]                                   # (H, 3)
+    p = hits.positions
+    lift = np.zeros_like(p)
+    w = hits.weights
+    for k in range(3):
+        n = s.normals[corners[:, k]].astype(np.float64)
+        below = np.minimum(_dot(p - s.vertices[corners[:, k]], n), 0.0)
+        lift -= (w[:, k] * below)[:, None] * n
+    return p + lift
+
+
 class DirectLights:
     """The direct light of split-off lights on a surface: makes one :class:`LightsFrame` per
     frame. surface : :class:`~prt_cli.render.surface.Surface`. samples : K shadow rays per
@@ -181,7 +203,8 @@ class LightsFrame:
             return None
         normals = hits.normals                                     # (H, 3) float32
         fn = self.owner.face_normals[hits.prim]                    # (H, 3) float32
-        rays, weights = self.rays_at(hits.positions, normals, fn, hits.samples, hits.seed)
+        rays, weights = self.rays_at(terminator_safe(hits), normals, fn, hits.samples,
+                                     hits.seed)
         hits.scratch["lights"] = weights
         return rays
 
