@@ -116,11 +116,39 @@ $(OUT)/turntable/.done: $(OUT)/$(DEMO_MESH).shadowed.prt.npz $(LIGHT) | $(OUT)
 	    --width 320 --height 200 --spp 2 $(RENDER_FLAGS)
 	touch $@
 
-demo: $(STAMP) scenes $(OUT)/comparison.png $(OUT)/turntable/.done
+# The glossy knot (docs/glossy.md): one glossy bake (prt.mk's MESH.glossy.prt.npz), the lobe
+# chosen at render time. 6 bands hold exponents up to 11 well; the sun, split off the map, gets
+# its highlight exactly with shadow rays at any exponent.
+GLOSSY_SPECULAR  ?= 0.3
+GLOSSY_EXPONENTS ?= 4 11
+GLOSSY_TURNTABLE_EXPONENT ?= 11
+GLOSSY_IMAGES := $(foreach s,$(GLOSSY_EXPONENTS),$(OUT)/$(DEMO_MESH).glossy-s$(s).png)
+
+$(OUT)/$(DEMO_MESH).glossy-s%.png: $(OUT)/$(DEMO_MESH).glossy.prt.npz $(LIGHT)
+	$(PRT) render scenes/$(DEMO_MESH).obj --transport $< --light $(LIGHT) -o $@ \
+	    --spp $(SPP) --width $(WIDTH) --height $(HEIGHT) $(RENDER_FLAGS) \
+	    --specular $(GLOSSY_SPECULAR) --exponent $*
+
+$(OUT)/glossy.png: $(OUT)/$(DEMO_MESH).shadowed.png $(GLOSSY_IMAGES) scenes/montage.py
+	$(PY) scenes/montage.py -o $@ $(OUT)/$(DEMO_MESH).shadowed.png $(GLOSSY_IMAGES) \
+	    --labels "diffuse (shadowed)" $(foreach s,$(GLOSSY_EXPONENTS),"glossy, ks $(GLOSSY_SPECULAR), s = $(s)")
+
+$(OUT)/turntable-glossy/.done: $(OUT)/$(DEMO_MESH).glossy.prt.npz $(LIGHT) | $(OUT)
+	mkdir -p $(OUT)/turntable-glossy
+	$(PRT) render scenes/$(DEMO_MESH).obj --transport $< --light $(LIGHT) \
+	    -o $(OUT)/turntable-glossy/frame.png --frames $(FRAMES) --spin-axis y --gif \
+	    --width 320 --height 200 --spp 2 $(RENDER_FLAGS) \
+	    --specular $(GLOSSY_SPECULAR) --exponent $(GLOSSY_TURNTABLE_EXPONENT)
+	touch $@
+
+demo: $(STAMP) scenes $(OUT)/comparison.png $(OUT)/turntable/.done $(OUT)/glossy.png \
+      $(OUT)/turntable-glossy/.done
 	@echo
 	@echo "demo done:"
 	@echo "  $(OUT)/comparison.png     sun in SH | unshadowed | shadowed | interreflected, sun split off ($(DEMO_MESH), $(BANDS) bands)"
 	@echo "  $(OUT)/turntable/         $(FRAMES) frames of a rotating sky (+ animated GIF)"
+	@echo "  $(OUT)/glossy.png         diffuse | glossy s = $(GLOSSY_EXPONENTS) (one glossy bake, the lobe chosen at render time)"
+	@echo "  $(OUT)/turntable-glossy/  the glossy knot under the rotating sky: the sun's highlight moves (+ GIF)"
 	@echo "  $(OUT)/*.prt.npz, $(OUT)/sky.light.npz   transport and lighting (see: $(PRT) info FILE)"
 
 bench: $(STAMP)

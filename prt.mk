@@ -8,7 +8,9 @@
 # Naming convention (the stem carries the mesh name and the transport mode):
 #     $(OUT)/NAME.light.npz          <- $(ENVDIR)/NAME.{exr,hdr,pfm,tif,tiff,png,jpg,jpeg}  (prt project)
 #     $(OUT)/MESH.MODE.prt.npz       <- $(MESHDIR)/MESH.{obj,ply,stl,off,glb,gltf}          (prt bake,
-#                                       MODE = unshadowed|shadowed|interreflected)
+#                                       MODE = unshadowed|shadowed|interreflected|glossy;
+#                                       glossy ignores BOUNCES; its images take the lobe from
+#                                       RENDER_FLAGS, e.g. --specular 0.3 --exponent 11)
 #     $(OUT)/MESH.MODE.{png,exr}     <- MESH.MODE.prt.npz + the mesh + $(LIGHT)              (prt render)
 # The first existing file among the extensions, in that order, is the source. Every prt
 # command writes atomically, so a failed step leaves no target and `make -j2` is safe.

@@ -56,6 +56,8 @@ def test_glossy_bake_writes_the_diffuse_part_and_the_visibility(scene):
                                atol=2e-6)
     out = scene["r"].output
     assert "glossy transport" in out and "visibility" in out and "16x16 transfer matrix" in out
+    # the lobes the bands hold, and the energy a sharper one loses (render.glossy.energy_beyond)
+    assert "lobes 4 bands hold well: exponent <= 4" in out and "s=40 " in out
 
 
 def test_glossy_bake_bytes_do_not_depend_on_threads(scene, tmp_path):

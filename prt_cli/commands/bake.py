@@ -48,7 +48,9 @@ def parse_albedo(text: str) -> tuple[float, float, float]:
               help="unshadowed: closed form, no rays; shadowed: visibility rays; "
                    "interreflected: shadowed plus --bounces of diffuse interreflection; "
                    "glossy: shadowed transfer matrices for a view-dependent lobe chosen at "
-                   "render time (2-8 bands; no bounces), with the diffuse part beside them.")
+                   "render time (2-8 bands; no bounces), with the diffuse part beside them; "
+                   "3-8 bands hold Phong exponents up to 2, 4, 7, 11, 15, 20 well (the bake "
+                   "prints the lobe's energy beyond its bands).")
 @bands_opt(4)
 @click.option("--samples", type=int, default=256, show_default=True,
               help="Rays per vertex (shadowed, interreflected).")
@@ -268,9 +270,14 @@ def _check_glossy_fits(mesh, bands: int, storage: str, kn, threads, out) -> None
 
 
 def _say_glossy(ctx, n_vertices: int, bands: int, storage: str, kn, packed, out) -> None:
+    from ..render.glossy import ROUGHNESS, energy_beyond, sharpest_exponent
     from ..resources import size_text
     from ..transport.glossy import packed_size, visibility_size
 
+    best = sharpest_exponent(bands)
+    shown = sorted({2.0, float(best), *ROUGHNESS.values()})
+    say(ctx, f"  lobes {bands} bands hold well: exponent <= {best}; energy beyond them: "
+             + ", ".join(f"s={s:g} {100 * energy_beyond(s, bands):.1f} %" for s in shown))
     c, w = bands * bands, visibility_size(bands)
     raw = n_vertices * w * 4
     dense = n_vertices * packed_size(c) * 4
