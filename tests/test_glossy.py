@@ -589,3 +589,36 @@ def test_with_lights_the_glossy_image_is_the_diffuse_one_plus_the_highlights(blo
             imgs.append(r.render(lighting, cam, 64, 48, rotation=rot).image)
     np.testing.assert_allclose(imgs[1], imgs[0], rtol=1e-5, atol=1e-6)
     assert imgs[0][..., :3].max() > 0.1
+
+
+def test_a_turning_light_moves_the_highlight_where_the_mirror_direction_meets_it():
+    # The turntable's promise: as the lighting turns (--frames, --rotate), the highlight moves
+    # to the pixels whose mirror direction r points at the light (r computed here from the
+    # test's own hit geometry). A sphere alone, unoccluded (its exact transfer), kd = 0.
+    from prt_cli.formats import Lighting
+    from prt_cli.lights import Lights, solid_angle
+
+    v, f, n = scenes.icosphere(4)
+    mesh = scenes.to_mesh(v, f, n, albedo=0.0)
+    t = glossy_transport(mesh, glossy.unshadowed_visibility(mesh.normals, 4), 4)
+    d = np.array([0.5, 0.4, 1.0]) / np.linalg.norm([0.5, 0.4, 1.0])
+    lights = Lights([d], [[50.0, 50.0, 50.0]], [float(solid_angle(math.radians(2.0)))])
+    lighting = Lighting(np.zeros((16, 3)), {}, None, lights)
+    width = height = 96
+    cam = R.look_at((0.0, 0.0, 6.0), (0, 0, 0), (0, 1, 0), 30)
+    hit, _, normals, view = pixel_geometry(mesh, cam, width, height)
+    r = mirror(normals, view)
+    peaks = []
+    with R.Renderer(mesh, t, albedo=(0, 0, 0),
+                    shading={"specular": (1, 1, 1), "exponent": 200.0}) as rd:
+        for angle in (0.0, 40.0, 80.0):
+            rot = rotation_from_euler((0.0, angle, 0.0))
+            img = rd.render(lighting, cam, width, height, rotation=rot).image[..., 0]
+            peak = int(np.argmax(img.ravel()[hit.ravel()]))
+            light_dir = lights.rotated(rot).direction[0]
+            assert r[peak] @ light_dir > math.cos(math.radians(3.0))
+            assert int(np.argmax(r @ light_dir)) == peak or \
+                r[peak] @ light_dir > (r @ light_dir).max() - 1e-3
+            peaks.append(np.argwhere(hit)[peak])
+    steps = [np.linalg.norm(peaks[k + 1] - peaks[k]) for k in range(2)]
+    assert min(steps) > 5                                   # pixels: it moved, frame to frame

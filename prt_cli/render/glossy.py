@@ -236,6 +236,15 @@ class GlossyShader:
     def bands_for(self, light_bands: int) -> int:
         return min(int(light_bands), self.bands)
 
+    #: The lights' own SH never enters a glossy image: the bake has no bounces (module
+    #: docstring), so there is no indirect part for it to go through.
+    lights_bounce = False
+
+    @property
+    def lights_shadowed(self) -> bool:
+        """Whether the lights' light is shadowed (always, for a glossy bake's own files)."""
+        return self.diffuse.direct_lights.shadowed
+
     def lit(self, coeffs: np.ndarray) -> np.ndarray:
         """ks · ρ_l · (M_p c)_i for every vertex: (V, n², 3) float32 (before Y(r))."""
         from ..transport.glossy import lighting_table
