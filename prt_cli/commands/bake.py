@@ -72,7 +72,9 @@ def check_cluster_options(scheduler, workers, threads, scheduler_timeout) -> boo
               help="unshadowed: closed form, no rays; shadowed: visibility rays; "
                    "interreflected: shadowed plus --bounces of diffuse interreflection; "
                    "glossy: shadowed transfer matrices for a view-dependent lobe chosen at "
-                   "render time (2-8 bands; no bounces), with the diffuse part beside them.")
+                   "render time (2-8 bands; no bounces), with the diffuse part beside them; "
+                   "3-8 bands hold Phong exponents up to 2, 4, 7, 11, 15, 20 well (the bake "
+                   "prints the lobe's energy beyond its bands).")
 @bands_opt(4)
 @click.option("--samples", type=int, default=256, show_default=True,
               help="Rays per vertex (shadowed, interreflected).")
@@ -183,9 +185,9 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     t0 = time.perf_counter()
     m = load_mesh(mesh, flip_normals=flip_normals, albedo=rgb)
     if texture_path is not None:
-        from ..imageio import read_image
+        from ..texture import read_texture
 
-        apply_texture(m, read_image(texture_path), source=f"--texture {texture_path}")
+        apply_texture(m, read_texture(texture_path), source=f"--texture {texture_path}")
     t_load = time.perf_counter() - t0
     for w in m.warnings:
         if texture_path is not None and "material" in w and "--albedo" in w:
@@ -330,9 +332,14 @@ def _check_glossy_fits(mesh, bands: int, storage: str, kn, threads, out) -> None
 
 
 def _say_glossy(ctx, n_vertices: int, bands: int, storage: str, kn, packed, out) -> None:
+    from ..render.glossy import ROUGHNESS, energy_beyond, sharpest_exponent
     from ..resources import size_text
     from ..transport.glossy import packed_size, visibility_size
 
+    best = sharpest_exponent(bands)
+    shown = sorted({2.0, float(best), *ROUGHNESS.values()})
+    say(ctx, f"  lobes {bands} bands hold well: exponent <= {best}; energy beyond them: "
+             + ", ".join(f"s={s:g} {100 * energy_beyond(s, bands):.1f} %" for s in shown))
     c, w = bands * bands, visibility_size(bands)
     raw = n_vertices * w * 4
     dense = n_vertices * packed_size(c) * 4
