@@ -354,6 +354,50 @@ def test_the_clients_memory_stays_bounded_on_a_bake_of_many_batches(cluster):
     assert got.shape == (mesh.n_vertices, 256)
 
 
+class _LateFirstChunk(tdask.DaskExecutor):
+    """The executor's submit-and-land loop with scripted completions instead of a cluster:
+    chunk 0 finishes only when nothing else is left to finish (a chunk rerun after its worker
+    died), every other chunk as soon as it is asked for."""
+
+    def __init__(self):
+        self.timeout = 1.0
+
+    def _wait_any(self, pending):
+        others = [f for f, spec in pending.items() if spec.index != 0]
+        return {others[0]} if others else set(pending)
+
+    def _result(self, f, spec):
+        return spec
+
+
+class _Released:
+    def release(self):
+        pass
+
+
+def test_no_chunk_runs_further_ahead_of_a_late_one_than_the_reorder_window():
+    # What a writer that writes rows in order (the glossy file) holds while chunk 0 is late:
+    # the chunks landed after it. The window bounds them to REORDER_WINDOW × in_flight − 1.
+    settings = kernel.BakeSettings("shadowed", N_BANDS, SAMPLES, block_rays=BLOCK * SAMPLES)
+    specs = kernel.plan(100 * BLOCK, settings, BLOCK)             # 100 chunks
+    report = tdask.ClusterReport(in_flight=2)
+    landed, held = [], []
+
+    def submit(spec):
+        return _Released()
+
+    def land(spec, value):
+        landed.append(spec.index)
+        held.append(len(landed) if 0 not in landed else 0)
+
+    _LateFirstChunk()._stream(specs, submit, land, report)
+    window = tdask.REORDER_WINDOW * report.in_flight
+    assert sorted(landed) == list(range(len(specs))) and len(specs) > 2 * window
+    assert landed.index(0) == window - 1             # the window filled, then it waited
+    assert max(held) == window - 1
+    assert report.peak_in_flight <= report.in_flight
+
+
 #: Bytes the client and the scheduler of the local cluster allocate besides rows during the
 #: bake above (tracemalloc measured 2–3 MB here); a fifth of the output.
 CLIENT_SLACK = 8 << 20
