@@ -468,9 +468,11 @@ def scheduler_and_worker(folder):
             p.wait()
 
 
-@pytest.mark.parametrize("how, mode", [(signal.SIGKILL, "shadowed"), (signal.SIGSTOP, "shadowed"),
-                                       (signal.SIGKILL, "glossy")],
-                         ids=["killed", "stopped", "killed-glossy-streaming"])
+@pytest.mark.parametrize("how, mode", [
+    # slow: killed-glossy-streaming covers the same lost connection, and the streamed file too
+    pytest.param(signal.SIGKILL, "shadowed", marks=pytest.mark.slow),
+    (signal.SIGSTOP, "shadowed"), (signal.SIGKILL, "glossy")],
+    ids=["killed", "stopped", "killed-glossy-streaming"])
 def test_a_scheduler_lost_mid_bake_is_one_line_and_the_old_output_stays(tmp_path, how, mode):
     # The glossy bake streams its visibility into the output's temporary file as chunks land:
     # that file goes too.
