@@ -1,7 +1,7 @@
 """Write the version-1 sidecar fixtures with prt 0.1.0 (the code before sidecar version 2)."""
 import numpy as np
 from pathlib import Path
-from prt_cli import formats, transport, sh
+from prt_cli import formats, transport
 from prt_cli.meshio import load_mesh
 out = Path("tests/data/v1")
 # a tetrahedron-ish open mesh: a quad floor and a wall, 6 vertices
