@@ -1,14 +1,16 @@
 """``prt bake MESH -o mesh.prt.npz``: per-vertex SH transport (unshadowed/shadowed/interreflected/glossy).
 
 Thin: parse options, check the output can be written (and, for a glossy bake, that memory and
-disk can hold it), call :func:`prt_cli.meshio.load_mesh` and :func:`prt_cli.transport.bake`,
+disk can hold it), call :func:`prt_cli.meshio.load_mesh` and :func:`prt_cli.transport.bake`
+(on a Dask cluster with --scheduler/--workers, through :mod:`prt_cli.transport.dask`),
 write with :func:`prt_cli.formats.save_transport` (a glossy bake streams its visibility into
 the file as it is baked, :class:`prt_cli.formats.TransportStream`; ``--compress`` runs
-:func:`prt_cli.transport.cpca.compress` first), print the phase times.
+:func:`prt_cli.transport.cpca.compress` first), print the phase times and where the work ran.
 """
 
 from __future__ import annotations
 
+import contextlib
 import time
 
 import click
@@ -39,6 +41,28 @@ def parse_albedo(text: str) -> tuple[float, float, float]:
     if vals is None:
         raise ParameterError(f"--albedo must be R,G,B numbers in [0, 1], got {text!r}")
     return vals
+
+
+def check_cluster_options(scheduler, workers, threads, scheduler_timeout) -> bool:
+    """Whether the bake goes to a Dask cluster; refuses option combinations that cannot work
+    and, before any work, a missing dask.distributed."""
+    if scheduler is not None and workers is not None:
+        raise ParameterError("--scheduler and --workers exclude each other: send the bake to "
+                             "a running cluster, or start one here")
+    if scheduler is not None and threads is not None:
+        raise ParameterError("--threads does not apply with --scheduler: each Dask worker's "
+                             "own --nthreads sets its threads")
+    if workers is not None and workers < 1:
+        raise ParameterError(f"--workers must be at least 1, got {workers}")
+    if not scheduler_timeout > 0:
+        raise ParameterError(f"--scheduler-timeout must be a positive number of seconds, "
+                             f"got {scheduler_timeout:g}")
+    if scheduler is None and workers is None:
+        return False
+    from ..transport.dask import require_distributed
+
+    require_distributed()
+    return True
 
 
 @click.command("bake")
@@ -83,12 +107,20 @@ def parse_albedo(text: str) -> tuple[float, float, float]:
 @click.option("--sampler", type=LazyChoice("prt_cli.transport:SAMPLERS"), default="lattice", show_default=True,
               help="Hemisphere sampling (lattice: cosine-weighted Fibonacci lattice, randomly "
                    "rotated per vertex; the others are for comparisons).")
+@click.option("--scheduler", default=None, metavar="ADDRESS",
+              help="Bake on the Dask cluster of this scheduler (tcp://HOST:8786, or its "
+                   "scheduler file): the same bytes as a bake here (docs/cluster.md).")
+@click.option("--workers", type=int, default=None, metavar="N",
+              help="Bake on a Dask cluster of N worker processes started on this machine "
+                   "(each with --threads threads; default: the cores shared out).")
+@click.option("--scheduler-timeout", type=float, default=10.0, show_default=True,
+              metavar="SECONDS", help="How long the Dask scheduler may take to answer.")
 @progress_opt
 @quiet_opt
 @click.pass_context
 def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, albedo,
             texture_path, flip_normals, two_sided, fmt, sampler, progress, reproducible,
-            storage, compress):
+            storage, compress, scheduler, workers, scheduler_timeout):
     """Bake per-vertex SH transport of MESH (OBJ, PLY, GLB/glTF, STL, OFF).
 
     Rows of the output are the file's vertices, in file order. Exit radiance at
@@ -104,6 +136,7 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
       prt bake room.ply -o room.prt.npz --mode interreflected --bounces 3 --albedo 0.7,0.6,0.5
       prt bake knot.obj -o knot.glossy.prt.npz --mode glossy --bands 6 --samples 512
       prt bake knot.obj -o knot.cpca.prt.npz --mode glossy --bands 6 --compress 64:8
+      prt bake scan.ply -o scan.prt.npz --samples 1024 --scheduler tcp://head:8786
 
     \b
     Glossy: rows of 'visibility' ((2n-1)^2 numbers per vertex) hold each vertex's
@@ -134,6 +167,7 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
 
         check_glossy_bands(bands)
         kn = None if compress is None else cpca_mod.parse_compress(compress)
+    on_cluster = check_cluster_options(scheduler, workers, threads, scheduler_timeout)
     out = check_writable(output)
     if out.suffix.lower() != ".npz":
         # save_transport writes a zip whatever the name: 'b.exr', 'b.json' or the mesh itself
@@ -167,6 +201,11 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     s_eff = samples if mode != "unshadowed" else 1
     bar = Progress(m.n_vertices, desc=f"bake {mode}", unit="rays" if mode != "unshadowed" else "",
                    scale=s_eff, enabled=progress_enabled(ctx, progress))
+    if on_cluster and mode == "unshadowed":
+        warn(ctx, "unshadowed transport is a closed form without rays: it is computed here, "
+                  "not on the Dask cluster")
+        on_cluster = False
+    t_cluster = None
     stream = None
     if glossy and kn is None:
         from ..formats import TransportStream
@@ -176,10 +215,21 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
         stream = TransportStream(out, "glossy", "visibility",
                                  (m.n_vertices, visibility_size(bands)), storage)
     try:
-        with bar:
-            res = bake(m, mode, bands, samples, bounces, seed, threads, bar,
-                       two_sided=two_sided, sampler=sampler, storage=storage,
-                       visibility_out=None if stream is None else stream.rows)
+        with contextlib.ExitStack() as stack:
+            executor = None
+            if on_cluster:
+                from ..transport import dask
+
+                t0 = time.perf_counter()
+                client = stack.enter_context(dask.connect(
+                    scheduler, workers, threads, scheduler_timeout=scheduler_timeout))
+                executor = dask.DaskExecutor(client, scheduler_timeout=scheduler_timeout)
+                t_cluster = time.perf_counter() - t0
+            with bar:
+                res = bake(m, mode, bands, samples, bounces, seed, threads, bar,
+                           two_sided=two_sided, sampler=sampler, storage=storage,
+                           visibility_out=None if stream is None else stream.rows,
+                           executor=executor)
     except BaseException:
         if stream is not None:
             stream.abort()
@@ -208,7 +258,8 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
         meta["storage"] = "float32"
     if reproducible:
         # Wall-clock times and the thread count describe the run, not the result.
-        meta = {k: v for k, v in meta.items() if not k.endswith("_seconds") and k != "threads"}
+        meta = {k: v for k, v in meta.items()
+                if not k.endswith("_seconds") and k not in ("threads", "workers")}
     baked = Transport(res.transport, meta, arrays=res.arrays)
     if txt is not None:
         # What the target cannot hold is refused before either file is written.
@@ -236,12 +287,23 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
              f"{res.meta['bands']} bands{rate})")
     if glossy:
         _say_glossy(ctx, m.n_vertices, bands, storage, kn, packed if kn else None, out)
+    report = res.stats.get("executor", {}).get("cluster")
+    if report is not None:
+        for line in report.lines():
+            say(ctx, line)
+        for note in report.warnings:
+            warn(ctx, note)
+        if report.lost:
+            warn(ctx, f"{len(report.lost)} Dask worker(s) left during the bake and their "
+                      f"chunks were rerun: {', '.join(report.lost)}")
     if txt is not None:
         say(ctx, f"{txt}: {beside.summary}")
         for note in beside.notes:
             warn(ctx, f"{txt}: {note}")
     extra = "" if t_compress is None else f", compress {t_compress:.2f} s"
-    say(ctx, f"time: load {t_load:.2f} s, bake {t_bake:.2f} s{extra}, write {t_write:.2f} s, "
+    cluster = "" if t_cluster is None else f"cluster {t_cluster:.2f} s, "
+    say(ctx, f"time: load {t_load:.2f} s, {cluster}bake {t_bake:.2f} s{extra}, "
+             f"write {t_write:.2f} s, "
              f"total {time.perf_counter() - t_start:.2f} s")
 
 

@@ -28,6 +28,7 @@ PARAM_FLAGS = {
     "sampler": "--sampler", "threads": "--threads", "albedo": "--albedo",
     "texture": "--texture", "two_sided": "--two-sided", "storage": "--storage",
     "compress": "--compress",
+    "scheduler": "--scheduler", "workers": "--workers", "scheduler_timeout": "--scheduler-timeout",
     # render
     "origin": "--camera-origin", "target": "--camera-target", "up": "--camera-up",
     "fov": "--fov", "background": "--background", "env": "--env", "width": "--width",

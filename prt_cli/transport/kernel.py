@@ -16,8 +16,9 @@ scheduler later (issue 13). A bake is a frozen :class:`BakeSettings`, a :class:`
 ``bake_chunk`` needs nothing but its three arguments: no shared state, no random generator
 carried from one chunk to the next, no knowledge of the other chunks. Its result is written
 into the output wherever and whenever it arrives. A distributed bake keeps each chunk's
-gather rows on the worker that traced them and broadcasts T^k for every bounce
-(:func:`bounce_rows` takes any set of rows).
+gather rows on the worker that traced them and broadcasts ρ ⊙ T^k for every bounce
+(:func:`bounce_rows` takes any set of rows; :func:`reflected` and :func:`apply_gather` are its
+two halves, the first computed once per bounce, the second per chunk).
 
 Modes are entries of :data:`MODE_KERNELS` (name → :class:`Mode`); :data:`MODES` lists them.
 A mode is a chunk function over the same plan and the same block loop. The glossy mode
@@ -85,7 +86,8 @@ import numpy as np
 from ..conventions import MAX_SEED
 from ..errors import ParameterError
 from . import diffuse, glossy, interreflect
-from .interreflect import bounce_rows, first_bounce_input  # noqa: F401  (the kernel API)
+from .interreflect import (apply_gather, bounce_rows, first_bounce_input,  # noqa: F401
+                           reflected)  # (the kernel API)
 
 #: Samplers :func:`bake` accepts. ``lattice`` (default) takes the fast shared-set path; the
 #: others (for comparisons) give every vertex its own local directions.

@@ -78,9 +78,9 @@ class BakeResult:
 def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bounces: int = 1,
          seed: int = 0, threads: int | None = None, progress=None, *, two_sided: bool = False,
          sampler: str = "lattice", control_variate: bool = True, epsilon: float | None = None,
-         robust: bool = False, chunk_rays: int = CHUNK_RAYS, caster=None,
+         robust: bool = False, chunk_rays: int | None = None, caster=None,
          block_rays: int = BLOCK_RAYS, visibility_out=None,
-         storage: str = "float32") -> BakeResult:
+         storage: str = "float32", executor=None) -> BakeResult:
     """Bake the transport of a :class:`~prt_cli.meshio.Mesh`.
 
     mode : ``unshadowed`` | ``shadowed`` | ``interreflected`` | ``glossy``; n_bands : 1 … 16
@@ -93,12 +93,20 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
     control_variate : subtract the occluded part from the closed form (default) rather than
     summing the visible part; epsilon : ray-origin offset (default EPSILON_REL × diagonal);
     robust : Embree's watertight traversal; chunk_rays : rays per chunk (scheduling only, the
-    bytes do not depend on it); caster : a :class:`~prt_cli.raycast.RayCaster` to trace
-    against instead of the mesh's own; block_rays : see :data:`.kernel.BLOCK_RAYS`.
+    bytes do not depend on it; default: the executor's, CHUNK_RAYS here); caster : a
+    :class:`~prt_cli.raycast.RayCaster` to trace against instead of the mesh's own;
+    block_rays : see :data:`.kernel.BLOCK_RAYS`.
     visibility_out : where the glossy mode's visibility goes, rows written as chunks land
     (anything taking ``out[a:b] = rows``: a streaming member of
     :class:`prt_cli.formats.NpzWriter`, a memory map); default a new in-memory array of
     ``storage`` (``float32`` or ``float16``).
+    executor : where the traced part runs (chunks, then bounces) — a callable
+    ``executor(scene, settings, albedo, progress, chunk_rays, outputs) -> (transport (V, …)
+    float64, direct (V, n²) float64 T⁰, rays, info dict)`` that writes every per-vertex field
+    of the chunks' rows other than ``direct`` into ``outputs[name]`` (:func:`run_chunks`), such
+    as :class:`prt_cli.transport.dask.DaskExecutor`; default (None): this machine's
+    ``threads`` (:func:`run_here`). ``info`` may give ``threads`` and ``workers`` for the
+    metadata and ``trace_seconds``; it is returned as ``stats["executor"]``.
 
     Returns :class:`BakeResult` with transport (V, n²) float32, or (V, n², 3) when the mode is
     interreflected, bounces ≥ 1 and the albedo is not grey; the glossy mode's visibility is
@@ -138,28 +146,56 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
                                       dtype=storage)
         outputs["visibility"] = arrays["visibility"] = visibility_out
         meta["storage"] = str(np.dtype(getattr(visibility_out, "dtype", storage)))
-    with BakeScene.from_mesh(mesh, robust=robust, caster=caster) as scene, blas_threads(1):
-        direct, g, rays = run_chunks(scene, settings, _plan(mesh, settings, chunk_rays),
-                                     n_threads, progress, outputs)
-        t_trace = time.perf_counter() - t0
-        total = (interreflect.bounce(direct, g, mesh.vertex_albedo, settings.bounces)
-                 if settings.gathers else direct)
+    if executor is None:
+        def executor(scene, settings, albedo, progress, chunk_rays, outputs):
+            return run_here(scene, settings, albedo, progress, chunk_rays, n_threads, outputs)
+    elif caster is not None:
+        raise ParameterError("{caster} traces on this machine: it cannot be used with "
+                             "{executor}")
+    with BakeScene.from_mesh(mesh, robust=robust, caster=caster) as scene:
+        total, direct, rays, info = executor(scene, settings, mesh.vertex_albedo, progress,
+                                             chunk_rays, outputs)
     dt = time.perf_counter() - t0
+    t_trace = info.get("trace_seconds", dt)
     meta["bake_seconds"] = dt
     meta["rays"] = rays
-    meta["threads"] = n_threads
+    meta["threads"] = int(info.get("threads", n_threads))
+    if "workers" in info:
+        meta["workers"] = int(info["workers"])
     stats = {"rays": rays, "bake_seconds": dt, "trace_seconds": t_trace,
-             "rays_per_second": rays / max(t_trace, 1e-12)}
+             "rays_per_second": rays / max(t_trace, 1e-12), "executor": info}
     # The bounces only add to T⁰, which is already here: keeping it costs V·n² floats.
     # (The glossy mode has no bounces: its transport is its direct part.)
     kept = direct.astype(np.float32) if settings.gathers else None
     return BakeResult(total.astype(np.float32), meta, stats, kept, arrays)
 
 
+def run_here(scene: BakeScene, settings: BakeSettings, albedo: np.ndarray, progress=None,
+             chunk_rays: int | None = None, threads: int | None = None,
+             outputs: dict | None = None):
+    """The default executor of :func:`bake`: the chunks on this machine's ``threads``
+    (default every core), then the bounces on the whole gather matrix.
+
+    albedo : (V, 3) float64, linear; outputs : where the per-vertex fields other than
+    ``direct`` go (:func:`run_chunks`). Returns (transport (V, …) float64, the direct part T⁰
+    (V, n²) float64 — the transport itself unless the mode gathers —, rays,
+    {"threads", "trace_seconds"}).
+    """
+    n_threads = check_threads(threads) or available_cores()
+    t0 = time.perf_counter()
+    with blas_threads(1):
+        specs = plan(scene.n_vertices, settings, chunk_vertices(settings, chunk_rays))
+        direct, g, rays = run_chunks(scene, settings, specs, n_threads, progress, outputs)
+        t_trace = time.perf_counter() - t0
+        total = (interreflect.bounce(direct, g, albedo, settings.bounces)
+                 if settings.gathers else direct)
+    return total, direct, rays, {"threads": n_threads, "trace_seconds": t_trace}
+
+
 def trace_direct(mesh, n_bands: int, samples: int, seed: int = 0, *, gather: bool = False,
                  two_sided: bool = False, threads: int | None = None, sampler: str = "lattice",
                  control_variate: bool = True, epsilon: float | None = None,
-                 caster=None, chunk_rays: int = CHUNK_RAYS, progress=None,
+                 caster=None, chunk_rays: int | None = None, progress=None,
                  block_rays: int = BLOCK_RAYS):
     """The ray-traced part of :func:`bake`: direct transport and the gather matrix.
 
@@ -172,12 +208,15 @@ def trace_direct(mesh, n_bands: int, samples: int, seed: int = 0, *, gather: boo
                             two_sided, block_rays)
     n_threads = check_threads(threads) or available_cores()
     with BakeScene.from_mesh(mesh, caster=caster) as scene, blas_threads(1):
-        return run_chunks(scene, settings, _plan(mesh, settings, chunk_rays), n_threads,
-                          progress)
+        return run_chunks(scene, settings,
+                          plan(mesh.n_vertices, settings, chunk_vertices(settings, chunk_rays)),
+                          n_threads, progress)
 
 
-def _plan(mesh, settings: BakeSettings, chunk_rays: int):
-    return plan(mesh.n_vertices, settings, max(1, int(chunk_rays) // settings.samples))
+def chunk_vertices(settings: BakeSettings, chunk_rays: int | None) -> int:
+    """Vertices per chunk for ``chunk_rays`` rays per chunk (None: :data:`.kernel.CHUNK_RAYS`)."""
+    rays = CHUNK_RAYS if chunk_rays is None else int(chunk_rays)
+    return max(1, rays // max(settings.rays_per_vertex, 1))
 
 
 def run_chunks(scene: BakeScene, settings: BakeSettings, specs, threads: int, progress=None,
