@@ -259,11 +259,24 @@ def on_stop_signal(signum, frame) -> None:
     "Exception ignored in …__del__")."""
     if _signals["stopping"]:
         return
+    # Later signals are ignored by the OS itself from now on: Python puts its handlers back to
+    # the default action while the interpreter shuts down, and a signal landing in those last
+    # milliseconds (a burst of Ctrl-Cs) would otherwise kill the finished process (exit -2).
+    _ignore_stop_signals()
     if _signals["deferring"]:
         _signals["pending"] = _signals["pending"] or signum
         return
     _signals["stopping"] = True
     raise _stop_exception(signum)
+
+
+def _ignore_stop_signals() -> None:
+    import signal
+
+    for name in STOP_SIGNALS:
+        sig = getattr(signal, name, None)
+        if sig is not None:
+            signal.signal(sig, signal.SIG_IGN)
 
 
 def install_signal_handlers() -> None:
