@@ -26,6 +26,9 @@ from prt_cli.transport import glossy
 #: Exact tables (quadratures exact for the polynomials involved) agree to rounding: float64
 #: sums of ≤ a few thousand O(1) terms.
 EXACT_TOL = 1e-12
+#: The bake's SH rotation in float64 (five steps, each a sum of ≤ 2l + 1 = 17 products of O(1)
+#: terms, with X± tabulated to rounding): measured 2.1e-15.
+ROTATION_TOL = 1e-12
 #: Matrices read back from float32 storage: |M_ij| ≤ 1, float32 rounding 6e-8, sums of ≤ 225
 #: products in G·v.
 STORED_TOL = 2e-6
@@ -191,6 +194,37 @@ def sphere_on_plane_bake():
     v, f, n = scenes.sphere_on_plane(3, 25)
     mesh = scenes.to_mesh(v * 0.5, f, n)
     return mesh, transport.bake(mesh, "glossy", 5, 2048, seed=4)
+
+
+def test_the_block_rotation_turns_the_sh_of_a_direction_into_the_sh_of_the_turned_one():
+    # D(R) Y(ω) = Y(Rω) for every rotation R. The bake turns each vertex's local projections
+    # (visibility at 2n − 1 bands and the diffuse part at n, stacked coefficient-major) by
+    # R_v = Rz(φ) Ry(θ) Rz(α); here R_v is multiplied out from its three axis rotations and
+    # the SH basis is evaluated at the turned directions. Poles (θ = 0, π) included.
+    rng = np.random.default_rng(3)
+    nb, n = 5, 41
+    big = 2 * nb - 1
+    theta = rng.uniform(0.0, math.pi, n)
+    theta[:2] = 0.0, math.pi
+    phi, alpha = rng.uniform(-math.pi, math.pi, n), rng.uniform(0.0, 2 * math.pi, n)
+
+    def rz(a):
+        c, s = math.cos(a), math.sin(a)
+        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+    def ry(a):
+        c, s = math.cos(a), math.sin(a)
+        return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+    frames = np.array([rz(p) @ ry(t) @ rz(a) for t, p, a in zip(theta, phi, alpha)])
+    w = rng.normal(size=(n, 3))
+    w /= np.linalg.norm(w, axis=1, keepdims=True)
+    turned = np.einsum("nij,nj->ni", frames, w)
+    block = np.concatenate([sh.eval_sh(w, big).T, sh.eval_sh(w, nb).T])       # (R, n)
+    got = glossy._rotate_stacked(block.copy(), theta, phi, alpha, nb)
+    ref = np.concatenate([sh.eval_sh(turned, big).T, sh.eval_sh(turned, nb).T])
+    assert np.abs(block - ref).max() > 0.5                  # the turn is not the identity
+    np.testing.assert_allclose(got, ref, atol=ROTATION_TOL)
 
 
 def test_a_convex_mesh_bakes_to_the_exact_hemisphere_matrices():

@@ -228,81 +228,120 @@ def unshadowed_visibility(normals: np.ndarray, n_bands: int) -> np.ndarray:
 # --------------------------------------------------------------------------- rotation
 #
 # D(R_v) c for R_v = Rz(φ) Ry(θ) Rz(α): the factorisation of :func:`.diffuse.rotate_to_world`,
-# Dz(φ) X⁻ Dz(θ) X⁺ Dz(α), applied band by band. Band l holds m = −l … l in columns
-# l² … (l+1)² − 1, so Dz's cos(mβ) and sin(mβ) (m = 1 … l) are the first columns of one small
-# (N, bands) table read through views, X± act on each band's own block, and no (N, n²) table
-# of cosines is ever gathered. Same operations per element as rotate_to_world, so the same
-# values to the bit.
-
-def _trig(angle: np.ndarray, n_bands: int):
-    """cos(kβ), sin(kβ) for k < n_bands: (N, n_bands) each."""
-    a = np.asarray(angle, dtype=np.float64)[:, None] * np.arange(n_bands, dtype=np.float64)
-    return np.cos(a), np.sin(a)
-
+# Dz(φ) X⁻ Dz(θ) X⁺ Dz(α), on a whole block at once and on the visibility and the diffuse part
+# together. The block is held coefficient-major, one row per coefficient and one column per
+# vertex ((2n−1)² + n², B): the visibility's rows, then the diffuse part's. In that layout
+# every step is a few numpy calls over long contiguous rows, whatever the band count:
+#
+# - Dz(β) is c' = c ⊙ cos(|m|β) + c[partner] ⊙ (∓ sin(|m|β)), where the partner of row (l, m)
+#   is (l, −m): three row gathers (of c and of two small per-angle tables) and three
+#   element-wise operations — the gathered form of diffuse's ``_rotate_z``, fast here because
+#   a row gather copies whole contiguous rows (column gathers of the vertex-major layout were
+#   slower than a loop over bands);
+# - X± act on each band's own (2l+1)-row block: one small matrix product per band and part.
+#
+# cos(kβ), sin(kβ) (k < 2n − 1) come from the powers of e^{iβ} (one complex exp per vertex and
+# a cumulative product): within ~k ulp of the libm values, far below the rounding the
+# visibility is stored with. The measured cost of a 6-band block of 256 vertices fell from
+# ~1.6 ms (vertex-major, band by band: ~150 small numpy calls) to ~0.45 ms.
 
 @functools.lru_cache(maxsize=None)
-def _x_blocks(n_bands: int):
-    """The band blocks of X± = D(Rx(±90°)), transposed for right-multiplication."""
-    _, _, _, xp, xm = diffuse._rotation_tables(n_bands)
-    out = []
-    for x in (xp, xm):
-        out.append([np.ascontiguousarray(x[l * l:(l + 1) ** 2, l * l:(l + 1) ** 2].T)
-                    for l in range(n_bands)])
+def _rotation_plan(n_bands: int):
+    """Row tables of the stacked block [visibility ((2n−1)² rows); diffuse part (n² rows)].
+
+    Returns (absm, partner, sine_row, x_plus, x_minus): absm (R,) the |m| of each row;
+    partner (R,) the row of (l, −m) in the same part; sine_row (R,) the row of the signed sine
+    table of :func:`_angle_tables` that row uses (−sin |m|β for m > 0, +sin |m|β for m < 0,
+    sin 0 = 0 for m = 0); x_plus, x_minus: lists of (l, X±_l) band blocks (2l+1, 2l+1) for
+    left-multiplication, l < 2n − 1.
+    """
+    big = visibility_bands(n_bands)
+    w = big * big
+    parts = [(0, big), (w, n_bands)]
+    l = np.concatenate([sh.degrees(nb) for _, nb in parts])
+    m = np.concatenate([sh.orders(nb) for _, nb in parts])
+    offset = np.concatenate([np.full(nb * nb, off) for off, nb in parts])
+    absm = np.abs(m)
+    partner = offset + l * (l + 1) - m
+    sine_row = np.where(m > 0, big - 1 + absm, absm)
+    _, _, _, xp, xm = diffuse._rotation_tables(big)
+    blocks = [[(b, np.ascontiguousarray(x[b * b:(b + 1) ** 2, b * b:(b + 1) ** 2]))
+               for b in range(big)] for x in (xp, xm)]
+    for t in (absm, partner, sine_row):
+        t.setflags(write=False)
+    return absm, partner, sine_row, blocks[0], blocks[1]
+
+
+def _angle_tables(angle: np.ndarray, bands: int):
+    """cos(kβ) (bands, B) and the signed sines (2·bands − 1, B): rows k < bands sin(kβ), rows
+    bands − 1 + k (k ≥ 1) −sin(kβ), for angles β (B,) in radians."""
+    e = np.empty((bands, angle.shape[0]), dtype=np.complex128)
+    e[0] = 1.0
+    e[1:] = np.exp(1j * angle)
+    np.cumprod(e, axis=0, out=e)
+    sines = np.empty((2 * bands - 1, angle.shape[0]))
+    sines[:bands] = e.imag
+    np.negative(sines[1:bands], out=sines[bands:])
+    return np.ascontiguousarray(e.real), sines
+
+
+def _rotate_z_rows(c: np.ndarray, tables, plan, out: np.ndarray) -> np.ndarray:
+    """out = Dz(β) c for a stacked block c (R, B) (see above); ``tables`` from
+    :func:`_angle_tables`."""
+    absm, partner, sine_row = plan[:3]
+    cos, sines = tables
+    np.multiply(c, cos[absm], out=out)
+    mixed = c[partner]
+    mixed *= sines[sine_row]
+    out += mixed
     return out
 
 
-def _dz(c: np.ndarray, cs, n_bands: int) -> np.ndarray:
-    """Dz(β) c per row: (c_m, c_−m) → (cos mβ c_m − sin mβ c_−m, cos mβ c_−m + sin mβ c_m)."""
-    cos, sin = cs
+def _rotate_x_rows(c: np.ndarray, blocks, n_bands: int, out: np.ndarray) -> np.ndarray:
+    """out = X c band by band for a stacked block c (R, B): X = X±, ``blocks`` its band
+    blocks (:func:`_rotation_plan`)."""
+    w = visibility_size(n_bands)
+    for offset, bands in ((0, len(blocks)), (w, n_bands)):
+        out[offset] = c[offset]                                        # band 0: X = 1
+        for b, x in blocks[1:bands]:
+            s = slice(offset + b * b, offset + (b + 1) ** 2)
+            np.matmul(x, c[s], out=out[s])
+    return out
+
+
+def _rotate_stacked(c: np.ndarray, theta, phi, alpha, n_bands: int) -> np.ndarray:
+    """D(R_v) applied to every column v of a stacked block c (R, B) (overwritten); returns the
+    rotated block (a new array of the same shape)."""
+    plan = _rotation_plan(n_bands)
+    big = visibility_bands(n_bands)
     out = np.empty_like(c)
-    out[:, 0] = c[:, 0]
-    for l in range(1, n_bands):
-        zero = l * (l + 1)
-        neg = c[:, zero - 1:zero - l - 1:-1] if zero - l - 1 >= 0 else c[:, zero - 1::-1]
-        pos = c[:, zero + 1:zero + l + 1]
-        k_cos, k_sin = cos[:, 1:l + 1], sin[:, 1:l + 1]
-        out[:, zero] = c[:, zero]
-        np.subtract(pos * k_cos, neg * k_sin, out=out[:, zero + 1:zero + l + 1])
-        o_neg = out[:, zero - 1:zero - l - 1:-1] if zero - l - 1 >= 0 else out[:, zero - 1::-1]
-        np.add(neg * k_cos, pos * k_sin, out=o_neg)
-    return out
-
-
-def _x(c: np.ndarray, blocks) -> np.ndarray:
-    out = np.empty_like(c)
-    for l, xt in enumerate(blocks):
-        s = slice(l * l, (l + 1) ** 2)
-        np.matmul(c[:, s], xt, out=out[:, s])
-    return out
-
-
-def _rotate_rows(c: np.ndarray, trig) -> np.ndarray:
-    """D(R_v) c_v for rows c (N, m²); ``trig`` = (α, θ, φ) tables of :func:`_trig` with at
-    least m bands."""
-    nb = sh.bands_from_coeffs(c.shape[1])
-    xp, xm = _x_blocks(nb)
-    ta, tt, tp = trig
-    c = _dz(c, ta, nb)
-    c = _x(c, xp)
-    c = _dz(c, tt, nb)
-    c = _x(c, xm)
-    return _dz(c, tp, nb)
+    _rotate_z_rows(c, _angle_tables(alpha, big), plan, out)
+    _rotate_x_rows(out, plan[3], n_bands, c)
+    _rotate_z_rows(c, _angle_tables(theta, big), plan, out)
+    _rotate_x_rows(out, plan[4], n_bands, c)
+    return _rotate_z_rows(c, _angle_tables(phi, big), plan, out)
 
 
 # --------------------------------------------------------------------------- Monte Carlo
 
 @functools.lru_cache(maxsize=8)
 def _lattice_tables(samples: int, n_bands: int):
-    """Y of the shared uniform set at 2n − 1 bands (S, (2n−1)²) and v⁰ of the local +z."""
+    """The shared uniform set's tables: Y at 2n − 1 bands, transposed ((2n−1)², S); v⁰ of the
+    local +z ((2n−1)²,); and the local diffuse rows of :func:`_diffuse_rows`, transposed
+    (n², (2n−1)²)."""
     big = visibility_bands(n_bands)
     y = sh.eval_sh(diffuse.lattice_directions(samples, "uniform"), big)
     exact = unshadowed_visibility(np.array([[0.0, 0.0, 1.0]]), n_bands)[0]
-    return y, exact
+    tables = (np.ascontiguousarray(y.T), exact, np.ascontiguousarray(_diffuse_rows(n_bands).T))
+    for t in tables:
+        t.setflags(write=False)
+    return tables
 
 
 def block_glossy(blocked: np.ndarray, normals: np.ndarray, state, sampler: str, samples: int,
                  n_bands: int, control_variate: bool) -> tuple[np.ndarray, np.ndarray]:
-    """The diffuse part T (B, n²) and the visibility v (B, (2n−1)²) of one block, float64.
+    """The diffuse part T (B, n²) and the visibility v (B, (2n−1)²) of one block, float64
+    (views of one block-sized array; copy them out).
 
     blocked : (B·S,) bool from the block's rays (:func:`.diffuse.block_rays` with
     ``warp="uniform"``); normals : (B, 3); state : from the same call. With
@@ -313,15 +352,21 @@ def block_glossy(blocked: np.ndarray, normals: np.ndarray, state, sampler: str, 
     occ = blocked.reshape(-1, s)
     scale = 2.0 * math.pi / s
     if sampler == "lattice":
-        y_local, exact_local = _lattice_tables(s, n_bands)
+        y_t, exact_local, diffuse_t = _lattice_tables(s, n_bands)
         theta, phi, alpha = state
+        w = y_t.shape[0]
+        # The local projection of the block, coefficient-major: one (W, S) × (S, B) product.
+        c = np.empty((w + n_bands * n_bands, occ.shape[0]))
         if control_variate:
-            v_loc = exact_local[None, :] - (occ.astype(np.float64) @ y_local) * scale
+            np.matmul(y_t, occ.T.astype(np.float64), out=c[:w])
+            c[:w] *= -scale
+            c[:w] += exact_local[:, None]
         else:
-            v_loc = ((~occ).astype(np.float64) @ y_local) * scale
-        t_loc = v_loc @ _diffuse_rows(n_bands)
-        trig = [_trig(a, visibility_bands(n_bands)) for a in (alpha, theta, phi)]
-        return _rotate_rows(t_loc, trig), _rotate_rows(v_loc, trig)
+            np.matmul(y_t, (~occ).T.astype(np.float64), out=c[:w])
+            c[:w] *= scale
+        np.matmul(diffuse_t, c[:w], out=c[w:])                          # T in the local frame
+        world = _rotate_stacked(c, theta, phi, alpha, n_bands).T
+        return world[:, w:], world[:, :w]
     d, _ = state
     y = sh.eval_sh(d, visibility_bands(n_bands))                       # (B, S, W)
     if control_variate:
@@ -330,7 +375,6 @@ def block_glossy(blocked: np.ndarray, normals: np.ndarray, state, sampler: str, 
     else:
         v = np.einsum("vs,vsk->vk", (~occ).astype(np.float64), y) * scale
     return diffuse_from_visibility(v, normals, n_bands), v
-
 
 
 # --------------------------------------------------------------------------- resources
