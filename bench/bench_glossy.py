@@ -16,7 +16,9 @@ diffuse one, and the memory of 100 k vertices at 6 bands, raw and CPCA — all i
    traced (recorded from one bake) through a bare ``scene.run(..., query="OCCLUDED")`` loop on
    a pool of the same size (bench_raycast.py's ceiling). The shadowed bake of the same mesh is
    printed beside it. Efficiency = ceiling time / glossy bake time (target ≥ 80 %); the runs
-   alternate, so all see the same machine load; medians of ``--repeats``.
+   alternate, so all see the same machine load; medians of ``--repeats``, and the medians of
+   the per-repeat ratios of wall and of CPU time (process time: not the other processes'
+   turns on a shared machine's cores).
 3. Frame: one 1920×1080 frame at 1 spp of the same mesh, glossy (ks 0.3, s = 11) against the
    diffuse shader on the same diffuse part, under 6-band SH alone and with one split-off light
    (16 shadow rays per pixel); medians of ``--repeats``, alternated.
@@ -72,14 +74,18 @@ def bench_bake(mesh, args, threads):
     rec.batches = []
     caster = RayCaster(mesh.vertices, mesh.faces, threads=1)
     pool = ThreadPoolExecutor(threads) if threads > 1 else None
-    t_glossy, t_shadowed, t_ceil = [], [], []
+    t_glossy, t_shadowed, t_ceil, ratios, cpu_ratios = [], [], [], [], []
     res = None
     for _ in range(args.repeats):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         res = transport.bake(mesh, "glossy", args.bands, args.samples, seed=0, caster=caster,
                              threads=threads)
         t_glossy.append(time.perf_counter() - t)
+        c_glossy = time.process_time() - c
+        c = time.process_time()
         t_ceil.append(ceiling(caster, pool, pieces))
+        ratios.append(t_ceil[-1] / t_glossy[-1])
+        cpu_ratios.append((time.process_time() - c) / c_glossy)
         t = time.perf_counter()
         transport.bake(mesh, "shadowed", args.bands, args.samples, seed=0, caster=caster,
                        threads=threads)
@@ -92,6 +98,11 @@ def bench_bake(mesh, args, threads):
     print(f"  prt bake --mode shadowed : {ts:6.3f} s  {n_rays / ts / 1e6:6.2f} M rays/s")
     print(f"  raw embreex ceiling      : {tc:6.3f} s  {n_rays / tc / 1e6:6.2f} M rays/s")
     print(f"  glossy efficiency        : {100 * tc / tg:5.1f} %  (target >= 80 %)")
+    # On a shared machine the load can change between the parts of a run; a repeat's glossy
+    # bake and ceiling run back to back, and CPU time does not count the other processes'
+    # turns on the cores: both ratios below are medians over the repeats.
+    print(f"  per repeat, median       : {100 * statistics.median(ratios):5.1f} % of the "
+          f"ceiling's wall time, {100 * statistics.median(cpu_ratios):5.1f} % of its CPU time")
     caster.close()
     rec.close()
     if pool is not None:

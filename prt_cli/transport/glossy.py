@@ -242,8 +242,11 @@ def unshadowed_visibility(normals: np.ndarray, n_bands: int) -> np.ndarray:
 #
 # cos(kβ), sin(kβ) (k < 2n − 1) come from the powers of e^{iβ} (one complex exp per vertex and
 # a cumulative product): within ~k ulp of the libm values, far below the rounding the
-# visibility is stored with. The measured cost of a 6-band block of 256 vertices fell from
-# ~1.6 ms (vertex-major, band by band: ~150 small numpy calls) to ~0.45 ms.
+# visibility is stored with. Measured on a 6-band dragon block of 256 vertices (one thread,
+# warm cache): the rotation of both parts fell from 1.1 ms (vertex-major, band by band, ~150
+# small numpy calls on short strided rows) to 0.45 ms, the whole block_glossy from 2.0 to
+# 0.85 ms. (Still float64: a float32 lattice product, 0.13 ms less, moved v by 4e-6 and
+# was not measurably faster in the two-thread bake.)
 
 @functools.lru_cache(maxsize=None)
 def _rotation_plan(n_bands: int):
