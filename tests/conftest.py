@@ -3,10 +3,21 @@
 from __future__ import annotations
 
 import os
+import signal
 from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
+
+# A run started in the background by a non-interactive shell (`make test &`) or under nohup
+# inherits SIGINT or SIGHUP ignored, and so would every prt process the signal tests
+# interrupt (prt keeps a signal ignored at start-up, as nohup asks): give them back their
+# default actions, so the tests see what a user's Ctrl-C does.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+for _sig in (signal.SIGTERM, signal.SIGHUP):
+    if signal.getsignal(_sig) is signal.SIG_IGN:
+        signal.signal(_sig, signal.SIG_DFL)
 
 REPO = Path(__file__).resolve().parents[1]
 #: ../shared/assets beside the checkout; override with PRT_ASSETS.
