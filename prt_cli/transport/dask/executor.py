@@ -343,14 +343,7 @@ class DaskExecutor:
 
     def _workers(self, wait: bool = True) -> dict:
         """{worker address: threads}, asking the scheduler (which must answer in time)."""
-        try:
-            workers = self.client.nthreads(callback_timeout=self.timeout)
-        except TimeoutError:
-            raise self._unanswered() from None
-        except Exception as exc:
-            if self.client.status != "running" or isinstance(exc, OSError) or _is_cancelled(exc):
-                raise self._lost() from None
-            raise
+        workers = self._asking(self.client.nthreads, callback_timeout=self.timeout)
         if not workers and wait:
             try:
                 bounded(self.timeout + GRACE_SECONDS, self.client.wait_for_workers, 1,
@@ -361,16 +354,21 @@ class DaskExecutor:
             return self._workers(wait=False)
         return dict(workers)
 
-    def _scatter(self, data):
+    def _asking(self, call, *args, **kwargs):
+        """call(*args, **kwargs), a request to the scheduler: a timeout is an unanswering
+        scheduler, a closed client or connection a lost one (ClusterError either way)."""
         try:
-            return bounded(self.timeout + GRACE_SECONDS, self.client.scatter, data,
-                           broadcast=True, hash=False, timeout=self.timeout)
+            return call(*args, **kwargs)
         except TimeoutError:
             raise self._unanswered() from None
         except Exception as exc:
             if self.client.status != "running" or isinstance(exc, OSError) or _is_cancelled(exc):
                 raise self._lost() from None
             raise
+
+    def _scatter(self, data):
+        return self._asking(bounded, self.timeout + GRACE_SECONDS, self.client.scatter, data,
+                            broadcast=True, hash=False, timeout=self.timeout)
 
     def _check_versions(self) -> list[str]:
         """Warnings for workers whose software differs from the client's (the bytes may then
