@@ -9,6 +9,11 @@ same machine load; medians of ``--repeats`` rounds. The reference is the same in
 importing numpy and nothing else: ``prt --version`` and ``prt --help`` need no numpy (target
 ≤ 0.6× the reference), ``prt info`` on a small lighting file reads it with numpy (target
 ≤ 1.5×).
+
+The processes run with bytecode caching on, as an installed prt has it (an editable install's
+modules are compiled on the first run and cached in ``__pycache__``): a shell that sets
+``PYTHONDONTWRITEBYTECODE`` would otherwise make every run recompile prt's sources, which
+pip-installed numpy never does, and the comparison would measure the compiler.
 """
 
 from __future__ import annotations
@@ -36,9 +41,14 @@ def prt_executable() -> list[str]:
     return [sys.executable, "-m", "prt_cli.cli"]
 
 
+#: The environment of the measured processes: bytecode caching on (module docstring).
+ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+
 def wall(cmd: list[str]) -> float:
     t0 = time.perf_counter()
-    subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True)
+    subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True,
+                   env=ENV)
     return time.perf_counter() - t0
 
 
@@ -62,7 +72,7 @@ def main(argv=None) -> None:
             "prt --help": prt + ["--help"],
             "prt info light.npz": prt + ["info", light],
         }
-        for cmd in cases.values():          # warm the file cache once
+        for cmd in cases.values():          # warm the file cache and write the bytecode once
             wall(cmd)
         times = {name: [] for name in cases}
         for _ in range(args.repeats):

@@ -145,7 +145,7 @@ def check_distinct(outputs, inputs=()) -> None:
 
 
 #: The random token in a staged temporary's name, ``.<target>.<8 hex>.tmp<ext>``.
-_STAGE_TOKEN = re.compile(r"\.([0-9a-f]{8})\.tmp")
+_STAGE_TOKEN = r"\.([0-9a-f]{8})\.tmp"
 
 
 class StagedFiles:
@@ -197,7 +197,7 @@ class StagedFiles:
             for entry in entries:
                 mine = entry in names or entry.startswith("..") and any(
                     m.group(1) in ours and entry.startswith(f".{ours[m.group(1)]}.")
-                    for m in _STAGE_TOKEN.finditer(entry))
+                    for m in re.finditer(_STAGE_TOKEN, entry))
                 if mine:
                     with contextlib.suppress(OSError):
                         os.unlink(os.path.join(folder, entry))

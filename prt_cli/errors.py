@@ -24,7 +24,9 @@ from typing import Mapping
 #: Parameter names travel inside the rendered text between two NUL characters: no file name,
 #: command-line argument or option value can contain a NUL, so the marker is unambiguous.
 _MARK = "\x00"
-_PARAM = re.compile(f"{_MARK}([^{_MARK}]*){_MARK}")
+# The module's patterns are strings that re compiles (and caches) on first use: compiling them
+# at import would cost every `prt --version` (bench/bench_startup.py).
+_PARAM = f"{_MARK}([^{_MARK}]*){_MARK}"
 
 
 class _Fields(dict):
@@ -49,9 +51,9 @@ def _fill(template: str, values: dict) -> str:
 
 
 #: Characters that would break prt's one line or drive the terminal: C0 and C1 controls, DEL.
-_UNPRINTABLE = re.compile("[\x00-\x1f\x7f-\x9f]")
+_UNPRINTABLE = "[\x00-\x1f\x7f-\x9f]"
 #: Lone surrogates: the bytes of a file name that is not valid UTF-8 (``os.fsdecode``).
-_SURROGATE = re.compile("[\udc80-\udcff]")
+_SURROGATE = "[\udc80-\udcff]"
 
 
 def printable(text: str) -> str:
@@ -59,9 +61,10 @@ def printable(text: str) -> str:
     becomes its escape (``\\n``, ``\\t``, ``\\x1b``), and each byte of a name that is not
     valid UTF-8 becomes ``\\xNN`` — so an error stays exactly one line and names the file the
     way ``ls -b`` would."""
-    text = _SURROGATE.sub(lambda m: f"\\x{ord(m.group()) - 0xDC00:02x}", text)
+    text = re.sub(_SURROGATE, lambda m: f"\\x{ord(m.group()) - 0xDC00:02x}", text)
     named = {"\n": "\\n", "\r": "\\r", "\t": "\\t"}
-    return _UNPRINTABLE.sub(lambda m: named.get(m.group(), f"\\x{ord(m.group()):02x}"), text)
+    return re.sub(_UNPRINTABLE, lambda m: named.get(m.group(), f"\\x{ord(m.group()):02x}"),
+                  text)
 
 
 class PrtError(Exception):
@@ -84,12 +87,12 @@ class PrtError(Exception):
     @property
     def params(self) -> list[str]:
         """The parameter names the message mentions, in order."""
-        return _PARAM.findall(self._text)
+        return re.findall(_PARAM, self._text)
 
     def render(self, names: Mapping[str, str] | None = None) -> str:
         """The message with each parameter spelled as ``names[param]`` (default: itself)."""
         table = names or {}
-        return _PARAM.sub(lambda m: table.get(m.group(1), m.group(1)), self._text)
+        return re.sub(_PARAM, lambda m: table.get(m.group(1), m.group(1)), self._text)
 
     def with_path(self, names: Mapping[str, str] | None = None) -> str:
         """``path: message`` (or the message alone), parameters spelled through ``names``."""

@@ -37,13 +37,13 @@ def describe(path) -> tuple[str, Rows]:
     convention). A prt file that its loader refuses, and anything else, raises FormatError
     (InputError for a missing file).
     """
-    from .filament import is_filament_sh
-
     p = check_input(path)
     ext = p.suffix.lower()
     if ext == ".json":
         return _describe_json(p)
     if ext == ".txt":
+        from .filament import is_filament_sh    # only here: it imports the exporter interface
+
         return _describe_filament(p) if is_filament_sh(p) else _describe_games202(p)
     if ext == ".glb":
         return _describe_glb(p)
