@@ -96,21 +96,22 @@ def bench_latlong(args) -> None:
     def api(n):
         return lambda: E.project_envmap(E.load_envmap(p), n)
 
-    def api_full(n):  # everything prt project does: + minima and writing the .npz
+    def api_full(n, lights="auto"):  # everything prt project does: + minima, writing the .npz
         def run():
-            res = E.project_file(p, n)
+            res = E.project_file(p, n, lights=lights)
             formats.save_lighting(work / "full.npz", res.coeffs, res.meta)
         return run
 
     for f in (lambda: oiio_read(p), api(9), api(16), api_full(9)):  # warm caches and tables
         f()
-    times = {k: [] for k in ("read", "p9", "p16", "f9", "f16")}
+    times = {k: [] for k in ("read", "p9", "p16", "f9", "f16", "f9-0")}
     for _ in range(args.runs):  # interleaved, so a noisy moment hits every measurement
         times["read"].append(timed(lambda: oiio_read(p)))
         times["p9"].append(timed(api(9)))
         times["p16"].append(timed(api(16)))
         times["f9"].append(timed(api_full(9)))
         times["f16"].append(timed(api_full(16)))
+        times["f9-0"].append(timed(api_full(9, lights=0)))
     med = {k: statistics.median(v) for k, v in times.items()}
 
     prt_exe = Path(sys.executable).with_name("prt")
@@ -142,9 +143,10 @@ def bench_latlong(args) -> None:
         verdict = "meets" if ratio <= target else "MISSES"
         print(f"  read + validate + project, {n:2d} bands        {1e3 * med[key]:8.1f} ms   "
               f"ratio {ratio:4.2f} (target <= {target}: {verdict})")
-    for n, key in ((9, "f9"), (16, "f16")):
-        print(f"  whole command work (+ minima, write .npz), {n:2d} bands  {1e3 * med[key]:6.1f} ms"
-              f"   ratio {med[key] / r:4.2f}")
+    for n, key, what in ((9, "f9", "--lights auto"), (16, "f16", "--lights auto"),
+                         (9, "f9-0", "--lights 0   ")):
+        print(f"  whole command work (+ minima, write .npz), {n:2d} bands, {what}  "
+              f"{1e3 * med[key]:6.1f} ms   ratio {med[key] / r:4.2f}")
     if proc.returncode == 0:
         print(f"  CLI process, 9 bands: {cli_wall:.2f} s wall (Python start-up and imports "
               f"included); its own read + project {1e3 * cli_own:.1f} ms, against a cold "
