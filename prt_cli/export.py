@@ -125,6 +125,10 @@ def baked_colors(mesh, transport, lighting: Lighting) -> np.ndarray:
                              kind=transport.kind)
     surface = resolve_surface(mesh, "vertex")
     shader = make_shader(surface, transport)
+    if not hasattr(shader, "vertex_light"):
+        # A glossy exit radiance depends on the view: no colour per vertex holds it.
+        raise ParameterError("a {kind} transport has view-dependent colours: bake per-vertex "
+                             "colours from a diffuse transport", kind=transport.kind)
     lights = lighting.lights
     lights_sh = lights.sh(shader.bands) if len(lights) else None
     light = shader.vertex_light(np.asarray(lighting.coeffs, dtype=np.float64), lights_sh)
@@ -154,6 +158,8 @@ def export_mesh(mesh, transport, path, fmt: str | None = None, *, lighting: Ligh
     if transport.n_vertices != mesh.n_vertices:
         raise MismatchError("the transport has {t} vertices and the mesh {m}",
                             transport.path or path, t=transport.n_vertices, m=mesh.n_vertices)
+    # What the target cannot hold (a glossy transport, more bands) is refused before any work.
+    registry.check(exporter, path, mesh=mesh, transport=transport)
     options = {}
     lit = None
     if lighting is not None:

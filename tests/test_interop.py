@@ -397,10 +397,14 @@ def test_glossy_transports_are_refused_by_every_mesh_target(tmp_path):
     t = load_transport(V1 / "tiny.unshadowed.prt.npz")
     glossy = type(t)(t.transport, {**t.meta, "kind": "glossy"})
     mesh = load_mesh(V1 / "tiny.obj")
-    for ext in ("glb", "ply"):
-        with pytest.raises(OutputError, match="cannot hold a glossy transport"):
-            export_mesh(mesh, glossy, tmp_path / f"m.{ext}")
-        assert not (tmp_path / f"m.{ext}").exists()
+    save_lighting(tmp_path / "l.npz", random_lighting(2))
+    # with a lighting too: the refusal comes before the colours are baked (a glossy shader
+    # has no per-vertex colour to bake)
+    for lighting in (None, load_lighting(tmp_path / "l.npz")):
+        for ext in ("glb", "ply"):
+            with pytest.raises(OutputError, match="cannot hold a glossy transport"):
+                export_mesh(mesh, glossy, tmp_path / f"m.{ext}", lighting=lighting)
+            assert not (tmp_path / f"m.{ext}").exists()
 
 
 def test_options_that_do_not_apply_are_refused(tmp_path, prt):
