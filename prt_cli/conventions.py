@@ -45,5 +45,12 @@ MAX_MAP_WIDTH = 16384
 #: Most worker threads a user may ask for: far above any machine prt runs on (a thread per
 #: core is the useful maximum), low enough that a typo (10⁶) is refused instead of trying.
 MAX_THREADS = 1024
+#: The longest wait for a Dask scheduler that may be asked for (``--scheduler-timeout``), a
+#: day: Dask turns it into a platform time_t deadline, which an infinite or astronomical
+#: timeout overflows.
+MAX_SCHEDULER_TIMEOUT = 86400.0
+#: Most local Dask worker processes (``--workers``): each is a Python process with its own
+#: copy of the mesh and its BVH, so far more processes than cores only cost memory.
+MAX_LOCAL_WORKERS = 256
 #: Seeds feed numpy's SeedSequence (non-negative) and are stored as an int64 in the files.
 MAX_SEED = 2**63 - 1

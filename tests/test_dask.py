@@ -221,13 +221,34 @@ def test_missing_dask_is_one_line_naming_what_to_install(prt, sphere_ply, tmp_pa
 @pytest.mark.parametrize("flags, message", [
     (("--scheduler", "tcp://127.0.0.1:1", "--workers", 2), "--scheduler and --workers"),
     (("--scheduler", "tcp://127.0.0.1:1", "--threads", 2), "--threads does not apply"),
-    (("--workers", 0), "--workers must be at least 1"),
+    (("--workers", 0), "--workers must be from 1 to 256, got 0"),
+    (("--workers", 100000), "--workers must be from 1 to 256, got 100000"),
     (("--scheduler", "tcp://127.0.0.1:1", "--scheduler-timeout", 0), "--scheduler-timeout"),
+    (("--scheduler", "tcp://127.0.0.1:1", "--scheduler-timeout", "inf"),
+     "--scheduler-timeout must be a positive number of seconds up to 86400, got inf"),
+    (("--scheduler", "tcp://127.0.0.1:1", "--scheduler-timeout", "1e300"),
+     "--scheduler-timeout must be a positive number of seconds up to 86400"),
     (("--scheduler", "no such host"), "--scheduler must be a Dask scheduler address"),
     (("--scheduler", "bogus://127.0.0.1:1"), "unknown address scheme")])
 def test_bad_cluster_options_are_one_line(prt, sphere_ply, tmp_path, flags, message):
     out = tmp_path / "o.npz"
     r = prt("bake", sphere_ply, "-o", out, *flags)
+    assert r.exit_code == 2
+    assert message in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("content,message", [
+    ('{"address": 5}', "is not a Dask scheduler file"),
+    ('{"address": ""}', "is not a Dask scheduler file"),
+    ('{"address": "bogus://127.0.0.1:1"}', "unknown address scheme")])
+def test_a_scheduler_file_with_a_bad_address_is_one_line(prt, sphere_ply, tmp_path, content,
+                                                          message):
+    """The address inside a scheduler file gets the checks of one typed as --scheduler."""
+    sched = tmp_path / "scheduler.json"
+    sched.write_text(content)
+    out = tmp_path / "o.npz"
+    r = prt("bake", sphere_ply, "-o", out, "--scheduler", sched)
     assert r.exit_code == 2
     assert message in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert not out.exists()

@@ -52,11 +52,13 @@ def check_cluster_options(scheduler, workers, threads, scheduler_timeout) -> boo
     if scheduler is not None and threads is not None:
         raise ParameterError("--threads does not apply with --scheduler: each Dask worker's "
                              "own --nthreads sets its threads")
-    if workers is not None and workers < 1:
-        raise ParameterError(f"--workers must be at least 1, got {workers}")
-    if not scheduler_timeout > 0:
-        raise ParameterError(f"--scheduler-timeout must be a positive number of seconds, "
-                             f"got {scheduler_timeout:g}")
+    from ..conventions import MAX_LOCAL_WORKERS, MAX_SCHEDULER_TIMEOUT
+
+    if workers is not None and not 1 <= workers <= MAX_LOCAL_WORKERS:
+        raise ParameterError(f"--workers must be from 1 to {MAX_LOCAL_WORKERS}, got {workers}")
+    if not 0 < scheduler_timeout <= MAX_SCHEDULER_TIMEOUT:
+        raise ParameterError(f"--scheduler-timeout must be a positive number of seconds up to "
+                             f"{MAX_SCHEDULER_TIMEOUT:g}, got {scheduler_timeout:g}")
     if scheduler is None and workers is None:
         return False
     from ..transport.dask import require_distributed

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Iterator
 
 
+from ...conventions import MAX_LOCAL_WORKERS, MAX_SCHEDULER_TIMEOUT
 from ...errors import ClusterError, ParameterError
 
 #: What to install when dask.distributed is missing (the one line the CLI prints).
@@ -78,13 +79,16 @@ def connect(scheduler: str | None = None, workers: int | None = None,
     if (scheduler is None) == (workers is None):
         raise ParameterError("give either {scheduler} or {workers}, not "
                              + ("both" if scheduler is not None else "neither"))
-    if not isinstance(scheduler_timeout, (int, float)) or not scheduler_timeout > 0:
-        raise ParameterError("{scheduler_timeout} must be a positive number of seconds, "
-                             "got {got!r}", got=scheduler_timeout)
+    if (not isinstance(scheduler_timeout, (int, float))
+            or not 0 < scheduler_timeout <= MAX_SCHEDULER_TIMEOUT):
+        raise ParameterError("{scheduler_timeout} must be a positive number of seconds up to "
+                             "{hi:g}, got {got!r}", hi=MAX_SCHEDULER_TIMEOUT,
+                             got=scheduler_timeout)
     if workers is not None:
-        if isinstance(workers, bool) or int(workers) != workers or workers < 1:
-            raise ParameterError("{workers} must be a whole number ≥ 1, got {got!r}",
-                                 got=workers)
+        if (isinstance(workers, bool) or int(workers) != workers
+                or not 1 <= workers <= MAX_LOCAL_WORKERS):
+            raise ParameterError("{workers} must be a whole number from 1 to {hi}, got {got!r}",
+                                 hi=MAX_LOCAL_WORKERS, got=workers)
         workers = int(workers)
         threads = check_threads(threads) or max(1, available_cores() // workers)
     else:
@@ -157,9 +161,13 @@ def _client_of(distributed, scheduler: str, timeout: float):
     if _is_scheduler_file(scheduler):
         try:
             address = json.loads(Path(scheduler).read_text())["address"]
+            if not isinstance(address, str) or not address.strip():
+                raise TypeError(address)
         except (OSError, ValueError, KeyError, TypeError):
             raise ParameterError("{scheduler}: {got} is not a Dask scheduler file (JSON with "
                                  "an \"address\")", got=scheduler) from None
+        # The file's address gets the same check as one typed on the command line.
+        address = _checked_address(address.strip())
         where, kw = f"{address} (from {scheduler})", {"address": address}
     else:
         where = _checked_address(scheduler)
