@@ -188,6 +188,9 @@ def test_a_glossy_file_for_another_mesh_is_refused(scene, tmp_path):
     (("--compress", "8"), "--compress"), (("--compress", "a:b"), "--compress"),
     (("--compress", "0:2"), "--compress"), (("--compress", "100000:2"), "--compress"),
     (("--compress", "4:49"), "--compress"), (("--storage", "float64"), "--storage"),
+    # K beyond the mesh's vertices is named as such, not as the memory such a K would take
+    (("--compress", "100000:2"), "clusters must be between 1 and the mesh's"),
+    (("--compress", "4:2", "--storage", "float16"), "--storage applies to an uncompressed"),
 ])
 def test_bad_glossy_bake_is_one_line_exit_2_and_no_file(scene, tmp_path, args, needle):
     out = tmp_path / "x.npz"
@@ -197,6 +200,13 @@ def test_bad_glossy_bake_is_one_line_exit_2_and_no_file(scene, tmp_path, args, n
     msg = r.output.strip()
     assert needle in msg and len(msg.splitlines()) == 1 and "Traceback" not in msg, msg
     assert not out.exists()
+
+
+def test_bounces_outside_interreflected_mode_are_a_warning(scene, tmp_path):
+    r = run("bake", scene["mesh"], "-o", tmp_path / "x.npz", "--mode", "glossy", "--bands", 3,
+            "--samples", 8, "--bounces", 2)
+    assert r.exit_code == 0
+    assert "warning: --bounces applies to --mode interreflected; a glossy bake" in r.output
 
 
 def test_glossy_options_without_glossy_mode_are_refused(scene, tmp_path):

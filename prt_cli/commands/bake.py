@@ -169,6 +169,12 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
 
         check_glossy_bands(bands)
         kn = None if compress is None else cpca_mod.parse_compress(compress)
+        if kn is not None and storage != "float32":
+            raise ParameterError("--storage applies to an uncompressed glossy bake: --compress "
+                                 "stores its CPCA form in float32")
+    if (mode != "interreflected"
+            and ctx.get_parameter_source("bounces") == click.core.ParameterSource.COMMANDLINE):
+        warn(ctx, f"--bounces applies to --mode interreflected; a {mode} bake has no bounces")
     on_cluster = check_cluster_options(scheduler, workers, threads, scheduler_timeout)
     out = check_writable(output)
     if out.suffix.lower() != ".npz":
@@ -198,6 +204,12 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     for r in m.repairs():
         warn(ctx, f"{mesh}: {r}")
     if glossy:
+        if kn is not None:
+            from ..transport.glossy import visibility_size
+
+            # K and N against this mesh first: a K beyond the vertex count is the problem to
+            # name, not the memory such a K would take.
+            cpca_mod.check_sizes(kn[0], kn[1], m.n_vertices, visibility_size(bands))
         _check_glossy_fits(m, bands, storage, kn, threads, out)
 
     s_eff = samples if mode != "unshadowed" else 1
