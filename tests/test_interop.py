@@ -454,6 +454,29 @@ def test_prt_info_reads_every_lighting_export_back(tmp_path, prt, to, name, kind
     np.testing.assert_allclose(reader(tmp_path / name)[0], c, atol=1e-9)
 
 
+@pytest.mark.parametrize("to, name, member", [
+    ("threejs", "probe.json", "sh"), ("unity", "unity.json", "coefficients"),
+    ("babylon", "babylon.json", "harmonics")])
+def test_a_json_export_with_an_integer_beyond_float64_is_one_line(tmp_path, prt, to, name,
+                                                                    member):
+    """JSON integers have no range: 10⁴⁰⁰ in an export is refused as not finite, exit 2 (it
+    was an OverflowError, an internal error)."""
+    save_lighting(tmp_path / "l.npz", random_lighting(3))
+    assert prt("-q", "export", tmp_path / "l.npz", "--to", to, "-o", tmp_path / name).exit_code == 0
+    text = (tmp_path / name).read_text()
+    doc = json.loads(text)
+    holder = doc["object"] if to == "threejs" else doc
+    first = holder[member][0]
+    if isinstance(first, list):
+        first[0] = 10 ** 400
+    else:
+        holder[member][0] = 10 ** 400
+    (tmp_path / name).write_text(json.dumps(doc))
+    r = prt("info", tmp_path / name)
+    assert r.exit_code == 2, r.output
+    assert f"'{member}' contains NaN or Inf" in r.stderr and len(r.stderr.splitlines()) == 1
+
+
 def test_prt_info_describes_glb_and_ply(tmp_path, prt):
     for name in ("m.glb", "m.ply"):
         r = prt("-q", "export", V1 / "tiny.obj", "-t", V1 / "tiny.interreflected.prt.npz",

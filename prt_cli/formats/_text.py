@@ -1,9 +1,10 @@
-"""Text and JSON helpers shared by the text exports: atomic writes, safe JSON reads, and
-numpy values turned into plain JSON values."""
+"""Text and JSON helpers shared by the text exports: atomic writes, safe JSON reads, checked
+JSON number arrays, and numpy values turned into plain JSON values."""
 
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +31,41 @@ def load_json(path):
     except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
         raise FormatError("not a readable JSON file ({why})", p,
                           why=exc.__class__.__name__) from None
+
+
+def json_numbers(value, shape: tuple, path, *, member: str, what: str,
+                 finite: bool = True) -> np.ndarray:
+    """The numbers a JSON document holds in ``member`` as a float64 array, or a FormatError
+    naming the file and saying what ``member`` must be (``what``).
+
+    value : the member's JSON value; shape : its nesting, one length per level (None: any
+    non-zero length), e.g. (27,) or (9, 3). Booleans are not numbers. An integer beyond
+    float64's range becomes ±inf. finite : refuse NaN and ±Inf here (a reader that checks
+    other things first passes False and checks them itself).
+    """
+    def fits(v, dims) -> bool:
+        if not dims:
+            return isinstance(v, (int, float)) and not isinstance(v, bool)
+        return (isinstance(v, list) and (len(v) > 0 if dims[0] is None else len(v) == dims[0])
+                and all(fits(x, dims[1:]) for x in v))
+
+    if not fits(value, tuple(shape)):
+        raise FormatError("'{member}' must be {what}", path, member=member, what=what)
+    a = np.array(_floats(value), dtype=np.float64)
+    if finite and not np.all(np.isfinite(a)):
+        raise FormatError("'{member}' contains NaN or Inf", path, member=member)
+    return a
+
+
+def _floats(v):
+    """Nested lists of JSON numbers as floats; an integer beyond float64's range (JSON sets
+    no limit) as ±inf, where numpy would raise OverflowError."""
+    if isinstance(v, list):
+        return [_floats(x) for x in v]
+    try:
+        return float(v)
+    except OverflowError:
+        return math.inf if v > 0 else -math.inf
 
 
 def plain(value):

@@ -35,7 +35,7 @@ import numpy as np
 
 from .. import sh
 from ..errors import FormatError
-from ._text import load_json, plain, write_text
+from ._text import json_numbers, load_json, plain, write_text
 from .exporter import Exporter, Holds
 from .sh9 import BASIS_CONSTANTS, irradiance, mirror_x, three_bands
 
@@ -102,15 +102,8 @@ def read_babylon_sh(path) -> tuple[np.ndarray, dict]:
     if not isinstance(doc, dict) or doc.get("format") != BABYLON_FORMAT:
         raise FormatError("not a prt Babylon SH file (expected format {f})", path,
                           f=repr(BABYLON_FORMAT))
-    rows = doc.get("harmonics")
-    ok = (isinstance(rows, list) and len(rows) == 9
-          and all(isinstance(r, list) and len(r) == 3 for r in rows)
-          and all(isinstance(v, (int, float)) and not isinstance(v, bool) for r in rows for v in r))
-    if not ok:
-        raise FormatError("'harmonics' must be 9 rows of 3 numbers", path)
-    h = np.array(rows, dtype=np.float64)
-    if not np.all(np.isfinite(h)):
-        raise FormatError("'harmonics' contains NaN or Inf", path)
+    h = json_numbers(doc.get("harmonics"), (9, 3), path, member="harmonics",
+                     what="9 rows of 3 numbers")
     return babylon_to_lighting(h), doc
 
 

@@ -17,7 +17,7 @@ import numpy as np
 from .. import sh
 from ..conventions import LIGHTING_CONVENTION
 from ..errors import FormatError
-from ._text import load_json, plain, write_text
+from ._text import json_numbers, load_json, plain, write_text
 from .lighting import LIGHTING_FORMAT
 from .npz import FORMAT_VERSION
 
@@ -54,17 +54,9 @@ def read_lighting_json(path) -> tuple[np.ndarray, dict]:
     if not isinstance(doc, dict) or doc.get("format") != LIGHTING_FORMAT or "coeffs" not in doc:
         raise FormatError("not a prt lighting JSON file (expected format {expected})", p,
                           expected=repr(LIGHTING_FORMAT))
-    rows = doc["coeffs"]
-    ok = (isinstance(rows, list) and rows
-          and all(isinstance(r, list) and len(r) == 3 for r in rows)
-          and all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                  for r in rows for v in r))
-    if not ok:
-        raise FormatError("'coeffs' must be a list of n² rows of 3 numbers", p)
-    try:
-        c = np.array(rows, dtype=np.float64)
-    except OverflowError:            # an integer beyond float64's range
-        c = np.full((len(rows), 3), np.inf)
+    # NaN and Inf are refused below, after the shape's own checks.
+    c = json_numbers(doc["coeffs"], (None, 3), p, member="coeffs",
+                     what="a list of n² rows of 3 numbers", finite=False)
     try:
         bands = sh.bands_from_coeffs(c.shape[0])
     except ValueError:

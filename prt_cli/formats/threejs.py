@@ -31,7 +31,7 @@ import math
 import numpy as np
 
 from ..errors import FormatError
-from ._text import load_json, plain, write_text
+from ._text import json_numbers, load_json, plain, write_text
 from .exporter import Exporter, Holds
 from .sh9 import condon_shortley_signs, three_bands
 
@@ -97,13 +97,8 @@ def read_threejs_probe(path) -> tuple[np.ndarray, dict]:
     obj = doc.get("object") if isinstance(doc, dict) else None
     if not isinstance(obj, dict) or obj.get("type") != "LightProbe":
         raise FormatError("not a three.js LightProbe JSON (no object of type LightProbe)", path)
-    values = obj.get("sh")
-    if (not isinstance(values, list) or len(values) != 27
-            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)):
-        raise FormatError("'sh' must be 27 numbers (9 RGB coefficients)", path)
-    k = np.array(values, dtype=np.float64).reshape(9, 3)
-    if not np.all(np.isfinite(k)):
-        raise FormatError("'sh' contains NaN or Inf", path)
+    k = json_numbers(obj.get("sh"), (27,), path, member="sh",
+                     what="27 numbers (9 RGB coefficients)").reshape(9, 3)
     prt = ((obj.get("userData") or {}).get("prt") or {}) if isinstance(obj.get("userData"), dict) else {}
     intensity = obj.get("intensity", 1)
     if not isinstance(intensity, (int, float)) or not math.isfinite(intensity):

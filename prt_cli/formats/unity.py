@@ -34,7 +34,7 @@ import json
 import numpy as np
 
 from ..errors import FormatError
-from ._text import load_json, plain, write_text
+from ._text import json_numbers, load_json, plain, write_text
 from .exporter import Exporter, Holds
 from .sh9 import BASIS_CONSTANTS, mirror_x, prescaled_irradiance, three_bands
 
@@ -93,13 +93,8 @@ def read_unity_sh(path) -> tuple[np.ndarray, dict]:
     if not isinstance(doc, dict) or doc.get("format") != UNITY_FORMAT:
         raise FormatError("not a prt Unity SH file (expected format {f})", path,
                           f=repr(UNITY_FORMAT))
-    values = doc.get("coefficients")
-    if (not isinstance(values, list) or len(values) != 27
-            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)):
-        raise FormatError("'coefficients' must be 27 numbers", path)
-    u = np.array(values, dtype=np.float64).reshape(3, 9)
-    if not np.all(np.isfinite(u)):
-        raise FormatError("'coefficients' contains NaN or Inf", path)
+    u = json_numbers(doc.get("coefficients"), (27,), path, member="coefficients",
+                     what="27 numbers").reshape(3, 9)
     return unity_to_lighting(u), doc
 
 
