@@ -23,6 +23,25 @@ def _vec3(text: str | None, name: str):
     return list(vals)
 
 
+def _check_env_gamma(env_gamma: float | None) -> None:
+    if env_gamma is not None and not (math.isfinite(env_gamma) and env_gamma > 0):
+        raise ParameterError(f"--env-gamma must be a positive number, got {env_gamma:g}")
+
+
+def _background(ctx, background: str, env_path):
+    """The --background option resolved (auto: env with --env, else sh) and checked against
+    --env, for prt render and prt view: the render.Background."""
+    from .. import render as R
+
+    bg = R.parse_background("env" if background == "auto" and env_path else
+                            "sh" if background == "auto" else background)
+    if bg.kind == "env" and not env_path:
+        raise ParameterError("--background env needs --env FILE (the environment map to show)")
+    if env_path and bg.kind != "env":
+        warn(ctx, f"--env is only shown with --background env (not {bg.kind}); ignored")
+    return bg
+
+
 def _load_env(path, layout: str, gamma: float | None):
     """The --env map for display, NaN/Inf and negative pixels clamped to 0 (they only show in
     the background; the lighting comes from the .npz). Returns (EnvMap, clamped pixel count).
@@ -159,19 +178,13 @@ def command(ctx, mesh, transport_path, light_path, output, width, height, spp, l
     if frames < 1 or frames > 100000:
         raise ParameterError(f"--frames must be from 1 to 100000, got {frames}")
     R.check_exposure(exposure)
-    if env_gamma is not None and not (math.isfinite(env_gamma) and env_gamma > 0):
-        raise ParameterError(f"--env-gamma must be a positive number, got {env_gamma:g}")
+    _check_env_gamma(env_gamma)
     if (gif or sheet) and frames == 1:
         warn(ctx, "--gif/--sheet only apply to a turntable (--frames N > 1); ignored")
     R.check_turntable_extras(width, height, frames, gif=gif, sheet=sheet)
     spin = R.parse_spin_axis(spin_axis)
     rot = parse_rotation(rotate)
-    bg = R.parse_background("env" if background == "auto" and env_path else
-                            "sh" if background == "auto" else background)
-    if bg.kind == "env" and not env_path:
-        raise ParameterError("--background env needs --env FILE (the environment map to show)")
-    if env_path and bg.kind != "env":
-        warn(ctx, f"--env is only shown with --background env (not {bg.kind}); ignored")
+    bg = _background(ctx, background, env_path)
     alb = R.parse_albedo(albedo)
     glossy_opts = {}
     if specular is not None or exponent is not None:

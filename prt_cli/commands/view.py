@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import copy
-import math
 import time
 
 import click
@@ -107,15 +106,9 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
         raise ParameterError(f"--width/--height: a {width}x{height} canvas is larger than the "
                              f"{MAX_TEXTURE_SIDE}x{MAX_TEXTURE_SIDE} browsers draw")
     R.check_exposure(exposure)
-    if env_gamma is not None and not (math.isfinite(env_gamma) and env_gamma > 0):
-        raise ParameterError(f"--env-gamma must be a positive number, got {env_gamma:g}")
+    render_command._check_env_gamma(env_gamma)
     rot = parse_rotation(rotate)
-    bg = R.parse_background("env" if background == "auto" and env_path else
-                            "sh" if background == "auto" else background)
-    if bg.kind == "env" and not env_path:
-        raise ParameterError("--background env needs --env FILE (the environment map to show)")
-    if env_path and bg.kind != "env":
-        warn(ctx, f"--env is only shown with --background env (not {bg.kind}); ignored")
+    bg = render_command._background(ctx, background, env_path)
     alb = R.parse_albedo(albedo)
     origin = render_command._vec3(camera_origin, "--camera-origin")
     target = render_command._vec3(camera_target, "--camera-target")
