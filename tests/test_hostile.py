@@ -133,6 +133,15 @@ def _wait_for(predicate, proc, deadline_s=60):
         time.sleep(0.02)
 
 
+def _interrupt(proc, signals, gap):
+    """Send ``signals`` to ``proc`` ``gap`` seconds apart and wait for it to end: its stderr."""
+    for k, sig in enumerate(signals):
+        if k:
+            time.sleep(gap)
+        proc.send_signal(sig)
+    return proc.communicate(timeout=60)[1]
+
+
 def _hidden(folder):
     return [p for p in folder.iterdir() if p.name.startswith(".")]
 
@@ -164,11 +173,7 @@ def test_signal_mid_turntable_leaves_the_folder_as_it_was(world, tmp_path, name,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         _wait_for(lambda: len(_hidden(tmp_path)) >= 5, proc)
-        for k, sig in enumerate(signals):
-            if k:
-                time.sleep(gap)
-            proc.send_signal(sig)
-        _, err = proc.communicate(timeout=60)
+        err = _interrupt(proc, signals, gap)
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -199,11 +204,7 @@ def test_signal_mid_bake_writes_nothing(tmp_path, name, signals, expected):
         first = proc.stderr.read(1)
         assert first, proc.communicate()
         time.sleep(0.3)
-        for k, sig in enumerate(signals):
-            if k:
-                time.sleep(0.002)
-            proc.send_signal(sig)
-        _, err = proc.communicate(timeout=60)
+        err = _interrupt(proc, signals, 0.002)
     finally:
         if proc.poll() is None:
             proc.kill()
