@@ -37,7 +37,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "bench"))
 
-from bench_bake import _height_field  # noqa: E402
+from bench_bake import _height_field, median_time  # noqa: E402
 from prt_cli import scenes, transport  # noqa: E402
 from prt_cli.transport import dask as tdask  # noqa: E402
 from prt_cli.transport import kernel  # noqa: E402
@@ -179,7 +179,7 @@ def main() -> None:
               f"the mesh's scatter took {scatter * 1e3:.0f} ms")
 
         # ------------------------------------------------------------ projection
-        hash_s = _time(lambda: tdask.scene_key(kernel.BakeScene.from_mesh(mesh)))
+        hash_s = median_time(lambda: tdask.scene_key(kernel.BakeScene.from_mesh(mesh)), 3)
         print("\n== projection (Amdahl), workers of one thread at the measured rate")
         print("serial on the client: hashing the mesh, scattering it, its own work per chunk; "
               "the scheduler's cost per chunk bounds the task rate")
@@ -203,15 +203,6 @@ def main() -> None:
                 t1 = t if t1 is None else t1
                 print(f"| {w} | {n_chunks:,} | {serial:.2f} | {parallel:.2f} | {t:.2f} | "
                       f"{t1 / t:.1f}× | {100 * serial / t:.0f} % |")
-
-
-def _time(fn, repeats=3) -> float:
-    ts = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t)
-    return statistics.median(ts)
 
 
 if __name__ == "__main__":
