@@ -448,15 +448,20 @@ def blob_scene():
     return mesh, Transport(baked.transport, {"kind": "glossy"}, None, baked.arrays)
 
 
+def tangents(axes):
+    """Two unit vectors completing each unit row of ``axes`` (N, 3) to an orthonormal frame."""
+    helper = np.where(np.abs(axes[:, :1]) < 0.8, [[1.0, 0, 0]], [[0, 0, 1.0]])
+    t1 = np.cross(axes, helper)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    return t1, np.cross(axes, t1)
+
+
 def monte_carlo_glossy(mesh, cam, width, height, s, light, k=16, seed=0):
     """Per pixel, ∫ L V H (s+1)/(2π) max(0, r·ω)^s dω by k² stratified samples of the lobe
     itself (pdf = the lobe: the estimate is the mean of L·V·H)."""
     hit, p, n, view = pixel_geometry(mesh, cam, width, height)
     r = mirror(n, view)
-    helper = np.where(np.abs(r[:, :1]) < 0.8, [[1.0, 0, 0]], [[0, 0, 1.0]])
-    t1 = np.cross(r, helper)
-    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-    t2 = np.cross(r, t1)
+    t1, t2 = tangents(r)
     grid = (np.stack(np.meshgrid(np.arange(k), np.arange(k)), -1).reshape(-1, 2) + 0.5) / k
     rng = np.random.default_rng(seed)
     out = np.zeros((len(p), 3))
@@ -538,10 +543,7 @@ def monte_carlo_light_highlight(mesh, cam, width, height, s, direction, half_ang
     hit, p, n, view = pixel_geometry(mesh, cam, width, height)
     r = mirror(n, view)
     d = np.asarray(direction, float)
-    helper = np.array([1.0, 0, 0]) if abs(d[0]) < 0.8 else np.array([0, 0, 1.0])
-    t1 = np.cross(d, helper)
-    t1 /= np.linalg.norm(t1)
-    t2 = np.cross(d, t1)
+    (t1,), (t2,) = tangents(d[None])
     omega = 2 * math.pi * (1 - math.cos(half_angle))
     grid = (np.stack(np.meshgrid(np.arange(k), np.arange(k)), -1).reshape(-1, 2) + 0.5) / k
     rng = np.random.default_rng(seed)
