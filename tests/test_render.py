@@ -654,7 +654,7 @@ def test_rotated_sky_background_and_lighting_move_the_sun_together(tmp_path):
     """Real EnvMap of a generated sky: after --rotate y:90 the camera looking along the
     rotated sun direction sees the sun, and the surface lit by the rotated light matches
     the lighting projected from the rotated map."""
-    envmap = pytest.importorskip("prt_cli.envmap")
+    from prt_cli import envmap
     from prt_cli.imageio import write_image
     from prt_cli.sky import SkyParams, make_sky, sun_direction
 

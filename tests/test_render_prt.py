@@ -15,12 +15,10 @@ import numpy as np
 import pytest
 
 from prt_cli import render as R
-from prt_cli import scenes, sh
+from prt_cli import scenes, sh, transport
 from prt_cli.imageio import read_image, write_image
 from prt_cli.raycast import RayCaster
 from prt_cli.rotation import rotation_from_axis_angle, rotation_from_euler
-
-transport = pytest.importorskip("prt_cli.transport")
 
 #: White furnace through an EXR file (float32 sums of ≤ 64 products of O(1) terms).
 FURNACE_TOL = 1e-5
