@@ -75,6 +75,56 @@ def test_levels_match_brute_force_convolution_on_a_sunny_map(layout):
         assert err <= PREFILTER_REL_RMSE, (lvl.roughness, err)
 
 
+def sunny_sky(d: np.ndarray) -> np.ndarray:
+    """The sky of :func:`sunny_map` along directions ``d`` (..., 3), with a sun of 12° that
+    maps of a few thousand pixels resolve, (..., 3) float32."""
+    sky = 0.3 + 0.7 * np.clip(d[..., 1], 0, 1)
+    img = np.stack([0.6 * sky, 0.8 * sky, sky], axis=-1)
+    img[d[..., 1] < 0] = [0.25, 0.2, 0.15]
+    sun = np.array([0.5, 0.6, -0.62]) / np.linalg.norm([0.5, 0.6, -0.62])
+    img[(d @ sun) > math.cos(math.radians(12))] = [30.0, 28.0, 25.0]
+    return img.astype(np.float32)
+
+
+def map_in_layout(layout: str, width: int, height: int, radiance=sunny_sky) -> EnvMap:
+    """A map in any layout prt reads, each pixel ``radiance`` of its own centre's direction."""
+    from prt_cli.envmap import FACE_NAMES, FACE_TABLE, Face
+
+    if layout == "faces":
+        faces = [Face(n, np.zeros((width, width, 3), np.float32), *FACE_TABLE[n], source=n)
+                 for n in FACE_NAMES]
+        env = EnvMap("faces", "faces", faces=faces)
+    else:
+        env = EnvMap(layout, layout, image=np.zeros((height, width, 3), np.float32))
+    for region in env.regions():
+        region.pixels[...] = radiance(region.directions())
+    return env
+
+
+#: Maps of a few thousand pixels in each layout that is resampled to a lat-long first.
+OTHER_LAYOUTS = {"angular": (160, 160), "vcross": (96, 128), "hcross": (128, 96),
+                 "faces": (32, 32)}
+
+
+@pytest.mark.parametrize("layout", sorted(OTHER_LAYOUTS))
+def test_every_layout_prefilters_within_the_bound_of_brute_force(layout):
+    """Cube faces, crosses and angular maps are resampled to a lat-long before the fast sums;
+    every level stays within the bound of brute force over the map's own pixels."""
+    env = map_in_layout(layout, *OTHER_LAYOUTS[layout])
+    rng = np.random.default_rng(2)
+    result = P.prefilter_cube(env, size=16)
+    for lvl in result.levels[1:]:
+        dirs = P.cube_directions(lvl.size).reshape(-1, 3)
+        pick = rng.choice(len(dirs), size=min(len(dirs), 200), replace=False)
+        ref = P.prefilter_reference(env, dirs[pick], lvl.alpha)
+        err = rel_rmse(lvl.image.reshape(-1, 3)[pick], ref)
+        assert err <= PREFILTER_REL_RMSE, (lvl.roughness, err)
+    lat = P.prefilter_latlong(env, size=8, levels=2).levels[1]
+    dirs = latlong_directions(2 * lat.size, lat.size).reshape(-1, 3)
+    ref = P.prefilter_reference(env, dirs, lat.alpha)
+    assert rel_rmse(lat.image.reshape(-1, 3), ref) <= PREFILTER_REL_RMSE
+
+
 @pytest.mark.slow
 def test_levels_match_brute_force_on_the_shared_sky():
     """The real 1k map (bench/bench_prefilter.py measures all four): slow, the synthetic

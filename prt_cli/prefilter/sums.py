@@ -36,24 +36,49 @@ GRID_OVERSAMPLE = 1
 MIN_GRID_ROWS = 32
 
 
+#: A map in another layout (cube faces, a cross, an angular map) is resampled to a lat-long of
+#: this many times the height that holds about as many pixels as the map (capped at MAX_SIZE):
+#: bilinear resampling at the map's own density blurs it by about a pixel: at roughness 0.2
+#: (the sharpest level tested) 0.9–1.1 % relative RMSE against brute force over the map's own
+#: pixels for 32² faces and crosses, 0.70 % at twice the height (a 160² angular map: 0.55 and
+#: 0.50 %; tests/test_prefilter.py's maps, a 16² cube).
+RESAMPLE_OVERSAMPLE = 2
+#: Lat-long pixels resampled per block (2×2 lookups each): bounds the memory of the lookups.
+RESAMPLE_BLOCK_PIXELS = 1 << 18
+
+
 def _latlong_levels(env) -> list:
     """The map as a lat-long image and its mips: [(H, 2H, 3) float64, …] halving down to 2×1.
 
-    A lat-long map is used as stored; any other layout is resampled (2×2 bilinear lookups
-    per pixel) at the power-of-two height with about as many pixels as the map. Each mip is
-    the solid-angle-weighted mean of 2×2 pixels, so every level integrates the map exactly
-    as the level above."""
-    from ..envmap.latlong import latlong_directions, latlong_row_solid_angles
-
+    A lat-long map of even height is used as stored; any other map (every other layout, an
+    odd lat-long) is resampled at a power-of-two height (:data:`RESAMPLE_OVERSAMPLE` times
+    the one with about as many pixels as the map), each pixel the solid-angle-weighted mean
+    of 2×2 bilinear lookups. Each mip is the solid-angle-weighted mean of 2×2 pixels, so every
+    level integrates the map exactly as the level above."""
     if env.layout == "latlong" and env.image.shape[0] % 2 == 0:
-        img = env.image.astype(np.float64)
-    else:
-        h = int(min(MAX_SIZE, 2 ** max(1, round(math.log2(math.sqrt(max(env.n_pixels, 2) / 2.0))))))
-        fine = latlong_directions(4 * h, 2 * h).reshape(-1, 3)
-        img = env.lookup(fine).astype(np.float64).reshape(2 * h, 2, 2 * h, 2, 3)
-        om = latlong_row_solid_angles(4 * h, 2 * h).reshape(h, 2)
-        img = (img * om[:, :, None, None, None]).sum(axis=(1, 3)) / (2.0 * om.sum(axis=1))[:, None, None]
-    return _mips(img)
+        return _mips(env.image.astype(np.float64))
+    same = 2 ** max(1, round(math.log2(math.sqrt(max(env.n_pixels, 2) / 2.0))))
+    return _mips(_resampled_latlong(env, int(min(MAX_SIZE, RESAMPLE_OVERSAMPLE * same))))
+
+
+def _resampled_latlong(env, h: int) -> np.ndarray:
+    """``env`` as an (h, 2h, 3) float64 lat-long: each pixel the solid-angle-weighted mean of
+    2×2 bilinear lookups at the centres of its quarters, in blocks of rows."""
+    from ..envmap.latlong import latlong_dir, latlong_row_solid_angles
+
+    out = np.empty((h, 2 * h, 3))
+    om = latlong_row_solid_angles(4 * h, 2 * h).reshape(h, 2)           # sub-row solid angles
+    u = (np.arange(4 * h) + 0.5) / (4 * h)
+    rows = max(1, RESAMPLE_BLOCK_PIXELS // (2 * h))
+    for r0 in range(0, h, rows):
+        r1 = min(h, r0 + rows)
+        v = (np.arange(2 * r0, 2 * r1) + 0.5) / (2 * h)
+        fine = env.lookup(latlong_dir(u[None, :], v[:, None]).reshape(-1, 3))
+        block = fine.astype(np.float64).reshape(r1 - r0, 2, 2 * h, 2, 3)
+        w = om[r0:r1]
+        out[r0:r1] = ((block * w[:, :, None, None, None]).sum(axis=(1, 3))
+                      / (2.0 * w.sum(axis=1))[:, None, None])
+    return out
 
 
 def _mips(img: np.ndarray) -> list:
