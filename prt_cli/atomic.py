@@ -144,6 +144,65 @@ def check_distinct(outputs, inputs=()) -> None:
         seen[key] = f"output {p}"
 
 
+def check_targets(targets, *, root=None, temporaries: int = 1) -> list[Path]:
+    """One check of every target of a multi-file output (a turntable, a viewer site, a
+    prefiltered mip chain), before any work and before any rename, so that the output is
+    written whole or not at all: each target must be writable as a file (:func:`check_writable`:
+    no folder in its way, a name that fits with ``temporaries`` levels of temporary names), and
+    every folder it needs must be a folder or not exist yet — then it may only be created
+    under ``root`` (the output's own folder, itself created if missing), never a file or a
+    dangling symlink where a folder goes. Returns the targets as Paths.
+
+    ``targets`` : paths; ``root`` : the folder a multi-folder output lives in (None: every
+    target's folder must exist already).
+    """
+    paths = [Path(t) for t in targets]
+    top = None if root is None else Path(root)
+    for p in paths:
+        folder = p.parent if str(p.parent) else Path(".")
+        missing = []
+        while not os.path.isdir(folder):
+            if os.path.lexists(folder):
+                what = ("a symlink to nowhere (broken, or a loop)" if os.path.islink(folder)
+                        and not os.path.exists(folder) else "a file")
+                raise OutputError(f"is {what} where prt puts a folder of its output", folder)
+            missing.append(folder)
+            if folder == folder.parent:
+                break
+            folder = folder.parent if str(folder.parent) else Path(".")
+        if missing:
+            outermost = missing[-1]
+            inside = top is not None and (outermost == top or top in outermost.parents)
+            if not inside:
+                raise OutputError("cannot write: folder {folder} does not exist",
+                                  p if top is None else top, folder=repr(str(outermost)))
+            if not os.access(folder, os.W_OK):
+                raise OutputError("cannot create the folder: permission denied", outermost)
+            _check_name(p, folder, temporaries)
+            continue
+        check_writable(p, temporaries=temporaries)
+    return paths
+
+
+def _check_name(p: Path, folder: Path, temporaries: int) -> None:
+    """The length checks of :func:`check_writable` for ``p`` in a folder not made yet,
+    measured on the nearest existing ``folder`` above it."""
+    name_max = _pathconf(folder, "PC_NAME_MAX", 255)
+    for part in p.relative_to(folder).parts[:-1]:
+        if len(os.fsencode(part)) > name_max:
+            raise OutputError("file name too long (this folder allows {name_max} bytes)",
+                              p, name_max=name_max)
+    longest = len(os.fsencode(p.name)) + temporaries * temporary_overhead(p.suffix)
+    if longest > name_max:
+        raise OutputError("file name too long: prt writes it through a temporary name "
+                          "{extra} bytes longer and this folder allows {name_max}", p,
+                          extra=longest - len(os.fsencode(p.name)), name_max=name_max)
+    path_max = _pathconf(folder, "PC_PATH_MAX", 4096)
+    if len(os.fsencode(os.path.abspath(p))) + temporaries * temporary_overhead(p.suffix) >= path_max:
+        raise OutputError("path too long (the file system allows {path_max} bytes)", p,
+                          path_max=path_max)
+
+
 #: The random token in a staged temporary's name, ``.<target>.<8 hex>.tmp<ext>``.
 _STAGE_TOKEN = r"\.([0-9a-f]{8})\.tmp"
 
@@ -152,20 +211,25 @@ class StagedFiles:
     """Outputs written to temporaries beside their targets and renamed into place together.
 
     ``with StagedFiles() as staged: write(staged.temp(target)) …`` — on a normal exit every
-    temporary is renamed over its target (:func:`os.replace`, atomic per file); on any
+    target is checked once more (a folder where a file goes, :meth:`commit`) and only then is
+    every temporary renamed over its target (:func:`os.replace`, atomic per file); on any
     exception or KeyboardInterrupt they are all deleted, so an interrupted turntable leaves
     neither some of its frames nor a damaged set of the user's older ones. Temporaries are
     hidden (``.name.XXXX.tmp.ext``) and keep the extension, for writers that pick the
-    format by it.
+    format by it. A target whose folder does not exist yet gets it created (a prefiltered
+    level's ``mipK/``), and a failed or interrupted output removes the folders it created.
     """
 
     def __init__(self) -> None:
         self._pairs: list[tuple[str, Path, str]] = []     # (temporary, target, token)
+        self._made: list[str] = []                        # folders created, outermost first
 
     def temp(self, target) -> str:
-        """A new temporary file name for ``target`` (created empty, umask permissions)."""
+        """A new temporary file name for ``target`` (created empty, umask permissions; its
+        folder created if missing)."""
         t = Path(target)
         folder = t.parent if str(t.parent) else Path(".")
+        self._make_folders(folder, t)
         while True:
             token = os.urandom(4).hex()
             tmp = str(folder / f".{t.name}.{token}.tmp{t.suffix}")
@@ -180,10 +244,26 @@ class StagedFiles:
                 self._pairs.pop()
                 raise OutputError(f"cannot write: {exc.strerror or exc}", t) from None
 
+    def _make_folders(self, folder: Path, target: Path) -> None:
+        missing = []
+        while not os.path.isdir(folder) and folder != folder.parent:
+            missing.append(folder)
+            folder = folder.parent if str(folder.parent) else Path(".")
+        for f in reversed(missing):
+            # Registered before it exists, as the temporaries are.
+            self._made.append(str(f))
+            try:
+                os.mkdir(f)
+            except OSError as exc:
+                self._made.pop()
+                raise OutputError(f"cannot create its folder {str(f)!r}: "
+                                  f"{_path_reason(exc)}", target) from None
+
     def discard(self) -> None:
         """Delete every temporary not renamed yet, and the writers' own temporaries of them
         (``.<our temporary>.…``, e.g. :func:`prt_cli.atomic.atomic_path`'s) that an
-        interrupt may have left half-way through their clean-up."""
+        interrupt may have left half-way through their clean-up; then the folders made for
+        the targets, if they hold nothing else."""
         by_folder: dict[str, dict] = {}
         for tmp, _, token in self._pairs:
             by_folder.setdefault(os.path.dirname(tmp) or ".", {})[token] = os.path.basename(tmp)
@@ -201,16 +281,38 @@ class StagedFiles:
                 if mine:
                     with contextlib.suppress(OSError):
                         os.unlink(os.path.join(folder, entry))
+        made, self._made = self._made, []
+        for folder in reversed(made):
+            with contextlib.suppress(OSError):
+                os.rmdir(folder)
+
+    def check(self) -> None:
+        """Every target can still take its file: not a folder, in a folder (OutputError naming
+        it otherwise). :meth:`commit` runs it before the first rename, so that a folder left
+        where a file goes (or planted since the work began) cannot stop the renames half-way."""
+        for _, target, _ in self._pairs:
+            try:
+                st = os.stat(target)
+            except FileNotFoundError:
+                continue
+            except OSError as exc:
+                raise OutputError("cannot write: {reason}", target,
+                                  reason=_path_reason(exc)) from None
+            if stat.S_ISDIR(st.st_mode):
+                raise OutputError("is a directory, not a file", target)
 
     def commit(self) -> None:
-        """Rename every temporary over its target, in the order they were made; on a failure
-        the ones not renamed yet are deleted (discard finds only files still present)."""
+        """:meth:`check` every target, then rename every temporary over its target, in the
+        order they were made; on a failure the ones not renamed yet are deleted (discard finds
+        only files still present)."""
         try:
+            self.check()
             for tmp, target, _ in self._pairs:
                 try:
                     os.replace(tmp, target)
                 except OSError as exc:
                     raise OutputError(f"cannot write: {exc.strerror or exc}", target) from None
+            self._made = []                 # they hold the output now
         finally:
             self.discard()
 

@@ -71,7 +71,7 @@ class World:
         files = {"mesh": "mesh.obj", "transport": "mesh.prt.npz", "light": "light.npz",
                  "glossy": "mesh.glossy.prt.npz",
                  "env": "env.exr", "faces": "faces", "texture": "tex.png",
-                 "mesh_ply": "mesh.ply"}
+                 "mesh_ply": "mesh.ply", "faces_exr": "faces_exr", "mip0": "ibl/mip0"}
         if name in files:
             return self.root / files[name]
         raise AttributeError(name)
@@ -102,7 +102,39 @@ def make_world(root: Path) -> World:
     for name in ("posx", "negx", "posy", "negy", "posz", "negz"):
         (root / "faces" / f"{name}.png").write_bytes(png_bytes(8, 8))
     (root / "tex.png").write_bytes(png_bytes(8, 8))
+    _layout_maps(root)
     return World(root)
+
+
+#: Maps in every other layout prt reads (file name: (width, height)), made from one sky.
+LAYOUT_MAPS = {"angular.exr": (16, 16), "vcross.exr": (12, 16), "hcross.exr": (16, 12)}
+
+
+def _layout_maps(root: Path) -> None:
+    """An angular map, both crosses, EXR faces and prefilter's own output (``ibl/mip0``, a
+    folder of faces), as a user hands them to prefilter and export --env."""
+    from click.testing import CliRunner
+
+    from prt_cli.cli import cli
+    from prt_cli.envmap import EnvMap
+    from prt_cli.imageio import write_image
+
+    def sky(d):
+        return np.stack([0.5 + 0.4 * d[..., 1], 0.6 + 0.2 * d[..., 0], 0.7 + 0.1 * d[..., 2]],
+                        axis=-1).astype(np.float32)
+
+    for name, (w, h) in LAYOUT_MAPS.items():
+        env = EnvMap(name.split(".")[0], name, image=np.zeros((h, w, 3), np.float32))
+        for region in env.regions():
+            region.pixels[...] = sky(region.directions())
+        write_image(root / name, env.image)
+    (root / "faces_exr").mkdir()
+    for name in ("posx", "negx", "posy", "negy", "posz", "negz"):
+        write_image(root / "faces_exr" / f"{name}.exr", env_pixels(8, 8))
+    res = CliRunner().invoke(cli, ["-q", "prefilter", str(root / "env.exr"), "-o",
+                                   str(root / "ibl"), "--size", "8", "--no-lut"],
+                             prog_name="prt")
+    assert res.exit_code == 0, res.output
 
 
 def _bake_glossy(mesh, out) -> None:
@@ -931,6 +963,148 @@ PATH_CASES = {
 
 for _kind, _needle in PATH_CASES.items():
     case("paths", _kind, _path_case(_kind), _needle)
+
+
+# --------------------------------------------------------------------------- multi-file outputs
+# A prefiltered mip chain, a viewer site, a turntable: many files written all or nothing. A
+# folder where one of them goes, a file (or a dangling symlink) where one of their folders
+# goes: refused before any work, the old output kept whole.
+
+FACE_FILES = ("posx", "negx", "posy", "negy", "posz", "negz")
+
+
+def _prefilter_into(d: Path, world: World, *extra) -> list:
+    return ["prefilter", world.env, "-o", d / "ibl", "--size", 4, "--no-lut", *extra]
+
+
+def _old_prefilter_output(d: Path, world: World) -> None:
+    """An earlier run's output in d/ibl (what a re-run must keep whole when it is refused)."""
+    from click.testing import CliRunner
+
+    from prt_cli.cli import cli
+
+    # another rotation than the re-run's: its bytes differ from what the re-run would write
+    res = CliRunner().invoke(cli, ["-q", *map(str, _prefilter_into(d, world, "--rotate", "y:90"))],
+                             prog_name="prt")
+    assert res.exit_code == 0, res.output
+
+
+def _earlier_site(d: Path) -> Path:
+    """A folder holding an earlier viewer's files (small stand-ins: only the names matter)."""
+    from prt_cli.viewer import SITE_FILES
+
+    site = d / "site"
+    site.mkdir()
+    for name in SITE_FILES:
+        (site / name).write_bytes(b"an earlier viewer")
+    return site
+
+
+def _view_into(d: Path, world: World) -> list:
+    return ["view", world.mesh, "-t", world.transport, "-l", world.light, "-o", d / "site",
+            "--width", 16, "--height", 12]
+
+
+def _output_case(kind):
+    def make(d: Path, world: World):
+        ibl = d / "ibl"
+        if kind == "prefilter-manifest-is-folder":
+            (ibl / "prefilter.json").mkdir(parents=True)
+        elif kind == "prefilter-lut-is-folder":
+            (ibl / "brdf_lut.exr").mkdir(parents=True)
+            return _prefilter_into(d, world)[:-1]               # with the table
+        elif kind == "prefilter-face-is-folder":
+            (ibl / "mip1" / "negz.exr").mkdir(parents=True)
+        elif kind == "prefilter-level-is-file":
+            ibl.mkdir()
+            (ibl / "mip2").write_bytes(b"not a folder")
+        elif kind == "prefilter-level-dangling-symlink":
+            ibl.mkdir()
+            os.symlink("nowhere", ibl / "mip0")
+        elif kind == "prefilter-latlong-level-is-folder":
+            (ibl / "mip1.exr").mkdir(parents=True)
+            return [*_prefilter_into(d, world), "--layout", "latlong"]
+        elif kind == "prefilter-old-output-kept":
+            _old_prefilter_output(d, world)
+            (ibl / "mip1" / "posy.exr").unlink()
+            (ibl / "mip1" / "posy.exr").mkdir()
+        elif kind == "prefilter-output-under-a-file":
+            (d / "file").write_text("x")
+            return ["prefilter", world.env, "-o", d / "file" / "ibl", "--size", 4]
+        elif kind == "prefilter-parent-missing":
+            return ["prefilter", world.env, "-o", d / "nope" / "ibl", "--size", 4]
+        elif kind == "prefilter-output-empty":
+            return ["prefilter", world.env, "-o", "", "--size", 4]
+        elif kind == "view-data-is-folder":
+            from prt_cli.viewer import DATA_NAME
+
+            site = _earlier_site(d)
+            (site / DATA_NAME).unlink()
+            (site / DATA_NAME).mkdir()
+            return _view_into(d, world)
+        elif kind == "view-page-is-folder":
+            site = _earlier_site(d)
+            (site / "main.js").unlink()
+            (site / "main.js").mkdir()
+            return _view_into(d, world)
+        elif kind == "view-output-empty":
+            return [*_view_into(d, world)[:7], "", "--width", 16, "--height", 12]
+        elif kind == "turntable-last-frame-is-folder":
+            (d / "f_0000.png").write_bytes(b"earlier run")
+            (d / "f_0002.png").mkdir()
+            return [*_render(world, d / "f.png"), "--frames", 3, "--sheet"]
+        else:
+            raise ValueError(kind)
+        return _prefilter_into(d, world)
+    return make
+
+
+OUTPUT_CASES = {
+    "prefilter-manifest-is-folder": "prefilter.json", "prefilter-lut-is-folder": "brdf_lut.exr",
+    "prefilter-face-is-folder": "negz.exr", "prefilter-level-is-file": "mip2",
+    "prefilter-level-dangling-symlink": "mip0",
+    "prefilter-latlong-level-is-folder": "mip1.exr", "prefilter-old-output-kept": "posy.exr",
+    "prefilter-output-under-a-file": "file", "prefilter-parent-missing": "nope",
+    "prefilter-output-empty": "output", "view-data-is-folder": "scene.prtv",
+    "view-page-is-folder": "main.js", "view-output-empty": "output",
+    "turntable-last-frame-is-folder": "f_0002.png",
+}
+
+for _kind, _needle in OUTPUT_CASES.items():
+    case("outputs", _kind, _output_case(_kind), _needle)
+
+
+# --------------------------------------------------------------------------- every layout
+# prefilter and export --env read every layout prt reads, as project does.
+
+def _prefilter_made(size: int) -> tuple:
+    """What ``prefilter -o ibl --size SIZE --no-lut`` creates: the folder, one face folder
+    per level down to 1x1, the manifest."""
+    levels = size.bit_length()
+    return ("ibl", "ibl/prefilter.json", *(f"ibl/mip{k}" for k in range(levels)),
+            *(f"ibl/mip{k}/{f}.exr" for k in range(levels) for f in FACE_FILES))
+
+
+def _layout_input(name, world: World) -> Path:
+    return {"faces-png": world.faces, "faces-exr": world.faces_exr,
+            "prefilters-own-mip0": world.mip0}.get(name) or world.root / f"{name}.exr"
+
+
+def _layout_case(tool, name):
+    def make(d: Path, world: World):
+        src = _layout_input(name, world)
+        if tool == "prefilter":
+            return ["prefilter", src, "-o", d / "ibl", "--size", 4, "--no-lut"]
+        return ["export", world.light, "--to", "gltf", "-o", d / "env.glb", "--env", src,
+                "--specular-size", 8]
+    return make
+
+
+for _name in ("angular", "vcross", "hcross", "faces-png", "faces-exr", "prefilters-own-mip0"):
+    case("layouts", f"prefilter-{_name}", _layout_case("prefilter", _name), exit=0,
+         outputs=_prefilter_made(4))
+    case("layouts", f"export-env-{_name}", _layout_case("export", _name), exit=0,
+         outputs=("env.glb",))
 
 
 # --------------------------------------------------------------------------- good inputs

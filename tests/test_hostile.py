@@ -276,12 +276,80 @@ def test_a_full_disk_is_one_line_and_leaves_nothing(world, tmp_path, capfd, full
     assert snapshot(tmp_path) == before
 
 
+# --------------------------------------------------------------------------- multi-file outputs
+# A folder planted where one of the files goes after the work began (another process, a user's
+# mkdir): the renames must not start, or the output would be half new, half old.
+
+def _planted_commit(monkeypatch, pick):
+    """Make StagedFiles.commit first plant a folder at the target ``pick(targets)`` chooses."""
+    from prt_cli.atomic import StagedFiles
+
+    real = StagedFiles.commit
+
+    def commit(self):
+        targets = [t for _, t, _ in self._pairs]
+        target = pick(targets)
+        target.unlink()
+        target.mkdir()
+        return real(self)
+    monkeypatch.setattr(StagedFiles, "commit", commit)
+
+
+PLANTED_CASES = {
+    # (the command, run twice: the second run meets the planted folder; the target planted)
+    "prefilter": (lambda d, w: ["prefilter", w.env, "-o", d / "ibl", "--size", 4],
+                  lambda targets: targets[-1]),
+    "view": (lambda d, w: ["view", w.mesh, "-t", w.transport, "-l", w.light, "-o", d / "site",
+                           "--width", 16, "--height", 12],
+             lambda targets: targets[-1]),
+    "turntable": (lambda d, w: ["render", w.mesh, "-t", w.transport, "-l", w.light, "-o",
+                                d / "f.png", "--width", 8, "--height", 8, "--frames", 3, "--gif"],
+                  lambda targets: targets[-1]),
+}
+
+
+@pytest.mark.parametrize("name", list(PLANTED_CASES), ids=[f"outputs-planted-while-writing-{k}"
+                                                           for k in PLANTED_CASES])
+def test_a_folder_planted_while_writing_stops_every_rename(world, tmp_path, capfd, monkeypatch,
+                                                           name):
+    args, pick = PLANTED_CASES[name]
+    code, err, _ = run_in_process(["-q", *args(tmp_path, world)], capfd)
+    assert code == 0, err
+    for p in tmp_path.rglob("*"):         # the earlier output, told apart from the new one
+        if p.is_file():
+            p.write_bytes(b"earlier run " + p.name.encode())
+    before = snapshot(tmp_path)
+    planted = []
+    _planted_commit(monkeypatch, lambda targets: planted.append(pick(targets)) or planted[-1])
+    code, err, _ = run_in_process(args(tmp_path, world), capfd)
+    lines = err.splitlines()
+    assert code == 2 and len(lines) == 1 and lines[0].startswith("prt: "), err
+    assert planted[0].name in lines[0] and "directory" in lines[0], err
+    after = snapshot(tmp_path)
+    rel = os.fsencode(planted[0].relative_to(tmp_path))
+    assert after.pop(rel) == ("dir",) and before.pop(rel)[0] == "file"
+    assert after == before, sorted(set(after) ^ set(before))
+
+
+def test_a_failed_output_removes_the_folders_it_made(tmp_path):
+    """A new multi-folder output (prefilter's mipK/) that fails leaves no empty folder."""
+    from prt_cli.atomic import StagedFiles
+
+    with pytest.raises(RuntimeError):
+        with StagedFiles() as staged:
+            for k in range(3):
+                open(staged.temp(tmp_path / "ibl" / f"mip{k}" / "posx.exr"), "wb").close()
+            raise RuntimeError("a writer failed")
+    assert list(tmp_path.iterdir()) == []
+
+
 # --------------------------------------------------------------------------- the docs
 
 def case_counts() -> Counter:
     counts = Counter(c.klass for c in CASES)
     counts["signals"] += len(SIGNAL_CASES) + len(BAKE_SIGNALS)
     counts["disk-full"] += len(DISK_FULL_CASES)
+    counts["outputs"] += len(PLANTED_CASES) + 1
     return counts
 
 

@@ -9,14 +9,16 @@ from pathlib import Path
 import click
 
 from ..errors import OutputError, ParameterError
-from .options import progress_enabled, progress_opt, quiet_opt, rotate_opt, say
+from .options import (_non_empty_path, progress_enabled, progress_opt, quiet_opt, rotate_opt,
+                      say, warn)
 
 
 @click.command("prefilter")
 @click.argument("env", type=click.Path(), metavar="ENV")
 @click.option("-o", "--output", required=True, type=click.Path(file_okay=False),
+              callback=_non_empty_path,
               help="Output folder (created if missing; its files are renamed into place "
-                   "together once all are written).")
+                   "together once all are written; -o . for the current folder).")
 @click.option("--size", type=int, default=256, show_default=True,
               help="Face size of level 0 (lat-long: its height), a power of two.")
 @click.option("--levels", type=int, default=None,
@@ -33,6 +35,9 @@ from .options import progress_enabled, progress_opt, quiet_opt, rotate_opt, say
               help="Layout of ENV (as prt project --layout).")
 @click.option("--gamma", type=float, default=None,
               help="Decode an 8-bit ENV with this power law instead of sRGB.")
+@click.option("--sanitize", is_flag=True,
+              help="Clamp NaN/Inf and negative pixels of ENV to 0 (and count them) instead of "
+                   "failing.")
 @rotate_opt
 @click.option("--lut/--no-lut", default=True, show_default=True,
               help="Also write the split-sum BRDF table brdf_lut.EXT (R = scale, G = bias).")
@@ -41,8 +46,8 @@ from .options import progress_enabled, progress_opt, quiet_opt, rotate_opt, say
 @progress_opt
 @quiet_opt
 @click.pass_context
-def command(ctx, env, output, size, levels, roughness, layout, ext, layout_in, gamma, rotate,
-            lut, lut_size, progress) -> None:
+def command(ctx, env, output, size, levels, roughness, layout, ext, layout_in, gamma, sanitize,
+            rotate, lut, lut_size, progress) -> None:
     """Prefilter an environment map with GGX for glossy real-time shading (split sum).
 
     Level k holds the map convolved with the GGX lobe of roughness r_k (n = v = r, Karis
@@ -58,6 +63,7 @@ def command(ctx, env, output, size, levels, roughness, layout, ext, layout_in, g
       prt prefilter sky.hdr -o ibl/ --layout latlong --no-lut
     """
     from .. import envmap, prefilter
+    from ..atomic import check_targets
     from ..progress import Progress
     from ..rotation import parse_rotation
 
@@ -82,17 +88,20 @@ def command(ctx, env, output, size, levels, roughness, layout, ext, layout_in, g
         raise ParameterError(f"--lut-size must be from 2 to 1024, got {lut_size}")
     rot = parse_rotation(rotate)
     out = Path(output)
-    if out.exists() and not out.is_dir():
-        raise OutputError("exists and is not a folder", output)
-    if not (out.parent if str(out.parent) else Path(".")).is_dir():
-        raise OutputError(f"cannot write: folder {str(out.parent)!r} does not exist", output)
-    if out.is_symlink() and not out.exists():
-        raise OutputError("is a symlink to nowhere (broken, or a loop)", output)
+    # Every file of the output, checked once before any work: a file where a level's folder
+    # goes, a folder where a file goes, a name too long, a missing parent folder.
+    n_files = len(prefilter.check_levels(size, levels, rough))
+    check_targets(prefilter.output_paths(out, n_files, layout, suffix, lut=lut), root=out)
     # realpath, not resolve(): it never raises, also on a symlink loop among the inputs
     if Path(os.path.realpath(out)) in [Path(os.path.realpath(p)) for p in envmap.input_files(env)]:
         raise OutputError("is the input map; choose another folder", output)
 
-    em = envmap.load_envmap(env, layout=envmap.canonical_layout(layout_in), gamma=gamma)
+    em = envmap.load_envmap(env, layout=envmap.canonical_layout(layout_in), gamma=gamma,
+                            sanitize=sanitize)
+    fixed = em.sanitized
+    if fixed["nan_inf"] or fixed["negative"]:
+        warn(ctx, f"{env}: clamped {fixed['nan_inf']} NaN/Inf and {fixed['negative']} "
+                  "negative pixel(s) to 0")
     if rotate:
         em = _rotated(em, rot)
     n_levels = len(rough) if rough is not None else levels
@@ -102,7 +111,6 @@ def command(ctx, env, output, size, levels, roughness, layout, ext, layout_in, g
         result = fn(em, size=size, levels=n_levels, roughness=rough,
                     progress=lambda done, _n: bar.update(1))
     table = prefilter.brdf_lut(lut_size) if lut else None
-    out.mkdir(exist_ok=True)
     written = prefilter.write_prefiltered(out, result, ext=suffix, lut=table, source=str(env))
     say(ctx, f"{Path(env).name}: {em.describe()} -> {len(result.levels)} levels "
              f"({', '.join(f'{lv.size}:{lv.roughness:.3g}' for lv in result.levels)} "

@@ -63,8 +63,8 @@ from __future__ import annotations
 from .brdf import LUT_SAMPLES, LUT_SIZE, brdf_lut, brdf_reference, smith_schlick_g1
 from .ggx import default_roughness, ggx_half_vectors, ggx_ndf, lobe_weight
 from .levels import (LAYOUTS, MAX_SIZE, PrefilterLevel, Prefiltered, check_levels,
-                     cube_directions, level_paths, prefilter_cube, prefilter_latlong,
-                     write_prefiltered)
+                     cube_directions, level_paths, output_paths, prefilter_cube,
+                     prefilter_latlong, write_prefiltered)
 from .sums import (BRIGHT_PIXELS, FAR_PIXELS, GRID_PER_ALPHA, MAX_SOURCE_PIXEL, NEAR_ALPHAS,
                    PIXELS_PER_ALPHA, Source, _pick_level, grid_rows, latlong_pyramid,
                    prefilter_directions, prefilter_latlong_rows, prefilter_reference)
@@ -86,6 +86,7 @@ __all__ = [
     "check_levels",
     "cube_directions",
     "level_paths",
+    "output_paths",
     "prefilter_cube",
     "prefilter_latlong",
     "write_prefiltered",

@@ -171,11 +171,21 @@ def level_paths(folder, n_levels: int, layout: str, ext: str) -> list:
     return [[root / f"mip{k}{ext}"] for k in range(n_levels)]
 
 
+def output_paths(folder, n_levels: int, layout: str, ext: str, *, lut: bool) -> list:
+    """Every file :func:`write_prefiltered` writes into ``folder``: the levels'
+    (:func:`level_paths`), ``brdf_lut{ext}`` when ``lut``, and ``prefilter.json``."""
+    from pathlib import Path
+
+    root = Path(folder)
+    files = [p for level in level_paths(root, n_levels, layout, ext) for p in level]
+    return files + ([root / f"brdf_lut{ext}"] if lut else []) + [root / "prefilter.json"]
+
+
 def write_prefiltered(folder, result: Prefiltered, *, ext: str = ".exr", lut: np.ndarray | None,
                       source: str = "") -> list:
     """Write every level (and the BRDF table ``brdf_lut{ext}`` and ``prefilter.json``) into
-    ``folder``, all renamed into place together (:class:`~prt_cli.atomic.StagedFiles`).
-    Returns the paths written."""
+    ``folder``, all renamed into place together (:class:`~prt_cli.atomic.StagedFiles`, which
+    also creates the folders, removed again if the write fails). Returns the paths written."""
     import json
     from pathlib import Path
 
@@ -194,7 +204,6 @@ def write_prefiltered(folder, result: Prefiltered, *, ext: str = ".exr", lut: np
                                     "(Karis 2013 split sum)",
                     "levels": []}
         for lvl, files in zip(result.levels, paths):
-            files[0].parent.mkdir(parents=True, exist_ok=True)
             images = lvl.image if layout == "faces" else [lvl.image]
             for img, p in zip(images, files):
                 write_image(staged.temp(p), img)

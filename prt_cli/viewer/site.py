@@ -21,7 +21,7 @@ import shutil
 from importlib import resources
 from pathlib import Path
 
-from ..atomic import StagedFiles
+from ..atomic import StagedFiles, check_targets
 from ..errors import OutputError
 from .data import DATA_NAME, ViewData, write_data
 
@@ -67,6 +67,9 @@ def check_output_folder(folder, force: bool = False) -> Path:
         raise OutputError(f"folder holds {len(foreign)} file(s) that are not the viewer's "
                           f"({shown}); choose an empty or new folder, or pass --force to write "
                           "the viewer into it anyway", folder)
+    # every file of the site, before any work: a folder where one goes is refused now, not
+    # after the first renames (the write checks them again before renaming)
+    check_targets([p / name for name in SITE_FILES])
     return p
 
 
