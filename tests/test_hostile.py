@@ -343,6 +343,168 @@ def test_a_failed_output_removes_the_folders_it_made(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+# --------------------------------------------------------------------------- the server
+# prt view --serve over real sockets: only requests addressed to the server by its own name are
+# answered (a page that rebinds its DNS name to 127.0.0.1 sends its own name as Host), and a
+# client that hangs up or stalls ends its connection without a word on stderr.
+
+@pytest.fixture
+def site_server(tmp_path):
+    """A ViewerServer on a free port serving a folder with a small page and a 32 MB file."""
+    from prt_cli.viewer import bind
+
+    site = tmp_path / "site"
+    site.mkdir()
+    (site / "index.html").write_bytes(b"<p>the viewer</p>")
+    (site / "big.bin").write_bytes(os.urandom(1 << 20) * 32)
+    server = bind(site)
+    server.start_thread()
+    yield server
+    server.shutdown()
+    server.server_close()
+
+
+def _raw_request(port, head: bytes, read_all=True):
+    """Send ``head`` (request line and headers) over a fresh socket; the status and body."""
+    import socket
+
+    with socket.create_connection(("127.0.0.1", port), timeout=10) as s:
+        s.sendall(head + b"\r\n")
+        data = b""
+        while read_all and (chunk := s.recv(65536)):
+            data += chunk
+    status = int(data.split(b" ", 2)[1]) if data.startswith(b"HTTP/") else None
+    return status, data.partition(b"\r\n\r\n")[2]
+
+
+def _get_with_host(port, *host_lines):
+    head = b"GET / HTTP/1.1\r\n" + b"".join(h + b"\r\n" for h in host_lines) + \
+        b"Connection: close\r\n"
+    return _raw_request(port, head)
+
+
+#: Host headers of requests the server answers (PORT: its port).
+GOOD_HOSTS = ["127.0.0.1:PORT", "localhost:PORT", "LocalHost:PORT"]
+#: Host headers it refuses: other names (a rebinding page's own), other ports, other loopback
+#: addresses it does not listen on, no Host, two, an empty one, a user-info trick.
+BAD_HOSTS = [["evil.example:PORT"], ["evil.example"], ["127.0.0.1"], ["127.0.0.1:OTHER"],
+             ["127.0.0.2:PORT"], ["[::1]:PORT"], ["0.0.0.0:PORT"], ["localhost.:PORT"],
+             ["127.0.0.1:PORT@evil.example"], ["evil.example:PORT", "127.0.0.1:PORT"],
+             ["127.0.0.1:PORT", "127.0.0.1:PORT"], [""], []]
+
+
+def _host(h: str, port: int) -> bytes:
+    return b"Host: " + h.replace("OTHER", str(port + 1)).replace("PORT", str(port)).encode()
+
+
+@pytest.mark.parametrize("host", GOOD_HOSTS, ids=[f"server-host-answered-{h}" for h in GOOD_HOSTS])
+def test_the_server_answers_its_own_names(site_server, host, capfd):
+    status, body = _get_with_host(site_server.port, _host(host, site_server.port))
+    assert (status, body) == (200, b"<p>the viewer</p>")
+    assert capfd.readouterr().err == ""
+
+
+@pytest.mark.parametrize("hosts", BAD_HOSTS,
+                         ids=[f"server-host-refused-{'+'.join(h) if h != [''] else 'empty'}"
+                              if h else "server-host-refused-none" for h in BAD_HOSTS])
+def test_the_server_refuses_every_other_host(site_server, hosts, capfd):
+    status, body = _get_with_host(site_server.port, *(_host(h, site_server.port) for h in hosts))
+    assert status == 421 and b"the viewer" not in body
+    status, _ = _raw_request(site_server.port,
+                             b"HEAD /index.html HTTP/1.0\r\n" + b"".join(
+                                 _host(h, site_server.port) + b"\r\n" for h in hosts))
+    assert status == 421
+    assert capfd.readouterr().err == ""
+
+
+def _hang_up(port, request: bytes, wait_s: float, take: int):
+    """Send ``request``, read ``take`` bytes, then reset the connection (SO_LINGER 0)."""
+    import socket
+    import struct
+
+    s = socket.create_connection(("127.0.0.1", port), timeout=10)
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    if request:
+        s.sendall(request)
+    time.sleep(wait_s)
+    if take:
+        s.recv(take)
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+    s.close()
+
+
+DISCONNECTS = {
+    "mid-download": (b"GET /big.bin HTTP/1.1\r\nHost: 127.0.0.1:PORT\r\n\r\n", 0.3, 100),
+    "after-the-response": (b"GET / HTTP/1.1\r\nHost: 127.0.0.1:PORT\r\n\r\n", 0.3, 4096),
+    "mid-request-line": (b"GET /ind", 0.1, 0),
+    "mid-headers": (b"GET / HTTP/1.1\r\nHost: 127.0", 0.1, 0),
+    "before-a-word": (b"", 0.1, 0),
+}
+
+
+@pytest.mark.parametrize("name", list(DISCONNECTS),
+                         ids=[f"server-client-hangs-up-{k}" for k in DISCONNECTS])
+def test_a_client_that_hangs_up_ends_quietly(site_server, name, capfd):
+    request, wait_s, take = DISCONNECTS[name]
+    port = site_server.port
+    _hang_up(port, request.replace(b"PORT", str(port).encode()), wait_s, take)
+    time.sleep(0.3)                      # let the server's thread meet the reset
+    assert _get_with_host(port, _host("127.0.0.1:PORT", port))[0] == 200
+    err = capfd.readouterr().err
+    assert err == "", err
+
+
+def test_a_stalled_client_is_cut_off_after_the_idle_time(site_server, monkeypatch, capfd):
+    import socket
+
+    from prt_cli.viewer import serve
+
+    assert 0 < serve._Handler.timeout <= 120        # a stalled client never holds a thread long
+    monkeypatch.setattr(serve._Handler, "timeout", 0.5)
+    with socket.create_connection(("127.0.0.1", site_server.port), timeout=10) as s:
+        s.sendall(b"GET / HTTP/1.1\r\n")                # and never the rest
+        t = time.monotonic()
+        assert s.recv(100) == b""                        # closed by the server …
+        took = time.monotonic() - t
+    assert took < 5                                      # … long before the client's 10 s
+    assert capfd.readouterr().err == ""
+
+
+def test_prt_view_serve_refuses_other_hosts_and_stays_quiet_on_hang_ups(world, tmp_path):
+    """The real command: a rebinding page's request refused, clients that hang up mid-way
+    cost no line on stderr, Ctrl-C stops it with exit 0."""
+    out = tmp_path / "site"
+    cmd = [sys.executable, "-m", "prt_cli.cli", "view", str(world.mesh), "-t",
+           str(world.transport), "-l", str(world.light), "-o", str(out), "--width", "16",
+           "--height", "12", "--serve"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        port = None
+        deadline = time.monotonic() + 60
+        while port is None and time.monotonic() < deadline:
+            line = proc.stdout.readline()
+            if not line:
+                break
+            if " at http://127.0.0.1:" in line:
+                port = int(line.split(" at ", 1)[1].split()[0].rstrip("/").rsplit(":", 1)[1])
+        assert port, proc.stderr.read()
+        assert _get_with_host(port, b"Host: attacker.example:%d" % port)[0] == 421
+        for request, wait_s, take in DISCONNECTS.values():
+            _hang_up(port, request.replace(b"/big.bin", b"/scene.prtv")
+                     .replace(b"PORT", str(port).encode()), wait_s, take)
+        status, body = _get_with_host(port, b"Host: localhost:%d" % port)
+        assert status == 200 and b"<html" in body.lower()
+        time.sleep(0.3)
+        proc.send_signal(signal.SIGINT)
+        rest, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0 and err == "", err
+    assert "stopped serving" in rest
+
+
 # --------------------------------------------------------------------------- the docs
 
 def case_counts() -> Counter:
@@ -350,6 +512,7 @@ def case_counts() -> Counter:
     counts["signals"] += len(SIGNAL_CASES) + len(BAKE_SIGNALS)
     counts["disk-full"] += len(DISK_FULL_CASES)
     counts["outputs"] += len(PLANTED_CASES) + 1
+    counts["server"] += len(GOOD_HOSTS) + len(BAD_HOSTS) + len(DISCONNECTS) + 2
     return counts
 
 

@@ -3,8 +3,16 @@
 Bound to the loopback interface only (127.0.0.1: nothing outside this machine can reach it),
 answering GET and HEAD for the regular files of that one folder — no directory listings
 (``/`` is ``index.html``), no hidden files, nothing outside the folder (a symlink that leads
-out of it is refused), no method that changes anything. Browsers need a server: a page opened as a ``file://`` may not
-fetch its own data file.
+out of it is refused), no method that changes anything. Browsers need a server: a page opened
+as a ``file://`` may not fetch its own data file.
+
+Loopback alone does not keep other web pages out: a page from anywhere can make the browser
+resolve its own host name to 127.0.0.1 (DNS rebinding) and then read this server as its own
+origin. Such a request still carries the page's host name in its ``Host:`` header, so the
+server answers only requests addressed to it by its own names — ``127.0.0.1:PORT`` and
+``localhost:PORT`` (:func:`allowed_hosts`) — and refuses every other ``Host:`` (or none, or
+two) with 421 Misdirected Request. A client that hangs up (a closed tab, a reload mid-download)
+ends its connection quietly; an idle connection is closed after :data:`IDLE_SECONDS`.
 """
 
 from __future__ import annotations
@@ -20,6 +28,21 @@ from ..errors import ParameterError
 
 HOST = "127.0.0.1"
 
+#: Seconds a connection may stay silent (between requests, or inside one) before the server
+#: closes it: a browser reuses its connections within seconds, a stalled client holds a
+#: thread no longer than this.
+IDLE_SECONDS = 60.0
+
+
+def allowed_hosts(port: int) -> frozenset:
+    """The ``Host:`` header values the server answers (lower case): its address and
+    ``localhost``, with the port (and without it on port 80, as browsers send them)."""
+    names = (HOST, "localhost")
+    hosts = {f"{n}:{port}" for n in names}
+    if port == 80:
+        hosts |= set(names)
+    return frozenset(hosts)
+
 #: Content types of the site's files (module scripts must be served as JavaScript).
 CONTENT_TYPES = {
     ".html": "text/html; charset=utf-8", ".css": "text/css; charset=utf-8",
@@ -34,6 +57,10 @@ class _Handler(http.server.BaseHTTPRequestHandler):
 
     server_version = "prt-view"
     protocol_version = "HTTP/1.1"
+    timeout = IDLE_SECONDS
+
+    def version_string(self) -> str:
+        return self.server_version                  # not the Python version behind it
 
     def log_message(self, format, *args):  # noqa: A002 - the base class's name
         if self.server.log is not None:
@@ -57,7 +84,17 @@ class _Handler(http.server.BaseHTTPRequestHandler):
             return None
         return real
 
+    def _addressed_to_us(self) -> bool:
+        """Whether the request names this server in exactly one ``Host:`` header."""
+        given = self.headers.get_all("Host") or []
+        return len(given) == 1 and given[0].strip().lower() in self.server.hosts
+
     def _send(self, head_only: bool) -> None:
+        if not self._addressed_to_us():
+            # 421: this server does not answer for that name (a rebinding page, a proxy)
+            self.send_error(421, "Misdirected Request",
+                            "this server answers only requests to its own address")
+            return
         p = self._resolve()
         if p is None:
             self.send_error(404, "Not found")
@@ -81,8 +118,8 @@ class _Handler(http.server.BaseHTTPRequestHandler):
                 try:
                     while chunk := f.read(1 << 20):
                         self.wfile.write(chunk)
-                except (BrokenPipeError, ConnectionResetError):
-                    pass
+                except OSError:            # the client hung up (or stalled) mid-download
+                    self.close_connection = True
 
     def do_GET(self) -> None:
         self._send(False)
@@ -101,6 +138,18 @@ class ViewerServer(http.server.ThreadingHTTPServer):
         self.root = Path(root).resolve()
         self.log = log
         super().__init__((HOST, int(port)), _Handler)
+        self.hosts = allowed_hosts(self.port)
+
+    def handle_error(self, request, client_address) -> None:
+        """A connection that failed: quiet when the client hung up or stalled (socketserver
+        would print a traceback), one log line for anything else."""
+        import sys
+
+        exc = sys.exc_info()[1]
+        if isinstance(exc, OSError):
+            return
+        if self.log is not None:
+            self.log(f"{client_address[0]} request failed: {type(exc).__name__}: {exc}")
 
     @property
     def port(self) -> int:
