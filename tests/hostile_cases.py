@@ -320,7 +320,7 @@ def _nan_image(role, value, ext=".exr"):
 
 
 for _v, _vn in ((np.nan, "nan"), (np.inf, "inf"), (-1.0, "negative")):
-    for _role in ("bake-texture", "render-texture", "project", "prefilter"):
+    for _role in ("bake-texture", "render-texture", "project", "prefilter", "export-env"):
         if _vn == "negative" and _role.endswith("texture"):
             continue        # an albedo texture is clipped to [0, 1]: see the good cases
         case("images", f"{_vn}-texel-{_role}", _nan_image(_role, _v), "bad.exr")
@@ -707,6 +707,13 @@ def _opt(cmd, extra, needle):
                     "-o", d / "site", *extra]
         if cmd == "export":
             return ["export", world.light, "--to", "gltf", "-o", d / "out.glb", *extra]
+        if cmd == "export-threejs":
+            return ["export", world.light, "--to", "threejs", "-o", d / "p.json", *extra]
+        if cmd == "export-mesh":
+            return ["export", world.mesh, "-t", world.transport, "-o", d / "m.glb", *extra]
+        if cmd == "export-ply":
+            return ["export", world.mesh, "-t", world.transport, "-l", world.light, "-o",
+                    d / "m.ply", *extra]
         raise ValueError(cmd)
     return make
 
@@ -790,6 +797,20 @@ BAD_OPTIONS = [
     ("render-glossy", ["--exponent", 0], "--exponent"),
     ("render-glossy", ["--exponent", "1e9"], "--exponent"),
     ("render-glossy", ["--exponent", "shiny"], "--exponent"),
+    # options given to an export they do nothing for (each was dropped in silence)
+    ("export-threejs", ["--specular-levels", 3], "--specular-levels"),
+    ("export-threejs", ["--specular-size", 64], "--specular-size"),
+    ("export-threejs", ["--env-gamma", 2.2], "--env-gamma"),
+    ("export-threejs", ["--env-layout", "angular"], "--env-layout"),
+    ("export-threejs", ["--sanitize"], "--sanitize"),
+    ("export-threejs", ["--env", "ENV"], "--env"),
+    ("export-threejs", ["--exposure", 1], "--exposure"),
+    ("export-mesh", ["--bands", 2], "--bands"),
+    ("export-mesh", ["--equirect"], "--equirect"),
+    ("export-mesh", ["--exposure", 2], "--exposure"),
+    ("export-mesh", ["--rotate", "y:30"], "--rotate"),
+    ("export-ply", ["--env", "ENV"], "--env"),
+    ("export-ply", ["--specular-levels", 2], "--specular-levels"),
 ]
 
 
@@ -1195,3 +1216,16 @@ GOOD = {
 
 for _kind, _outs in GOOD.items():
     case("good", _kind, _good(_kind), exit=0, outputs=_outs)
+
+
+def _sanitized(role):
+    def make(d: Path, world: World):
+        return [*_nan_image(role, np.nan)(d, world), "--sanitize"]
+    return make
+
+
+# The advice of the NaN error ("use --sanitize") holds wherever it is given.
+case("good", "prefilter-sanitize", _sanitized("prefilter"), exit=0,
+     outputs=_prefilter_made(8), warn="clamped 1 NaN/Inf")
+case("good", "export-env-sanitize", _sanitized("export-env"), exit=0,
+     outputs=("out.glb",), warn="clamped 1 NaN/Inf")

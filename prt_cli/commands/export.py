@@ -44,6 +44,9 @@ def _targets(takes: str) -> list:
               help="Layout of --env (as prt project --layout).")
 @click.option("--env-gamma", type=float, default=None,
               help="Decode an 8-bit --env with this power law instead of sRGB.")
+@click.option("--sanitize", is_flag=True,
+              help="Clamp NaN/Inf and negative pixels of --env to 0 (and count them) instead "
+                   "of failing.")
 @click.option("--specular-size", type=int, default=128, show_default=True,
               help="glTF: face size of the specular cube's first mip (a power of two).")
 @click.option("--specular-levels", type=int, default=None,
@@ -55,7 +58,8 @@ def _targets(takes: str) -> list:
 @quiet_opt
 @click.pass_context
 def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands, equirect,
-            env_path, env_layout, env_gamma, specular_size, specular_levels, exposure) -> None:
+            env_path, env_layout, env_gamma, sanitize, specular_size, specular_levels,
+            exposure) -> None:
     """Export a lighting, or a mesh with its transport, to another tool's format.
 
     \b
@@ -107,12 +111,17 @@ def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands,
         if Path(source).suffix.lower() != ".npz":
             raise ParameterError(f"{source}: a lighting export reads a lighting .npz from prt "
                                  "project (a mesh needs --transport T.npz)")
-        if exposure:
-            warn(ctx, "--exposure applies to the colours of a mesh export; ignored")
+    from ..formats import registry
+
+    _check_options_apply(ctx, registry.pick(takes, output, fmt), mesh_export)
     specular = None
     if env_path is not None:
         em = envmap.load_envmap(env_path, layout=envmap.canonical_layout(env_layout),
-                                gamma=env_gamma, sanitize=True)
+                                gamma=env_gamma, sanitize=sanitize)
+        fixed = em.sanitized
+        if fixed["nan_inf"] or fixed["negative"]:
+            warn(ctx, f"{env_path}: clamped {fixed['nan_inf']} NaN/Inf and "
+                      f"{fixed['negative']} negative pixel(s) to 0")
         from ..prefilter import check_levels
 
         n = specular_levels
@@ -138,3 +147,42 @@ def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands,
     for note in report.notes:
         warn(ctx, f"{output}: {note}")
     say(ctx, f"wrote {output}: {report.summary}")
+
+
+def _check_options_apply(ctx, exporter, mesh_export: bool) -> None:
+    """Refuse an option the user gave that does nothing for this export (ParameterError
+    naming it): each option below applies to some targets only, and one given elsewhere
+    would be dropped in silence. Checked before anything is loaded."""
+    from click.core import ParameterSource
+
+    given = {p.name for p in ctx.command.params
+             if ctx.get_parameter_source(p.name) not in (None, ParameterSource.DEFAULT)}
+    e = exporter
+    has_env = "env_path" in given
+    colours = mesh_export and "light_path" in given
+    env_target = "specular" in e.options
+    # option: (applies here, where it applies, why not here)
+    rules = {
+        "bands": (not mesh_export, "a lighting export",
+                  " (a mesh export writes its transport's bands as baked)"),
+        "equirect": ("equirect" in e.options, "three.js", f" (the target is {e.name})"),
+        "env_path": (env_target, "glTF", f" (the target is {e.name}, which holds no "
+                                         "environment map)"),
+        "env_layout": (has_env, "--env", ""),
+        "env_gamma": (has_env, "--env", ""),
+        "sanitize": (has_env, "--env", ""),
+        "specular_size": (has_env, "--env", " (the specular cube it is prefiltered into)"),
+        "specular_levels": (has_env, "--env", " (the specular cube it is prefiltered into)"),
+        "exposure": (colours, "the colours a mesh export bakes with --light", ""),
+    }
+    for name, (applies, where, why) in rules.items():
+        if name in given and not applies:
+            raise ParameterError(f"{_flag(ctx, name)} applies to {where} only{why}")
+
+
+def _flag(ctx, name: str) -> str:
+    """The long flag of option ``name`` as this command spells it (``--specular-levels``)."""
+    for p in ctx.command.params:
+        if p.name == name:
+            return max(p.opts, key=len)
+    return name

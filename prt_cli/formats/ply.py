@@ -104,11 +104,11 @@ def read_ply_header(path) -> tuple[list, dict]:
 
 # --------------------------------------------------------------------------- the exporter
 
-def _write(path, *, mesh, transport, lighting=None, colors=None, specular=None, exposure=0.0):
+def _write(path, *, mesh, transport, lighting=None, colors=None, exposure=0.0):
     write_ply(path, mesh, transport, colors, exposure)
 
 
-def _notes(*, mesh, transport, lighting=None, colors=None, specular=None, exposure=0.0):
+def _notes(*, mesh, transport, lighting=None, colors=None, exposure=0.0):
     notes = []
     if lighting is not None and colors is None:
         notes.append("PLY holds no lighting: only the colours baked with it")
@@ -124,7 +124,8 @@ def _exporter():
     return Exporter("ply", "mesh+transport", (".ply",), _write,
                     Holds(kinds=("diffuse", "diffuse-rgb"), per_channel=True),
                     label="PLY with vertex colours", writes="a PLY file", notes=_notes,
-                    optional=("lighting",), options=("colors", "specular", "exposure"),
+                    # no "specular": a PLY holds no environment (an --env is refused)
+                    optional=("lighting",), options=("colors", "exposure"),
                     summary=lambda *, mesh, transport, colors=None, **_:
                     f"PLY: {mesh.n_vertices} vertices, {transport.bands}-band transport"
                     + (", baked colours" if colors is not None else ""))
