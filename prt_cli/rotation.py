@@ -59,9 +59,26 @@ _BAND1_SIGN = np.array([-1.0, 1.0, -1.0])
 # 3×3 rotations
 
 
+def _radians(degrees: float) -> float:
+    """``degrees`` in radians after an exact reduction to (−360, 360): 1e300 degrees is then
+    the rotation it names, not whatever cos and sin make of 1.7e298 radians."""
+    return math.radians(math.fmod(degrees, 360.0))
+
+
+def _unit(v: np.ndarray) -> np.ndarray | None:
+    """``v`` / ‖v‖, or None for the zero vector; scaled by its largest entry first, so that
+    neither 1e300 (whose square overflows to inf: the result would be 0, the identity) nor
+    1e-300 (whose square underflows to 0) loses the direction."""
+    big = float(np.max(np.abs(v)))
+    if big == 0.0:
+        return None
+    w = v / big
+    return w / float(np.linalg.norm(w))
+
+
 def _axis_rotation(axis: int, degrees: float) -> np.ndarray:
     """Right-handed rotation by ``degrees`` about world axis 0 (x), 1 (y) or 2 (z)."""
-    t = math.radians(degrees)
+    t = _radians(degrees)
     c, s = math.cos(t), math.sin(t)
     i, j = (axis + 1) % 3, (axis + 2) % 3  # (y, z) for x, (z, x) for y, (x, y) for z
     r = np.eye(3)
@@ -106,12 +123,11 @@ def rotation_from_axis_angle(axis, degrees: float) -> np.ndarray:
     Raises ``ParameterError`` for a zero or non-finite axis or a non-finite angle.
     """
     a = _finite_vector(axis, 3, "rotation axis")
-    norm = float(np.linalg.norm(a))
-    if norm == 0.0:
+    k = _unit(a)
+    if k is None:
         raise ParameterError("rotation axis must be non-zero, got (0, 0, 0)")
     (angle,) = _finite_vector([degrees], 1, "rotation angle")
-    k = a / norm
-    t = math.radians(angle)
+    t = _radians(angle)
     kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
     return np.eye(3) + math.sin(t) * kx + (1.0 - math.cos(t)) * (kx @ kx)
 
@@ -124,11 +140,10 @@ def rotation_from_quaternion(wxyz) -> np.ndarray:
     Returns (3, 3) float64, proper orthogonal.
     Raises ``ParameterError`` for a zero or non-finite quaternion.
     """
-    q = _finite_vector(wxyz, 4, "quaternion")
-    norm = float(np.linalg.norm(q))
-    if norm == 0.0:
+    q = _unit(_finite_vector(wxyz, 4, "quaternion"))
+    if q is None:
         raise ParameterError("quaternion must be non-zero, got (0, 0, 0, 0)")
-    w, x, y, z = q / norm
+    w, x, y, z = q
     return np.array(
         [
             [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],

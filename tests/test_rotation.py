@@ -148,6 +148,27 @@ def test_parse_rotation_forms_give_the_same_matrix(text, expected):
     assert np.allclose(r, expected, atol=MATRIX_TOL)
 
 
+@pytest.mark.parametrize("scale", [1e-300, 1e-160, 1e160, 1e300])
+def test_parse_rotation_normalises_any_length_without_overflow(scale):
+    """A quaternion or axis is normalised by its largest entry first: 1e300 squared overflows
+    to inf (which made every such rotation the identity), 1e-300 squared underflows to 0."""
+    q = np.array([1.0, 1.0, 0.0, 0.0]) * scale
+    np.testing.assert_allclose(parse_rotation("quat:" + ",".join(repr(float(v)) for v in q)),
+                               parse_rotation("x:90"), atol=1e-12)
+    a = np.array([0.0, 2.0, 0.0]) * scale
+    np.testing.assert_allclose(parse_rotation("axis:" + ",".join(repr(float(v)) for v in a) + ",90"),
+                               parse_rotation("y:90"), atol=1e-12)
+
+
+@pytest.mark.parametrize("turns", [1, 10 ** 6, 10 ** 12])
+def test_parse_rotation_reduces_angles_exactly(turns):
+    """Whole turns added to an angle change nothing (the reduction to one turn is exact;
+    cos and sin of 10¹³ radians would keep only a few digits of the 30°)."""
+    for form in ("y:{}", "axis:1,2,3,{}", "{},0,0"):
+        np.testing.assert_allclose(parse_rotation(form.format(30 + 360 * turns)),
+                                   parse_rotation(form.format(30)), atol=1e-12)
+
+
 @pytest.mark.parametrize("text", [None, "", "   "])
 def test_parse_rotation_of_nothing_is_identity(text):
     assert np.array_equal(parse_rotation(text), np.eye(3))
