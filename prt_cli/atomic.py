@@ -361,15 +361,39 @@ def on_stop_signal(signum, frame) -> None:
     "Exception ignored in …__del__")."""
     if _signals["stopping"]:
         return
-    # Later signals are ignored by the OS itself from now on: Python puts its handlers back to
-    # the default action while the interpreter shuts down, and a signal landing in those last
-    # milliseconds (a burst of Ctrl-Cs) would otherwise kill the finished process (exit -2).
-    _ignore_stop_signals()
+    _quiet_later_signals()
     if _signals["deferring"]:
         _signals["pending"] = _signals["pending"] or signum
         return
     _signals["stopping"] = True
     raise _stop_exception(signum)
+
+
+def _quiet_later_signals() -> None:
+    """Every later stop signal does nothing: from now on through a Python handler that
+    returns, and at exit through the OS itself.
+
+    Not SIG_IGN at once: two signals that arrive together (SIGTERM and SIGINT while the main
+    thread is in C code) are both received before Python runs the first handler, and the
+    second, handled next, would find no Python handler left (CPython then prints "Signal 15
+    ignored due to race condition" with a traceback). But SIG_IGN at exit: Python puts the
+    handlers of Python functions back to the default action while the interpreter shuts down,
+    and a signal landing in those last milliseconds (a burst of Ctrl-Cs) would otherwise kill
+    the finished process (exit -2); atexit runs before that."""
+    import atexit
+    import signal
+
+    for name in STOP_SIGNALS:
+        sig = getattr(signal, name, None)
+        if sig is not None:
+            signal.signal(sig, _after_stop)
+    if not _signals.get("at_exit"):
+        _signals["at_exit"] = True
+        atexit.register(_ignore_stop_signals)
+
+
+def _after_stop(signum, frame) -> None:
+    """The handler of stop signals once prt is stopping: nothing to do."""
 
 
 def _ignore_stop_signals() -> None:
