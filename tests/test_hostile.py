@@ -14,6 +14,7 @@ Counts per class: docs/hostile.md (``test_counts_in_docs`` keeps them true).
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import re
 import signal
@@ -505,6 +506,251 @@ def test_prt_view_serve_refuses_other_hosts_and_stays_quiet_on_hang_ups(world, t
     assert "stopped serving" in rest
 
 
+# --------------------------------------------------------------------------- a fake scheduler
+# prt bake --scheduler against a port that answers, but not as a Dask scheduler: each must be
+# one line naming the address, exit 2, within the timeout, nothing written, no Client.__del__
+# traceback and no process left behind.
+
+#: The scheduler timeout these cases give prt, and what a failure may take beyond it (start-up
+#: of the prt process on a loaded 2-core machine, the bounded calls' grace).
+DASK_TIMEOUT_S = 1.5
+DASK_MARGIN_S = 8.0
+
+
+def _dask_message(msg) -> bytes:
+    """``msg`` as Dask frames a one-frame message (u64 length, u64 frame count, u64 frame
+    length, msgpack) — written out here, independently of prt's reader."""
+    import struct
+
+    import msgpack
+
+    frame = msgpack.packb(msg, use_bin_type=True)
+    return struct.pack("<QQQ", 16 + len(frame), 1, len(frame)) + frame
+
+
+DASK_HELLO = {"compression": None, "python": [3, 11, 0], "pickle-protocol": 5}
+
+
+class FakeScheduler:
+    """A TCP port on 127.0.0.1 that answers every connection as ``mode`` says, on a thread."""
+
+    def __init__(self, mode: str):
+        import socket
+        import threading
+
+        self.mode = mode
+        self.sock = socket.socket()
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.listen(16)
+        self.port = self.sock.getsockname()[1]
+        self.connections = 0
+        self.stop = threading.Event()
+        threading.Thread(target=self._accept, daemon=True).start()
+
+    def _accept(self):
+        import threading
+
+        while not self.stop.is_set():
+            try:
+                conn, _ = self.sock.accept()
+            except OSError:
+                return
+            self.connections += 1
+            threading.Thread(target=self._answer, args=(conn, self.connections),
+                             daemon=True).start()
+
+    def _answer(self, conn, nth):
+        import struct
+
+        m = self.mode
+        try:
+            if m == "ssh-banner":
+                conn.sendall(b"SSH-2.0-OpenSSH_9.6p1 Debian\r\n")
+            elif m == "http-reply":
+                conn.sendall(b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n")
+                conn.close()
+                return
+            elif m == "frame-of-2-64-bytes":
+                conn.sendall(struct.pack("<Q", 2 ** 64 - 1) + b"\0" * 16)
+            elif m == "drips-bytes":
+                for b in _dask_message(DASK_HELLO):
+                    conn.sendall(bytes([b]))
+                    if self.stop.wait(0.4):
+                        break
+            elif m == "stops-mid-frame":
+                conn.sendall(_dask_message(DASK_HELLO)[:20])
+            elif m == "hangs-up-at-once":
+                conn.close()
+                return
+            elif m == "not-msgpack":
+                conn.sendall(struct.pack("<QQQ", 20, 1, 4) + b"\xc1\xc1\xc1\xc1")
+            elif m == "a-million-frames":
+                conn.sendall(struct.pack("<QQ", 64, 10 ** 6) + b"\0" * 56)
+            elif m == "handshake-not-dask":
+                conn.sendall(_dask_message({"hello": "world"}))
+            elif m == "handshake-then-silence":
+                conn.sendall(_dask_message(DASK_HELLO))
+            elif m == "handshake-then-junk":
+                conn.sendall(_dask_message(DASK_HELLO))
+                conn.recv(4096)
+                conn.sendall(b"\xff" * 64)
+            elif m == "a-dask-worker":
+                conn.sendall(_dask_message(DASK_HELLO))
+                conn.recv(4096)
+                conn.sendall(_dask_message({"type": "Worker", "id": "w",
+                                            "scheduler": "tcp://10.0.0.5:8786"}))
+            elif m == "scheduler-then-junk":
+                # answers prt's check as a scheduler would, then breaks Dask's own connection
+                conn.sendall(_dask_message(DASK_HELLO))
+                conn.recv(4096)
+                if nth == 1:
+                    conn.sendall(_dask_message({"type": "Scheduler", "id": "s"}))
+                else:
+                    conn.sendall(struct.pack("<Q", 2 ** 63) + b"\0" * 16)
+            self.stop.wait(60)
+        except OSError:
+            pass
+        finally:
+            conn.close()
+
+    def close(self):
+        self.stop.set()
+        self.sock.close()
+
+
+#: (mode, words the error line must hold)
+FAKE_SCHEDULERS = [
+    ("ssh-banner", "b'SSH-2.0-OpenSSH"), ("http-reply", "b'HTTP/1.1 400"),
+    ("frame-of-2-64-bytes", "18,446,744,073,709,551,615 bytes"),
+    ("drips-bytes", "stopped in the middle"), ("stops-mid-frame", "stopped in the middle"),
+    ("hangs-up-at-once", "closed the connection"), ("not-msgpack", "not msgpack"),
+    ("a-million-frames", "1,000,000 frames"), ("handshake-not-dask", "not a Dask handshake"),
+    ("handshake-then-silence", "identity"), ("handshake-then-junk", "announces"),
+    ("a-dask-worker", "its scheduler is at tcp://10.0.0.5:8786"),
+    ("scheduler-then-junk", "broke off"),
+]
+
+
+def _processes_in_group(pgid: int) -> list:
+    """PIDs of the processes still in process group ``pgid`` (Linux /proc)."""
+    alive = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as fh:
+                    fields = fh.read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[2]) == pgid and fields[0] != "Z":
+                alive.append(int(entry))
+    return alive
+
+
+def _bake_on(world, tmp_path, scheduler, timeout=DASK_TIMEOUT_S):
+    """``prt bake --scheduler`` in its own process group: (exit code, stderr, seconds)."""
+    out = tmp_path / "o.prt.npz"
+    out.write_bytes(b"the previous bake")
+    t = time.monotonic()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "prt_cli.cli", "bake", str(world.mesh), "-o", str(out),
+         "--mode", "shadowed", "--samples", "16", "--scheduler", str(scheduler),
+         "--scheduler-timeout", str(timeout)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        _, err = proc.communicate(timeout=timeout + DASK_MARGIN_S + 30)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    took = time.monotonic() - t
+    assert out.read_bytes() == b"the previous bake"
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+    assert _processes_in_group(proc.pid) == [], "a process was left behind"
+    return proc.returncode, err, took
+
+
+def _one_dask_line(code, err, took, needles, timeout=DASK_TIMEOUT_S):
+    lines = err.splitlines()
+    assert "Traceback" not in err and "Exception ignored" not in err, err
+    assert code == 2 and len(lines) == 1 and lines[0].startswith("prt: "), err
+    assert "internal error" not in lines[0] and "out of memory" not in lines[0], err
+    for needle in needles:
+        assert needle in lines[0], (needle, lines[0])
+    assert took < timeout + DASK_MARGIN_S, took
+
+
+@pytest.mark.parametrize("mode,needle", FAKE_SCHEDULERS,
+                         ids=[f"dask-fake-scheduler-{m}" for m, _ in FAKE_SCHEDULERS])
+def test_a_port_that_is_no_dask_scheduler_is_one_line_in_time(world, tmp_path, mode, needle):
+    fake = FakeScheduler(mode)
+    try:
+        code, err, took = _bake_on(world, tmp_path, f"tcp://127.0.0.1:{fake.port}")
+    finally:
+        fake.close()
+    _one_dask_line(code, err, took, [f"127.0.0.1:{fake.port}", needle])
+
+
+#: --scheduler values that are no address a scheduler can have, refused before any connection.
+BAD_ADDRESSES = [("tcp://" + "a" * 300 + ":8786", "not a host name"),
+                 ("tcp://a..b:8786", "not a host name"), ("tcp://:8786", "no host"),
+                 ("tcp://127.0.0.1:99999", "99999"), ("tcp://user@127.0.0.1:8786", "host"),
+                 ("inproc://x", "not inproc"), ("ucx://127.0.0.1:8786", "not ucx")]
+
+
+@pytest.mark.parametrize("address,needle", BAD_ADDRESSES,
+                         ids=[f"dask-address-{a[:24]}" for a, _ in BAD_ADDRESSES])
+def test_a_scheduler_address_that_cannot_be_is_one_line(prt, world, tmp_path, address, needle):
+    out = tmp_path / "o.prt.npz"
+    r = prt("bake", world.mesh, "-o", out, "--scheduler", address, "--scheduler-timeout", 1)
+    lines = r.stderr.splitlines()
+    assert r.exit_code == 2 and len(lines) == 1 and "--scheduler" in lines[0], r.stderr
+    assert needle in lines[0] and "internal error" not in lines[0], lines[0]
+    assert not out.exists()
+
+
+def test_a_scheduler_file_written_late_is_waited_for(world, tmp_path):
+    """The start-up race: a scheduler writes its file a moment after prt starts (here with a
+    fake's address, so that the error proves prt read the file it waited for)."""
+    import threading
+
+    fake = FakeScheduler("ssh-banner")
+    sched = tmp_path / "sub" / "scheduler.json"
+    sched.parent.mkdir()
+
+    def write_late():
+        time.sleep(0.5)
+        sched.write_text('{"address": "tcp://127.0.0.1:')          # half-written …
+        time.sleep(0.3)
+        sched.write_text(json.dumps({"address": f"tcp://127.0.0.1:{fake.port}"}))
+
+    threading.Thread(target=write_late, daemon=True).start()
+    try:
+        code, err, took = _bake_on(world, tmp_path, sched, timeout=6)
+    finally:
+        fake.close()
+    _one_dask_line(code, err, took, [f"127.0.0.1:{fake.port} (from {sched})", "SSH-2.0"],
+                   timeout=6)
+
+
+def test_tls_without_dask_tls_configuration_is_one_line(world, tmp_path, monkeypatch):
+    for k in [k for k in os.environ if k.startswith("DASK_DISTRIBUTED__COMM__TLS")]:
+        monkeypatch.delenv(k)
+    fake = FakeScheduler("ssh-banner")
+    try:
+        code, err, took = _bake_on(world, tmp_path, f"tls://127.0.0.1:{fake.port}")
+    finally:
+        fake.close()
+    _one_dask_line(code, err, took, [f"tls://127.0.0.1:{fake.port}", "TLS configuration"])
+
+
+def test_a_scheduler_file_that_never_appears_is_one_line_in_time(world, tmp_path):
+    sched = tmp_path / "sub" / "scheduler.json"
+    sched.parent.mkdir()
+    code, err, took = _bake_on(world, tmp_path, sched)
+    _one_dask_line(code, err, took, [str(sched), "no scheduler file appeared"])
+    assert took >= DASK_TIMEOUT_S - 0.1
+
+
 # --------------------------------------------------------------------------- the docs
 
 def case_counts() -> Counter:
@@ -513,6 +759,7 @@ def case_counts() -> Counter:
     counts["disk-full"] += len(DISK_FULL_CASES)
     counts["outputs"] += len(PLANTED_CASES) + 1
     counts["server"] += len(GOOD_HOSTS) + len(BAD_HOSTS) + len(DISCONNECTS) + 2
+    counts["dask"] += len(FAKE_SCHEDULERS) + len(BAD_ADDRESSES) + 3
     return counts
 
 

@@ -1,9 +1,10 @@
 """The bake on a Dask cluster (dask.distributed [1]): the kernel's chunks on many machines, the
 same bytes as a bake on this one.
 
-Modules: :mod:`.client` (connecting, calls bounded in time, prt's errors), :mod:`.executor`
-(:class:`DaskExecutor`, what ran where), :mod:`.worker` (the tasks and each worker process's
-scene cache).
+Modules: :mod:`.client` (connecting, calls bounded in time, prt's errors), :mod:`.handshake`
+(what answers at an address, checked with bounded reads before Dask is given it),
+:mod:`.executor` (:class:`DaskExecutor`, what ran where), :mod:`.worker` (the tasks and each
+worker process's scene cache).
 
 :class:`DaskExecutor` is an executor of :func:`prt_cli.transport.bake` (its ``executor``
 argument); :func:`connect` gives it a client, of a running scheduler or of a local cluster::

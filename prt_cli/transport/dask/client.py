@@ -38,7 +38,49 @@ def require_distributed():
 # --------------------------------------------------------------------------- the client
 
 def _is_scheduler_file(scheduler: str) -> bool:
-    return "://" not in scheduler and Path(scheduler).is_file()
+    """Whether ``--scheduler`` names a scheduler file rather than an address: no scheme, and
+    the file exists or the text reads as a path (a folder in it, or ``.json``) — a file that
+    does not exist *yet* is the normal start-up race of a scheduler about to write it."""
+    if "://" in scheduler:
+        return False
+    p = Path(scheduler).expanduser()
+    return p.exists() or "/" in scheduler or scheduler.lower().endswith(".json")
+
+
+#: How often a scheduler file that is missing or half-written is looked at again.
+SCHEDULER_FILE_POLL_SECONDS = 0.1
+
+
+def _read_scheduler_file(scheduler: str, timeout: float) -> str:
+    """The address in scheduler file ``scheduler``, waiting up to ``timeout`` seconds for the
+    file to appear and hold a whole JSON object with an ``address`` (a scheduler writes it
+    when it starts). ParameterError naming ``scheduler`` otherwise."""
+    import time
+
+    path = Path(scheduler).expanduser()
+    deadline = time.monotonic() + timeout
+    while True:
+        problem = None
+        try:
+            address = json.loads(path.read_text())["address"]
+            if not isinstance(address, str) or not address.strip():
+                raise TypeError(address)
+            return address.strip()
+        except FileNotFoundError:
+            problem = "missing"
+        except IsADirectoryError:
+            problem = "folder"
+        except (OSError, ValueError, KeyError, TypeError, UnicodeError) as exc:
+            problem = exc
+        if problem == "folder" or time.monotonic() >= deadline:
+            break
+        time.sleep(SCHEDULER_FILE_POLL_SECONDS)
+    if problem == "missing":
+        raise ParameterError("{scheduler}: no scheduler file appeared at {got} within {t:g} s "
+                             "(a scheduler writes it with: dask scheduler --scheduler-file "
+                             "{got})", got=scheduler, t=timeout)
+    raise ParameterError("{scheduler}: {got} is not a Dask scheduler file (JSON with an "
+                         "\"address\")", got=scheduler)
 
 
 @contextlib.contextmanager
@@ -157,23 +199,23 @@ def bounded(seconds: float, fn, *args, **kwargs):
 
 
 def _client_of(distributed, scheduler: str, timeout: float):
-    where, kw = scheduler, {"address": scheduler}
+    from .handshake import verify_scheduler
+
     if _is_scheduler_file(scheduler):
-        try:
-            address = json.loads(Path(scheduler).read_text())["address"]
-            if not isinstance(address, str) or not address.strip():
-                raise TypeError(address)
-        except (OSError, ValueError, KeyError, TypeError):
-            raise ParameterError("{scheduler}: {got} is not a Dask scheduler file (JSON with "
-                                 "an \"address\")", got=scheduler) from None
         # The file's address gets the same check as one typed on the command line.
-        address = _checked_address(address.strip())
-        where, kw = f"{address} (from {scheduler})", {"address": address}
+        address = _checked_address(_read_scheduler_file(scheduler, timeout))
+        where = f"{address} (from {scheduler})"
     else:
-        where = _checked_address(scheduler)
-        kw = {"address": where}
+        address = where = _checked_address(scheduler)
+    kw = {"address": address}
+    # Dask's client trusts whatever answers (handshake.py): prt checks it first, bounded.
     try:
-        return bounded(timeout + GRACE_SECONDS, distributed.Client, timeout=timeout,
+        bounded(timeout + GRACE_SECONDS, verify_scheduler, address, timeout, where)
+    except BoundedTimeout:
+        raise ClusterError(f"no Dask scheduler answered at {where} within {timeout:g} s "
+                           "(the connection did not complete)") from None
+    try:
+        return bounded(timeout + GRACE_SECONDS, _client_class(distributed), timeout=timeout,
                        set_as_default=False, **kw)
     except TimeoutError as exc:
         if isinstance(exc, BoundedTimeout):
@@ -184,6 +226,33 @@ def _client_of(distributed, scheduler: str, timeout: float):
     except OSError as exc:
         raise ClusterError(f"no Dask scheduler answered at {where} within {timeout:g} s "
                            f"({_root_cause(exc)})") from None
+    except Exception as exc:        # it passed prt's check, then broke Dask's own reads
+        raise ClusterError(f"the Dask scheduler at {where} broke off Dask's connection after "
+                           f"its handshake ({_root_cause(exc)})") from None
+
+
+_CLIENT_CLASS = []
+
+
+def _client_class(distributed):
+    """``distributed.Client``, except that a start that fails is closed at once, bounded and
+    quietly: Dask's own ``__del__`` closes a half-made client later, waiting twice its timeout
+    on the broken connection and printing "Exception ignored in Client.__del__" at exit."""
+    if _CLIENT_CLASS:
+        return _CLIENT_CLASS[0]
+
+    class Client(distributed.Client):
+        def start(self, **kwargs):
+            try:
+                return super().start(**kwargs)
+            except BaseException:
+                with contextlib.suppress(BaseException):
+                    bounded(GRACE_SECONDS, self.close, timeout=GRACE_SECONDS / 2)
+                self.status = "closed"            # what is left has nothing to close
+                raise
+
+    _CLIENT_CLASS.append(Client)
+    return Client
 
 
 #: The port ``dask scheduler`` listens on unless told otherwise.
@@ -206,13 +275,46 @@ def _checked_address(scheduler: str) -> str:
     try:
         scheme, loc = parse_address(scheduler)
         registry.get_backend(scheme)
-        if scheme in ("tcp", "tls"):
-            if loc.rsplit("]", 1)[-1].count(":") == 0:
-                loc = f"{loc}:{DEFAULT_PORT}"
-            parse_host_port(loc)
+        if scheme not in SCHEMES:
+            # (inproc:// is this process only; others are Dask plug-ins prt does not check)
+            raise ValueError(f"prt reaches a scheduler over {' or '.join(SCHEMES)}, "
+                             f"not {scheme}://")
+        if loc.rsplit("]", 1)[-1].count(":") == 0:
+            loc = f"{loc}:{DEFAULT_PORT}"
+        host, port = parse_host_port(loc)
+        _check_host(host)
+        if not 1 <= int(port) <= 65535:
+            raise ValueError(f"port {port} is not from 1 to 65535")
     except (ValueError, TypeError) as exc:
         raise bad(str(exc).splitlines()[0]) from None
     return f"{scheme}://{loc}"
+
+
+#: The address schemes prt connects to a scheduler over (and checks what answers).
+SCHEMES = ("tcp", "tls")
+
+
+def _check_host(host: str) -> None:
+    """ValueError unless ``host`` can be a host name or an IP address (a name that IDNA
+    cannot encode — a label over 63 characters, an empty label — fails deep in the resolver
+    with an internal error otherwise)."""
+    import ipaddress
+
+    if not host:
+        raise ValueError("no host")
+    try:
+        ipaddress.ip_address(host)
+        return
+    except ValueError:
+        pass
+    bad = ("its host is not a host name (labels of 1 to 63 letters, digits and hyphens "
+           "between dots)")
+    try:
+        encoded = host.encode("idna")
+    except UnicodeError:
+        raise ValueError(bad) from None
+    if len(encoded) > 253 or "@" in host or "/" in host:
+        raise ValueError(bad)
 
 
 def _root_cause(exc: BaseException) -> str:
