@@ -541,3 +541,24 @@ def test_connect_refuses_both_or_neither():
     with pytest.raises(ClusterError, match="did not answer|no Dask scheduler"):
         with tdask.connect(scheduler=f"127.0.0.1:{_free_port()}", scheduler_timeout=0.5):
             pass
+
+
+def test_points_other_than_the_vertices_on_the_cluster_give_the_bytes_of_a_local_bake(cluster):
+    # The scene a worker receives carries the sample points and their gather basis, and its
+    # cache key tells them apart from a bake of the same mesh at its vertices.
+    from test_kernel import FaceGather, face_points
+
+    mesh = between_floor_and_ceiling((0.9, 0.5, 0.2))
+    points, gather = face_points(mesh), FaceGather(mesh.n_faces)
+    albedo = np.tile([0.9, 0.5, 0.2], (mesh.n_faces, 1))
+    args = dict(points=points, gather=gather, albedo=albedo, block_rays=BLOCK * SAMPLES)
+    here = transport.bake(mesh, "interreflected", N_BANDS, SAMPLES, 2, seed=3, **args)
+    there = transport.bake(mesh, "interreflected", N_BANDS, SAMPLES, 2, seed=3,
+                           executor=tdask.DaskExecutor(cluster), chunk_rays=4 * BLOCK * SAMPLES,
+                           **args)
+    assert there.transport.shape == (mesh.n_faces, N_BANDS ** 2, 3)
+    assert there.transport.tobytes() == here.transport.tobytes()
+    assert there.arrays["direct"].tobytes() == here.arrays["direct"].tobytes()
+    at_vertices = kernel.BakeScene.from_mesh(mesh)
+    assert tdask.scene_key(kernel.BakeScene.from_mesh(mesh, points=points, gather=gather)) \
+        != tdask.scene_key(at_vertices)

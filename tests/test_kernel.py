@@ -242,3 +242,93 @@ def test_unused_fields_are_not_checked_as_the_command_line_never_did():
     s = kernel.BakeSettings("unshadowed", samples=0, bounces=-3)
     assert not s.traced and not s.gathers
     assert kernel.BakeSettings("shadowed", bounces=-3).gathers is False
+
+
+# --------------------------------------------------------------------------- sample points
+
+class FaceGather:
+    """A gather basis of one row per face (a test double of the per-texel basis): a hit reads
+    its triangle's row with weight 1."""
+
+    def __init__(self, n_faces):
+        self.n_columns = int(n_faces)
+
+    def lookup(self, prim, u, v):
+        return prim.astype(np.int64)[:, None], np.ones((prim.shape[0], 1))
+
+    def key_arrays(self):
+        return ()
+
+
+def face_points(mesh):
+    """Sample points at the face centroids, facing the faces' fronts."""
+    from prt_cli.transport.interreflect import front_normals
+
+    n = front_normals(mesh)
+    return kernel.SamplePoints(mesh.vertices[mesh.faces].mean(axis=1),
+                               n / np.linalg.norm(n, axis=1, keepdims=True), "faces")
+
+
+def test_the_mesh_vertices_as_explicit_points_bake_the_default_bytes():
+    mesh = between_floor_and_ceiling((0.9, 0.5, 0.2))
+    settings = settings_of(("interreflected", 2, None, False), "lattice")
+    default = run_plan(mesh, settings, kernel.plan(mesh.n_vertices, settings, 7 * BLOCK))
+    points = kernel.SamplePoints(mesh.vertices.copy(), mesh.normals.copy())
+    gather = kernel.VertexGather(mesh.faces, mesh.n_vertices)
+    got = transport.bake(mesh, "interreflected", N_BANDS, SAMPLES, 2, seed=11, threads=2,
+                         block_rays=BLOCK * SAMPLES, points=points, gather=gather,
+                         albedo=mesh.vertex_albedo, chunk_rays=2 * SAMPLES)
+    assert got.transport.tobytes() == default.astype(np.float32).tobytes()
+
+
+def test_points_other_than_the_vertices_bake_the_same_bytes_for_any_plan_and_threads():
+    # Rows at the face centroids (P = F, not V), read back one row per hit triangle.
+    mesh = between_floor_and_ceiling((0.9, 0.5, 0.2))
+    points, gather = face_points(mesh), FaceGather(mesh.n_faces)
+    albedo = np.tile([0.9, 0.5, 0.2], (mesh.n_faces, 1))
+    runs = [transport.bake(mesh, "interreflected", N_BANDS, SAMPLES, 2, seed=11, threads=t,
+                           block_rays=BLOCK * SAMPLES, chunk_rays=c, points=points,
+                           gather=gather, albedo=albedo).transport
+            for t, c in ((1, None), (2, SAMPLES), (2, 5 * BLOCK * SAMPLES))]
+    assert runs[0].shape == (mesh.n_faces, N_BANDS ** 2, 3) != (mesh.n_vertices, 9, 3)
+    assert runs[0].tobytes() == runs[1].tobytes() == runs[2].tobytes()
+    # A chunk of the points survives the trip to a worker.
+    settings = settings_of(("interreflected", 1, None, True), "random")
+    spec = kernel.plan(mesh.n_faces, settings, 4 * BLOCK)[2]
+    with kernel.BakeScene.from_mesh(mesh, points=points, gather=gather) as scene, \
+            blas_threads(1):
+        a = kernel.bake_chunk(scene, settings, spec)
+        moved = pickle.loads(pickle.dumps(scene))
+        b = kernel.bake_chunk(moved, settings, spec)
+        moved.close()
+    assert a.direct.tobytes() == b.direct.tobytes() and (a.gather != b.gather).nnz == 0
+
+
+def test_a_gather_row_through_the_basis_holds_each_hit_once():
+    # Two-sided, every blocked ray gathers: with one row of weight 1 per hit, a point's gather
+    # row sums to its blocked fraction, which the lattice's band-0 estimate also gives exactly
+    # (T₀₀ = Y₀₀ (1 − blocked/S): the control variate on band 0, which no rotation mixes).
+    mesh = between_floor_and_ceiling(0.7)
+    points = face_points(mesh)
+    settings = kernel.BakeSettings("interreflected", N_BANDS, SAMPLES, 1, seed=2,
+                                   two_sided=True)
+    with kernel.BakeScene.from_mesh(mesh, points=points,
+                                    gather=FaceGather(mesh.n_faces)) as scene, blas_threads(1):
+        rows = kernel.bake_chunk(scene, settings, kernel.ChunkSpec(0, 0, mesh.n_faces))
+    y00 = 0.5 / np.sqrt(np.pi)
+    blocked = 1.0 - rows.direct[:, 0] / y00
+    assert rows.gather.shape == (mesh.n_faces, mesh.n_faces)
+    assert blocked.max() > 0.3 and blocked.min() == 0.0         # the scene occludes, or not
+    np.testing.assert_allclose(np.asarray(rows.gather.sum(axis=1)).ravel(), blocked,
+                               rtol=0, atol=1e-12)
+
+
+def test_the_per_vertex_basis_needs_the_points_to_be_the_vertices():
+    mesh = between_floor_and_ceiling(0.7)
+    settings = settings_of(("interreflected", 1, None, False), "lattice")
+    with kernel.BakeScene.from_mesh(mesh, points=face_points(mesh)) as scene, \
+            pytest.raises(ValueError, match="gather basis"):
+        kernel.bake_chunk(scene, settings, kernel.ChunkSpec(0, 0, 3))
+    with pytest.raises(ParameterError) as err:
+        transport.bake(mesh, "shadowed", 2, 4, albedo=mesh.vertex_albedo)
+    assert "points" in err.value.params

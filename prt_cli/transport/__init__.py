@@ -1,7 +1,7 @@
 """Per-vertex diffuse transport in SH: unshadowed, shadowed and interreflected (Sloan et al. [1]).
 
 Definitions (conventions §5). With lighting coefficients l_i = ∫ L(ω) Y_i(ω) dω, the exit
-radiance of vertex v is L_o(v) = ρ(v) Σ_i l_i T_i(v), ρ the albedo. The transport vector is
+radiance of vertex (or sample point) v is L_o(v) = ρ(v) Σ_i l_i T_i(v), ρ the albedo. The transport vector is
 
     direct:   T⁰_i(v) = (1/π) ∫ Y_i(ω) V_v(ω) max(0, n_v·ω) dω          (V = 1: unshadowed)
 
@@ -14,6 +14,8 @@ The package:
   :func:`bounce_rows`, the mode registry, and why the bytes do not depend on the chunking;
 - :mod:`.diffuse` — the closed form, the Monte Carlo estimators of T⁰, the SH rotation of
   local projections into the world;
+- :mod:`.points` — what the rows are: the sample points (a mesh's vertices, an atlas's
+  texels) and the gather basis that reads them back at a ray's hit;
 - :mod:`.interreflect` — the gather matrix, front faces, the bounces;
 - :mod:`.local` — :func:`bake` and :func:`trace_direct` on this machine's threads.
 
@@ -29,9 +31,10 @@ from .kernel import (BLOCK_RAYS, CHUNK_RAYS, EPSILON_REL, MAX_BOUNCES, MAX_SAMPL
                      MODE_KERNELS, MODES, SAMPLERS, BakeScene, BakeSettings, ChunkRows,
                      ChunkSpec, Mode, bake_chunk, plan)
 from .local import BakeResult, bake, run_chunks, run_here, trace_direct
+from .points import SamplePoints, VertexGather
 
 __all__ = ["BLOCK_RAYS", "BakeResult", "BakeScene", "BakeSettings", "CHUNK_RAYS", "ChunkRows",
            "ChunkSpec", "EPSILON_REL", "MAX_BOUNCES", "MAX_SAMPLES", "MAX_SEED", "MODES",
-           "MODE_KERNELS", "Mode", "SAMPLERS", "bake", "bake_chunk", "bake_unshadowed",
-           "bounce_rows", "first_bounce_input", "plan", "rotate_to_world", "run_chunks", "run_here",
-           "trace_direct", "zonal_cosine"]
+           "MODE_KERNELS", "Mode", "SAMPLERS", "SamplePoints", "VertexGather", "bake",
+           "bake_chunk", "bake_unshadowed", "bounce_rows", "first_bounce_input", "plan",
+           "rotate_to_world", "run_chunks", "run_here", "trace_direct", "zonal_cosine"]

@@ -25,7 +25,8 @@ per ray ((B, S, n²) values per block), which is why they are for comparisons on
 
 The Monte Carlo functions here work on one block of vertices (see :mod:`.kernel` for why the
 arithmetic runs block by block) and take their random numbers as arguments, drawn per vertex
-by :func:`vertex_randoms`.
+by :func:`point_randoms`. A block's rows are sample points (:mod:`.points`): a mesh's
+vertices, or the texels of an atlas; "vertex" below is any such point.
 
 References
 [1] P.-P. Sloan, J. Kautz, J. Snyder, "Precomputed Radiance Transfer for Real-Time Rendering
@@ -126,13 +127,13 @@ def rotate_to_world(c_local: np.ndarray, theta, phi, alpha) -> np.ndarray:
 
 # --------------------------------------------------------------------------- Monte Carlo
 
-def vertex_randoms(sampler: str, samples: int, seed: int, start: int, stop: int) -> np.ndarray:
-    """The uniforms vertices start … stop − 1 use, (stop − start, k) float64 in [0, 1).
+def point_randoms(sampler: str, samples: int, seed: int, start: int, stop: int) -> np.ndarray:
+    """The uniforms sample points start … stop − 1 use, (stop − start, k) float64 in [0, 1).
 
     lattice: k = 1 (α_v = 2π u); lattice-cp, sobol-cp: k = 2 (the shift); jittered: the cell
     keys and jitter of one set (:func:`prt_cli.sampling.jittered_uniform_count`); random,
-    uniform: k = 2S. Each vertex has its own run of its sampler's stream, so the values
-    depend on (seed, vertex index) only.
+    uniform: k = 2S. Each point has its own run of its sampler's stream, so the values
+    depend on (seed, point index) only (:func:`prt_cli.sampling.vertex_uniforms`).
     """
     if sampler == "lattice":
         k, stream = 1, STREAM_AZIMUTH
@@ -179,17 +180,17 @@ def _base_points(sampler: str, samples: int) -> np.ndarray:
     return sampling.point_set("sobol" if sampler == "sobol-cp" else "lattice", samples)
 
 
-def block_rays(vertices: np.ndarray, normals: np.ndarray, u: np.ndarray, sampler: str,
+def block_rays(positions: np.ndarray, normals: np.ndarray, u: np.ndarray, sampler: str,
                samples: int, epsilon: float, warp: str = "cosine"):
-    """The rays of one block of B vertices: (origins (B·S, 3) float32, dirs (B·S, 3) float32,
-    state for :func:`block_direct` or :func:`.glossy.block_glossy`).
+    """The rays of one block of B sample points: (origins (B·S, 3) float32, dirs (B·S, 3)
+    float32, state for :func:`block_direct` or :func:`.glossy.block_glossy`).
 
-    vertices, normals : (B, 3) float64 (normals unit); u : (B, k), :func:`vertex_randoms` of
+    positions, normals : (B, 3) float64 (normals unit); u : (B, k), :func:`point_randoms` of
     the block; epsilon : ray-origin offset along the normal (world units); warp : one of
-    :data:`WARPS`. Rays are vertex-major: ray v·S + s is sample s of vertex v.
+    :data:`WARPS`. Rays are point-major: ray v·S + s is sample s of point v.
     """
     s = samples
-    n_c = vertices.shape[0]
+    n_c = positions.shape[0]
     theta, phi = sampling.normal_angles(normals)
     if sampler == "lattice":
         alpha = 2.0 * math.pi * u[:, 0]
@@ -207,7 +208,7 @@ def block_rays(vertices: np.ndarray, normals: np.ndarray, u: np.ndarray, sampler
         state = (d, weight)
     # np.repeat copies each 12-byte origin S times; a broadcasting assignment into a
     # (B, S, 3) array is 3-5x slower (its inner loop is 3 floats long).
-    origins = np.repeat((vertices + epsilon * normals).astype(np.float32), s, axis=0)
+    origins = np.repeat((positions + epsilon * normals).astype(np.float32), s, axis=0)
     return origins, dirs.reshape(-1, 3), state
 
 

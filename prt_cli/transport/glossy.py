@@ -47,7 +47,7 @@ An unoccluded vertex gets M⁰ exactly, and a convex mesh is exact.
 **Sampling.** The default set is the uniform-area Fibonacci lattice (z_i = (i + ½)/S,
 φ_i = 2πi/φ_golden) turned about the normal by the vertex's random angle α_v — the diffuse
 bake's lattice with the uniform warp instead of Malley's and the same per-vertex random numbers
-(:func:`.diffuse.vertex_randoms`): every vertex sees the same local directions, the local
+(:func:`.diffuse.point_randoms`): every vertex sees the same local directions, the local
 projection of a block is one product blocked (B, S) × Y (S, (2n−1)²), and each row is turned
 to the world by :func:`.diffuse.rotate_to_world`. The other samplers give each vertex its own
 points (warped uniformly too, so ``random`` and ``uniform`` are the same sampler) and evaluate

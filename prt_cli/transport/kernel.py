@@ -1,17 +1,24 @@
 """The bake's chunk kernel: settings → a plan of chunk specs → ``bake_chunk`` → rows.
 
-Every executor runs the same pure code: the thread pool of :mod:`.local` today, a Dask
-scheduler later (issue 13). A bake is a frozen :class:`BakeSettings`, a :class:`BakeScene`
-(the mesh arrays and an Embree scene of them, built once per process) and the list of
-:class:`ChunkSpec` that :func:`plan` cuts the vertices into::
+Every executor runs the same pure code: the thread pool of :mod:`.local` and the Dask
+cluster of :mod:`.dask`. A bake is a frozen :class:`BakeSettings`, a :class:`BakeScene` (the
+mesh arrays and an Embree scene of them, built once per process, and the P sample points the
+rows are baked at, :mod:`.points`) and the list of :class:`ChunkSpec` that :func:`plan` cuts
+the points into::
 
     settings = BakeSettings("interreflected", n_bands=4, samples=256, bounces=2, seed=7)
-    scene = BakeScene.from_mesh(mesh)
-    for spec in plan(mesh.n_vertices, settings):          # any order, any thread, any worker
+    scene = BakeScene.from_mesh(mesh)                     # the points: the mesh's vertices
+    for spec in plan(scene.n_points, settings):           # any order, any thread, any worker
         rows = bake_chunk(scene, settings, spec)          # ChunkRows: a pure function
         direct[spec.start:spec.stop] = rows.direct
-    t = first_bounce_input(direct, mesh.vertex_albedo)    # then, per bounce and chunk:
-    t_next[spec.start:spec.stop] = bounce_rows(rows.gather, mesh.vertex_albedo, t)
+    t = first_bounce_input(direct, albedo)                # then, per bounce and chunk:
+    t_next[spec.start:spec.stop] = bounce_rows(rows.gather, albedo, t)
+
+(``albedo`` (P, 3): each point's; a mesh's ``vertex_albedo`` when the points are its vertices.)
+The points are what a row is — a vertex of the mesh, or a texel of a UV atlas
+(:mod:`prt_cli.atlas`) — and their gather basis says which rows a ray's hit reads back
+(:mod:`.points`); nothing below depends on which. "Vertex" in the rest of this module is any
+sample point.
 
 ``bake_chunk`` needs nothing but its three arguments: no shared state, no random generator
 carried from one chunk to the next, no knowledge of the other chunks. Its result is written
@@ -35,7 +42,7 @@ takes slice assignment: an array, a memory map, a streaming file writer).
 Determinism — what makes the bytes of the transport the same for every plan (one chunk or
 many, any chunk size, any order, any number of threads or workers), given the settings:
 
-1. **Random numbers are a function of (seed, vertex index).** Each per-vertex quantity (the
+1. **Random numbers are a function of (seed, point index).** Each per-vertex quantity (the
    lattice's azimuth α_v, the Cranley–Patterson shift, the jittered or i.i.d. points) is a
    fixed run of draws of a PCG64 stream keyed by (seed, stream); a chunk enters the stream
    at its first vertex by jump-ahead (:func:`prt_cli.sampling.vertex_uniforms`), so no chunk
@@ -52,8 +59,9 @@ many, any chunk size, any order, any number of threads or workers), given the se
    chunk changed a transport row by 5.6e-17), and numpy's strided and contiguous loops of a
    transcendental function can differ by an ulp (arctan2, measured). A chunk only copies its
    blocks' results side by side. What is not per block is a function of the settings or of
-   the whole mesh, computed the same way everywhere: the shared lattice and its SH table, the
-   faces' front normals. The closed form (unshadowed) needs no blocks: it is +, − and × on
+   the whole scene, computed the same way everywhere: the shared lattice and its SH table, the
+   faces' front normals, the sample points and their gather basis (per hit, element-wise).
+   The closed form (unshadowed) needs no blocks: it is +, − and × on
    each row's own normal, exact to the bit in any batch.
 3. **Each ray's Embree answer depends on that ray alone** (:mod:`prt_cli.raycast`).
 4. **Bounces are row-local.** Row v of G (ρ ⊙ T^k) is a sum over row v's stored entries in
@@ -88,6 +96,7 @@ from ..errors import ParameterError
 from . import diffuse, glossy, interreflect
 from .interreflect import (apply_gather, bounce_rows, first_bounce_input,  # noqa: F401
                            reflected)  # (the kernel API)
+from .points import SamplePoints, VertexGather
 
 #: Samplers :func:`bake` accepts. ``lattice`` (default) takes the fast shared-set path; the
 #: others (for comparisons) give every vertex its own local directions.
@@ -236,11 +245,11 @@ class ChunkSpec(NamedTuple):
         return self.stop - self.start
 
 
-def plan(n_vertices: int, settings: BakeSettings, chunk_vertices: int | None = None
+def plan(n_points: int, settings: BakeSettings, chunk_vertices: int | None = None
          ) -> list[ChunkSpec]:
-    """Cut vertices 0 … n_vertices − 1 into chunks of ``chunk_vertices`` (default
+    """Cut sample points 0 … n_points − 1 into chunks of ``chunk_vertices`` points (default
     ⌊CHUNK_RAYS / S⌋), rounded up to whole blocks so that every chunk starts on a block
-    boundary (module docstring, point 2); the last chunk ends at n_vertices.
+    boundary (module docstring, point 2); the last chunk ends at n_points.
 
     Any list of specs whose boundaries are multiples of ``settings.block_vertices`` gives the
     same bytes; this is the even one.
@@ -252,8 +261,8 @@ def plan(n_vertices: int, settings: BakeSettings, chunk_vertices: int | None = N
         raise ParameterError("{chunk_vertices} must be a whole number ≥ 1, got {got!r}",
                              got=chunk_vertices)
     size = block * math.ceil(chunk_vertices / block)
-    return [ChunkSpec(i, a, min(a + size, n_vertices))
-            for i, a in enumerate(range(0, int(n_vertices), size))]
+    return [ChunkSpec(i, a, min(a + size, n_points))
+            for i, a in enumerate(range(0, int(n_points), size))]
 
 
 def blocks(spec: ChunkSpec, settings: BakeSettings) -> list[tuple[int, int]]:
@@ -270,8 +279,8 @@ def blocks(spec: ChunkSpec, settings: BakeSettings) -> list[tuple[int, int]]:
 class ChunkRows:
     """What :func:`bake_chunk` returns for one chunk of n = spec.size vertices.
 
-    direct : (n, n²) float64, the direct transport T⁰ of the chunk's vertices;
-    gather : scipy CSR (n, V) float64, the chunk's rows of the gather matrix G
+    direct : (n, n²) float64, the direct transport T⁰ of the chunk's sample points;
+    gather : scipy CSR (n, P) float64 (P the gather basis's columns), the chunk's rows of G
     (interreflection with bounces ≥ 1), else None; rays : rays traced;
     visibility : (n, (2n−1)²) float64, the glossy mode's visibility, which holds the glossy
     transfer matrices exactly (:mod:`.glossy`), else None.
@@ -304,12 +313,16 @@ def row_widths(settings: BakeSettings) -> dict:
 
 
 class BakeScene:
-    """What a chunk reads: the mesh arrays and one Embree scene of them.
+    """What a chunk reads: the mesh arrays, one Embree scene of them, and the sample points.
 
-    vertices : (V, 3) float64; faces : (F, 3) int64; normals : (V, 3) float64, unit;
-    fingerprint : :func:`prt_cli.formats.mesh_fingerprint` of vertices and faces (the Embree
-    scene is a function of it: float32 positions and faces), the key a worker caches its
-    scene under; robust : Embree's watertight traversal; caster : an existing
+    vertices : (V, 3) float64; faces : (F, 3) int64; normals : (V, 3) float64, unit — the
+    mesh the rays are traced against (its vertex normals orient the faces' fronts for the
+    gather); points : the :class:`~.points.SamplePoints` the rows are baked at (default: the
+    vertices with their normals); gather : their gather basis (:mod:`.points`; default the
+    per-vertex one, which needs the points to be the vertices); fingerprint :
+    :func:`prt_cli.formats.mesh_fingerprint` of vertices and faces (the Embree scene is a
+    function of it: float32 positions and faces), part of the key a worker caches its scene
+    under; robust : Embree's watertight traversal; caster : an existing
     :class:`~prt_cli.raycast.RayCaster` to trace against (it stays the caller's to close).
 
     The RayCaster is built on first use, with one thread: each ``bake_chunk`` call traces on
@@ -318,8 +331,8 @@ class BakeScene:
     process rebuilds on its first chunk — so a scattered scene costs one BVH build per worker.
     """
 
-    def __init__(self, vertices, faces, normals, *, fingerprint: str | None = None,
-                 robust: bool = False, caster=None):
+    def __init__(self, vertices, faces, normals, *, points=None, gather=None,
+                 fingerprint: str | None = None, robust: bool = False, caster=None):
         self.vertices = np.ascontiguousarray(vertices, dtype=np.float64)
         self.faces = np.ascontiguousarray(faces, dtype=np.int64)
         self.normals = np.ascontiguousarray(normals, dtype=np.float64)
@@ -329,26 +342,36 @@ class BakeScene:
             fingerprint = mesh_fingerprint(self.vertices, self.faces)
         self.fingerprint = str(fingerprint)
         self.robust = bool(robust)
+        if points is None:
+            if gather is not None:
+                raise ValueError("a gather basis belongs to its sample points: pass both")
+            points = SamplePoints.of_vertices(self.vertices, self.normals)
+        #: The sample points, the rows of the bake (:mod:`.points`).
+        self.points = points
+        #: Their gather basis; None: the per-vertex one, made on first use.
+        self.gather = gather
         #: Bounding-box diagonal (world units), as :attr:`prt_cli.meshio.Mesh.scale`.
         self.scale = float(np.linalg.norm(self.vertices.max(axis=0) - self.vertices.min(axis=0)))
         self._init_runtime(caster)
 
     @classmethod
-    def from_mesh(cls, mesh, *, robust: bool = False, caster=None) -> "BakeScene":
-        """The scene of a :class:`~prt_cli.meshio.Mesh` (its arrays are shared, not copied)."""
-        return cls(mesh.vertices, mesh.faces, mesh.normals, fingerprint=mesh.fingerprint,
-                   robust=robust, caster=caster)
+    def from_mesh(cls, mesh, *, points=None, gather=None, robust: bool = False,
+                  caster=None) -> "BakeScene":
+        """The scene of a :class:`~prt_cli.meshio.Mesh` (its arrays are shared, not copied),
+        baked at its vertices unless ``points`` (and their ``gather`` basis) are given."""
+        return cls(mesh.vertices, mesh.faces, mesh.normals, points=points, gather=gather,
+                   fingerprint=mesh.fingerprint, robust=robust, caster=caster)
 
     def _init_runtime(self, caster=None) -> None:
         self._caster = caster
         self._own_caster = caster is None
         self._lock = threading.Lock()
         self._front = None
-        self._faces32 = None
+        self._basis = self.gather
 
     def __getstate__(self) -> dict:
         return {k: self.__dict__[k] for k in ("vertices", "faces", "normals", "fingerprint",
-                                              "robust", "scale")}
+                                              "robust", "scale", "points", "gather")}
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
@@ -356,7 +379,19 @@ class BakeScene:
 
     @property
     def n_vertices(self) -> int:
+        """Vertices of the mesh (V)."""
         return int(self.vertices.shape[0])
+
+    @property
+    def n_points(self) -> int:
+        """Sample points: the rows of the bake (P)."""
+        return len(self.points)
+
+    @property
+    def points_are_vertices(self) -> bool:
+        """The points are the mesh's own vertex arrays (nothing beyond the mesh to key)."""
+        p = self.points
+        return p.positions is self.vertices and p.normals is self.normals
 
     @property
     def caster(self):
@@ -370,13 +405,16 @@ class BakeScene:
             return self._caster
 
     def gather_tables(self, two_sided: bool):
-        """(faces (F, 3) int32, front normals (F, 3) float32 or None when two-sided)."""
+        """(the gather basis, front normals (F, 3) float32 or None when two-sided)."""
         with self._lock:
-            if self._faces32 is None:
-                self._faces32 = np.ascontiguousarray(self.faces, dtype=np.int32)
+            if self._basis is None:
+                if self.n_points != self.n_vertices:
+                    raise ValueError("the per-vertex gather basis needs the points to be the "
+                                     "mesh's vertices: pass the points' own basis")
+                self._basis = VertexGather(self.faces, self.n_vertices)
             if self._front is None and not two_sided:
                 self._front = interreflect.front_normals(self).astype(np.float32)
-            return self._faces32, (None if two_sided else self._front)
+            return self._basis, (None if two_sided else self._front)
 
     def close(self) -> None:
         """Free the Embree scene this object built (a caster passed in stays open)."""
@@ -396,7 +434,7 @@ class BakeScene:
 
 def _unshadowed_chunk(scene: BakeScene, settings: BakeSettings, spec: ChunkSpec) -> ChunkRows:
     # Exact per row (diffuse.unshadowed_rows): no blocks needed.
-    rows = diffuse.unshadowed_rows(scene.normals[spec.start:spec.stop], settings.n_bands)
+    rows = diffuse.unshadowed_rows(scene.points.normals[spec.start:spec.stop], settings.n_bands)
     return ChunkRows(spec, rows)
 
 
@@ -419,28 +457,28 @@ def _direct_chunk(scene: BakeScene, settings: BakeSettings, spec: ChunkSpec) -> 
     eps = settings.ray_offset(scene.scale)
     gathers = settings.gathers
     if gathers:
-        faces32, front = scene.gather_tables(settings.two_sided)
+        basis, front = scene.gather_tables(settings.two_sided)
     caster = scene.caster
+    positions, normals = scene.points.positions, scene.points.normals
     with _NUMPY_TURN:
-        u = diffuse.vertex_randoms(sampler, s, settings.seed, spec.start, spec.stop)
+        u = diffuse.point_randoms(sampler, s, settings.seed, spec.start, spec.stop)
         direct = np.empty((spec.size, nb * nb))
     rows = []
     for a, b in blocks(spec, settings):
         i, j = a - spec.start, b - spec.start
         with _NUMPY_TURN:
-            origins, dirs, state = diffuse.block_rays(scene.vertices[a:b], scene.normals[a:b],
-                                                      u[i:j], sampler, s, eps)
+            origins, dirs, state = diffuse.block_rays(positions[a:b], normals[a:b], u[i:j],
+                                                      sampler, s, eps)
         if gathers:
             hits = caster.intersect(origins, dirs)
             blocked = hits.prim >= 0
         else:
             blocked = caster.occluded(origins, dirs)
         with _NUMPY_TURN:
-            direct[i:j] = diffuse.block_direct(blocked, scene.normals[a:b], state, sampler, s, nb,
+            direct[i:j] = diffuse.block_direct(blocked, normals[a:b], state, sampler, s, nb,
                                                settings.control_variate)
             if gathers:
-                rows.append(interreflect.gather_rows(faces32, hits, dirs, b - a, s,
-                                                     scene.n_vertices, front))
+                rows.append(interreflect.gather_rows(basis, hits, dirs, b - a, s, front))
     gather = None
     if gathers:
         import scipy.sparse as sp
@@ -456,19 +494,20 @@ def _glossy_chunk(scene: BakeScene, settings: BakeSettings, spec: ChunkSpec) -> 
     s, nb, sampler = settings.samples, settings.n_bands, settings.sampler
     eps = settings.ray_offset(scene.scale)
     caster = scene.caster
+    positions, normals = scene.points.positions, scene.points.normals
     with _NUMPY_TURN:
-        u = diffuse.vertex_randoms(sampler, s, settings.seed, spec.start, spec.stop)
+        u = diffuse.point_randoms(sampler, s, settings.seed, spec.start, spec.stop)
         direct = np.empty((spec.size, nb * nb))
         vis = np.empty((spec.size, glossy.visibility_size(nb)))
     for a, b in blocks(spec, settings):
         i, j = a - spec.start, b - spec.start
         with _NUMPY_TURN:
-            origins, dirs, state = diffuse.block_rays(scene.vertices[a:b], scene.normals[a:b],
-                                                      u[i:j], sampler, s, eps, "uniform")
+            origins, dirs, state = diffuse.block_rays(positions[a:b], normals[a:b], u[i:j],
+                                                      sampler, s, eps, "uniform")
         blocked = caster.occluded(origins, dirs)
         with _NUMPY_TURN:
             direct[i:j], vis[i:j] = glossy.block_glossy(
-                blocked, scene.normals[a:b], state, sampler, s, nb, settings.control_variate)
+                blocked, normals[a:b], state, sampler, s, nb, settings.control_variate)
     return ChunkRows(spec, direct, None, spec.size * s, vis)
 
 
@@ -494,7 +533,8 @@ MODES = tuple(MODE_KERNELS)
 
 
 def bake_chunk(scene: BakeScene, settings: BakeSettings, spec: ChunkSpec) -> ChunkRows:
-    """The rows of one chunk: a pure function of the mesh arrays, the settings and the spec.
+    """The rows of one chunk: a pure function of the scene's arrays (mesh, sample points and
+    their gather basis), the settings and the spec.
 
     Call it under single-threaded BLAS (module docstring, point 5). Safe to call from several
     threads at once on one scene.

@@ -30,7 +30,7 @@ import numpy as np
 from ..errors import ParameterError
 from ..parallel import available_cores, blas_threads, check_threads, shared_pool
 from . import interreflect
-from .diffuse import bake_unshadowed
+from .diffuse import unshadowed_rows
 from .kernel import (BLOCK_RAYS, CHUNK_RAYS, BakeScene, BakeSettings, bake_chunk, plan,
                      row_widths)
 
@@ -80,7 +80,8 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
          sampler: str = "lattice", control_variate: bool = True, epsilon: float | None = None,
          robust: bool = False, chunk_rays: int | None = None, caster=None,
          block_rays: int = BLOCK_RAYS, visibility_out=None,
-         storage: str = "float32", executor=None) -> BakeResult:
+         storage: str = "float32", executor=None, points=None, gather=None,
+         albedo=None) -> BakeResult:
     """Bake the transport of a :class:`~prt_cli.meshio.Mesh`.
 
     mode : ``unshadowed`` | ``shadowed`` | ``interreflected`` | ``glossy``; n_bands : 1 … 16
@@ -107,15 +108,30 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
     as :class:`prt_cli.transport.dask.DaskExecutor`; default (None): this machine's
     ``threads`` (:func:`run_here`). ``info`` may give ``threads`` and ``workers`` for the
     metadata and ``trace_seconds``; it is returned as ``stats["executor"]``.
+    points, gather : the :class:`~.points.SamplePoints` to bake at instead of the mesh's
+    vertices, and their gather basis (:mod:`.points`; needed with ``points`` when the mode
+    gathers); albedo : (P, 3) linear albedo of the points for the bounces (default the mesh's
+    ``vertex_albedo``, which needs the points to be the vertices).
 
-    Returns :class:`BakeResult` with transport (V, n²) float32, or (V, n², 3) when the mode is
-    interreflected, bounces ≥ 1 and the albedo is not grey; the glossy mode's visibility is
-    ``result.arrays["visibility"]`` (:mod:`.glossy`: M_p = G·v_p).
+    Returns :class:`BakeResult` with transport (P, n²) float32 (P the points: the vertices by
+    default), or (P, n², 3) when the mode is interreflected, bounces ≥ 1 and the albedo is not
+    grey; the glossy mode's visibility is ``result.arrays["visibility"]`` (:mod:`.glossy`:
+    M_p = G·v_p).
     """
     settings = BakeSettings(mode, n_bands, samples, bounces, seed, sampler, control_variate,
                             epsilon, two_sided, block_rays)
     n_threads = check_threads(threads) or available_cores()
     nb = settings.n_bands
+    if points is None and (gather is not None or albedo is not None):
+        raise ParameterError("{gather} and {albedo} describe the sample {points}: pass them "
+                             "with the points")
+    n_points = mesh.n_vertices if points is None else len(points)
+    if albedo is None:
+        albedo = mesh.vertex_albedo
+    albedo = np.asarray(albedo, dtype=np.float64)
+    if albedo.shape != (n_points, 3):
+        raise ParameterError("{albedo} must be ({n}, 3), one linear RGB per sample point, got "
+                             "{shape}", n=n_points, shape=albedo.shape)
     t0 = time.perf_counter()
     eps = settings.ray_offset(mesh.scale)
     meta = {
@@ -126,12 +142,13 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
         "two_sided": bool(two_sided), "n_faces": mesh.n_faces,
         "fingerprint": mesh.fingerprint, "source": str(mesh.path or ""),
         "albedo_source": mesh.albedo_source,
-        "albedo_mean": np.asarray(mesh.vertex_albedo.mean(axis=0), dtype=np.float64),
+        "albedo_mean": np.asarray(albedo.mean(axis=0), dtype=np.float64),
     }
     if mode == "unshadowed":
-        t = bake_unshadowed(mesh, nb)
+        normals = mesh.normals if points is None else points.normals
+        t = unshadowed_rows(normals, nb).astype(np.float32)
         if progress is not None:
-            progress.update(mesh.n_vertices)
+            progress.update(n_points)
         dt = time.perf_counter() - t0
         meta["bake_seconds"] = dt
         return BakeResult(t, meta, {"rays": 0, "bake_seconds": dt})
@@ -142,7 +159,7 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
             raise ParameterError("{storage} must be one of {names}, got {got!r}",
                                  names=", ".join(GLOSSY_STORAGE), got=storage)
         if visibility_out is None:
-            visibility_out = np.empty((mesh.n_vertices, row_widths(settings)["visibility"]),
+            visibility_out = np.empty((n_points, row_widths(settings)["visibility"]),
                                       dtype=storage)
         outputs["visibility"] = arrays["visibility"] = visibility_out
         meta["storage"] = str(np.dtype(getattr(visibility_out, "dtype", storage)))
@@ -152,9 +169,10 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
     elif caster is not None:
         raise ParameterError("{caster} traces on this machine: it cannot be used with "
                              "{executor}")
-    with BakeScene.from_mesh(mesh, robust=robust, caster=caster) as scene:
-        total, direct, rays, info = executor(scene, settings, mesh.vertex_albedo, progress,
-                                             chunk_rays, outputs)
+    with BakeScene.from_mesh(mesh, points=points, gather=gather, robust=robust,
+                             caster=caster) as scene:
+        total, direct, rays, info = executor(scene, settings, albedo, progress, chunk_rays,
+                                             outputs)
     dt = time.perf_counter() - t0
     t_trace = info.get("trace_seconds", dt)
     meta["bake_seconds"] = dt
@@ -176,15 +194,15 @@ def run_here(scene: BakeScene, settings: BakeSettings, albedo: np.ndarray, progr
     """The default executor of :func:`bake`: the chunks on this machine's ``threads``
     (default every core), then the bounces on the whole gather matrix.
 
-    albedo : (V, 3) float64, linear; outputs : where the per-vertex fields other than
-    ``direct`` go (:func:`run_chunks`). Returns (transport (V, …) float64, the direct part T⁰
-    (V, n²) float64 — the transport itself unless the mode gathers —, rays,
+    albedo : (P, 3) float64, linear, per sample point; outputs : where the per-point fields
+    other than ``direct`` go (:func:`run_chunks`). Returns (transport (P, …) float64, the
+    direct part T⁰ (P, n²) float64 — the transport itself unless the mode gathers —, rays,
     {"threads", "trace_seconds"}).
     """
     n_threads = check_threads(threads) or available_cores()
     t0 = time.perf_counter()
     with blas_threads(1):
-        specs = plan(scene.n_vertices, settings, chunk_vertices(settings, chunk_rays))
+        specs = plan(scene.n_points, settings, chunk_points(settings, chunk_rays))
         direct, g, rays = run_chunks(scene, settings, specs, n_threads, progress, outputs)
         t_trace = time.perf_counter() - t0
         total = (interreflect.bounce(direct, g, albedo, settings.bounces)
@@ -209,12 +227,13 @@ def trace_direct(mesh, n_bands: int, samples: int, seed: int = 0, *, gather: boo
     n_threads = check_threads(threads) or available_cores()
     with BakeScene.from_mesh(mesh, caster=caster) as scene, blas_threads(1):
         return run_chunks(scene, settings,
-                          plan(mesh.n_vertices, settings, chunk_vertices(settings, chunk_rays)),
+                          plan(mesh.n_vertices, settings, chunk_points(settings, chunk_rays)),
                           n_threads, progress)
 
 
-def chunk_vertices(settings: BakeSettings, chunk_rays: int | None) -> int:
-    """Vertices per chunk for ``chunk_rays`` rays per chunk (None: :data:`.kernel.CHUNK_RAYS`)."""
+def chunk_points(settings: BakeSettings, chunk_rays: int | None) -> int:
+    """Sample points per chunk for ``chunk_rays`` rays per chunk (None:
+    :data:`.kernel.CHUNK_RAYS`)."""
     rays = CHUNK_RAYS if chunk_rays is None else int(chunk_rays)
     return max(1, rays // max(settings.rays_per_vertex, 1))
 
@@ -223,19 +242,19 @@ def run_chunks(scene: BakeScene, settings: BakeSettings, specs, threads: int, pr
                outputs: dict | None = None):
     """Run ``bake_chunk`` for every spec on ``threads`` threads; write rows as they arrive.
 
-    Returns (direct (V, n²) float64, G (V, V) CSR or None, rays). ``progress.update(n)`` is
-    called on this thread as each chunk of n vertices lands; if it raises (or the wait is
+    Returns (direct (P, n²) float64, G (P, P) CSR or None, rays). ``progress.update(n)`` is
+    called on this thread as each chunk of n points lands; if it raises (or the wait is
     interrupted), the queued chunks are cancelled and the running ones finish before the
     exception propagates, so no thread outlives the scene.
 
-    outputs : where each per-vertex field of the rows goes ({name: array-like taking
+    outputs : where each per-point field of the rows goes ({name: array-like taking
     ``out[a:b] = rows``}, :func:`.kernel.row_widths`); ``direct`` defaults to a new float64
     array. Every field the chunks return must have an output (the glossy matrices are too
     large to be collected here unasked).
     """
     nb = settings.n_bands
     outputs = dict(outputs or {})
-    direct = outputs.setdefault("direct", np.empty((scene.n_vertices, nb * nb)))
+    direct = outputs.setdefault("direct", np.empty((scene.n_points, nb * nb)))
     missing = set(row_widths(settings)) - set(outputs)
     if missing:
         raise ValueError(f"run_chunks needs an output for {sorted(missing)}")

@@ -16,7 +16,7 @@ import numpy as np
 from ...errors import ClusterError, ParameterError, PrtError
 from ..interreflect import first_bounce_input, reflected
 from ..kernel import CHUNK_RAYS, BakeScene, BakeSettings, plan, row_widths
-from ..local import chunk_vertices
+from ..local import chunk_points
 from .client import GRACE_SECONDS, SCHEDULER_TIMEOUT, bounded, quiet_dask_logs
 from .worker import _bounce_task, _direct_task, _trace_task, _versions, scene_key
 
@@ -161,10 +161,10 @@ class DaskExecutor:
             for a, n in start.items():
                 report.workers[a] = WorkerStats(threads=n)
             if chunk_rays is None:
-                chunk_rays = default_chunk_rays(scene.n_vertices * settings.rays_per_vertex,
+                chunk_rays = default_chunk_rays(scene.n_points * settings.rays_per_vertex,
                                                 threads)
-            size = chunk_vertices(settings, chunk_rays)
-            specs = plan(scene.n_vertices, settings, size)
+            size = chunk_points(settings, chunk_rays)
+            specs = plan(scene.n_points, settings, size)
             report.chunks = len(specs)
             report.chunk_vertices = specs[0].size if specs else 0
             report.in_flight = self.max_in_flight or IN_FLIGHT_PER_THREAD * threads
@@ -176,7 +176,7 @@ class DaskExecutor:
                 scene_f = self._scatter(scene)
                 kept.append(scene_f)
                 report.scatter_seconds = time.perf_counter() - t0
-                total, direct, rays = self._run(scene_f, scene_key(scene), scene.n_vertices,
+                total, direct, rays = self._run(scene_f, scene_key(scene), scene.n_points,
                                                 settings, specs, albedo, progress, token, kept,
                                                 report, outputs)
                 finished = True

@@ -25,9 +25,15 @@ SCENES_KEPT = 2
 def scene_key(scene: BakeScene) -> str:
     """What a worker keys its scene by: the mesh fingerprint (float32 positions and faces,
     which is what the Embree scene depends on) and a digest of everything else a chunk reads —
-    the float64 positions (ray origins), the normals, the traversal."""
+    the float64 positions, the normals, the sample points (unless they are the vertices
+    themselves) and their gather basis's arrays, the traversal."""
     h = hashlib.sha256()
-    for a in (scene.vertices, scene.faces, scene.normals):
+    arrays = [scene.vertices, scene.faces, scene.normals]
+    if not scene.points_are_vertices:
+        arrays += [scene.points.positions, scene.points.normals]
+    if scene.gather is not None:
+        arrays += [np.asarray(a) for a in scene.gather.key_arrays()]
+    for a in arrays:
         h.update(str(a.shape).encode())
         h.update(memoryview(np.ascontiguousarray(a)).cast("B"))
     h.update(b"robust" if scene.robust else b"fast")
