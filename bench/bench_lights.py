@@ -68,10 +68,11 @@ def record_shadow_rays(renderer, lighting, camera, w, h):
     caster = renderer.caster
     original = caster.occluded
 
-    def record(origins, dirs, tfar=math.inf):
-        batches.append((np.ascontiguousarray(origins, np.float32),
+    def record(origins, dirs, tfar=math.inf, *, local=False):
+        # the origins as Embree gets them: float32, in the caster's local frame
+        batches.append((caster._origins(origins, local),
                         np.ascontiguousarray(dirs, np.float32)))
-        return original(origins, dirs, tfar)
+        return original(origins, dirs, tfar, local=local)
 
     caster.occluded = record
     try:
@@ -130,7 +131,7 @@ def main(argv=None) -> None:
         threads = r.n_threads
         batches = record_shadow_rays(r, lit, camera, w, h)
         n_shadow = sum(len(b[1]) for b in batches)
-        run_ceiling, pool = ceiling(r.vertices, r.faces, batches, threads)
+        run_ceiling, pool = ceiling(r.caster.local(r.vertices), r.faces, batches, threads)
         r.render(unlit, camera, w, h)                            # warm-up
         run_ceiling()
         without, with_, ceil, traced, shade, shade0 = [], [], [], [], [], []

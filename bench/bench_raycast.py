@@ -46,10 +46,11 @@ class RecordingCaster(RayCaster):
         super().__init__(*a, **kw)
         self.batches = []
 
-    def occluded_async(self, origins, dirs, tfar=float("inf")):
-        self.batches.append((np.ascontiguousarray(origins, np.float32).copy(),
+    def occluded_async(self, origins, dirs, tfar=float("inf"), *, local=False):
+        # the origins as Embree gets them: float32, in the caster's local frame
+        self.batches.append((self._origins(origins, local).copy(),
                              np.ascontiguousarray(dirs, np.float32).copy()))
-        return super().occluded_async(origins, dirs, tfar)
+        return super().occluded_async(origins, dirs, tfar, local=local)
 
 
 def ceiling(caster: RayCaster, pool, pieces) -> float:

@@ -9,6 +9,21 @@ queries in bulk:
 Embree's rays start at ``tnear = 0`` (embreex does not expose tnear), so callers offset their
 origins off the surface themselves (``p + ε n`` with ε ∝ :attr:`RayCaster.scale`).
 
+The local frame. Embree holds the triangles in float32, whose spacing at a coordinate x is
+about 6e-8·|x|: a unit-size scene placed at 1e4 (a geo-referenced scan, a CAD part in its
+assembly's coordinates) would have its vertices rounded by 1e-3 of its size and its ray
+origins too, enough to start a ray below the surface it leaves. So the scene is traced in a
+frame local to it: its triangles and every ray origin are moved by
+:attr:`RayCaster.frame_origin` (:func:`local_frame`: the bounding box's centre, snapped towards
+zero to a multiple of the power of two at or above the box's diagonal) in float64 *before* the
+cast to float32, and float32 then resolves the scene as finely as if it sat at the world's
+origin. Directions, distances, triangles and barycentrics do not depend on the frame. Because
+the snap leaves the frame at the world's origin for any scene whose centre lies within its
+diagonal of it, such scenes are traced exactly as before, bit for bit. Queries take world
+origins (float64 keeps them exact) unless ``local=True`` says they are in the frame already
+(:meth:`RayCaster.local`), which the bake and the render's primary rays use to convert each
+origin once before it is repeated for many rays.
+
 Threads: embreex's ``scene.run`` traces one ray after another in C but releases the GIL, so the
 batch is cut into chunks of ~128 k rays traced concurrently by a ``ThreadPoolExecutor``. Every
 ray's answer depends on that ray alone, so results are identical for any thread count or chunk
@@ -86,7 +101,37 @@ class Hits(NamedTuple):
     t: np.ndarray
 
 
-def _f32_rows(a, name: str, n: int | None = None) -> np.ndarray:
+def local_frame(vertices) -> tuple[np.ndarray, float]:
+    """The frame rays are traced in (module docstring): ((3,) float64 origin, extent).
+
+    vertices : (V, 3) float, world units (V ≥ 1). The origin is the bounding box's centre c
+    snapped towards zero to a multiple of 2^⌈log₂ D⌉ (D the box's diagonal): every component
+    within 2D of c's, and 0 wherever |c| < 2^⌈log₂ D⌉, so a scene modelled about the world's
+    origin keeps it. (A power-of-two multiple is also exact in float64.) extent : the largest
+    |coordinate| of a vertex in that frame, world units — with D, the scale that float32
+    rounds the scene's rays by.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    centre = 0.5 * (lo + hi)
+    diagonal = float(np.linalg.norm(hi - lo))
+    if diagonal > 0.0:
+        step = 2.0 ** math.ceil(math.log2(diagonal))
+        origin = np.trunc(centre / step) * step
+    else:                                   # a single point (degenerate triangles only)
+        origin = centre
+    origin = origin + 0.0                   # no −0.0: it would print as such, nothing else
+    extent = float(np.max(np.abs(v - origin))) if v.size else 0.0
+    return origin, extent
+
+
+def _f32_rows(a, name: str, n: int | None = None, origin: np.ndarray | None = None
+              ) -> np.ndarray:
+    if origin is not None:
+        # world points into the local frame in float64, then one rounding to float32
+        a = np.asarray(a, dtype=np.float64)
+        if a.ndim == 2 and a.shape[1] == 3:
+            a = a - origin
     a = np.ascontiguousarray(a, dtype=np.float32)
     if a.ndim != 2 or a.shape[1] != 3:
         raise ValueError(f"{name} must be (N, 3), got {a.shape}")
@@ -108,6 +153,9 @@ class RayCaster:
     Attributes
     ----------
     scale : float, diagonal of the axis-aligned bounding box (world units).
+    frame_origin : (3,) float64, the world point the scene is traced about
+        (:func:`local_frame`); local coordinates are world − frame_origin.
+    extent : float, the largest |local coordinate| of a vertex (world units).
     threads : int, number of threads used per query.
     """
 
@@ -135,11 +183,14 @@ class RayCaster:
         self.robust = bool(robust)
         lo, hi = v.min(axis=0), v.max(axis=0)
         self.scale = float(np.linalg.norm(hi - lo))
+        self.frame_origin, self.extent = local_frame(v)
+        self._moved = bool(np.any(self.frame_origin != 0.0))
         self.n_faces = int(f.shape[0])
 
         self._scene = rs.EmbreeScene(robust=self.robust)
         # The (F, 3, 3) triangle-soup form: one array, no index validation inside embreex.
-        tris = np.ascontiguousarray(v.astype(np.float32)[f])
+        local = v - self.frame_origin if self._moved else v
+        tris = np.ascontiguousarray(local.astype(np.float32)[f])
         self._mesh = mc.TriangleMesh(self._scene, tris)
         # scene.run commits lazily on its first call; do it now, single-threaded, so that
         # concurrent first calls from the pool cannot race on the commit.
@@ -183,6 +234,17 @@ class RayCaster:
             return Pending([], out)
         return Pending([self._pool.submit(fn, a, b) for a, b in spans], out)
 
+    def local(self, points) -> np.ndarray:
+        """World points (N, 3) (or (3,)) in the caster's local frame, float64: what a query
+        with ``local=True`` takes (cast to float32 by the query, or by the caller before it
+        repeats an origin for many rays). The same array when the frame is the world's."""
+        p = np.asarray(points, dtype=np.float64)
+        return p - self.frame_origin if self._moved else p
+
+    def _origins(self, origins, local: bool, n: int | None = None) -> np.ndarray:
+        return _f32_rows(origins, "origins", n,
+                         None if local or not self._moved else self.frame_origin)
+
     @staticmethod
     def _tfar(tfar, n: int) -> np.ndarray | None:
         if np.ndim(tfar) == 0:
@@ -194,21 +256,23 @@ class RayCaster:
         return np.minimum(t, np.float32(FAR))
 
     # ------------------------------------------------------------------ queries
-    def occluded(self, origins, dirs, tfar=math.inf) -> np.ndarray:
+    def occluded(self, origins, dirs, tfar=math.inf, *, local: bool = False) -> np.ndarray:
         """Any-hit test of N rays ``origins + t·dirs``, 0 < t < ``tfar``.
 
-        origins : (N, 3) float, or (N/k, 3) shared by k runs of N/k rays (ray i starts at
-        origins[i mod N/k]: several rays from each of a set of points, sample-major, as the
-        render's shadow rays are, without k copies of the points). dirs : (N, 3) float
-        (directions need not be unit; t is in their units). tfar : float or (N,) float, far
-        limit (default: infinite). Returns (N,) bool, True where the ray hits any triangle.
+        origins : (N, 3) float world points (float64 keeps a far scene's origins exact), or
+        (N/k, 3) shared by k runs of N/k rays (ray i starts at origins[i mod N/k]: several
+        rays from each of a set of points, sample-major, as the render's shadow rays are,
+        without k copies of the points); with ``local`` True, in the local frame already
+        (:meth:`local`). dirs : (N, 3) float (directions need not be unit; t is in their
+        units). tfar : float or (N,) float, far limit (default: infinite). Returns (N,) bool,
+        True where the ray hits any triangle.
         """
-        return self.occluded_async(origins, dirs, tfar).result()
+        return self.occluded_async(origins, dirs, tfar, local=local).result()
 
-    def occluded_async(self, origins, dirs, tfar=math.inf) -> Pending:
+    def occluded_async(self, origins, dirs, tfar=math.inf, *, local: bool = False) -> Pending:
         """:meth:`occluded` queued on the pool; returns at once (the caller may prepare the
         next batch meanwhile). The inputs must not be modified until ``result()``."""
-        o = _f32_rows(origins, "origins")
+        o = self._origins(origins, local)
         d = _f32_rows(dirs, "dirs")
         n, m = d.shape[0], o.shape[0]
         if m != n and (m == 0 or n % m):
@@ -230,17 +294,18 @@ class RayCaster:
         spans = [(k + a, k + b) for k in range(0, n, m) for a, b in self._spans(m)]
         return self._submit_spans(work, spans, out)
 
-    def intersect(self, origins, dirs, tfar=math.inf) -> Hits:
+    def intersect(self, origins, dirs, tfar=math.inf, *, local: bool = False) -> Hits:
         """Closest hit of N rays ``origins + t·dirs``, 0 < t < ``tfar``.
 
-        origins, dirs : (N, 3) float. tfar : float or (N,) float.
+        origins, dirs : (N, 3) float (origins world points, or local ones with ``local``:
+        :meth:`occluded`). tfar : float or (N,) float.
         Returns :class:`Hits` (prim −1 on a miss).
         """
-        return self.intersect_async(origins, dirs, tfar).result()
+        return self.intersect_async(origins, dirs, tfar, local=local).result()
 
-    def intersect_async(self, origins, dirs, tfar=math.inf) -> Pending:
+    def intersect_async(self, origins, dirs, tfar=math.inf, *, local: bool = False) -> Pending:
         """:meth:`intersect` queued on the pool (see :meth:`occluded_async`)."""
-        o = _f32_rows(origins, "origins")
+        o = self._origins(origins, local)
         d = _f32_rows(dirs, "dirs", o.shape[0])
         n = o.shape[0]
         prim = np.empty(n, np.int32)

@@ -44,6 +44,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..lights import Lights, sample_uniform_cap
+from ..raycast import local_frame
 from ..sampling import jittered_point_sets
 
 #: Shadow-ray samples per light per pixel sample (``--light-samples``): 16 stratified points
@@ -54,10 +55,13 @@ MAX_LIGHT_SAMPLES = 1024
 #: Stratified sets warped per light and frame; each sample picks one.
 PATTERNS = 256
 #: Shadow-ray origins are offset along the geometric normal by this fraction of the scene's
-#: size (the larger of its bounding-box diagonal and its largest |coordinate|). The origin is
-#: on the triangle to float64 rounding; Embree's float32 copy of both is off by at most
-#: ~1.2e-7 of the largest coordinate, so 1e-5 leaves a margin of 80 while moving a shadow's
-#: edge by no more than 1e-5 of the scene (the bake's 1e-4 starts rays at exact vertices).
+#: size (the larger of its bounding-box diagonal and its largest |coordinate| in the ray
+#: caster's local frame, :func:`prt_cli.raycast.local_frame`). The origin is on the triangle
+#: to float64 rounding; Embree's float32 copy of both, in that frame, is off by at most
+#: ~1.2e-7 of the largest local coordinate, so 1e-5 leaves a margin of 80 while moving a
+#: shadow's edge by no more than 1e-5 of the scene (the bake's 1e-4 starts rays at exact
+#: vertices). Measured in world coordinates instead, a unit scene at 1e4 was offset by 0.14 —
+#: a seventh of itself, lifting the rays past the occluders of contact shadows.
 EPSILON_REL = 1e-5
 
 
@@ -154,7 +158,8 @@ class DirectLights:
         v = surface.vertices
         f = surface.faces
         lo, hi = v.min(axis=0), v.max(axis=0)
-        size = max(float(np.linalg.norm(hi - lo)), float(np.abs(v).max()) if v.size else 0.0)
+        _, extent = local_frame(v) if v.size else (None, 0.0)
+        size = max(float(np.linalg.norm(hi - lo)), extent)
         self.epsilon = EPSILON_REL * max(size, 1e-30)
         n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
         n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
@@ -219,8 +224,10 @@ class LightsFrame:
         positions (H, 3) float64, normals (H, 3) float32 unit shading normals, geometric (H, 3)
         float32 the surface's normals for the ray offset (turned here to the side of the
         shading normal), sample_ids (H,) int64 frame-wide indices choosing each point's
-        pattern, seed : the render's seed. Returns ((origins (H, 3), directions (M, 3)
-        float32, tfar ∞ — the lights are at infinity), weights): M = lights × K × H, light-
+        pattern, seed : the render's seed. Returns ((origins (H, 3) float64 world points —
+        the caster moves them into its local frame before rounding them to float32 —,
+        directions (M, 3) float32, tfar ∞ — the lights are at infinity), weights): M =
+        lights × K × H, light-
         major, then sample-major (ray (j, s, h) is sample s of point h towards light j, from
         origins[h]: :meth:`~prt_cli.raycast.RayCaster.occluded` takes origins shared by runs
         of rays, so the points are never copied K times), and weights[j] (K, H) float32 the
@@ -232,7 +239,7 @@ class LightsFrame:
         """
         fn = np.array(geometric, dtype=np.float32)
         fn[_dot(fn, normals) < 0] *= -1
-        origins = (positions + fn * self.owner.epsilon).astype(np.float32)
+        origins = positions + fn * self.owner.epsilon
         dirs, weights = [], []
         for j in range(len(self.lights)):
             pick = pattern_index(seed, sample_ids, j, PATTERNS)

@@ -150,13 +150,14 @@ def trace_chunk(caster, rays: ChunkRays, origins: np.ndarray, keep_misses: bool,
     """Closest hits of one chunk's primary rays through ``caster`` (a single-threaded
     :class:`~prt_cli.raycast.RayCaster`; the calling worker is the parallelism).
 
-    origins : (≥ n, 3) float32 rows of the camera origin (one shared read-only buffer).
+    origins : (≥ n, 3) float32 rows of the camera origin in the caster's local frame
+    (:meth:`~prt_cli.raycast.RayCaster.local`; one shared read-only buffer).
     keep_misses : record the missing samples and their unit directions (the ``env`` and ``sh``
     backgrounds look them up). normals (V, 3), faces (F, 3) : for the back-facing probe.
     """
     dirs = rays.dirs()
     n = dirs.shape[0]
-    hits = caster.intersect(origins[:n], dirs)
+    hits = caster.intersect(origins[:n], dirs, local=True)
     hit = np.flatnonzero(hits.prim >= 0)
     # Only the env and sh backgrounds need to know which samples missed.
     miss = np.flatnonzero(hits.prim < 0) if keep_misses and hit.size < n else hit[:0]

@@ -277,10 +277,11 @@ class Renderer:
         keep_traces = _cache is not None and not cached
         rows = constant_rows(bg, n_max)
         origins = None
-        if not cached:
-            origins = np.empty((n_max, 3), dtype=np.float32)
-            origins[:] = camera.origin.astype(np.float32)
         surface, caster = self.surface, self.caster
+        if not cached:
+            # the camera in the caster's local frame, rounded to float32 once (raycast.py)
+            origins = np.empty((n_max, 3), dtype=np.float32)
+            origins[:] = caster.local(camera.origin).astype(np.float32)
 
         def work(item):
             index, (p0, n_pix) = item

@@ -24,7 +24,7 @@ and knows nothing of what the surface is made of. What it asks of a shader:
                                     the loop sizes its chunks so that memory stays bounded
     radiance_bound() -> float       a bound of |radiance| this frame can return (the loop
                                     refuses frames that would overflow float32)
-    shadow_rays(hits) -> (origins (M, 3) float32, dirs (M, 3) float32,
+    shadow_rays(hits) -> (origins (M, 3) float world points, dirs (M, 3) float32,
                           tfar float | (M,) float32) | None
                                     rays the loop traces any-hit, on the worker's own
                                     single-threaded caster, before shading (origins may be

@@ -184,7 +184,9 @@ def block_rays(vertices: np.ndarray, normals: np.ndarray, u: np.ndarray, sampler
     """The rays of one block of B vertices: (origins (B·S, 3) float32, dirs (B·S, 3) float32,
     state for :func:`block_direct` or :func:`.glossy.block_glossy`).
 
-    vertices, normals : (B, 3) float64 (normals unit); u : (B, k), :func:`vertex_randoms` of
+    vertices, normals : (B, 3) float64 (normals unit), the vertices in the ray caster's local
+    frame (:meth:`prt_cli.raycast.RayCaster.local`: the origins are rounded to float32 once,
+    and near the scene's centre that rounding is fine); u : (B, k), :func:`vertex_randoms` of
     the block; epsilon : ray-origin offset along the normal (world units); warp : one of
     :data:`WARPS`. Rays are vertex-major: ray v·S + s is sample s of vertex v.
     """

@@ -428,13 +428,14 @@ def _direct_chunk(scene: BakeScene, settings: BakeSettings, spec: ChunkSpec) -> 
     for a, b in blocks(spec, settings):
         i, j = a - spec.start, b - spec.start
         with _NUMPY_TURN:
-            origins, dirs, state = diffuse.block_rays(scene.vertices[a:b], scene.normals[a:b],
-                                                      u[i:j], sampler, s, eps)
+            origins, dirs, state = diffuse.block_rays(caster.local(scene.vertices[a:b]),
+                                                      scene.normals[a:b], u[i:j], sampler, s,
+                                                      eps)
         if gathers:
-            hits = caster.intersect(origins, dirs)
+            hits = caster.intersect(origins, dirs, local=True)
             blocked = hits.prim >= 0
         else:
-            blocked = caster.occluded(origins, dirs)
+            blocked = caster.occluded(origins, dirs, local=True)
         with _NUMPY_TURN:
             direct[i:j] = diffuse.block_direct(blocked, scene.normals[a:b], state, sampler, s, nb,
                                                settings.control_variate)
@@ -463,9 +464,10 @@ def _glossy_chunk(scene: BakeScene, settings: BakeSettings, spec: ChunkSpec) -> 
     for a, b in blocks(spec, settings):
         i, j = a - spec.start, b - spec.start
         with _NUMPY_TURN:
-            origins, dirs, state = diffuse.block_rays(scene.vertices[a:b], scene.normals[a:b],
-                                                      u[i:j], sampler, s, eps, "uniform")
-        blocked = caster.occluded(origins, dirs)
+            origins, dirs, state = diffuse.block_rays(caster.local(scene.vertices[a:b]),
+                                                      scene.normals[a:b], u[i:j], sampler, s,
+                                                      eps, "uniform")
+        blocked = caster.occluded(origins, dirs, local=True)
         with _NUMPY_TURN:
             direct[i:j], vis[i:j] = glossy.block_glossy(
                 blocked, scene.normals[a:b], state, sampler, s, nb, settings.control_variate)
