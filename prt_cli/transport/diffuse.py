@@ -185,7 +185,9 @@ def block_rays(positions: np.ndarray, normals: np.ndarray, u: np.ndarray, sample
     """The rays of one block of B sample points: (origins (B·S, 3) float32, dirs (B·S, 3)
     float32, state for :func:`block_direct` or :func:`.glossy.block_glossy`).
 
-    positions, normals : (B, 3) float64 (normals unit); u : (B, k), :func:`point_randoms` of
+    positions, normals : (B, 3) float64 (normals unit), the positions in the ray caster's
+    local frame (:meth:`prt_cli.raycast.RayCaster.local`: the origins are rounded to float32
+    once, and near the scene's centre that rounding is fine); u : (B, k), :func:`point_randoms` of
     the block; epsilon : ray-origin offset along the normal (world units); warp : one of
     :data:`WARPS`. Rays are point-major: ray v·S + s is sample s of point v.
     """
