@@ -272,11 +272,28 @@ def on_stop_signal(signum, frame) -> None:
 
 def _ignore_stop_signals() -> None:
     import signal
+    import sys
 
+    # A second signal that arrived (in C) before the first one's handler ran finds SIG_IGN
+    # when CPython gets to it, and CPython reports that as an unraisable "OSError: Signal N
+    # ignored due to race condition" with a traceback on stderr (seen with SIGTERM and SIGINT
+    # 2 ms apart on a loaded machine). It is exactly the signal we mean to ignore: drop it.
+    if sys.unraisablehook is not _quiet_ignored_signal:
+        _quiet_ignored_signal.previous = sys.unraisablehook
+        sys.unraisablehook = _quiet_ignored_signal
     for name in STOP_SIGNALS:
         sig = getattr(signal, name, None)
         if sig is not None:
             signal.signal(sig, signal.SIG_IGN)
+
+
+def _quiet_ignored_signal(unraisable) -> None:
+    """``sys.unraisablehook`` while prt stops: silent for the signals it ignores on purpose
+    (:func:`_ignore_stop_signals`), the previous hook for anything else."""
+    exc = unraisable.exc_value
+    if isinstance(exc, OSError) and "ignored due to race condition" in str(exc):
+        return
+    _quiet_ignored_signal.previous(unraisable)
 
 
 def install_signal_handlers() -> None:
