@@ -19,8 +19,11 @@ LIGHTING_CONVENTION = (f"{SH_BASIS}; {FRAME}; coeffs[i] = integral over the sphe
 TRANSPORT_CONVENTION = (f"{SH_BASIS}; {FRAME}; exit radiance = albedo * sum_i "
                         "coeffs[i] * transport[v, i]")
 
-#: Largest SH band count prt accepts (16 bands = 256 coefficients).
-MAX_BANDS = 16
+#: Largest SH band count prt accepts: 32 bands = 1,024 coefficients, beyond the 26² of the
+#: classic reconstruction figure (Ramamoorthi's, shown in the GAMES202 lectures). The basis,
+#: the rotations and the projections stay exact to rounding there (docs/accuracy.md); the
+#: glossy bake, whose per-vertex matrices grow as n⁴, has its own lower limit.
+MAX_BANDS = 32
 #: Largest finite float32, ``numpy.finfo(numpy.float32).max``: every file prt writes stores
 #: float32, so values beyond it are refused rather than written as Inf.
 FLOAT32_MAX = 3.4028234663852886e38
@@ -40,7 +43,7 @@ MAX_EXPOSURE = 64.0
 #: FLOAT32_MAX^(1/3) ≈ 7e12 on. (Framing a mesh at MAX_COORDINATE puts the camera at ~3e12.)
 MAX_CAMERA_COORDINATE = FLOAT32_MAX ** (1.0 / 3.0)
 #: Widest lat-long map prt writes (a sky, a preview): 16384x8192 float32 RGB is 1.6 GB, and
-#: no SH band count prt stores (≤ 16) has detail a quarter of that width would miss.
+#: no SH band count prt stores (≤ 32) has detail a small fraction of that width would miss.
 MAX_MAP_WIDTH = 16384
 #: Most worker threads a user may ask for: far above any machine prt runs on (a thread per
 #: core is the useful maximum), low enough that a typo (10⁶) is refused instead of trying.

@@ -5,7 +5,8 @@ Conventions (docs/conventions.md §2):
 - real, orthonormal over the sphere: ∫ Y_i Y_j dω = δ_ij;
 - evaluated on the world direction ω = (x, y, z), polar axis +z, φ = atan2(y, x);
 - **with** the Condon–Shortley phase (Sloan's "Stupid SH Tricks", D3DX, google/spherical-harmonics);
-- flat index ``i = l(l+1) + m`` for ``l = 0 … n−1``, ``m = −l … l``; "n bands" = n² coefficients.
+- flat index ``i = l(l+1) + m`` for ``l = 0 … n−1``, ``m = −l … l``; "n bands" = n²
+  coefficients, up to :data:`~prt_cli.conventions.MAX_BANDS` = 32.
 
 For m > 0, Y_lm = √2 K_l^m P_l^m(z) cos(mφ), Y_l−m = √2 K_l^m P_l^m(z) sin(mφ), Y_l0 = K_l^0 P_l(z),
 where P_l^m carries the (−1)^m phase. Evaluation uses the Cartesian form
@@ -175,8 +176,10 @@ def eval_sh(dirs: np.ndarray, n_bands: int) -> np.ndarray:
 def eval_sh_slow(dirs: np.ndarray, n_bands: int) -> np.ndarray:
     """Reference evaluation from the textbook formula (spherical angles, factorials).
 
-    Exposed for testing the fast path only: slow, and limited to the bands where the
-    factorials stay finite in float64 (fine to well beyond 16 bands).
+    Exposed for testing the fast path only: slow, and accurate to ~1e-11 up to 16 bands
+    only — the explicit sum's alternating terms cancel, so it loses digits beyond (2e-10 at
+    20 bands, 4e-8 at 26, 4e-6 at 32); the tests check the band limit against scipy's own
+    recurrence instead.
     ``dirs`` : (N, 3) unit. Returns (N, n²) float64.
     """
     d = np.asarray(dirs, dtype=np.float64).reshape(-1, 3)
@@ -296,11 +299,26 @@ def fibonacci_sphere(n: int) -> np.ndarray:
     return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
 
 
+#: :func:`reconstruct` evaluates the basis for at most this many (direction, coefficient)
+#: pairs at once: 32 MB of float64 whatever the band count (1,024 coefficients at 32 bands).
+RECONSTRUCT_BLOCK_VALUES = 1 << 22
+
+
 def reconstruct(coeffs: np.ndarray, dirs: np.ndarray) -> np.ndarray:
-    """Evaluate the SH expansion Σ_i c_i Y_i(ω) at directions (N, 3) → (N, ...)."""
+    """Evaluate the SH expansion Σ_i c_i Y_i(ω) at unit directions (N, 3) → (N, k) float64
+    (``coeffs`` (n², ...) flattened to (n², k)), in blocks of directions so that the basis
+    never takes more than :data:`RECONSTRUCT_BLOCK_VALUES` values."""
     c = np.asarray(coeffs, dtype=np.float64)
     nb = bands_from_coeffs(c.shape[0])
-    return eval_sh(dirs, nb) @ c.reshape(c.shape[0], -1)
+    flat = c.reshape(c.shape[0], -1)
+    d = np.asarray(dirs, dtype=np.float64).reshape(-1, 3)
+    step = max(1, RECONSTRUCT_BLOCK_VALUES // (nb * nb))
+    if d.shape[0] <= step:
+        return eval_sh(d, nb) @ flat
+    out = np.empty((d.shape[0], flat.shape[1]))
+    for a in range(0, d.shape[0], step):
+        out[a:a + step] = eval_sh(d[a:a + step], nb) @ flat
+    return out
 
 
 def sphere_minimum(coeffs: np.ndarray, n_dirs: int = 20000) -> np.ndarray:

@@ -147,7 +147,7 @@ def test_bad_mesh_is_one_line_exit_2_and_no_file(tmp_path, name):
 @pytest.mark.parametrize("args, needle", [
     (("--samples", 0), "--samples"),
     (("--bands", 0), "--bands"),
-    (("--bands", 17), "--bands"),
+    (("--bands", 33), "--bands"),
     (("--albedo", "1,2"), "--albedo"),
     (("--albedo", "1.5,0,0"), "--albedo"),
     (("--threads", 0), "--threads"),

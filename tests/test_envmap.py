@@ -10,6 +10,7 @@ from conftest import asset
 
 from prt_cli import envmap as E
 from prt_cli import formats, sh
+from prt_cli.conventions import MAX_BANDS
 from prt_cli.envmap import (FACE_NAMES, FACE_TABLE, HCROSS_SLOTS, VCROSS_SLOTS, EnvMap, Face,
                             load_envmap, project_envmap)
 from prt_cli.envmap.cube import _cross_faces
@@ -228,6 +229,30 @@ def test_band_limited_map_round_trips_through_a_file(tmp_path, layout, n):
     err = rel_err(est, coeffs)
     err_ac = rel_err(est[1:], coeffs[1:])  # without the DC term: a stricter view
     print(f"round trip {layout} {n}: {err:.2e} (non-DC {err_ac:.2e})")
+    assert err <= ROUND_TRIP_TOL and err_ac <= ROUND_TRIP_TOL
+
+
+#: Sizes that hold 26 and 32 bands to ROUND_TRIP_TOL. The deconvolution's error grows as
+#: (l·h)⁴, so the angular map (whose pixels span 2π/W in θ, twice a lat-long row's π/H) needs
+#: 512² there; observed at 32 bands (non-DC part): lat-long 256 rows 2.4e-5, angular 512²
+#: 2.7e-5, faces and crosses 128² 7.9e-5 (26 bands: 1.1e-5, 1.2e-5, 4.6e-5).
+HIGH_BAND_SIZES = [("latlong", 256), ("angular", 512), ("faces", 128), ("vcross", 128),
+                   ("hcross", 128)]
+
+
+def _sh_fn_blocked(coeffs):
+    """fn(directions (..., 3)) = Σ c_i Y_i, evaluated in blocks (32 bands at 512² pixels would
+    otherwise hold a 2 GB basis)."""
+    return lambda d: sh.reconstruct(coeffs, d.reshape(-1, 3)).reshape(d.shape[:-1] + (3,))
+
+
+@pytest.mark.parametrize("n_bands", [26, MAX_BANDS])
+@pytest.mark.parametrize("layout,n", HIGH_BAND_SIZES)
+def test_band_limited_map_round_trips_at_high_bands(layout, n, n_bands):
+    coeffs = _random_coeffs(n_bands, seed=n_bands)
+    est = project_envmap(synth_env(layout, _sh_fn_blocked(coeffs), n), n_bands)
+    err, err_ac = rel_err(est, coeffs), rel_err(est[1:], coeffs[1:])
+    print(f"round trip {layout} {n}, {n_bands} bands: {err:.2e} (non-DC {err_ac:.2e})")
     assert err <= ROUND_TRIP_TOL and err_ac <= ROUND_TRIP_TOL
 
 

@@ -110,7 +110,7 @@ def test_previews_are_reconstructions(prt, sky, tmp_path):
     np.testing.assert_allclose(e, E.reconstruct_latlong(sh.irradiance_coeffs(c) / math.pi, 64, 32),
                                atol=1e-5)
     sheet = read_image(tmp_path / "c.png")
-    tiles = 1 + len(E.compare_band_counts(4))        # original + 1, 2, 3, 4 bands
+    tiles = 1 + len(E.compare_band_counts(4))        # original + 2, 3, 4 bands
     rows = (tiles + 1) // 2
     assert sheet.shape[:2] == (rows * (32 + 4) - 4, 2 * 64 + 4)
 
@@ -218,8 +218,8 @@ def _bad_inputs(tmp_path):
                                     "negative" if label == "negative" else "NaN/Inf")
     good = tmp_path / "good.exr"
     write_image(good, _sky())
-    cases["0 bands"] = ([good, "--bands", "0"], "good.exr", "--bands must be between 1 and 16")
-    cases["too many bands"] = ([good, "--bands", "17"], "good.exr", "--bands must be between 1")
+    cases["0 bands"] = ([good, "--bands", "0"], "good.exr", "--bands must be between 1 and 32")
+    cases["too many bands"] = ([good, "--bands", "33"], "good.exr", "--bands must be between 1")
     return cases
 
 

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from prt_cli.commands.options import PARAM_FLAGS
+from prt_cli.conventions import MAX_BANDS
 from prt_cli.errors import ParameterError
 from prt_cli.rotation import (
     parse_rotation,
@@ -26,17 +27,20 @@ from prt_cli.rotation import (
 from prt_cli.sh import eval_sh, fibonacci_sphere
 
 #: Matrix identities (orthogonality, composition, identity) of blocks built by a few hundred
-#: float64 multiply-adds per entry: observed ≤ 5e-15 at 16 bands, the brief asks ≤ 1e-10.
-BLOCK_TOL = 1e-10
-#: SH function values Σ c_i Y_i(ω) with 256 unit-variance coefficients: each Y is ≤ 1.6 and
-#: eval_sh itself is good to ~1e-14, observed error ≤ 1e-13; 1e-10 leaves ample margin.
+#: float64 multiply-adds per entry: observed ≤ 5e-15 at 16 bands and ≤ 3e-14 at 32 (the
+#: recurrence's rounding grows about linearly with the band); 1e-12 still fails an entry that
+#: is wrong in its twelfth digit.
+BLOCK_TOL = 1e-12
+#: SH function values Σ c_i Y_i(ω) with up to 1,024 unit-variance coefficients: each Y is
+#: ≤ 2.3 and eval_sh itself is good to ~1e-13, observed error ≤ 1e-12 at 32 bands; 1e-10
+#: leaves ample margin.
 VALUE_TOL = 1e-10
 #: 3×3 matrices from trigonometry in degrees (rounding of sin/cos and of π/180 only).
 MATRIX_TOL = 1e-14
 #: Least-squares fit of sh_rotation_matrix_slow, conditioned by 2n²+32 Fibonacci points.
 SLOW_REFERENCE_TOL = 1e-10
 
-MAX_TESTED_BANDS = 16
+MAX_TESTED_BANDS = MAX_BANDS
 RY90 = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])  # +z → +x
 X, Y, Z = np.eye(3)
 
@@ -244,8 +248,10 @@ def test_rotated_coeffs_evaluate_to_function_at_inverse_rotated_direction(n_band
         assert np.max(np.abs(lhs - rhs)) <= VALUE_TOL
 
 
-def test_rotation_beyond_sixteen_bands_stays_exact():
-    n_bands = 20
+def test_rotation_beyond_the_band_limit_stays_exact():
+    # The recurrence has no limit of its own: 40 bands (beyond MAX_BANDS) stay orthogonal and
+    # exact, so the limit has margin.
+    n_bands = 40
     (r,) = random_rotations(5, 1)
     blocks = sh_rotation_blocks(r, n_bands)
     assert max(np.max(np.abs(d.T @ d - np.eye(d.shape[0]))) for d in blocks) <= BLOCK_TOL

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from prt_cli import sh
+from prt_cli.conventions import MAX_BANDS
 from prt_cli.errors import ParameterError
 
 #: CONVENTIONS §2 prints the constants to 6 decimals.
@@ -53,11 +54,40 @@ def test_fast_evaluation_matches_textbook_formula():
     np.testing.assert_allclose(sh.eval_sh(d, 16), sh.eval_sh_slow(d, 16), atol=1e-10)
 
 
-def test_basis_is_orthonormal_for_16_bands():
-    dirs, w = exact_sphere_quadrature(16)
-    y = sh.eval_sh(dirs, 16)
+def scipy_real_sh(dirs: np.ndarray, n_bands: int) -> np.ndarray:
+    """prt's real basis (conventions §2) from scipy's complex Y_l^m (Condon–Shortley phase
+    included, its own recurrence): Y_lm = √2 Re Y_l^m, Y_l−m = √2 Im Y_l^m (m > 0)."""
+    from scipy.special import sph_harm_y
+
+    theta = np.arccos(np.clip(dirs[:, 2], -1.0, 1.0))
+    phi = np.arctan2(dirs[:, 1], dirs[:, 0])
+    out = np.empty((dirs.shape[0], n_bands * n_bands))
+    for l in range(n_bands):
+        for m in range(l + 1):
+            y = sph_harm_y(l, m, theta, phi)
+            if m == 0:
+                out[:, sh.sh_index(l, 0)] = y.real
+            else:
+                out[:, sh.sh_index(l, m)] = math.sqrt(2.0) * y.real
+                out[:, sh.sh_index(l, -m)] = math.sqrt(2.0) * y.imag
+    return out
+
+
+def test_evaluation_at_the_band_limit_matches_an_independent_library():
+    # The textbook sum loses digits to cancellation beyond ~20 bands (4e-8 at 26, 4e-6 at
+    # 32), so the reference at 32 bands is scipy's own recurrence; observed 4e-14.
+    d = unit(300, seed=11)
+    np.testing.assert_allclose(sh.eval_sh(d, MAX_BANDS), scipy_real_sh(d, MAX_BANDS),
+                               atol=1e-12)
+
+
+@pytest.mark.parametrize("n_bands", [16, MAX_BANDS])
+def test_basis_is_orthonormal(n_bands):
+    # 1,024 functions at 32 bands: observed max |gram − I| ≈ 3e-14.
+    dirs, w = exact_sphere_quadrature(n_bands)
+    y = sh.eval_sh(dirs, n_bands)
     gram = (y * w[:, None]).T @ y
-    assert np.abs(gram - np.eye(256)).max() <= ORTHONORMAL_TOL
+    assert np.abs(gram - np.eye(n_bands * n_bands)).max() <= ORTHONORMAL_TOL
 
 
 def test_addition_theorem():
@@ -111,7 +141,7 @@ def test_index_helpers():
         sh.bands_from_coeffs(10)
 
 
-@pytest.mark.parametrize("bad", [0, -1, 17, 2.5, "x"])
+@pytest.mark.parametrize("bad", [0, -1, MAX_BANDS + 1, 2.5, "x"])
 def test_check_bands_rejects_out_of_range(bad):
     with pytest.raises(ParameterError, match="^n_bands "):
         sh.check_bands(bad)

@@ -311,3 +311,120 @@ def test_bad_light_counts_name_the_parameter(value):
         parse_light_count(value)
     assert info.value.params == ["lights"]
     assert "must be auto or a whole number from 0 to 64" in str(info.value)
+
+
+# --------------------------------------------------------------------------- the fast path
+
+def _kd_link_pairs(dirs, reach):
+    """The reference of split._link_pairs: scipy's k-d tree, as prt split maps before the
+    grid of cells replaced it (pairs within the largest reach, then each pair's own)."""
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(dirs).query_pairs(float(reach.max()), output_type="ndarray")
+    if not pairs.size:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    dist = np.linalg.norm(dirs[pairs[:, 0]] - dirs[pairs[:, 1]], axis=1)
+    keep = dist <= np.maximum(reach[pairs[:, 0]], reach[pairs[:, 1]])
+    return pairs[keep, 0], pairs[keep, 1]
+
+
+def _kd_components(n, first, second):
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    graph = coo_matrix((np.ones(len(first)), (first, second)), shape=(n, n))
+    count, label = connected_components(graph, directed=False)
+    return count, label
+
+
+def _kd_nearest(points, queries, radius):
+    from scipy.spatial import cKDTree
+
+    dist, _ = cKDTree(points).query(queries)
+    return dist
+
+
+def _split_both_ways(env, lights, monkeypatch):
+    from prt_cli.envmap import split as S
+
+    fast = split_lights(env, lights)
+    with monkeypatch.context() as m:
+        m.setattr(S, "_link_pairs", _kd_link_pairs)
+        m.setattr(S, "_components", _kd_components)
+        m.setattr(S, "_nearest_distance", _kd_nearest)
+        slow = split_lights(env, lights)
+    return fast, slow
+
+
+def _assert_same_split(fast, slow):
+    assert (fast.found, len(fast.lights)) == (slow.found, len(slow.lights))
+    for name in ("direction", "radiance", "solid_angle"):
+        np.testing.assert_array_equal(getattr(fast.lights, name), getattr(slow.lights, name))
+    for a, b in zip(fast.env.regions(), slow.env.regions()):
+        np.testing.assert_array_equal(a.pixels, b.pixels)
+    assert [(s.pixels, s.bright_pixels, s.resolved) for s in fast.sources] == \
+        [(s.pixels, s.bright_pixels, s.resolved) for s in slow.sources]
+
+
+PAINTED = [("latlong", 512, CAPS, None), ("faces", 64, CAPS, None),
+           ("latlong", 512, [(direction_from_azimuth_elevation(17.0, 86.0)[0],
+                              math.radians(0.27), np.full(3, 3e5))], None),      # near the pole
+           ("latlong", 512, [(direction_from_azimuth_elevation(180.0, 20.0)[0],
+                              math.radians(0.5), np.full(3, 3e5))], 3e4),        # seam, clipped
+           ("faces", 64, [(np.array([1.0, 1.0, 1.0]) / math.sqrt(3), math.radians(2.0),
+                           np.full(3, 2e3))], None)]                             # a cube corner
+
+
+@pytest.mark.parametrize("layout, size, caps, clip", PAINTED)
+def test_the_grid_splits_painted_maps_as_a_kd_tree_does(layout, size, caps, clip, monkeypatch):
+    # The same lights to the byte and the same residual: every pixel falls on the same side
+    # of every distance bound.
+    env = painted_map(layout, size, caps, clip=clip)
+    for lights in ("auto", 1):
+        _assert_same_split(*_split_both_ways(env, lights, monkeypatch))
+
+
+@pytest.mark.parametrize("path, gamma, count", REAL_MAPS, ids=[p[0].split("/")[-1] for p in REAL_MAPS])
+def test_the_grid_splits_real_maps_as_a_kd_tree_does(path, gamma, count, monkeypatch):
+    fast, slow = _split_both_ways(load_envmap(asset(path), gamma=gamma), "auto", monkeypatch)
+    assert len(fast.lights) == count
+    _assert_same_split(fast, slow)
+
+
+def test_near_pairs_and_components_match_brute_force():
+    from prt_cli.envmap import split as S
+
+    rng = np.random.default_rng(3)
+    # clusters of points on the sphere, some across the ±x, ±y, ±z cell planes
+    centres = rng.normal(size=(12, 3))
+    pts = np.concatenate([c + 0.01 * rng.normal(size=(40, 3)) for c in centres])
+    pts /= np.linalg.norm(pts, axis=1, keepdims=True)
+    reach = rng.uniform(0.002, 0.008, size=pts.shape[0])
+    i, j = S._link_pairs(pts, reach)
+    dist = np.linalg.norm(pts[:, None] - pts[None], axis=-1)
+    want = np.argwhere(np.triu(dist <= np.maximum(reach[:, None], reach[None]), 1))
+    assert sorted(zip(i.tolist(), j.tolist())) == sorted(map(tuple, want.tolist()))
+    count, label = S._components(pts.shape[0], i, j)
+    ref_count, ref_label = _kd_components(pts.shape[0], i, j)
+    assert count == ref_count
+    np.testing.assert_array_equal(label, ref_label)
+    queries = pts[::7] + 0.003 * rng.normal(size=pts[::7].shape)
+    queries /= np.linalg.norm(queries, axis=1, keepdims=True)
+    near = S._nearest_distance(pts, queries, 0.01)
+    exact = np.linalg.norm(queries[:, None] - pts[None], axis=-1).min(axis=1)
+    np.testing.assert_allclose(near, np.where(exact <= 0.01, exact, np.inf), rtol=1e-12)
+
+
+def test_the_split_imports_no_scipy():
+    # scipy's spatial and sparse packages take ~0.2 s to import: the split must not need them
+    import subprocess
+    import sys
+
+    code = ("import sys, numpy as np\n"
+            "from prt_cli.envmap import EnvMap\n"
+            "from prt_cli.envmap.split import split_lights\n"
+            "img = np.full((64, 128, 3), 0.5, np.float32); img[10:12, 40:42] = 1e5\n"
+            "assert len(split_lights(EnvMap('latlong', 'm', image=img)).lights) == 1\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'scipy'))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

@@ -380,7 +380,7 @@ def test_interrupt_from_progress_aborts_the_bake():
     assert prog.calls == 2
 
 
-@pytest.mark.parametrize("kw", [dict(samples=0), dict(n_bands=0), dict(n_bands=17),
+@pytest.mark.parametrize("kw", [dict(samples=0), dict(n_bands=0), dict(n_bands=33),
                                 dict(mode="specular"), dict(mode="interreflected", bounces=-1),
                                 dict(sampler="halton")])
 def test_bad_parameters_raise_parameter_error(kw):

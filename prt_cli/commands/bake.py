@@ -211,6 +211,8 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
             # name, not the memory such a K would take.
             cpca_mod.check_sizes(kn[0], kn[1], m.n_vertices, visibility_size(bands))
         _check_glossy_fits(m, bands, storage, kn, threads, out)
+    else:
+        _check_diffuse_fits(m, mode, bands, samples, bounces, sampler, threads, out)
 
     s_eff = samples if mode != "unshadowed" else 1
     bar = Progress(m.n_vertices, desc=f"bake {mode}", unit="rays" if mode != "unshadowed" else "",
@@ -343,6 +345,31 @@ def _check_glossy_fits(mesh, bands: int, storage: str, kn, threads, out) -> None
         hint = "; --storage float16 halves it" if storage == "float32" and not kn else ""
         raise OutputError(f"{what} needs {size_text(need['disk'])} on disk, its folder has "
                           f"{size_text(disk)} free{hint}", out)
+
+
+def _check_diffuse_fits(mesh, mode: str, bands: int, samples: int, bounces: int, sampler: str,
+                        threads, out) -> None:
+    """Refuse, before baking, a diffuse bake (up to 1,024 coefficients a vertex at 32 bands)
+    that memory or the output's disk cannot hold, naming the estimate."""
+    from ..errors import InputError
+    from ..parallel import available_cores
+    from ..resources import available_memory, free_disk, size_text
+    from ..transport.diffuse import bake_needs, check_n_bands
+    from ..transport.interreflect import is_grey
+
+    nb = check_n_bands(bands)
+    need = bake_needs(mesh.n_vertices, mesh.n_faces, nb, mode, samples, bounces, sampler,
+                      not is_grey(mesh.vertex_albedo), threads or available_cores())
+    what = f"a {nb}-band {mode} bake of {mesh.n_vertices:,} vertices"
+    mem = available_memory()
+    if mem is not None and need["memory"] > mem:
+        raise InputError(f"{what} needs {size_text(need['memory'])} of memory, "
+                         f"{size_text(mem)} are available; use fewer --bands or --samples",
+                         mesh.path)
+    disk = free_disk(out)
+    if disk is not None and need["disk"] > disk:
+        raise OutputError(f"{what} needs {size_text(need['disk'])} on disk, its folder has "
+                          f"{size_text(disk)} free", out)
 
 
 def _say_glossy(ctx, n_vertices: int, bands: int, storage: str, kn, packed, out) -> None:

@@ -11,7 +11,7 @@ import importlib
 
 import click
 
-from ..conventions import MAX_SEED
+from ..conventions import MAX_BANDS, MAX_SEED
 
 #: API parameter → the flag that sets it. The Python API raises errors naming its parameters
 #: (:mod:`prt_cli.errors`); the command layer shows the same errors with these flags, so an
@@ -99,7 +99,7 @@ output_opt = click.option("-o", "--output", required=True, type=click.Path(dir_o
 
 def bands_opt(default: int):
     return click.option("--bands", type=int, default=default, show_default=True,
-                        help="SH bands n (n² coefficients), 1 to 16.")
+                        help=f"SH bands n (n² coefficients), 1 to {MAX_BANDS}.")
 
 
 rotate_opt = click.option(

@@ -90,8 +90,9 @@ def _check_image_output(path: str | None, option: str) -> None:
               help="Write the map with its lights taken out (what the SH part holds, no holes) "
                    "as a lat-long image.")
 @click.option("--compare", type=click.Path(dir_okay=False), default=None,
-              help="Write a contact sheet: the original beside reconstructions at 1, 2, 3, "
-                   "4, 6, … bands up to --bands.")
+              help="Write a contact sheet: the original beside reconstructions with N = 4, 9 "
+                   "and 25 coefficients (2, 3, 5 bands) and --bands (N = 26² at --bands 26, "
+                   "the GAMES202 lecture's figure), each labelled with N.")
 @click.option("--preview-width", type=int, default=512, show_default=True,
               help="Width of preview images (height = width/2).")
 @click.option("--tonemap", default="clamp", show_default=True, metavar="OP",

@@ -133,6 +133,7 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
         transports, surface, vertices = [], None, None
         for path in transport_paths:
             t = load_transport(path)
+            _check_view_bands(t.bands, path)
             renderer = R.Renderer(mesh_obj, t, albedo="auto" if isinstance(alb, tuple) else alb,
                                   texture=texture, mesh_path=mesh, transport_path=path)
             if surface is None:
@@ -143,6 +144,8 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
                           f"(not {', '.join(extra)})")
             transports.append((t, path))
         lightings = [(load_lighting(p), p) for p in light_paths]
+        for lt, lp in lightings:
+            _check_view_bands(lt.bands, lp)
         for t, tp in transports:
             for lt, lp in lightings:
                 if lt.bands != t.bands:
@@ -195,6 +198,17 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
         say(ctx, "stopped serving")
     finally:
         server.server_close()
+
+
+def _check_view_bands(bands: int, path) -> None:
+    """Refuse a transport or lighting of more bands than the page reads (one line)."""
+    from ..errors import InputError
+    from ..viewer import MAX_VIEW_BANDS
+
+    if bands > MAX_VIEW_BANDS:
+        raise InputError("has {bands} bands; the viewer reads at most {most} (bake or project "
+                         "with --bands {most} or fewer for it; prt render takes all {bands})",
+                         path, bands=bands, most=MAX_VIEW_BANDS)
 
 
 _with_render_options(command)

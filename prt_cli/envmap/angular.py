@@ -35,10 +35,12 @@ def angular_dir(a, b) -> np.ndarray:
     return _angular_dir(a, b)
 
 
-def angular_directions(n: int) -> np.ndarray:
-    """Pixel-centre directions of an n×n angular map, (n, n, 3) float64 (also for r > 1)."""
-    a = 2.0 * (np.arange(n) + 0.5) / n - 1.0
-    b = 1.0 - 2.0 * (np.arange(n) + 0.5) / n
+def angular_directions(n: int, rows: slice = slice(None), cols: slice = slice(None)
+                       ) -> np.ndarray:
+    """Pixel-centre directions of an n×n angular map, (n, n, 3) float64 (also for r > 1);
+    only ``rows`` × ``cols`` when given."""
+    a = (2.0 * (np.arange(n) + 0.5) / n - 1.0)[cols]
+    b = (1.0 - 2.0 * (np.arange(n) + 0.5) / n)[rows]
     aa, bb = np.meshgrid(a, b)
     return _angular_dir(aa, bb)
 
@@ -174,8 +176,8 @@ class Angular(Layout):
     def used_mask(self, env) -> np.ndarray:
         return _angular_used_mask(env.width)
 
-    def directions(self, region: Region, rows: slice) -> np.ndarray:
-        return angular_directions(region.shape[1])[rows]
+    def directions(self, region: Region, rows: slice, cols: slice = slice(None)) -> np.ndarray:
+        return angular_directions(region.shape[1], rows, cols)
 
     def solid_angles(self, region: Region, rows: slice) -> np.ndarray:
         return angular_pixel_solid_angles(region.shape[1])[rows]

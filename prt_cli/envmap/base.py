@@ -50,9 +50,10 @@ class Region:
         """(H, W) in pixels."""
         return self.pixels.shape[:2]
 
-    def directions(self, rows: slice = slice(None)) -> np.ndarray:
-        """Pixel-centre world directions of ``rows``, (k, W, 3) float64, unit."""
-        return self.layout.directions(self, rows)
+    def directions(self, rows: slice = slice(None), cols: slice = slice(None)) -> np.ndarray:
+        """Pixel-centre world directions of ``rows`` × ``cols``, (k, j, 3) float64, unit (each
+        pixel's direction is the same whatever block it is computed in)."""
+        return self.layout.directions(self, rows, cols)
 
     def solid_angles(self, rows: slice = slice(None)) -> np.ndarray:
         """Exact solid angle of each pixel of ``rows``, (k, W) float64 steradians (0 where
@@ -105,7 +106,7 @@ class Layout:
 
     # ------------------------------------------------------------------ geometry
 
-    def directions(self, region: Region, rows: slice) -> np.ndarray:
+    def directions(self, region: Region, rows: slice, cols: slice = slice(None)) -> np.ndarray:
         """See :meth:`Region.directions`."""
         raise NotImplementedError
 

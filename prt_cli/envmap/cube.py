@@ -83,12 +83,13 @@ class Face:
         return np.stack([self.S, self.T, self.C], axis=1)
 
 
-def face_directions(face: Face, n: int | None = None, rows: slice = slice(None)) -> np.ndarray:
+def face_directions(face: Face, n: int | None = None, rows: slice = slice(None),
+                    cols: slice = slice(None)) -> np.ndarray:
     """Pixel-centre directions of a face of n×n pixels (default: its size), (N, N, 3) float64
-    unit; only the rows ``rows`` when given, (k, N, 3)."""
+    unit; only the rows ``rows`` and columns ``cols`` when given, (k, j, 3)."""
     n = face.size if n is None else n
     c = 2.0 * (np.arange(n) + 0.5) / n - 1.0
-    aa, bb = np.meshgrid(c, c[rows])  # aa along columns (S), bb along rows (T)
+    aa, bb = np.meshgrid(c[cols], c[rows])  # aa along columns (S), bb along rows (T)
     d = face.C + aa[..., None] * face.S + bb[..., None] * face.T
     return d / np.linalg.norm(d, axis=-1, keepdims=True)
 
@@ -136,8 +137,8 @@ class _Cube(Layout):
     def regions(self, env) -> list[Region]:
         return [Region(f.pixels, f.source, self, face=f) for f in env.faces]
 
-    def directions(self, region: Region, rows: slice) -> np.ndarray:
-        return face_directions(region.face, rows=rows)
+    def directions(self, region: Region, rows: slice, cols: slice = slice(None)) -> np.ndarray:
+        return face_directions(region.face, rows=rows, cols=cols)
 
     def solid_angles(self, region: Region, rows: slice) -> np.ndarray:
         return cube_texel_solid_angles(region.face.size)[rows]

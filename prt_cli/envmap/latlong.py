@@ -6,12 +6,15 @@ With u = (i+½)/W, v = (j+½)/H, θ = πv and φ = 2πu a pixel looks along
 
 Lat-long is separable [1]: the patch integral of Y_lm factors into a row integral of the
 normalised associated Legendre function (Gauss–Legendre, 8 nodes per row: exact to rounding)
-and a column sum of cos/sin mφ. The projection is a float32 matrix product of a
-(n(n+1)/2, H) Legendre table (the θ-deconvolution is folded into the table: the stencil is
-symmetric) with the image seen as (H, 3W) — no transpose or float64 copy of the image —
-followed by a small DFT over the W columns for m < n only. Besides reading the file, the
-whole path is one validation pass over the pixels (:mod:`.load`) and this product; nothing
-evaluates n² functions per pixel. The result is in a frame whose polar axis is the lat-long's
+and a column sum of cos/sin mφ. The projection first takes each row's Fourier modes m < n —
+a float64 matrix product of blocks of rows (their channels made contiguous, a few MB at a
+time) with the (W, 2n − 1) table of cos/sin mφ — and then, per m, a float64 product of the
+(n − m, H) Legendre table (the θ-deconvolution folded into it: the stencil is symmetric) with
+those modes. The work is O(H·W·n) rather than the O(H·W·n²/2) of applying the Legendre table
+to every column first (at 26 bands 4× less on a 2048×1024 map, measured in
+``bench/bench_project.py``). Besides reading the file, the whole path is one validation
+pass over the pixels (:mod:`.load`) and these products; nothing evaluates n² functions per
+pixel. The result is in a frame whose polar axis is the lat-long's
 pole (+y); one exact SH rotation (Ivanic–Ruedenberg, :mod:`prt_cli.rotation`; this frame
 change is a reflection, det −1) takes it to prt's +z-polar basis, and any ``rotation`` is
 folded into that one step.
@@ -66,10 +69,9 @@ def latlong_row_solid_angles(width: int, height: int) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=8)
-def _latlong_tables(width: int, height: int, n_bands: int):
-    """(P, ls, ms, trig): P (K, H) float32 row integrals of Λ_lm sin θ (deconvolved along θ)
-    for the K = n(n+1)/2 pairs 0 ≤ m ≤ l < n (grouped by m), and the column factors
-    trig (n, 2, W) float64: Δφ·√2 cos mφ_i, Δφ·√2 sin mφ_i (m > 0) or Δφ (m = 0)."""
+def _latlong_tables(height: int, n_bands: int):
+    """(P, ls, ms): P (K, H) float64 row integrals of Λ_lm sin θ (deconvolved along θ) for the
+    K = n(n+1)/2 pairs 0 ≤ m ≤ l < n, grouped by m (ls, ms: their l and m)."""
     n = n_bands
     xg, wg = np.polynomial.legendre.leggauss(_LATLONG_ROW_NODES)
     j = np.arange(height)[:, None]
@@ -92,23 +94,29 @@ def _latlong_tables(width: int, height: int, n_bands: int):
     lap = np.zeros_like(p)
     lap[:, :-1] += d
     lap[:, 1:] -= d
-    p = np.ascontiguousarray(p - lap / 24.0, dtype=np.float32)
+    return p - lap / 24.0, ls, ms
+
+
+@functools.lru_cache(maxsize=8)
+def _fourier_table(width: int, n_bands: int) -> np.ndarray:
+    """The column factors, (W, 2n − 1) float64: column 0 is Δφ (m = 0), columns 2m − 1 and
+    2m are Δφ·√2 cos mφ_i and Δφ·√2 sin mφ_i (m > 0).
+
+    Along φ the pixel-average of a mode is sinc(m/W) × its centre value, and the exact column
+    integral of the average carries the same sinc back: the two cancel, leaving the periodic
+    rectangle rule on the centres, exact for every m < W/2. (Modes at or above the Nyquist
+    limit m ≥ W/2 cannot be deconvolved: they keep the plain column integral, which still
+    integrates a constant row to zero.)
+    """
     phi = 2.0 * np.pi * (np.arange(width) + 0.5) / width
     delta = 2.0 * np.pi / width
-    trig = np.zeros((n, 2, width))
-    # Along φ the pixel-average of a mode is sinc(m/W) × its centre value, and the exact column
-    # integral of the average carries the same sinc back: the two cancel, leaving the periodic
-    # rectangle rule on the centres, exact for every m < W/2.
-    for m in range(n):
-        if m == 0:
-            trig[0, 0] = delta
-        else:
-            # (modes at or above the Nyquist limit m ≥ W/2 cannot be deconvolved: keep the
-            # plain column integral there, which still integrates a constant row to zero)
-            f = math.sqrt(2.0) * delta * (1.0 if 2 * m < width else np.sinc(m / width))
-            trig[m, 0] = f * np.cos(m * phi)
-            trig[m, 1] = f * np.sin(m * phi)
-    return p, ls, ms, trig
+    out = np.zeros((width, 2 * n_bands - 1))
+    out[:, 0] = delta
+    for m in range(1, n_bands):
+        f = math.sqrt(2.0) * delta * (1.0 if 2 * m < width else np.sinc(m / width))
+        out[:, 2 * m - 1] = f * np.cos(m * phi)
+        out[:, 2 * m] = f * np.sin(m * phi)
+    return out
 
 
 @functools.lru_cache(maxsize=16)
@@ -121,44 +129,42 @@ def _latlong_frame_blocks_inverse(n_bands: int) -> list:
     return sh_rotation_blocks(_LATLONG_FRAME, n_bands)
 
 
+#: Rows whose Fourier modes are taken in one product: their (3, W) channel-major copy stays a
+#: few MB even for a 16384-wide map.
+_ROW_BLOCK = 32
+
+
 def _project_latlong(img: np.ndarray, n: int) -> np.ndarray:
     """Coefficients in the lat-long's own frame (pole on z'), (n², 3) float64."""
     h, w = img.shape[:2]
-    p, ls, ms, trig = _latlong_tables(w, h, n)
-    flat = img.reshape(h, w * 3)                           # a view: no copy of the image
-    # float32 sgemm over all rows. Splitting the rows (e.g. to sum the zonal rows in float64)
-    # would make OpenBLAS pack the image once more; splitting the columns does not, and each
-    # column block runs on its own thread (single-threaded BLAS, see prt_cli.parallel) — same
-    # sums in the same order, so the result does not depend on the thread count. float32
-    # rounding leaves a white map's zero coefficients at ≤ ~6e-7 (measured to 2048 rows);
-    # for m > 0 it is the same in every column and the exact DFT cancels it.
-    g = np.empty((p.shape[0], w * 3))
+    p, ls, ms = _latlong_tables(h, n)
+    table = _fourier_table(w, n)                             # (W, 2n − 1) float64
+    modes = np.empty((h, 3, 2 * n - 1))                      # per row and channel
 
-    def columns(block):
+    def rows(block):
+        # float64 on single-threaded BLAS (see prt_cli.parallel), one block of rows per call:
+        # each row's modes come from its own pixels only, so the result does not depend on
+        # the blocks or the thread count, and a white map's zero coefficients stay at
+        # rounding (float32 sums over a row's 2048 pixels drifted by 2e-6).
         a, b = block
-        g[:, a:b] = p @ flat[:, a:b]
+        x = np.array(img[a:b].transpose(0, 2, 1), dtype=np.float64).reshape(-1, w)
+        np.matmul(x, table, out=modes[a:b].reshape(-1, 2 * n - 1))
 
-    map_threads(columns, _column_blocks(w, available_cores()))
-    g = g.reshape(-1, w, 3)
+    map_threads(rows, [(a, min(h, a + _ROW_BLOCK)) for a in range(0, h, _ROW_BLOCK)],
+                available_cores())
     out = np.zeros((n * n, 3))
     k0 = 0
     for m in range(n):
         k1 = k0 + (n - m)
         lm = ls[k0:k1] * (ls[k0:k1] + 1)
-        z = np.matmul(trig[m], g[k0:k1])                  # (n−m, 2, 3): Σ_i trig(φ_i) G[k, i]
-        out[lm + m] = z[:, 0]
-        if m > 0:
-            out[lm - m] = z[:, 1]
+        legendre = p[k0:k1]                                  # (n − m, H)
+        if m == 0:
+            out[lm] = legendre @ modes[:, :, 0]
+        else:
+            out[lm + m] = legendre @ modes[:, :, 2 * m - 1]
+            out[lm - m] = legendre @ modes[:, :, 2 * m]
         k0 = k1
     return out
-
-
-def _column_blocks(width: int, workers: int) -> list[tuple[int, int]]:
-    """Split the 3W columns of a lat-long seen as (H, 3W) into ≤ workers pixel-aligned blocks
-    of at least 256 pixels (smaller products are not worth a thread)."""
-    k = max(1, min(workers, width // 256))
-    edges = [(width * i // k) * 3 for i in range(k + 1)]
-    return [(edges[i], edges[i + 1]) for i in range(k)]
 
 
 class LatLong(Layout):
@@ -171,10 +177,10 @@ class LatLong(Layout):
     def fits(self, width: int, height: int) -> bool:
         return width == 2 * height
 
-    def directions(self, region: Region, rows: slice) -> np.ndarray:
+    def directions(self, region: Region, rows: slice, cols: slice = slice(None)) -> np.ndarray:
         h, w = region.shape
         v = (np.arange(h)[rows] + 0.5) / h
-        u = (np.arange(w) + 0.5) / w
+        u = (np.arange(w)[cols] + 0.5) / w
         return latlong_dir(u[None, :], v[:, None])
 
     def solid_angles(self, region: Region, rows: slice) -> np.ndarray:

@@ -102,7 +102,7 @@ def project_file(path, n_bands: int = 3, *, layout: str | None = None, gamma: fl
                  sanitize: bool = False, lights="auto") -> Projection:
     """Read, validate and project an environment map: the whole of ``prt project`` but output.
 
-    Parameters are validated before the file is read (bands 1 … 16, window name and strength,
+    Parameters are validated before the file is read (bands 1 … 32, window name and strength,
     :func:`exposure_scale`, ``lights``). ``lights`` : ``"auto"``, N or 0 — the bright compact
     sources split off the map first (:func:`~.split.split_lights`, conventions §7), so that the
     coefficients are those of the rest of the map. Lighting outside the float32 range is

@@ -77,9 +77,22 @@ def envmap_to_latlong(env: EnvMap, width: int, height: int) -> np.ndarray:
     return env.lookup(dirs).reshape(height, width, 3)
 
 
+#: The band counts the ``--compare`` sheet shows below the map's own: 2, 3 and 5 bands, the
+#: N = 4, 9 and 25 coefficients of the classic figure (Ramamoorthi's, shown in the GAMES202
+#: lecture on PRT beside N = 26²) — the first with no detail, the last with ringing.
+COMPARE_BANDS = (2, 3, 5)
+
+
 def compare_band_counts(n_bands: int) -> list[int]:
-    """Band counts shown on the ``--compare`` sheet: 1, 2, 3, 4, 6, 8, 12, 16 up to n_bands."""
-    return [b for b in (1, 2, 3, 4, 6, 8, 12, 16) if b < n_bands] + [n_bands]
+    """Band counts shown on the ``--compare`` sheet: :data:`COMPARE_BANDS` below n_bands, then
+    n_bands itself (``--bands 26``: 2, 3, 5, 26 — N = 4, 9, 25, 26²)."""
+    return [b for b in COMPARE_BANDS if b < n_bands] + [n_bands]
+
+
+def coefficient_label(n_bands: int) -> str:
+    """A tile's label: the coefficient count N as the lecture writes it — ``N = 25``, and
+    ``N = 26²`` once the count has three digits."""
+    return f"N = {n_bands * n_bands}" if n_bands < 10 else f"N = {n_bands}²"
 
 
 def contact_sheet(original: np.ndarray, coeffs: np.ndarray, band_counts: list[int], *,
@@ -89,34 +102,58 @@ def contact_sheet(original: np.ndarray, coeffs: np.ndarray, band_counts: list[in
 
     ``original`` (H, W, 3) lat-long; ``coeffs`` (n², 3) (truncated to each band count, with
     the per-band ``window`` recomputed for that count). Tiles are laid out two per row, left to
-    right, top to bottom: original, then the band counts in order; each is labelled ("original",
-    "n=3 (9 coeffs)") in white when ``labels``. Returns (rows·(H+gap)−gap, 2W+gap, 3) float32.
+    right, top to bottom: original, then the band counts in order; each is labelled
+    ("original", "N = 9", "N = 26²": :func:`coefficient_label`) in white when ``labels``.
+    Returns (rows·(H+gap)−gap, 2W+gap, 3) float32.
     """
     h, w = original.shape[:2]
     tiles = [(original, "original")]
     for b in band_counts:
         c = sh.apply_window(np.asarray(coeffs)[: b * b], window, strength)
-        tiles.append((reconstruct_latlong(c, w, h), f"n={b} ({b * b} coeffs)"))
+        tiles.append((reconstruct_latlong(c, w, h), coefficient_label(b)))
     rows = (len(tiles) + 1) // 2
     sheet = np.zeros((rows * (h + gap) - gap, 2 * w + gap, 3), dtype=np.float32)
+    bright = max(1.0, float(np.percentile(original, 99)))
     for k, (tile, label) in enumerate(tiles):
         r, col = divmod(k, 2)
         y0, x0 = r * (h + gap), col * (w + gap)
         sheet[y0:y0 + h, x0:x0 + w] = tile
         if labels:
-            mask = _text_mask(label, w, h)
-            if mask is not None:
+            masks = _text_masks(label, w, h)
+            if masks is not None:
                 region = sheet[y0:y0 + h, x0:x0 + w]
-                bright = max(1.0, float(np.percentile(original, 99)))
-                region[mask] = bright
+                region[masks[1]] = 0.0            # a dark outline: readable on white too
+                region[masks[0]] = bright
     return sheet
 
 
-def _text_mask(text: str, w: int, h: int):
+def _text_masks(text: str, w: int, h: int):
+    """(fill, outline): two (h, w) bool masks of ``text`` drawn at the top left, its height
+    about a tenth of the tile's, a trailing "²" drawn as a raised small 2 (Pillow's built-in
+    font has no such glyph). Pillow's font is scalable since Pillow 10.1; its fixed bitmap
+    font before."""
     try:
-        from PIL import Image, ImageDraw
+        from PIL import Image, ImageDraw, ImageFont
     except ImportError:  # pragma: no cover - Pillow is a dependency, labels are optional
         return None
-    im = Image.new("L", (w, h), 0)
-    ImageDraw.Draw(im).text((4, 2), text, fill=255)
-    return np.asarray(im) > 127
+    size = max(10, h // 10)
+
+    def font(px):
+        try:
+            return ImageFont.load_default(size=px)
+        except TypeError:  # pragma: no cover - Pillow < 10.1
+            return ImageFont.load_default()
+
+    base, square = (text[:-1], True) if text.endswith("²") else (text, False)
+    x, y = max(2, size // 3), max(1, size // 5)
+    masks = []
+    for stroke in (0, max(1, size // 12)):
+        im = Image.new("L", (w, h), 0)
+        draw = ImageDraw.Draw(im)
+        draw.text((x, y), base, fill=255, font=font(size), stroke_width=stroke, stroke_fill=255)
+        if square:
+            sup = font(max(6, size * 3 // 5))
+            draw.text((x + draw.textlength(base, font=font(size)) + 1, y - size // 8), "2",
+                      fill=255, font=sup, stroke_width=stroke, stroke_fill=255)
+        masks.append(np.asarray(im) > 127)
+    return masks[0], masks[1] & ~masks[0]

@@ -12,8 +12,8 @@ pixel views with their directions and solid angles), and returns the lights and 
 1. *bright*: pixels whose luminance exceeds CONTRAST = 20 × the map's mean luminance
    (Y = 0.2126 R + 0.7152 G + 0.0722 B; the mean is ∫ Y dω / 4π);
 2. *grouped on the sphere*: bright pixels within 1.5 pixel steps of each other are one
-   source (a k-d tree on their unit directions and the connected components of that graph:
-   the seam of a lat-long and the edges of cube faces join like any other neighbours);
+   source (the connected components of that graph on their unit directions: the seam of a
+   lat-long and the edges of cube faces join like any other neighbours);
 3. *its energy*: each group's pixels and those within :data:`SUPPORT_STEPS` pixel steps of it
    (the falloff of the source below the threshold) give up what they carry above the
    *background*, the per-channel median of the pixels :data:`SUPPORT_STEPS` to
@@ -38,6 +38,20 @@ unresolved; its cap is kept at no less than :data:`UNRESOLVED_FRACTION` of the f
 spread (half a pixel's rms radius) rather than shrinking to a point. The radiance is
 L = E/Ω.
 
+**How it stays fast** (a split costs a fraction of reading the map, ``bench/bench_project.py``).
+The whole map is touched twice: once for its energy (float64) and once for a float32
+luminance, which finds the candidate pixels with a margin far above its rounding; only those
+are checked in float64 and given directions. Each light's neighbourhood is found on a coarse
+grid of directions (every :data:`_COARSE`-th row and column, computed once per map: the
+reduced map) and refined only in the tiles it points at.
+Near pairs of points — the links of the groups, each pixel's distance to a light's bright
+pixels — come from a uniform grid of cells on the unit vectors (:func:`_near_pairs`: a sort
+and binary searches), the groups from a union–find (:func:`_components`); distances are
+summed as (dx² + dy²) + dz², the order of a k-d tree's, so the same pixels fall on each side
+of each bound as with one (``tests/test_split.py`` compares the two on every map it splits).
+No scipy is imported: its spatial and sparse packages took ~0.2 s to load, as long as the
+rest of the split.
+
 References
 [1] P. Debevec, "A Median Cut Algorithm for Light Probe Sampling", SIGGRAPH 2005 posters.
 [2] S. Hill, S. McAuley et al., "Physically Based Shading in Theory and Practice", SIGGRAPH
@@ -52,7 +66,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..conventions import MAX_RADIANCE
+from ..conventions import FLOAT32_MAX, MAX_RADIANCE
 from ..errors import ParameterError
 from ..lights import Lights
 from .load import EnvMap
@@ -86,6 +100,11 @@ UNRESOLVED_FRACTION = 0.25
 _ROW_BLOCK = 256
 #: The coarse pass of :meth:`_Pixels.scan` looks at every this-many-th row.
 _COARSE = 8
+#: The float32 luminance finds candidates above (1 − this) × the threshold: its rounding
+#: (three products and two sums, ~2e-7 relative) stays far inside the margin, so no pixel the
+#: exact luminance calls bright is missed.
+_CANDIDATE_MARGIN = 1e-4
+_LUMA32 = LUMA.astype(np.float32)
 
 
 @dataclass
@@ -148,13 +167,15 @@ def parse_light_count(value) -> int | str:
 # --------------------------------------------------------------------------- pixel access
 
 class _Pixels:
-    """The map's used pixels, region by region: luminance and solid angle as (H, W) arrays;
-    directions and footprint steps computed on demand for the pixels asked for."""
+    """The map's used pixels, region by region: solid angles as (H, W) arrays, a float32
+    luminance (the candidates' finder), exact float64 luminance, directions and footprint
+    steps computed on demand for the pixels asked for."""
 
     def __init__(self, env: EnvMap):
         self.regions = env.regions()
         self.omega = []
-        self.luma = []
+        self.luma32 = []
+        self._coarse = {}
         same = {}     # the six faces of a cube are congruent: one solid-angle table for all
         for r in self.regions:
             key = (r.layout.name, r.shape)
@@ -162,7 +183,27 @@ class _Pixels:
                 om = np.asarray(r.solid_angles(), dtype=np.float64)
                 same[key] = om if r.used is None else np.where(r.used, om, 0.0)
             self.omega.append(same[key])
-            self.luma.append(r.pixels @ LUMA)                      # float64: no overflow
+            with np.errstate(over="ignore"):     # a pixel near float32's top: inf is bright
+                self.luma32.append(r.pixels @ _LUMA32)
+
+    def luma(self, k: int, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """Exact luminance (float64: no overflow) of pixels (rows, cols) of region k as they
+        are now."""
+        return self.regions[k].pixels[rows, cols] @ LUMA
+
+    def bright(self, k: int, threshold: float):
+        """(rows, cols, luminance) of the used pixels of region k brighter than ``threshold``,
+        in row-major order: the float32 luminance picks the candidates (its relative error is
+        ~1e-7, the margin 1e-4), the exact luminance decides."""
+        region = self.regions[k]
+        cand = self.luma32[k] > np.float32(min(threshold * (1.0 - _CANDIDATE_MARGIN),
+                                               FLOAT32_MAX))
+        if region.used is not None:
+            cand &= region.used
+        rows, cols = np.nonzero(cand)
+        luma = self.luma(k, rows, cols)
+        keep = luma > threshold
+        return rows[keep], cols[keep], luma[keep]
 
     def energy(self) -> np.ndarray:
         """(3,) Σ_p Ω_p L_p of the current pixels, float64."""
@@ -177,8 +218,8 @@ class _Pixels:
         steps = np.empty((rows.size, 2))
         order = np.argsort(rows, kind="stable")
         r_sorted = rows[order]
-        # runs of consecutive rows (at most _ROW_BLOCK long): only the rows that hold pixels
-        # asked for are computed
+        # runs of consecutive rows (at most _ROW_BLOCK long), and in each the columns from the
+        # first to the last pixel asked for: only those are computed
         unique = np.unique(r_sorted)
         cuts = np.flatnonzero(np.diff(unique) > 1) + 1
         for run in np.split(unique, cuts):
@@ -186,50 +227,70 @@ class _Pixels:
                 r1 = min(int(run[-1]) + 1, r0 + _ROW_BLOCK)
                 a, b = np.searchsorted(r_sorted, [r0, r1])
                 sel = order[a:b]
-                d, st = self._block(region, r0, r1)
-                dirs[sel] = d[rows[sel] - r0, cols[sel]]
-                steps[sel] = st[rows[sel] - r0, cols[sel]]
+                c0, c1 = int(cols[sel].min()), int(cols[sel].max()) + 1
+                d, st = self._block(region, r0, r1, c0, c1)
+                dirs[sel] = d[rows[sel] - r0, cols[sel] - c0]
+                steps[sel] = st[rows[sel] - r0, cols[sel] - c0]
         return dirs, steps
 
     def scan(self, centre: np.ndarray, angle: float):
         """Every used pixel within ``angle`` (radians) of ``centre``: a list of (region index,
-        rows, cols, directions, steps) per region that has some.
+        rows, cols, directions, steps) per block of pixels that has some.
 
-        Coarse to fine: the directions of every :data:`_COARSE`-th row first; the rows between
-        coarse rows j and j+1 are within the angle between those two rows of row j (same
-        column), so only the row blocks whose coarse row comes within ``angle`` + that step
-        are looked at pixel by pixel — a light costs a fraction of the map, not all of it."""
+        Coarse to fine: the directions of every :data:`_COARSE`-th row and column first (the
+        reduced map); a pixel lies within the largest angle between consecutive coarse rows
+        plus that between consecutive coarse columns of the coarse pixel at its tile's corner
+        (1.5× that for safety: the largest angles are measured on the coarse pixels only), so
+        only the tiles whose corner comes within ``angle`` + that bound are looked at pixel
+        by pixel — a light costs a fraction of the map, not all of it."""
         out = []
         for k, region in enumerate(self.regions):
-            h = region.shape[0]
-            coarse = region.directions(slice(0, h, _COARSE))             # (B, W, 3)
-            if coarse.shape[0] > 1:
-                chord = np.linalg.norm(np.diff(coarse, axis=0), axis=-1).max()
-                step = 2.0 * math.asin(min(1.0, chord / 2.0))
-            else:
-                step = math.pi
-            limit = math.cos(min(math.pi, angle + step))
-            blocks = np.flatnonzero(np.any(coarse @ centre >= limit, axis=1))
-            for b in blocks:
-                r0, r1 = int(b) * _COARSE, min(h, (int(b) + 1) * _COARSE)
-                d = region.directions(slice(r0, r1))
-                near = (d @ centre) >= math.cos(angle)
-                if region.used is not None:
-                    near &= region.used[r0:r1]
-                if not near.any():
-                    continue
-                rr, cc = np.nonzero(near)
-                dd, ss = self._block(region, r0, r1)
-                out.append((k, rr + r0, cc, dd[rr, cc], ss[rr, cc]))
+            h, w = region.shape
+            coarse, bound = self._coarse_grid(k)
+            limit = math.cos(min(math.pi, angle + bound))
+            tiles = coarse @ centre >= limit                              # (⌈H/8⌉, ⌈W/8⌉)
+            for i in np.flatnonzero(tiles.any(axis=1)):
+                r0, r1 = int(i) * _COARSE, min(h, (int(i) + 1) * _COARSE)
+                sel = np.flatnonzero(tiles[i])
+                runs = np.split(sel, np.flatnonzero(np.diff(sel) > 1) + 1)
+                for run in runs:
+                    c0, c1 = int(run[0]) * _COARSE, min(w, (int(run[-1]) + 1) * _COARSE)
+                    dd, ss = self._block(region, r0, r1, c0, c1)
+                    near = (dd @ centre) >= math.cos(angle)
+                    if region.used is not None:
+                        near &= region.used[r0:r1, c0:c1]
+                    if not near.any():
+                        continue
+                    rr, cc = np.nonzero(near)
+                    out.append((k, rr + r0, cc + c0, dd[rr, cc], ss[rr, cc]))
         return out
 
+    def _coarse_grid(self, k: int):
+        """Directions of every :data:`_COARSE`-th row and column of region k, and the bound of
+        :meth:`scan` (computed once per region: every light's scan reads them)."""
+        if k not in self._coarse:
+            region = self.regions[k]
+            h, w = region.shape
+            coarse = region.directions(slice(0, h, _COARSE), slice(0, w, _COARSE))
+            bound = 0.0
+            for axis in (0, 1):
+                if coarse.shape[axis] > 1:
+                    chord = np.linalg.norm(np.diff(coarse, axis=axis), axis=-1).max()
+                    bound += 2.0 * math.asin(min(1.0, chord / 2.0))
+                elif region.shape[axis] > 1:
+                    bound = math.pi
+            self._coarse[k] = (coarse, min(math.pi, 1.5 * bound))
+        return self._coarse[k]
+
     @staticmethod
-    def _block(region, r0: int, r1: int):
-        """Directions (r1−r0, W, 3) and steps (r1−r0, W, 2) of rows r0 … r1−1, the steps from
-        centred differences (one-sided at the region's edges) of the unit directions."""
-        h = region.shape[0]
+    def _block(region, r0: int, r1: int, c0: int, c1: int):
+        """Directions (r1−r0, c1−c0, 3) and steps (r1−r0, c1−c0, 2) of rows r0 … r1−1 and
+        columns c0 … c1−1, the steps from centred differences (one-sided at the region's
+        edges) of the unit directions."""
+        h, w = region.shape
         lo, hi = max(0, r0 - 1), min(h, r1 + 1)
-        d = region.directions(slice(lo, hi))
+        left, right = max(0, c0 - 1), min(w, c1 + 1)
+        d = region.directions(slice(lo, hi), slice(left, right))
         if d.shape[1] > 1:
             along_cols = np.linalg.norm(np.gradient(d, axis=1), axis=-1)
         else:
@@ -239,7 +300,8 @@ class _Pixels:
         else:
             along_rows = along_cols
         steps = np.stack([along_cols, along_rows], axis=-1)
-        return d[r0 - lo:r1 - lo], steps[r0 - lo:r1 - lo]
+        keep = (slice(r0 - lo, r1 - lo), slice(c0 - left, c1 - left))
+        return d[keep], steps[keep]
 
 
 # --------------------------------------------------------------------------- the split
@@ -250,7 +312,8 @@ def split_lights(env: EnvMap, lights="auto") -> Split:
     env : any :class:`~prt_cli.envmap.EnvMap` (not changed). lights : ``"auto"``, a whole
     number N (the N most energetic, at most :data:`MAX_LIGHTS`) or 0 (:func:`parse_light_count`).
     Returns a :class:`Split`: the lights, the residual map and the accounting (see the module
-    docstring for the rule). Vectorised over pixels; the k-d tree holds the bright pixels only.
+    docstring for the rule). Vectorised over pixels; the grid of cells holds the bright pixels
+    only.
     """
     want = parse_light_count(lights)
     limit = AUTO_MAX_LIGHTS if want == "auto" else want
@@ -287,7 +350,8 @@ def split_lights(env: EnvMap, lights="auto") -> Split:
         split.sources = [split.sources[i] for i in order]
         split.lights = Lights(np.array(directions)[order], np.array(radiances)[order],
                               np.array(omegas)[order])
-        split.removed = energy - px.energy()
+        # exactly what the pixels gave up (float64 sums of their float32 changes, _apply)
+        split.removed = np.sum([f["energy"] for f in accepted], axis=0)
     return split
 
 
@@ -296,20 +360,13 @@ def _bright_groups(px: _Pixels, threshold: float, total_y: float) -> list[dict]:
     (region, rows, cols, directions, steps, luminance, solid angle), the most energetic
     first; only groups that could reach MIN_SHARE are kept (their own energy above the
     threshold is the part no background can take away)."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-    from scipy.spatial import cKDTree
-
     parts = []
-    for k, region in enumerate(px.regions):
-        bright = px.luma[k] > threshold
-        if region.used is not None:
-            bright &= region.used
-        rows, cols = np.nonzero(bright)
+    for k in range(len(px.regions)):
+        rows, cols, luma = px.bright(k, threshold)
         if rows.size:
             d, s = px.geometry(k, rows, cols)
-            parts.append((np.full(rows.size, k), rows, cols, d, s,
-                          px.luma[k][rows, cols], px.omega[k][rows, cols]))
+            parts.append((np.full(rows.size, k), rows, cols, d, s, luma,
+                          px.omega[k][rows, cols]))
     if not parts:
         return []
     reg, rows, cols, dirs, steps, luma, omega = (np.concatenate([p[i] for p in parts])
@@ -317,14 +374,8 @@ def _bright_groups(px: _Pixels, threshold: float, total_y: float) -> list[dict]:
     reach = LINK_STEPS * steps.max(axis=1)
     n = dirs.shape[0]
     if n > 1:
-        tree = cKDTree(dirs)
-        pairs = tree.query_pairs(float(reach.max()), output_type="ndarray")
-        if pairs.size:
-            dist = np.linalg.norm(dirs[pairs[:, 0]] - dirs[pairs[:, 1]], axis=1)
-            keep = dist <= np.maximum(reach[pairs[:, 0]], reach[pairs[:, 1]])
-            pairs = pairs[keep]
-        graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-        count, label = connected_components(graph, directed=False)
+        first, second = _link_pairs(dirs, reach)
+        count, label = _components(n, first, second)
     else:
         count, label = 1, np.zeros(1, dtype=np.int64)
     excess = np.bincount(label, weights=omega * (luma - threshold), minlength=count)
@@ -340,11 +391,110 @@ def _bright_groups(px: _Pixels, threshold: float, total_y: float) -> list[dict]:
     return groups
 
 
+# --------------------------------------------------------------------------- near pairs
+
+#: The 27 cell offsets (dx, dy, dz) ∈ {−1, 0, 1}³ of a cell and its neighbours.
+_OFFSETS = np.stack(np.meshgrid(*([np.arange(-1, 2)] * 3), indexing="ij"), -1).reshape(-1, 3)
+
+
+def _near_pairs(points: np.ndarray, queries: np.ndarray, radius: float):
+    """Yield, per cell offset, the candidate pairs (q, p) — indices into ``queries`` (Q, 3) and
+    ``points`` (P, 3), unit vectors — that lie in the same or neighbouring cells of a grid of
+    cubes of side ``radius``: a superset of every pair closer than ``radius``. The callers
+    compute the distances and keep what they need, one offset at a time (bounded memory).
+
+    Cells are keyed by one int64 (their integer coordinates, offset to be ≥ 0); the points
+    are sorted by key once, and the points of each query's neighbour cell are the run of
+    equal keys that two binary searches find.
+    """
+    side = max(float(radius), 1e-6)            # unit vectors: coordinates within ±1
+    span = int(math.ceil(2.0 / side)) + 3
+    def cells(x):
+        return np.floor(x / side).astype(np.int64) + (span // 2)
+    pc, qc = cells(points), cells(queries)
+    key = (pc[:, 0] * span + pc[:, 1]) * span + pc[:, 2]
+    order = np.argsort(key, kind="stable")
+    sorted_key = key[order]
+    for off in _OFFSETS:
+        c = qc + off
+        want = (c[:, 0] * span + c[:, 1]) * span + c[:, 2]
+        lo = np.searchsorted(sorted_key, want, "left")
+        hi = np.searchsorted(sorted_key, want, "right")
+        counts = hi - lo
+        total = int(counts.sum())
+        if total == 0:
+            continue
+        q = np.repeat(np.arange(queries.shape[0]), counts)
+        start = np.repeat(lo - (np.cumsum(counts) - counts), counts)
+        yield q, order[start + np.arange(total)]
+
+
+def _squared_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """|a − b|² row by row, summed (dx² + dy²) + dz² (a k-d tree's order)."""
+    d = a - b
+    s = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]
+    s += d[:, 2] * d[:, 2]
+    return s
+
+
+def _link_pairs(dirs: np.ndarray, reach: np.ndarray):
+    """Every pair i < j of unit directions (N, 3) with |d_i − d_j| ≤ max(reach_i, reach_j):
+    two index arrays."""
+    firsts, seconds = [], []
+    for i, j in _near_pairs(dirs, dirs, float(reach.max())):
+        keep = i < j
+        i, j = i[keep], j[keep]
+        dist = np.linalg.norm(dirs[i] - dirs[j], axis=1)
+        keep = dist <= np.maximum(reach[i], reach[j])
+        firsts.append(i[keep])
+        seconds.append(j[keep])
+    if not firsts:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    return np.concatenate(firsts), np.concatenate(seconds)
+
+
+def _components(n: int, first: np.ndarray, second: np.ndarray):
+    """Connected components of the graph of n nodes and edges (first[e], second[e]):
+    (count, label (n,) int64), components numbered in the order of their smallest node.
+
+    Union–find on arrays: every round hooks each edge's larger root onto the smaller one and
+    then halves paths until every node points at its root; edges inside one component are
+    dropped as they appear. Roots only ever decrease, so it ends, in a few rounds.
+    """
+    parent = np.arange(n)
+    a, b = np.asarray(first, np.int64), np.asarray(second, np.int64)
+    while a.size:
+        ra, rb = parent[a], parent[b]
+        differ = ra != rb
+        if not differ.any():
+            break
+        a, b, ra, rb = a[differ], b[differ], ra[differ], rb[differ]
+        np.minimum.at(parent, np.maximum(ra, rb), np.minimum(ra, rb))
+        while True:
+            up = parent[parent]
+            if np.array_equal(up, parent):
+                break
+            parent = up
+    roots, label = np.unique(parent, return_inverse=True)
+    return int(roots.size), label.astype(np.int64)
+
+
+def _nearest_distance(points: np.ndarray, queries: np.ndarray, radius: float) -> np.ndarray:
+    """Distance from each query (Q, 3) to its nearest point (P, 3) where that is within
+    ``radius``, else inf: (Q,) float64, √ of the smallest squared distance (a k-d tree's)."""
+    best = np.full(queries.shape[0], np.inf)
+    for q, p in _near_pairs(points, queries, radius):
+        d2 = _squared_distance(queries[q], points[p])
+        # q is sorted (runs of one query): the minimum of each run in one reduceat
+        starts = np.flatnonzero(np.r_[True, q[1:] != q[:-1]])
+        owners = q[starts]
+        best[owners] = np.minimum(best[owners], np.minimum.reduceat(d2, starts))
+    return np.sqrt(best)
+
+
 def _measure(px: _Pixels, group: dict, threshold: float, total_y: float) -> dict | None:
     """The light a bright group makes on the current pixels, or None if it is not one (too
     little energy, not compact). Nothing is changed here (:func:`_apply` does it)."""
-    from scipy.spatial import cKDTree
-
     gd = group["dirs"]
     centre = gd.sum(axis=0)
     centre /= np.linalg.norm(centre)
@@ -353,11 +503,18 @@ def _measure(px: _Pixels, group: dict, threshold: float, total_y: float) -> dict
     if radius + margin >= math.pi:
         return None
     near = px.scan(centre, radius + margin)
-    tree = cKDTree(gd)
     support, ring = [], []
     for k, rr, cc, dd, ss in near:
-        dist, _ = tree.query(dd)
         step = ss.max(axis=1)
+        # The group's own pixels are at distance 0 (the same directions); the others need
+        # their distance only up to RING_STEPS steps.
+        width = px.regions[k].shape[1]
+        own = group["rows"][group["region"] == k] * width + group["cols"][group["region"] == k]
+        member = np.isin(rr * width + cc, own)
+        dist = np.zeros(rr.size)
+        if not member.all():
+            dist[~member] = _nearest_distance(gd, dd[~member],
+                                              RING_STEPS * float(step[~member].max()))
         inner = dist <= SUPPORT_STEPS * step
         outer = (~inner) & (dist <= RING_STEPS * step)
         if inner.any():
@@ -365,7 +522,7 @@ def _measure(px: _Pixels, group: dict, threshold: float, total_y: float) -> dict
         if outer.any():
             ring.append((k, rr[outer], cc[outer]))
     ring_values = [px.regions[k].pixels[rr, cc] for k, rr, cc in ring]
-    ring_luma = [px.luma[k][rr, cc] for k, rr, cc in ring]
+    ring_luma = [px.luma(k, rr, cc) for k, rr, cc in ring]
     if ring_values:
         values = np.concatenate(ring_values).astype(np.float64)
         dim = np.concatenate(ring_luma) <= threshold
@@ -420,7 +577,8 @@ def _apply(px: _Pixels, found: dict) -> None:
         old = region.pixels[rr, cc]
         new = np.minimum(old, bg)
         region.pixels[rr, cc] = new
-        px.luma[k][rr, cc] = new @ LUMA
+        with np.errstate(over="ignore"):
+            px.luma32[k][rr, cc] = new @ _LUMA32
         energy += ((old.astype(np.float64) - new.astype(np.float64))
                    * px.omega[k][rr, cc][:, None]).sum(axis=0)
     found["energy"] = energy

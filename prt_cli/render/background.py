@@ -21,8 +21,9 @@ from ..errors import ParameterError
 from ..values import parse_triple
 from ..conventions import MAX_RADIANCE
 
-#: The SH background evaluates n² basis functions per miss: in blocks of this many directions
-#: (256 coefficients × 65 536 × 8 bytes = 134 MB at 16 bands).
+#: The SH background evaluates n² basis functions per miss, at most this many misses at once
+#: (and :func:`prt_cli.sh.reconstruct` cuts them into blocks of at most 32 MB of basis values,
+#: so 1,024 coefficients at 32 bands take no more memory than 9).
 SH_BLOCK = 1 << 16
 
 BACKGROUND_KINDS = ("env", "sh", "color", "transparent")

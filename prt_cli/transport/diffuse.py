@@ -253,3 +253,40 @@ def _local_directions(sampler: str, u: np.ndarray, s: int, warp: str = "cosine")
         # f/p = V Y cos/π ÷ (1/2π) = 2 cos · V Y
         return w, 2.0 * w[..., 2]
     return sampling.sample_cosine_hemisphere(pts), np.ones(pts.shape[:2])
+
+
+# --------------------------------------------------------------------------- resources
+
+def bake_needs(n_vertices: int, n_faces: int, n_bands: int, mode: str = "shadowed",
+               samples: int = 256, bounces: int = 1, sampler: str = "lattice",
+               per_channel: bool = False, threads: int = 2) -> dict:
+    """Bytes a diffuse bake needs: {"memory": …, "disk": …}, estimates of the arrays it
+    allocates, so that a bake memory cannot hold is refused before it starts.
+
+    At 32 bands (1,024 coefficients) the per-vertex rows dominate: the float64 direct part
+    (V × n² × 8) and the float32 output; the lattice's SH table is S × n² × 8 (8 GB at the
+    most samples, 2²⁰, and 32 bands); the per-vertex samplers evaluate the basis per ray, at
+    least one vertex of S rays per block and thread (B·S·n² float64, twice while it is
+    transposed); interreflection adds its sparse gather matrix (up to 3 entries per ray that
+    hits) and four bounce arrays of V × n² (× 3 channels for a coloured albedo).
+    """
+    from .kernel import BLOCK_RAYS, MAX_BLOCK_SH_VALUES, MAX_BLOCK_VERTICES
+
+    v, f, c = int(n_vertices), int(n_faces), int(n_bands) ** 2
+    s = int(samples) if mode != "unshadowed" else 0
+    k = 3 if (mode == "interreflected" and bounces > 0 and per_channel) else 1
+    mesh = v * (3 * 8 * 2 + 3 * 4) + f * (3 * 8 + 3 * 4 * 3 + 64)    # arrays, Embree, BVH
+    rows = v * c * 8                                                   # float64 direct part
+    out = v * c * k * 4 + (v * c * 4 if mode == "interreflected" and bounces > 0 else 0)
+    memory = mesh + rows + out
+    if s:
+        if sampler == "lattice":
+            memory += s * (c * 8 + 3 * 8 + 3 * 4)                      # Y (S, n²), directions
+            block = min(MAX_BLOCK_VERTICES, max(1, BLOCK_RAYS // s))
+            memory += threads * block * (s * (3 * 4 * 2 + 1) + 6 * c * 8)
+        else:
+            block = max(1, min(MAX_BLOCK_VERTICES, min(BLOCK_RAYS, MAX_BLOCK_SH_VALUES // c) // s))
+            memory += threads * block * s * (2 * c * 8 + 3 * 8 * 3 + 3 * 4 * 2)
+        if mode == "interreflected" and bounces > 0:
+            memory += v * s * 3 * (8 + 4) + 4 * v * c * k * 8         # gather, bounces
+    return {"memory": memory, "disk": out}

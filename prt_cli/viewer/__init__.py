@@ -26,14 +26,14 @@ lights' direct light through the shadow maps), ``background.*``, ``shadow.*`` an
 ``common.glsl`` (exposure, tone mapping, sRGB — the formulas of :mod:`prt_cli.imageio`).
 """
 
-from .data import (DATA_NAME, MAX_DATA_BYTES, MAX_TEXTURE_LAYERS, MAX_VIEW_LIGHTS,
+from .data import (DATA_NAME, MAX_DATA_BYTES, MAX_TEXTURE_LAYERS, MAX_VIEW_BANDS, MAX_VIEW_LIGHTS,
                    TextureLayout, ViewData, check_limits, read_data, unpack_transport,
                    write_data)
 from .scene import build_view_data, shown_parts, split_uv_seams
 from .serve import ViewerServer, bind
 from .site import SITE_FILES, STATIC_FILES, check_output_folder, write_site
 
-__all__ = ["DATA_NAME", "MAX_DATA_BYTES", "MAX_TEXTURE_LAYERS", "MAX_VIEW_LIGHTS",
+__all__ = ["DATA_NAME", "MAX_DATA_BYTES", "MAX_TEXTURE_LAYERS", "MAX_VIEW_BANDS", "MAX_VIEW_LIGHTS",
            "TextureLayout", "ViewData", "check_limits", "read_data", "unpack_transport",
            "write_data", "build_view_data", "shown_parts", "split_uv_seams", "ViewerServer",
            "bind", "SITE_FILES", "STATIC_FILES", "check_output_folder", "write_site"]

@@ -87,6 +87,9 @@ MAX_ENV_WIDTH = 4096
 MAX_DATA_BYTES = 2 ** 31
 #: Split-off lights shadowed in real time (one shadow-map layer each).
 MAX_VIEW_LIGHTS = 8
+#: Most SH bands the page reads (static/data.js and shrotation.js check the same number):
+#: transports and lightings with more are refused by ``prt view`` before anything is written.
+MAX_VIEW_BANDS = 16
 #: The data file's name inside the site folder.
 DATA_NAME = "scene.prtv"
 
