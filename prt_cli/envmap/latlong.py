@@ -76,18 +76,24 @@ def _latlong_tables(height: int, n_bands: int):
     xg, wg = np.polynomial.legendre.leggauss(_LATLONG_ROW_NODES)
     j = np.arange(height)[:, None]
     half = 0.5 * np.pi / height
-    theta = (np.pi * (j + 0.5) / height + half * xg[None, :]).reshape(-1)
-    wt = np.broadcast_to(half * wg[None, :], (height, xg.size)).reshape(-1)
-    lam = sh.legendre_table(np.cos(theta), np.sin(theta), n)           # (n, n, H·q)
-    lam = (lam * (wt * np.sin(theta))).reshape(n, n, height, xg.size).sum(axis=3)
+    theta = (np.pi * (j + 0.5) / height + half * xg[None, :])              # (H, q)
+    st = np.sin(theta)
+    weight = half * wg[None, :] * st                                       # dθ sin θ
+    # One pass of the recurrence (sh._normalised_legendre) in the order it runs — m, then
+    # l ≥ m — which is the row order P wants: Q_lm sin^m θ, integrated over each row's nodes.
     ls, ms = [], []
-    for m in range(n):
-        for l in range(m, n):
-            ls.append(l)
-            ms.append(m)
+    p = np.empty((n * (n + 1) // 2, height))
+    s_pow = weight.copy()                                                  # sin^m θ · weight
+    current = 0
+    for row, (l, m, q) in enumerate(sh._normalised_legendre(np.cos(theta), n)):
+        if m != current:
+            s_pow *= st
+            current = m
+        np.einsum("hq,hq->h", q, s_pow, out=p[row])
+        ls.append(l)
+        ms.append(m)
     ls = np.array(ls)
     ms = np.array(ms)
-    p = lam[ls, ms]                                                    # (K, H) float64
     # Deconvolve along θ with the symmetric zero-flux stencil, applied to the table instead of
     # the image (Σ_j P_j (S L)_j = Σ_j (S P)_j L_j): P ← P − Δ_j P / 24. Row sums are kept.
     d = np.diff(p, axis=1)
