@@ -711,6 +711,9 @@ def _opt(cmd, extra, needle):
             return ["export", world.light, "--to", "threejs", "-o", d / "p.json", *extra]
         if cmd == "export-mesh":
             return ["export", world.mesh, "-t", world.transport, "-o", d / "m.glb", *extra]
+        if cmd == "export-games202":
+            return ["export", world.mesh, "-t", world.transport, "-o", d / "transport.txt",
+                    *extra]
         if cmd == "export-ply":
             return ["export", world.mesh, "-t", world.transport, "-l", world.light, "-o",
                     d / "m.ply", *extra]
@@ -811,6 +814,7 @@ BAD_OPTIONS = [
     ("export-mesh", ["--rotate", "y:30"], "--rotate"),
     ("export-ply", ["--env", "ENV"], "--env"),
     ("export-ply", ["--specular-levels", 2], "--specular-levels"),
+    ("export-games202", ["-l", "LIGHT"], "--light"),
 ]
 
 
@@ -819,14 +823,14 @@ def _bad_option(cmd, extra, needle):
 
     def with_env(d, world):
         args = make(d, world)
-        return [world.env if a == "ENV" else (d / a if a in ("p.png", "c.png", "l.npz") else a)
-                for a in args]
+        return [world.env if a == "ENV" else world.light if a == "LIGHT" else
+                (d / a if a in ("p.png", "c.png", "l.npz") else a) for a in args]
     return with_env
 
 
 for _i, (_cmd, _extra, _needle) in enumerate(BAD_OPTIONS):
     _label = "-".join(str(x).lstrip("-").replace(",", "_").replace(".", "_")
-                      for x in _extra if x not in ("p.png", "c.png", "l.npz", "ENV"))[:48]
+                      for x in _extra if x not in ("p.png", "c.png", "l.npz", "ENV", "LIGHT"))[:48]
     case("options", f"{_cmd}-{_label}", _bad_option(_cmd, _extra, _needle), _needle)
 
 
@@ -1229,3 +1233,11 @@ case("good", "prefilter-sanitize", _sanitized("prefilter"), exit=0,
      outputs=_prefilter_made(8), warn="clamped 1 NaN/Inf")
 case("good", "export-env-sanitize", _sanitized("export-env"), exit=0,
      outputs=("out.glb",), warn="clamped 1 NaN/Inf")
+# A gamma for a linear map does nothing: said, as prt project says it.
+case("good", "prefilter-gamma-of-a-linear-map",
+     lambda d, w: ["prefilter", w.env, "-o", d / "ibl", "--size", 4, "--no-lut", "--gamma", 2.2],
+     exit=0, outputs=_prefilter_made(4), warn="--gamma only applies to 8/16-bit")
+case("good", "export-env-gamma-of-a-linear-map",
+     lambda d, w: [*_env_cmd("export-env", w.env, d, w), "--env-gamma", 2.2,
+                   "--specular-size", 8],
+     exit=0, outputs=("out.glb",), warn="--env-gamma only applies to 8/16-bit")

@@ -122,6 +122,9 @@ def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands,
         if fixed["nan_inf"] or fixed["negative"]:
             warn(ctx, f"{env_path}: clamped {fixed['nan_inf']} NaN/Inf and "
                       f"{fixed['negative']} negative pixel(s) to 0")
+        if env_gamma is not None and "gamma" not in em.encoding:
+            warn(ctx, "--env-gamma only applies to 8/16-bit images; this map is linear "
+                      "float, read as stored")
         from ..prefilter import check_levels
 
         n = specular_levels
@@ -160,24 +163,27 @@ def _check_options_apply(ctx, exporter, mesh_export: bool) -> None:
     e = exporter
     has_env = "env_path" in given
     colours = mesh_export and "light_path" in given
-    env_target = "specular" in e.options
-    # option: (applies here, where it applies, why not here)
-    rules = {
-        "bands": (not mesh_export, "a lighting export",
-                  " (a mesh export writes its transport's bands as baked)"),
-        "equirect": ("equirect" in e.options, "three.js", f" (the target is {e.name})"),
-        "env_path": (env_target, "glTF", f" (the target is {e.name}, which holds no "
-                                         "environment map)"),
-        "env_layout": (has_env, "--env", ""),
-        "env_gamma": (has_env, "--env", ""),
-        "sanitize": (has_env, "--env", ""),
-        "specular_size": (has_env, "--env", " (the specular cube it is prefiltered into)"),
-        "specular_levels": (has_env, "--env", " (the specular cube it is prefiltered into)"),
-        "exposure": (colours, "the colours a mesh export bakes with --light", ""),
-    }
-    for name, (applies, where, why) in rules.items():
-        if name in given and not applies:
-            raise ParameterError(f"{_flag(ctx, name)} applies to {where} only{why}")
+    cube = "specular" in e.options          # the target holds an environment's specular cube
+    target = f" (the target is {e.name})"
+    # (options, applies here, where it applies, why not here); an option is named by its
+    # parameter, and a name this command does not have is never given
+    rules = [
+        (("bands",), not mesh_export, "a lighting export",
+         " (a mesh export writes its transport's bands as baked)"),
+        (("equirect",), "equirect" in e.options, "three.js", target),
+        (("env_path",), cube, "glTF", f" (the target is {e.name}, which holds no "
+                                      "environment map)"),
+        (("specular_size", "specular_levels"), cube, "glTF",
+         f" (its environment's specular cube; the target is {e.name})"),
+        (("env_layout", "env_gamma", "sanitize"), has_env, "--env", ""),
+        (("light_path",), not mesh_export or "lighting" in e.optional,
+         "a mesh export that holds colours", target),
+        (("exposure",), colours, "the colours a mesh export bakes with --light", ""),
+    ]
+    for names, applies, where, why in rules:
+        for name in names:
+            if name in given and not applies:
+                raise ParameterError(f"{_flag(ctx, name)} applies to {where} only{why}")
 
 
 def _flag(ctx, name: str) -> str:

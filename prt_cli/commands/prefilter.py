@@ -102,6 +102,9 @@ def command(ctx, env, output, size, levels, roughness, layout, ext, layout_in, g
     if fixed["nan_inf"] or fixed["negative"]:
         warn(ctx, f"{env}: clamped {fixed['nan_inf']} NaN/Inf and {fixed['negative']} "
                   "negative pixel(s) to 0")
+    if gamma is not None and "gamma" not in em.encoding:
+        warn(ctx, "--gamma only applies to 8/16-bit images; this map is linear float, "
+                  "read as stored")
     if rotate:
         em = _rotated(em, rot)
     n_levels = len(rough) if rough is not None else levels
