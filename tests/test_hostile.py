@@ -646,6 +646,13 @@ def _processes_in_group(pgid: int) -> list:
     return alive
 
 
+def _at_most_8_gb():
+    """A regression that reads /dev/zero as a scheduler file fails, not the machine."""
+    import resource
+
+    resource.setrlimit(resource.RLIMIT_AS, (8 << 30, 8 << 30))
+
+
 def _bake_on(world, tmp_path, scheduler, timeout=DASK_TIMEOUT_S):
     """``prt bake --scheduler`` in its own process group: (exit code, stderr, seconds)."""
     out = tmp_path / "o.prt.npz"
@@ -655,7 +662,8 @@ def _bake_on(world, tmp_path, scheduler, timeout=DASK_TIMEOUT_S):
         [sys.executable, "-m", "prt_cli.cli", "bake", str(world.mesh), "-o", str(out),
          "--mode", "shadowed", "--samples", "16", "--scheduler", str(scheduler),
          "--scheduler-timeout", str(timeout)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+        preexec_fn=_at_most_8_gb)
     try:
         _, err = proc.communicate(timeout=timeout + DASK_MARGIN_S + 30)
     finally:
@@ -732,6 +740,40 @@ def test_a_scheduler_file_written_late_is_waited_for(world, tmp_path):
                    timeout=6)
 
 
+def _scheduler_file(kind, folder: Path) -> Path:
+    p = folder / "scheduler.json"
+    if kind == "dev-zero":
+        return Path("/dev/zero")
+    if kind == "fifo":
+        os.mkfifo(p)
+    elif kind == "folder":
+        p.mkdir()
+    elif kind == "over-a-megabyte":
+        p.write_text(json.dumps({"address": "tcp://127.0.0.1:1", "pad": "x" * (2 << 20)}))
+    elif kind == "a-json-list":
+        p.write_text('["tcp://127.0.0.1:8786"]')
+    elif kind == "not-utf8":
+        p.write_bytes(b'{"address": "\xff\xfe"}')
+    return p
+
+
+#: (kind of scheduler file, words the error line must hold)
+BAD_SCHEDULER_FILES = [("dev-zero", "is a device"), ("fifo", "FIFO"), ("folder", "is a folder"),
+                       ("over-a-megabyte", "over 1,048,576 bytes"),
+                       ("a-json-list", "not a Dask scheduler file"),
+                       ("not-utf8", "not a Dask scheduler file")]
+
+
+@pytest.mark.parametrize("kind,needle", BAD_SCHEDULER_FILES,
+                         ids=[f"dask-scheduler-file-{k}" for k, _ in BAD_SCHEDULER_FILES])
+def test_a_scheduler_file_that_is_none_is_one_line_in_time(world, tmp_path, kind, needle):
+    sub = tmp_path / "sub"
+    sub.mkdir()
+    p = _scheduler_file(kind, sub)
+    code, err, took = _bake_on(world, tmp_path, p)
+    _one_dask_line(code, err, took, [p.name, needle])
+
+
 def test_tls_without_dask_tls_configuration_is_one_line(world, tmp_path, monkeypatch):
     for k in [k for k in os.environ if k.startswith("DASK_DISTRIBUTED__COMM__TLS")]:
         monkeypatch.delenv(k)
@@ -759,7 +801,8 @@ def case_counts() -> Counter:
     counts["disk-full"] += len(DISK_FULL_CASES)
     counts["outputs"] += len(PLANTED_CASES) + 1
     counts["server"] += len(GOOD_HOSTS) + len(BAD_HOSTS) + len(DISCONNECTS) + 2
-    counts["dask"] += len(FAKE_SCHEDULERS) + len(BAD_ADDRESSES) + 3
+    counts["dask"] += (len(FAKE_SCHEDULERS) + len(BAD_ADDRESSES) + len(BAD_SCHEDULER_FILES)
+                       + 3)
     return counts
 
 

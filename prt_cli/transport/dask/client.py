@@ -8,6 +8,7 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
+import os
 import re
 import threading
 from pathlib import Path
@@ -49,6 +50,9 @@ def _is_scheduler_file(scheduler: str) -> bool:
 
 #: How often a scheduler file that is missing or half-written is looked at again.
 SCHEDULER_FILE_POLL_SECONDS = 0.1
+#: The most of a scheduler file prt reads: Dask writes its scheduler's identity there when it
+#: starts (~300 bytes, no workers yet); a larger file is not one (nor is /dev/zero).
+MAX_SCHEDULER_FILE_BYTES = 1 << 20
 
 
 def _read_scheduler_file(scheduler: str, timeout: float) -> str:
@@ -57,22 +61,29 @@ def _read_scheduler_file(scheduler: str, timeout: float) -> str:
     when it starts). ParameterError naming ``scheduler`` otherwise."""
     import time
 
+    from ...paths import check_input
+
     path = Path(scheduler).expanduser()
     deadline = time.monotonic() + timeout
     while True:
         problem = None
         try:
-            address = json.loads(path.read_text())["address"]
+            if os.path.lexists(path):
+                check_input(path)            # a FIFO would block, a device stream forever
+            with open(path, "rb") as fh:
+                text = fh.read(MAX_SCHEDULER_FILE_BYTES + 1)
+            if len(text) > MAX_SCHEDULER_FILE_BYTES:
+                problem = "large"
+                break
+            address = json.loads(text.decode("utf-8"))["address"]
             if not isinstance(address, str) or not address.strip():
                 raise TypeError(address)
             return address.strip()
         except FileNotFoundError:
             problem = "missing"
-        except IsADirectoryError:
-            problem = "folder"
         except (OSError, ValueError, KeyError, TypeError, UnicodeError) as exc:
-            problem = exc
-        if problem == "folder" or time.monotonic() >= deadline:
+            problem = exc                    # (half-written: read again)
+        if time.monotonic() >= deadline:
             break
         time.sleep(SCHEDULER_FILE_POLL_SECONDS)
     if problem == "missing":
@@ -80,7 +91,9 @@ def _read_scheduler_file(scheduler: str, timeout: float) -> str:
                              "(a scheduler writes it with: dask scheduler --scheduler-file "
                              "{got})", got=scheduler, t=timeout)
     raise ParameterError("{scheduler}: {got} is not a Dask scheduler file (JSON with an "
-                         "\"address\")", got=scheduler)
+                         "\"address\"{large})", got=scheduler,
+                         large=f"; it holds over {MAX_SCHEDULER_FILE_BYTES:,} bytes"
+                         if problem == "large" else "")
 
 
 @contextlib.contextmanager
