@@ -378,8 +378,8 @@ def _raw_request(port, head: bytes, read_all=True):
     return status, data.partition(b"\r\n\r\n")[2]
 
 
-def _get_with_host(port, *host_lines):
-    head = b"GET / HTTP/1.1\r\n" + b"".join(h + b"\r\n" for h in host_lines) + \
+def _get_with_host(port, *host_lines, target=b"/"):
+    head = b"GET " + target + b" HTTP/1.1\r\n" + b"".join(h + b"\r\n" for h in host_lines) + \
         b"Connection: close\r\n"
     return _raw_request(port, head)
 
@@ -415,6 +415,15 @@ def test_the_server_refuses_every_other_host(site_server, hosts, capfd):
                              b"HEAD /index.html HTTP/1.0\r\n" + b"".join(
                                  _host(h, site_server.port) + b"\r\n" for h in hosts))
     assert status == 421
+    assert capfd.readouterr().err == ""
+
+
+def test_an_absolute_target_must_name_the_server_too(site_server, capfd):
+    """A request line with an absolute URL (a proxy's form) is answered only for our names."""
+    port = site_server.port
+    own = _host("127.0.0.1:PORT", port)
+    assert _get_with_host(port, own, target=b"http://evil.example/")[0] == 421
+    assert _get_with_host(port, own, target=b"http://localhost:%d/" % port)[0] == 200
     assert capfd.readouterr().err == ""
 
 
@@ -800,7 +809,7 @@ def case_counts() -> Counter:
     counts["signals"] += len(SIGNAL_CASES) + len(BAKE_SIGNALS)
     counts["disk-full"] += len(DISK_FULL_CASES)
     counts["outputs"] += len(PLANTED_CASES) + 1
-    counts["server"] += len(GOOD_HOSTS) + len(BAD_HOSTS) + len(DISCONNECTS) + 2
+    counts["server"] += len(GOOD_HOSTS) + len(BAD_HOSTS) + len(DISCONNECTS) + 3
     counts["dask"] += (len(FAKE_SCHEDULERS) + len(BAD_ADDRESSES) + len(BAD_SCHEDULER_FILES)
                        + 3)
     return counts

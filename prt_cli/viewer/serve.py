@@ -85,9 +85,12 @@ class _Handler(http.server.BaseHTTPRequestHandler):
         return real
 
     def _addressed_to_us(self) -> bool:
-        """Whether the request names this server in exactly one ``Host:`` header."""
+        """Whether the request names this server in exactly one ``Host:`` header (and in its
+        target, when that is an absolute URL, which a proxy would obey over the header)."""
         given = self.headers.get_all("Host") or []
-        return len(given) == 1 and given[0].strip().lower() in self.server.hosts
+        target = urlsplit(self.path).netloc
+        return (len(given) == 1 and given[0].strip().lower() in self.server.hosts
+                and (not target or target.lower() in self.server.hosts))
 
     def _send(self, head_only: bool) -> None:
         if not self._addressed_to_us():
