@@ -1025,6 +1025,12 @@ def _earlier_site(d: Path) -> Path:
     return site
 
 
+def _site_files() -> tuple:
+    from prt_cli.viewer import SITE_FILES
+
+    return SITE_FILES
+
+
 def _view_into(d: Path, world: World) -> list:
     return ["view", world.mesh, "-t", world.transport, "-l", world.light, "-o", d / "site",
             "--width", 16, "--height", 12]
@@ -1233,6 +1239,20 @@ case("good", "prefilter-sanitize", _sanitized("prefilter"), exit=0,
      outputs=_prefilter_made(8), warn="clamped 1 NaN/Inf")
 case("good", "export-env-sanitize", _sanitized("export-env"), exit=0,
      outputs=("out.glb",), warn="clamped 1 NaN/Inf")
+# Options given where they do nothing are said to do nothing (render and bake warn so).
+case("good", "render-env-gamma-without-env",
+     lambda d, w: [*_render(w, d / "out.png"), "--env-gamma", 2.2], exit=0,
+     outputs=("out.png",), warn="--env-gamma applies to --env")
+case("good", "view-env-layout-without-env",
+     lambda d, w: [*_view_into(d, w), "--env-layout", "angular"], exit=0,
+     outputs=("site", *(f"site/{n}" for n in _site_files())), warn="--env-layout applies to --env")
+case("good", "render-spin-axis-of-one-frame",
+     lambda d, w: [*_render(w, d / "out.png"), "--spin-axis", "x"], exit=0,
+     outputs=("out.png",), warn="--spin-axis only applies to a turntable")
+case("good", "bake-unshadowed-samples-and-seed",
+     lambda d, w: ["bake", w.mesh, "-o", d / "out.prt.npz", "--mode", "unshadowed",
+                   "--samples", 64, "--seed", 3], exit=0,
+     outputs=("out.prt.npz",), warn="--samples/--seed apply to the bakes that cast rays")
 # A gamma for a linear map does nothing: said, as prt project says it.
 case("good", "prefilter-gamma-of-a-linear-map",
      lambda d, w: ["prefilter", w.env, "-o", d / "ibl", "--size", 4, "--no-lut", "--gamma", 2.2],

@@ -175,6 +175,12 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     if (mode != "interreflected"
             and ctx.get_parameter_source("bounces") == click.core.ParameterSource.COMMANDLINE):
         warn(ctx, f"--bounces applies to --mode interreflected; a {mode} bake has no bounces")
+    if mode == "unshadowed":
+        rayed = [f"--{n}" for n in ("samples", "sampler", "seed")
+                 if ctx.get_parameter_source(n) == click.core.ParameterSource.COMMANDLINE]
+        if rayed:
+            warn(ctx, f"{'/'.join(rayed)} apply to the bakes that cast rays; an unshadowed "
+                      "bake is a closed form")
     on_cluster = check_cluster_options(scheduler, workers, threads, scheduler_timeout)
     out = check_writable(output)
     if out.suffix.lower() != ".npz":

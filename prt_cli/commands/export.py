@@ -175,7 +175,7 @@ def _check_options_apply(ctx, exporter, mesh_export: bool) -> None:
                                       "environment map)"),
         (("specular_size", "specular_levels"), cube, "glTF",
          f" (its environment's specular cube; the target is {e.name})"),
-        (("env_layout", "env_gamma", "sanitize"), has_env, "--env", ""),
+        (("env_layout", "env_gamma", "layout", "gamma", "sanitize"), has_env, "--env", ""),
         (("light_path",), not mesh_export or "lighting" in e.optional,
          "a mesh export that holds colours", target),
         (("exposure",), colours, "the colours a mesh export bakes with --light", ""),
@@ -187,8 +187,8 @@ def _check_options_apply(ctx, exporter, mesh_export: bool) -> None:
 
 
 def _flag(ctx, name: str) -> str:
-    """The long flag of option ``name`` as this command spells it (``--specular-levels``)."""
+    """The flag of option ``name`` as this command spells it first (``--specular-levels``)."""
     for p in ctx.command.params:
         if p.name == name:
-            return max(p.opts, key=len)
+            return next((o for o in p.opts if o.startswith("--")), p.opts[0])
     return name

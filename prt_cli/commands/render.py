@@ -39,6 +39,12 @@ def _background(ctx, background: str, env_path):
         raise ParameterError("--background env needs --env FILE (the environment map to show)")
     if env_path and bg.kind != "env":
         warn(ctx, f"--env is only shown with --background env (not {bg.kind}); ignored")
+    if not env_path:
+        from click.core import ParameterSource
+
+        for name in ("env_layout", "env_gamma"):
+            if ctx.get_parameter_source(name) == ParameterSource.COMMANDLINE:
+                warn(ctx, f"--{name.replace('_', '-')} applies to --env; ignored")
     return bg
 
 
@@ -181,6 +187,9 @@ def command(ctx, mesh, transport_path, light_path, output, width, height, spp, l
     _check_env_gamma(env_gamma)
     if (gif or sheet) and frames == 1:
         warn(ctx, "--gif/--sheet only apply to a turntable (--frames N > 1); ignored")
+    if (frames == 1 and ctx.get_parameter_source("spin_axis")
+            == click.core.ParameterSource.COMMANDLINE):
+        warn(ctx, "--spin-axis only applies to a turntable (--frames N > 1); ignored")
     R.check_turntable_extras(width, height, frames, gif=gif, sheet=sheet)
     spin = R.parse_spin_axis(spin_axis)
     rot = parse_rotation(rotate)
