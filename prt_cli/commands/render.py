@@ -166,7 +166,7 @@ def command(ctx, mesh, transport_path, light_path, output, width, height, spp, l
     width·height·spp ≤ 2^30 samples per frame.
     """
     from .. import render as R
-    from ..atomic import check_distinct, check_writable
+    from ..atomic import check_distinct, check_targets
     from ..formats import load_lighting, load_transport
     from ..imageio import OUTPUT_EXTENSIONS
     from ..texture import read_texture
@@ -211,13 +211,11 @@ def command(ctx, mesh, transport_path, light_path, output, width, height, spp, l
     paths = R.frame_paths(out, frames)
     gif_path = out.with_suffix(".gif") if gif and frames > 1 else None
     sheet_path = out.with_name(f"{out.stem}_sheet.png") if sheet and frames > 1 else None
-    # Every target, before any work: a turntable's frames are staged temporaries written by
-    # the atomic image writer (two temporary names deep); the GIF and the sheet one.
-    for p in paths:
-        check_writable(p, temporaries=2 if frames > 1 else 1)
-    for p in (gif_path, sheet_path):
-        if p is not None:
-            check_writable(p)
+    # Every target, before any work (the one check of a multi-file output's targets): a
+    # turntable's frames are staged temporaries written by the atomic image writer (two
+    # temporary names deep); the GIF and the sheet one.
+    check_targets(paths, temporaries=2 if frames > 1 else 1)
+    check_targets([p for p in (gif_path, sheet_path) if p is not None])
     check_distinct([*paths, gif_path, sheet_path],
                    [mesh, transport_path, light_path, texture_path,
                     env_path if bg.kind == "env" else None])
