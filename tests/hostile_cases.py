@@ -138,7 +138,7 @@ def _layout_maps(root: Path) -> None:
 
 
 def _bake_glossy(mesh, out) -> None:
-    """A small glossy transport (issue 12's --mode glossy), through the CLI as a user makes it."""
+    """A small glossy transport (--mode glossy), through the CLI as a user makes it."""
     from click.testing import CliRunner
 
     from prt_cli.cli import cli
@@ -587,7 +587,7 @@ TRANSPORT_NPZ = {
         w, transport=np.full((42, 9), np.nan, np.float32))),
     "transport-3d": lambda w: _npz(_transport_members(w, transport=np.ones((2, 2, 2, 2)))),
     "version-abc": lambda w: _npz(_transport_members(w, version=np.array("abc"))),
-    # a glossy transport (issue 12) whose transfer matrices are damaged
+    # a glossy transport whose transfer matrices are damaged
     "glossy-visibility-nan": lambda w: _npz(_glossy_members(w, "nan")),
     "glossy-visibility-shape": lambda w: _npz(_glossy_members(w, "shape")),
     "glossy-visibility-missing": lambda w: _npz(_glossy_members(w, "missing")),
@@ -789,7 +789,7 @@ BAD_OPTIONS = [
     ("view", ["--port", 70000, "--serve"], "--port"),
     ("export", ["--specular-size", 10 ** 6, "--env", "ENV"], "--specular-size"),
     ("export", ["--bands", 0], "--bands"),
-    # glossy PRT (issue 12), as it landed
+    # glossy PRT's options
     ("bake", ["--mode", "glossy", "--bands", 9], "--bands"),
     ("bake", ["--mode", "glossy", "--compress", "0:8"], "--compress"),
     ("bake", ["--mode", "glossy", "--compress", "abc"], "--compress"),

@@ -1,5 +1,6 @@
-"""Hostile input, tried as an adversarial user would (issue 14): every case of
-tests/hostile_cases.py through the real CLI, held to the README's contract.
+"""Hostile input, tried as an adversarial user would: every case of tests/hostile_cases.py
+through the real CLI, held to the README's contract; and, over real sockets and processes,
+the viewer's server, multi-file outputs meeting planted folders, and a fake Dask scheduler.
 
 For a bad input: exit code 2, exactly one line on stderr — counting what C libraries write
 on file descriptor 2 behind Python's back (libpng, libjpeg) — that starts ``prt: `` and names
