@@ -400,10 +400,10 @@ def _ignore_stop_signals() -> None:
     import signal
     import sys
 
-    # A second signal that arrived (in C) before the first one's handler ran finds SIG_IGN
-    # when CPython gets to it, and CPython reports that as an unraisable "OSError: Signal N
-    # ignored due to race condition" with a traceback on stderr (seen with SIGTERM and SIGINT
-    # 2 ms apart on a loaded machine). It is exactly the signal we mean to ignore: drop it.
+    # A signal received (in C) just before this runs at exit is handled by CPython after it,
+    # finds SIG_IGN and is reported as an unraisable "OSError: Signal N ignored due to race
+    # condition" with a traceback on stderr (the race _quiet_later_signals avoids while prt
+    # runs). It is exactly the signal we mean to ignore: drop that report.
     if sys.unraisablehook is not _quiet_ignored_signal:
         _quiet_ignored_signal.previous = sys.unraisablehook
         sys.unraisablehook = _quiet_ignored_signal
