@@ -6,6 +6,7 @@ started here, and the calls that must never hang on a scheduler that stopped ans
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import logging
 import os
@@ -244,15 +245,11 @@ def _client_of(distributed, scheduler: str, timeout: float):
                            f"its handshake ({_root_cause(exc)})") from None
 
 
-_CLIENT_CLASS = []
-
-
+@functools.lru_cache(maxsize=None)
 def _client_class(distributed):
     """``distributed.Client``, except that a start that fails is closed at once, bounded and
     quietly: Dask's own ``__del__`` closes a half-made client later, waiting twice its timeout
     on the broken connection and printing "Exception ignored in Client.__del__" at exit."""
-    if _CLIENT_CLASS:
-        return _CLIENT_CLASS[0]
 
     class Client(distributed.Client):
         def start(self, **kwargs):
@@ -264,7 +261,6 @@ def _client_class(distributed):
                 self.status = "closed"            # what is left has nothing to close
                 raise
 
-    _CLIENT_CLASS.append(Client)
     return Client
 
 

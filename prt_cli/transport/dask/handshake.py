@@ -51,7 +51,7 @@ def verify_scheduler(address: str, timeout: float, where: str | None = None) -> 
     where = where or address
     deadline = time.monotonic() + timeout
     try:
-        sock = _connect(host, port, deadline, where, timeout)
+        sock = _connect(host, port, deadline)
     except _Refused as exc:
         raise ClusterError(f"no Dask scheduler answered at {where} within {timeout:g} s "
                            f"({exc})") from None
@@ -110,7 +110,7 @@ def _host_port(loc: str) -> tuple[str, int]:
 RETRY_SECONDS = 0.01
 
 
-def _connect(host: str, port: int, deadline: float, where: str, timeout: float):
+def _connect(host: str, port: int, deadline: float):
     """A TCP connection to ``host:port``, tried again until the deadline (a refused
     connection, a name not resolved yet); _Refused with the last reason."""
     pause, last = RETRY_SECONDS, "the connection timed out"
