@@ -9,9 +9,14 @@ For each map (the shared 1k HDR maps when they are there; a synthetic sunny sky 
   (the kernel evaluation and the bookkeeping are what prt adds), and the brute-force reference
   (:func:`prt_cli.prefilter.prefilter_reference`) extrapolated to every texel of every level;
 * per level, the relative RMSE against brute force at ``--texels`` random texels;
-* the split-sum BRDF table (128², 4096 samples) time.
+* the split-sum BRDF table (128², 4096 samples) time;
+* with ``--layouts``, the same for the first map stored in every other layout prt reads
+  (angular map, both crosses, cube faces; each of about the map's pixel count, filled by
+  bilinear lookups of it), each against brute force over its own pixels: prefilter resamples
+  those to a lat-long first (:data:`prt_cli.prefilter.sums.RESAMPLE_OVERSAMPLE`).
 
 Usage: python bench/bench_prefilter.py [--runs 3] [--texels 150] [--maps sky,apartment]
+       [--layouts]
 """
 
 from __future__ import annotations
@@ -73,11 +78,63 @@ def fft_ceiling(env) -> float:
     return total
 
 
+def in_layout(env, layout: str) -> EnvMap:
+    """``env`` stored in ``layout`` with about as many pixels, by bilinear lookups of it."""
+    from prt_cli.envmap import FACE_NAMES, FACE_TABLE, Face
+
+    n = env.n_pixels
+    f = max(8, int(round(math.sqrt(n / 6.0))))
+    if layout == "faces":
+        out = EnvMap("faces", "faces", faces=[
+            Face(k, np.zeros((f, f, 3), np.float32), *FACE_TABLE[k], source=k)
+            for k in FACE_NAMES])
+    else:
+        w, h = {"angular": (int(math.sqrt(4 * n / math.pi)),) * 2, "vcross": (3 * f, 4 * f),
+                "hcross": (4 * f, 3 * f)}[layout]
+        out = EnvMap(layout, layout, image=np.zeros((h, w, 3), np.float32))
+    for region in out.regions():
+        region.pixels[...] = env.lookup(region.directions().reshape(-1, 3)).reshape(
+            region.pixels.shape)
+    return out
+
+
+def report(name, env, runs: int, texels: int) -> None:
+    rng = np.random.default_rng(0)
+    times = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        res = P.prefilter_cube(env, size=SIZE, levels=LEVELS)
+        times.append(time.perf_counter() - t0)
+    ceiling = statistics.median(fft_ceiling(env) for _ in range(runs))
+    errors, ref_time, n_ref, n_all = [], 0.0, 0, 0
+    for lvl in res.levels[1:]:
+        dirs = P.cube_directions(lvl.size).reshape(-1, 3)
+        pick = rng.choice(len(dirs), size=min(len(dirs), texels), replace=False)
+        t0 = time.perf_counter()
+        ref = P.prefilter_reference(env, dirs[pick], lvl.alpha)
+        ref_time += time.perf_counter() - t0
+        n_ref += len(pick)
+        n_all += len(dirs)
+        got = lvl.image.reshape(-1, 3)[pick]
+        errors.append(float(np.sqrt(np.mean((got - ref) ** 2)) / np.sqrt(np.mean(ref ** 2))))
+    brute = ref_time / n_ref * n_all
+    med = statistics.median(times)
+    print(f"  {name:14s} {med:6.2f} s  (FFT work alone {ceiling:5.2f} s: {med / ceiling:4.1f}x;"
+          f" brute force would take ~{brute:,.0f} s)")
+    worst = max(errors)
+    print("    rel. RMSE vs brute force per level: "
+          + " ".join(f"{e * 100:.2f}%" for e in errors)
+          + f"  (worst {worst * 100:.2f}%, target <= {TARGET_RMSE * 100:.0f}%: "
+          + ("ok" if worst <= TARGET_RMSE else "MISSED") + ")")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--texels", type=int, default=150)
     ap.add_argument("--maps", default=",".join(MAPS))
+    ap.add_argument("--layouts", action="store_true",
+                    help="also the first map in every other layout")
     args = ap.parse_args()
     envs = []
     for name in args.maps.split(","):
@@ -89,33 +146,12 @@ def main() -> None:
     print(f"prefilter: 1k lat-long -> {SIZE}² cube, {LEVELS} levels (roughness k/{LEVELS - 1}),"
           f" medians of {args.runs} runs")
     for name, env in envs:
-        rng = np.random.default_rng(0)
-        times = []
-        for _ in range(args.runs):
-            t0 = time.perf_counter()
-            res = P.prefilter_cube(env, size=SIZE, levels=LEVELS)
-            times.append(time.perf_counter() - t0)
-        ceiling = statistics.median(fft_ceiling(env) for _ in range(args.runs))
-        errors, ref_time, n_ref, n_all = [], 0.0, 0, 0
-        for lvl in res.levels[1:]:
-            dirs = P.cube_directions(lvl.size).reshape(-1, 3)
-            pick = rng.choice(len(dirs), size=min(len(dirs), args.texels), replace=False)
-            t0 = time.perf_counter()
-            ref = P.prefilter_reference(env, dirs[pick], lvl.alpha)
-            ref_time += time.perf_counter() - t0
-            n_ref += len(pick)
-            n_all += len(dirs)
-            got = lvl.image.reshape(-1, 3)[pick]
-            errors.append(float(np.sqrt(np.mean((got - ref) ** 2)) / np.sqrt(np.mean(ref ** 2))))
-        brute = ref_time / n_ref * n_all
-        med = statistics.median(times)
-        print(f"  {name:14s} {med:6.2f} s  (FFT work alone {ceiling:5.2f} s: {med / ceiling:4.1f}x;"
-              f" brute force would take ~{brute:,.0f} s)")
-        worst = max(errors)
-        print("    rel. RMSE vs brute force per level: "
-              + " ".join(f"{e * 100:.2f}%" for e in errors)
-              + f"  (worst {worst * 100:.2f}%, target <= {TARGET_RMSE * 100:.0f}%: "
-              + ("ok" if worst <= TARGET_RMSE else "MISSED") + ")")
+        report(name, env, args.runs, args.texels)
+    if args.layouts:
+        name, env = envs[0]
+        for layout in ("angular", "vcross", "hcross", "faces"):
+            other = in_layout(env, layout)
+            report(f"{name} {layout}", other, args.runs, args.texels)
     t0 = time.perf_counter()
     P.brdf_lut()
     print(f"  BRDF table {P.LUT_SIZE}², {P.LUT_SAMPLES} samples: {time.perf_counter() - t0:.2f} s")
