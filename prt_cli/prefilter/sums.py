@@ -38,10 +38,11 @@ MIN_GRID_ROWS = 32
 
 #: A map in another layout (cube faces, a cross, an angular map) is resampled to a lat-long of
 #: this many times the height that holds about as many pixels as the map (capped at MAX_SIZE):
-#: bilinear resampling at the map's own density blurs it by about a pixel: at roughness 0.2
-#: (the sharpest level tested) 0.9–1.1 % relative RMSE against brute force over the map's own
-#: pixels for 32² faces and crosses, 0.70 % at twice the height (a 160² angular map: 0.55 and
-#: 0.50 %; tests/test_prefilter.py's maps, a 16² cube).
+#: bilinear resampling at the map's own density blurs it by about a pixel: against brute force
+#: over the map's own pixels, sky.hdr as an angular map was 0.72 % off at its sharpest level
+#: and 0.3 % at the rough ones, 0.31 % and 0.02 % at twice the height (crosses and faces:
+#: 0.22 → 0.17 %; bench/bench_prefilter.py --layouts); tests/test_prefilter.py's 32² faces
+#: 0.9–1.1 → 0.70 % at roughness 0.2.
 RESAMPLE_OVERSAMPLE = 2
 #: Lat-long pixels resampled per block (2×2 lookups each): bounds the memory of the lookups.
 RESAMPLE_BLOCK_PIXELS = 1 << 18
