@@ -428,3 +428,20 @@ def test_the_split_imports_no_scipy():
             "print(sorted(m for m in sys.modules if m.split('.')[0] == 'scipy'))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_the_residual_projected_in_place_is_the_residual_and_the_map_comes_back():
+    env = painted_map("latlong", 256, CAPS)
+    before = env.image.copy()
+    split = split_lights(env)
+    np.testing.assert_array_equal(env.image, before)          # the split left it as it was
+    with split.applied() as residual:
+        assert residual is env
+        in_place = project_envmap(residual, 6)
+    np.testing.assert_array_equal(env.image, before)
+    np.testing.assert_array_equal(in_place, project_envmap(split.env, 6))
+    assert split.env is not env and split.env is split.env     # one copy, made when asked
+    with pytest.raises(RuntimeError):
+        with split.applied():
+            raise RuntimeError("interrupted")
+    np.testing.assert_array_equal(env.image, before)

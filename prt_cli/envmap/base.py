@@ -57,7 +57,7 @@ class Region:
 
     def solid_angles(self, rows: slice = slice(None)) -> np.ndarray:
         """Exact solid angle of each pixel of ``rows``, (k, W) float64 steradians (0 where
-        unused). Over all regions of a map they sum to 4π."""
+        unused), possibly a read-only view. Over all regions of a map they sum to 4π."""
         return self.layout.solid_angles(self, rows)
 
 

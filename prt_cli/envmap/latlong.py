@@ -190,9 +190,11 @@ class LatLong(Layout):
         return latlong_dir(u[None, :], v[:, None])
 
     def solid_angles(self, region: Region, rows: slice) -> np.ndarray:
+        # every pixel of a row covers the same solid angle: a read-only broadcast view, not
+        # an (H, W) array of copies (16 MB for a 2048×1024 map)
         h, w = region.shape
         om = latlong_row_solid_angles(w, h)[rows]
-        return np.repeat(om, w).reshape(om.size, w)
+        return np.broadcast_to(om[:, None], (om.size, w))
 
     def lookup(self, env, dirs: np.ndarray, sampler) -> np.ndarray:
         x, y, z = dirs[:, 0], dirs[:, 1], dirs[:, 2]

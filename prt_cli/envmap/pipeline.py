@@ -4,6 +4,7 @@ minima, provenance)."""
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import os
@@ -124,12 +125,14 @@ def project_file(path, n_bands: int = 3, *, layout: str | None = None, gamma: fl
     env = load_envmap(path, layout=layout, gamma=gamma, sanitize=sanitize)
     t1 = time.perf_counter()
     split = split_lights(env, want) if want != 0 else None
-    residual = env if split is None else split.env
     found = Lights.none() if split is None else split.lights
     t_split = time.perf_counter()
     # Huge pixels (up to float32's 3.4e38) or factors overflow here: the inf/NaN is caught by
     # the check below, as one line, instead of RuntimeWarnings from deep inside numpy.
-    with np.errstate(over="ignore", invalid="ignore"):
+    # The residual is projected in the map itself, its lights taken out for the projection
+    # only (no copy of the map).
+    with np.errstate(over="ignore", invalid="ignore"), \
+            (contextlib.nullcontext(env) if split is None else split.applied()) as residual:
         raw = project_envmap(residual, nb, rotation=rotation) * factor
         coeffs = sh.apply_window(raw, window, window_strength)
         radiance = found.radiance * factor

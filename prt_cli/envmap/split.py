@@ -61,6 +61,7 @@ References
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass, field
 
@@ -127,21 +128,59 @@ class Split:
     """What :func:`split_lights` found.
 
     lights : the :class:`~prt_cli.lights.Lights` taken out (energy order, largest first).
-    env : the residual map: a copy when lights were taken out (the input map is left as it
-    was), else the input map itself.
+    source : the map split (left as it was). env : the residual map — a copy with the lights
+    taken out, made when first asked for (:meth:`applied` projects it without one), or the
+    input map itself when no light was taken out.
     sources : one :class:`Source` per light. found : how many lights the map has under the rule
     (``lights`` may hold fewer when fewer were asked for). requested : ``"auto"`` or the N asked.
     energy : (3,) ∫ L dω of the input map, Σ_p Ω_p L_p. removed : (3,) what left the map
-    (equal to Σ_k L_k Ω_k).
+    (equal to Σ_k L_k Ω_k). changes : the pixels each light lowered, in the order they were
+    lowered: (region index, rows, cols, old values, new values).
     """
 
     lights: Lights
-    env: EnvMap
+    source: EnvMap
     sources: list = field(default_factory=list)
     found: int = 0
     requested: object = "auto"
     energy: np.ndarray = field(default_factory=lambda: np.zeros(3))
     removed: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    changes: list = field(default_factory=list)
+    _residual: EnvMap | None = field(default=None, repr=False)
+
+    @property
+    def env(self) -> EnvMap:
+        """The residual map (see the class docstring)."""
+        if not self.changes:
+            return self.source
+        if self._residual is None:
+            residual = self.source.copy()
+            _replay(residual.regions(), self.changes)
+            self._residual = residual
+        return self._residual
+
+    @contextlib.contextmanager
+    def applied(self):
+        """Lower the input map's pixels to the residual's in place for the ``with`` block
+        (the map is yielded) and put them back after it, whatever happens: the projection
+        of the residual without a copy of the map (25 MB at 2048×1024, as long to make as
+        the split itself). Not for a map other threads read meanwhile."""
+        regions = self.source.regions()
+        try:
+            _replay(regions, self.changes)
+            yield self.source
+        finally:
+            _undo(regions, self.changes)
+
+
+def _replay(regions, changes) -> None:
+    for k, rows, cols, _, new in changes:
+        regions[k].pixels[rows, cols] = new
+
+
+def _undo(regions, changes) -> None:
+    for k, rows, cols, old, _ in reversed(changes):
+        regions[k].pixels[rows, cols] = old
 
 
 def parse_light_count(value) -> int | str:
@@ -169,14 +208,13 @@ def parse_light_count(value) -> int | str:
 # --------------------------------------------------------------------------- pixel access
 
 class _Pixels:
-    """The map's used pixels, region by region: solid angles as (H, W) arrays, a float32
-    luminance (the candidates' finder), exact float64 luminance, directions and footprint
-    steps computed on demand for the pixels asked for."""
+    """The map's used pixels, region by region: solid angles as (H, W) arrays (or views), a
+    float32 luminance (the candidates' finder, block by block), exact float64 luminance,
+    directions and footprint steps computed on demand for the pixels asked for."""
 
     def __init__(self, env: EnvMap):
         self.regions = env.regions()
         self.omega = []
-        self.luma32 = []
         self._coarse = {}
         same = {}     # the six faces of a cube are congruent: one solid-angle table for all
         for r in self.regions:
@@ -185,8 +223,6 @@ class _Pixels:
                 om = np.asarray(r.solid_angles(), dtype=np.float64)
                 same[key] = om if r.used is None else np.where(r.used, om, 0.0)
             self.omega.append(same[key])
-            with np.errstate(over="ignore"):     # a pixel near float32's top: inf is bright
-                self.luma32.append(r.pixels @ _LUMA32)
 
     def luma(self, k: int, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """Exact luminance (float64: no overflow) of pixels (rows, cols) of region k as they
@@ -198,11 +234,19 @@ class _Pixels:
         in row-major order: the float32 luminance picks the candidates (its relative error is
         ~1e-7, the margin 1e-4), the exact luminance decides."""
         region = self.regions[k]
-        cand = self.luma32[k] > np.float32(min(threshold * (1.0 - _CANDIDATE_MARGIN),
-                                               FLOAT32_MAX))
-        if region.used is not None:
-            cand &= region.used
-        rows, cols = np.nonzero(cand)
+        h, w = region.shape
+        bound = np.float32(min(threshold * (1.0 - _CANDIDATE_MARGIN), FLOAT32_MAX))
+        found = []
+        step = max(1, _ENERGY_BLOCK // w)
+        for a in range(0, h, step):             # blocks of rows: no (H, W) luminance array
+            with np.errstate(over="ignore"):     # a pixel near float32's top: inf is bright
+                cand = region.pixels[a:a + step] @ _LUMA32 > bound
+            if region.used is not None:
+                cand &= region.used[a:a + step]
+            r, c = np.nonzero(cand)
+            found.append((r + a, c))
+        rows = np.concatenate([f[0] for f in found])
+        cols = np.concatenate([f[1] for f in found])
         luma = self.luma(k, rows, cols)
         keep = luma > threshold
         return rows[keep], cols[keep], luma[keep]
@@ -319,7 +363,8 @@ class _Pixels:
 def split_lights(env: EnvMap, lights="auto") -> Split:
     """Find the bright compact sources of ``env`` and take them out as lights.
 
-    env : any :class:`~prt_cli.envmap.EnvMap` (not changed). lights : ``"auto"``, a whole
+    env : any :class:`~prt_cli.envmap.EnvMap` (as it was afterwards; its pixels are lowered
+    while the split runs, so no other thread may read it meanwhile). lights : ``"auto"``, a whole
     number N (the N most energetic, at most :data:`MAX_LIGHTS`) or 0 (:func:`parse_light_count`).
     Returns a :class:`Split`: the lights, the residual map and the accounting (see the module
     docstring for the rule). Vectorised over pixels; the grid of cells holds the bright pixels
@@ -336,17 +381,19 @@ def split_lights(env: EnvMap, lights="auto") -> Split:
     threshold = CONTRAST * total_y / (4.0 * math.pi)
     groups = _bright_groups(px, threshold, total_y)
     accepted = []
-    for group in groups:
-        found = _measure(px, group, threshold, total_y)
-        if found is None:
-            continue
-        split.found += 1
-        if len(accepted) < limit:
-            if split.env is env:          # the first light: from now on work on a copy
-                split.env = env.copy()
-                px.regions = split.env.regions()
-            accepted.append(found)
-            _apply(px, found)
+    # Each light is measured on the map with the lights before it taken out: the pixels are
+    # lowered in the map itself and put back at the end (no copy of the map is made).
+    try:
+        for group in groups:
+            found = _measure(px, group, threshold, total_y)
+            if found is None:
+                continue
+            split.found += 1
+            if len(accepted) < limit:
+                accepted.append(found)
+                split.changes += _apply(px, found)
+    finally:
+        _undo(px.regions, split.changes)
     # what each light took, measured after its pixels were rounded to float32
     directions, radiances, omegas = [], [], []
     for f in accepted:
@@ -594,18 +641,20 @@ def _group_distances(px: _Pixels, group: dict, near: list) -> list:
     return np.split(dist, np.cumsum(sizes)[:-1])
 
 
-def _apply(px: _Pixels, found: dict) -> None:
+def _apply(px: _Pixels, found: dict) -> list:
     """Lower the support pixels of a light to min(L, background), in the map itself, and
-    record the energy they gave up exactly (float64 sums of the float32 changes)."""
+    record the energy they gave up exactly (float64 sums of the float32 changes). Returns the
+    changes, (region, rows, cols, old values, new values) per block, to undo or replay."""
     bg = found["background"]
     energy = np.zeros(3)
+    changes = []
     for k, rr, cc, _, _ in found["support"]:
         region = px.regions[k]
         old = region.pixels[rr, cc]
         new = np.minimum(old, bg)
         region.pixels[rr, cc] = new
-        with np.errstate(over="ignore"):
-            px.luma32[k][rr, cc] = new @ _LUMA32
+        changes.append((k, rr, cc, old, new))
         energy += ((old.astype(np.float64) - new.astype(np.float64))
                    * px.omega[k][rr, cc][:, None]).sum(axis=0)
     found["energy"] = energy
+    return changes
