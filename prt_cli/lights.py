@@ -39,6 +39,7 @@ import numpy as np
 
 from .conventions import MAX_RADIANCE
 from .errors import ParameterError
+from .sh import gauss_legendre
 
 #: Largest |‖d‖ − 1| accepted for a direction. A unit vector rounded to float32 (as the files
 #: store it) is off by ~1e-7; 1e-5 refuses only directions that were never normalised.
@@ -289,7 +290,7 @@ def cap_zonal_factors(solid_angle, n_bands: int) -> np.ndarray:
     (P_{l−1}(cos α) − P_{l+1}(cos α))/(2l + 1) for small caps.
     """
     omc = np.atleast_1d(_one_minus_cos_max(solid_angle))                 # (K,)
-    x, w = np.polynomial.legendre.leggauss(_ZONAL_NODES)
+    x, w = gauss_legendre(_ZONAL_NODES)
     s = 0.5 * (x + 1.0)                                                   # nodes on [0, 1]
     t = 1.0 - omc[:, None] * s[None, :]                                   # (K, q)
     p = legendre_polynomials(t, n_bands)                                  # (n, K, q)

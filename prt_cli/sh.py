@@ -22,6 +22,7 @@ References
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -107,6 +108,41 @@ def _normalised_legendre(z: np.ndarray, n_bands: int):
             t *= a
             q2 += t
             q1, q0, q2 = q0, q2, q1
+
+
+@functools.lru_cache(maxsize=32)
+def _gauss_legendre(n: int) -> tuple[np.ndarray, np.ndarray]:
+    x = np.cos(np.pi * (np.arange(1, n + 1) - 0.25) / (n + 0.5))   # Tricomi's first guess
+    for _ in range(100):
+        p0, p1 = np.ones_like(x), x.copy()
+        for k in range(2, n + 1):                                  # Bonnet: P_k(x)
+            p0, p1 = p1, ((2.0 * k - 1.0) * x * p1 - (k - 1.0) * p0) / k
+        dp = n * (x * p1 - p0) / (x * x - 1.0)                     # P_n'(x)
+        step = p1 / dp
+        x = x - step
+        if np.max(np.abs(step)) <= 1e-16:
+            break
+    p0, p1 = np.ones_like(x), x.copy()
+    for k in range(2, n + 1):
+        p0, p1 = p1, ((2.0 * k - 1.0) * x * p1 - (k - 1.0) * p0) / k
+    dp = n * (x * p1 - p0) / (x * x - 1.0)
+    w = 2.0 / ((1.0 - x * x) * dp * dp)
+    x, w = x[::-1].copy(), w[::-1].copy()
+    x.flags.writeable = w.flags.writeable = False
+    return x, w
+
+
+def gauss_legendre(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss–Legendre nodes and weights on [−1, 1], ascending: (x (n,), w (n,)) float64,
+    read-only; exact for polynomials of degree ≤ 2n − 1.
+
+    Newton's iteration on P_n from Tricomi's guesses, as numpy's ``leggauss`` refines its
+    eigenvalues (they agree to ~1e-16), without importing ``numpy.polynomial`` — 12 ms of a
+    ~0.3 s ``prt project`` process.
+    """
+    if int(n) != n or n < 1:
+        raise ValueError(f"Gauss–Legendre needs n >= 1 nodes, got {n!r}")
+    return _gauss_legendre(int(n))
 
 
 def legendre_table(cos_theta: np.ndarray, sin_theta: np.ndarray, n_bands: int) -> np.ndarray:

@@ -415,19 +415,32 @@ def test_near_pairs_and_components_match_brute_force():
     np.testing.assert_allclose(near, np.where(exact <= 0.01, exact, np.inf), rtol=1e-12)
 
 
-def test_the_split_imports_no_scipy():
-    # scipy's spatial and sparse packages take ~0.2 s to import: the split must not need them
+def test_prt_project_imports_no_scipy_nor_numpys_extras(tmp_path):
+    # scipy's spatial and sparse packages took ~0.2 s to import, numpy.ma (through numpy's
+    # unique, isin, median) and numpy.polynomial (leggauss) ~25 ms: a third of the work
+    # prt project adds to reading a 2048×1024 map. The whole command, lights split, needs
+    # none of them.
     import subprocess
     import sys
 
-    code = ("import sys, numpy as np\n"
-            "from prt_cli.envmap import EnvMap\n"
-            "from prt_cli.envmap.split import split_lights\n"
-            "img = np.full((64, 128, 3), 0.5, np.float32); img[10:12, 40:42] = 1e5\n"
-            "assert len(split_lights(EnvMap('latlong', 'm', image=img)).lights) == 1\n"
-            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'scipy'))\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    from prt_cli.imageio import write_image
+
+    img = np.full((64, 128, 3), 0.5, np.float32)
+    img[10:12, 40:42] = 1e5
+    write_image(tmp_path / "m.exr", img)
+    code = ("import sys\n"
+            "from prt_cli.cli import main\n"
+            f"sys.argv = ['prt', 'project', {str(tmp_path / 'm.exr')!r}, '-o', "
+            f"{str(tmp_path / 'l.npz')!r}, '--bands', '26', '-q']\n"
+            "try:\n    main()\nexcept SystemExit as e:\n    assert not e.code, e.code\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'scipy'\n"
+            "             or m.split('.')[:2] in (['numpy', 'ma'], ['numpy', 'polynomial'])))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
     assert out.stdout.strip() == "[]"
+    from prt_cli.formats import load_lighting
+
+    assert len(load_lighting(tmp_path / "l.npz").lights) == 1
 
 
 def test_the_residual_projected_in_place_is_the_residual_and_the_map_comes_back():

@@ -20,6 +20,7 @@ import functools
 
 import numpy as np
 
+from .. import sh
 from .base import Layout, Region
 from .grid import (_GROUP, _GridQuadrature, _combine, _flat, _fundamental_cells, _group,
                    _group_apply, _project_grid, _subquad_nodes, _tensor_points, deconvolve)
@@ -113,7 +114,7 @@ def _angular_quadrature(n: int, q: int) -> _GridQuadrature:
     sel = boundary
     ub, vb = u[sel].astype(np.float64), v[sel].astype(np.float64)
     nodes = _BOUNDARY_NODES if n >= 64 else 2 * _BOUNDARY_NODES  # small maps: big cells
-    xg, wg = np.polynomial.legendre.leggauss(nodes)
+    xg, wg = sh.gauss_legendre(nodes)
     pu = ub[:, None] + xg[None, :]                        # (P, k) nodes in u
     wu = np.broadcast_to(wg[None, :], pu.shape)
     beta = np.sqrt(np.maximum(0.0, n * n - pu * pu))     # disc half-height at u (in v units)

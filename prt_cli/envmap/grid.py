@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 
+from .. import sh
 from ..parallel import available_cores, map_threads
 from ..rotation import sh_rotation_blocks
 from .basis import _apply_blocks, sh_rows
@@ -97,7 +98,7 @@ def _flat(u, v, n):
 
 def _tensor_points(u, v, q, n):
     """Sub-points (P, q², 2) in centred coordinates and their GL weights in (u, v) units."""
-    xg, wg = np.polynomial.legendre.leggauss(q)
+    xg, wg = sh.gauss_legendre(q)
     du, dv = np.meshgrid(xg, xg)
     wu, wv = np.meshgrid(wg, wg)
     pu = u[:, None] + du.reshape(1, -1)

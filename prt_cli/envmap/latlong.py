@@ -73,7 +73,7 @@ def _latlong_tables(height: int, n_bands: int):
     """(P, ls, ms): P (K, H) float64 row integrals of Λ_lm sin θ (deconvolved along θ) for the
     K = n(n+1)/2 pairs 0 ≤ m ≤ l < n, grouped by m (ls, ms: their l and m)."""
     n = n_bands
-    xg, wg = np.polynomial.legendre.leggauss(_LATLONG_ROW_NODES)
+    xg, wg = sh.gauss_legendre(_LATLONG_ROW_NODES)
     j = np.arange(height)[:, None]
     half = 0.5 * np.pi / height
     theta = (np.pi * (j + 0.5) / height + half * xg[None, :])              # (H, q)

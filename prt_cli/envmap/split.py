@@ -274,7 +274,7 @@ class _Pixels:
         r_sorted = rows[order]
         # runs of consecutive rows (at most _ROW_BLOCK long), and in each the columns from the
         # first to the last pixel asked for: only those are computed
-        unique = np.unique(r_sorted)
+        unique = r_sorted[np.r_[True, r_sorted[1:] != r_sorted[:-1]]]    # sorted already
         cuts = np.flatnonzero(np.diff(unique) > 1) + 1
         for run in np.split(unique, cuts):
             for r0 in range(int(run[0]), int(run[-1]) + 1, _ROW_BLOCK):
@@ -532,8 +532,10 @@ def _components(n: int, first: np.ndarray, second: np.ndarray):
             if np.array_equal(up, parent):
                 break
             parent = up
-    roots, label = np.unique(parent, return_inverse=True)
-    return int(roots.size), label.astype(np.int64)
+    # every node points at its root, the smallest node of its component: number the roots
+    is_root = parent == np.arange(n)
+    label = np.cumsum(is_root)[parent] - 1
+    return int(is_root.sum()), label.astype(np.int64)
 
 
 def _nearest_distance(points: np.ndarray, queries: np.ndarray, radius: float) -> np.ndarray:
@@ -575,7 +577,7 @@ def _measure(px: _Pixels, group: dict, threshold: float, total_y: float) -> dict
     if ring_values:
         values = np.concatenate(ring_values).astype(np.float64)
         dim = np.concatenate(ring_luma) <= threshold
-        background = np.median(values[dim] if dim.any() else values, axis=0)
+        background = _median(values[dim] if dim.any() else values)
     else:
         background = np.zeros(3)
     background32 = background.astype(np.float32)
@@ -631,14 +633,33 @@ def _group_distances(px: _Pixels, group: dict, near: list) -> list:
     for (k, rr, cc, _, _), n in zip(near, sizes):
         width = px.regions[k].shape[1]
         mine = group["region"] == k
-        member[at:at + n] = np.isin(rr * width + cc,
-                                    group["rows"][mine] * width + group["cols"][mine])
+        member[at:at + n] = _contains(group["rows"][mine] * width + group["cols"][mine],
+                                      rr * width + cc)
         at += n
     dist = np.zeros(dd.shape[0])
     if not member.all():
         dist[~member] = _nearest_distance(group["dirs"], dd[~member],
                                           RING_STEPS * float(step[~member].max()))
     return np.split(dist, np.cumsum(sizes)[:-1])
+
+
+def _median(values: np.ndarray) -> np.ndarray:
+    """Per-column median of (n, 3) float64 values, n ≥ 1: the mean of the two middle ones, as
+    numpy's median computes it (its NaN check imports numpy.ma; the values are finite)."""
+    n = values.shape[0]
+    lo, hi = (n - 1) // 2, n // 2
+    part = np.partition(values, [lo, hi], axis=0)
+    return (part[lo] + part[hi]) / 2.0
+
+
+def _contains(keys: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """(len(values),) bool: each value is one of ``keys`` (a sort and a binary search; numpy's
+    isin and unique import numpy.ma, 13 ms of a prt project process)."""
+    if keys.size == 0:
+        return np.zeros(values.shape, dtype=bool)
+    keys = np.sort(keys)
+    at = np.minimum(np.searchsorted(keys, values), keys.size - 1)
+    return keys[at] == values
 
 
 def _apply(px: _Pixels, found: dict) -> list:
