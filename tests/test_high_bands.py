@@ -191,3 +191,22 @@ def test_prt_view_refuses_more_bands_than_the_page_reads(prt, scene, tmp_path):
     assert r.exit_code == 2 and len(r.output.strip().splitlines()) == 1
     assert f"has {N} bands; the viewer reads at most {MAX_VIEW_BANDS}" in r.output
     assert not site.exists()
+
+
+@pytest.mark.parametrize("bands", [4, N])
+def test_each_vertex_frame_rotation_is_the_exact_sh_rotation(bands):
+    # The bake turns every vertex's local coefficients to the world by
+    # D(Rz(φ) Ry(θ) Rz(α)), factored through X± = D(Rx(±90°)) — dense up to 16 bands, band by
+    # band above: both must equal the recurrence's matrix of the whole rotation.
+    from prt_cli.rotation import rotation_from_axis_angle as axis_angle
+    from prt_cli.rotation import sh_rotation_matrix
+    from prt_cli.transport import diffuse
+
+    rng = np.random.default_rng(bands)
+    c = rng.normal(size=(3, bands * bands))
+    theta, phi, alpha = rng.uniform(0, 3, size=(3, 3))
+    out = diffuse.rotate_to_world(c, theta, phi, alpha)
+    for i in range(3):
+        r = (axis_angle([0, 0, 1], math.degrees(phi[i])) @ axis_angle([0, 1, 0], math.degrees(theta[i]))
+             @ axis_angle([0, 0, 1], math.degrees(alpha[i])))
+        np.testing.assert_allclose(out[i], sh_rotation_matrix(r, bands) @ c[i], atol=1e-12)

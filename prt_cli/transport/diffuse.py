@@ -109,8 +109,36 @@ def _rotate_z(c: np.ndarray, angle: np.ndarray, absm, partner, sign) -> np.ndarr
     Rz(β) turns the azimuth φ to φ + β, so cos mφ → cos m(φ+β), sin mφ → sin m(φ+β):
     c'_m = cos(mβ) c_m − sin(mβ) c_−m and c'_−m = cos(mβ) c_−m + sin(mβ) c_m (m > 0).
     """
-    a = angle[:, None] * absm[None, :]
-    return c * np.cos(a) + c[:, partner] * (sign * np.sin(a))
+    # cos and sin of the n distinct mβ, gathered to the n² columns: the same values as taking
+    # them column by column (the same products), 2n − 1 times fewer evaluations
+    n = math.isqrt(c.shape[1])
+    a = angle[:, None] * np.arange(n, dtype=np.float64)[None, :]
+    order = absm.astype(np.intp)
+    return c * np.cos(a)[:, order] + c[:, partner] * (sign * np.sin(a)[:, order])
+
+
+#: Above this many bands X± are applied band by band: the dense (n², n²) products cost n⁴ per
+#: vertex, 8× the lattice's projection at 32 bands (256 samples), where the blocks cost
+#: n³·4/3. Up to it the dense product stays, so transports of ≤ 16 bands keep their bytes.
+DENSE_ROTATION_BANDS = 16
+
+
+@functools.lru_cache(maxsize=None)
+def _rotation_blocks(n_bands: int):
+    """The (2l+1)² blocks of X± = D(Rx(±90°)), transposed, for the band-by-band product."""
+    from ..rotation import rotation_from_axis_angle, sh_rotation_blocks
+
+    return tuple(tuple(np.ascontiguousarray(b.T) for b in
+                       sh_rotation_blocks(rotation_from_axis_angle([1, 0, 0], a), n_bands))
+                 for a in (90.0, -90.0))
+
+
+def _rotate_x(c: np.ndarray, blocks) -> np.ndarray:
+    out = np.empty_like(c)
+    for l, bt in enumerate(blocks):
+        s = l * l
+        np.matmul(c[:, s:s + 2 * l + 1], bt, out=out[:, s:s + 2 * l + 1])
+    return out
 
 
 def rotate_to_world(c_local: np.ndarray, theta, phi, alpha) -> np.ndarray:
@@ -119,9 +147,15 @@ def rotate_to_world(c_local: np.ndarray, theta, phi, alpha) -> np.ndarray:
     absm, partner, sign, xp, xm = _rotation_tables(nb)
     c = np.asarray(c_local, dtype=np.float64)
     c = _rotate_z(c, alpha, absm, partner, sign)
-    c = c @ xp.T
-    c = _rotate_z(c, theta, absm, partner, sign)
-    c = c @ xm.T
+    if nb <= DENSE_ROTATION_BANDS:
+        c = c @ xp.T
+        c = _rotate_z(c, theta, absm, partner, sign)
+        c = c @ xm.T
+    else:
+        plus, minus = _rotation_blocks(nb)
+        c = _rotate_x(c, plus)
+        c = _rotate_z(c, theta, absm, partner, sign)
+        c = _rotate_x(c, minus)
     return _rotate_z(c, phi, absm, partner, sign)
 
 
