@@ -1,25 +1,30 @@
 #!/usr/bin/env python
 """Benchmark (and accuracy report) for ``prt project``.
 
-Default mode — issue 2's performance target, measured in one run:
-  a 2048×1024 lat-long .exr (sky.hdr from the shared assets, upsampled bilinearly; a synthetic
-  sky if the assets are absent) is timed for
-    * the OpenImageIO read alone (the ceiling: ImageInput → float32 array),
-    * read + validate + project at 9 and 16 bands through the Python API
-      (``load_envmap`` + ``project_envmap``), and the whole work of the command
-      (``project_file``: + minima of radiance and irradiance, + writing the .npz),
-    * one run of the real CLI process (``prt project``), wall clock and its own timing,
-  as medians of ``--runs`` interleaved runs, with the ratios against the targets
-  (≤ 1.5× the read at 9 bands, ≤ 2× at 16 bands).
+Default mode — the whole command against decoding the file, whole processes:
+  a 2048×1024 and an 8192×4096 lat-long .exr (sky.hdr from the shared assets, upsampled
+  bilinearly: its sun is split off as a light; a synthetic sky with a sun if the assets are
+  absent) are timed as
+    * the decode: a Python process that imports prt_cli and OpenImageIO and reads the file
+      into float32 (the ceiling: what any tool that reads the map pays),
+    * ``prt project MAP -o light.npz --bands N -q`` with the light split on (the default) and
+      with ``--lights 0``, at 3, 9, 26 and 32 bands,
+  interleaved (every repeat runs each command once, so a noisy moment hits all of them),
+  medians of ``--runs`` (≥ 5), with the ratios against the targets (default command ≤ 1.5×
+  the decode at 3 bands, ≤ 2.5× at 26 bands, on the 2k map). Then, in this process, the
+  split's own time (``split_lights`` on the map as read, medians) and, when ducc0 is
+  installed, its spherical-harmonic analysis beside prt's projection (the same map, 26 and
+  32 bands).
 
 ``--layouts``: throughput (Mpixel/s, in memory, reading excluded) of the cube-face, cross and
-angular paths at 3, 9 and 16 bands.
+angular paths at 3, 9, 16 and 32 bands.
 
-``--accuracy``: the accuracy tables of the README (round trip per layout at the sizes of the
-issue, white furnace, campus angular vs. cross, 9-term irradiance against brute force on every
+``--accuracy``: the accuracy tables of docs/accuracy.md (round trip per layout at 6, 26 and 32
+bands, white furnace, campus angular vs. cross, 9-term irradiance against brute force on every
 probe of the shared assets, including the 2048² GAMES202 Skybox).
 
-Usage: python bench/bench_project.py [--runs 7] [--layouts] [--accuracy] [--keep DIR]
+Usage: python bench/bench_project.py [--runs 5] [--sizes 2048,8192] [--layouts] [--accuracy]
+                                     [--keep DIR]
 """
 
 from __future__ import annotations
@@ -41,22 +46,37 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from prt_cli import envmap as E  # noqa: E402
-from prt_cli import formats, sh  # noqa: E402
+from prt_cli import sh  # noqa: E402
 from prt_cli.envmap.cube import _cross_faces  # noqa: E402
 from prt_cli.imageio import write_image  # noqa: E402
 
 ASSETS = Path(os.environ.get("PRT_ASSETS", REPO.parent / "shared" / "assets"))
-TARGET_9 = 1.5
-TARGET_16 = 2.0
+#: The targets of the default command against the decode, 2048×1024 map.
+TARGETS = {3: 1.5, 26: 2.5}
+BANDS = (3, 9, 26, 32)
+#: The measured processes' environment: bytecode caching on, as an installed prt runs (a shell
+#: with PYTHONDONTWRITEBYTECODE would make every run recompile prt's sources, ~0.2 s).
+ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+DECODE = ("import sys, prt_cli, OpenImageIO as oiio\n"
+          "i = oiio.ImageInput.open(sys.argv[1])\n"
+          "px = i.read_image(0, 0, 0, i.spec().nchannels, 'float'); i.close()\n")
 
 
 def make_sky(width: int = 2048, height: int = 1024) -> tuple[np.ndarray, str]:
     """A realistic sky-like lat-long: sky.hdr upsampled bilinearly, else a synthetic sky."""
     src = ASSETS / "envmaps" / "sky.hdr"
-    dirs = E.latlong_directions(width, height).reshape(-1, 3)
     if src.exists():
         env = E.load_envmap(src)
-        return env.lookup(dirs).reshape(height, width, 3), f"{src.name} upsampled bilinearly"
+        img = np.empty((height, width, 3), np.float32)
+        u = (np.arange(width) + 0.5) / width
+        v = (np.arange(height) + 0.5) / height
+        step = max(1, (1 << 22) // width)
+        for r0 in range(0, height, step):            # rows at a time: an 8k map is 400 MB
+            rows = slice(r0, min(height, r0 + step))
+            d = E.latlong_dir(u[None, :], v[rows, None]).reshape(-1, 3)
+            img[rows] = env.lookup(d).reshape(-1, width, 3)
+        return img, f"{src.name} upsampled bilinearly"
+    dirs = E.latlong_directions(width, height).reshape(-1, 3)
     rng = np.random.default_rng(0)
     y = dirs[:, 1]
     sky = np.where(y > 0, 0.4 + 0.6 * y, 0.15)[:, None] * np.array([0.6, 0.8, 1.0])
@@ -67,97 +87,123 @@ def make_sky(width: int = 2048, height: int = 1024) -> tuple[np.ndarray, str]:
     return np.maximum(img, 0).astype(np.float32), "synthetic sky (assets not found)"
 
 
-def oiio_read(path: str) -> np.ndarray:
-    """The ceiling: OpenImageIO's own read of the file into float32."""
-    import OpenImageIO as oiio
-
-    inp = oiio.ImageInput.open(path)
-    spec = inp.spec()
-    px = inp.read_image(0, 0, 0, spec.nchannels, "float")
-    inp.close()
-    return px
-
-
 def timed(fn) -> float:
     t = time.perf_counter()
     fn()
     return time.perf_counter() - t
 
 
-def bench_latlong(args) -> None:
+def process_time(cmd) -> tuple[float, float]:
+    """(wall-clock seconds, CPU seconds: user + system) of one process, failing loudly. The
+    CPU time is what the process itself did, much less sensitive than the wall clock to other
+    work on a shared machine."""
+    import resource
+
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=ENV)
+    dt = time.perf_counter() - t
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if proc.returncode != 0:
+        raise SystemExit(f"{' '.join(map(str, cmd))} failed: {proc.stderr.strip()}")
+    return dt, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+def bench_processes(args) -> None:
     work = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="prt_bench_"))
     work.mkdir(parents=True, exist_ok=True)
-    path = work / "sky_2048x1024.exr"
-    img, what = make_sky()
-    write_image(path, img)
-    size_mb = path.stat().st_size / 1e6
-    p = str(path)
-
-    def api(n):
-        return lambda: E.project_envmap(E.load_envmap(p), n)
-
-    def api_full(n, lights="auto"):  # everything prt project does: + minima, writing the .npz
-        def run():
-            res = E.project_file(p, n, lights=lights)
-            formats.save_lighting(work / "full.npz", res.coeffs, res.meta)
-        return run
-
-    for f in (lambda: oiio_read(p), api(9), api(16), api_full(9)):  # warm caches and tables
-        f()
-    times = {k: [] for k in ("read", "p9", "p16", "f9", "f16", "f9-0")}
-    for _ in range(args.runs):  # interleaved, so a noisy moment hits every measurement
-        times["read"].append(timed(lambda: oiio_read(p)))
-        times["p9"].append(timed(api(9)))
-        times["p16"].append(timed(api(16)))
-        times["f9"].append(timed(api_full(9)))
-        times["f16"].append(timed(api_full(16)))
-        times["f9-0"].append(timed(api_full(9, lights=0)))
-    med = {k: statistics.median(v) for k, v in times.items()}
-
     prt_exe = Path(sys.executable).with_name("prt")
-    cmd = ([str(prt_exe)] if prt_exe.exists() else [sys.executable, "-m", "prt_cli.cli"])
-    out = work / "light.npz"
-    t = time.perf_counter()
-    proc = subprocess.run(cmd + ["project", p, "-o", str(out), "--bands", "9", "-q"],
-                          capture_output=True, text=True)
-    cli_wall = time.perf_counter() - t
-    cli_own = float("nan")
-    if proc.returncode == 0:
-        meta = formats.load_lighting(out).meta
-        cli_own = meta["time_read_s"] + meta["time_project_s"]
-
-    # the same read in a fresh process (first use of OpenImageIO: plugin and thread start-up)
-    cold = subprocess.run([sys.executable, "-c",
-                           "import time, OpenImageIO as o\n"
-                           f"t = time.perf_counter(); i = o.ImageInput.open({p!r})\n"
-                           "i.read_image(0, 0, 0, i.spec().nchannels, 'float'); i.close()\n"
-                           "print(time.perf_counter() - t)"], capture_output=True, text=True)
-    cold_read = float(cold.stdout.strip()) if cold.returncode == 0 else float("nan")
-
-    r = med["read"]
-    print(f"prt project benchmark: {path.name} ({what}; float32 EXR, {size_mb:.1f} MB), "
-          f"median of {args.runs} interleaved runs")
-    print(f"  OpenImageIO read alone (ceiling)            {1e3 * r:8.1f} ms")
-    for n, key, target in ((9, "p9", TARGET_9), (16, "p16", TARGET_16)):
-        ratio = med[key] / r
-        verdict = "meets" if ratio <= target else "MISSES"
-        print(f"  read + validate + project, {n:2d} bands        {1e3 * med[key]:8.1f} ms   "
-              f"ratio {ratio:4.2f} (target <= {target}: {verdict})")
-    for n, key, what in ((9, "f9", "--lights auto"), (16, "f16", "--lights auto"),
-                         (9, "f9-0", "--lights 0   ")):
-        print(f"  whole command work (+ minima, write .npz), {n:2d} bands, {what}  "
-              f"{1e3 * med[key]:6.1f} ms   ratio {med[key] / r:4.2f}")
-    if proc.returncode == 0:
-        print(f"  CLI process, 9 bands: {cli_wall:.2f} s wall (Python start-up and imports "
-              f"included); its own read + project {1e3 * cli_own:.1f} ms, against a cold "
-              f"OpenImageIO read in a fresh process of {1e3 * cold_read:.1f} ms "
-              f"(ratio {cli_own / cold_read:.2f})")
-    else:
-        print(f"  CLI process failed: {proc.stderr.strip()}")
-    print("  (2 cores; OpenImageIO and BLAS both use them. Other load on the machine "
-          "inflates both sides of each ratio.)")
+    prt = [str(prt_exe)] if prt_exe.exists() else [sys.executable, "-m", "prt_cli.cli"]
+    for width in args.sizes:
+        height = width // 2
+        path = work / f"sky_{width}x{height}.exr"
+        if not path.exists():
+            img, what = make_sky(width, height)
+            write_image(path, img)
+            del img
+        else:
+            what = "kept from an earlier run"
+        size_mb = path.stat().st_size / 1e6
+        p = str(path)
+        cmds = {"decode": [sys.executable, "-c", DECODE, p]}
+        for n in BANDS:
+            for lights in ("auto", "0"):
+                cmds[(n, lights)] = prt + ["project", p, "-o", str(work / "light.npz"),
+                                           "--bands", str(n), "--lights", lights, "-q"]
+        for cmd in cmds.values():                       # warm the page cache and bytecode
+            process_time(cmd)
+        times = {k: [] for k in cmds}
+        for _ in range(args.runs):
+            for k, cmd in cmds.items():
+                times[k].append(process_time(cmd))
+        med = {k: statistics.median(t[0] for t in v) for k, v in times.items()}
+        cpu = {k: statistics.median(t[1] for t in v) for k, v in times.items()}
+        d, dc = med["decode"], cpu["decode"]
+        print(f"prt project, whole processes: {path.name} ({what}; float32 EXR, "
+              f"{size_mb:.0f} MB), median of {args.runs} interleaved runs; load average "
+              f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+        print(f"  decode (python: import prt_cli, OpenImageIO; read the file)  {d:6.3f} s wall, "
+              f"{dc:6.3f} s CPU")
+        for n in BANDS:
+            a, z = med[(n, "auto")], med[(n, "0")]
+            target = TARGETS.get(n) if width == 2048 else None
+            verdict = ("" if target is None else
+                       f"   target <= {target}: {'meets' if a / d <= target else 'MISSES'}")
+            print(f"  --bands {n:2d}: default (split on) {a:6.3f} s = {a / d:4.2f}x decode "
+                  f"(CPU {cpu[(n, 'auto')] / dc:4.2f}x); --lights 0 {z:6.3f} s = {z / d:4.2f}x "
+                  f"(CPU {cpu[(n, '0')] / dc:4.2f}x){verdict}")
+        bench_split(path, args.runs)
+        bench_ducc0(path, args.runs)
+    print("  (2 cores shared with other work: the ratios are of one run, where every command "
+          "met the same load; `uptime` tells what it was)")
     if not args.keep:
         shutil.rmtree(work, ignore_errors=True)
+
+
+def bench_split(path: Path, runs: int) -> None:
+    """The split's own time on the map as read: wall and CPU, medians."""
+    from prt_cli.envmap.split import split_lights
+
+    env = E.load_envmap(path)
+    split_lights(env)
+    wall, cpu = [], []
+    for _ in range(runs):
+        c0, t0 = time.process_time(), time.perf_counter()
+        found = split_lights(env)
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    read = statistics.median(timed(lambda: E.load_envmap(path)) for _ in range(3))
+    print(f"  the split alone (split_lights, in process): {1e3 * statistics.median(wall):.1f} ms "
+          f"wall, {1e3 * statistics.median(cpu):.1f} ms CPU, {len(found.lights)} light(s); "
+          f"reading and validating the map in process: {1e3 * read:.0f} ms")
+
+
+def bench_ducc0(path: Path, runs: int) -> None:
+    """ducc0's SH analysis of the lat-long (Fejér-type rings, per-ring weights = the rows'
+    exact solid angles) beside prt's projection, in process, when ducc0 is installed."""
+    try:
+        import ducc0
+    except ImportError:
+        print("  ducc0: not installed (pip install ducc0 to measure its SHT beside prt's)")
+        return
+    env = E.load_envmap(path)
+    h, w = env.image.shape[:2]
+    weights = E.latlong_row_solid_angles(w, h)
+    threads = os.cpu_count() or 1
+
+    def analysis(n):
+        # ducc0 wants channel-major float64 maps: the copy is part of its cost
+        m = np.ascontiguousarray(env.image.transpose(2, 0, 1), dtype=np.float64)
+        return [ducc0.sht.experimental.adjoint_synthesis_2d(
+            map=m[c:c + 1], spin=0, lmax=n - 1, geometry="F1", ringfactor=weights,
+            phi0=math.pi / w, nthreads=threads) for c in range(3)]
+
+    for n in (26, 32):
+        ours = statistics.median(timed(lambda: E.project_envmap(env, n)) for _ in range(runs))
+        theirs = statistics.median(timed(lambda: analysis(n)) for _ in range(runs))
+        print(f"  {n} bands, in process: prt's projection {1e3 * ours:.1f} ms, ducc0 "
+              f"{ducc0.__version__} adjoint_synthesis_2d {1e3 * theirs:.1f} ms ({threads} "
+              "threads; a ring-weight rule, not prt's exact per-pixel patch integrals)")
 
 
 def bench_layouts(args) -> None:
@@ -185,10 +231,10 @@ def bench_layouts(args) -> None:
     cases.append(("lat-long 1024x512", src))
     print(f"projection throughput, in memory (reading excluded), median of {args.layout_runs} runs; "
           f"source: {what}")
-    print(f"  {'layout':28s} {'pixels':>9s}   " + "   ".join(f"{n:2d} bands" for n in (3, 9, 16)))
+    print(f"  {'layout':28s} {'pixels':>9s}   " + "   ".join(f"{n:2d} bands" for n in (3, 9, 16, 32)))
     for label, env in cases:
         row = []
-        for n in (3, 9, 16):
+        for n in (3, 9, 16, 32):
             E.project_envmap(env, n)  # quadrature tables
             t = statistics.median(timed(lambda: E.project_envmap(env, n))
                                   for _ in range(args.layout_runs))
@@ -230,21 +276,29 @@ def _synth(layout, fn, n):
 
 
 def accuracy(args) -> None:
-    nb = 6
-    coeffs = _random_coeffs(nb)
-    fn = lambda d: sh.eval_sh(d, nb) @ coeffs
-    print("round trip of a random 6-band function (relative L2 error of the coefficients), and "
-          "white furnace (max |coeff| beyond the DC term, radiance 1, 16 bands)")
-    print(f"  {'layout':10s} {'size':>16s} {'round trip':>11s} {'non-DC':>10s} {'furnace':>10s}")
-    for lay, n in (("latlong", 256), ("angular", 256), ("faces", 128), ("vcross", 128),
-                   ("hcross", 128), ("latlong", 1024)):
-        est = E.project_envmap(_synth(lay, fn, n), nb)
-        white = E.project_envmap(_synth(lay, lambda d: np.ones(d.shape[:-1] + (3,)), n), 16)
-        size = {"latlong": f"{2 * n}x{n}", "angular": f"{n}x{n}", "faces": f"6 x {n}x{n}",
-                "vcross": f"{3 * n}x{4 * n}", "hcross": f"{4 * n}x{3 * n}"}[lay]
-        e = np.linalg.norm(est - coeffs) / np.linalg.norm(coeffs)
-        e_ac = np.linalg.norm(est[1:] - coeffs[1:]) / np.linalg.norm(coeffs[1:])
-        print(f"  {lay:10s} {size:>16s} {e:11.2e} {e_ac:10.2e} {np.abs(white[1:]).max():10.1e}")
+    print("round trip of random band-limited functions (relative L2 error of the coefficients, "
+          "all and without the DC term), and white furnace (max |coeff| beyond the DC term, "
+          "radiance 1, 32 bands)")
+    print(f"  {'bands':>5s} {'layout':10s} {'size':>16s} {'round trip':>11s} {'non-DC':>10s} "
+          f"{'furnace':>10s}")
+    for nb, cases in ((6, (("latlong", 256), ("angular", 256), ("faces", 128), ("vcross", 128),
+                           ("hcross", 128), ("latlong", 1024))),
+                      (26, (("latlong", 256), ("angular", 512), ("faces", 128), ("vcross", 128),
+                            ("hcross", 128))),
+                      (32, (("latlong", 256), ("angular", 512), ("faces", 128), ("vcross", 128),
+                            ("hcross", 128), ("latlong", 1024)))):
+        coeffs = _random_coeffs(nb, seed=nb)
+        fn = (lambda c: lambda d: sh.reconstruct(c, d.reshape(-1, 3)).reshape(
+            d.shape[:-1] + (3,)))(coeffs)
+        for lay, n in cases:
+            est = E.project_envmap(_synth(lay, fn, n), nb)
+            white = E.project_envmap(_synth(lay, lambda d: np.ones(d.shape[:-1] + (3,)), n), 32)
+            size = {"latlong": f"{2 * n}x{n}", "angular": f"{n}x{n}", "faces": f"6 x {n}x{n}",
+                    "vcross": f"{3 * n}x{4 * n}", "hcross": f"{4 * n}x{3 * n}"}[lay]
+            e = np.linalg.norm(est - coeffs) / np.linalg.norm(coeffs)
+            e_ac = np.linalg.norm(est[1:] - coeffs[1:]) / np.linalg.norm(coeffs[1:])
+            print(f"  {nb:5d} {lay:10s} {size:>16s} {e:11.2e} {e_ac:10.2e} "
+                  f"{np.abs(white[1:]).max():10.1e}", flush=True)
 
     probe = ASSETS / "envmaps" / "debevec"
     if (probe / "campus_probe.hdr").exists():
@@ -282,16 +336,19 @@ def accuracy(args) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--runs", type=int, default=7, help="interleaved runs (median; >= 5)")
+    ap.add_argument("--runs", type=int, default=5, help="interleaved runs (median; >= 5)")
+    ap.add_argument("--sizes", default="2048,8192",
+                    help="widths of the lat-long maps timed (height = width / 2)")
     ap.add_argument("--layouts", action="store_true", help="cube/cross/angular throughput")
     ap.add_argument("--layout-runs", type=int, default=3)
     ap.add_argument("--accuracy", action="store_true", help="print the accuracy tables")
     ap.add_argument("--normals", type=int, default=256, help="normals for the irradiance table")
-    ap.add_argument("--keep", default=None, help="keep the generated EXR in this folder")
+    ap.add_argument("--keep", default=None, help="keep the generated EXRs in this folder")
     ap.add_argument("--no-latlong", action="store_true", help="skip the default benchmark")
     args = ap.parse_args()
+    args.sizes = [int(x) for x in args.sizes.split(",") if x.strip()]
     if not args.no_latlong:
-        bench_latlong(args)
+        bench_processes(args)
     if args.layouts:
         bench_layouts(args)
     if args.accuracy:
