@@ -210,3 +210,32 @@ def test_each_vertex_frame_rotation_is_the_exact_sh_rotation(bands):
         r = (axis_angle([0, 0, 1], math.degrees(phi[i])) @ axis_angle([0, 1, 0], math.degrees(theta[i]))
              @ axis_angle([0, 0, 1], math.degrees(alpha[i])))
         np.testing.assert_allclose(out[i], sh_rotation_matrix(r, bands) @ c[i], atol=1e-12)
+
+
+def test_mesh_exports_and_the_sky_hold_32_bands(prt, scene, tmp_path):
+    import trimesh
+
+    from prt_cli.formats import gltf
+
+    t = tmp_path / "t.npz"
+    assert prt("bake", scene, "-o", t, "--mode", "unshadowed", "--bands", N, "-q").exit_code == 0
+    transport = load_transport(t).transport
+    light = tmp_path / "l.npz"
+    save_lighting(light, _light(N, seed=5), {})
+    r = prt("export", scene, "-t", t, "-l", light, "-o", tmp_path / "m.glb")
+    assert r.exit_code == 0, r.output
+    doc, binary = gltf.read_glb(tmp_path / "m.glb")
+    attrs = doc["meshes"][0]["primitives"][0]["attributes"]
+    arr = {k: gltf.accessor_array(doc, binary, i) for k, i in attrs.items()}
+    assert sum(k.startswith(gltf.TRANSPORT_PREFIX) for k in arr) == N * N // 4   # 256 VEC4
+    np.testing.assert_array_equal(gltf.attributes_to_transport(arr, N * N, False), transport)
+    assert prt("export", scene, "-t", t, "-l", light, "-o", tmp_path / "m.ply",
+               "-q").exit_code == 0
+    raw = trimesh.load(tmp_path / "m.ply", process=False).metadata["_ply_raw"]["vertex"]["data"]
+    np.testing.assert_allclose(raw[f"t{N * N - 1}"], transport[:, -1], rtol=1e-6)
+    # prt sky's lighting at 32 bands: the sky without its sun, and the sun as a light
+    r = prt("sky", "-o", tmp_path / "s.exr", "--lighting", tmp_path / "s.npz", "--bands", N,
+            "--width", 128, "-q")
+    assert r.exit_code == 0, r.output
+    sky = load_lighting(tmp_path / "s.npz")
+    assert sky.bands == N and len(sky.lights) == 1 and np.all(np.isfinite(sky.coeffs))
