@@ -21,6 +21,11 @@ TRANSPORT_CONVENTION = (f"{SH_BASIS}; {FRAME}; exit radiance = albedo * sum_i "
 
 #: Largest SH band count prt accepts (16 bands = 256 coefficients).
 MAX_BANDS = 16
+#: The band count of every command and API function that makes SH (prt project, prt bake,
+#: prt sky --lighting, prt.mk, project_file, bake), chosen on measured accuracy, bake time and
+#: file size (docs/accuracy.md, "One default band count"; docs/make_bands_table.py): one count,
+#: so that a default lighting and a default transport are used together at all their bands.
+DEFAULT_BANDS = 6
 #: Largest finite float32, ``numpy.finfo(numpy.float32).max``: every file prt writes stores
 #: float32, so values beyond it are refused rather than written as Inf.
 FLOAT32_MAX = 3.4028234663852886e38

@@ -7,11 +7,11 @@ engine targets), one exporter registry behind both (:mod:`prt_cli.formats.regist
   ``.glb``, ``.ply`` or GAMES202's ``transport.txt``;
 - :func:`baked_colors` — the per-vertex exit radiance, with prt's own diffuse PRT shader.
 
-What a target cannot hold is refused before anything is written (more bands than it stores,
-lights, a transport kind, a transport of another mesh) or written in a reduced form that the
-report says (:attr:`~prt_cli.formats.ExportReport.notes`). Nothing is truncated in silence: a
-lighting with more bands than the target holds is refused unless ``bands`` asks for the first
-ones, and the report then says what was dropped and how much it changes the irradiance.
+What a target cannot hold is refused before anything is written (a transport kind, a
+transport of another mesh) or written in a reduced form that the report says
+(:attr:`~prt_cli.formats.ExportReport.notes`). Nothing is truncated in silence: a lighting
+with more bands than the target holds is written with the first ones it holds (or the first
+``bands``), and the report says what was dropped and how much it changes the irradiance.
 """
 
 from __future__ import annotations
@@ -42,31 +42,28 @@ def rotated_lighting(lighting: Lighting, rotation) -> Lighting:
 
 
 def fit_bands(lighting: Lighting, exporter, bands: int | None, path) -> tuple[Lighting, list]:
-    """The lighting with the band count ``exporter`` holds: unchanged when it fits; its first
-    ``bands`` bands when asked (with a note on what that drops); otherwise OutputError naming
-    ``path`` and the ``bands`` parameter that would make it fit."""
+    """The lighting with its first ``bands`` bands when asked (with the note saying what that
+    drops and how much it changes the irradiance); unchanged otherwise — a target that holds
+    fewer bands than the lighting has gets its first ones from the registry
+    (:func:`~prt_cli.formats.registry.truncated`), with one note. ``bands`` beyond the
+    lighting's or the target's is a ParameterError naming ``bands``."""
     most = exporter.holds.max_bands
     have = lighting.bands
     if bands is None:
-        if have <= most:
-            return lighting, []
-        change = dropped_irradiance(lighting.coeffs, most)
-        raise OutputError("{name} holds {most} bands ({n} coefficients) and the lighting has "
-                          "{have}; {bands} {most} keeps the first {n} (the irradiance changes by "
-                          "up to {change} of its maximum)", path, name=exporter.name, most=most,
-                          n=most * most, have=have, change=f"{100 * change:.3g}%")
+        return lighting, []        # the registry keeps the first ones the target holds
     nb = sh.check_bands(bands, what="bands")
     if nb > have:
         raise ParameterError("{bands} {nb} is more than the lighting's {have} bands", nb=nb,
                              have=have)
     if nb > most:
-        raise ParameterError("{bands} must be at most {most} for {name}, got {nb}", most=most,
-                             name=exporter.name, nb=nb)
+        raise ParameterError("{bands} must be at most {most} for {name}, got {nb}",
+                             most=most, name=exporter.name, nb=nb)
     if nb == have:
         return lighting, []
     change = dropped_irradiance(lighting.coeffs, nb)
-    note = (f"kept the first {nb * nb} of {have * have} coefficients (bands {nb}-{have - 1} "
-            f"dropped): the irradiance changes by up to {100 * change:.3g}% of its maximum")
+    note = (f"kept the first {nb * nb} of {have * have} coefficients "
+            f"({registry.dropped_bands(nb, have)} dropped): the irradiance changes by up to "
+            f"{100 * change:.3g}% of its maximum")
     return dataclasses.replace(lighting, coeffs=lighting.coeffs[: nb * nb].copy()), [note]
 
 
@@ -139,16 +136,33 @@ def baked_colors(mesh, transport, lighting: Lighting) -> np.ndarray:
     return colours
 
 
+def colour_exposure(mesh, colors):
+    """The automatic exposure of an export's display colours (``COLOR_0``, PLY red/green/blue,
+    clipped at 1 with no tone map): :func:`~prt_cli.render.exposure.auto_exposure` of the
+    vertices' exit radiance (V, 3), each weighted by a third of its faces' area (the median
+    of the surface, not of its vertex count), keeping the brightest 1 % of it below 1."""
+    from .render.exposure import auto_exposure
+
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    f = np.asarray(mesh.faces, dtype=np.int64)
+    area = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]),
+                                axis=1)
+    weights = np.bincount(f.reshape(-1), weights=np.repeat(area / 3.0, 3), minlength=len(v))
+    return auto_exposure(colors, weights, white=1.0)
+
+
 def export_mesh(mesh, transport, path, fmt: str | None = None, *, lighting: Lighting | None = None,
-                rotation=None, exposure: float = 0.0, specular=None):
+                rotation=None, exposure="auto", specular=None):
     """Write ``mesh`` with its ``transport`` to ``path`` (``.glb``, ``.ply``, GAMES202
     ``transport.txt``; ``fmt`` must agree with the extension).
 
     lighting : bake ``COLOR_0`` / PLY colours with it (rotated by ``rotation`` first) and, in a
     GLB, store it. exposure : stops applied to the display colours (the exact radiance is kept
-    beside them). specular : the prefiltered cube for a GLB's ``EXT_lights_image_based``.
+    beside them), or ``"auto"`` (:func:`colour_exposure`; the report's ``exposure`` says what
+    it chose). specular : the prefiltered cube for a GLB's ``EXT_lights_image_based``.
     A transport baked for another mesh is refused (MismatchError). Returns the report.
     """
+    from .render.exposure import is_auto
     exporter = registry.pick("mesh+transport", path, fmt)
     fp = transport.fingerprint
     if fp and fp != mesh.fingerprint:
@@ -162,13 +176,18 @@ def export_mesh(mesh, transport, path, fmt: str | None = None, *, lighting: Ligh
     registry.check(exporter, path, mesh=mesh, transport=transport)
     options = {}
     lit = None
+    chosen = None
     if lighting is not None:
         if "lighting" not in exporter.optional:
             raise ParameterError("{light} does not apply to {name}: it holds no lighting or "
                                  "colours", name=exporter.name)
         lit = rotated_lighting(lighting, rotation)
         options["colors"] = baked_colors(mesh, transport, lit)
-        options["exposure"] = float(exposure)
+        if is_auto(exposure):
+            chosen = colour_exposure(mesh, options["colors"])
+            options["exposure"] = chosen.ev
+        else:
+            options["exposure"] = float(exposure)
     elif rotation is not None:
         raise ParameterError("{rotation} rotates the lighting: give one with {light}")
     if specular is not None:
@@ -176,5 +195,6 @@ def export_mesh(mesh, transport, path, fmt: str | None = None, *, lighting: Ligh
             raise ParameterError("{env} is for a glTF environment only (the target is {name})",
                                  name=exporter.name)
         options["specular"] = specular
-    return registry.export(exporter, path, mesh=mesh, transport=transport, lighting=lit,
-                           **options)
+    report = registry.export(exporter, path, mesh=mesh, transport=transport, lighting=lit,
+                             **options)
+    return dataclasses.replace(report, exposure=chosen)

@@ -830,6 +830,10 @@ def _path_case(kind):
             return ["project", world.env, "-o", d / "out.npz"]
         if kind == "output-folder-missing":
             return ["project", world.env, "-o", d / "nope" / "out.npz"]
+        if kind == "output-folder-missing-and-map-bad":
+            # the folder -o needs is made, and removed again when the run fails
+            (d / "bad.exr").write_bytes(b"not an image")
+            return ["project", d / "bad.exr", "-o", d / "nope" / "deeper" / "out.npz"]
         if kind == "output-under-a-file":
             (d / "file").write_text("x")
             return ["project", world.env, "-o", d / "file" / "out.npz"]
@@ -914,11 +918,11 @@ PATH_CASES = {
     "long-output-turntable": LONG[:246], "long-output-preview": LONG,
     "long-output-gif": LONG[:240],
     "name-too-long-itself": "bbbb", "long-input-name": "cccc",
-    "output-is-folder": "out.npz", "output-folder-missing": "nope",
+    "output-is-folder": "out.npz", "output-folder-missing-and-map-bad": "bad.exr",
     "output-under-a-file": "file", "input-under-a-file": "file",
     "output-empty": "output", "output-equals-input": "env.exr",
     "newline-input-damaged": "bad\\nname.png", "newline-input-missing": "no\\nsuch.obj",
-    "newline-output-folder": "new\\nline", "newline-sidecar": "l\\n.npz",
+    "newline-sidecar": "l\\n.npz",
     "tab-and-escape-name": "a\\tb\\x1b[31m.npz", "not-utf8-damaged": "bad\\xff.png",
     "fifo-input-info": "pipe.npz", "fifo-input-project": "pipe.exr",
     "fifo-input-bake": "pipe.obj", "fifo-input-light": "pipe.npz",
@@ -931,6 +935,11 @@ PATH_CASES = {
 
 for _kind, _needle in PATH_CASES.items():
     case("paths", _kind, _path_case(_kind), _needle)
+# Every -o makes the folder it names (as mkdir -p), also one with a newline in its name.
+case("paths", "output-folder-missing", _path_case("output-folder-missing"), exit=0,
+     outputs=("nope", "nope/out.npz"))
+case("paths", "newline-output-folder", _path_case("newline-output-folder"), exit=0,
+     outputs=("new\nline", "new\nline/out.npz"))
 
 
 # --------------------------------------------------------------------------- good inputs

@@ -11,6 +11,7 @@ from click.testing import CliRunner
 
 from conftest import asset
 from prt_cli.cli import cli
+from prt_cli.conventions import DEFAULT_BANDS
 from prt_cli.formats import load_transport
 from prt_cli.meshio import load_mesh
 from prt_cli.transport import bake_unshadowed
@@ -63,7 +64,7 @@ def test_shadowed_bake_metadata_and_reproducible_transport(box_obj, tmp_path):
     for key in ("bands", "mode", "samples", "bounces", "seed", "epsilon", "n_vertices",
                 "fingerprint", "albedo", "bake_seconds", "load_seconds", "source"):
         assert key in m, key
-    assert (m["samples"], m["seed"], m["bands"]) == (16, 3, 4)
+    assert (m["samples"], m["seed"], m["bands"]) == (16, 3, DEFAULT_BANDS)
     assert np.allclose(m["albedo"], 0.8)
 
 
@@ -164,10 +165,17 @@ def test_bad_option_is_one_line_exit_2(box_obj, tmp_path, args, needle):
 def test_missing_mesh_and_unwritable_output_fail_before_baking(box_obj, tmp_path):
     r = run("bake", tmp_path / "nope.obj", "-o", tmp_path / "o.npz")
     assert r.exit_code == 2 and "nope.obj: no such file" in r.output
-    r = run("bake", box_obj, "-o", tmp_path / "missing" / "o.npz")
-    assert r.exit_code == 2 and "does not exist" in r.output
     r = run("bake", box_obj, "-o", tmp_path)
     assert r.exit_code == 2
+
+
+def test_the_output_folder_is_created_and_removed_again_when_the_bake_fails(box_obj, tmp_path):
+    r = run("bake", box_obj, "-o", tmp_path / "out" / "deep" / "o.npz", "--samples", 4)
+    assert r.exit_code == 0, r.output
+    assert load_transport(tmp_path / "out" / "deep" / "o.npz").n_vertices == 8
+    r = run("bake", tmp_path / "nope.obj", "-o", tmp_path / "new" / "deeper" / "o.npz")
+    assert r.exit_code == 2 and "nope.obj: no such file" in r.output
+    assert not (tmp_path / "new").exists()
 
 
 def test_ctrl_c_during_bake_leaves_no_output(box_obj, tmp_path, monkeypatch):

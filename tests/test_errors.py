@@ -28,10 +28,13 @@ def test_literal_messages_pass_through_and_the_path_leads():
     assert InputError("unbalanced { brace").message == "unbalanced { brace"
 
 
-def test_each_command_can_rename_a_parameter():
+def test_every_command_spells_an_input_maps_layout_the_same_and_can_rename_a_parameter():
     e = ParameterError("{layout} must be one of auto, latlong, got {got!r}", got="x")
-    assert e.render(flag_names("project")).startswith("--layout ")
-    assert e.render(flag_names("render")).startswith("--env-layout ")
+    for command in ("project", "render", "view", "export", "prefilter"):
+        assert e.render(flag_names(command)).startswith("--layout "), command
+    sized = ParameterError("{size} must be a power of two, got {got}", got=3)
+    assert sized.render(flag_names("export")).startswith("--specular-size ")
+    assert sized.render(flag_names("prefilter")).startswith("--size ")
 
 
 def test_limits_agree_with_numpy():

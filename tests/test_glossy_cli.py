@@ -140,12 +140,13 @@ def test_a_lighting_with_split_off_lights_renders_their_highlight(scene, tmp_pat
         out = tmp_path / f"{light.stem}.exr"
         r = run("render", scene["mesh"], "-t", scene["glossy"], "-l", light, "-o", out,
                 "--width", 48, "--height", 36, "--specular", 0.5, "--exponent", 4,
-                "--light-samples", 8, "-q")
+                "--light-samples", 8, "--background", "color:0,0,0", "--camera", "0,20", "-q")
         assert r.exit_code == 0 and r.output == "", r.output
         from prt_cli.imageio import read_image
 
         images.append(read_image(out)[..., :3])
-    assert images[1].max() > images[0].max() + 0.1        # the light's diffuse and glossy light
+    # the light's diffuse and glossy light, on the mesh (the background is black in both)
+    assert images[1].max() > images[0].max() + 0.1
 
 
 @pytest.mark.parametrize("args, needle", [

@@ -313,29 +313,39 @@ def test_ply_reads_back_with_trimesh(tmp_path):
 
     mesh = load_mesh(V1 / "tiny.obj")
     t = load_transport(V1 / "tiny.interreflected.prt.npz")
-    export_mesh(mesh, t, tmp_path / "m.ply", lighting=Lighting(random_lighting(7), {}))
-    m = trimesh.load(tmp_path / "m.ply", process=False)
-    np.testing.assert_allclose(m.vertices, mesh.vertices, atol=1e-6)
-    raw = m.metadata["_ply_raw"]["vertex"]["data"]
-    np.testing.assert_allclose(raw["t3_b"], t.transport[:, 3, 2], rtol=1e-6)
     from prt_cli.imageio import linear_to_srgb
 
-    rad = np.stack([raw["radiance_r"], raw["radiance_g"], raw["radiance_b"]], axis=1)
-    want = np.round(linear_to_srgb(np.clip(rad, 0, 1)) * 255)
-    np.testing.assert_array_equal(m.visual.vertex_colors[:, :3], want)
+    for exposure in (0.0, "auto"):
+        report = export_mesh(mesh, t, tmp_path / "m.ply", lighting=Lighting(random_lighting(7), {}),
+                             exposure=exposure)
+        m = trimesh.load(tmp_path / "m.ply", process=False)
+        np.testing.assert_allclose(m.vertices, mesh.vertices, atol=1e-6)
+        raw = m.metadata["_ply_raw"]["vertex"]["data"]
+        np.testing.assert_allclose(raw["t3_b"], t.transport[:, 3, 2], rtol=1e-6)
+        rad = np.stack([raw["radiance_r"], raw["radiance_g"], raw["radiance_b"]], axis=1)
+        ev = 0.0 if exposure == 0.0 else report.exposure.ev
+        assert (report.exposure is None) == (exposure == 0.0)
+        want = np.round(linear_to_srgb(np.clip(rad * 2.0 ** ev, 0, 1)) * 255)
+        np.testing.assert_array_equal(m.visual.vertex_colors[:, :3], want)
 
 
 # --------------------------------------------------------------------------- refusals
 
-def test_sixteen_bands_to_a_nine_coefficient_format_is_refused_then_truncated_on_request(
+def test_sixteen_bands_to_a_nine_coefficient_format_are_truncated_with_one_warning(
         tmp_path, prt):
     save_lighting(tmp_path / "l.npz", random_lighting(8, 16))
     out = tmp_path / "probe.json"
-    r = prt("export", tmp_path / "l.npz", "--to", "threejs", "-o", out)
-    assert r.exit_code == 2 and not out.exists()
-    assert re.search(r"threejs holds 3 bands \(9 coefficients\) and the lighting has 16; "
-                     r"--bands 3 keeps the first 9 \(the irradiance changes by up to [\d.]+% of "
-                     r"its maximum\)", r.stderr), r.stderr
+    r = prt("export", tmp_path / "l.npz", "--format", "threejs", "-o", out)
+    assert r.exit_code == 0, r.output
+    warnings = [ln for ln in r.stderr.splitlines() if "warning" in ln]
+    assert len(warnings) == 1, r.stderr
+    assert re.search(r"three\.js LightProbe JSON holds 3 bands: kept the first 9 of 256 "
+                     r"coefficients \(bands 3-15 dropped\): the irradiance changes by up to "
+                     r"[\d.]+% of its maximum", warnings[0]), r.stderr
+    np.testing.assert_allclose(threejs.read_threejs_probe(out)[0],
+                               load_lighting(tmp_path / "l.npz").coeffs[:9], atol=1e-6)
+    out.unlink()
+    # the old spelling of --format still works
     r = prt("export", tmp_path / "l.npz", "--to", "threejs", "--bands", 3, "-o", out)
     assert r.exit_code == 0, r.output
     assert "kept the first 9 of 256 coefficients (bands 3-15 dropped)" in r.stderr
@@ -414,7 +424,7 @@ def test_options_that_do_not_apply_are_refused(tmp_path, prt):
     r = prt("export", tmp_path / "l.npz", "--to", "gltf", "-o", tmp_path / "e.glb")
     assert r.exit_code == 2 and "pass --env" in r.stderr and not (tmp_path / "e.glb").exists()
     r = prt("export", tmp_path / "l.npz", "--to", "ply", "-o", tmp_path / "x.ply")
-    assert r.exit_code == 2 and "--to must be one of npz, json, games202, threejs" in r.stderr
+    assert r.exit_code == 2 and "--format must be one of npz, json, games202, threejs" in r.stderr
     r = prt("export", V1 / "tiny.obj", "-o", tmp_path / "x.glb")
     assert r.exit_code == 2 and "needs --transport" in r.stderr
     lights = Lights([[0.0, 1, 0]], [[5.0, 5, 5]], [0.01])
@@ -426,10 +436,10 @@ def test_options_that_do_not_apply_are_refused(tmp_path, prt):
     assert r.exit_code == 0 and (tmp_path / "m.glb").exists(), r.output
 
 
-def test_export_api_names_its_parameters():
+def test_export_api_names_its_parameters_and_truncates_to_what_the_target_holds(tmp_path):
     lit = Lighting(random_lighting(11, 5), {})
-    with pytest.raises(OutputError, match="bands 3 keeps the first 9"):
-        export_lighting(lit, "x.json", "threejs")
+    report = export_lighting(lit, tmp_path / "x.json", "threejs")
+    assert [n for n in report.notes if "kept the first 9 of 25" in n]
     with pytest.raises(ParameterError, match="bands 6 is more than the lighting's 5 bands"):
         export_lighting(lit, "x.json", "threejs", bands=6)
 

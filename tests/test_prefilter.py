@@ -126,7 +126,7 @@ def test_written_levels_round_trip_through_prts_readers(tmp_path, prt):
 
 def test_latlong_layout_writes_images_prt_reads(tmp_path, prt):
     env = sunny_map(32)
-    r = prt("-q", "prefilter", *_map(tmp_path, env), "-o", tmp_path / "ll", "--layout",
+    r = prt("-q", "prefilter", *_map(tmp_path, env), "-o", tmp_path / "ll", "--output-layout",
             "latlong", "--size", 16, "--levels", 2, "--format", "hdr", "--no-lut")
     assert r.exit_code == 0, r.output
     assert sorted(p.name for p in (tmp_path / "ll").iterdir()) == ["mip0.hdr", "mip1.hdr",
@@ -162,7 +162,8 @@ def test_brdf_lut_matches_plain_quadrature():
     (["--size", "16", "--levels", "9"], "--levels must be from 1 to 5 for size 16, got 9"),
     (["--roughness", "0,2"], "--roughness must be 1 to 9 values in [0, 1]"),
     (["--roughness", "0,0.5", "--levels", "3"], "--levels 3 disagrees with the 2 --roughness"),
-    (["--layout", "cross"], "--layout must be one of faces, latlong"),
+    (["--output-layout", "cross"], "--output-layout must be one of faces, latlong"),
+    (["--layout", "cross"], "--layout must be one of auto, latlong, angular"),
     (["--format", "png"], "--format must be exr or hdr"),
 ])
 def test_prefilter_refuses_bad_options(tmp_path, prt, args, text):

@@ -6,12 +6,14 @@ import json
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from prt_cli import envmap as E
 from prt_cli import formats, sh
+from prt_cli.conventions import DEFAULT_BANDS
 from prt_cli.envmap import FACE_NAMES
 from prt_cli.imageio import read_image, write_image
 from prt_cli.rotation import parse_rotation, rotate_coeffs
@@ -40,16 +42,19 @@ def _load(path):
 
 # --------------------------------------------------------------------------- success paths
 
-def test_default_writes_nine_coefficients_with_provenance(prt, sky, tmp_path):
-    out = tmp_path / "light.npz"
+def test_default_writes_the_default_band_count_with_provenance(prt, sky, tmp_path):
+    out = tmp_path / "out" / "light.npz"
     r = prt("project", sky, "-o", out)
     assert r.exit_code == 0, r.output
     light = _load(out)
-    assert light.coeffs.shape == (9, 3) and light.bands == 3
-    api = E.project_envmap(E.load_envmap(sky), 3)
+    n = DEFAULT_BANDS
+    assert light.coeffs.shape == (n * n, 3) and light.bands == n
+    api = E.project_envmap(E.load_envmap(sky), n)
     np.testing.assert_allclose(light.coeffs, api, rtol=F32_RTOL, atol=1e-6)
     m = light.meta
     assert m["layout"] == "latlong" and m["window"] == "none" and m["source"].endswith("sky.exr")
+    # the map is also recorded relative to the lighting file's folder (a moved project)
+    assert (out.parent / m["source_relative"]).resolve() == Path(sky).resolve()
     assert m["rotation"].shape == (3, 3) and np.allclose(m["rotation"], np.eye(3))
     for key in ("exposure", "scale", "sanitized_nan_inf", "sanitized_negative", "min_radiance",
                 "min_irradiance", "time_read_s", "time_project_s", "source_size", "encoding"):
@@ -334,10 +339,11 @@ def test_output_extension_must_name_the_format(prt, sky, tmp_path, name, fmt, te
 
 
 @pytest.mark.parametrize("name,fmt", [("l.npz", "npz"), ("l.json", "json"), ("l.txt", "games202"),
-                                      ("L.NPZ", None)])
+                                      ("L.NPZ", None), ("light.txt", None)])
 def test_format_that_agrees_with_the_extension_is_accepted(prt, sky, tmp_path, name, fmt):
     out = tmp_path / name
-    r = prt("project", sky, "-o", out, *([] if fmt is None else ["--format", fmt]))
+    r = prt("project", sky, "-o", out, "--bands", 3,
+            *([] if fmt is None else ["--format", fmt]))
     assert r.exit_code == 0, r.output
     if out.suffix.lower() == ".npz":
         assert _load(out).bands == 3
@@ -345,6 +351,20 @@ def test_format_that_agrees_with_the_extension_is_accepted(prt, sky, tmp_path, n
         assert json.loads(out.read_text())["bands"] == 3
     else:
         assert np.loadtxt(out).shape == (9, 3)
+
+
+@pytest.mark.parametrize("name", ["l.txt", "SH.TXT.txt", "lights.txt"])
+def test_a_txt_named_neither_light_txt_nor_sh_txt_needs_format(prt, sky, tmp_path, name):
+    """Two .txt targets hold the same numbers in different frames and scalings: only their
+    clients' own file names decide, never silently the other one."""
+    out = tmp_path / "o" / name
+    out.parent.mkdir()
+    r = prt("project", sky, "-o", out)
+    _assert_refused(r, "is light.txt (GAMES202 light.txt) or sh.txt (Filament sh.txt): name "
+                       "it so, or pass --format games202|filament", [name])
+    assert _files(out.parent) == {}
+    r = prt("project", sky, "-o", tmp_path / "sh.txt", "--bands", 3, "-q")
+    assert r.exit_code == 0 and "Filament" in prt("info", tmp_path / "sh.txt").stdout
 
 
 def test_output_named_like_the_input_map_leaves_it_intact(prt, tmp_path):
@@ -533,14 +553,21 @@ def test_lights_auto_is_the_default_and_is_reported(prt, tmp_path):
     assert "light 1: azimuth" in r.stdout and "of the energy" in r.stdout
     lit = _load(tmp_path / "l.npz")
     assert len(lit.lights) == 1 and lit.meta["split"] == "auto" and lit.meta["split_found"] == 1
-    # the previews show the whole map: with the light, brighter than the residual's SH alone
+    # the preview shows what the lighting holds: the residual's SH and the light as its disc,
+    # not the light's own SH (whose ringing would cover the sphere)
     r = prt("project", src, "-o", tmp_path / "p.npz", "--preview", tmp_path / "p.exr",
-            "--preview-width", 64, "-q")
-    whole = read_image(tmp_path / "p.exr")
-    residual = E.reconstruct_latlong(_load(tmp_path / "p.npz").coeffs, 64, 32)
-    assert np.abs(whole - residual).max() > 0.1 * residual.max()
-    np.testing.assert_allclose(whole, E.reconstruct_latlong(_load(tmp_path / "p.npz").whole(), 64,
-                                                            32), rtol=1e-5, atol=1e-5)
+            "--preview-width", 256, "--bands", 4, "-q")
+    shown = read_image(tmp_path / "p.exr")
+    lit = _load(tmp_path / "p.npz")
+    residual = E.reconstruct_latlong(lit.coeffs, 256, 128)
+    disc = np.abs(shown - residual).max(axis=2) > 1e-4
+    d = E.latlong_directions(256, 128)
+    np.testing.assert_array_equal(disc, d @ lit.lights.direction[0]
+                                  >= np.cos(lit.lights.half_angle[0]))
+    assert disc.sum() >= 3
+    np.testing.assert_allclose(shown[disc] - residual[disc],
+                               np.broadcast_to(lit.lights.radiance[0], (disc.sum(), 3)),
+                               rtol=1e-5)
 
 
 def test_the_residual_preview_has_no_hole_and_no_sun(prt, tmp_path):

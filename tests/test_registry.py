@@ -10,6 +10,7 @@ import pytest
 
 from prt_cli import formats
 from prt_cli.errors import MismatchError, OutputError, ParameterError
+from prt_cli.conventions import DEFAULT_BANDS
 from prt_cli.formats import registry
 from prt_cli.formats.registry import Exporter, Holds
 from prt_cli.lights import Lights
@@ -129,17 +130,22 @@ def test_transport_npz_target_round_trips_every_kind(tmp_path):
         np.testing.assert_array_equal(back.transport, t.transport)
 
 
-def test_band_limit_is_refused_not_truncated(tmp_path, monkeypatch):
+def test_band_limit_truncates_with_one_note_and_the_writer_gets_the_first_bands(tmp_path,
+                                                                                   monkeypatch):
     written = []
-    small = Exporter("nine", "lighting", (".sh9",), lambda path, *, lighting: written.append(path),
+    small = Exporter("nine", "lighting", (".sh9",),
+                     lambda path, *, lighting: written.append(lighting.coeffs.copy()),
                      Holds(max_bands=3), label="nine coefficients", writes="a .sh9 file")
     monkeypatch.setitem(registry.EXPORTERS, "lighting",
                         {**registry.EXPORTERS["lighting"], "nine": small})
-    with pytest.raises(OutputError, match=r"nine holds at most 3 bands \(9 coefficients\); the "
-                                          "lighting has 4"):
-        registry.export(small, tmp_path / "l.sh9", lighting=lighting(4))
-    registry.export(small, tmp_path / "l.sh9", lighting=lighting(3))
-    assert written == [tmp_path / "l.sh9"]
+    four = lighting(4)
+    report = registry.export(small, tmp_path / "l.sh9", lighting=four)
+    assert len(report.notes) == 1
+    assert report.notes[0].startswith("nine coefficients holds 3 bands: kept the first 9 of 16 "
+                                      "coefficients (band 3 dropped)")
+    np.testing.assert_array_equal(written[0], four.coeffs[:9])    # exactly the first bands
+    assert registry.export(small, tmp_path / "l.sh9", lighting=lighting(3)).notes == []
+    assert len(written) == 2 and written[1].shape == (9, 3)
 
 
 def test_registering_twice_is_a_bug():
@@ -164,7 +170,7 @@ def test_a_new_lighting_target_reaches_prt_project_untouched(prt, tmp_path, monk
     write_image(sky, np.ones((8, 16, 3), np.float32))
     r = prt("project", sky, "-o", tmp_path / "l.probe")
     assert r.exit_code == 0, r.output
-    assert (tmp_path / "l.probe").read_text() == "3 bands\n"
+    assert (tmp_path / "l.probe").read_text() == f"{DEFAULT_BANDS} bands\n"
     assert "prt: warning: probes are tests" in r.stderr and ", probe in " in r.stdout
     r = prt("project", sky, "-o", tmp_path / "l.exr")
     assert (".npz (prt), .json (JSON), .txt (GAMES202 light.txt), .glb (glTF binary) or .probe "

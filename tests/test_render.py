@@ -313,12 +313,13 @@ def test_band_counts_use_the_first_min_bands():
     T8 = unshadowed_closed_form(mesh.normals, 8)
     L8 = random_light(8, seed=4)
     cam = R.look_at((0, 1, 3), (0, 0, 0))
+    black = "color:0,0,0"          # the sh background would show all of each lighting's bands
     with R.Renderer(mesh, T8[:, :16]) as r4:
-        a = r4.render(L8, cam, 24, 18)
-        b = r4.render(L8[:16], cam, 24, 18)
+        a = r4.render(L8, cam, 24, 18, background=black)
+        b = r4.render(L8[:16], cam, 24, 18, background=black)
         assert (a.bands, a.light_bands, a.transport_bands) == (4, 8, 4)
     with R.Renderer(mesh, T8) as r8:
-        c = r8.render(L8[:16], cam, 24, 18)
+        c = r8.render(L8[:16], cam, 24, 18, background=black)
         assert (c.bands, c.light_bands, c.transport_bands) == (4, 4, 8)
     np.testing.assert_array_equal(a.image, b.image)
     np.testing.assert_allclose(a.image, c.image, atol=1e-5)
@@ -565,7 +566,7 @@ def test_bad_background_is_refused(text):
 
 def test_env_background_without_a_map_is_refused():
     mesh = sphere_mesh(1)
-    with refused("env", match="^background env needs an environment map"):
+    with refused("env", match="^background env needs env FILE"):
         R.render(mesh, unshadowed_closed_form(mesh.normals, 1), constant_light(1), None, 8, 8,
                  background="env")
 

@@ -174,8 +174,11 @@ def test_bad_lighting_files_are_refused(prt, scene, tmp_path, light, needle):
     (["--seed", 2**63, "--spp", 4], "--seed"),
     (["--frames", 1000, "--width", 640, "--height", 480, "--gif"], "--gif"),
     (["--frames", 400, "--width", 640, "--height", 480, "--sheet"], "--sheet"),
-    (["--env-gamma", 0, "--env", "sky.exr"], "--env-gamma"),
-    (["--env-layout", "sideways", "--env", "sky.exr"], "--env-layout"),
+    (["--gamma", 0, "--env", "sky.exr"], "--gamma"),
+    (["--layout", "sideways", "--env", "sky.exr"], "--layout must be one of"),
+    # the old spellings still parse, and the message teaches the one every subcommand uses
+    (["--env-gamma", 0, "--env", "sky.exr"], "--gamma"),
+    (["--env-layout", "sideways", "--env", "sky.exr"], "--layout must be one of"),
     (["--camera-up", "0,0,0"], "--camera-up 0,0,0 is zero"),
     (["--spp", 0], "--spp"),
     (["--fov", 0], "--fov"),
@@ -208,9 +211,15 @@ def test_unknown_output_extension_is_refused(prt, scene, tmp_path):
     assert not list(tmp_path.iterdir())
 
 
-def test_missing_output_folder_is_refused_before_rendering(prt, scene, tmp_path):
-    res = prt(*base_args(scene, tmp_path / "nope" / "o.png"))
-    assert_one_line_error(res, "does not exist")
+def test_a_missing_output_folder_is_created_and_removed_when_the_render_fails(prt, scene,
+                                                                            tmp_path):
+    res = prt(*base_args(scene, tmp_path / "new" / "o.png"))
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "new" / "o.png").exists()
+    res = prt(*base_args(scene, tmp_path / "other" / "deep" / "o.png",
+                         transport=tmp_path / "none.npz"))
+    assert_one_line_error(res, "none.npz")
+    assert not (tmp_path / "other").exists()
 
 
 def test_help_has_a_worked_example(prt):
@@ -270,8 +279,8 @@ def test_env_whose_layout_cannot_be_told_names_renders_option(prt, scene, tmp_pa
     write_env(env, np.ones((20, 30, 3)))
     out = tmp_path / "o.png"
     res = prt(*base_args(scene, out), "--env", env)
-    assert_one_line_error(res, "odd.exr", "--env-layout")
-    assert " --layout" not in res.stderr and not out.exists()
+    assert_one_line_error(res, "odd.exr", "pass --layout")
+    assert "--env-layout" not in res.stderr and not out.exists()
 
 
 def test_env_layout_is_passed_to_the_loader(prt, scene, tmp_path):

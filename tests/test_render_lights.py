@@ -235,13 +235,15 @@ def test_light_samples_are_checked():
         assert info.value.params == ["light_samples"]
 
 
-def test_the_sh_background_shows_the_whole_map():
-    """--background sh is the lighting's SH: with lights split off, the SH part plus the
-    lights' own SH (conventions §7), rotated like both."""
+def test_the_sh_background_shows_the_sh_part_and_the_lights_as_discs():
+    """--background sh is what the lighting holds: the SH part (the map without its lights)
+    plus each light drawn as its disc (a uniform cap, conventions §7), rotated like both —
+    never the lights' own SH, whose ringing would cover the sky."""
     from prt_cli import sh
     from prt_cli.rotation import rotate_coeffs
 
-    lights = Lights([LIGHT_DIR], [RADIANCE * 50], [solid_angle(math.radians(5.0))])
+    alpha = math.radians(5.0)
+    lights = Lights([LIGHT_DIR], [RADIANCE * 50], [solid_angle(alpha)])
     coeffs = np.zeros((16, 3))
     coeffs[0] = 1.0
     lighting = formats.Lighting(coeffs, {}, None, lights)
@@ -251,10 +253,12 @@ def test_the_sh_background_shows_the_whole_map():
         res = ren.render(lighting, up, 32, 24, background="sh", rotation=r)
     assert res.coverage == 0
     d = up.ray_dirs(32, 24, np.tile(np.arange(32) + 0.5, 24), np.repeat(np.arange(24) + 0.5, 32))
-    whole = rotate_coeffs(coeffs + lights.sh(4), r)
-    expected = sh.reconstruct(whole, d.astype(np.float64)).reshape(24, 32, 3)
-    np.testing.assert_allclose(res.image[..., :3], expected, rtol=1e-4, atol=1e-5)
-    assert res.image[..., 0].max() > 2 * coeffs[0, 0] / math.sqrt(4 * math.pi)   # the light shows
+    expected = sh.reconstruct(rotate_coeffs(coeffs, r), d.astype(np.float64))
+    inside = d @ (r @ lights.direction[0]) >= math.cos(alpha)
+    assert 0 < inside.sum() < inside.size / 4                   # the disc is in the frame
+    expected[inside] += lights.radiance[0]
+    np.testing.assert_allclose(res.image[..., :3], expected.reshape(24, 32, 3), rtol=1e-4,
+                               atol=1e-5)
 
 
 # --------------------------------------------------------------------------- interreflection

@@ -445,11 +445,12 @@ def test_a_split_off_light_is_shadowed_as_the_ray_traced_reference(
     save_lighting(tmp_path / "sun.npz", ambient, {"source": "test"}, lights)
     save_lighting(tmp_path / "ambient.npz", ambient, {"source": "test"})
     rotate = "0,40,0"
-    flags = [*CAMERA_FLAGS, "--exposure", "-4", "--tonemap", "aces", "--background",
-             "color:0.1,0.1,0.1", "--rotate", rotate]
+    flags = [*CAMERA_FLAGS, "--tonemap", "aces", "--background", "color:0.1,0.1,0.1",
+             "--rotate", rotate]
     name = f"sun-{half_angle_deg}"
     run("view", d / "scene.obj", "-t", d / "shadowed.prt.npz", "-l", tmp_path / "sun.npz",
-        "-o", site_server.root / name, *flags)
+        "-o", site_server.root / name, *flags, "--exposure", "-4")
+    # (the EXR holds the radiance: an explicit --exposure would scale it)
     run("render", d / "scene.obj", "-t", d / "shadowed.prt.npz", "-l", tmp_path / "ambient.npz",
         "-o", tmp_path / "ambient.exr", *flags)
     direct, vis = sun_reference(scene["mesh"], look_at(**CAMERA), lights, parse_rotation(rotate),

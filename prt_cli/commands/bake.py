@@ -17,8 +17,9 @@ import click
 
 from ..errors import OutputError, ParameterError
 from ..values import parse_triple
-from .options import LazyChoice, bands_opt, output_opt, progress_enabled, progress_opt, \
-    quiet_opt, say, seed_opt, threads_opt, warn
+from ..conventions import DEFAULT_BANDS
+from .options import LazyChoice, bands_opt, output_folder, output_opt, progress_enabled, \
+    progress_opt, quiet_opt, say, seed_opt, threads_opt, warn
 
 
 def beside_exporters() -> dict:
@@ -77,7 +78,7 @@ def check_cluster_options(scheduler, workers, threads, scheduler_timeout) -> boo
                    "render time (2-8 bands; no bounces), with the diffuse part beside them; "
                    "3-8 bands hold Phong exponents up to 2, 4, 7, 11, 15, 20 well (the bake "
                    "prints the lobe's energy beyond its bands).")
-@bands_opt(4)
+@bands_opt(DEFAULT_BANDS)
 @click.option("--samples", type=int, default=256, show_default=True,
               help="Rays per vertex (shadowed, interreflected).")
 @click.option("--bounces", type=int, default=1, show_default=True,
@@ -102,6 +103,11 @@ def check_cluster_options(scheduler, workers, threads, scheduler_timeout) -> boo
               help="Albedo texture (sRGB PNG/JPG or linear float) through the mesh's UVs, for "
                    "models whose material names none (as in prt render).")
 @click.option("--flip-normals", is_flag=True, help="Negate the mesh's normals.")
+@click.option("--weld", is_flag=True,
+              help="Bake vertices at the same position as one (normals averaged over the "
+                   "copies): a mesh split at UV seams or hard edges shows no seam in its "
+                   "transport. The file's rows stay the mesh file's vertices; welded ones "
+                   "share one row's values.")
 @click.option("--two-sided", is_flag=True,
               help="Back faces reflect light in interreflection (open surfaces, thin walls).")
 @click.option("--format", "fmt", type=LazyChoice(formats), default="npz", show_default=True,
@@ -121,18 +127,20 @@ def check_cluster_options(scheduler, workers, threads, scheduler_timeout) -> boo
 @quiet_opt
 @click.pass_context
 def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, albedo,
-            texture_path, flip_normals, two_sided, fmt, sampler, progress, reproducible,
+            texture_path, flip_normals, weld, two_sided, fmt, sampler, progress, reproducible,
             storage, compress, scheduler, workers, scheduler_timeout):
     """Bake per-vertex SH transport of MESH (OBJ, PLY, GLB/glTF, STL, OFF).
 
     Rows of the output are the file's vertices, in file order. Exit radiance at
     vertex v is albedo(v) * sum_i light[i] * transport[v, i]. The output is a
-    .npz file; --format games202 also writes transport.txt in its folder.
+    .npz file; --format games202 also writes transport.txt in its folder. A --texture is
+    recorded in it, so that prt render, view and export use it without being told again.
 
     \b
     Examples:
       prt bake bunny.obj -o bunny.prt.npz
       prt bake bunny.obj -o bunny.prt.npz --mode unshadowed --bands 3
+      prt bake teapot.obj -o teapot.prt.npz --weld        # its patches share seams
       prt bake mary.obj -o mary.prt.npz --samples 1024 --format games202
       prt bake mary.obj -o mary.prt.npz --mode interreflected --texture mary.png
       prt bake room.ply -o room.prt.npz --mode interreflected --bounces 3 --albedo 0.7,0.6,0.5
@@ -149,7 +157,7 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
 
     from ..atomic import check_distinct, check_writable
     from ..formats import Transport, registry, save_transport
-    from ..meshio import apply_texture, load_mesh
+    from ..meshio import apply_texture, load_mesh, texture_record
     from ..progress import Progress
     from ..transport import bake
 
@@ -175,7 +183,13 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     if (mode != "interreflected"
             and ctx.get_parameter_source("bounces") == click.core.ParameterSource.COMMANDLINE):
         warn(ctx, f"--bounces applies to --mode interreflected; a {mode} bake has no bounces")
+    from ..transport import BakeSettings
+
+    # Every setting checked before the mesh is read: a refused option is one line, never
+    # after advice about a mesh the run will not bake.
+    BakeSettings(mode, bands, samples, bounces, seed, sampler, two_sided=two_sided)
     on_cluster = check_cluster_options(scheduler, workers, threads, scheduler_timeout)
+    output_folder(ctx, output)
     out = check_writable(output)
     if out.suffix.lower() != ".npz":
         # save_transport writes a zip whatever the name: 'b.exr', 'b.json' or the mesh itself
@@ -197,12 +211,6 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
 
         apply_texture(m, read_texture(texture_path), source=f"--texture {texture_path}")
     t_load = time.perf_counter() - t0
-    for w in m.warnings:
-        if texture_path is not None and "material" in w and "--albedo" in w:
-            continue  # superseded by --texture
-        warn(ctx, f"{mesh}: {w}")
-    for r in m.repairs():
-        warn(ctx, f"{mesh}: {r}")
     if glossy:
         if kn is not None:
             from ..transport.glossy import visibility_size
@@ -211,17 +219,26 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
             # name, not the memory such a K would take.
             cpca_mod.check_sizes(kn[0], kn[1], m.n_vertices, visibility_size(bands))
         _check_glossy_fits(m, bands, storage, kn, threads, out)
+    # The bake goes on: what the mesh file repaired, and advice, are worth reading now.
+    for w in m.warnings:
+        if texture_path is not None and "material" in w and "--albedo" in w:
+            continue  # superseded by --texture
+        warn(ctx, f"{mesh}: {w}")
+    for r in m.repairs():
+        warn(ctx, f"{mesh}: {r}")
+    baked_mesh, rows = _welded(ctx, m, mesh, weld, bands)
 
     s_eff = samples if mode != "unshadowed" else 1
-    bar = Progress(m.n_vertices, desc=f"bake {mode}", unit="rays" if mode != "unshadowed" else "",
-                   scale=s_eff, enabled=progress_enabled(ctx, progress))
+    bar = Progress(baked_mesh.n_vertices, desc=f"bake {mode}",
+                   unit="rays" if mode != "unshadowed" else "", scale=s_eff,
+                   enabled=progress_enabled(ctx, progress))
     if on_cluster and mode == "unshadowed":
         warn(ctx, "unshadowed transport is a closed form without rays: it is computed here, "
                   "not on the Dask cluster")
         on_cluster = False
     t_cluster = None
     stream = None
-    if glossy and kn is None:
+    if glossy and kn is None and rows is None:
         from ..formats import TransportStream
         from ..transport.glossy import visibility_size
 
@@ -240,7 +257,7 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
                 executor = dask.DaskExecutor(client, scheduler_timeout=scheduler_timeout)
                 t_cluster = time.perf_counter() - t0
             with bar:
-                res = bake(m, mode, bands, samples, bounces, seed, threads, bar,
+                res = bake(baked_mesh, mode, bands, samples, bounces, seed, threads, bar,
                            two_sided=two_sided, sampler=sampler, storage=storage,
                            visibility_out=None if stream is None else stream.rows,
                            executor=executor)
@@ -248,6 +265,9 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
         if stream is not None:
             stream.abort()
         raise
+    _advise_coarse(ctx, baked_mesh, mesh, res.meta["bands"], res.transport)
+    if rows is not None:
+        res = _unwelded(res, rows)
     t_bake = res.stats["bake_seconds"]
     t_compress = None
     if glossy and kn is not None:
@@ -266,6 +286,11 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
                 n_split_normals=m.n_split_normals, n_bad_file_normals=m.n_bad_file_normals,
                 n_triangulated=m.n_triangulated,
                 n_unreferenced=m.n_unreferenced)
+    if rows is not None:
+        # the rows are the file's vertices again: the transport belongs to the file's mesh
+        meta.update(welded=int(m.n_vertices - baked_mesh.n_vertices), fingerprint=m.fingerprint)
+    if texture_path is not None:
+        meta.update(texture_record(texture_path, out, absolute=not reproducible))
     if glossy and kn is not None:
         meta.update(cpca_clusters=kn[0], cpca_components=kn[1], cpca_error=packed.error,
                     cpca_iterations=packed.iterations, compress_seconds=t_compress)
@@ -286,10 +311,11 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     t0 = time.perf_counter()
     if stream is not None:
         stream.finish(res.transport, meta)
-    elif glossy:
+    elif glossy and kn is not None:
         save_transport(out, res.transport, meta, kind="glossy-cpca", arrays=packed.arrays)
     else:
-        save_transport(out, res.transport, meta, arrays=res.arrays)
+        save_transport(out, res.transport, meta, kind="glossy" if glossy else None,
+                       arrays=res.arrays)
     if txt is not None:
         beside = registry.export(beside[fmt], txt, transport=baked, mesh=m)
     t_write = time.perf_counter() - t0
@@ -319,6 +345,54 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     say(ctx, f"time: load {t_load:.2f} s, {cluster}bake {t_bake:.2f} s{extra}, "
              f"write {t_write:.2f} s, "
              f"total {time.perf_counter() - t_start:.2f} s")
+
+
+def _welded(ctx, m, mesh_path, weld: bool, bands: int):
+    """(the mesh to bake, the rows to copy its transport to or None): ``m`` welded with
+    --weld (:func:`prt_cli.meshio.weld`); without it, one line of advice when the mesh is
+    split at duplicated positions (seams that would show)."""
+    from ..meshio import duplicated_vertices
+    from ..meshio import weld as weld_mesh
+
+    if weld:
+        welded, inverse = weld_mesh(m)
+        merged = m.n_vertices - welded.n_vertices
+        say(ctx, f"welded {merged} of {m.n_vertices} vertices onto copies at the same position: "
+                 f"baking {welded.n_vertices}, each copy's row gets its group's values"
+                 if merged else "--weld: no two vertices share a position; nothing to weld")
+        baked, rows = (welded, inverse) if merged else (m, None)
+    else:
+        baked, rows = m, None
+        dup = duplicated_vertices(m.vertices)
+        if dup:
+            warn(ctx, f"{mesh_path}: {dup} of its {m.n_vertices} vertices repeat another's "
+                      "position (the mesh is split there, at UV seams or hard edges): each copy "
+                      "is baked on its own and the seams may show; --weld bakes them as one "
+                      "(the rows stay the file's vertices)")
+    return baked, rows
+
+
+def _advise_coarse(ctx, m, mesh_path, bands: int, transport) -> None:
+    """One line when the baked mesh is too coarse for its bands (:func:`prt_cli.meshio.coarseness`)."""
+    from ..meshio import coarseness
+
+    c = coarseness(m.vertices, m.faces, bands, transport)
+    if c.coarse:
+        warn(ctx, f"{mesh_path}: coarse for {bands} bands: half its area is in triangles with "
+                  f"edges over {c.edge:.3g}, and its vertices would need to be {c.detail:.3g} "
+                  f"apart to hold what {bands} bands resolve across it; the shading is "
+                  "blurred into the triangles (--texels bakes per texel; or subdivide it)")
+
+
+def _unwelded(res, rows):
+    """A bake of the welded mesh with every per-vertex array copied back to the file's rows."""
+    import dataclasses
+
+    n = res.transport.shape[0]
+    members = {k: (a[rows] if getattr(a, "shape", (0,))[0] == n else a)
+               for k, a in (res.members or {}).items()}
+    return dataclasses.replace(res, transport=res.transport[rows], members=members,
+                               direct=None if res.direct is None else res.direct[rows])
 
 
 def _check_glossy_fits(mesh, bands: int, storage: str, kn, threads, out) -> None:

@@ -8,7 +8,8 @@ from pathlib import Path
 import click
 
 from ..errors import ParameterError
-from .options import output_opt, quiet_opt, rotate_opt, say, warn
+from .options import (AliasedOption, gamma_opt, layout_opt, output_folder, output_opt,
+                      progress_enabled, progress_opt, quiet_opt, rotate_opt, say, warn)
 
 
 def _targets(takes: str) -> list:
@@ -20,10 +21,13 @@ def _targets(takes: str) -> list:
 @click.command("export")
 @click.argument("source", type=click.Path(dir_okay=False), metavar="LIGHT.npz|MESH")
 @output_opt
-@click.option("--to", "fmt", default=None, metavar="FMT",
+@click.option("--format", "--to", "fmt", default=None, metavar="FMT", cls=AliasedOption,
+              hidden_aliases=("--to",),
               help="Target: for a lighting threejs, gltf, filament, unity, babylon (or npz, "
                    "json, games202); for a mesh gltf, ply, games202. Default: from the -o "
-                   "extension (.glb gltf, .ply ply, sh.txt filament, .json prt JSON).")
+                   "name (.glb gltf, .ply ply, .json prt JSON; of the .txt targets only "
+                   "sh.txt (filament) and light.txt (games202) decide, any other .txt needs "
+                   "--format).")
 @click.option("--transport", "-t", "transport_path", type=click.Path(dir_okay=False),
               default=None, help="Transport of MESH from `prt bake` (makes this a mesh export).")
 @click.option("--light", "-l", "light_path", type=click.Path(dir_okay=False), default=None,
@@ -31,8 +35,8 @@ def _targets(takes: str) -> list:
                    "in a .glb).")
 @rotate_opt
 @click.option("--bands", type=int, default=None,
-              help="Keep the first N bands of the lighting (targets that hold fewer bands "
-                   "than it has refuse it otherwise; the export says what is dropped).")
+              help="Keep the first N bands of the lighting (default: all that the target "
+                   "holds — every engine target holds 3; the export says what is dropped).")
 @click.option("--equirect", is_flag=True,
               help="three.js: line the probe up with a three.js scene that shows the same "
                    "equirect image as its background (three.js puts the image centre at +x, "
@@ -40,22 +44,26 @@ def _targets(takes: str) -> list:
 @click.option("--env", "env_path", type=click.Path(), default=None,
               help="glTF: the environment map the lighting came from, prefiltered into the "
                    "specular cube that EXT_lights_image_based requires.")
-@click.option("--env-layout", default="auto", show_default=True, metavar="LAYOUT",
-              help="Layout of --env (as prt project --layout).")
-@click.option("--env-gamma", type=float, default=None,
-              help="Decode an 8-bit --env with this power law instead of sRGB.")
+@layout_opt("Layout of --env (as prt project --layout).")
+@gamma_opt("Decode an 8-bit --env with this power law instead of sRGB.")
 @click.option("--specular-size", type=int, default=128, show_default=True,
               help="glTF: face size of the specular cube's first mip (a power of two).")
 @click.option("--specular-levels", type=int, default=None,
               help="glTF: number of specular mips (default: down to 8x8), roughness k/(N-1).")
-@click.option("--exposure", type=float, default=0.0, show_default=True,
+@click.option("--exposure", default="auto", show_default=True, metavar="auto|EV",
               help="Mesh export: stops applied to the displayed colours (COLOR_0, PLY "
                    "red/green/blue), which are clipped to [0, 1]; the exact radiance is kept "
-                   "beside them.")
+                   "beside them. auto: the surface's lit median at 18 % grey × 0.6, lowered "
+                   "so that at most 1 % of it clips (printed).")
+@click.option("--texture", "texture_path", default=None, type=click.Path(dir_okay=False),
+              help="Mesh export: albedo texture through the mesh's UVs for the baked colours "
+                   "(default: the mesh's own, else the one its bake was given).")
+@progress_opt
 @quiet_opt
 @click.pass_context
 def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands, equirect,
-            env_path, env_layout, env_gamma, specular_size, specular_levels, exposure) -> None:
+            env_path, layout, gamma, specular_size, specular_levels, exposure, texture_path,
+            progress) -> None:
     """Export a lighting, or a mesh with its transport, to another tool's format.
 
     \b
@@ -69,8 +77,9 @@ def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands,
       gltf      .glb: mesh, transport as _PRT_T* VEC4 attributes, COLOR_0 baked with -l
       ply       .ply: vertex colours baked with -l, the transport as float properties
 
-    What a target cannot hold is refused (or written reduced, with a warning saying so);
-    docs/interop.md says what each target stores and how it was checked.
+    What a target holds in a reduced form is written so, with one warning saying what
+    (a 6-band lighting to a 3-band target: its first 3 bands); what it cannot hold at
+    all is refused. docs/interop.md says what each target stores and how it was checked.
 
     \b
     Examples:
@@ -79,6 +88,7 @@ def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands,
       prt export light.npz --to gltf --env sky.hdr -o env.glb
       prt export bunny.obj -t bunny.prt.npz -l light.npz --rotate y:90 -o bunny.glb
       prt export bunny.obj -t bunny.prt.npz -l light.npz -o bunny.ply --exposure -1
+      prt export light.npz --format games202 -o sky_light.txt
     """
     import math
 
@@ -86,55 +96,83 @@ def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands,
     from ..atomic import check_distinct, check_writable
     from ..export import export_lighting, export_mesh, prefiltered_specular
     from ..formats import load_lighting, load_transport
-    from ..meshio import load_mesh
+    from ..meshio import apply_texture, load_mesh
     from ..rotation import parse_rotation
+    from ..texture import read_texture
+
+    from ..progress import Progress
+    from ..render.settings import parse_exposure
 
     rot = parse_rotation(rotate)
-    if not math.isfinite(exposure) or abs(exposure) > 64:
-        raise ParameterError(f"--exposure must be within ±64 stops, got {exposure:g}")
+    ev = parse_exposure(exposure)
+    output_folder(ctx, output)
     check_writable(output)
-    check_distinct([output], [source, transport_path, light_path, env_path])
+    check_distinct([output], [source, transport_path, light_path, env_path, texture_path])
     mesh_export = transport_path is not None
     takes = "mesh+transport" if mesh_export else "lighting"
     if fmt is not None and fmt not in _targets(takes):
         what = "a mesh export (with --transport)" if mesh_export else "a lighting"
-        raise ParameterError(f"--to must be one of {', '.join(_targets(takes))} for {what}, "
+        raise ParameterError(f"--format must be one of {', '.join(_targets(takes))} for {what}, "
                              f"got {fmt!r}")
     if not mesh_export:
         if light_path is not None:
             raise ParameterError("--light is for a mesh export (with --transport); the lighting "
                                  "to export is SOURCE")
+        if texture_path is not None:
+            raise ParameterError("--texture is for a mesh export (with --transport)")
         if Path(source).suffix.lower() != ".npz":
             raise ParameterError(f"{source}: a lighting export reads a lighting .npz from prt "
                                  "project (a mesh needs --transport T.npz)")
-        if exposure:
+        if ctx.get_parameter_source("exposure") == click.core.ParameterSource.COMMANDLINE:
             warn(ctx, "--exposure applies to the colours of a mesh export; ignored")
-    specular = None
-    if env_path is not None:
-        em = envmap.load_envmap(env_path, layout=envmap.canonical_layout(env_layout),
-                                gamma=env_gamma, sanitize=True)
-        from ..prefilter import check_levels
+    elif light_path is None and ctx.get_parameter_source("exposure") == \
+            click.core.ParameterSource.COMMANDLINE:
+        warn(ctx, "--exposure applies to the colours baked with --light; ignored")
+    bar = Progress(3, desc="export", enabled=progress_enabled(ctx, progress))
+    with bar:
+        specular = None
+        if env_path is not None:
+            em = envmap.load_envmap(env_path, layout=envmap.canonical_layout(layout),
+                                    gamma=gamma, sanitize=True)
+            from ..prefilter import check_levels
 
-        n = specular_levels
-        if n is None:
-            n = max(1, int(math.log2(max(specular_size, 1))) - 2) if specular_size >= 8 else 1
-        check_levels(specular_size, n)
-        specular = prefiltered_specular(em, specular_size, n)
+            n = specular_levels
+            if n is None:
+                n = (max(1, int(math.log2(max(specular_size, 1))) - 2) if specular_size >= 8
+                     else 1)
+            check_levels(specular_size, n)
+            specular = prefiltered_specular(em, specular_size, n)
+        bar.update(1)
 
-    if mesh_export:
-        mesh = load_mesh(source)
-        for w in mesh.warnings:
-            warn(ctx, f"{source}: {w}")
-        transport = load_transport(transport_path)
-        lighting = load_lighting(light_path) if light_path is not None else None
-        report = export_mesh(mesh, transport, output, fmt, lighting=lighting,
-                             rotation=rot if rotate else None, exposure=exposure,
-                             specular=specular)
-    else:
-        lighting = load_lighting(source)
-        report = export_lighting(lighting, output, fmt, bands=bands,
-                                 rotation=rot if rotate else None, equirect=equirect,
+        if mesh_export:
+            from .render import as_baked
+
+            mesh = load_mesh(source)
+            transport = load_transport(transport_path)
+            lighting = load_lighting(light_path) if light_path is not None else None
+            texture = None if texture_path is None else read_texture(texture_path)
+            for w in mesh.warnings:
+                warn(ctx, f"{source}: {w}")
+            mesh, texture, notes, cautions = as_baked(mesh, transport, texture, "auto")
+            if texture is not None:
+                apply_texture(mesh, texture, source="--texture")
+            for note in notes:
+                say(ctx, note)
+            for note in cautions:
+                warn(ctx, note)
+            bar.update(1)
+            report = export_mesh(mesh, transport, output, fmt, lighting=lighting,
+                                 rotation=rot if rotate else None, exposure=ev,
                                  specular=specular)
+        else:
+            lighting = load_lighting(source)
+            bar.update(1)
+            report = export_lighting(lighting, output, fmt, bands=bands,
+                                     rotation=rot if rotate else None, equirect=equirect,
+                                     specular=specular)
+        bar.update(1)
     for note in report.notes:
         warn(ctx, f"{output}: {note}")
+    if report.exposure is not None:
+        say(ctx, report.exposure.describe("the surface", what="colours' exposure"))
     say(ctx, f"wrote {output}: {report.summary}")

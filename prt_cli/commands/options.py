@@ -42,17 +42,44 @@ PARAM_FLAGS = {
     "turbidity": "--turbidity", "ground_albedo": "--ground-albedo", "sun_scale": "--sun-scale",
 }
 
-#: Per-subcommand exceptions to :data:`PARAM_FLAGS`: ``prt render`` reads its background map
-#: with the same loader as ``prt project`` but calls those options --env-layout/--env-gamma.
+#: Per-subcommand exceptions to :data:`PARAM_FLAGS`. Every subcommand spells the same thing
+#: the same way (an input map's --layout and --gamma, a target's --format); these are the
+#: parameters whose API name means something else there.
 COMMAND_PARAM_FLAGS = {
-    "render": {"layout": "--env-layout", "gamma": "--env-gamma"},
-    "prefilter": {"size": "--size", "levels": "--levels", "roughness": "--roughness",
-                  "layout": "--layout-in"},
-    "export": {"fmt": "--to", "light": "--light", "bands": "--bands", "equirect": "--equirect",
-               "layout": "--env-layout", "gamma": "--env-gamma", "size": "--specular-size",
-               "levels": "--specular-levels"},
-    "view": {"layout": "--env-layout", "gamma": "--env-gamma"},
+    "prefilter": {"size": "--size", "levels": "--levels", "roughness": "--roughness"},
+    "export": {"light": "--light", "bands": "--bands", "equirect": "--equirect",
+               "size": "--specular-size", "levels": "--specular-levels"},
 }
+
+
+class AliasedOption(click.Option):
+    """A click option that also answers to old spellings (``hidden_aliases``) without showing
+    them in ``--help``: a renamed flag keeps working in scripts and Makefiles while the help
+    teaches the one spelling every subcommand shares."""
+
+    def __init__(self, *args, hidden_aliases=(), **kwargs):
+        self.hidden_aliases = tuple(hidden_aliases)
+        super().__init__(*args, **kwargs)
+
+    def get_help_record(self, ctx):
+        shown, self.opts = self.opts, [o for o in self.opts if o not in self.hidden_aliases]
+        try:
+            return super().get_help_record(ctx)
+        finally:
+            self.opts = shown
+
+
+def layout_opt(help_text: str):
+    """``--layout`` of an input map (old spellings --env-layout, --layout-in kept hidden)."""
+    return click.option("--layout", "--env-layout", "--layout-in", "layout", default="auto",
+                        show_default=True, metavar="LAYOUT", cls=AliasedOption,
+                        hidden_aliases=("--env-layout", "--layout-in"), help=help_text)
+
+
+def gamma_opt(help_text: str):
+    """``--gamma`` of an 8-bit input map (old spelling --env-gamma kept hidden)."""
+    return click.option("--gamma", "--env-gamma", "gamma", type=float, default=None,
+                        cls=AliasedOption, hidden_aliases=("--env-gamma",), help=help_text)
 
 
 def flag_names(command: str | None) -> dict:
@@ -90,6 +117,39 @@ def _non_empty_path(ctx, param, value):
     if value is not None and str(value).strip() == "":
         raise click.BadParameter("the output path is empty")
     return value
+
+
+def output_folder(ctx: click.Context, path) -> None:
+    """Create the folder(s) an output file goes into (``-o out/renders/a.png``), as ``mkdir -p``
+    would, once the options are known to be good; a run that then fails removes the folders
+    it created again when they are still empty, so nothing is left behind."""
+    import os
+    from pathlib import Path
+
+    from ..errors import OutputError
+
+    folder = Path(path).parent
+    missing = []
+    probe = folder
+    while str(probe) not in ("", ".") and not os.path.lexists(probe):
+        missing.append(probe)
+        probe = probe.parent
+    if not missing:
+        return
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError("cannot create its folder {folder}: {why}", str(path),
+                          folder=repr(str(folder)), why=exc.strerror or str(exc)) from None
+
+    def tidy() -> None:
+        for made in missing:                 # deepest first
+            try:
+                made.rmdir()
+            except OSError:
+                return                       # it holds the output (or something else)
+
+    ctx.call_on_close(tidy)
 
 
 output_opt = click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),

@@ -9,7 +9,8 @@ from pathlib import Path
 import click
 
 from ..errors import OutputError, ParameterError
-from .options import progress_enabled, progress_opt, quiet_opt, rotate_opt, say
+from .options import (gamma_opt, layout_opt, progress_enabled, progress_opt, quiet_opt,
+                      rotate_opt, say)
 
 
 @click.command("prefilter")
@@ -24,15 +25,14 @@ from .options import progress_enabled, progress_opt, quiet_opt, rotate_opt, say
                    "to 1x1). Level k of N has roughness k/(N-1).")
 @click.option("--roughness", default=None, metavar="R0,R1,…",
               help="Roughness of each level instead (0 … 1; GGX alpha = roughness²).")
-@click.option("--layout", default="faces", show_default=True, metavar="LAYOUT",
-              help="faces (each level a folder mipK/ of posx … negz, the OpenGL faces of "
-                   "three.js, Babylon and glTF) or latlong (mipK.exr, 2:1).")
+@click.option("--output-layout", "out_layout", default="faces", show_default=True,
+              metavar="LAYOUT",
+              help="Layout of the levels: faces (each level a folder mipK/ of posx … negz, the "
+                   "OpenGL faces of three.js, Babylon and glTF) or latlong (mipK.exr, 2:1).")
 @click.option("--format", "ext", default="exr", show_default=True, metavar="EXT",
               help="exr or hdr.")
-@click.option("--layout-in", "layout_in", default="auto", show_default=True, metavar="LAYOUT",
-              help="Layout of ENV (as prt project --layout).")
-@click.option("--gamma", type=float, default=None,
-              help="Decode an 8-bit ENV with this power law instead of sRGB.")
+@layout_opt("Layout of ENV (as prt project --layout; --layout-in is its old name).")
+@gamma_opt("Decode an 8-bit ENV with this power law instead of sRGB.")
 @rotate_opt
 @click.option("--lut/--no-lut", default=True, show_default=True,
               help="Also write the split-sum BRDF table brdf_lut.EXT (R = scale, G = bias).")
@@ -41,7 +41,7 @@ from .options import progress_enabled, progress_opt, quiet_opt, rotate_opt, say
 @progress_opt
 @quiet_opt
 @click.pass_context
-def command(ctx, env, output, size, levels, roughness, layout, ext, layout_in, gamma, rotate,
+def command(ctx, env, output, size, levels, roughness, out_layout, ext, layout, gamma, rotate,
             lut, lut_size, progress) -> None:
     """Prefilter an environment map with GGX for glossy real-time shading (split sum).
 
@@ -55,7 +55,7 @@ def command(ctx, env, output, size, levels, roughness, layout, ext, layout_in, g
     Examples:
       prt prefilter sky.hdr -o sky_ibl/                 # 256² cube, 9 levels + brdf_lut.exr
       prt prefilter sky.hdr -o ibl/ --size 128 --levels 6 --format hdr
-      prt prefilter sky.hdr -o ibl/ --layout latlong --no-lut
+      prt prefilter sky.hdr -o ibl/ --output-layout latlong --no-lut
     """
     from .. import envmap, prefilter
     from ..progress import Progress
@@ -72,9 +72,9 @@ def command(ctx, env, output, size, levels, roughness, layout, ext, layout_in, g
             raise ParameterError(f"--levels {levels} disagrees with the {len(rough)} "
                                  "--roughness values")
     prefilter.check_levels(size, levels, rough)      # names size/levels/roughness: the flags
-    if layout not in prefilter.LAYOUTS:
-        raise ParameterError(f"--layout must be one of {', '.join(prefilter.LAYOUTS)}, got "
-                             f"{layout!r}")
+    if out_layout not in prefilter.LAYOUTS:
+        raise ParameterError(f"--output-layout must be one of {', '.join(prefilter.LAYOUTS)}, "
+                             f"got {out_layout!r}")
     if ext.lower().lstrip(".") not in ("exr", "hdr"):
         raise ParameterError(f"--format must be exr or hdr, got {ext!r}")
     suffix = "." + ext.lower().lstrip(".")
@@ -92,13 +92,13 @@ def command(ctx, env, output, size, levels, roughness, layout, ext, layout_in, g
     if Path(os.path.realpath(out)) in [Path(os.path.realpath(p)) for p in envmap.input_files(env)]:
         raise OutputError("is the input map; choose another folder", output)
 
-    em = envmap.load_envmap(env, layout=envmap.canonical_layout(layout_in), gamma=gamma)
+    em = envmap.load_envmap(env, layout=envmap.canonical_layout(layout), gamma=gamma)
     if rotate:
         em = _rotated(em, rot)
     n_levels = len(rough) if rough is not None else levels
     total = len(prefilter.check_levels(size, levels, rough))
     with Progress(total, desc="prefilter", enabled=progress_enabled(ctx, progress)) as bar:
-        fn = prefilter.prefilter_cube if layout == "faces" else prefilter.prefilter_latlong
+        fn = prefilter.prefilter_cube if out_layout == "faces" else prefilter.prefilter_latlong
         result = fn(em, size=size, levels=n_levels, roughness=rough,
                     progress=lambda done, _n: bar.update(1))
     table = prefilter.brdf_lut(lut_size) if lut else None
@@ -106,7 +106,7 @@ def command(ctx, env, output, size, levels, roughness, layout, ext, layout_in, g
     written = prefilter.write_prefiltered(out, result, ext=suffix, lut=table, source=str(env))
     say(ctx, f"{Path(env).name}: {em.describe()} -> {len(result.levels)} levels "
              f"({', '.join(f'{lv.size}:{lv.roughness:.3g}' for lv in result.levels)} "
-             f"size:roughness), {layout}")
+             f"size:roughness), {out_layout}")
     say(ctx, f"wrote {len(written)} files into {output}")
 
 

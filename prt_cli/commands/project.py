@@ -8,7 +8,9 @@ from pathlib import Path
 import click
 
 from ..errors import OutputError, ParameterError
-from .options import bands_opt, flag_names, output_opt, quiet_opt, rotate_opt, say, warn
+from ..conventions import DEFAULT_BANDS
+from .options import (bands_opt, flag_names, gamma_opt, layout_opt, output_folder, output_opt,
+                      progress_enabled, progress_opt, quiet_opt, rotate_opt, say, warn)
 
 # numpy, OpenImageIO and the projection are imported when the command runs, so that
 # `prt --help` and the other subcommands do not pay for them.
@@ -46,14 +48,12 @@ def _check_image_output(path: str | None, option: str) -> None:
 @click.command("project")
 @click.argument("env", type=click.Path(), metavar="ENV")
 @output_opt
-@bands_opt(3)
-@click.option("--layout", default="auto", show_default=True, metavar="LAYOUT",
-              help="auto, latlong, angular, vcross, hcross or faces (a folder of "
-                   "posx…negz / px…nz images). auto uses the aspect ratio: 2:1 lat-long, "
-                   "1:1 angular, 3:4 vertical cross, 4:3 horizontal cross.")
-@click.option("--gamma", type=float, default=None,
-              help="Decode 8-bit PNG/JPG with a power law v**G instead of sRGB "
-                   "(GAMES202 faces fit 2.2 best).")
+@bands_opt(DEFAULT_BANDS)
+@layout_opt("auto, latlong, angular, vcross, hcross or faces (a folder of posx…negz / "
+            "px…nz images). auto uses the aspect ratio: 2:1 lat-long, 1:1 angular, 3:4 "
+            "vertical cross, 4:3 horizontal cross.")
+@gamma_opt("Decode 8-bit PNG/JPG with a power law v**G instead of sRGB (GAMES202 faces fit "
+           "2.2 best).")
 @rotate_opt
 @click.option("--exposure", type=float, default=0.0, show_default=True,
               help="Scale the radiance by 2**EXPOSURE (photographic stops, -64 to 64).")
@@ -79,10 +79,13 @@ def _check_image_output(path: str | None, option: str) -> None:
 @click.option("--format", "fmt", default=None, metavar="FMT",
               help="npz, json, games202 (light.txt: n² lines 'r g b' in the OpenGL cube-map "
                    "frame), or another tool's: threejs, gltf, filament, unity, babylon (see "
-                   "prt export). The -o extension decides (.npz, .json, .txt, sh.txt, .glb); "
-                   "--format, if given, must agree with it.")
+                   "prt export). The -o name decides (.npz, .json, .glb; of the .txt targets "
+                   "only light.txt (games202) and sh.txt (filament) decide, any other .txt "
+                   "needs --format); --format, if given, must agree with it. A target that "
+                   "holds fewer bands gets the first ones, with a warning.")
 @click.option("--preview", type=click.Path(dir_okay=False), default=None,
-              help="Write the SH reconstruction of the radiance as a lat-long image.")
+              help="Write what the lighting holds as a lat-long image: the SH reconstruction "
+                   "of the map without its lights, the lights drawn as their discs.")
 @click.option("--irradiance-preview", type=click.Path(dir_okay=False), default=None,
               help="Write the cosine-convolved irradiance E(n)/π as a lat-long image "
                    "(the radiance of a white diffuse surface facing n).")
@@ -91,16 +94,23 @@ def _check_image_output(path: str | None, option: str) -> None:
                    "as a lat-long image.")
 @click.option("--compare", type=click.Path(dir_okay=False), default=None,
               help="Write a contact sheet: the original beside reconstructions at 1, 2, 3, "
-                   "4, 6, … bands up to --bands.")
+                   "4, 6, … bands up to --bands (the lights drawn as discs, as --preview).")
 @click.option("--preview-width", type=int, default=512, show_default=True,
               help="Width of preview images (height = width/2).")
-@click.option("--tonemap", default="clamp", show_default=True, metavar="OP",
-              help="Tone map for 8-bit previews: clamp, reinhard or aces.")
+@click.option("--tonemap", default="aces", show_default=True, metavar="OP",
+              help="Tone map for 8-bit previews: aces, reinhard or clamp.")
+@click.option("--preview-exposure", default="auto", show_default=True, metavar="auto|EV",
+              help="Stops the 8-bit previews and the --compare sheet are shown at (float "
+                   "previews hold the radiance). auto: the map's lit part (solid-angle "
+                   "weighted) at 18 % grey × 0.6, one EV for every preview of the run "
+                   "(printed).")
+@progress_opt
 @quiet_opt
 @click.pass_context
 def command(ctx, env, output, bands, layout, gamma, rotate, exposure, scale, window,
             window_strength, lights, sanitize, fmt, preview, irradiance_preview,
-            residual_preview, compare, preview_width, tonemap, reproducible) -> None:
+            residual_preview, compare, preview_width, tonemap, preview_exposure, progress,
+            reproducible) -> None:
     """Project an environment map onto spherical harmonics (lighting coefficients).
 
     ENV is an image (.hdr .exr .pfm .tif linear; .png .jpg decoded from sRGB) in lat-long,
@@ -114,7 +124,7 @@ def command(ctx, env, output, bands, layout, gamma, rotate, exposure, scale, win
 
     \b
     Examples:
-      prt project sky.hdr -o light.npz                  # 3 bands = 9 coefficients + the sun
+      prt project sky.hdr -o light.npz                  # 6 bands = 36 coefficients + the sun
       prt project campus_probe.hdr --bands 8 --window hann -o campus.npz
       prt project cubemap/ --gamma 2.2 --format games202 -o light.txt
       prt project sky.exr --rotate y:90 --exposure -2 -o l.npz --compare sheet.png
@@ -126,8 +136,9 @@ def command(ctx, env, output, bands, layout, gamma, rotate, exposure, scale, win
     from .. import envmap, sh
     from ..atomic import check_distinct, check_writable
     from ..envmap.split import parse_light_count
-    from ..formats import Lighting, registry
-    from ..imageio import TONEMAPS, write_image
+    from ..imageio import DISPLAY_EXTENSIONS, TONEMAPS
+    from ..progress import Progress
+    from ..render.settings import parse_exposure
     from ..rotation import parse_rotation
 
     # Validate every parameter and every output path before the (possibly long) read; a bad
@@ -140,6 +151,7 @@ def command(ctx, env, output, bands, layout, gamma, rotate, exposure, scale, win
         want = parse_light_count(lights)
         rot = parse_rotation(rotate)
         exporter = _infer_format(output, fmt)
+        preview_ev = parse_exposure(preview_exposure)
         if tonemap not in TONEMAPS:
             raise ParameterError(f"--tonemap must be one of {', '.join(TONEMAPS)}, got {tonemap!r}")
         from ..conventions import MAX_MAP_WIDTH
@@ -152,6 +164,9 @@ def command(ctx, env, output, bands, layout, gamma, rotate, exposure, scale, win
             exc.path = str(env)
             exc.args = (str(exc),)
         raise
+    for path in (output, preview, irradiance_preview, residual_preview, compare):
+        if path is not None:
+            output_folder(ctx, path)
     check_writable(output)
     for path, opt in ((preview, "--preview"), (irradiance_preview, "--irradiance-preview"),
                       (residual_preview, "--residual-preview"), (compare, "--compare")):
@@ -160,46 +175,21 @@ def command(ctx, env, output, bands, layout, gamma, rotate, exposure, scale, win
     check_distinct(outputs=[output, preview, irradiance_preview, residual_preview, compare],
                    inputs=envmap.input_files(env))
 
-    result = envmap.project_file(env, nb, layout=lay, gamma=gamma, rotation=rot,
-                                 exposure=exposure, scale=scale, window=window,
-                                 window_strength=window_strength, sanitize=sanitize,
-                                 lights=want)
-    coeffs, meta, em = result.coeffs, result.meta, result.env
-    # Previews and the contact sheet show the whole map: the SH part plus the lights' own SH.
+    images = [p for p in (preview, irradiance_preview, residual_preview, compare) if p]
+    bar = Progress(2 + len(images), desc="project", enabled=progress_enabled(ctx, progress))
+    with bar:
+        result = envmap.project_file(env, nb, layout=lay, gamma=gamma, rotation=rot,
+                                     exposure=exposure, scale=scale, window=window,
+                                     window_strength=window_strength, sanitize=sanitize,
+                                     lights=want)
+        bar.update(1)
+        report, shown_ev = _write_outputs(ctx, result, env, output, exporter, nb, preview,
+                                          irradiance_preview, residual_preview, compare,
+                                          preview_width, tonemap, preview_ev, exposure, scale,
+                                          rot, rotate, window, window_strength, reproducible,
+                                          bar)
+    em = result.env
     whole = result.whole()
-    if reproducible:
-        meta = {k: v for k, v in meta.items() if not k.startswith("time_")}
-
-    # Images first (they are optional extras); the lighting file last, so a failure in
-    # between never leaves a new lighting file beside missing previews.
-    w, h = preview_width, preview_width // 2
-    if preview:
-        write_image(preview, envmap.reconstruct_latlong(whole, w, h), tonemap=tonemap)
-    if irradiance_preview:
-        irr = envmap.reconstruct_latlong(sh.irradiance_coeffs(whole) / np.pi, w, h)
-        write_image(irradiance_preview, irr, tonemap=tonemap)
-    if residual_preview:
-        rest = em if result.split is None else result.split.env
-        write_image(residual_preview, _shown_latlong(rest, w, h, exposure, scale, rot, rotate),
-                    tonemap=tonemap)
-    if compare:
-        original = _shown_latlong(em, w, h, exposure, scale, rot, rotate)
-        # the window is recomputed for each band count shown
-        sheet = envmap.contact_sheet(original, result.whole(windowed=False),
-                                     envmap.compare_band_counts(nb),
-                                     window=window, strength=window_strength)
-        write_image(compare, sheet, tonemap=tonemap)
-
-    options = {}
-    if "specular" in exporter.options:
-        # a glTF environment: EXT_lights_image_based needs the map's prefiltered cube (of the
-        # whole map, like the SH such a target receives: the lights are folded into both)
-        from ..export import prefiltered_specular
-
-        options["specular"] = prefiltered_specular(em, GLTF_SPECULAR_SIZE, GLTF_SPECULAR_LEVELS)
-    report = registry.export(exporter, output,
-                             lighting=Lighting(coeffs, meta, lights=result.lights), **options)
-
     name = os.path.basename(os.path.normpath(env))
     say(ctx, f"{name}: {em.describe()} -> {nb} bands ({nb * nb} coefficients), "
              f"window {window}, {exporter.name} in {result.timings['read'] + result.timings['project']:.2f} s")
@@ -216,16 +206,93 @@ def command(ctx, env, output, bands, layout, gamma, rotate, exposure, scale, win
         warn(ctx, f"clamped {s['nan_inf']} NaN/Inf and {s['negative']} negative pixel(s) to 0")
     advice = ("try --window hann" if window == "none"
               else "try a larger --window-strength")
-    if result.min_radiance.min() < 0:
-        warn(ctx, f"the {nb}-band radiance is negative somewhere (min "
-                  f"{result.min_radiance.min():.4g}): ringing; {advice}")
+    # A radiance that rings below zero somewhere is what SH do to any real map with an edge
+    # (the minimum is printed above); only a negative irradiance shades a surface wrongly.
     if result.min_irradiance.min() < 0:
         warn(ctx, f"the irradiance is negative somewhere (min {result.min_irradiance.min():.4g});"
                   f" {advice}")
     for note in report.notes:
         warn(ctx, note)
-    outs = [output] + [p for p in (preview, irradiance_preview, residual_preview, compare) if p]
+    if shown_ev is not None and any(Path(p).suffix.lower() in DISPLAY_EXTENSIONS
+                                    for p in images):
+        say(ctx, shown_ev.describe("the map", "--preview-exposure", "previews' exposure"))
+    outs = [output] + images
     say(ctx, "wrote " + ", ".join(outs))
+
+
+def _write_outputs(ctx, result, env, output, exporter, nb, preview, irradiance_preview,
+                   residual_preview, compare, preview_width, tonemap, preview_ev, exposure,
+                   scale, rot, rotate, window, window_strength, reproducible, bar):
+    """Write the previews, then the lighting file; returns (the export's report, the
+    :class:`~prt_cli.render.exposure.Exposure` the 8-bit previews were shown at when it was
+    chosen automatically, else None)."""
+    import numpy as np
+
+    from .. import envmap, sh
+    from ..formats import Lighting, registry
+    from ..imageio import DISPLAY_EXTENSIONS, write_image
+    from ..render.background import discs_latlong
+    from ..render.exposure import is_auto, latlong_exposure
+
+    coeffs, meta, em = result.coeffs, dict(result.meta), result.env
+    # Recorded relative to the lighting file's folder too, so that a moved project still finds
+    # its map (the background prt render and prt view show).
+    meta["source_relative"] = os.path.relpath(os.path.abspath(env),
+                                              os.path.dirname(os.path.abspath(output)))
+    # Previews and the contact sheet show the whole map: the SH part plus the lights' own SH.
+    whole = result.whole()
+    if reproducible:
+        meta = {k: v for k, v in meta.items() if not k.startswith("time_")}
+
+    # Images first (they are optional extras); the lighting file last, so a failure in
+    # between never leaves a new lighting file beside missing previews.
+    w, h = preview_width, preview_width // 2
+    original = None
+    chosen = None
+    ev = 0.0
+    images = [p for p in (preview, irradiance_preview, residual_preview, compare) if p]
+    if images:
+        original = _shown_latlong(em, w, h, exposure, scale, rot, rotate)
+        if is_auto(preview_ev):
+            chosen = latlong_exposure(original, tonemap=tonemap)
+            ev = chosen.ev
+        else:
+            ev = preview_ev
+
+    def show(path, img):
+        shown = Path(path).suffix.lower() in DISPLAY_EXTENSIONS
+        write_image(path, img, tonemap=tonemap, exposure=ev if shown else 0.0)
+        bar.update(1)
+
+    # The SH of the map without its lights, and the lights as their discs: what the lighting
+    # holds, without the ringing a sun's own SH would spread over the whole sphere.
+    discs = discs_latlong(result.lights, w, h) if images else None
+    if preview:
+        show(preview, envmap.reconstruct_latlong(coeffs, w, h) + discs)
+    if irradiance_preview:
+        show(irradiance_preview, envmap.reconstruct_latlong(sh.irradiance_coeffs(whole) / np.pi,
+                                                            w, h))
+    if residual_preview:
+        rest = em if result.split is None else result.split.env
+        show(residual_preview, _shown_latlong(rest, w, h, exposure, scale, rot, rotate))
+    if compare:
+        # the window is recomputed for each band count shown
+        show(compare, envmap.contact_sheet(original, result.unwindowed,
+                                           envmap.compare_band_counts(nb),
+                                           window=window, strength=window_strength,
+                                           extra=discs))
+
+    options = {}
+    if "specular" in exporter.options:
+        # a glTF environment: EXT_lights_image_based needs the map's prefiltered cube (of the
+        # whole map, like the SH such a target receives: the lights are folded into both)
+        from ..export import prefiltered_specular
+
+        options["specular"] = prefiltered_specular(em, GLTF_SPECULAR_SIZE, GLTF_SPECULAR_LEVELS)
+    report = registry.export(exporter, output,
+                             lighting=Lighting(coeffs, meta, lights=result.lights), **options)
+    bar.update(1)
+    return report, chosen
 
 
 def _report_lights(ctx, want, result) -> None:

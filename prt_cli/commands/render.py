@@ -10,8 +10,9 @@ import click
 
 from ..errors import OutputError, ParameterError
 from ..values import parse_triple
-from .options import (LazyChoice, output_opt, progress_enabled, progress_opt, quiet_opt, rotate_opt, say,
-                      seed_opt, threads_opt, warn)
+from .options import (LazyChoice, gamma_opt, layout_opt, output_folder, output_opt,
+                      progress_enabled, progress_opt, quiet_opt, rotate_opt, say, seed_opt,
+                      threads_opt, warn)
 
 
 def _vec3(text: str | None, name: str):
@@ -23,21 +24,19 @@ def _vec3(text: str | None, name: str):
     return list(vals)
 
 
-def _check_env_gamma(env_gamma: float | None) -> None:
-    if env_gamma is not None and not (math.isfinite(env_gamma) and env_gamma > 0):
-        raise ParameterError(f"--env-gamma must be a positive number, got {env_gamma:g}")
+def _check_env_gamma(gamma: float | None) -> None:
+    if gamma is not None and not (math.isfinite(gamma) and gamma > 0):
+        raise ParameterError(f"--gamma must be a positive number, got {gamma:g}")
 
 
 def _background(ctx, background: str, env_path):
-    """The --background option resolved (auto: env with --env, else sh) and checked against
-    --env, for prt render and prt view: the render.Background."""
+    """The --background option parsed, for prt render and prt view (a render.Background;
+    ``auto`` and ``env`` are resolved against the lighting once it is read), with a warning
+    when --env is given to a background that does not show it."""
     from .. import render as R
 
-    bg = R.parse_background("env" if background == "auto" and env_path else
-                            "sh" if background == "auto" else background)
-    if bg.kind == "env" and not env_path:
-        raise ParameterError("--background env needs --env FILE (the environment map to show)")
-    if env_path and bg.kind != "env":
+    bg = R.parse_background(background)
+    if env_path and bg.kind not in ("env", "auto"):
         warn(ctx, f"--env is only shown with --background env (not {bg.kind}); ignored")
     return bg
 
@@ -45,8 +44,7 @@ def _background(ctx, background: str, env_path):
 def _load_env(path, layout: str, gamma: float | None):
     """The --env map for display, NaN/Inf and negative pixels clamped to 0 (they only show in
     the background; the lighting comes from the .npz). Returns (EnvMap, clamped pixel count).
-    Errors name the loader's ``layout``/``gamma`` parameters, which ``prt render`` shows as
-    --env-layout/--env-gamma (options.COMMAND_PARAM_FLAGS)."""
+    Errors name the loader's ``layout``/``gamma`` parameters (--layout/--gamma)."""
     from ..envmap import load_envmap
 
     env = load_envmap(path, layout=layout, gamma=gamma, sanitize=True)
@@ -69,38 +67,47 @@ def _load_env(path, layout: str, gamma: float | None):
               help="Shadow rays per light per sample for the lights split off the map "
                    "(`prt project --lights`): K stratified points of each light's cap; more "
                    "gives smoother penumbrae (1 … 1024).")
+@click.option("--camera", "camera_dir", default="auto", show_default=True, metavar="auto|AZ,EL",
+              help="The automatic camera: it frames the mesh from azimuth AZ (degrees round "
+                   "+y from the front +z towards +x) and elevation EL; auto = -30,20, a "
+                   "three-quarter view from above. --camera-origin places it yourself.")
 @click.option("--camera-origin", metavar="X,Y,Z", default=None,
-              help="Camera position (default: frame the mesh's bounding sphere from the front, "
-                   "20° above).")
+              help="Camera position (default: --camera's automatic framing).")
 @click.option("--camera-target", metavar="X,Y,Z", default=None,
-              help="Point the camera looks at (default: the bounding sphere's centre).")
+              help="Point the camera looks at (default: the middle of the framed mesh).")
 @click.option("--camera-up", metavar="X,Y,Z", default="0,1,0", show_default=True,
               help="Up direction of the image.")
 @click.option("--fov", type=float, default=40.0, show_default=True,
               help="Horizontal field of view, degrees.")
 @click.option("--background", default="auto", show_default=True, metavar="KIND",
-              help="env (the --env map, rotated with the light) | sh (the lighting's SH "
-                   "reconstruction) | color:R,G,B (linear) | transparent (alpha; PNG RGBA / EXR A). "
-                   "auto = env with --env, else sh.")
+              help="env (an environment map, rotated with the light: --env, else the map the "
+                   "lighting was projected from) | sh (the lighting's SH, its split-off lights "
+                   "drawn as discs) | color:R,G,B (linear) | transparent (alpha; PNG RGBA / "
+                   "EXR A). auto = env when there is a map to show, else sh.")
 @click.option("--env", "env_path", default=None, type=click.Path(),
-              help="Environment map shown by --background env (any layout `prt project` reads; "
-                   "NaN/Inf or negative pixels are shown as 0, with a warning).")
-@click.option("--env-layout", default="auto", show_default=True, metavar="LAYOUT",
-              help="Layout of --env: auto = from the aspect ratio (2:1 lat-long, 1:1 angular, "
-                   "3:4 vcross, 4:3 hcross) or a folder of six faces.")
-@click.option("--env-gamma", type=float, default=None,
-              help="Decode an 8-bit --env with this power law instead of sRGB.")
-@click.option("--exposure", type=float, default=0.0, show_default=True,
-              help="Stops (×2^EV, -64 … 64) before tone mapping, for .png/.jpg only.")
-@click.option("--tonemap", type=LazyChoice("prt_cli.imageio:TONEMAPS"), default="clamp", show_default=True,
-              help="Display mapping for .png/.jpg: clamp = clip to [0,1]; reinhard = x/(1+x); "
-                   "aces = Narkowicz's ACES filmic fit. Float outputs stay linear.")
+              help="Environment map to show instead of the one the lighting records (any "
+                   "layout `prt project` reads; NaN/Inf or negative pixels are shown as 0, with "
+                   "a warning).")
+@layout_opt("Layout of --env: auto = from the aspect ratio (2:1 lat-long, 1:1 angular, "
+            "3:4 vcross, 4:3 hcross) or a folder of six faces.")
+@gamma_opt("Decode an 8-bit --env with this power law instead of sRGB.")
+@click.option("--exposure", default="auto", show_default=True, metavar="auto|EV",
+              help="Stops (×2^EV, -64 … 64) before tone mapping. auto (PNG, JPG, GIF, sheets): "
+                   "the lit surface's median luminance at 18 % grey × 0.6, lowered if needed so "
+                   "that ≤ 1 % of the mesh clips; the EV chosen is printed, and one EV serves a "
+                   "whole turntable. EXR/HDR/PFM/TIFF hold the radiance, scaled only by an "
+                   "explicit EV.")
+@click.option("--tonemap", type=LazyChoice("prt_cli.imageio:TONEMAPS"), default="aces",
+              show_default=True,
+              help="Display mapping for PNG/JPG/GIF: aces = Narkowicz's ACES filmic fit; "
+                   "reinhard = x/(1+x); clamp = clip to [0,1]. Float outputs stay linear.")
 @click.option("--albedo", default="auto", show_default=True, metavar="MODE|R,G,B",
               help="auto (texture if the mesh has one, else per-vertex) | vertex | texture | "
                    "R,G,B linear albedo for vertices the file gives no colour (default 0.8).")
 @click.option("--texture", "texture_path", default=None, type=click.Path(dir_okay=False),
               help="Albedo texture (sRGB PNG/JPG or linear float) mapped through the mesh's UVs, "
-                   "for meshes whose material does not name one.")
+                   "for meshes whose material does not name one (default: the texture the "
+                   "transport's bake was given, if any).")
 @click.option("--specular", default=None, metavar="R,G,B",
               help="Glossy transport: the lobe's colour ks (linear, each in [0, 1]; default "
                    "0.2 grey, stated when used).")
@@ -112,7 +119,11 @@ def _load_env(path, layout: str, gamma: float | None):
                    "energy lost). Default: the sharpest the transport's bands hold well.")
 @rotate_opt
 @click.option("--frames", type=int, default=1, show_default=True,
-              help="Turntable: render N frames of the light turning 360° (out_0000.png …).")
+              help="Turntable: render N frames of the light turning 360° (out_0000.png …), or "
+                   "of the camera with --orbit.")
+@click.option("--orbit", is_flag=True,
+              help="Turntable: the camera circles the mesh about --spin-axis (through the "
+                   "point it looks at) and the light stays, as artists show an asset.")
 @click.option("--spin-axis", default="y", show_default=True, metavar="AXIS",
               help="Turntable axis: x, y, z, -y … or X,Y,Z.")
 @click.option("--gif", is_flag=True, help="Turntable: also write an animated GIF (out.gif).")
@@ -124,10 +135,9 @@ def _load_env(path, layout: str, gamma: float | None):
 @quiet_opt
 @click.pass_context
 def command(ctx, mesh, transport_path, light_path, output, width, height, spp, light_samples,
-            camera_origin,
-            camera_target, camera_up, fov, background, env_path, env_layout, env_gamma,
-            exposure, tonemap, albedo, texture_path, specular, exponent, rotate, frames,
-            spin_axis, gif, sheet, threads, seed, progress) -> None:
+            camera_dir, camera_origin, camera_target, camera_up, fov, background, env_path,
+            layout, gamma, exposure, tonemap, albedo, texture_path, specular, exponent, rotate,
+            frames, orbit, spin_axis, gif, sheet, threads, seed, progress) -> None:
     """Render a mesh lit by SH lighting through its baked transport (PRT).
 
     Exit radiance per vertex = albedo · (lighting · transport), interpolated across
@@ -138,14 +148,19 @@ def command(ctx, mesh, transport_path, light_path, output, width, height, spp, l
     --light-samples rays each towards its disc (crisp shadows, real penumbrae); they turn
     with --rotate and in turntables like the SH part.
 
+    With no options the picture is framed (--camera auto), exposed (--exposure auto, the EV
+    printed), tone-mapped (ACES) and backed by the map the lighting was projected from
+    (--background auto).
+
     \b
     Examples:
       prt render bunny.obj -t bunny.prt.npz -l light.npz -o bunny.png
       prt render bunny.obj -t bunny.prt.npz -l light.npz -o bunny.exr \\
-          --width 1280 --height 720 --spp 4 --camera-origin 0,0.3,1.2 --fov 35 \\
-          --background env --env sky.hdr --rotate y:90
+          --width 1280 --height 720 --spp 4 --camera 40,15 --fov 35 --rotate y:90
       prt render bunny.obj -t bunny.prt.npz -l light.npz -o turn/frame.png \\
-          --frames 36 --spin-axis y --gif --exposure -1 --tonemap aces
+          --frames 36 --spin-axis y --gif
+      prt render bunny.obj -t bunny.prt.npz -l light.npz -o orbit/frame.png \\
+          --frames 36 --orbit --gif --exposure -1.5
 
     \b
     Output by extension: .exr/.tif/.hdr/.pfm linear float (RGBA with
@@ -177,14 +192,18 @@ def command(ctx, mesh, transport_path, light_path, output, width, height, spp, l
     R.check_light_samples(light_samples)
     if frames < 1 or frames > 100000:
         raise ParameterError(f"--frames must be from 1 to 100000, got {frames}")
-    R.check_exposure(exposure)
-    _check_env_gamma(env_gamma)
+    ev = R.parse_exposure(exposure)
+    _check_env_gamma(gamma)
     if (gif or sheet) and frames == 1:
         warn(ctx, "--gif/--sheet only apply to a turntable (--frames N > 1); ignored")
+    if orbit and frames == 1:
+        warn(ctx, "--orbit only applies to a turntable (--frames N > 1); ignored")
     R.check_turntable_extras(width, height, frames, gif=gif, sheet=sheet)
     spin = R.parse_spin_axis(spin_axis)
     rot = parse_rotation(rotate)
-    bg = _background(ctx, background, env_path)
+    bg = R.parse_background(background)
+    if env_path is not None and bg.kind not in ("env", "auto"):
+        warn(ctx, f"--env is only shown with --background env (not {bg.kind}); ignored")
     alb = R.parse_albedo(albedo)
     glossy_opts = {}
     if specular is not None or exponent is not None:
@@ -194,14 +213,19 @@ def command(ctx, mesh, transport_path, light_path, output, width, height, spp, l
             glossy_opts["specular"] = parse_specular(specular)
         if exponent is not None:
             glossy_opts["exponent"] = parse_exponent(exponent)
+    direction = R.parse_camera(camera_dir)
     origin = _vec3(camera_origin, "--camera-origin")
     target = _vec3(camera_target, "--camera-target")
     up = _vec3(camera_up, "--camera-up")
+    if origin is not None and direction is not None:
+        warn(ctx, "--camera places the automatic camera; --camera-origin places it "
+                  "yourself: --camera ignored")
     if not (0.0 < fov < 180.0):
         raise ParameterError(f"--fov must be between 0 and 180 degrees (horizontal), got {fov:g}")
     paths = R.frame_paths(out, frames)
     gif_path = out.with_suffix(".gif") if gif and frames > 1 else None
     sheet_path = out.with_name(f"{out.stem}_sheet.png") if sheet and frames > 1 else None
+    output_folder(ctx, out)
     # Every target, before any work: a turntable's frames are staged temporaries written by
     # the atomic image writer (two temporary names deep); the GIF and the sheet one.
     for p in paths:
@@ -211,7 +235,7 @@ def command(ctx, mesh, transport_path, light_path, output, width, height, spp, l
             check_writable(p)
     check_distinct([*paths, gif_path, sheet_path],
                    [mesh, transport_path, light_path, texture_path,
-                    env_path if bg.kind == "env" else None])
+                    env_path if bg.kind in ("env", "auto") else None])
     if bg.transparent and out.suffix.lower() in R.NO_ALPHA_EXTENSIONS:
         warn(ctx, f"{out.suffix} cannot store alpha: --background transparent is written "
                   "without it (use .png, .exr or .tif to keep it)")
@@ -221,8 +245,6 @@ def command(ctx, mesh, transport_path, light_path, output, width, height, spp, l
     # ---- load
     t0 = time.perf_counter()
     mesh_obj = load_mesh(mesh, albedo=alb if isinstance(alb, tuple) else (0.8, 0.8, 0.8))
-    for w in getattr(mesh_obj, "warnings", []):
-        warn(ctx, f"{mesh}: {w}")
     _check_render_fits(transport_path, width, height, spp)
     transport = load_transport(transport_path)
     if glossy_opts and not transport.kind.startswith("glossy"):
@@ -232,19 +254,36 @@ def command(ctx, mesh, transport_path, light_path, output, width, height, spp, l
     lighting = load_lighting(light_path)
     texture = None if texture_path is None else read_texture(texture_path)
     env = None
-    if bg.kind == "env":
-        env, clamped = _load_env(env_path, env_layout, env_gamma)
+    if env_path is not None and bg.kind in ("env", "auto"):
+        env, clamped = _load_env(env_path, layout, gamma)
         if clamped:
             warn(ctx, f"{env_path}: {clamped} NaN/Inf or negative pixel(s) shown as 0 in the "
                       "background")
+    resolved = R.resolve_background(bg, lighting, env)
+    bg, env = resolved.background, resolved.env
+    # Everything the run needs is there: from here on its notes are worth reading.
+    for w in getattr(mesh_obj, "warnings", []):
+        warn(ctx, f"{mesh}: {w}")
+    mesh_obj, texture, notes, cautions = as_baked(mesh_obj, transport, texture, alb)
+    for note in notes:
+        say(ctx, note)
+    for note in cautions:
+        warn(ctx, note)
+    for note in resolved.notes:
+        warn(ctx, note)
     renderer = R.Renderer(mesh_obj, transport, albedo="auto" if isinstance(alb, tuple) else alb,
                           texture=texture, threads=threads, mesh_path=mesh,
                           transport_path=transport_path,
                           shading={"light_samples": light_samples, **glossy_opts})
     for note in getattr(renderer.shader, "notes", ()):
         warn(ctx, note)
-    camera = R.resolve_camera(renderer.vertices, width, height, origin=origin, target=target,
-                              up=up, fov=fov)
+    orbiting = orbit and frames > 1
+    if orbiting and origin is None:
+        camera = R.frame_orbit(renderer.vertices, width, height, frames, spin, fov=fov,
+                               direction=direction, up=up, target=target)
+    else:
+        camera = R.resolve_camera(renderer.vertices, width, height, origin=origin,
+                                  target=target, up=up, fov=fov, direction=direction)
     t_load = time.perf_counter() - t0
 
     bands = renderer.bands_for(lighting.bands)
@@ -277,11 +316,14 @@ def command(ctx, mesh, transport_path, light_path, output, width, height, spp, l
             results = iter([renderer.render(lighting, camera, width, height, spp=spp,
                                             background=bg, env=env, rotation=rot, seed=seed,
                                             progress=bar)])
+        elif orbiting:
+            results = renderer.orbit(lighting, camera, width, height, frames, spin_axis=spin,
+                                     spp=spp, background=bg, env=env, rotation=rot, seed=seed)
         else:
             results = renderer.turntable(lighting, camera, width, height, frames,
                                          spin_axis=spin, spp=spp, background=bg, env=env,
                                          rotation=rot, seed=seed)
-        t_write = R.write_frames(results, paths, alpha=bg.transparent, exposure=exposure,
+        written = R.write_frames(results, paths, alpha=bg.transparent, exposure=ev,
                                  tonemap=tonemap, gif_path=gif_path, sheet_path=sheet_path,
                                  on_result=on_result)
         if frames > 1:
@@ -291,12 +333,18 @@ def command(ctx, mesh, transport_path, light_path, output, width, height, spp, l
     n_lights = len(lighting.lights)
     with_lights = (f" + {n_lights} light{'s' if n_lights > 1 else ''} ({light_samples} shadow "
                    "rays each per sample)" if n_lights else "")
+    shown_bg = bg.kind + (f" ({Path(str(resolved.source)).name})"
+                          if bg.kind == "env" and resolved.source else "")
     say(ctx, f"rendered {what} {width}x{height}, {spp} spp, {bands} bands{with_lights}, "
-             f"{renderer.albedo_mode} albedo, background {bg.kind}; mesh covers "
+             f"{renderer.albedo_mode} albedo, background {shown_bg}; mesh covers "
              f"{stats['coverage']:.1%} of the samples")
+    if written.auto is not None and any(p.suffix.lower() in DISPLAY_SUFFIXES
+                                        for p in [*paths, gif_path, sheet_path] if p):
+        say(ctx, written.auto.describe()
+            + (" (one EV for every frame)" if frames > 1 else ""))
     say(ctx, f"time: load {t_load:.2f} s, render {stats['total']:.2f} s (rays "
              f"{stats['rays']:.2f} s, shade {stats['shade']:.2f} s, summed over threads), "
-             f"write {t_write:.2f} s")
+             f"write {written.seconds:.2f} s")
     if frames > 1:
         say(ctx, f"wrote {paths[0]} … {paths[-1].name} ({stats['total'] / frames:.3f} s per "
                  "frame)")
@@ -305,6 +353,52 @@ def command(ctx, mesh, transport_path, light_path, output, width, height, spp, l
     for extra in (gif_path, sheet_path):
         if extra:
             say(ctx, f"wrote {extra}")
+
+
+#: Outputs that auto exposure applies to (8-bit pictures).
+DISPLAY_SUFFIXES = (".png", ".jpg", ".jpeg", ".gif")
+
+
+def as_baked(mesh_obj, transport, texture, albedo):
+    """The mesh and texture as the transport's bake saw them, and one line for each thing
+    taken from its record: the normals welded at shared positions (``prt bake --weld``), and
+    the texture it was given (:func:`recorded_texture`). Returns (mesh, texture, notes,
+    warnings): a recorded texture that cannot be read is a warning."""
+    from ..meshio import welded_normals
+
+    notes, warnings = [], []
+    welded = (transport.meta or {}).get("welded")
+    if isinstance(welded, (int, np_integer())) and welded > 0:
+        mesh_obj = welded_normals(mesh_obj)
+        notes.append(f"normals welded at the {welded} shared positions, as the bake of "
+                     f"{transport.path or 'the transport'} was (--weld)")
+    found, note = recorded_texture(mesh_obj, transport, texture, albedo)
+    if note:
+        (notes if found is not None else warnings).append(note)
+    return mesh_obj, found if found is not None else texture, notes, warnings
+
+
+def np_integer():
+    import numpy as np
+
+    return np.integer
+
+
+def recorded_texture(mesh_obj, transport, texture, albedo):
+    """The albedo texture to render with, and the line that says where it came from.
+
+    ``texture`` given (``--texture``) wins; a mesh with its own (its material's) needs none;
+    otherwise the texture the transport's bake was given, as the transport records it
+    (:func:`prt_cli.meshio.recorded_texture`), when it can be read — else a note naming it
+    and why. Returns (texture (H, W, 3) or None, note or None).
+    """
+    if texture is not None or getattr(mesh_obj, "texture", None) is not None:
+        return texture, None
+    if albedo not in ("auto", "texture") or getattr(mesh_obj, "corner_uv", None) is None:
+        return None, None
+    from ..meshio import recorded_texture as read_recorded
+
+    return read_recorded(transport.meta, getattr(transport, "path", None))
 
 
 def _check_render_fits(transport_path, width: int, height: int, spp: int) -> None:

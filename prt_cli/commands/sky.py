@@ -8,7 +8,8 @@ import click
 
 from ..errors import OutputError, ParameterError
 from ..values import parse_triple
-from .options import bands_opt, output_opt, quiet_opt, say, warn
+from ..conventions import DEFAULT_BANDS
+from .options import bands_opt, output_folder, output_opt, quiet_opt, say, warn
 
 
 def _albedo(text: str) -> tuple:
@@ -39,7 +40,7 @@ def _albedo(text: str) -> tuple:
                    "sun as an exact light (its direction, radiance and solid angle), as "
                    "`prt project --lights` would estimate them. .npz keeps the light; .json and "
                    ".txt (SH only) get the whole sky.")
-@bands_opt(3)
+@bands_opt(DEFAULT_BANDS)
 @click.option("--sun-disc/--no-sun-disc", default=True, show_default=True,
               help="Draw the sun disc into the -o map (--no-sun-disc: the sky and the sunlit "
                    "ground only, to pair with the light of --lighting).")
@@ -52,8 +53,9 @@ def command(ctx, output, width, sun_elevation, sun_azimuth, turbidity, ground_al
     Preetham et al. 1999 sky (Perez luminance distribution, turbidity-dependent colour),
     a sun disc of the true solid angle (6.8e-5 sr) and atmospheric transmittance, and a
     Lambertian ground below the horizon. Values are linear sRGB with luminance in kcd/m²
-    (a sunlit white object is ~20: render with --exposure -4 or use --scale). The map is in
-    prt's frame: top row = +y (zenith), centre = +z.
+    (a sunlit white object is ~20: prt render's automatic exposure shows it, or use --scale).
+    The map is in prt's frame: top row = +y (zenith), centre = +z. The --lighting file
+    records the -o map, which prt render and prt view then show as its background.
 
     \b
     Examples:
@@ -70,11 +72,15 @@ def command(ctx, output, width, sun_elevation, sun_azimuth, turbidity, ground_al
                           f"not {Path(output).suffix or '(no extension)'!r}", output)
     params = SkyParams(sun_elevation, sun_azimuth, turbidity, _albedo(ground_albedo),
                        sun_scale, scale)
+    for path in (output, lighting_path):
+        if path is not None:
+            output_folder(ctx, path)
     exporter = _lighting_target(lighting_path, bands, output)
     img, info = make_sky(width, params, sun_disc=sun_disc)
     lighting = None
     if exporter is not None:
-        lighting = _sky_lighting(img if not sun_disc else None, width, params, info, bands)
+        lighting = _sky_lighting(img if not sun_disc else None, width, params, info, bands,
+                                 output, lighting_path)
     write_image(output, img)
     report = None
     if lighting is not None:
@@ -112,22 +118,36 @@ def _lighting_target(path, bands: int, output):
     return exporter
 
 
-def _sky_lighting(without_sun, width: int, params, info, bands: int):
-    """The SH of the sky without its sun disc (the ground lit by it) plus the sun as a light."""
+def _sky_lighting(without_sun, width: int, params, info, bands: int, output, lighting_path):
+    """The SH of the sky without its sun disc (the ground lit by it) plus the sun as a light.
+
+    ``without_sun`` : the -o map when it was drawn without its disc (--no-sun-disc), else None.
+    The lighting records the -o map as its source when that map holds the sun disc (the
+    background prt render shows, as a photograph of the sky would); a map without its sun is
+    not the whole of this lighting, so then the lighting's own SH and sun disc are shown. The
+    map is recorded as it is (``sky_scale`` is already in its pixels: no ``scale`` to apply).
+    """
+    import os
+
     import numpy as np
 
     from ..envmap import EnvMap, project_envmap
     from ..formats import Lighting
     from ..sky import make_sky, sun_light
 
+    record = {"source": "prt sky"}
     if without_sun is None:
+        record = {"source": os.path.abspath(output),
+                  "source_relative": os.path.relpath(
+                      os.path.abspath(output), os.path.dirname(os.path.abspath(lighting_path)))}
         without_sun, _ = make_sky(width, params, sun_disc=False)
     env = EnvMap("latlong", "prt sky", image=without_sun)
     coeffs = project_envmap(env, bands)
     p = params.checked()
-    meta = {"source": "prt sky", "layout": "latlong", "source_size": f"{width}x{width // 2}",
+    meta = {**record, "generator": "prt sky", "layout": "latlong",
+            "source_size": f"{width}x{width // 2}",
             "sky_model": "Preetham 1999 + sun disc", "sun_elevation": p.sun_elevation,
             "sun_azimuth": p.sun_azimuth, "turbidity": p.turbidity,
             "ground_albedo": np.asarray(p.ground_albedo), "sun_scale": p.sun_scale,
-            "scale": p.scale, "window": "none", "window_strength": 1.0, "split": "exact"}
+            "sky_scale": p.scale, "window": "none", "window_strength": 1.0, "split": "exact"}
     return Lighting(coeffs, meta, lights=sun_light(info, params))

@@ -16,14 +16,20 @@ from .options import quiet_opt, say, warn
 RENDER_OPTIONS = {
     "width": "Canvas width, pixels (the first frame is prt render's image of this size).",
     "height": "Canvas height, pixels.",
-    "camera_origin": None, "camera_target": None, "camera_up": None, "fov": None,
-    "background": "env (the --env map, rotated with the light) | sh (the lighting's SH "
-                  "reconstruction) | color:R,G,B (linear) | transparent: the first view's "
-                  "background (a menu switches). auto = env with --env, else sh.",
-    "env_path": None, "env_layout": None, "env_gamma": None,
-    "exposure": "Stops (×2^EV, -64 … 64) of the first view; the page has a slider.",
-    "tonemap": "Display mapping of the first view (the page has a menu): clamp = clip to "
-               "[0,1]; reinhard = x/(1+x); aces = Narkowicz's ACES filmic fit.",
+    "camera_dir": None, "camera_origin": None, "camera_target": None, "camera_up": None,
+    "fov": None,
+    "background": "env (an environment map, rotated with the light: --env, else the map "
+                  "each lighting was projected from) | sh (the lighting's SH, its split-off "
+                  "lights drawn as discs) | color:R,G,B (linear) | transparent: the first "
+                  "view's background (a menu switches; each lighting keeps its own map). "
+                  "auto = env when there is a map to show, else sh.",
+    "env_path": "Environment map to show for every lighting instead of the maps they record.",
+    "layout": None, "gamma": None,
+    "exposure": "Stops (×2^EV, -64 … 64) of the first view; the page has a slider. auto: "
+                "chosen from prt render's image of the first view as prt render chooses it "
+                "(printed).",
+    "tonemap": "Display mapping of the first view (the page has a menu): aces = Narkowicz's "
+               "ACES filmic fit; reinhard = x/(1+x); clamp = clip to [0,1].",
     "albedo": None, "texture_path": None, "rotate": None,
 }
 
@@ -64,8 +70,8 @@ def _with_render_options(cmd: click.Command) -> click.Command:
 @quiet_opt
 @click.pass_context
 def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port, width, height,
-            camera_origin, camera_target, camera_up, fov, background, env_path, env_layout,
-            env_gamma, exposure, tonemap, albedo, texture_path, rotate) -> None:
+            camera_dir, camera_origin, camera_target, camera_up, fov, background, env_path,
+            layout, gamma, exposure, tonemap, albedo, texture_path, rotate) -> None:
     """Write a real-time WebGL2 viewer of a mesh's PRT: orbit, rotate the light, switch transports.
 
     The page's vertex shader computes exit radiance = albedo · Σ lighting · transport exactly
@@ -85,7 +91,7 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
       prt view knot.obj -t knot.shadowed.prt.npz -t knot.interreflected.prt.npz \\
           -l sky.light.npz -o knot-view/ --serve
       prt view bunny.obj -t bunny.prt.npz -l light.npz -o site/ --width 800 --height 600 \\
-          --camera-origin 0,0.3,1.2 --fov 35 --background env --env sky.hdr --tonemap aces
+          --camera 40,15 --fov 35 --background env --env sky.hdr --exposure -2
 
     Limits: the data must fit the textures every WebGL2 browser has (transport textures of
     2048 texels per row and at most 256 layers, albedo and background maps up to 8192 on a
@@ -105,11 +111,12 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
     if max(width, height) > MAX_TEXTURE_SIDE:
         raise ParameterError(f"--width/--height: a {width}x{height} canvas is larger than the "
                              f"{MAX_TEXTURE_SIDE}x{MAX_TEXTURE_SIDE} browsers draw")
-    R.check_exposure(exposure)
-    render_command._check_env_gamma(env_gamma)
+    ev = R.parse_exposure(exposure)
+    render_command._check_env_gamma(gamma)
     rot = parse_rotation(rotate)
     bg = render_command._background(ctx, background, env_path)
     alb = R.parse_albedo(albedo)
+    direction = R.parse_camera(camera_dir)
     origin = render_command._vec3(camera_origin, "--camera-origin")
     target = render_command._vec3(camera_target, "--camera-target")
     up = render_command._vec3(camera_up, "--camera-up")
@@ -120,47 +127,70 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
     folder = V.check_output_folder(output, force)
     check_distinct([folder / name for name in V.SITE_FILES],
                    [mesh, *transport_paths, *light_paths, texture_path,
-                    env_path if bg.kind == "env" else None])
+                    env_path if bg.kind in ("env", "auto") else None])
     server = V.bind(folder, port) if serve else None
 
     try:
         # ---- load: the same objects, checks and messages as prt render
         t0 = time.perf_counter()
         mesh_obj = load_mesh(mesh, albedo=alb if isinstance(alb, tuple) else (0.8, 0.8, 0.8))
+        texture = None if texture_path is None else read_texture(texture_path)
+        loaded = [load_transport(path) for path in transport_paths]
+        lightings = [(load_lighting(p), p) for p in light_paths]
+        env = None
+        if env_path is not None and bg.kind in ("env", "auto"):
+            env, clamped = render_command._load_env(env_path, layout, gamma)
+            if clamped:
+                warn(ctx, f"{env_path}: {clamped} NaN/Inf or negative pixel(s) shown as 0 in "
+                          "the background")
+        # Each lighting's own map (the menu switches with the lighting); --env serves all.
+        resolved = [R.resolve_background(bg, lt, env) for lt, _ in lightings]
         for w in getattr(mesh_obj, "warnings", []):
             warn(ctx, f"{mesh}: {w}")
-        texture = None if texture_path is None else read_texture(texture_path)
-        transports, surface, vertices = [], None, None
-        for path in transport_paths:
-            t = load_transport(path)
+        mesh_obj, texture, notes, cautions = render_command.as_baked(mesh_obj, loaded[0],
+                                                                     texture, alb)
+        for note in notes:
+            say(ctx, note)
+        for note in cautions:
+            warn(ctx, note)
+        for r in resolved:
+            for note in r.notes:
+                warn(ctx, note)
+        transports, surface, vertices, first = [], None, None, None
+        for t, path in zip(loaded, transport_paths):
             renderer = R.Renderer(mesh_obj, t, albedo="auto" if isinstance(alb, tuple) else alb,
                                   texture=texture, mesh_path=mesh, transport_path=path)
             if surface is None:
-                surface, vertices = renderer.surface, renderer.vertices
+                surface, vertices, first = renderer.surface, renderer.vertices, renderer
             extra = V.shown_parts(t)
             if extra:
                 warn(ctx, f"{path}: a {t.kind} transport; the viewer shows its diffuse part "
                           f"(not {', '.join(extra)})")
             transports.append((t, path))
-        lightings = [(load_lighting(p), p) for p in light_paths]
         for t, tp in transports:
             for lt, lp in lightings:
                 if lt.bands != t.bands:
                     say(ctx, f"{lp} has {lt.bands} bands, {tp} {t.bands}: the page uses the "
                              f"first {min(lt.bands, t.bands)} with it")
-        env = None
-        if bg.kind == "env":
-            env, clamped = render_command._load_env(env_path, env_layout, env_gamma)
-            if clamped:
-                warn(ctx, f"{env_path}: {clamped} NaN/Inf or negative pixel(s) shown as 0 in "
-                          "the background")
         camera = R.resolve_camera(vertices, width, height, origin=origin, target=target, up=up,
-                                  fov=fov)
-        pivot = target if target is not None else R.bounding_sphere(vertices)[0]
+                                  fov=fov, direction=direction)
+        pivot = target if target is not None else camera.target
+        shown_bg = resolved[0].background
+        if R.is_auto(ev):
+            # The first view is prt render's image: meter it as prt render would.
+            with first:
+                res = first.render(lightings[0][0], camera, width, height,
+                                   background=shown_bg, env=resolved[0].env, rotation=rot)
+            chosen = R.image_exposure(res.image, res.hit_fraction, tonemap=tonemap)
+            ev = chosen.ev
+            say(ctx, chosen.describe())
+        envs = [r.env if r.background.kind == "env" and r.env is not env else None
+                for r in resolved]
         data = V.build_view_data(surface, transports, lightings, camera=camera, width=width,
-                                 height=height, exposure=exposure, tonemap=tonemap,
-                                 rotation=rot, background=bg, env=env, target=pivot, up=up,
-                                 mesh_path=mesh, rotation_text=rotate or "")
+                                 height=height, exposure=ev, tonemap=tonemap,
+                                 rotation=rot, background=shown_bg, env=env, envs=envs,
+                                 target=pivot, up=up, mesh_path=mesh,
+                                 rotation_text=rotate or "")
         V.check_limits(data, f"the viewer data of {mesh}")
         if any(len(lt["lights"]) for lt in data.header["lightings"]):
             # what prt render says of these transports with lights, said here too

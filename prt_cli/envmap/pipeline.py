@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import sh
-from ..conventions import FLOAT32_MAX, MAX_EXPOSURE, MAX_RADIANCE
+from ..conventions import DEFAULT_BANDS, FLOAT32_MAX, MAX_EXPOSURE, MAX_RADIANCE
 from ..errors import InputError, ParameterError
 from ..lights import Lights
 from .load import EnvMap, load_envmap
@@ -96,7 +96,7 @@ def check_float32_lighting(raw: np.ndarray, coeffs: np.ndarray, path) -> None:
                          "too small; raise {scale} or {exposure})", path)
 
 
-def project_file(path, n_bands: int = 3, *, layout: str | None = None, gamma: float | None = None,
+def project_file(path, n_bands: int = DEFAULT_BANDS, *, layout: str | None = None, gamma: float | None = None,
                  rotation: np.ndarray | None = None, exposure: float = 0.0, scale: float = 1.0,
                  window: str = "none", window_strength: float = 1.0,
                  sanitize: bool = False, lights="auto") -> Projection:

@@ -84,19 +84,24 @@ def compare_band_counts(n_bands: int) -> list[int]:
 
 def contact_sheet(original: np.ndarray, coeffs: np.ndarray, band_counts: list[int], *,
                   window: str = "none", strength: float = 1.0, labels: bool = True,
-                  gap: int = 4) -> np.ndarray:
+                  gap: int = 4, extra: np.ndarray | None = None) -> np.ndarray:
     """The original lat-long beside SH reconstructions at several band counts.
 
     ``original`` (H, W, 3) lat-long; ``coeffs`` (n², 3) (truncated to each band count, with
-    the per-band ``window`` recomputed for that count). Tiles are laid out two per row, left to
-    right, top to bottom: original, then the band counts in order; each is labelled ("original",
-    "n=3 (9 coeffs)") in white when ``labels``. Returns (rows·(H+gap)−gap, 2W+gap, 3) float32.
+    the per-band ``window`` recomputed for that count); ``extra`` (H, W, 3) or None, added to
+    every reconstruction (the lights split off the map, drawn as their discs). Tiles are laid
+    out two per row, left to right, top to bottom: original, then the band counts in order;
+    each is labelled ("original", "n=3 (9 coeffs)") in white when ``labels``. Returns
+    (rows·(H+gap)−gap, 2W+gap, 3) float32.
     """
     h, w = original.shape[:2]
     tiles = [(original, "original")]
     for b in band_counts:
         c = sh.apply_window(np.asarray(coeffs)[: b * b], window, strength)
-        tiles.append((reconstruct_latlong(c, w, h), f"n={b} ({b * b} coeffs)"))
+        tile = reconstruct_latlong(c, w, h)
+        if extra is not None:
+            tile = tile + extra
+        tiles.append((tile, f"n={b} ({b * b} coeffs)"))
     rows = (len(tiles) + 1) // 2
     sheet = np.zeros((rows * (h + gap) - gap, 2 * w + gap, 3), dtype=np.float32)
     for k, (tile, label) in enumerate(tiles):

@@ -80,10 +80,12 @@ class Exporter:
 
 @dataclass(frozen=True)
 class ExportReport:
-    """What :func:`export` wrote: the path, the exporter, what it reduced (one note each) and
-    a one-line summary."""
+    """What :func:`export` wrote: the path, the exporter, what it reduced (one note each), a
+    one-line summary, and the :class:`~prt_cli.render.exposure.Exposure` its display colours
+    were chosen at when that was automatic (else None)."""
 
     path: str
     exporter: Exporter
     notes: list
     summary: str
+    exposure: object = None

@@ -16,7 +16,7 @@ import numpy as np
 
 from .. import sh
 from .games202 import read_games202
-from .lighting import LIGHTING_FORMAT, lighting_from_arrays
+from .lighting import LIGHTING_FORMAT, lighting_from_arrays, refuse_map
 from .lighting_json import read_lighting_json
 from ..paths import check_input
 from .npz import read_npz, typed
@@ -39,6 +39,7 @@ def describe(path) -> tuple[str, Rows]:
     """
     p = check_input(path)
     ext = p.suffix.lower()
+    refuse_map(p)
     if ext == ".json":
         return _describe_json(p)
     if ext == ".txt":

@@ -94,8 +94,31 @@ def save_lighting(path, coeffs: np.ndarray, meta: dict | None = None,
     save_npz(path, {"coeffs": c.astype(np.float32), **lights.to_arrays()}, m)
 
 
+#: Extensions of the environment maps ``prt project`` reads (:data:`prt_cli.imageio.INPUT_EXTENSIONS`,
+#: repeated here so that reading a lighting file does not import the image module).
+MAP_EXTENSIONS = (".hdr", ".exr", ".pfm", ".tif", ".tiff", ".png", ".jpg", ".jpeg")
+
+
+def refuse_map(path) -> None:
+    """Refuse an environment map given where a lighting file belongs (FormatError naming it),
+    with the command that makes the lighting: a newcomer's first ``prt render -l sky.hdr``."""
+    import os
+    from pathlib import Path
+
+    p = Path(path)
+    if not os.path.exists(p):
+        return                        # the reader says "no such file"
+    if p.suffix.lower() in MAP_EXTENSIONS or p.is_dir():
+        stem = p.stem if p.suffix else (p.name or "map")
+        raise FormatError("is an environment map, not a lighting file: project it first, "
+                          "e.g. prt project {map} -o {stem}.light.npz", path, map=str(path),
+                          stem=stem)
+
+
 def load_lighting(path) -> Lighting:
-    """Read and validate a lighting file of version 1 or 2."""
+    """Read and validate a lighting file of version 1 or 2 (an environment map given instead
+    is refused with the ``prt project`` command that makes one: :func:`refuse_map`)."""
+    refuse_map(path)
     return lighting_from_arrays(read_npz(path), path)
 
 
@@ -154,3 +177,80 @@ def _read_lights(data: dict, version: int, path) -> Lights:
         names = {p: f"'{m}'" for p, m in zip(("direction", "radiance", "solid_angle"),
                                              LIGHT_MEMBERS)}
         raise FormatError("{problem}", path, problem=exc.render(names)) from None
+
+
+# --------------------------------------------------------------------------- the map it came from
+
+@dataclass(frozen=True)
+class SourceRecord:
+    """What a lighting file records of the map it was projected from, as ``prt project``
+    (and ``prt sky --lighting``) write it: enough to read the map again and show it as the
+    background of the lighting it made (:func:`prt_cli.render.background.recorded_map`).
+
+    candidates : the paths to try, in order — ``source_relative`` resolved against the
+    lighting file's folder (so a project folder that moved, or was copied to another machine,
+    still finds its maps), then ``source`` (absolute when it was recorded). layout, gamma :
+    how it was read (gamma None: sRGB or linear). factor : scale · 2^exposure applied to
+    its radiance. rotation : (3, 3) applied to the lighting (conventions §4). size :
+    ``"WxH"`` as it was read. problem : why the record cannot be used (a field of the wrong
+    type, no map at all), or None.
+    """
+
+    candidates: tuple = ()
+    layout: str | None = None
+    gamma: float | None = None
+    factor: float = 1.0
+    rotation: np.ndarray | None = None
+    size: str = ""
+    problem: str | None = None
+
+
+def source_record(lighting: Lighting) -> SourceRecord:
+    """The :class:`SourceRecord` of ``lighting`` (its ``meta`` and ``path``).
+
+    Read leniently: a field of the wrong type or value makes ``problem`` say which (the
+    lighting itself is still used; only its background falls back). A lighting that records
+    no file (made in memory, or from ``prt sky`` without an output map) has no candidates and
+    no problem.
+    """
+    import math
+    import os
+
+    meta = lighting.meta or {}
+
+    def text(key):
+        v = meta.get(key)
+        return v if isinstance(v, str) else None
+
+    source, relative = text("source"), text("source_relative")
+    for key in ("source", "source_relative"):
+        if meta.get(key) is not None and text(key) is None:
+            return SourceRecord(problem=f"its '{key}' is not text")
+    paths = []
+    if relative:
+        base = os.path.dirname(os.path.abspath(lighting.path)) if lighting.path else os.getcwd()
+        paths.append(os.path.normpath(os.path.join(base, relative)))
+    if source and os.path.isabs(source) and source not in paths:
+        paths.append(source)
+    if not paths:
+        return SourceRecord()
+    if any("\x00" in p for p in paths):
+        return SourceRecord(problem="its recorded path holds a NUL byte")
+    layout = text("layout")
+    gamma = meta.get("gamma", 0.0)
+    try:
+        factor = float(meta.get("scale", 1.0)) * 2.0 ** float(meta.get("exposure", 0.0))
+        gamma = float(gamma)
+    except (TypeError, ValueError, OverflowError):
+        return SourceRecord(problem="its 'scale', 'exposure' or 'gamma' is not a number")
+    if not (math.isfinite(factor) and factor > 0 and math.isfinite(gamma) and gamma >= 0):
+        return SourceRecord(problem="its 'scale', 'exposure' or 'gamma' is out of range")
+    rotation = meta.get("rotation")
+    if rotation is not None:
+        r = np.asarray(rotation)
+        if (r.shape != (3, 3) or r.dtype.kind not in "iuf" or not np.all(np.isfinite(r))
+                or not np.allclose(r @ r.T, np.eye(3), atol=1e-5)):
+            return SourceRecord(problem="its 'rotation' is not a rotation matrix")
+        rotation = r.astype(np.float64)
+    return SourceRecord(tuple(paths), layout, gamma if gamma > 0 else None, factor, rotation,
+                        text("source_size") or "")

@@ -8,7 +8,8 @@ what the target can **hold** (:class:`Holds`: band count, lights, transport kind
 transport, metadata). :func:`check` compares the inputs with what the target holds before
 anything is written (:func:`export` checks, then writes): what it cannot hold is refused with
 one line, what it can hold only in a reduced form is written so and said
-(:attr:`ExportReport.notes`); nothing is truncated in silence. The commands find their targets here (``prt project`` by the -o extension, ``prt bake
+(:attr:`ExportReport.notes`); nothing is truncated in silence. The commands find their
+targets here (``prt project`` and ``prt export`` by the -o name or ``--format``, ``prt bake
 --format``), so a new target is one :func:`register` call and no command changes.
 
 A target that holds only SH (``Holds.lights`` False: JSON, GAMES202 ``light.txt`` and any
@@ -61,32 +62,47 @@ def pick(takes: str, path, fmt: str | None = None) -> Exporter:
     name never lies about its content); ``fmt``, if given, must be an exporter that writes
     that extension.
 
+    A target whose own client looks for a fixed file name is picked by that name. An extension
+    that only such targets write (``.txt``: GAMES202's ``light.txt`` and Filament's ``sh.txt``,
+    two different frames and scalings of the same numbers) decides through those names alone:
+    any other name with it needs ``fmt`` — never silently the other target. Otherwise the
+    first target registered for the extension is its default (``.json``: prt's JSON).
+
     Raises ParameterError naming ``fmt`` for an unknown name or one that disagrees with the
-    extension, OutputError naming ``path`` for an extension no exporter writes.
+    extension, OutputError naming ``path`` for an extension no exporter writes or a shared
+    extension under another name without ``fmt``.
     """
     table = EXPORTERS[takes]
     chosen = get(takes, fmt) if fmt is not None else None
+    name = Path(path).name.lower()
     ext = Path(path).suffix.lower()
-    by_ext = {}
+    by_ext: dict = {}
     for e in table.values():
         for x in e.extensions:
-            by_ext.setdefault(x, e)
-    default = by_ext.get(ext)
-    for e in table.values():
-        # a target whose client looks for a fixed file name (Filament's sh.txt) is picked by it
-        if e.file_name and e.file_name == Path(path).name.lower() and ext in e.extensions:
-            default = e
-            break
-    if default is None:
-        names = [f"{x} ({e.label})" for x, e in by_ext.items()]
+            by_ext.setdefault(x, []).append(e)
+    if ext not in by_ext:
+        names = [f"{x} ({es[0].label})" for x, es in by_ext.items()]
         choices = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " or " + names[-1]
         raise OutputError("a {takes} file is named {choices}, got {got}", path, takes=takes,
                           choices=choices, got=repr(ext or "no extension"))
-    if chosen is not None and ext not in chosen.extensions:
-        raise ParameterError("{fmt} {name} writes {what}; name the output {want}", path,
-                             name=chosen.name, what=chosen.writes,
-                             want=" or ".join(chosen.extensions))
-    return chosen or default
+    if chosen is not None:
+        if ext not in chosen.extensions:
+            raise ParameterError("{fmt} {name} writes {what}; name the output {want}", path,
+                                 name=chosen.name, what=chosen.writes,
+                                 want=" or ".join(chosen.extensions))
+        return chosen
+    candidates = by_ext[ext]
+    for e in candidates:
+        # a target whose client looks for a fixed file name (Filament's sh.txt) is picked by it
+        if e.file_name and e.file_name == name:
+            return e
+    free = [e for e in candidates if not e.file_name]
+    if free:
+        return free[0]          # .json: prt's own JSON, the first registered
+    fixed = [f"{e.file_name} ({e.label})" for e in candidates]
+    raise OutputError("a {ext} {takes} file is {fixed}: name it so, or pass {fmt} "
+                      "{names}", path, ext=ext, takes=takes, fixed=" or ".join(fixed),
+                      names="|".join(e.name for e in candidates))
 
 
 def check(exporter: Exporter, path, *, lighting=None, transport=None, mesh=None,
@@ -95,23 +111,29 @@ def check(exporter: Exporter, path, *, lighting=None, transport=None, mesh=None,
 
     lighting : :class:`~prt_cli.formats.Lighting`; transport : :class:`~prt_cli.formats.Transport`;
     mesh : :class:`~prt_cli.meshio.Mesh` — those that ``exporter.takes`` names are required.
-    Raises OutputError (naming ``path``) for what the target cannot hold (more bands, a
-    transport kind), MismatchError for a transport of another mesh. Returns the notes: what
-    the target will hold in a reduced form (lights folded into its SH, a per-channel transport
-    averaged), and the exporter's own advice.
+    Raises OutputError (naming ``path``) for what the target cannot hold (a transport of
+    more bands, a transport kind), MismatchError for a transport of another mesh. Returns the
+    notes: what the target will hold in a reduced form (a lighting's first bands, lights
+    folded into its SH, a per-channel transport averaged), and the exporter's own advice.
     """
     e = exporter
-    inputs = _inputs(e, lighting=lighting, transport=transport, mesh=mesh)
+    shown = lighting
+    if lighting is not None and e.takes == "lighting":
+        shown = truncated(lighting, e.holds.max_bands)    # what the writer will receive
+    inputs = _inputs(e, lighting=shown, transport=transport, mesh=mesh)
     _check_options(e, options)
     notes = []
     if lighting is not None:
-        _check_bands(e, lighting.bands, "lighting", path)
+        if e.takes == "lighting" and lighting.bands > e.holds.max_bands:
+            notes.append(truncation_note(e, lighting))
         k = len(lighting.lights)
-        if k and not e.holds.lights:
+        # A mesh export takes the lighting for its baked colours, which carry the lights
+        # exactly (shadowed, per vertex): nothing is folded into SH there.
+        if k and not e.holds.lights and e.takes != "mesh+transport":
             # conventions §7: an SH-only target gets coeffs + the lights' own SH projection.
             notes.append(f"{e.label} holds SH only: the {k} light{'s' if k > 1 else ''} split "
                          f"off the map {'were' if k > 1 else 'was'} folded into its "
-                         f"{lighting.bands}-band SH (the whole map)")
+                         f"{shown.bands}-band SH (the whole map)")
     if transport is not None:
         _check_bands(e, transport.bands, "transport", path)
         kinds = e.holds.kinds
@@ -134,7 +156,8 @@ def check(exporter: Exporter, path, *, lighting=None, transport=None, mesh=None,
 def export(exporter: Exporter, path, *, lighting=None, transport=None, mesh=None,
            **options) -> ExportReport:
     """:func:`check` the inputs, then write ``path`` with ``exporter`` (atomically); a
-    lighting with lights reaches a target that holds only SH folded (:func:`fold_lights`).
+    lighting with lights reaches a target that holds only SH folded (:func:`fold_lights`), and
+    one with more bands than a lighting target holds its first ones (:func:`truncated`).
 
     ``options`` are the exporter's own (:attr:`Exporter.options`). Returns an
     :class:`ExportReport` (the notes of :func:`check` and a one-line summary).
@@ -143,10 +166,41 @@ def export(exporter: Exporter, path, *, lighting=None, transport=None, mesh=None
     notes = check(e, path, lighting=lighting, transport=transport, mesh=mesh, **options)
     if lighting is not None and not e.holds.lights:
         lighting = fold_lights(lighting)
+    if lighting is not None and e.takes == "lighting":
+        lighting = truncated(lighting, e.holds.max_bands)
     inputs = _inputs(e, lighting=lighting, transport=transport, mesh=mesh)
     e.write(path, **inputs, **options)
     summary = e.summary(**inputs, **options) if e.summary is not None else e.label
     return ExportReport(str(path), e, notes, summary)
+
+
+def truncated(lighting, n_bands: int):
+    """``lighting`` with its first ``n_bands`` bands (itself when it has no more): SH truncate
+    exactly — the first n² coefficients are the n-band projection of the same map — and lights
+    travel unchanged (a target holding only SH receives them folded first)."""
+    import dataclasses
+
+    if lighting.bands <= n_bands:
+        return lighting
+    return dataclasses.replace(lighting, coeffs=lighting.coeffs[: n_bands * n_bands].copy())
+
+
+def truncation_note(e: Exporter, lighting) -> str:
+    """The one line a truncating export says: what it kept, what it dropped, and how much
+    that changes the irradiance (:func:`~.sh9.dropped_irradiance`, of the whole map)."""
+    from .sh9 import dropped_irradiance
+
+    nb, have = e.holds.max_bands, lighting.bands
+    whole = fold_lights(lighting).coeffs
+    change = dropped_irradiance(whole, nb)
+    return (f"{e.label} holds {nb} bands: kept the first {nb * nb} of {have * have} "
+            f"coefficients ({dropped_bands(nb, have)} dropped): the irradiance changes by up "
+            f"to {100 * change:.3g}% of its maximum")
+
+
+def dropped_bands(kept: int, had: int) -> str:
+    """``band 3`` or ``bands 3-7``: the bands a truncation from ``had`` to ``kept`` drops."""
+    return f"band {kept}" if had - kept == 1 else f"bands {kept}-{had - 1}"
 
 
 def _inputs(e: Exporter, **given) -> dict:
@@ -209,7 +263,7 @@ register(Exporter("npz", "lighting", (".npz",), _npz_lighting,
 register(Exporter("json", "lighting", (".json",), _json_lighting, Holds(metadata=True),
                   label="JSON", writes="a JSON file"))
 register(Exporter("games202", "lighting", (".txt",), _games202_light, Holds(),
-                  label="GAMES202 light.txt", writes="a text file",
+                  label="GAMES202 light.txt", writes="a text file", file_name="light.txt",
                   notes=_games202_light_notes))
 register(Exporter("npz", "transport", (".npz",), _npz_transport, Holds(metadata=True), label="prt", writes="a prt .npz file"))
 register(Exporter("games202", "mesh+transport", (".txt",), _games202_transport,

@@ -11,6 +11,10 @@ Modules
       trimesh's splits and reorders vertices.
     - :mod:`.trimesh_formats` — **PLY, STL, OFF, GLB/glTF** through trimesh, each file sniffed
       first so that a damaged one is named in words.
+    - :mod:`.weld` — duplicated positions and ``--weld``; whether a mesh is coarse for its
+      bands.
+    - :mod:`.records` — the texture a bake was given, recorded in its transport file so that
+      render, view and export use it without being told again.
 
 A reader turns a file into raw geometry (positions, faces and whatever normals, colours, UVs and
 textures the file has); :mod:`.mesh` validates it and resolves the rest the same way for every
@@ -29,9 +33,13 @@ from ..texture import sample_uv as sample_texture
 from .mesh import (DEFAULT_ALBEDO, DEGENERATE_AREA, SPLIT_NORMAL_TOL, Mesh, _finish,
                    apply_texture, mesh_fingerprint, srgb_to_linear)
 from .obj import OBJ_EXTENSIONS, _read_obj
+from .records import recorded_texture, texture_record
+from .weld import coarseness, duplicated_vertices, weld, welded_normals
 from .trimesh_formats import TRIMESH_FORMATS, _read_trimesh
 
-__all__ = ["load_mesh", "apply_texture", "sample_texture", "srgb_to_linear", "Mesh",
+__all__ = ["load_mesh", "apply_texture", "recorded_texture", "texture_record", "weld",
+           "welded_normals",
+           "coarseness", "duplicated_vertices", "sample_texture", "srgb_to_linear", "Mesh",
            "OBJ_EXTENSIONS", "TRIMESH_FORMATS", "DEFAULT_ALBEDO", "DEGENERATE_AREA",
            "SPLIT_NORMAL_TOL", "mesh_fingerprint"]
 

@@ -13,8 +13,9 @@ Normals
     given in the file that is zero-length or not finite (``vn 0 0 0``, ``vn nan 0 1``) says
     nothing about the direction: the vertex gets the area-weighted normal instead, and the
     vertices concerned are counted (``n_bad_file_normals``; in OBJ, a vertex with any such
-    corner). A normal that is still zero or not finite (unreferenced vertex, zero-area
-    neighbourhood) becomes +y and is counted (``n_zero_normals``). ``flip_normals`` negates
+    corner). A normal that is still zero or not finite (zero-area neighbourhood, unreferenced
+    vertex) becomes +y and is counted (``n_zero_normals``, among the vertices faces use: an
+    unreferenced vertex is counted once, in ``n_unreferenced``). ``flip_normals`` negates
     all of them.
 
 Albedo (per vertex, linear, in [0, 1]), the first that applies:
@@ -283,7 +284,8 @@ def _finish(raw: _Raw, path: Path, flip_normals: bool) -> Mesh:
         vertices=v, faces=f, normals=normals, vertex_albedo=albedo, uv=raw.uv,
         texture=raw.texture, path=str(path), corner_uv=raw.corner_uv, normals_source=source,
         albedo_source=raw.albedo_source, n_triangulated=raw.n_triangulated,
-        n_degenerate_faces=int(degenerate.sum()), n_zero_normals=int(zero.sum()),
+        # an unreferenced vertex has no normal to lose: it is counted once, as unreferenced
+        n_degenerate_faces=int(degenerate.sum()), n_zero_normals=int((zero & referenced).sum()),
         n_split_normals=n_split, n_unreferenced=int((~referenced).sum()),
         n_bad_file_normals=n_bad_file, warnings=list(raw.warnings))
 

@@ -10,6 +10,7 @@ with textures applied per pixel.
 The package, one concept per module:
 
 - :mod:`~prt_cli.render.camera` — the pinhole camera (conventions §6), automatic framing.
+- :mod:`~prt_cli.render.exposure` — ``--exposure auto``: the stops chosen from the picture.
 - :mod:`~prt_cli.render.settings` — the checked settings: image size and sample limits,
   exposure, seed, albedo, turntable extras, spin axis.
 - :mod:`~prt_cli.render.pixels` — chunks of a frame, stratified samples, a chunk's primary
@@ -32,17 +33,22 @@ time: change them there (``prt_cli.render.pixels.CHUNK_SAMPLES``), not on this p
 """
 
 from ..conventions import MAX_EXPOSURE, MAX_RADIANCE
-from .background import (BACKGROUND_KINDS, SH_BLOCK, Background, background_radiance,
-                         parse_background)
-from .camera import (AUTO_FOV, AUTO_MARGIN, AUTO_VIEW, Camera, bounding_sphere, format_vec,
-                     frame_bounding_sphere, look_at, resolve_camera)
-from .frames import (NO_ALPHA_EXTENSIONS, contact_sheet, frame_paths, gif_frame_ms,
-                     turntable_rotations, write_frames)
+from .background import (BACKGROUND_KINDS, SH_BLOCK, Background, ResolvedBackground,
+                         background_radiance, parse_background, recorded_map,
+                         resolve_background)
+from .camera import (AUTO_AZIMUTH, AUTO_ELEVATION, AUTO_FOV, AUTO_MARGIN, AUTO_VIEW, Camera,
+                     bounding_sphere, format_vec, frame_bounding_sphere, frame_vertices,
+                     frame_orbit, look_at, parse_camera, resolve_camera, view_direction)
+from .exposure import (Exposure, auto_exposure, display_white, image_exposure, is_auto,
+                       latlong_exposure)
+from .frames import (NO_ALPHA_EXTENSIONS, WrittenFrames, contact_sheet, frame_paths,
+                     gif_frame_ms, orbit_cameras, turntable_rotations, write_frames)
 from .pixels import (BACKFACE_PROBE, CHUNK_SAMPLES, ChunkRays, pixel_chunks, sample_offsets,
                      stratification)
 from .renderer import BACKFACE_WARN, CACHE_SAMPLES, Renderer, RenderResult, render
 from .settings import (ALBEDO_MODES, MAX_GIF_FRAMES, MAX_GIF_PIXELS, MAX_PIXELS, MAX_SAMPLES,
                        MAX_SIDE, MAX_SPP, check_exposure, check_image_size, check_seed,
+                       parse_exposure,
                        check_turntable_extras, parse_albedo, parse_spin_axis)
 from .lights import (LIGHT_SAMPLES, MAX_LIGHT_SAMPLES, DirectLights, LightsFrame,
                      cap_irradiance, check_light_samples)
@@ -52,11 +58,17 @@ from .surface import Surface, resolve_surface
 
 __all__ = [
     # camera
-    "AUTO_FOV", "AUTO_MARGIN", "AUTO_VIEW", "Camera", "bounding_sphere", "format_vec",
-    "frame_bounding_sphere", "look_at", "resolve_camera",
+    "AUTO_AZIMUTH", "AUTO_ELEVATION", "AUTO_FOV", "AUTO_MARGIN", "AUTO_VIEW", "Camera",
+    "bounding_sphere", "format_vec", "frame_bounding_sphere", "frame_orbit", "frame_vertices",
+    "look_at",
+    "parse_camera", "resolve_camera", "view_direction",
+    # exposure
+    "Exposure", "auto_exposure", "display_white", "image_exposure", "is_auto",
+    "latlong_exposure",
     # settings and limits
     "ALBEDO_MODES", "MAX_EXPOSURE", "MAX_GIF_FRAMES", "MAX_GIF_PIXELS", "MAX_PIXELS",
     "MAX_RADIANCE", "MAX_SAMPLES", "MAX_SIDE", "MAX_SPP", "check_exposure", "check_image_size",
+    "parse_exposure",
     "check_seed", "check_turntable_extras", "parse_albedo", "parse_spin_axis",
     # pixels
     "BACKFACE_PROBE", "CHUNK_SAMPLES", "ChunkRays", "pixel_chunks", "sample_offsets",
@@ -68,9 +80,10 @@ __all__ = [
     "LIGHT_SAMPLES", "MAX_LIGHT_SAMPLES", "DirectLights", "LightsFrame", "cap_irradiance",
     "check_light_samples",
     # background
-    "BACKGROUND_KINDS", "SH_BLOCK", "Background", "background_radiance", "parse_background",
+    "BACKGROUND_KINDS", "SH_BLOCK", "Background", "ResolvedBackground", "background_radiance",
+    "parse_background", "recorded_map", "resolve_background",
     # frames
-    "NO_ALPHA_EXTENSIONS", "contact_sheet", "frame_paths", "gif_frame_ms", "turntable_rotations",
+    "NO_ALPHA_EXTENSIONS", "WrittenFrames", "contact_sheet", "orbit_cameras", "frame_paths", "gif_frame_ms", "turntable_rotations",
     "write_frames",
     # renderer
     "BACKFACE_WARN", "CACHE_SAMPLES", "Renderer", "RenderResult", "render",

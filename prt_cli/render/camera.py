@@ -42,7 +42,8 @@ class Camera:
 
     origin : (3,) float64 world position. forward, right, up : (3,) float64 unit vectors,
     right-handed (right = forward × up). fov : horizontal field of view, degrees, in (0, 180).
-    Build one with :func:`look_at` or :func:`frame_bounding_sphere`.
+    target : (3,) the point it was aimed at (what an orbit turns about), or None.
+    Build one with :func:`look_at` or :func:`frame_vertices`.
     """
 
     origin: np.ndarray
@@ -50,6 +51,7 @@ class Camera:
     right: np.ndarray
     up: np.ndarray
     fov: float
+    target: np.ndarray | None = None
 
     def ray_dirs(self, width: int, height: int, px: np.ndarray, py: np.ndarray, *,
                  normalize: bool = True) -> np.ndarray:
@@ -130,7 +132,7 @@ def look_at(origin, target, up=(0.0, 1.0, 0.0), fov: float = 45.0) -> Camera:
                              "{forward}; pick another up vector", got=format_vec(u),
                              forward=format_vec(f))
     r /= rn
-    return Camera(o, f, r, np.cross(r, f), fov)
+    return Camera(o, f, r, np.cross(r, f), fov, t)
 
 
 def bounding_sphere(vertices: np.ndarray) -> tuple[np.ndarray, float]:
@@ -145,22 +147,53 @@ def bounding_sphere(vertices: np.ndarray) -> tuple[np.ndarray, float]:
     return c, r
 
 
-#: Default viewing direction of the automatic framing (from the mesh towards the camera):
-#: from the front (+z, the environment's front, conventions §1), 20° above the horizon.
-AUTO_VIEW = (0.0, math.sin(math.radians(20.0)), math.cos(math.radians(20.0)))
+#: The automatic camera's direction (from the mesh towards the camera), as azimuth and
+#: elevation in degrees: a three-quarter view, 30° round from the front (+z, the
+#: environment's front, conventions §1) towards −x and 20° above the horizon — the view a
+#: product shot or a turntable's first frame takes, which shows two sides and the top.
+AUTO_AZIMUTH, AUTO_ELEVATION = -30.0, 20.0
 AUTO_FOV = 40.0
-#: Fraction of the narrower half field of view the bounding sphere may fill.
+#: How much larger than the mesh's projection the frame is (each side): 5 %.
 AUTO_MARGIN = 1.05
+
+
+def view_direction(azimuth: float, elevation: float) -> np.ndarray:
+    """Unit (3,) direction at ``azimuth`` degrees round +y from +z towards +x and
+    ``elevation`` degrees above the horizon (the azimuth and elevation of conventions §7's
+    lights: ``prt info`` prints them the same way)."""
+    az, el = math.radians(float(azimuth)), math.radians(float(elevation))
+    return np.array([math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)])
+
+
+AUTO_VIEW = tuple(view_direction(AUTO_AZIMUTH, AUTO_ELEVATION))
+
+
+def parse_camera(text) -> tuple[float, float] | None:
+    """``--camera``: ``auto`` (None: :data:`AUTO_AZIMUTH`, :data:`AUTO_ELEVATION`) or
+    ``AZIMUTH,ELEVATION`` in degrees (elevation within ±90) → (azimuth, elevation)."""
+    s = str(text).strip().lower()
+    if s == "auto":
+        return None
+    parts = s.split(",")
+    try:
+        az, el = (float(v) for v in parts)
+    except ValueError:
+        raise ParameterError("{camera} must be auto or AZIMUTH,ELEVATION in degrees (e.g. "
+                             "-30,20), got {got!r}", got=text) from None
+    if not (math.isfinite(az) and math.isfinite(el) and abs(el) < 90.0):
+        raise ParameterError("{camera} AZIMUTH,ELEVATION must be finite degrees with the "
+                             "elevation between -90 and 90 (exclusive), got {got!r}", got=text)
+    return az, el
 
 
 def frame_bounding_sphere(vertices, width: int, height: int, *, fov: float = AUTO_FOV,
                           view=AUTO_VIEW, up=(0.0, 1.0, 0.0)) -> Camera:
     """Camera that fits the bounding sphere of ``vertices`` into a ``width``×``height`` image.
 
-    The camera sits on the ray ``centre + s·view`` (``view`` from the mesh towards the camera,
-    default: front, 20° above the horizon) at the distance where the sphere fills the narrower
-    of the horizontal and vertical fields of view (with a 5 % margin), looking at the centre.
-    ``fov`` : horizontal, degrees.
+    The camera sits on the ray ``centre + s·view`` (``view`` from the mesh towards the camera)
+    at the distance where the sphere fills the narrower of the horizontal and vertical fields
+    of view (with a 5 % margin), looking at the centre: the mesh stays in the frame seen from
+    any direction (a camera orbit). ``fov`` : horizontal, degrees.
     """
     c, r = bounding_sphere(vertices)
     r = max(r, 1e-6)
@@ -172,19 +205,102 @@ def frame_bounding_sphere(vertices, width: int, height: int, *, fov: float = AUT
     return look_at(c + dist * w, c, up, fov)
 
 
+def frame_vertices(vertices, width: int, height: int, *, fov: float = AUTO_FOV,
+                   view=AUTO_VIEW, up=(0.0, 1.0, 0.0)) -> Camera:
+    """Camera along ``view`` (from the mesh towards the camera) that fits the mesh itself,
+    not its bounding sphere, into a ``width``×``height`` image: every vertex inside the
+    frame with :data:`AUTO_MARGIN`, the projection centred, as close as that allows.
+
+    With the camera at c + d·w looking at c, a vertex at x, y (along the image's right and
+    up) and z (along w) from c is in the frame when d ≥ z + m|x|/tan(h) and
+    d ≥ z + m|y|/tan(v) (h, v the half fields of view, m the margin): d is the largest of
+    those bounds over the vertices. The target c starts at the bounding box's centre and is
+    moved twice across the view to the middle of the vertices' projected extent. A mesh too
+    flat to bound a distance (a single point) falls back to :func:`frame_bounding_sphere`.
+    ``fov`` : horizontal, degrees.
+    """
+    v = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
+    w = _vec3(view, "view")
+    w /= np.linalg.norm(w)
+    base = look_at(w, np.zeros(3), up, fov)         # the frame's axes only
+    r_axis, u_axis = base.right, base.up
+    t_h = math.tan(math.radians(fov) / 2.0)
+    t_v = t_h * height / width
+    centre, radius = bounding_sphere(v)
+    if radius <= 0:
+        return frame_bounding_sphere(v, width, height, fov=fov, view=w, up=up)
+    c = centre.copy()
+    dist = 0.0
+    for _ in range(3):
+        q = v - c
+        x, y, z = q @ r_axis, q @ u_axis, q @ w
+        dist = float(max(np.max(z + AUTO_MARGIN * np.abs(x) / t_h),
+                         np.max(z + AUTO_MARGIN * np.abs(y) / t_v)))
+        depth = np.maximum(dist - z, 1e-9 * radius)
+        sx, sy = x / depth, y / depth                   # tangents of the vertices' angles
+        # Move the target to the middle of the projected extent, at the target's depth.
+        c = c + r_axis * (0.5 * (sx.max() + sx.min()) * dist) \
+              + u_axis * (0.5 * (sy.max() + sy.min()) * dist)
+    q = v - c
+    x, y, z = q @ r_axis, q @ u_axis, q @ w
+    dist = float(max(np.max(z + AUTO_MARGIN * np.abs(x) / t_h),
+                     np.max(z + AUTO_MARGIN * np.abs(y) / t_v)))
+    if not (math.isfinite(dist) and dist > 0):
+        return frame_bounding_sphere(v, width, height, fov=fov, view=w, up=up)
+    return look_at(c + dist * w, c, up, fov)
+
+
 def resolve_camera(vertices, width: int, height: int, *, origin=None, target=None,
-                   up=(0.0, 1.0, 0.0), fov: float = AUTO_FOV) -> Camera:
+                   up=(0.0, 1.0, 0.0), fov: float = AUTO_FOV, direction=None) -> Camera:
     """The camera of ``prt render`` (and ``prt view``) from the user's optional choices.
 
-    Neither ``origin`` nor ``target``: :func:`frame_bounding_sphere`. Only ``target``: the
-    automatic camera moved so that it looks at ``target`` from the same offset. Only
-    ``origin``: looking at the bounding sphere's centre. ``fov`` horizontal, degrees.
+    direction : (azimuth, elevation) degrees of the automatic camera (``--camera``; None:
+    :data:`AUTO_AZIMUTH`, :data:`AUTO_ELEVATION`). Neither ``origin`` nor ``target``:
+    :func:`frame_vertices` from that direction. Only ``target``: the automatic camera moved
+    so that it looks at ``target`` from the same offset. Only ``origin``: looking at the
+    bounding sphere's centre. ``fov`` horizontal, degrees.
     """
+    view = AUTO_VIEW if direction is None else view_direction(*direction)
     if origin is None:
-        auto = frame_bounding_sphere(vertices, width, height, fov=fov, up=up)
+        auto = frame_vertices(vertices, width, height, fov=fov, view=view, up=up)
         if target is None:
             return auto
-        centre, _ = bounding_sphere(vertices)
-        return look_at(auto.origin - centre + _vec3(target, "target"), target, up, fov)
+        aim = auto.origin + auto.forward * float(np.dot(
+            bounding_sphere(vertices)[0] - auto.origin, auto.forward))
+        return look_at(auto.origin - aim + _vec3(target, "target"), target, up, fov)
     return look_at(origin, target if target is not None else bounding_sphere(vertices)[0],
                    up, fov)
+
+
+def frame_orbit(vertices, width: int, height: int, frames: int, axis, *,
+                fov: float = AUTO_FOV, direction=None, up=(0.0, 1.0, 0.0),
+                target=None) -> Camera:
+    """The first camera of an orbit turntable (``prt render --orbit``): every one of its
+    ``frames`` views, the camera turned about ``axis`` (unit (3,)) through the target,
+    holds the whole mesh.
+
+    The target is ``target`` or the bounding box's centre; the camera starts in the
+    automatic direction (``direction`` = (azimuth, elevation) degrees, None:
+    :data:`AUTO_AZIMUTH`, :data:`AUTO_ELEVATION`) at the largest distance any frame's view
+    needs by :func:`frame_vertices`'s bound (with the target held fixed, so the orbit turns
+    about it).
+    """
+    from ..rotation import rotation_from_axis_angle
+
+    v = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
+    c = bounding_sphere(v)[0] if target is None else _vec3(target, "target")
+    w0 = AUTO_VIEW if direction is None else view_direction(*direction)
+    w0 = np.asarray(w0, dtype=np.float64)
+    t_h = math.tan(math.radians(fov) / 2.0)
+    t_v = t_h * height / width
+    dist = 0.0
+    q = v - c
+    for k in range(int(frames)):
+        spin = rotation_from_axis_angle(axis, 360.0 * k / frames)
+        frame = look_at(spin @ w0, np.zeros(3), spin @ np.asarray(up, np.float64), fov)
+        x, y, z = q @ frame.right, q @ frame.up, q @ -frame.forward
+        dist = max(dist, float(np.max(z + AUTO_MARGIN * np.abs(x) / t_h)),
+                   float(np.max(z + AUTO_MARGIN * np.abs(y) / t_v)))
+    if not (math.isfinite(dist) and dist > 0):
+        return frame_bounding_sphere(v, width, height, fov=fov, view=w0, up=up)
+    return look_at(c + dist * w0, c, up, fov)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Iterable
 
@@ -37,6 +38,27 @@ def turntable_rotations(frames: int, spin_axis="y", rotation=None) -> list[np.nd
     return [rotation_from_axis_angle(axis, 360.0 * k / frames) @ R0 for k in range(int(frames))]
 
 
+def orbit_cameras(camera, frames: int, spin_axis="y", pivot=None) -> list:
+    """The cameras of an orbit turntable: ``camera`` turned through 360° about ``spin_axis``
+    through ``pivot`` (default: the point it looks at, ``camera.target``), frame k by
+    360°·k/frames, so frame ``frames`` would equal frame 0; the lighting stays. Returns
+    ``frames`` :class:`~.camera.Camera` s."""
+    from .camera import Camera
+
+    if int(frames) != frames or frames < 1:
+        raise ParameterError("{frames} must be a whole number ≥ 1, got {got}", got=frames)
+    axis = parse_spin_axis(spin_axis)
+    if pivot is None:
+        pivot = camera.target if camera.target is not None else camera.origin + camera.forward
+    p = np.asarray(pivot, dtype=np.float64)
+    out = []
+    for k in range(int(frames)):
+        R = rotation_from_axis_angle(axis, 360.0 * k / frames)
+        out.append(Camera(p + R @ (camera.origin - p), R @ camera.forward, R @ camera.right,
+                          R @ camera.up, camera.fov, p))
+    return out
+
+
 def frame_paths(output, frames: int) -> list:
     """Output names of a turntable: ``out.png`` → ``out_0000.png`` … (one frame: ``out.png``)."""
     p = Path(output)
@@ -66,26 +88,42 @@ def gif_frame_ms(frames: int) -> int:
     return int(min(100, max(20, round(3000 / max(frames, 1)))))
 
 
+@dataclass(frozen=True)
+class WrittenFrames:
+    """What :func:`write_frames` did: ``seconds`` spent encoding and writing, the stops the
+    display outputs were shown at (``ev``) and, when they were chosen automatically, the
+    :class:`~prt_cli.render.exposure.Exposure` that chose them (else None)."""
+
+    seconds: float
+    ev: float
+    auto: object = None
+
+
 def write_frames(results: Iterable[RenderResult], paths, *, alpha: bool = False,
-                 exposure: float = 0.0, tonemap: str = "clamp", gif_path=None,
-                 sheet_path=None, on_result=None) -> float:
+                 exposure=0.0, tonemap: str = "aces", gif_path=None,
+                 sheet_path=None, on_result=None) -> WrittenFrames:
     """Write rendered frames (and optionally a GIF and a contact sheet), all or nothing.
 
     results : frames in order (e.g. :meth:`Renderer.turntable`), one per entry of ``paths``.
     alpha : keep the alpha channel (``--background transparent``; formats without alpha drop
-    it). exposure, tonemap : for 8-bit outputs (:func:`prt_cli.imageio.write_image`).
-    gif_path : animated GIF of the frames (:func:`gif_frame_ms` per frame, looping);
-    sheet_path : PNG of :func:`contact_sheet`. on_result(k, result) is called before frame k
-    is written (warnings, timings, progress).
+    it). exposure : stops, or ``"auto"`` (:mod:`~prt_cli.render.exposure`: chosen from the
+    first frame's mesh pixels and kept for every frame, so a turntable does not flicker);
+    8-bit outputs (PNG, JPG, the GIF and the sheet) show 2^EV × the radiance through
+    ``tonemap`` (:func:`prt_cli.imageio.write_image`); float outputs hold the radiance,
+    scaled by an explicit exposure only. on_result(k, result) is called before frame k is
+    written (warnings, timings, progress).
 
     Everything goes to hidden temporaries first (:class:`StagedFiles`) and is renamed into
     place only after the last frame succeeded: an exception or Ctrl-C anywhere leaves the
-    folder as it was. Returns the seconds spent encoding and writing.
+    folder as it was. Returns :class:`WrittenFrames`.
     """
     from .. import imageio
+    from .exposure import image_exposure, is_auto
 
     paths = [Path(p) for p in paths]
-    check_exposure(exposure)
+    auto = is_auto(exposure)
+    ev = 0.0 if auto else check_exposure(exposure)
+    chosen = None
     t_write = 0.0
     display = []
     keep_display = gif_path is not None or sheet_path is not None
@@ -96,18 +134,24 @@ def write_frames(results: Iterable[RenderResult], paths, *, alpha: bool = False,
                 raise ValueError(f"more frames than the {len(paths)} output paths")
             if on_result is not None:
                 on_result(k, res)
+            if auto and chosen is None:
+                chosen = image_exposure(res.image, res.hit_fraction, tonemap=tonemap)
+                ev = chosen.ev
             tw = time.perf_counter()
             img = res.image if alpha else res.image[:, :, :3]
+            shown = paths[k].suffix.lower() in imageio.DISPLAY_EXTENSIONS
+            if not shown and not auto and ev != 0.0:
+                img = _scaled(img, ev)
             with sigint_deferred():
                 try:
-                    imageio.write_image(staged.temp(paths[k]), img, exposure=exposure,
+                    imageio.write_image(staged.temp(paths[k]), img, exposure=ev if shown else 0.0,
                                         tonemap=tonemap)
                 except PrtError as exc:       # name the frame, not its hidden temporary
                     exc.path = str(paths[k])
                     raise
             if keep_display:
-                display.append(imageio.encode_display(img, exposure=exposure,
-                                                      tonemap_kind=tonemap))
+                display.append(imageio.encode_display(res.image if alpha else res.image[:, :, :3],
+                                                      exposure=ev, tonemap_kind=tonemap))
             t_write += time.perf_counter() - tw
             count += 1
         if count != len(paths):
@@ -124,4 +168,14 @@ def write_frames(results: Iterable[RenderResult], paths, *, alpha: bool = False,
 
             Image.fromarray(contact_sheet(display)).save(staged.temp(sheet_path), format="PNG")
         t_write += time.perf_counter() - tw
-    return t_write
+    return WrittenFrames(t_write, ev, chosen)
+
+
+def _scaled(img: np.ndarray, ev: float) -> np.ndarray:
+    """Colour × 2^ev (alpha kept), in float32, saturating at float32's range rather than Inf."""
+    from ..conventions import FLOAT32_MAX
+
+    out = np.array(img, dtype=np.float32)
+    with np.errstate(over="ignore"):
+        out[:, :, :3] = np.minimum(out[:, :, :3] * np.float32(2.0 ** ev), np.float32(FLOAT32_MAX))
+    return out

@@ -28,9 +28,9 @@ from ..conventions import MAX_COORDINATE, MAX_RADIANCE
 from ..errors import InputError, MismatchError, ParameterError
 from ..rotation import rotate_coeffs
 from .background import (Background, constant_rows, fill_background, parse_background,
-                         sh_background_bound)
-from .camera import Camera, frame_bounding_sphere
-from .frames import turntable_rotations
+                         resolve_background, sh_background_bound)
+from .camera import Camera, resolve_camera
+from .frames import orbit_cameras, turntable_rotations
 from .pixels import ChunkRays, pixel_chunks, resolve_samples, sample_buffer, trace_chunk
 from .settings import check_image_size, check_seed
 from .shading import Hits, make_shader, transport_kind
@@ -50,7 +50,9 @@ class RenderResult:
     """One rendered frame.
 
     image : (H, W, 4) float32 linear RGBA, straight alpha.
-    coverage : fraction of samples that hit the mesh. bands : SH bands used;
+    coverage : fraction of samples that hit the mesh. hit_fraction : (H, W) float32, the
+    fraction of each pixel's samples that hit it (what automatic exposure meters,
+    :func:`~prt_cli.render.exposure.image_exposure`). bands : SH bands used;
     light_bands, transport_bands : what the inputs had. backfacing : fraction of visible
     surface facing away from the camera. timings : seconds per stage ("rays", "shade",
     "total") and the count of shadow rays traced ("shadow_rays").
@@ -65,6 +67,7 @@ class RenderResult:
     backfacing: float
     timings: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
+    hit_fraction: np.ndarray | None = None
 
 
 def _lighting_coeffs(lighting) -> np.ndarray:
@@ -193,16 +196,16 @@ class Renderer:
 
     # ---------------------------------------------------------------- frames
     def render(self, lighting, camera: Camera, width: int, height: int, *, spp: int = 1,
-               background: Background | str = "color:0,0,0", env=None, rotation=None,
+               background: Background | str = "auto", env=None, rotation=None,
                seed: int = 0, progress=None, _cache=None) -> RenderResult:
         """Render one frame.
 
         lighting : a :class:`~prt_cli.formats.Lighting` or coefficients (n², 3) (l_i =
             ∫ L Y_i dω, conventions §5); a Lighting's ``lights`` (conventions §7) are shaded
-            with shadow rays by the shader, and the ``sh`` background shows them folded into
-            its SH. camera : :class:`Camera`. width, height : pixels.
+            with shadow rays by the shader, and the ``sh`` background draws them as discs. camera : :class:`Camera`. width, height : pixels.
         spp : samples per pixel (1 = pixel centre). background : :class:`Background` or its
-            text. env : an :class:`~prt_cli.envmap.EnvMap` (needed for the ``env``
+            text (``auto``, the default: ``env`` with ``env``, else the map the lighting
+            records, else ``sh``; :func:`~prt_cli.render.background.resolve_background`). env : an :class:`~prt_cli.envmap.EnvMap` (needed for the ``env``
             background). rotation : (3, 3) orthogonal or None, applied to the lighting
             (L'(ω) = L(R⁻¹ω), conventions §4). seed : jitter seed. progress : a
             :class:`~prt_cli.progress.Progress` counting samples, or None.
@@ -214,8 +217,9 @@ class Renderer:
         check_image_size(width, height, spp)
         seed = check_seed(seed)
         bg = parse_background(background) if isinstance(background, str) else background
-        if bg.kind == "env" and env is None:
-            raise ParameterError("{background} env needs an environment map: pass {env}")
+        if bg.kind == "auto" or (bg.kind == "env" and env is None):
+            resolved = resolve_background(bg, lighting, env)
+            bg, env = resolved.background, resolved.env
         from ..parallel import blas_threads
 
         # The frame's matrix products are small (V × n² × 3); OpenBLAS's worker threads
@@ -256,10 +260,12 @@ class Renderer:
             R = None
         rotated = coeffs if R is None else rotate_coeffs(coeffs, R)
         lights = getattr(lighting, "lights", None)
-        # The SH background shows the whole map: the SH part plus the lights' own SH (§7).
+        # The SH background shows the SH part (the map without its lights, which would ring)
+        # and the lights as their discs (conventions §7).
         shown = rotated
+        discs = None
         if bg.kind == "sh" and lights is not None and len(lights):
-            shown = rotated + (lights if R is None else lights.rotated(R)).sh(light_bands)
+            discs = lights if R is None else lights.rotated(R)
         with np.errstate(over="ignore", invalid="ignore"):
             shader = self.shader.frame(rotated, R, lights)
             peak = shader.radiance_bound()
@@ -267,6 +273,7 @@ class Renderer:
         shade_setup = time.perf_counter() - t_start
 
         image = np.empty((height, width, 4), dtype=np.float32)
+        hit_fraction = np.zeros(height * width, dtype=np.float32)
         keep_misses = bg.needs_directions
         chunks = pixel_chunks(width, height, spp, cost=1 + shader.shadow_rays_per_hit)
         n_max = max(n_pix for _, n_pix in chunks) * spp
@@ -295,7 +302,7 @@ class Renderer:
                     progress.update(tr.n)
             t1 = time.perf_counter()
             block, samples = sample_buffer(image, p0, n_pix, spp)
-            fill_background(samples, tr, bg, rows, shown, env, R)
+            fill_background(samples, tr, bg, rows, shown, env, R, discs)
             t_shadow = 0.0
             n_shadow = 0
             if tr.hit.size:
@@ -316,6 +323,9 @@ class Renderer:
                 if bg.transparent:
                     samples[hit, 3] = 1.0
             resolve_samples(block, samples, spp, bg.transparent)
+            if tr.hit.size:
+                hit_fraction[p0:p0 + n_pix] = (np.bincount(tr.hit // spp, minlength=n_pix)
+                                               * np.float32(1.0 / spp))
             return (tr if keep_traces else None, tr.hit.size, tr.backfacing,
                     (0.0 if cached else t1 - t0) + t_shadow,
                     time.perf_counter() - t1 - t_shadow, n_shadow)
@@ -342,10 +352,11 @@ class Renderer:
                             self.transport_bands, backfacing,
                             {"rays": rays, "shade": shade,
                              "total": time.perf_counter() - t_start,
-                             "shadow_rays": sum(o[5] for o in out)}, warnings)
+                             "shadow_rays": sum(o[5] for o in out)}, warnings,
+                            hit_fraction.reshape(height, width))
 
     def turntable(self, lighting, camera: Camera, width: int, height: int, frames: int, *,
-                  spin_axis="y", spp: int = 1, background="color:0,0,0", env=None,
+                  spin_axis="y", spp: int = 1, background="auto", env=None,
                   rotation=None, seed: int = 0, progress=None) -> Iterator[RenderResult]:
         """Frames of a light turning through 360° about ``spin_axis`` (camera fixed).
 
@@ -357,14 +368,30 @@ class Renderer:
         """
         rotations = turntable_rotations(frames, spin_axis, rotation)
         check_image_size(width, height, spp)
+        resolved = resolve_background(background, lighting, env)   # read once, not per frame
+        background, env = resolved.background, resolved.env
         cache = {"traces": None} if width * height * spp <= CACHE_SAMPLES else None
         for R in rotations:
             yield self.render(lighting, camera, width, height, spp=spp, background=background,
                               env=env, rotation=R, seed=seed, progress=progress, _cache=cache)
 
 
+    def orbit(self, lighting, camera: Camera, width: int, height: int, frames: int, *,
+              spin_axis="y", spp: int = 1, background="auto", env=None, rotation=None,
+              seed: int = 0, progress=None) -> Iterator[RenderResult]:
+        """Frames of the camera circling the mesh through 360° about ``spin_axis`` through
+        the point it looks at (:func:`~prt_cli.render.frames.orbit_cameras`), the lighting
+        fixed (``rotation``). Every frame traces its own rays. Yields :class:`RenderResult`."""
+        check_image_size(width, height, spp)
+        resolved = resolve_background(background, lighting, env)   # read once, not per frame
+        for cam in orbit_cameras(camera, frames, spin_axis):
+            yield self.render(lighting, cam, width, height, spp=spp,
+                              background=resolved.background, env=resolved.env,
+                              rotation=rotation, seed=seed, progress=progress)
+
+
 def render(mesh, transport, lighting, camera: Camera | None, width: int, height: int, *,
-           spp: int = 1, background="color:0,0,0", env=None, rotation=None, albedo="auto",
+           spp: int = 1, background="auto", env=None, rotation=None, albedo="auto",
            texture=None, threads: int | None = None, seed: int = 0,
            progress=None) -> RenderResult:
     """Render one PRT image: the one-call form of :class:`Renderer`.
@@ -372,12 +399,13 @@ def render(mesh, transport, lighting, camera: Camera | None, width: int, height:
     mesh : :class:`~prt_cli.meshio.Mesh`. transport : :class:`~prt_cli.formats.Transport`
     (any kind with a shader), or a bare (V, n²) / (V, n², 3) array for the diffuse kinds.
     lighting : :class:`~prt_cli.formats.Lighting` or (n², 3).
-    camera : :class:`Camera`, or None to frame the mesh's bounding sphere automatically.
+    camera : :class:`Camera`, or None for ``prt render``'s automatic camera
+    (:func:`~prt_cli.render.camera.resolve_camera`).
     Other arguments as in :meth:`Renderer.render`. Returns :class:`RenderResult`;
     ``result.image`` is (H, W, 4) float32 linear RGBA (straight alpha).
     """
     with Renderer(mesh, transport, albedo=albedo, texture=texture, threads=threads) as r:
         if camera is None:
-            camera = frame_bounding_sphere(r.vertices, width, height)
+            camera = resolve_camera(r.vertices, width, height)
         return r.render(lighting, camera, width, height, spp=spp, background=background,
                         env=env, rotation=rotation, seed=seed, progress=progress)

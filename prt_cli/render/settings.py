@@ -83,6 +83,22 @@ def check_image_size(width: int, height: int, spp: int = 1) -> None:
                              h=height, n=spp, total=total, limit=MAX_SAMPLES)
 
 
+def parse_exposure(text) -> float | str:
+    """``--exposure``: ``auto`` (returned as ``"auto"``, :mod:`~prt_cli.render.exposure`) or
+    stops checked by :func:`check_exposure`."""
+    if isinstance(text, str):
+        s = text.strip().lower()
+        if s == "auto":
+            return "auto"
+        try:
+            value = float(s)
+        except ValueError:
+            raise ParameterError("{exposure} must be auto or a number of stops, got {got!r}",
+                                 got=text) from None
+        return check_exposure(value)
+    return check_exposure(text)
+
+
 def check_exposure(exposure: float) -> float:
     """``--exposure`` in stops, finite and within ±:data:`MAX_EXPOSURE` (``ParameterError``)."""
     ev = float(exposure)

@@ -83,7 +83,7 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
-from ..conventions import MAX_SEED
+from ..conventions import DEFAULT_BANDS, MAX_SEED
 from ..errors import ParameterError
 from . import diffuse, glossy, interreflect
 from .interreflect import (apply_gather, bounce_rows, first_bounce_input,  # noqa: F401
@@ -144,7 +144,7 @@ class BakeSettings:
     """
 
     mode: str = "shadowed"
-    n_bands: int = 4
+    n_bands: int = DEFAULT_BANDS
     samples: int = 256
     bounces: int = 1
     seed: int = 0

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..conventions import DEFAULT_BANDS
 from ..errors import ParameterError
 from ..parallel import available_cores, blas_threads, check_threads, shared_pool
 from . import interreflect
@@ -75,7 +76,7 @@ class BakeResult:
 
 # --------------------------------------------------------------------------- bake
 
-def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bounces: int = 1,
+def bake(mesh, mode: str = "shadowed", n_bands: int = DEFAULT_BANDS, samples: int = 256, bounces: int = 1,
          seed: int = 0, threads: int | None = None, progress=None, *, two_sided: bool = False,
          sampler: str = "lattice", control_variate: bool = True, epsilon: float | None = None,
          robust: bool = False, chunk_rays: int | None = None, caster=None,

@@ -35,7 +35,10 @@ from the start of the array block, so the page takes zero-copy typed-array views
     the direct part T⁰ (V, n²) of transport k, laid out the same way (mono), when split-off
     lights send their bounce light through it (an interreflected transport that keeps it).
 ``env`` (H, W, 3) float32
-    the ``--background env`` map as a lat-long (conventions §3), linear.
+    the ``--env`` map as a lat-long (conventions §3), linear: every lighting's background.
+``env<k>`` (H, W, 3) float32
+    the map lighting k was projected from (its header entry's ``env`` names the array; a
+    map several lightings share is stored once), shown while lighting k is.
 
 Lighting coefficients (n² × 3) and lights (conventions §7) are small: they are in the header,
 as JSON numbers that round-trip float32 exactly; with lights, also their own SH projection
@@ -234,7 +237,7 @@ def check_limits(data: ViewData, what: str = "the viewer data") -> None:
                     "bands or a smaller mesh", what=what, name=a.name, need=need,
                     w=lay.width, h=lay.height, v=lay.vertices, k=lay.stride,
                     hi=MAX_TEXTURE_LAYERS)
-        elif a.name in ("texture", "env"):
+        elif a.name == "texture" or a.name.startswith("env"):
             h, w = a.shape[:2]
             if max(h, w) > MAX_TEXTURE_SIDE:
                 raise ParameterError("{what}: the {name} is {w}x{h}, larger than the "

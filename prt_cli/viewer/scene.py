@@ -162,7 +162,8 @@ def lighting_entry(lighting, path, sh_bands: int = 0) -> dict:
                              path, n=n_lights, hi=MAX_VIEW_LIGHTS)
     bands = int(round(c.shape[0] ** 0.5))
     entry = {"name": _name(path), "bands": bands,
-             "coeffs": json_floats(c.astype(np.float32)), "lights": [], "lights_sh": None}
+             "coeffs": json_floats(c.astype(np.float32)), "lights": [], "lights_sh": None,
+             "env": None}
     for k in range(n_lights):
         entry["lights"].append({
             "direction": json_floats(lights.direction[k]),
@@ -176,7 +177,7 @@ def lighting_entry(lighting, path, sh_bands: int = 0) -> dict:
 def build_view_data(surface, transports, lightings, *, camera, width: int, height: int,
                     exposure: float = 0.0, tonemap: str = "clamp", rotation=None,
                     background=None, env=None, target=None, up=None, mesh_path=None,
-                    rotation_text: str = "") -> ViewData:
+                    rotation_text: str = "", envs=None) -> ViewData:
     """The data file of a viewer site.
 
     surface : :class:`~prt_cli.render.Surface` (from a :class:`~prt_cli.render.Renderer`, so
@@ -185,7 +186,9 @@ def build_view_data(surface, transports, lightings, *, camera, width: int, heigh
     :class:`~prt_cli.render.Camera` of the first view; width, height : canvas pixels.
     exposure (stops), tonemap (:data:`~prt_cli.imageio.TONEMAPS`), rotation (3, 3) or None,
     background : :class:`~prt_cli.render.Background`; env : the
-    :class:`~prt_cli.envmap.EnvMap` shown by the ``env`` background. target : the point the
+    :class:`~prt_cli.envmap.EnvMap` shown by the ``env`` background for every lighting; envs :
+    a map per lighting (aligned with ``lightings``, None where it has none of its own: the map
+    it was projected from), shown by the ``env`` background while that lighting is. target : the point the
     orbit turns about (default: the point of the view ray nearest the bounding sphere's
     centre); up : the world up the orbit keeps (default: the camera's image up).
     rotation_text : the ``--rotate`` text, shown by the page.
@@ -238,14 +241,26 @@ def build_view_data(surface, transports, lightings, *, camera, width: int, heigh
     most = max(e["bands"] for e in t_entries)
     l_entries = [lighting_entry(lt, path, most) for lt, path in lightings]
 
+    own = list(envs or []) + [None] * (len(lightings) - len(envs or []))
     env_entry = None
     if background is not None and background.kind == "env":
-        if env is None:
+        if env is None and own[0] is None:
             raise ParameterError("{background} env needs an environment map: pass {env}")
+    if env is not None:
         img = latlong_background(env)
         data.add("env", img, "<f4")
         env_entry = {"array": "env", "width": int(img.shape[1]), "height": int(img.shape[0]),
                      "name": _name(getattr(env, "path", None))}
+    added: dict = {}
+    for k, m in enumerate(own):
+        if m is None:
+            continue
+        if id(m) not in added:                 # one array per map, shared by its lightings
+            img = latlong_background(m)
+            data.add(f"env{k}", img, "<f4")
+            added[id(m)] = {"array": f"env{k}", "width": int(img.shape[1]),
+                            "height": int(img.shape[0]), "name": _name(getattr(m, "path", None))}
+        l_entries[k]["env"] = added[id(m)]
 
     centre, radius = bounding_sphere(vertices)
     rot = np.eye(3) if rotation is None else np.asarray(rotation, dtype=np.float64)

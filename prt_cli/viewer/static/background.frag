@@ -1,8 +1,9 @@
 // What a pixel that misses the mesh sees (prt_cli/render/background.py), one program per kind
 // (KIND is defined when compiling: a shader that branched between kinds would pay for all of
 // them on a CPU rasteriser): 0 a colour; 1 the environment map looked up at R⁻¹d (lat-long,
-// conventions §3); 2 the lighting's SH reconstruction Σ l_i Y_i(d). d is the primary ray of
-// the pixel centre (conventions §6).
+// conventions §3); 2 the lighting's SH reconstruction Σ l_i Y_i(d) (the map without its
+// split-off lights) plus each light's disc, a uniform cap (conventions §7). d is the primary
+// ray of the pixel centre (conventions §6).
 //
 // The SH reconstruction is tabulated as a lat-long with a row at each pole (shgrid.js) whenever
 // the lighting or its rotation changes, and read bilinearly here: exact at the texel centres,
@@ -16,6 +17,10 @@ uniform vec2 u_tan;          // (tan(fov/2), tan(fov/2)·H/W)
 uniform vec2 u_size;         // canvas pixels
 uniform mat3 u_rotation;     // the lighting's rotation R
 uniform highp sampler2D u_map;   // env: the lat-long map; sh: the SH grid (RGB32F texels)
+uniform int u_nDiscs;            // sh: the lights, rotated: direction, radiance, cos(half angle)
+uniform vec3 u_discDir[8];
+uniform vec3 u_discRadiance[8];
+uniform float u_discCos[8];
 
 out vec4 o_color;
 
@@ -59,6 +64,10 @@ void main() {
            : theta > PI - t1 ? h + 1.0 - (PI - theta) / t1
            : theta / PI * h + 0.5;
   vec3 L = bilinear(phi / (2.0 * PI) * size.x - 0.5, py);
+  for (int k = 0; k < 8; k++) {
+    if (k >= u_nDiscs) break;
+    if (dot(d, u_discDir[k]) >= u_discCos[k]) L += u_discRadiance[k];
+  }
 #else
   vec3 L = u_color;
 #endif

@@ -156,7 +156,9 @@ export class Renderer {
         }
       }
     }
-    for (const [what, spec] of [["texture", h.texture], ["environment map", h.env]]) {
+    const maps = [["texture", h.texture], ["environment map", h.env],
+                  ...h.lightings.map((l) => ["environment map", l.env])];
+    for (const [what, spec] of maps) {
       if (spec && Math.max(spec.width, spec.height) > maxTex) {
         throw new ViewerError(`the ${what} is ${spec.width}×${spec.height}; this browser's ` +
           `textures are at most ${maxTex}×${maxTex}`);
@@ -235,16 +237,27 @@ export class Renderer {
       gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
     }
     // environment (unit 4): float32 texels, filtered in the shader exactly as prt does
-    this.envTex = gl.createTexture();
+    // (--env serves every lighting; a lighting's own map, the one it was projected from,
+    // serves it alone: one texture per array)
+    const envTexture = (spec) => {
+      const tex = gl.createTexture();
+      gl.activeTexture(gl.TEXTURE4);
+      gl.bindTexture(gl.TEXTURE_2D, tex);
+      if (spec) {
+        gl.texImage2D(gl.TEXTURE_2D, 0, gl.RGB32F, spec.width, spec.height, 0, gl.RGB, gl.FLOAT, a[spec.array]);
+      } else {
+        gl.texImage2D(gl.TEXTURE_2D, 0, gl.RGB32F, 1, 1, 0, gl.RGB, gl.FLOAT, new Float32Array(3));
+      }
+      gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
+      gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
+      return tex;
+    };
+    this.envTex = envTexture(h.env);
+    const own = {};
+    this.envTexOf = h.lightings.map((l) => (!h.env && l.env
+      ? (own[l.env.array] ??= envTexture(l.env)) : this.envTex));
     gl.activeTexture(gl.TEXTURE4);
     gl.bindTexture(gl.TEXTURE_2D, this.envTex);
-    if (h.env) {
-      gl.texImage2D(gl.TEXTURE_2D, 0, gl.RGB32F, h.env.width, h.env.height, 0, gl.RGB, gl.FLOAT, a.env);
-    } else {
-      gl.texImage2D(gl.TEXTURE_2D, 0, gl.RGB32F, 1, 1, 0, gl.RGB, gl.FLOAT, new Float32Array(3));
-    }
-    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
-    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
     // the SH background's grid (unit 5), filled when first shown
     this.shGridTex = gl.createTexture();
     gl.activeTexture(gl.TEXTURE5);
@@ -409,16 +422,14 @@ export class Renderer {
     this.radianceKey = key;
   }
 
-  /** Tabulate the SH background of the rotated lighting `rot` (:meth:`rotated`): the whole
-   *  map, l + l_L over all the lighting's bands, as prt render shows it. */
+  /** Tabulate the SH background of the rotated lighting `rot` (:meth:`rotated`): its
+   *  coefficients over all their bands (the map without the lights split off it, which the
+   *  background shader draws as discs), as prt render shows it. */
   updateShGrid(li, r, rot) {
     const key = `${li}|${r.join(",")}`;
     if (this.shGridKey === key) return;
     const gl = this.gl;
-    let shown = rot.coeffs;
-    if (rot.lightsSH) {
-      shown = Float64Array.from(rot.coeffs, (c, i) => c + rot.lightsSH[i]);
-    }
+    const shown = rot.coeffs;
     gl.activeTexture(gl.TEXTURE5);
     gl.bindTexture(gl.TEXTURE_2D, this.shGridTex);
     gl.texSubImage2D(gl.TEXTURE_2D, 0, 0, 0, GRID_WIDTH, GRID_HEIGHT + 2, gl.RGB, gl.FLOAT,
@@ -553,8 +564,13 @@ export class Renderer {
 
     // background: only where the surface left the far plane
     let kind = BACKGROUNDS[view.background.kind] ?? 0;
-    if (kind === 1 && !h.env) kind = 0;
+    if (kind === 1 && !(h.env || lt.env)) kind = 0;
     if (kind >= 0) {
+      if (kind === 1) {
+        gl.activeTexture(gl.TEXTURE4);
+        gl.bindTexture(gl.TEXTURE_2D, this.envTexOf[view.lighting]);
+        gl.activeTexture(gl.TEXTURE0);
+      }
       if (kind === 2) this.updateShGrid(view.lighting, view.rotation, rot);
       const b = this.backgrounds[kind], bu = b.u;
       gl.useProgram(b.program);
@@ -572,6 +588,16 @@ export class Renderer {
       gl.uniformMatrix3fv(bu.u_rotation, false, [r[0], r[3], r[6], r[1], r[4], r[7], r[2], r[5], r[8]]);
       gl.uniform1f(bu.u_exposure, exposure);
       gl.uniform1i(bu.u_tonemap, tonemap);
+      if (kind === 2) {
+        // the lights split off the map, drawn as their discs over the SH of the rest
+        const dirs = lt.lights.map((l) => normalize(apply(view.rotation, l.direction)));
+        gl.uniform1i(bu.u_nDiscs, dirs.length);
+        if (dirs.length) {
+          gl.uniform3fv(bu.u_discDir, dirs.flat());
+          gl.uniform3fv(bu.u_discRadiance, lt.lights.flatMap((l) => l.radiance));
+          gl.uniform1fv(bu.u_discCos, lt.lights.map((l) => 1 - l.solid_angle / (2 * Math.PI)));
+        }
+      }
       gl.bindVertexArray(this.emptyVao);
       gl.drawArrays(gl.TRIANGLES, 0, 3);
       gl.depthMask(true);

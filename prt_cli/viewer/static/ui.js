@@ -50,7 +50,8 @@ export class Controls {
     const h = this.header, v = this.view;
     const transports = h.transports.map((t, i) => [i, `${t.mode || t.kind} — ${t.name} (${t.bands} bands${t.per_channel ? ", RGB" : ""})`]);
     const lightings = h.lightings.map((l, i) => [i, `${l.name} (${l.bands} bands${l.lights.length ? `, ${l.lights.length} light${l.lights.length > 1 ? "s" : ""}` : ""})`]);
-    const backgrounds = [...(h.env ? [["env", "environment map"]] : []), ["sh", "SH reconstruction"],
+    const maps = h.env || h.lightings.some((l) => l.env);
+    const backgrounds = [...(maps ? [["env", "environment map"]] : []), ["sh", "SH + lights"],
                          ["color", "colour"], ["transparent", "transparent"]];
     this.evInput = el("input", { id: "exposure", type: "range", min: String(v.exposure - 8),
                                  max: String(v.exposure + 8), step: "0.1", value: String(v.exposure) });
