@@ -1,7 +1,8 @@
 # prt — set up and run everything from a fresh clone:
 #     make demo    # installs into .venv/, builds the demo scene, bakes, renders into out/
 #     make test    # installs into .venv/ and runs the test suite
-# Knobs: BANDS SAMPLES BOUNCES SPP WIDTH HEIGHT (see prt.mk), e.g. `make demo SAMPLES=1024`.
+# Knobs: BANDS SAMPLES BOUNCES SPP WIDTH HEIGHT (see prt.mk), e.g. `make demo SAMPLES=1024`:
+# each rebuilds what it changes.
 
 PYTHON ?= python3
 VENV   := .venv
@@ -10,15 +11,21 @@ PRT    := $(VENV)/bin/prt
 STAMP  := $(VENV)/.installed-stamp
 
 # The demo's own defaults; the other knobs (BOUNCES SPP WIDTH HEIGHT SEED OUT …) are prt.mk's.
+# Every knob is a prerequisite of what it changes (prt.mk's $(OUT)/.prt-flags/), so e.g.
+# `make demo BANDS=8` re-projects, rebakes and re-renders, and `make demo FRAMES=12` only
+# re-renders the turntables.
 BANDS   ?= 6
 SAMPLES ?= 512
 FRAMES  ?= 24
+# One fixed exposure and camera for every picture of the demo, so that the comparison's
+# images can be compared (prt's own automatic exposure would meter each one apart).
 EXPOSURE ?= -5.5
 SUN_ELEVATION ?= 30
 SUN_AZIMUTH ?= 150
 DEMO_MESH ?= knot_on_plane
 CAMERA  ?= --camera-origin 0,1.9,6.8 --camera-target 0,0.45,0 --fov 52
-RENDER_FLAGS ?= $(CAMERA) --background env --env scenes/sky.exr --exposure $(EXPOSURE) --tonemap aces
+# (the background is the sky the lighting was projected from: the lighting records it)
+RENDER_FLAGS ?= $(CAMERA) --exposure $(EXPOSURE)
 
 SCENE_MESHES := scenes/knot_on_plane.obj scenes/sphere_on_plane.obj scenes/open_box.obj
 MODES := unshadowed shadowed interreflected
@@ -88,8 +95,13 @@ test-all: $(STAMP) browser clients
 $(SCENE_MESHES) &: scenes/make_scenes.py $(STAMP)
 	$(PY) scenes/make_scenes.py scenes
 
-scenes/sky.exr: $(STAMP)
-	$(PRT) sky -o $@ --width 512 --sun-elevation $(SUN_ELEVATION) --sun-azimuth $(SUN_AZIMUTH)
+SKY_ARGS = --width 512 --sun-elevation $(SUN_ELEVATION) --sun-azimuth $(SUN_AZIMUTH)
+
+$(OUT)/.prt-flags/sky: prt-force | $(OUT)/.prt-flags
+	$(call prt_keep,$(SKY_ARGS))
+
+scenes/sky.exr: $(STAMP) $(OUT)/.prt-flags/sky
+	$(PRT) sky -o $@ $(SKY_ARGS)
 
 scenes: $(SCENE_MESHES) scenes/sky.exr
 
@@ -98,22 +110,28 @@ $(LIGHT): scenes/sky.exr
 DEMO_IMAGES := $(foreach m,$(MODES),$(OUT)/$(DEMO_MESH).$(m).png)
 
 # The same sky with everything in SH (no light split off): the "before" of the comparison.
-$(OUT)/sky.sh-only.light.npz: scenes/sky.exr | $(OUT)
-	$(PRT) project $< -o $@ --bands $(BANDS) --lights 0 $(PROJECT_FLAGS)
+$(OUT)/sky.sh-only.light.npz: scenes/sky.exr $(OUT)/.prt-flags/project | $(OUT)
+	$(PRT) project $< -o $@ $(PRT_PROJECT_ARGS) --lights 0
 
-$(OUT)/$(DEMO_MESH).sh-only.png: $(OUT)/$(DEMO_MESH).shadowed.prt.npz $(OUT)/sky.sh-only.light.npz
+$(OUT)/$(DEMO_MESH).sh-only.png: $(OUT)/$(DEMO_MESH).shadowed.prt.npz $(OUT)/sky.sh-only.light.npz \
+                                 $(OUT)/.prt-flags/render
 	$(PRT) render scenes/$(DEMO_MESH).obj --transport $< --light $(OUT)/sky.sh-only.light.npz \
-	    -o $@ --spp $(SPP) --width $(WIDTH) --height $(HEIGHT) $(RENDER_FLAGS)
+	    -o $@ $(PRT_RENDER_ARGS)
 
 $(OUT)/comparison.png: $(OUT)/$(DEMO_MESH).sh-only.png $(DEMO_IMAGES) scenes/montage.py
 	$(PY) scenes/montage.py -o $@ $(OUT)/$(DEMO_MESH).sh-only.png $(DEMO_IMAGES) \
 	    --labels "shadowed, sun in SH" $(foreach m,$(MODES),"$(m), sun split off")
 
-$(OUT)/turntable/.done: $(OUT)/$(DEMO_MESH).shadowed.prt.npz $(LIGHT) | $(OUT)
-	mkdir -p $(OUT)/turntable
+TURNTABLE_ARGS = --frames $(FRAMES) --spin-axis y --gif --width 320 --height 200 --spp 2 \
+    $(RENDER_FLAGS)
+
+$(OUT)/.prt-flags/turntable: prt-force | $(OUT)/.prt-flags
+	$(call prt_keep,$(TURNTABLE_ARGS) $(GLOSSY_SPECULAR) $(GLOSSY_TURNTABLE_EXPONENT))
+
+$(OUT)/turntable/.done: $(OUT)/$(DEMO_MESH).shadowed.prt.npz $(LIGHT) \
+                        $(OUT)/.prt-flags/turntable | $(OUT)
 	$(PRT) render scenes/$(DEMO_MESH).obj --transport $< --light $(LIGHT) \
-	    -o $(OUT)/turntable/frame.png --frames $(FRAMES) --spin-axis y --gif \
-	    --width 320 --height 200 --spp 2 $(RENDER_FLAGS)
+	    -o $(OUT)/turntable/frame.png $(TURNTABLE_ARGS)
 	touch $@
 
 # The glossy knot (docs/glossy.md): one glossy bake (prt.mk's MESH.glossy.prt.npz), the lobe
@@ -124,20 +142,19 @@ GLOSSY_EXPONENTS ?= 4 11
 GLOSSY_TURNTABLE_EXPONENT ?= 11
 GLOSSY_IMAGES := $(foreach s,$(GLOSSY_EXPONENTS),$(OUT)/$(DEMO_MESH).glossy-s$(s).png)
 
-$(OUT)/$(DEMO_MESH).glossy-s%.png: $(OUT)/$(DEMO_MESH).glossy.prt.npz $(LIGHT)
+$(OUT)/$(DEMO_MESH).glossy-s%.png: $(OUT)/$(DEMO_MESH).glossy.prt.npz $(LIGHT) \
+                                   $(OUT)/.prt-flags/render $(OUT)/.prt-flags/turntable
 	$(PRT) render scenes/$(DEMO_MESH).obj --transport $< --light $(LIGHT) -o $@ \
-	    --spp $(SPP) --width $(WIDTH) --height $(HEIGHT) $(RENDER_FLAGS) \
-	    --specular $(GLOSSY_SPECULAR) --exponent $*
+	    $(PRT_RENDER_ARGS) --specular $(GLOSSY_SPECULAR) --exponent $*
 
 $(OUT)/glossy.png: $(OUT)/$(DEMO_MESH).shadowed.png $(GLOSSY_IMAGES) scenes/montage.py
 	$(PY) scenes/montage.py -o $@ $(OUT)/$(DEMO_MESH).shadowed.png $(GLOSSY_IMAGES) \
 	    --labels "diffuse (shadowed)" $(foreach s,$(GLOSSY_EXPONENTS),"glossy, ks $(GLOSSY_SPECULAR), s = $(s)")
 
-$(OUT)/turntable-glossy/.done: $(OUT)/$(DEMO_MESH).glossy.prt.npz $(LIGHT) | $(OUT)
-	mkdir -p $(OUT)/turntable-glossy
+$(OUT)/turntable-glossy/.done: $(OUT)/$(DEMO_MESH).glossy.prt.npz $(LIGHT) \
+                               $(OUT)/.prt-flags/turntable | $(OUT)
 	$(PRT) render scenes/$(DEMO_MESH).obj --transport $< --light $(LIGHT) \
-	    -o $(OUT)/turntable-glossy/frame.png --frames $(FRAMES) --spin-axis y --gif \
-	    --width 320 --height 200 --spp 2 $(RENDER_FLAGS) \
+	    -o $(OUT)/turntable-glossy/frame.png $(TURNTABLE_ARGS) \
 	    --specular $(GLOSSY_SPECULAR) --exponent $(GLOSSY_TURNTABLE_EXPONENT)
 	touch $@
 

@@ -22,7 +22,7 @@ import numpy as np
 
 from . import sh
 from .errors import MismatchError, OutputError, ParameterError
-from .formats import Lighting, registry
+from .formats import Lighting, gltf, registry
 from .formats.sh9 import dropped_irradiance
 
 
@@ -182,9 +182,13 @@ def export_mesh(mesh, transport, path, fmt: str | None = None, *, lighting: Ligh
             raise ParameterError("{light} does not apply to {name}: it holds no lighting or "
                                  "colours", name=exporter.name)
         lit = rotated_lighting(lighting, rotation)
-        options["colors"] = baked_colors(mesh, transport, lit)
+        options["colors"] = shown = baked_colors(mesh, transport, lit)
+        if "display" in exporter.options and gltf.textured(mesh):
+            # The texture multiplies what COLOR_0 shows: the light alone, without the albedo.
+            white = dataclasses.replace(mesh, vertex_albedo=np.ones_like(mesh.vertex_albedo))
+            options["display"] = shown = baked_colors(white, transport, lit)
         if is_auto(exposure):
-            chosen = colour_exposure(mesh, options["colors"])
+            chosen = colour_exposure(mesh, shown)
             options["exposure"] = chosen.ev
         else:
             options["exposure"] = float(exposure)
@@ -197,4 +201,9 @@ def export_mesh(mesh, transport, path, fmt: str | None = None, *, lighting: Ligh
         options["specular"] = specular
     report = registry.export(exporter, path, mesh=mesh, transport=transport, lighting=lit,
                              **options)
-    return dataclasses.replace(report, exposure=chosen)
+    notes = report.notes
+    if chosen is not None:
+        # The automatic exposure lets the brightest 1 % of the surface reach white by design
+        # (its own line says so); a note advising a lower --exposure would contradict it.
+        notes = [n for n in notes if "clipped" not in n]
+    return dataclasses.replace(report, exposure=chosen, notes=notes)

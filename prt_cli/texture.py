@@ -99,3 +99,23 @@ def read_texture(path) -> np.ndarray:
         raise InputError("{count} NaN/Inf texel(s): an albedo texture must be finite", path,
                          count=int(bad.sum()))
     return np.ascontiguousarray(rgb, dtype=np.float32)
+
+
+def split_uv_seams(faces: np.ndarray, corner_uv: np.ndarray):
+    """Vertices split along UV seams, as a GPU draws per-corner UVs.
+
+    faces : (F, 3) int, corner_uv : (F, 3, 2). Each distinct (vertex, UV) pair becomes one
+    drawn vertex. Returns (vid (V',) uint32 — the original vertex of each drawn vertex,
+    uv (V', 2) float32, index (F, 3) uint32 into the drawn vertices).
+    """
+    f = np.asarray(faces, dtype=np.int64).reshape(-1)
+    uv = np.ascontiguousarray(np.asarray(corner_uv, dtype=np.float32).reshape(-1, 2))
+    uv = uv + np.float32(0.0)                      # −0.0 → +0.0: one key per value
+    key = np.empty(f.shape[0], dtype=[("v", "<i8"), ("u", "<u4"), ("w", "<u4")])
+    key["v"] = f
+    bits = uv.view(np.uint32)
+    key["u"], key["w"] = bits[:, 0], bits[:, 1]
+    uniq, inverse = np.unique(key, return_inverse=True)
+    uv_out = np.stack([uniq["u"], uniq["w"]], axis=1).astype(np.uint32).view(np.float32)
+    return (uniq["v"].astype(np.uint32), uv_out,
+            inverse.reshape(-1, 3).astype(np.uint32))

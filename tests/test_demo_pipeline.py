@@ -151,3 +151,56 @@ def test_prt_mk_takes_every_mesh_and_map_format_prt_reads(tmp_path):
     assert any(l.startswith("prt bake models/cube.obj ") for l in lines)
     res = subprocess.run(["make", "-n", "missing"], cwd=tmp_path, capture_output=True, text=True)
     assert res.returncode != 0 and "nothing" in res.stderr
+
+
+FAKE_PRT = """#!/bin/sh
+# Stands in for prt: logs its arguments and creates the -o target.
+echo "$*" >> "$(dirname "$0")/calls.log"
+while [ $# -gt 0 ]; do
+  if [ "$1" = "-o" ]; then mkdir -p "$(dirname "$2")"; : > "$2"; fi
+  shift
+done
+"""
+
+
+@pytest.mark.skipif(shutil.which("make") is None, reason="GNU make not installed")
+def test_prt_mk_knobs_rebuild_what_they_change_and_nothing_else(tmp_path):
+    """Each step's options are a prerequisite of its output: a knob rebuilds the steps that
+    pass it (BANDS: all three; SPP: the render), an unchanged run rebuilds nothing, and
+    --bounces reaches only an interreflected bake."""
+    import os
+    import time
+
+    (tmp_path / "models").mkdir()
+    (tmp_path / "hdri").mkdir()
+    (tmp_path / "models" / "pot.obj").write_text("v 0 0 0\n")
+    (tmp_path / "hdri" / "sky.hdr").write_bytes(b"")
+    fake = tmp_path / "fakeprt"
+    fake.write_text(FAKE_PRT)
+    fake.chmod(0o755)
+    (tmp_path / "Makefile").write_text(
+        f"PRT := {fake}\nMESHDIR := models\nENVDIR := hdri\nLIGHT := out/sky.light.npz\n"
+        f"include {REPO / 'prt.mk'}\n"
+        "all: out/pot.shadowed.png out/pot.interreflected.png\n")
+    log = tmp_path / "calls.log"
+
+    def make(*knobs):
+        log.write_text("")
+        time.sleep(1.05)             # make compares whole-second times on some file systems
+        res = subprocess.run(["make", *knobs], cwd=tmp_path, capture_output=True, text=True,
+                             env={**os.environ, "MAKEFLAGS": ""})
+        assert res.returncode == 0, res.stderr
+        return [line.split()[0] for line in log.read_text().splitlines()], log.read_text()
+
+    steps, text = make()
+    assert sorted(steps) == ["bake", "bake", "project", "render", "render"]
+    shadowed = [ln for ln in text.splitlines() if "--mode shadowed" in ln][0]
+    inter = [ln for ln in text.splitlines() if "--mode interreflected" in ln][0]
+    assert "--bounces" not in shadowed and "--bounces 2" in inter
+    assert "--bands 6" in shadowed
+    assert make()[0] == []
+    assert sorted(make("SPP=8")[0]) == ["render", "render"]
+    assert make("SPP=8")[0] == []
+    assert sorted(make("SPP=8", "BOUNCES=3")[0]) == ["bake", "render"]
+    assert sorted(make("SPP=8", "BOUNCES=3", "BANDS=8")[0]) == ["bake", "bake", "project",
+                                                                 "render", "render"]

@@ -42,8 +42,9 @@ def _targets(takes: str) -> list:
                    "equirect image as its background (three.js puts the image centre at +x, "
                    "prt at +z).")
 @click.option("--env", "env_path", type=click.Path(), default=None,
-              help="glTF: the environment map the lighting came from, prefiltered into the "
-                   "specular cube that EXT_lights_image_based requires.")
+              help="glTF: the environment map prefiltered into the specular cube that "
+                   "EXT_lights_image_based requires (default: the map the lighting records, "
+                   "when it can be read).")
 @layout_opt("Layout of --env (as prt project --layout).")
 @gamma_opt("Decode an 8-bit --env with this power law instead of sRGB.")
 @click.option("--specular-size", type=int, default=128, show_default=True,
@@ -128,12 +129,37 @@ def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands,
     elif light_path is None and ctx.get_parameter_source("exposure") == \
             click.core.ParameterSource.COMMANDLINE:
         warn(ctx, "--exposure applies to the colours baked with --light; ignored")
+    from ..formats import registry
+
+    exporter = registry.pick(takes, output, fmt)
     bar = Progress(3, desc="export", enabled=progress_enabled(ctx, progress))
     with bar:
-        specular = None
+        em = None
+        without_lights = False
         if env_path is not None:
             em = envmap.load_envmap(env_path, layout=envmap.canonical_layout(layout),
                                     gamma=gamma, sanitize=True)
+        elif "specular" in exporter.options and (light_path or not mesh_export):
+            # the map the lighting was projected from, as the lighting saw it
+            from ..render.background import recorded_map
+
+            recorded = load_lighting(light_path if mesh_export else source)
+            em, why = recorded_map(recorded)
+            if em is not None:
+                if len(recorded.lights):
+                    # The lights go to KHR_lights_punctual: take them out of the map as the
+                    # projection did, so that no viewer counts them twice in its specular.
+                    from ..envmap.split import split_lights
+
+                    em = split_lights(em, len(recorded.lights)).env
+                    without_lights = True
+                say(ctx, f"specular cube: prefiltered from {why}, the map the lighting records"
+                         + (" (less its lights)" if len(recorded.lights) else "")
+                         + " (--env overrides it)")
+            elif why:
+                warn(ctx, why.replace("; showing the SH background", ""))
+        specular = None
+        if em is not None:
             from ..prefilter import check_levels
 
             n = specular_levels
@@ -151,8 +177,6 @@ def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands,
             transport = load_transport(transport_path)
             lighting = load_lighting(light_path) if light_path is not None else None
             texture = None if texture_path is None else read_texture(texture_path)
-            for w in mesh.warnings:
-                warn(ctx, f"{source}: {w}")
             mesh, texture, notes, cautions = as_baked(mesh, transport, texture, "auto")
             if texture is not None:
                 apply_texture(mesh, texture, source="--texture")
@@ -172,6 +196,8 @@ def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands,
                                      specular=specular)
         bar.update(1)
     for note in report.notes:
+        if without_lights and "prefiltered from the map as given" in note:
+            continue                     # it is not: the lights were taken out above
         warn(ctx, f"{output}: {note}")
     if report.exposure is not None:
         say(ctx, report.exposure.describe("the surface", what="colours' exposure"))

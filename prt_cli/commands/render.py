@@ -262,8 +262,6 @@ def command(ctx, mesh, transport_path, light_path, output, width, height, spp, l
     resolved = R.resolve_background(bg, lighting, env)
     bg, env = resolved.background, resolved.env
     # Everything the run needs is there: from here on its notes are worth reading.
-    for w in getattr(mesh_obj, "warnings", []):
-        warn(ctx, f"{mesh}: {w}")
     mesh_obj, texture, notes, cautions = as_baked(mesh_obj, transport, texture, alb)
     for note in notes:
         say(ctx, note)
@@ -363,7 +361,8 @@ def as_baked(mesh_obj, transport, texture, albedo):
     """The mesh and texture as the transport's bake saw them, and one line for each thing
     taken from its record: the normals welded at shared positions (``prt bake --weld``), and
     the texture it was given (:func:`recorded_texture`). Returns (mesh, texture, notes,
-    warnings): a recorded texture that cannot be read is a warning."""
+    warnings): the mesh file's own warnings (less the material colour a texture replaces) and
+    a recorded texture that cannot be read."""
     from ..meshio import welded_normals
 
     notes, warnings = [], []
@@ -375,7 +374,13 @@ def as_baked(mesh_obj, transport, texture, albedo):
     found, note = recorded_texture(mesh_obj, transport, texture, albedo)
     if note:
         (notes if found is not None else warnings).append(note)
-    return mesh_obj, found if found is not None else texture, notes, warnings
+    texture = found if found is not None else texture
+    path = getattr(mesh_obj, "path", None) or "the mesh"
+    for w in getattr(mesh_obj, "warnings", []):
+        if texture is not None and "material" in w and "--albedo" in w:
+            continue            # the texture, given or recorded, is the albedo
+        warnings.append(f"{path}: {w}")
+    return mesh_obj, texture, notes, warnings
 
 
 def np_integer():

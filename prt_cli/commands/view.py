@@ -9,7 +9,7 @@ import click
 
 from ..errors import ParameterError
 from . import render as render_command
-from .options import quiet_opt, say, warn
+from .options import progress_enabled, progress_opt, quiet_opt, say, warn
 
 #: The options ``prt view`` shares with ``prt render``, taken from render's own command so that
 #: names, types and defaults cannot drift; the help of a few says what they mean here.
@@ -67,9 +67,11 @@ def _with_render_options(cmd: click.Command) -> click.Command:
                    "until Ctrl-C.")
 @click.option("--port", type=int, default=None,
               help="Port of --serve (default: a free one).")
+@progress_opt
 @quiet_opt
 @click.pass_context
-def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port, width, height,
+def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port, progress,
+            width, height,
             camera_dir, camera_origin, camera_target, camera_up, fov, background, env_path,
             layout, gamma, exposure, tonemap, albedo, texture_path, rotate) -> None:
     """Write a real-time WebGL2 viewer of a mesh's PRT: orbit, rotate the light, switch transports.
@@ -130,6 +132,9 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
                     env_path if bg.kind in ("env", "auto") else None])
     server = V.bind(folder, port) if serve else None
 
+    from ..progress import Progress
+
+    bar = Progress(4, desc="view", enabled=progress_enabled(ctx, progress))
     try:
         # ---- load: the same objects, checks and messages as prt render
         t0 = time.perf_counter()
@@ -145,8 +150,6 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
                           "the background")
         # Each lighting's own map (the menu switches with the lighting); --env serves all.
         resolved = [R.resolve_background(bg, lt, env) for lt, _ in lightings]
-        for w in getattr(mesh_obj, "warnings", []):
-            warn(ctx, f"{mesh}: {w}")
         mesh_obj, texture, notes, cautions = render_command.as_baked(mesh_obj, loaded[0],
                                                                      texture, alb)
         for note in notes:
@@ -172,6 +175,7 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
                 if lt.bands != t.bands:
                     say(ctx, f"{lp} has {lt.bands} bands, {tp} {t.bands}: the page uses the "
                              f"first {min(lt.bands, t.bands)} with it")
+        bar.update(1)
         camera = R.resolve_camera(vertices, width, height, origin=origin, target=target, up=up,
                                   fov=fov, direction=direction)
         pivot = target if target is not None else camera.target
@@ -184,6 +188,7 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
             chosen = R.image_exposure(res.image, res.hit_fraction, tonemap=tonemap)
             ev = chosen.ev
             say(ctx, chosen.describe())
+        bar.update(1)
         envs = [r.env if r.background.kind == "env" and r.env is not env else None
                 for r in resolved]
         data = V.build_view_data(surface, transports, lightings, camera=camera, width=width,
@@ -198,12 +203,16 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
                 for msg in entry["lights"]["warnings"]:
                     warn(ctx, msg)
         t_load = time.perf_counter() - t0
+        bar.update(1)
 
         # ---- write
         t1 = time.perf_counter()
         size = V.write_site(folder, data, force)
         t_write = time.perf_counter() - t1
+        bar.update(1)
+        bar.close()
     except BaseException:
+        bar.close()
         if server is not None:
             server.server_close()
         raise

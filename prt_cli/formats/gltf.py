@@ -4,7 +4,12 @@ image-based light — checked with Khronos glTF-Validator and Blender's importer
 What a prt GLB holds (each part only when it is given):
 
 - **the mesh**: ``POSITION``, ``NORMAL`` (VEC3 float), ``indices`` (the file's vertices in
-  file order, conventions §9; glTF's frame is prt's: right-handed, +y up, front +z);
+  file order, conventions §9; glTF's frame is prt's: right-handed, +y up, front +z); a mesh
+  with an albedo texture (its material's, or the one its bake was given) also gets
+  ``TEXCOORD_0`` and the texture as its material's ``baseColorTexture`` (an sRGB PNG). glTF
+  holds one UV per vertex, so its vertices are then split where their corners' UVs differ
+  (each distinct pair once), and ``_PRT_VERTEX`` (SCALAR float, exact below 2²⁴) gives each
+  glTF vertex's row in the mesh file and the transport;
 - **the transport** as custom vertex attributes, VEC4 float, coefficient 4k + j in component
   j of attribute k (the last one zero-padded): ``_PRT_T0 … _PRT_T{⌈n²/4⌉−1}`` for a
   ``diffuse`` transport, ``_PRT_TR*``, ``_PRT_TG*``, ``_PRT_TB*`` for ``diffuse-rgb`` (one set
@@ -13,7 +18,9 @@ What a prt GLB holds (each part only when it is given):
 - **baked colours**: the exit radiance for one lighting and rotation, exactly, in
   ``_PRT_RADIANCE`` (VEC4 float, alpha 1), and as ``COLOR_0`` (VEC3 float, linear, ×2^exposure and
   clipped to [0, 1]: glTF requires COLOR_0 in [0, 1]) on an unlit material
-  (``KHR_materials_unlit``: what is shown is COLOR_0 itself);
+  (``KHR_materials_unlit``: what is shown is COLOR_0 itself; with a texture, the light
+  without the albedo in COLOR_0, times the base-colour texture, as ``prt render`` shades a
+  textured mesh per pixel);
 - **lights** split off the map (conventions §7) as ``KHR_lights_punctual`` directional lights,
   one node each whose −z axis points along the light's travel (−d); ``color`` × ``intensity``
   is the light's irradiance at normal incidence, E = L·π sin²α, per channel;
@@ -214,16 +221,21 @@ def display_colors(colors, exposure: float = 0.0) -> tuple[np.ndarray, int]:
 
 
 def build_glb(*, mesh=None, transport=None, colors=None, lighting=None, specular=None,
-              lights=None, exposure: float = 0.0, extras: dict | None = None) -> bytes:
+              lights=None, exposure: float = 0.0, extras: dict | None = None,
+              display=None) -> bytes:
     """The bytes of a prt GLB (see the module docstring). Every argument is optional.
 
-    mesh : :class:`~prt_cli.meshio.Mesh` (vertices, faces, normals). transport :
+    mesh : :class:`~prt_cli.meshio.Mesh` (vertices, faces, normals; with a ``texture`` and
+    UVs, also ``TEXCOORD_0`` and the base-colour texture). transport :
     :class:`~prt_cli.formats.Transport` of that mesh (a diffuse kind). colors : (V, 3) linear
-    exit radiance (``_PRT_RADIANCE``; ``COLOR_0`` after ``exposure`` stops, clipped). lighting : :class:`~prt_cli.formats.Lighting` (its SH go to
-    the extras; with ``specular``, to ``EXT_lights_image_based``). specular : the prefiltered
-    cube, a list of mips, each six (s, s, 3) float faces in prt's face order. lights :
-    :class:`~prt_cli.lights.Lights` written as ``KHR_lights_punctual`` (default: the
-    lighting's). extras : more of ``scene.extras.prt``.
+    exit radiance (``_PRT_RADIANCE``; ``COLOR_0`` after ``exposure`` stops, clipped).
+    display : (V, 3) what ``COLOR_0`` shows instead of ``colors`` (a textured mesh: the light
+    without the albedo, which the texture multiplies in). lighting :
+    :class:`~prt_cli.formats.Lighting` (its SH go to the extras; with ``specular``, to
+    ``EXT_lights_image_based``). specular : the prefiltered cube, a list of mips, each six
+    (s, s, 3) float faces in prt's face order. lights : :class:`~prt_cli.lights.Lights`
+    written as ``KHR_lights_punctual`` (default: the lighting's). extras : more of
+    ``scene.extras.prt``.
     """
     b = _Builder()
     nodes, scene_nodes = [], []
@@ -231,13 +243,23 @@ def build_glb(*, mesh=None, transport=None, colors=None, lighting=None, specular
     if mesh is not None:
         nodes.append({"name": "prt mesh", "mesh": 0})
         scene_nodes.append(len(nodes) - 1)
-        b.doc["meshes"] = [_mesh(b, mesh, transport, colors, exposure)]
+        b.doc["meshes"] = [_mesh(b, mesh, transport, colors, exposure, display)]
+        texture = _base_colour_texture(b, mesh)
+        material = None
         if colors is not None:
             b.extension("KHR_materials_unlit")
-            b.doc["materials"] = [{"name": "prt baked exit radiance (COLOR_0, unlit)",
-                                   "pbrMetallicRoughness": {"baseColorFactor": [1, 1, 1, 1],
-                                                            "metallicFactor": 0.0},
-                                   "extensions": {"KHR_materials_unlit": {}}}]
+            material = {"name": "prt baked exit radiance (COLOR_0, unlit)",
+                        "pbrMetallicRoughness": {"baseColorFactor": [1, 1, 1, 1],
+                                                 "metallicFactor": 0.0},
+                        "extensions": {"KHR_materials_unlit": {}}}
+        elif texture is not None:
+            material = {"name": "prt albedo texture",
+                        "pbrMetallicRoughness": {"metallicFactor": 0.0, "roughnessFactor": 1.0}}
+        if material is not None:
+            if texture is not None:
+                material["name"] += " × base-colour texture"
+                material["pbrMetallicRoughness"]["baseColorTexture"] = {"index": texture}
+            b.doc["materials"] = [material]
             b.doc["meshes"][0]["primitives"][0]["material"] = 0
     if lights is None and lighting is not None:
         lights = lighting.lights
@@ -282,26 +304,73 @@ def write_glb(path, **parts) -> None:
             fh.write(data)
 
 
-def _mesh(b: _Builder, mesh, transport, colors, exposure: float) -> dict:
+def textured(mesh) -> bool:
+    """Whether a GLB of ``mesh`` carries its texture: it has one, and UVs at every corner."""
+    return (getattr(mesh, "texture", None) is not None
+            and getattr(mesh, "corner_uv", None) is not None)
+
+
+def _base_colour_texture(b: _Builder, mesh) -> int | None:
+    """The mesh's albedo texture as the GLB's texture 0 (an sRGB 8-bit PNG, as glTF's base
+    colour is), or None without one."""
+    if not textured(mesh):
+        return None
+    from ..imageio import linear_to_srgb
+
+    t = np.clip(np.asarray(mesh.texture, dtype=np.float32)[:, :, :3], 0.0, 1.0)
+    rgba = np.full(t.shape[:2] + (4,), 255, dtype=np.uint8)
+    rgba[:, :, :3] = np.rint(linear_to_srgb(t) * 255.0).astype(np.uint8)
+    b.doc.setdefault("images", []).append({"bufferView": b.view(_png(rgba)),
+                                           "mimeType": "image/png", "name": "albedo"})
+    b.doc.setdefault("samplers", []).append({"wrapS": 10497, "wrapT": 10497})   # REPEAT
+    b.doc.setdefault("textures", []).append({"source": len(b.doc["images"]) - 1,
+                                             "sampler": len(b.doc["samplers"]) - 1})
+    return len(b.doc["textures"]) - 1
+
+
+def _mesh(b: _Builder, mesh, transport, colors, exposure: float, display=None) -> dict:
     from ..conventions import TRANSPORT_CONVENTION
 
-    pos = np.asarray(mesh.vertices, dtype=np.float32)
+    faces = np.asarray(mesh.faces, dtype=np.int64)
+    rows = None                                  # each glTF vertex's row in the mesh file
+    if textured(mesh):
+        from ..texture import split_uv_seams
+
+        rows, uv, faces = split_uv_seams(faces, mesh.corner_uv)
+        rows = rows.astype(np.int64)
+
+    def per_vertex(a):
+        a = np.asarray(a)
+        return a if rows is None else a[rows]
+
+    pos = per_vertex(np.asarray(mesh.vertices, dtype=np.float32))
     nrm = np.asarray(mesh.normals, dtype=np.float64)
-    nrm = (nrm / np.linalg.norm(nrm, axis=1, keepdims=True)).astype(np.float32)
+    nrm = per_vertex((nrm / np.linalg.norm(nrm, axis=1, keepdims=True)).astype(np.float32))
     attrs = {"POSITION": b.accessor(pos, "VEC3", bounds=True),
              "NORMAL": b.accessor(nrm, "VEC3")}
+    if rows is not None:
+        # glTF's UV origin is the image's top-left corner, OBJ's (and prt's) its bottom-left
+        attrs["TEXCOORD_0"] = b.accessor(np.stack([uv[:, 0], 1.0 - uv[:, 1]], axis=1)
+                                         .astype(np.float32), "VEC2")
+        attrs["_PRT_VERTEX"] = b.accessor(rows.astype(np.float32), "SCALAR")
     if colors is not None:
-        attrs["COLOR_0"] = b.accessor(display_colors(colors, exposure)[0], "VEC3")
+        shown = colors if display is None else display
+        attrs["COLOR_0"] = b.accessor(per_vertex(display_colors(shown, exposure)[0]), "VEC3")
         # VEC4 (alpha 1) like the transport: Blender 5.0's importer fails on custom attributes
         # of different widths in one primitive (docs/interop.md)
         rad = np.ones((len(colors), 4), dtype=np.float32)
         rad[:, :3] = colors
-        attrs["_PRT_RADIANCE"] = b.accessor(rad, "VEC4")
+        attrs["_PRT_RADIANCE"] = b.accessor(per_vertex(rad), "VEC4")
     meta = {}
+    if rows is not None:
+        meta["vertices"] = {"_PRT_VERTEX": "the row of each glTF vertex in the mesh file (and "
+                                           "in its transport): vertices are split where their "
+                                           "UVs differ, as glTF needs",
+                            "count": int(mesh.vertices.shape[0])}
     if transport is not None:
         names = {}
         for name, a in transport_attributes(transport.transport).items():
-            attrs[name] = b.accessor(a, "VEC4")
+            attrs[name] = b.accessor(per_vertex(a), "VEC4")
             names.setdefault(name[len(TRANSPORT_PREFIX):].rstrip("0123456789") or "all",
                              []).append(name)
         meta["transport"] = {
@@ -315,9 +384,12 @@ def _mesh(b: _Builder, mesh, transport, colors, exposure: float) -> dict:
     if colors is not None:
         meta["colors"] = {"_PRT_RADIANCE": "linear exit radiance, albedo * sum_i coeffs[i] * "
                                            "T[v, i] (conventions 5)",
-                          "COLOR_0": "_PRT_RADIANCE * 2^exposure, clipped to [0, 1]",
+                          "COLOR_0": ("_PRT_RADIANCE * 2^exposure, clipped to [0, 1]"
+                                      if display is None else
+                                      "the light without the albedo * 2^exposure, clipped to "
+                                      "[0, 1]: the base-colour texture multiplies it"),
                           "exposure": float(exposure)}
-    idx = np.asarray(mesh.faces, dtype=np.uint32).reshape(-1)
+    idx = np.asarray(faces, dtype=np.uint32).reshape(-1)
     prim = {"attributes": attrs, "mode": 4,
             "indices": b.accessor(idx, "SCALAR", target=_ELEMENT_ARRAY_BUFFER)}
     out = {"name": "prt mesh", "primitives": [prim]}
@@ -435,12 +507,13 @@ def _notes_lighting(*, lighting, specular=None):
 
 
 def _write_mesh(path, *, mesh, transport, lighting=None, colors=None, specular=None,
-                exposure=0.0):
+                exposure=0.0, display=None):
     write_glb(path, mesh=mesh, transport=transport, lighting=lighting, colors=colors,
-              specular=specular, exposure=exposure)
+              specular=specular, exposure=exposure, display=display)
 
 
-def _notes_mesh(*, mesh, transport, lighting=None, colors=None, specular=None, exposure=0.0):
+def _notes_mesh(*, mesh, transport, lighting=None, colors=None, specular=None, exposure=0.0,
+                display=None):
     notes = []
     if lighting is not None:
         if specular is None:
@@ -454,17 +527,21 @@ def _notes_mesh(*, mesh, transport, lighting=None, colors=None, specular=None, e
                      "vertex attributes at most, so a real-time shader can use only part of "
                      "them (bake fewer bands for one)")
     if colors is not None:
-        _, clipped = display_colors(colors, exposure)
+        shown = colors if display is None else display
+        _, clipped = display_colors(shown, exposure)
         if clipped:
-            peak = float(np.max(colors)) * 2.0 ** exposure
+            peak = float(np.max(shown)) * 2.0 ** exposure
             notes.append(f"COLOR_0 is clipped to [0, 1] at {clipped} of {len(colors)} vertices "
                          f"(brightest {peak:.4g}); _PRT_RADIANCE keeps the exact values "
                          "(lower --exposure to fit them)")
     return notes
 
 
-def _summary_mesh(*, mesh, transport, lighting=None, colors=None, specular=None, exposure=0.0):
+def _summary_mesh(*, mesh, transport, lighting=None, colors=None, specular=None, exposure=0.0,
+                  display=None):
     parts = [f"{mesh.n_vertices} vertices, {transport.bands}-band {transport.kind} transport"]
+    if textured(mesh):
+        parts.append("UVs and the base-colour texture")
     if colors is not None:
         parts.append("COLOR_0")
     if lighting is not None and len(lighting.lights):
@@ -488,5 +565,5 @@ def _exporters():
                           metadata=True),
                     label="glTF binary", writes="a glTF binary (.glb)", notes=_notes_mesh,
                     summary=_summary_mesh, optional=("lighting",),
-                    options=("colors", "specular", "exposure"))
+                    options=("colors", "specular", "exposure", "display"))
     return lighting, mesh

@@ -31,6 +31,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..imageio import linear_to_srgb
+from ..texture import split_uv_seams  # noqa: F401  (re-exported: the viewer draws per-corner UVs)
 from .data import (DATA_VERSION, MAX_ENV_WIDTH, MAX_VIEW_LIGHTS, TextureLayout, TransportArray,
                    ViewData, json_floats, transport_stride)
 
@@ -38,26 +39,6 @@ from .data import (DATA_VERSION, MAX_ENV_WIDTH, MAX_VIEW_LIGHTS, TextureLayout, 
 #: to within this much (an 8-bit sRGB source decoded by prt round-trips to ~1e-7); otherwise
 #: as float16 (11-bit mantissa: ≤ 2.5e-4 relative, below a tenth of an 8-bit display step).
 SRGB8_ROUND_TRIP = 1e-6
-
-
-def split_uv_seams(faces: np.ndarray, corner_uv: np.ndarray):
-    """Vertices split along UV seams, as a GPU draws per-corner UVs.
-
-    faces : (F, 3) int, corner_uv : (F, 3, 2). Each distinct (vertex, UV) pair becomes one
-    drawn vertex. Returns (vid (V',) uint32 — the original vertex of each drawn vertex,
-    uv (V', 2) float32, index (F, 3) uint32 into the drawn vertices).
-    """
-    f = np.asarray(faces, dtype=np.int64).reshape(-1)
-    uv = np.ascontiguousarray(np.asarray(corner_uv, dtype=np.float32).reshape(-1, 2))
-    uv = uv + np.float32(0.0)                      # −0.0 → +0.0: one key per value
-    key = np.empty(f.shape[0], dtype=[("v", "<i8"), ("u", "<u4"), ("w", "<u4")])
-    key["v"] = f
-    bits = uv.view(np.uint32)
-    key["u"], key["w"] = bits[:, 0], bits[:, 1]
-    uniq, inverse = np.unique(key, return_inverse=True)
-    uv_out = np.stack([uniq["u"], uniq["w"]], axis=1).astype(np.uint32).view(np.float32)
-    return (uniq["v"].astype(np.uint32), uv_out,
-            inverse.reshape(-1, 3).astype(np.uint32))
 
 
 def texture_array(texture: np.ndarray) -> tuple[np.ndarray, str]:
