@@ -205,8 +205,9 @@ class SourceRecord:
     problem: str | None = None
 
 
-def source_record(lighting: Lighting) -> SourceRecord:
-    """The :class:`SourceRecord` of ``lighting`` (its ``meta`` and ``path``).
+def source_record(lighting) -> SourceRecord:
+    """The :class:`SourceRecord` of ``lighting`` (its ``meta`` and ``path``: a
+    :class:`Lighting`, or what :func:`prt_cli.envmap.project_file` returns).
 
     Read leniently: a field of the wrong type or value makes ``problem`` say which (the
     lighting itself is still used; only its background falls back). A lighting that records
@@ -228,7 +229,8 @@ def source_record(lighting: Lighting) -> SourceRecord:
             return SourceRecord(problem=f"its '{key}' is not text")
     paths = []
     if relative:
-        base = os.path.dirname(os.path.abspath(lighting.path)) if lighting.path else os.getcwd()
+        where = getattr(lighting, "path", None)
+        base = os.path.dirname(os.path.abspath(where)) if where else os.getcwd()
         paths.append(os.path.normpath(os.path.join(base, relative)))
     if source and os.path.isabs(source) and source not in paths:
         paths.append(source)

@@ -11,9 +11,9 @@ or a turntable can fix it with ``--exposure EV``.
 The rule (:func:`auto_exposure`), over the pixels of the subject (the mesh's pixels in a
 render; every texel of a map, weighted by its solid angle; every vertex of an export):
 
-1. **Key.** The *lit* part of the subject is what lies above its 25th luminance percentile
-   (Rec. 709 luminance Y = 0.2126 R + 0.7152 G + 0.0722 B), so a shadowed quarter does not
-   pull the exposure up. Its median luminance is placed at :data:`KEY` = 0.108: middle grey
+1. **Key.** The *lit* part of the subject is what lies at or above its 25th luminance
+   percentile (Rec. 709 luminance Y = 0.2126 R + 0.7152 G + 0.0722 B; above it when that is
+   black), so a shadowed quarter does not pull the exposure up. Its median luminance is placed at :data:`KEY` = 0.108: middle grey
    0.18 times the 0.6 pre-exposure for which Narkowicz fitted his ACES curve (the default
    tone map), which the curve and the sRGB encoding show at about 41 % of white.
 2. **Highlights.** The EV is then lowered, if needed, until the 99th percentile of the
@@ -147,8 +147,10 @@ def auto_exposure(rgb: np.ndarray, weights: np.ndarray | None = None, *,
         return Exposure(0.0, 0.0, False, 0)
     y = luminance(a)
     floor = _weighted_percentile(y, w, LIT_PERCENTILE)
-    lit = y > floor
-    if not np.any(lit):            # a flat subject: all of it is lit
+    # At and above the floor (ties belong to the lit part: a flat subject is all lit), but
+    # never the black of a quarter or more of the subject in full shadow.
+    lit = y > floor if floor <= 0 else y >= floor
+    if not np.any(lit):            # black but for nothing
         lit = np.ones_like(y, dtype=bool)
     median = _weighted_percentile(y[lit], None if w is None else w[lit], 50.0)
     if not median > 0:
