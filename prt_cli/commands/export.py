@@ -47,6 +47,9 @@ def _targets(takes: str) -> list:
                    "when it can be read).")
 @layout_opt("Layout of --env (as prt project --layout).")
 @gamma_opt("Decode an 8-bit --env with this power law instead of sRGB.")
+@click.option("--sanitize", is_flag=True,
+              help="Clamp NaN/Inf and negative pixels of --env to 0 (and count them) instead "
+                   "of failing.")
 @click.option("--specular-size", type=int, default=128, show_default=True,
               help="glTF: face size of the specular cube's first mip (a power of two).")
 @click.option("--specular-levels", type=int, default=None,
@@ -63,8 +66,8 @@ def _targets(takes: str) -> list:
 @quiet_opt
 @click.pass_context
 def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands, equirect,
-            env_path, layout, gamma, specular_size, specular_levels, exposure, texture_path,
-            progress) -> None:
+            env_path, layout, gamma, sanitize, specular_size, specular_levels, exposure,
+            texture_path, progress) -> None:
     """Export a lighting, or a mesh with its transport, to another tool's format.
 
     \b
@@ -119,26 +122,24 @@ def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands,
         if light_path is not None:
             raise ParameterError("--light is for a mesh export (with --transport); the lighting "
                                  "to export is SOURCE")
-        if texture_path is not None:
-            raise ParameterError("--texture is for a mesh export (with --transport)")
         if Path(source).suffix.lower() != ".npz":
             raise ParameterError(f"{source}: a lighting export reads a lighting .npz from prt "
                                  "project (a mesh needs --transport T.npz)")
-        if ctx.get_parameter_source("exposure") == click.core.ParameterSource.COMMANDLINE:
-            warn(ctx, "--exposure applies to the colours of a mesh export; ignored")
-    elif light_path is None and ctx.get_parameter_source("exposure") == \
-            click.core.ParameterSource.COMMANDLINE:
-        warn(ctx, "--exposure applies to the colours baked with --light; ignored")
     from ..formats import registry
 
     exporter = registry.pick(takes, output, fmt)
+    _check_options_apply(ctx, exporter, mesh_export)
     bar = Progress(3, desc="export", enabled=progress_enabled(ctx, progress))
     with bar:
         em = None
         without_lights = False
         if env_path is not None:
             em = envmap.load_envmap(env_path, layout=envmap.canonical_layout(layout),
-                                    gamma=gamma, sanitize=True)
+                                    gamma=gamma, sanitize=sanitize)
+            fixed = em.sanitized
+            if fixed["nan_inf"] or fixed["negative"]:
+                warn(ctx, f"{env_path}: clamped {fixed['nan_inf']} NaN/Inf and "
+                          f"{fixed['negative']} negative pixel(s) to 0")
         elif "specular" in exporter.options and (light_path or not mesh_export):
             # the map the lighting was projected from, as the lighting saw it
             from ..render.background import recorded_map
@@ -202,3 +203,48 @@ def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands,
     if report.exposure is not None:
         say(ctx, report.exposure.describe("the surface", what="colours' exposure"))
     say(ctx, f"wrote {output}: {report.summary}")
+
+
+def _check_options_apply(ctx, exporter, mesh_export: bool) -> None:
+    """Refuse an option the user gave that does nothing for this export (ParameterError
+    naming it): each option below applies to some targets only, and one given elsewhere
+    would be dropped in silence. Checked before anything is loaded."""
+    from click.core import ParameterSource
+
+    given = {p.name for p in ctx.command.params
+             if ctx.get_parameter_source(p.name) not in (None, ParameterSource.DEFAULT)}
+    e = exporter
+    has_env = "env_path" in given
+    colours = mesh_export and "light_path" in given
+    env_target = "specular" in e.options
+    # a glTF target prefilters --env, or else the map its lighting records
+    prefilters = env_target and (has_env or not mesh_export or "light_path" in given)
+    # option: (applies here, where it applies, why not here)
+    rules = {
+        "bands": (not mesh_export, "a lighting export",
+                  " (a mesh export writes its transport's bands as baked)"),
+        "equirect": ("equirect" in e.options, "three.js", f" (the target is {e.name})"),
+        "env_path": (env_target, "glTF", f" (the target is {e.name}, which holds no "
+                                         "environment map)"),
+        "layout": (has_env, "--env", ""),
+        "gamma": (has_env, "--env", ""),
+        "sanitize": (has_env, "--env", ""),
+        "specular_size": (prefilters, "a glTF export's specular cube", ""),
+        "specular_levels": (prefilters, "a glTF export's specular cube", ""),
+        "exposure": (colours, "the colours a mesh export bakes with --light", ""),
+        "texture_path": (mesh_export, "a mesh export", ""),
+    }
+    for name, (applies, where, why) in rules.items():
+        if name in given and not applies:
+            raise ParameterError(f"{_flag(ctx, name)} applies to {where} only{why}")
+
+
+def _flag(ctx, name: str) -> str:
+    """The long flag of option ``name`` as this command spells it (``--specular-levels``),
+    not an old spelling it also answers to."""
+    for p in ctx.command.params:
+        if p.name == name:
+            hidden = getattr(p, "hidden_aliases", ())
+            longs = [o for o in p.opts if o.startswith("--") and o not in hidden]
+            return longs[0] if longs else max(p.opts, key=len)
+    return name

@@ -93,8 +93,10 @@ def _check_image_output(path: str | None, option: str) -> None:
               help="Write the map with its lights taken out (what the SH part holds, no holes) "
                    "as a lat-long image.")
 @click.option("--compare", type=click.Path(dir_okay=False), default=None,
-              help="Write a contact sheet: the original beside reconstructions at 1, 2, 3, "
-                   "4, 6, … bands up to --bands (the lights drawn as discs, as --preview).")
+              help="Write a contact sheet: the original beside reconstructions with N = 4, 9 "
+                   "and 25 coefficients (2, 3, 5 bands) and --bands (N = 26² at --bands 26, "
+                   "the GAMES202 lecture's figure), each labelled with N; the lights split off "
+                   "the map drawn as their discs, as --preview.")
 @click.option("--preview-width", type=int, default=512, show_default=True,
               help="Width of preview images (height = width/2).")
 @click.option("--tonemap", default="aces", show_default=True, metavar="OP",

@@ -141,7 +141,11 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
         mesh_obj = load_mesh(mesh, albedo=alb if isinstance(alb, tuple) else (0.8, 0.8, 0.8))
         texture = None if texture_path is None else read_texture(texture_path)
         loaded = [load_transport(path) for path in transport_paths]
+        for t, path in zip(loaded, transport_paths):
+            _check_view_bands(t.bands, path)
         lightings = [(load_lighting(p), p) for p in light_paths]
+        for lt, lp in lightings:
+            _check_view_bands(lt.bands, lp)
         env = None
         if env_path is not None and bg.kind in ("env", "auto"):
             env, clamped = render_command._load_env(env_path, layout, gamma)
@@ -234,6 +238,17 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
         say(ctx, "stopped serving")
     finally:
         server.server_close()
+
+
+def _check_view_bands(bands: int, path) -> None:
+    """Refuse a transport or lighting of more bands than the page reads (one line)."""
+    from ..errors import InputError
+    from ..viewer import MAX_VIEW_BANDS
+
+    if bands > MAX_VIEW_BANDS:
+        raise InputError("has {bands} bands; the viewer reads at most {most} (bake or project "
+                         "with --bands {most} or fewer for it; prt render takes all {bands})",
+                         path, bands=bands, most=MAX_VIEW_BANDS)
 
 
 _with_render_options(command)
