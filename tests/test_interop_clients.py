@@ -294,3 +294,45 @@ def test_babylon_spherical_polynomial_evaluates_to_prt_irradiance(tmp_path):
         assert np.abs(np.array(doc["irradiance"][k]) - v).max() <= 1e-4 * scale, k
     # Babylon's polynomial branch is not E/π: FromHarmonics convolves again (docs/interop.md)
     assert np.abs(np.array(r["polynomial"]) - ours).max() > 0.05
+
+
+def test_a_textured_glb_is_valid_and_blender_imports_its_uvs_and_texture(tmp_path):
+    """A mesh with an albedo texture keeps it: TEXCOORD_0, the base-colour texture, vertices
+    split at UV seams with _PRT_VERTEX naming their rows — glTF-Validator finds nothing to
+    say and Blender imports the UV map, the image and the positions."""
+    from PIL import Image
+
+    from prt_cli import scenes
+
+    v, f = scenes.grid(5, 2.0, 0.0)
+    uv = (v[:, [0, 2]] + 1.0) / 2.0
+    lines = [f"v {a:.6f} {b:.6f} {c:.6f}" for a, b, c in v]
+    lines += [f"vt {a:.6f} {b:.6f}" for a, b in uv]
+    # a seam: the last column's corners on the right use u + 1 (another UV, the same vertex)
+    lines += [f"vt {a + 1:.6f} {b:.6f}" for a, b in uv]
+    faces = []
+    for tri in f + 1:
+        tex = [i + (len(v) if k == 2 and tri[0] % 5 == 0 else 0) for k, i in enumerate(tri)]
+        faces.append("f " + " ".join(f"{i}/{t}" for i, t in zip(tri, tex)))
+    (tmp_path / "p.obj").write_text("\n".join(lines + faces) + "\n")
+    tex = np.zeros((8, 16, 3), np.uint8)
+    tex[:, :8] = (230, 60, 30)
+    tex[:, 8:] = (30, 80, 230)
+    Image.fromarray(tex).save(tmp_path / "albedo.png")
+    _cli("sky", "-o", tmp_path / "sky.exr", "--width", 32, "--lighting", tmp_path / "sky.npz",
+         "--bands", 3)
+    _cli("-q", "bake", tmp_path / "p.obj", "-o", tmp_path / "p.prt.npz", "--mode", "unshadowed",
+         "--bands", 3, "--texture", tmp_path / "albedo.png")
+    _cli("-q", "export", tmp_path / "p.obj", "-t", tmp_path / "p.prt.npz", "-l",
+         tmp_path / "sky.npz", "-o", tmp_path / "p.glb", "--specular-size", 8)
+    _clean(validate_glb(tmp_path / "p.glb"))
+    doc, binary = gltf.read_glb(tmp_path / "p.glb")
+    attrs = doc["meshes"][0]["primitives"][0]["attributes"]
+    rows = gltf.accessor_array(doc, binary, attrs["_PRT_VERTEX"])[:, 0].astype(int)
+    assert len(rows) > len(v)                           # split at the seam
+    b = blender_import(tmp_path / "p.glb", tmp_path / "blender.json")
+    (m,) = b["meshes"]
+    assert m["uv_layers"] and m["materials"]
+    assert [img["size"] for img in b["images"] if img["size"] == [16, 8]]
+    pos = np.array(m["positions"])
+    np.testing.assert_allclose(pos, v[rows], atol=1e-6)

@@ -209,7 +209,7 @@ def test_the_glb_keeps_uvs_and_the_texture_and_names_each_vertexs_row(textured):
         d / "p.glb", "-q")
     doc, binary = gltf.read_glb(d / "p.glb")
     attrs = doc["meshes"][0]["primitives"][0]["attributes"]
-    rows = gltf.accessor_array(doc, binary, attrs["_PRT_VERTEX"]).astype(int)
+    rows = gltf.accessor_array(doc, binary, attrs["_PRT_VERTEX"])[:, 0].astype(int)
     mesh = load_mesh(d / "plane.obj")
     np.testing.assert_array_equal(gltf.accessor_array(doc, binary, attrs["POSITION"]),
                                   mesh.vertices[rows].astype(np.float32))

@@ -8,8 +8,8 @@ What a prt GLB holds (each part only when it is given):
   with an albedo texture (its material's, or the one its bake was given) also gets
   ``TEXCOORD_0`` and the texture as its material's ``baseColorTexture`` (an sRGB PNG). glTF
   holds one UV per vertex, so its vertices are then split where their corners' UVs differ
-  (each distinct pair once), and ``_PRT_VERTEX`` (SCALAR float, exact below 2²⁴) gives each
-  glTF vertex's row in the mesh file and the transport;
+  (each distinct pair once), and ``_PRT_VERTEX`` (VEC4 float: component 0, exact below 2²⁴)
+  gives each glTF vertex's row in the mesh file and the transport;
 - **the transport** as custom vertex attributes, VEC4 float, coefficient 4k + j in component
   j of attribute k (the last one zero-padded): ``_PRT_T0 … _PRT_T{⌈n²/4⌉−1}`` for a
   ``diffuse`` transport, ``_PRT_TR*``, ``_PRT_TG*``, ``_PRT_TB*`` for ``diffuse-rgb`` (one set
@@ -352,7 +352,11 @@ def _mesh(b: _Builder, mesh, transport, colors, exposure: float, display=None) -
         # glTF's UV origin is the image's top-left corner, OBJ's (and prt's) its bottom-left
         attrs["TEXCOORD_0"] = b.accessor(np.stack([uv[:, 0], 1.0 - uv[:, 1]], axis=1)
                                          .astype(np.float32), "VEC2")
-        attrs["_PRT_VERTEX"] = b.accessor(rows.astype(np.float32), "SCALAR")
+        # VEC4 like every custom attribute here (Blender's importer fails on custom
+        # attributes of different widths in one primitive): the row in component 0
+        vertex = np.zeros((len(rows), 4), dtype=np.float32)
+        vertex[:, 0] = rows
+        attrs["_PRT_VERTEX"] = b.accessor(vertex, "VEC4")
     if colors is not None:
         shown = colors if display is None else display
         attrs["COLOR_0"] = b.accessor(per_vertex(display_colors(shown, exposure)[0]), "VEC3")
@@ -363,9 +367,9 @@ def _mesh(b: _Builder, mesh, transport, colors, exposure: float, display=None) -
         attrs["_PRT_RADIANCE"] = b.accessor(per_vertex(rad), "VEC4")
     meta = {}
     if rows is not None:
-        meta["vertices"] = {"_PRT_VERTEX": "the row of each glTF vertex in the mesh file (and "
-                                           "in its transport): vertices are split where their "
-                                           "UVs differ, as glTF needs",
+        meta["vertices"] = {"_PRT_VERTEX": "component 0: the row of each glTF vertex in the "
+                                           "mesh file (and in its transport): vertices are "
+                                           "split where their UVs differ, as glTF needs",
                             "count": int(mesh.vertices.shape[0])}
     if transport is not None:
         names = {}

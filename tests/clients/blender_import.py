@@ -1,7 +1,8 @@
 """Import a glTF binary with Blender's own importer (bpy, headless) and write what Blender made
 of it as JSON: per mesh the vertex positions (in glTF's frame), the COLOR_0 colour
 attribute (Blender names it "Color", 8-bit, per face corner: listed per vertex, sRGB-encoded
-as Blender stores it), the ``_PRT*`` attributes Blender kept, and the lights.
+as Blender stores it), the ``_PRT*`` attributes Blender kept, its UV maps and materials; the
+images it loaded, and the lights.
 
 usage: python blender_import.py FILE.glb OUT.json   (the test-only Blender environment's python;
 the importer prints its log on stdout, so the result goes to a file)
@@ -53,11 +54,14 @@ def main(path, result):
                     custom[a.name] = vals
             out["meshes"].append({"name": obj.name, "positions": pos, "colors": colors,
                                   "color_attributes": names, "attributes": attrs,
-                                  "custom": custom, "n_loops": len(me.loops)})
+                                  "custom": custom, "n_loops": len(me.loops),
+                                  "uv_layers": [uv.name for uv in me.uv_layers],
+                                  "materials": [m.name for m in me.materials if m]})
         elif obj.type == "LIGHT":
             d = obj.matrix_world.to_quaternion() @ __import__("mathutils").Vector((0, 0, -1))
             out["lights"].append({"type": obj.data.type, "direction": [d.x, d.z, -d.y],
                                   "color": list(obj.data.color), "energy": obj.data.energy})
+    out["images"] = [{"name": img.name, "size": list(img.size)} for img in bpy.data.images]
     with open(result, "w", encoding="utf-8") as fh:
         json.dump(out, fh)
 
