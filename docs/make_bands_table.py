@@ -12,9 +12,10 @@ default), rendered at 1 spp, and compared with a brute-force Monte Carlo renderi
 itself (tests/mc_reference.py: Embree and numpy, none of prt's projection, transport or
 shading) by the 4×4-block relative RMSE over the pixels the mesh covers; "3 / 4" is the mixed
 default before one band count was chosen (project 3, bake 4: rendered with 3). The reference's
-own noise is the RMSE between two independent references / √2. Bake seconds are the median of
-``--repeats`` bakes (all cores of this machine; its load is printed), the file size that of the
-transport file prt writes.
+own noise is the RMSE between two independent references / √2. Bake times are the medians of
+``--repeats`` bakes, as CPU seconds summed over the bake's threads (what the bake costs, and
+less disturbed than wall time by other work on the machine, whose load is printed) and as
+wall seconds; the file size is that of the transport file prt writes.
 """
 
 from __future__ import annotations
@@ -74,16 +75,18 @@ def main() -> None:
     noise = block_relative_rmse(ref2, ref, cover) / np.sqrt(2)
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; "
           f"{mesh.n_vertices} vertices; reference noise {noise:.2%}")
-    print("| bands (project / bake) | error vs reference | bake (s) | transport file |")
-    print("|---|---|---|---|")
+    print("| bands (project / bake) | error vs reference | bake CPU (s) | bake wall (s) | "
+          "transport file |")
+    print("|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as d:
         for n in BAND_COUNTS:
             n_light, n_bake = n if isinstance(n, tuple) else (n, n)
-            times = []
+            times, cpu = [], []
             for k in range(args.repeats):
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 baked = transport.bake(mesh, "shadowed", n_bake, 256, seed=1)
                 times.append(time.perf_counter() - t0)
+                cpu.append(time.process_time() - c0)
             out = Path(d) / f"t{n_bake}.prt.npz"
             formats.save_transport(out, baked.transport, baked.meta, arrays=baked.arrays)
             p = project_file(path, n_light)
@@ -92,8 +95,9 @@ def main() -> None:
                            background="color:0,0,0").image[..., :3]
             err = block_relative_rmse(img, ref, cover)
             label = f"{n_light} / {n_bake}" if n_light != n_bake else f"{n_bake}"
-            print(f"| {label} | {err:.2%} | {statistics.median(times):.2f} | "
-                  f"{out.stat().st_size / 2 ** 20:.1f} MiB |", flush=True)
+            print(f"| {label} | {err:.2%} | {statistics.median(cpu):.2f} | "
+                  f"{statistics.median(times):.2f} | {out.stat().st_size / 2 ** 20:.1f} MiB |",
+                  flush=True)
 
 
 if __name__ == "__main__":

@@ -333,3 +333,14 @@ def test_the_python_apis_defaults_are_the_command_lines():
         == option["export"]["exposure"] == "auto"
     for name in ("project", "bake", "render", "view", "export", "prefilter"):
         assert "progress" in {p.name for p in cli.get_command(ctx, name).params}, name
+
+
+def test_a_ply_of_colours_baked_with_lights_says_nothing_of_folding_them(project):
+    """PLY keeps colours only; they hold the lights' direct light exactly, so no note may say
+    the lights were folded into SH (they were not: PLY holds no SH)."""
+    d = project
+    assert len(load_lighting(d / "out" / "sky.npz").lights) == 1
+    r = run("export", d / "models" / "ball.obj", "-t", d / "out" / "ball.prt.npz", "-l",
+            d / "out" / "sky.npz", "-o", d / "ball.ply")
+    assert "SH only" not in r.stderr and "folded" not in r.stderr
+    assert "colours' exposure auto" in r.output

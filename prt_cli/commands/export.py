@@ -73,7 +73,8 @@ def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands,
     \b
     Lighting (LIGHT.npz from prt project):
       threejs   LightProbe JSON for THREE.ObjectLoader (--equirect for equirect backgrounds)
-      gltf      .glb with EXT_lights_image_based (needs --env) and KHR_lights_punctual lights
+      gltf      .glb with EXT_lights_image_based (from --env, or the map the lighting
+                records) and KHR_lights_punctual lights
       filament  sh.txt as cmgen writes it (pre-scaled irradiance)
       unity     SphericalHarmonicsL2 (27 floats) and the unity_SHA/B/C constants, JSON
       babylon   SphericalHarmonics and SphericalPolynomial, JSON
@@ -87,9 +88,9 @@ def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands,
 
     \b
     Examples:
-      prt export light.npz --to threejs -o probe.json
+      prt export light.npz --format threejs -o probe.json
       prt export light.npz -o sh.txt                     # Filament
-      prt export light.npz --to gltf --env sky.hdr -o env.glb
+      prt export light.npz -o env.glb                    # its map, prefiltered
       prt export bunny.obj -t bunny.prt.npz -l light.npz --rotate y:90 -o bunny.glb
       prt export bunny.obj -t bunny.prt.npz -l light.npz -o bunny.ply --exposure -1
       prt export light.npz --format games202 -o sky_light.txt

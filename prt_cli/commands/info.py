@@ -18,8 +18,11 @@ def command(ctx: click.Context, file: str) -> None:
     lighting and the GAMES202 light.txt / transport.txt exports, and checks them as
     prt reads them. A lighting file's lights are listed with their direction (also as
     azimuth from +z towards +x and elevation above the horizon), radiance, solid angle
-    and angular radius. With -q it prints nothing and only checks the file (exit 0 = a
-    valid prt file, 2 = not one), e.g. in a Makefile.
+    and angular radius; a lighting's recorded map (source, source_relative) and a
+    transport's recorded texture are listed with the rest. An environment map given
+    instead is not a prt file: prt info says so, with the prt project command that makes
+    its lighting. With -q it prints nothing and only checks the file (exit 0 = a valid
+    prt file, 2 = not one), e.g. in a Makefile.
 
     \b
     Examples:
