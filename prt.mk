@@ -21,7 +21,8 @@
 #
 # The knobs below are prerequisites too: each step's options are kept in a small file under
 # $(OUT)/.prt-flags/, rewritten only when they change, so `make BANDS=8` rebakes and
-# re-renders what 8 bands change (and `make SPP=8` only re-renders).
+# re-renders what 8 bands change (and `make SPP=8` only re-renders). (`make -n` cannot know
+# that a step's options stay the same, so it lists every step as if they had changed.)
 #
 # prt's own defaults are a picture on the first try: an automatic camera and exposure, ACES
 # tone mapping, the map the lighting came from as the background. RENDER_FLAGS overrides
