@@ -180,3 +180,61 @@ def blob_on_plane(subdivisions: int = 4, plane_n: int = 64):
     mesh = scenes.to_mesh(*scenes.merge(blob, scenes.plane_part(plane_n, 6.0, 0.0)), albedo=0.8)
     camera = render.look_at((0.0, 2.6, 6.0), (0.0, 0.9, 0.0), fov=45.0)
     return mesh, camera
+
+
+def stratified_direct_image(mesh, latlong: np.ndarray, camera, width: int, height: int,
+                            n_side: int = 32, seed: int = 0):
+    """(image (H, W, 3) float64, coverage (H, W) bool): the direct light D(x) at the pixel-centre
+    hits under the lat-long map ``latlong`` (h, w, 3), for *smooth* maps in enclosed scenes.
+
+    Where most of the hemisphere is blocked (inside a room or a box) importance sampling by
+    the map's luminance wastes most samples on walls, and the reference's noise hides what a
+    test must see. Here each point draws n_side² cosine-weighted directions from a jittered
+    n_side × n_side grid of the unit square (Malley's method, the grid turned by a random angle
+    per point), so the estimator is ρ · mean_s L(ω_s) V(ω_s): the cosine density cancels the
+    cos/π, and stratifying the visibility's edge makes the error fall faster than 1/√N. L is
+    the map's pixel containing ω (piecewise constant, as :func:`reference_image` reads it).
+    Shadow rays start ε = 1e-5 of the scene's diagonal off the surface along the geometric
+    normal, as in :func:`reference_image`.
+    """
+    from prt_cli.raycast import RayCaster
+
+    img = np.asarray(latlong, float)
+    mh, mw = img.shape[:2]
+    caster = RayCaster(mesh.vertices, mesh.faces)
+    try:
+        hit, p, n, g, albedo = primary_hits(caster, mesh, camera, width, height)
+        rng = np.random.default_rng(seed)
+        v = np.asarray(mesh.vertices, float)
+        eps = 1e-5 * np.linalg.norm(v.max(0) - v.min(0))
+        helper = np.where(np.abs(n[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+        t = np.cross(n, helper)
+        t /= np.linalg.norm(t, axis=1, keepdims=True)
+        b = np.cross(n, t)
+        turn = 2 * math.pi * rng.random(p.shape[0])
+        total = np.zeros((p.shape[0], 3))
+        origins = p + eps * g
+        k = n_side
+        for cell in range(k * k):
+            u0 = ((cell % k) + rng.random(p.shape[0])) / k
+            u1 = ((cell // k) + rng.random(p.shape[0])) / k
+            r, phi = np.sqrt(u0), 2 * math.pi * u1 + turn
+            d = ((r * np.cos(phi))[:, None] * t + (r * np.sin(phi))[:, None] * b
+                 + np.sqrt(np.maximum(0.0, 1 - u0))[:, None] * n)
+            up = np.sum(d * g, axis=1) > 0          # below the flat triangle: blocked
+            seen = np.zeros(p.shape[0], bool)
+            if up.any():
+                seen[up] = ~caster.occluded(origins[up], d[up])
+            theta = np.arccos(np.clip(d[:, 1], -1.0, 1.0))
+            phi_map = np.mod(np.arctan2(d[:, 0], -d[:, 2]), 2 * math.pi)
+            i = np.minimum((phi_map / (2 * math.pi) * mw).astype(int), mw - 1)
+            j = np.minimum((theta / math.pi * mh).astype(int), mh - 1)
+            total += seen[:, None] * img[j, i]
+        total *= albedo / (k * k)
+    finally:
+        caster.close()
+    out = np.zeros((height * width, 3))
+    out[hit] = total
+    cover = np.zeros(height * width, bool)
+    cover[hit] = True
+    return out.reshape(height, width, 3), cover.reshape(height, width)

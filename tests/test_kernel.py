@@ -65,7 +65,7 @@ def run_plan(mesh, settings, specs, threads=1, shuffle=None, field="direct"):
     specs = list(specs)
     if shuffle is not None:
         np.random.default_rng(shuffle).shuffle(specs)
-    scene = kernel.BakeScene.from_mesh(mesh)
+    scene = kernel.BakeScene.from_mesh(mesh, points=bake_points(mesh, settings))
     with scene, blas_threads(1):
         if threads == 1:
             chunks = [kernel.bake_chunk(scene, settings, s) for s in specs]
@@ -88,6 +88,15 @@ def run_plan(mesh, settings, specs, threads=1, shuffle=None, field="direct"):
             tk = nxt
             total += tk
         return total
+
+
+def bake_points(mesh, settings):
+    """The sample points transport.bake bakes a mesh's vertices at: moved off the planes of
+    what meets their open edges (transport.points.vertex_points)."""
+    from prt_cli.transport.points import vertex_points
+
+    return vertex_points(mesh.vertices, mesh.faces, mesh.normals,
+                         settings.ray_offset(mesh.scale))
 
 
 def uneven(n_vertices, seed):
@@ -169,7 +178,8 @@ def test_a_chunk_is_the_same_in_any_plan_and_after_pickling():
     settings = settings_of(("interreflected", 2, None, False), "jittered")
     spec = kernel.plan(mesh.n_vertices, settings, 4 * BLOCK)[3]
     alone = kernel.ChunkSpec(0, spec.start, spec.stop)
-    with kernel.BakeScene.from_mesh(mesh) as scene, blas_threads(1):
+    with kernel.BakeScene.from_mesh(mesh, points=bake_points(mesh, settings)) as scene, \
+            blas_threads(1):
         a = kernel.bake_chunk(scene, settings, spec)
         moved = pickle.loads(pickle.dumps((scene, settings, alone)))
         assert moved[0]._caster is None and moved[1] == settings
@@ -269,11 +279,11 @@ def face_points(mesh):
                                n / np.linalg.norm(n, axis=1, keepdims=True), "faces")
 
 
-def test_the_mesh_vertices_as_explicit_points_bake_the_default_bytes():
+def test_the_bakes_vertex_points_given_explicitly_bake_the_default_bytes():
     mesh = between_floor_and_ceiling((0.9, 0.5, 0.2))
     settings = settings_of(("interreflected", 2, None, False), "lattice")
     default = run_plan(mesh, settings, kernel.plan(mesh.n_vertices, settings, 7 * BLOCK))
-    points = kernel.SamplePoints(mesh.vertices.copy(), mesh.normals.copy())
+    points = bake_points(mesh, settings)
     gather = kernel.VertexGather(mesh.faces, mesh.n_vertices)
     got = transport.bake(mesh, "interreflected", N_BANDS, SAMPLES, 2, seed=11, threads=2,
                          block_rays=BLOCK * SAMPLES, points=points, gather=gather,

@@ -330,25 +330,23 @@ def test_different_seeds_change_the_noise_not_the_mean():
 # --------------------------------------------------------------------------- sampling quality
 
 def _bunny_subset(n=300):
+    """The bunny, and 300 of its vertices as the sample points to bake at."""
     mesh = load_mesh(asset("meshes/stanford-bunny.obj"))
     keep = np.linspace(0, mesh.n_vertices - 1, n).astype(int)
     keep = keep[mesh.normals[keep] @ [0, 1, 0] < 0.999]      # skip unreferenced (+y) vertices
-    sub = Mesh(mesh.vertices[keep], mesh.faces, mesh.normals[keep], mesh.vertex_albedo[keep])
-    sub._fingerprint = "subset"
+    points = transport.SamplePoints(mesh.vertices[keep], mesh.normals[keep])
     caster = RayCaster(mesh.vertices, mesh.faces)
-    sub_scale = mesh.scale
-    return sub, caster, sub_scale
+    return mesh, points, caster
 
 
 def test_lattice_sampling_beats_plain_random_on_the_bunny():
-    mesh, caster, scale = _bunny_subset()
-    eps = transport.EPSILON_REL * scale
+    mesh, points, caster = _bunny_subset()
     with caster:
         ref = transport.bake(mesh, "shadowed", 4, 8192, seed=100, caster=caster,
-                             epsilon=eps).transport.astype(np.float64)
+                             points=points).transport.astype(np.float64)
 
         def rmse(sampler, cv=True):
-            t = transport.bake(mesh, "shadowed", 4, 128, seed=1, caster=caster, epsilon=eps,
+            t = transport.bake(mesh, "shadowed", 4, 128, seed=1, caster=caster, points=points,
                                sampler=sampler, control_variate=cv).transport
             return float(np.sqrt(np.mean((t - ref) ** 2)))
 

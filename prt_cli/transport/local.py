@@ -31,6 +31,7 @@ from ..errors import ParameterError
 from ..parallel import available_cores, blas_threads, check_threads, shared_pool
 from . import interreflect
 from .diffuse import unshadowed_rows
+from .points import vertex_points
 from .kernel import (BLOCK_RAYS, CHUNK_RAYS, BakeScene, BakeSettings, bake_chunk, plan,
                      row_widths)
 
@@ -70,6 +71,8 @@ class BakeResult:
         """The transport kind of the result (conventions §5)."""
         if "visibility" in self.members:
             return "glossy"
+        if "texel_rows" in self.members:          # rows are an atlas's texels (prt_cli.atlas)
+            return "diffuse-texel-rgb" if self.transport.ndim == 3 else "diffuse-texel"
         return "diffuse-rgb" if self.transport.ndim == 3 else "diffuse"
 
 
@@ -111,7 +114,7 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
     points, gather : the :class:`~.points.SamplePoints` to bake at instead of the mesh's
     vertices, and their gather basis (:mod:`.points`; needed with ``points`` when the mode
     gathers); albedo : (P, 3) linear albedo of the points for the bounces (default the mesh's
-    ``vertex_albedo``, which needs the points to be the vertices).
+    ``vertex_albedo``; needed with ``points`` when the mode gathers).
 
     Returns :class:`BakeResult` with transport (P, n²) float32 (P the points: the vertices by
     default), or (P, n², 3) when the mode is interreflected, bounces ≥ 1 and the albedo is not
@@ -127,7 +130,11 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
                              "with the points")
     n_points = mesh.n_vertices if points is None else len(points)
     if albedo is None:
-        albedo = mesh.vertex_albedo
+        if points is not None and settings.gathers:
+            raise ParameterError("the bounces need the {albedo} of the sample {points}")
+        # Read by the bounces only: points of a bake without them need none of their own.
+        albedo = (mesh.vertex_albedo if points is None else
+                  np.broadcast_to(np.mean(mesh.vertex_albedo, axis=0), (n_points, 3)))
     albedo = np.asarray(albedo, dtype=np.float64)
     if albedo.shape != (n_points, 3):
         raise ParameterError("{albedo} must be ({n}, 3), one linear RGB per sample point, got "
@@ -169,6 +176,9 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
     elif caster is not None:
         raise ParameterError("{caster} traces on this machine: it cannot be used with "
                              "{executor}")
+    if points is None:
+        # Off the planes of what meets an open or shared edge (.points.vertex_points).
+        points = vertex_points(mesh.vertices, mesh.faces, mesh.normals, eps)
     with BakeScene.from_mesh(mesh, points=points, gather=gather, robust=robust,
                              caster=caster) as scene:
         total, direct, rays, info = executor(scene, settings, albedo, progress, chunk_rays,

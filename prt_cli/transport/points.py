@@ -66,6 +66,50 @@ class SamplePoints:
         return cls(vertices, normals, "vertices")
 
 
+def vertex_points(vertices, faces, normals, delta: float) -> SamplePoints:
+    """The points of a per-vertex bake: each vertex, moved off the planes of what meets it
+    when it lies on an open or a shared edge.
+
+    A vertex on a boundary edge (used by one triangle) or a non-manifold one (three or more) is
+    where a surface stops or meets another — a floor's edge under a wall, a wall's foot on the
+    floor. Such a vertex lies *on the neighbouring surface's plane*, and rays leaving it
+    towards that surface start on it: half of them pass through (every inner corner of a room
+    bakes as a bright line). It moves by min(δ, ¼ |d|) along d, the direction from the vertex
+    to the mean of its triangles' centroids projected into its tangent plane — into its own
+    faces, away from the edge. Every other vertex (the whole of a closed mesh) stays where it
+    is. vertices (V, 3), faces (F, 3), normals (V, 3) unit; delta : δ, world units (the bake's
+    ray offset ε: the same distance that lifts origins off their own surface).
+    """
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    n = np.ascontiguousarray(normals, dtype=np.float64)
+    nv = v.shape[0]
+    edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    key = edges[:, 0] * nv + edges[:, 1]
+    uniq, count = np.unique(key, return_counts=True)
+    odd = uniq[count != 2]
+    if odd.size == 0:
+        return SamplePoints.of_vertices(v, n)
+    on_edge = np.zeros(nv, dtype=bool)
+    on_edge[odd // nv] = True
+    on_edge[odd % nv] = True
+    centroid = v[f].mean(axis=1)
+    corner = f.reshape(-1)
+    sums = np.zeros((nv, 3))
+    for k in range(3):
+        sums[:, k] = np.bincount(corner, weights=np.repeat(centroid[:, k], 3), minlength=nv)
+    cnt = np.bincount(corner, minlength=nv)
+    idx = np.flatnonzero(on_edge & (cnt > 0))
+    d = sums[idx] / cnt[idx, None] - v[idx]
+    d -= np.einsum("ik,ik->i", d, n[idx])[:, None] * n[idx]
+    length = np.linalg.norm(d, axis=1)
+    step = np.minimum(float(delta), 0.25 * length)
+    ok = length > 0
+    positions = v.copy()
+    positions[idx[ok]] += (step[ok] / length[ok])[:, None] * d[ok]
+    return SamplePoints(positions, n, "vertices")
+
+
 class VertexGather:
     """The per-vertex gather basis: a hit reads the hit triangle's three vertices with its
     barycentric weights (1 − u − v, u, v).
