@@ -12,6 +12,8 @@
 #                                       glossy ignores BOUNCES; its images take the lobe from
 #                                       RENDER_FLAGS, e.g. --specular 0.3 --exponent 11)
 #     $(OUT)/MESH.MODE.{png,exr}     <- MESH.MODE.prt.npz + the mesh + $(LIGHT)              (prt render)
+#     $(OUT)/MESH.MODE.texels.prt.npz and .texels.{png,exr}: the same per texel of a
+#                                       TEXELS x TEXELS UV atlas (prt bake --texels, --uv UV)
 # The first existing file among the extensions, in that order, is the source. Every prt
 # command writes atomically, so a failed step leaves no target and `make -j2` is safe.
 
@@ -23,6 +25,8 @@ SPP      ?= 4
 WIDTH    ?= 640
 HEIGHT   ?= 400
 SEED     ?= 1
+TEXELS   ?= 512
+UV       ?= auto
 OUT      ?= out
 MESHDIR  ?= scenes
 ENVDIR   ?= scenes
@@ -60,11 +64,23 @@ $(OUT)/%.prt.npz: $$(call prt_mesh,$$(basename $$*)) | $(OUT)
 	$(PRT) bake $< -o $@ --mode $(patsubst .%,%,$(suffix $*)) --bands $(BANDS) \
 	    --samples $(SAMPLES) --bounces $(BOUNCES) --seed $(SEED) $(BAKE_FLAGS)
 
+# Per texel: the stem is MESH.MODE (make prefers this rule to the one above: its stem is
+# shorter), so the mesh is $(basename $*) and the mode $(suffix $*) again.
+$(OUT)/%.texels.prt.npz: $$(call prt_mesh,$$(basename $$*)) | $(OUT)
+	$(PRT) bake $< -o $@ --mode $(patsubst .%,%,$(suffix $*)) --texels $(TEXELS) --uv $(UV) \
+	    --bands $(BANDS) --samples $(SAMPLES) --bounces $(BOUNCES) --seed $(SEED) $(BAKE_FLAGS)
+
 # One recipe for every image type: the transport is the first prerequisite, the mesh the second.
 define prt_render_recipe
 $(PRT) render $(word 2,$^) --transport $< --light $(LIGHT) -o $@ \
     --spp $(SPP) --width $(WIDTH) --height $(HEIGHT) $(RENDER_FLAGS)
 endef
+
+$(OUT)/%.texels.png: $(OUT)/%.texels.prt.npz $$(call prt_mesh,$$(basename $$*)) $(LIGHT)
+	$(prt_render_recipe)
+
+$(OUT)/%.texels.exr: $(OUT)/%.texels.prt.npz $$(call prt_mesh,$$(basename $$*)) $(LIGHT)
+	$(prt_render_recipe)
 
 $(OUT)/%.png: $(OUT)/%.prt.npz $$(call prt_mesh,$$(basename $$*)) $(LIGHT)
 	$(prt_render_recipe)

@@ -139,6 +139,61 @@ def baked_colors(mesh, transport, lighting: Lighting) -> np.ndarray:
     return colours
 
 
+def baked_texels(mesh, transport, lighting: Lighting, exposure: float = 0.0):
+    """The :class:`~prt_cli.formats.lightmap.Lightmap` of a per-texel transport under
+    ``lighting`` (used as given: rotate it first with :func:`rotated_lighting`).
+
+    Per row (covered texel): the white surface's exit radiance Σ_i l_i T_i by the per-texel
+    shader (:class:`~prt_cli.render.texel.TexelShader`), plus the split-off lights' bounce
+    light through T − T⁰ and their direct light at the texel's sample point, shadowed with
+    rays as ``prt render`` shades them per pixel; times the albedo at the sample (texture or
+    vertex albedo) for the baked colour. All three images are the rows scattered into the
+    atlas, gutters included (:func:`prt_cli.atlas.atlas_image`).
+    """
+    from .atlas import Atlas, atlas_image, texel_albedo, texel_points
+    from .raycast import RayCaster
+    from .render.lights import DirectLights
+    from .render.surface import resolve_surface
+    from .render.texel import TexelShader
+    from .transport.interreflect import front_normals
+
+    surface = resolve_surface(mesh, "vertex")
+    shader = TexelShader(surface, transport, per_channel=transport.per_channel)
+    try:
+        atlas = Atlas.of_transport(transport, mesh)
+    except ValueError as exc:
+        raise MismatchError("{problem}: it was not baked for this mesh's faces",
+                            transport.path, problem=str(exc)) from None
+    lights = lighting.lights
+    lights_sh = lights.sh(shader.bands) if len(lights) else None
+    light = np.asarray(shader.row_light(np.asarray(lighting.coeffs, np.float64), lights_sh),
+                       dtype=np.float64)
+    if len(lights):
+        eps = float(transport.meta.get("epsilon", 0.0) or 0.0) or 1e-4 * mesh.scale
+        points = texel_points(atlas, mesh, eps)
+        frame = DirectLights(surface, shadowed=shader.direct_lights.shadowed).frame(lights)
+        normals = points.normals.astype(np.float32)
+        geometric = front_normals(mesh)[atlas.face_of_row].astype(np.float32)
+        ids = np.arange(len(points), dtype=np.int64)
+        weights = occluded = None
+        if frame.owner.shadowed:
+            rays, weights = frame.rays_at(points.positions, normals, geometric, ids, 0)
+            with RayCaster(mesh.vertices, mesh.faces) as caster:
+                occluded = caster.occluded(*rays)
+        light += frame.shade_at(normals, np.ones_like(normals), weights, occluded)
+    color = light * texel_albedo(atlas, mesh)
+    t = np.asarray(transport.transport, np.float32)
+    c = t.shape[1]
+    names = ([f"T{i}" for i in range(c)] if t.ndim == 2 else
+             [f"{ch}{i}" for i in range(c) for ch in "RGB"])
+    rows = atlas.texel_rows
+    from .formats.lightmap import Lightmap
+
+    return Lightmap(atlas_image(color.astype(np.float32), rows),
+                    atlas_image(light.astype(np.float32), rows),
+                    atlas_image(t.reshape(t.shape[0], -1), rows), names, float(exposure))
+
+
 def export_mesh(mesh, transport, path, fmt: str | None = None, *, lighting: Lighting | None = None,
                 rotation=None, exposure: float = 0.0, specular=None):
     """Write ``mesh`` with its ``transport`` to ``path`` (``.glb``, ``.ply``, GAMES202
@@ -149,12 +204,15 @@ def export_mesh(mesh, transport, path, fmt: str | None = None, *, lighting: Ligh
     beside them). specular : the prefiltered cube for a GLB's ``EXT_lights_image_based``.
     A transport baked for another mesh is refused (MismatchError). Returns the report.
     """
-    exporter = registry.pick("mesh+transport", path, fmt)
+    exporter = registry.pick("mesh+transport", path, fmt, kind=transport.kind)
     fp = transport.fingerprint
     if fp and fp != mesh.fingerprint:
         raise MismatchError("the transport belongs to another mesh (fingerprint {theirs}, this "
                             "mesh {ours}); bake it for this mesh", transport.path or path,
                             theirs=fp, ours=mesh.fingerprint)
+    if transport.per_texel:
+        return _export_texels(mesh, transport, path, exporter, lighting, rotation, exposure,
+                              specular)
     if transport.n_vertices != mesh.n_vertices:
         raise MismatchError("the transport has {t} vertices and the mesh {m}",
                             transport.path or path, t=transport.n_vertices, m=mesh.n_vertices)
@@ -178,3 +236,27 @@ def export_mesh(mesh, transport, path, fmt: str | None = None, *, lighting: Ligh
         options["specular"] = specular
     return registry.export(exporter, path, mesh=mesh, transport=transport, lighting=lit,
                            **options)
+
+
+def _export_texels(mesh, transport, path, exporter, lighting, rotation, exposure, specular):
+    """:func:`export_mesh` of a per-texel transport: the atlas UVs, the baked colour as an
+    8-bit texture and the lightmap and transport as EXR beside it
+    (:mod:`prt_cli.formats.lightmap`)."""
+    from .formats.lightmap import side_files
+
+    registry.check(exporter, path, mesh=mesh, transport=transport)
+    if specular is not None:
+        raise ParameterError("{env} is for a glTF environment of a per-vertex export; a "
+                             "per-texel export bakes the lighting into its textures")
+    if lighting is None:
+        raise ParameterError("a per-texel export bakes its lighting into textures: give one "
+                             "with {light}")
+    from .atomic import check_distinct, check_writable
+
+    for side in side_files(path).values():
+        check_writable(side)
+    check_distinct([path, *side_files(path).values()], [mesh.path, transport.path])
+    lit = rotated_lighting(lighting, rotation)
+    lightmap = baked_texels(mesh, transport, lit, exposure)
+    return registry.export(exporter, path, mesh=mesh, transport=transport, lighting=lit,
+                           lightmap=lightmap)

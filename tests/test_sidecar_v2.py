@@ -191,14 +191,16 @@ def test_kind_table_shapes_are_documented_as_the_conventions_say():
     assert {k: [m.shape_text() for m in spec.members] for k, spec in formats.KINDS.items()} == {
         "diffuse": ["(V, n²)", "(V, n²)"], "diffuse-rgb": ["(V, n², 3)", "(V, n²)"],
         "glossy": ["(V, n²)", "(V, W)"],
-        "glossy-cpca": ["(V, n²)", "(K, W)", "(K, N, W)", "(V, N)", "(V)"]}
+        "glossy-cpca": ["(V, n²)", "(K, W)", "(K, N, W)", "(V, N)", "(V)"],
+        "diffuse-texel": ["(P, n²)", "(P, n²)", "(N, N)", "(N, N)", "(F, 3, 2)"],
+        "diffuse-texel-rgb": ["(P, n², 3)", "(P, n²)", "(N, N)", "(N, N)", "(F, 3, 2)"]}
     assert all(spec.members[0].name == "transport" for spec in formats.KINDS.values())
     # the direct part of an interreflected transport (conventions §5): optional, so that files
     # written before it existed still read. The diffuse kinds carry it; the glossy kinds do not
     # (the glossy bake has no bounces: its diffuse part is its direct part, conventions §8).
     carriers = {k for k, spec in formats.KINDS.items()
                 if any(m.name == "direct" for m in spec.members)}
-    assert carriers == {"diffuse", "diffuse-rgb"}
+    assert carriers == {"diffuse", "diffuse-rgb", "diffuse-texel", "diffuse-texel-rgb"}
     assert all(formats.KINDS[k].members[1].name == "direct" and formats.KINDS[k].members[1].optional
                for k in carriers)
     assert not any(spec.members[0].optional for spec in formats.KINDS.values())

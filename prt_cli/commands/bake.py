@@ -1,4 +1,5 @@
-"""``prt bake MESH -o mesh.prt.npz``: per-vertex SH transport (unshadowed/shadowed/interreflected/glossy).
+"""``prt bake MESH -o mesh.prt.npz``: SH transport (unshadowed/shadowed/interreflected/glossy),
+per vertex, or per texel of a UV atlas with ``--texels N`` (:mod:`prt_cli.atlas`).
 
 Thin: parse options, check the output can be written (and, for a glossy bake, that memory and
 disk can hold it), call :func:`prt_cli.meshio.load_mesh` and :func:`prt_cli.transport.bake`
@@ -101,6 +102,15 @@ def check_cluster_options(scheduler, workers, threads, scheduler_timeout) -> boo
 @click.option("--texture", "texture_path", default=None, type=click.Path(dir_okay=False),
               help="Albedo texture (sRGB PNG/JPG or linear float) through the mesh's UVs, for "
                    "models whose material names none (as in prt render).")
+@click.option("--texels", type=int, default=None, metavar="N",
+              help="Bake per texel of an N x N UV atlas instead of per vertex, so shadows are "
+                   "as sharp as the atlas, not the mesh (docs/texels.md); unshadowed, "
+                   "shadowed and interreflected.")
+@click.option("--uv", "uv_source", type=click.Choice(["auto", "mesh", "xatlas"]),
+              default="auto", show_default=True,
+              help="With --texels: the atlas is the mesh's own UVs when usable (in [0, 1], "
+                   "not overlapping, not degenerate) and a new xatlas unwrap otherwise (auto), "
+                   "the mesh's or an error (mesh), or always a new one (xatlas).")
 @click.option("--flip-normals", is_flag=True, help="Negate the mesh's normals.")
 @click.option("--two-sided", is_flag=True,
               help="Back faces reflect light in interreflection (open surfaces, thin walls).")
@@ -122,7 +132,7 @@ def check_cluster_options(scheduler, workers, threads, scheduler_timeout) -> boo
 @click.pass_context
 def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, albedo,
             texture_path, flip_normals, two_sided, fmt, sampler, progress, reproducible,
-            storage, compress, scheduler, workers, scheduler_timeout):
+            storage, compress, scheduler, workers, scheduler_timeout, texels, uv_source):
     """Bake per-vertex SH transport of MESH (OBJ, PLY, GLB/glTF, STL, OFF).
 
     Rows of the output are the file's vertices, in file order. Exit radiance at
@@ -139,6 +149,7 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
       prt bake knot.obj -o knot.glossy.prt.npz --mode glossy --bands 6 --samples 512
       prt bake knot.obj -o knot.cpca.prt.npz --mode glossy --bands 6 --compress 64:8
       prt bake scan.ply -o scan.prt.npz --samples 1024 --scheduler tcp://head:8786
+      prt bake room.obj -o room.texel.prt.npz --texels 512 --mode interreflected
 
     \b
     Glossy: rows of 'visibility' ((2n-1)^2 numbers per vertex) hold each vertex's
@@ -175,6 +186,19 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     if (mode != "interreflected"
             and ctx.get_parameter_source("bounces") == click.core.ParameterSource.COMMANDLINE):
         warn(ctx, f"--bounces applies to --mode interreflected; a {mode} bake has no bounces")
+    if texels is not None:
+        from ..atlas import check_texels
+        from ..atlas.bake import TEXEL_MODES
+
+        check_texels(texels)
+        if mode not in TEXEL_MODES:
+            raise ParameterError(f"--texels bakes {', '.join(TEXEL_MODES)}; --mode {mode} has "
+                                 "no per-texel transport (bake it per vertex)")
+        if fmt in beside:
+            raise ParameterError(f"--format {fmt} holds per-vertex transport only: a per-texel "
+                                 "bake is written as .npz (prt export turns it into textures)")
+    elif ctx.get_parameter_source("uv_source") == click.core.ParameterSource.COMMANDLINE:
+        warn(ctx, "--uv applies to a per-texel bake (--texels N); this bake is per vertex")
     on_cluster = check_cluster_options(scheduler, workers, threads, scheduler_timeout)
     out = check_writable(output)
     if out.suffix.lower() != ".npz":
@@ -212,8 +236,13 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
             cpca_mod.check_sizes(kn[0], kn[1], m.n_vertices, visibility_size(bands))
         _check_glossy_fits(m, bands, storage, kn, threads, out)
 
+    atlas = None
+    if texels is not None:
+        atlas = _texel_atlas(ctx, m, mesh, texels, uv_source, mode, bands, samples, bounces,
+                             two_sided, progress)
     s_eff = samples if mode != "unshadowed" else 1
-    bar = Progress(m.n_vertices, desc=f"bake {mode}", unit="rays" if mode != "unshadowed" else "",
+    n_rows = m.n_vertices if atlas is None else atlas.n_texels
+    bar = Progress(n_rows, desc=f"bake {mode}", unit="rays" if mode != "unshadowed" else "",
                    scale=s_eff, enabled=progress_enabled(ctx, progress))
     if on_cluster and mode == "unshadowed":
         warn(ctx, "unshadowed transport is a closed form without rays: it is computed here, "
@@ -240,10 +269,17 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
                 executor = dask.DaskExecutor(client, scheduler_timeout=scheduler_timeout)
                 t_cluster = time.perf_counter() - t0
             with bar:
-                res = bake(m, mode, bands, samples, bounces, seed, threads, bar,
-                           two_sided=two_sided, sampler=sampler, storage=storage,
-                           visibility_out=None if stream is None else stream.rows,
-                           executor=executor)
+                if atlas is not None:
+                    from ..atlas.bake import bake_texels
+
+                    res = bake_texels(m, atlas, mode, bands, samples, bounces, seed, threads,
+                                      bar, two_sided=two_sided, sampler=sampler,
+                                      executor=executor)
+                else:
+                    res = bake(m, mode, bands, samples, bounces, seed, threads, bar,
+                               two_sided=two_sided, sampler=sampler, storage=storage,
+                               visibility_out=None if stream is None else stream.rows,
+                               executor=executor)
     except BaseException:
         if stream is not None:
             stream.abort()
@@ -289,7 +325,7 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     elif glossy:
         save_transport(out, res.transport, meta, kind="glossy-cpca", arrays=packed.arrays)
     else:
-        save_transport(out, res.transport, meta, arrays=res.arrays)
+        save_transport(out, res.transport, meta, kind=res.kind, arrays=res.arrays)
     if txt is not None:
         beside = registry.export(beside[fmt], txt, transport=baked, mesh=m)
     t_write = time.perf_counter() - t0
@@ -297,7 +333,9 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     shape = "x".join(str(d) for d in res.transport.shape)
     rays = res.stats.get("rays", 0)
     rate = f", {rays / max(t_bake, 1e-12) / 1e6:.1f} M rays/s" if rays else ""
-    say(ctx, f"{out}: {mode} transport {shape} ({m.n_vertices} vertices, {m.n_faces} faces, "
+    rows = (f"{m.n_vertices} vertices" if atlas is None else
+            f"{atlas.n_texels:,} texels of a {atlas.size}x{atlas.size} atlas")
+    say(ctx, f"{out}: {mode} transport {shape} ({rows}, {m.n_faces} faces, "
              f"{res.meta['bands']} bands{rate})")
     if glossy:
         _say_glossy(ctx, m.n_vertices, bands, storage, kn, packed if kn else None, out)
@@ -369,3 +407,39 @@ def _say_glossy(ctx, n_vertices: int, bands: int, storage: str, kn, packed, out)
              f"smaller than the float32 visibility ({dense / size:.0f}x than packed matrices); "
              f"matrix error {100 * packed.error:.2f} % (relative RMS, Frobenius), "
              f"{packed.iterations} rounds")
+
+
+def _texel_atlas(ctx, mesh, mesh_path, size, uv_source, mode, bands, samples, bounces,
+                 two_sided, progress):
+    """The atlas of a per-texel bake, after refusing (before any work) one that memory cannot
+    hold; says where the atlas came from and why the mesh's UVs were replaced."""
+    from ..atlas import build_atlas
+    from ..atlas.bake import bake_needs
+    from ..errors import InputError
+    from ..resources import available_memory, size_text
+    from ..transport.interreflect import is_grey
+
+    rgb = mode == "interreflected" and bounces > 0 and not is_grey(mesh.vertex_albedo)
+    need = bake_needs(size, mesh.n_faces, mode, bands, samples, bounces,
+                      rgb or mesh.texture is not None)
+    mem = available_memory()
+    if mem is not None and need > mem:
+        hint = ("; fewer --samples shrink its gather matrix" if mode == "interreflected"
+                else "")
+        raise InputError(f"a {size}x{size}-texel {mode} bake at {bands} bands needs up to "
+                         f"{size_text(need)} of memory, {size_text(mem)} are available; use a "
+                         f"smaller --texels{hint}", mesh_path)
+    t0 = time.perf_counter()
+    atlas = build_atlas(mesh, size, uv_source, path=mesh_path)
+    if atlas.note and mesh.corner_uv is not None:
+        warn(ctx, f"{mesh_path}: its UVs are not a usable lightmap atlas ({atlas.note}): "
+                  f"xatlas made a new one")
+    density = atlas.texels_per_unit(mesh.vertices, mesh.faces)
+    charts = f", {atlas.charts} charts" if atlas.charts else ""
+    source = "the mesh UVs" if atlas.source == "mesh" else (
+        "xatlas" + (" (the mesh has no UVs)" if mesh.corner_uv is None else ""))
+    say(ctx, f"atlas: {atlas.size}x{atlas.size} from {source}{charts}, "
+             f"{atlas.n_texels:,} texels covered "
+             f"({100 * atlas.n_texels / atlas.size ** 2:.1f} %), {density:.3g} texels per unit "
+             f"({time.perf_counter() - t0:.2f} s)")
+    return atlas

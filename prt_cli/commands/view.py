@@ -7,7 +7,7 @@ import time
 
 import click
 
-from ..errors import ParameterError
+from ..errors import InputError, ParameterError
 from . import render as render_command
 from .options import quiet_opt, say, warn
 
@@ -133,6 +133,11 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
         transports, surface, vertices = [], None, None
         for path in transport_paths:
             t = load_transport(path)
+            if t.per_texel:
+                # The page samples per-vertex transport only; its per-texel lookup is to come.
+                raise InputError(f"a {t.kind} transport (per texel of a UV atlas) is not shown "
+                                 "by the viewer yet: render it with prt render, or bake per "
+                                 "vertex for prt view", path)
             renderer = R.Renderer(mesh_obj, t, albedo="auto" if isinstance(alb, tuple) else alb,
                                   texture=texture, mesh_path=mesh, transport_path=path)
             if surface is None:

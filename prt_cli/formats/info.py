@@ -63,13 +63,37 @@ def describe(path) -> tuple[str, Rows]:
         shown = dict(data)
         if "kind" not in shown:
             shown["kind"] = np.array(f"{transport.kind} (version 1: from the array's shape)")
-        return kind, _describe_members(shown)
+        rows = _describe_members(shown)
+        if transport.per_texel:
+            rows += _describe_atlas(transport)
+        return kind, rows
     return kind, _describe_members(data)
 
 
 def _describe_members(data: dict) -> Rows:
     """Arrays first, then the 0-d metadata, each alphabetically."""
     return [(k, _describe_array(data[k])) for k in sorted(data, key=lambda k: (data[k].ndim == 0, k))]
+
+
+def _describe_atlas(transport) -> Rows:
+    """The atlas of a per-texel transport (conventions §11): size, where its UVs came from,
+    charts, coverage, gutters, texel density."""
+    a = transport.arrays
+    n = int(a["texel_rows"].shape[0])
+    covered = int(np.count_nonzero(a["coverage"]))
+    gutter = int(np.count_nonzero(a["texel_rows"] >= 0)) - covered
+    meta = transport.meta
+    source = {"mesh": "the mesh's own UVs", "xatlas": "xatlas"}.get(
+        str(meta.get("atlas_source", "")), str(meta.get("atlas_source", "?")))
+    charts = int(meta.get("atlas_charts", 0) or 0)
+    rows = [("atlas", f"{n}x{n} texels from {source}" + (f", {charts} charts" if charts else "")),
+            ("atlas coverage", f"{covered:,} texels covered ({100 * covered / n ** 2:.1f} %), "
+                               f"{gutter:,} gutter texels beside them")]
+    density = meta.get("texels_per_unit")
+    if density is not None:
+        rows.append(("atlas density", f"{float(density):.4g} texels per unit length (median "
+                                      "over the surface)"))
+    return rows
 
 
 #: Rec. 709 luminance weights: a light's share of the map's energy is that of ∫ Y dω.

@@ -56,10 +56,11 @@ def get(takes: str, fmt: str) -> Exporter:
     return table[fmt]
 
 
-def pick(takes: str, path, fmt: str | None = None) -> Exporter:
+def pick(takes: str, path, fmt: str | None = None, kind: str | None = None) -> Exporter:
     """The exporter for writing a ``takes`` file to ``path``: its extension decides (a file's
     name never lies about its content); ``fmt``, if given, must be an exporter that writes
-    that extension.
+    that extension. ``kind`` : a transport kind; among the exporters of one extension those
+    that hold it come first (a per-texel ``.glb`` is another exporter than a per-vertex one).
 
     Raises ParameterError naming ``fmt`` for an unknown name or one that disagrees with the
     extension, OutputError naming ``path`` for an extension no exporter writes.
@@ -68,7 +69,10 @@ def pick(takes: str, path, fmt: str | None = None) -> Exporter:
     chosen = get(takes, fmt) if fmt is not None else None
     ext = Path(path).suffix.lower()
     by_ext = {}
-    for e in table.values():
+    ordered = list(table.values())
+    if kind is not None:              # stable: registration order among equals
+        ordered.sort(key=lambda e: e.holds.kinds is not None and kind not in e.holds.kinds)
+    for e in ordered:
         for x in e.extensions:
             by_ext.setdefault(x, e)
     default = by_ext.get(ext)
@@ -223,10 +227,11 @@ register(Exporter("games202", "mesh+transport", (".txt",), _games202_transport,
 # Each lives in its own module with its conversion (conventions §2; docs/interop.md).
 
 def _register_engine_targets() -> None:
-    from . import babylon, filament, gltf, ply, threejs, unity
+    from . import babylon, filament, gltf, lightmap, ply, threejs, unity
 
     for e in (threejs._exporter(), gltf._exporters()[0], filament._exporter(),
-              unity._exporter(), babylon._exporter(), gltf._exporters()[1], ply._exporter()):
+              unity._exporter(), babylon._exporter(), gltf._exporters()[1], ply._exporter(),
+              *lightmap._exporters()):
         register(e)
 
 

@@ -35,7 +35,9 @@ TRANSPORT_FIELDS = {**COMMON_FIELDS, "kind": "text", "n_vertices": "int", "n_fac
                     "sampler": "text", "samples": "int", "bounces": "int", "seed": "int",
                     "epsilon": "float", "two_sided": "bool", "storage": "text",
                     "cpca_clusters": "int", "cpca_components": "int", "cpca_error": "float",
-                    "cpca_iterations": "int"}
+                    "cpca_iterations": "int", "n_texels": "int", "texels": "int",
+                    "atlas_source": "text", "atlas_charts": "int",
+                    "texels_per_unit": "float"}
 
 
 # --------------------------------------------------------------------------- kinds
@@ -45,7 +47,8 @@ class Member:
     """One array of a transport kind.
 
     name : the member's name in the file.
-    shape : one symbol per axis — ``"V"`` the vertex count, ``"C"`` the coefficient count n²
+    shape : one symbol per axis — ``"V"`` the vertex count, ``"P"`` the texel rows of a
+        per-texel kind, ``"N"`` an atlas side, ``"F"`` the face count, ``"C"`` the coefficient count n²
         (a square number: the band count is its root), an int a fixed length, any other string
         a length that must be the same in every member that names it (e.g. a cluster count).
     dtype : the storage type written (float32 unless a writer chooses one of ``also``);
@@ -79,6 +82,8 @@ class TransportKind:
     summary : one line for ``prt info`` and the docs.
     check : rules across members beyond shapes (e.g. an index array that must stay below a
         length), ``check(arrays) -> problem text or None``; shapes are checked before it runs.
+    per_texel : rows are the covered texels of an atlas the file holds (conventions §11),
+        not the mesh's vertices.
     """
 
     name: str
@@ -86,6 +91,7 @@ class TransportKind:
     per_channel: bool
     summary: str
     check: Callable | None = None
+    per_texel: bool = False
 
     def bind(self, arrays: dict) -> dict:
         """Match ``arrays`` ({member name: ndarray}) against the members' shapes.
@@ -157,6 +163,33 @@ _GLOSSY_DIFFUSE = Member("transport", ("V", "C"))
 #: direct part carries no albedo. Files baked before it existed leave it out.
 DIRECT = Member("direct", ("V", "C"), optional=True)
 
+def _check_texel(arrays: dict) -> str | None:
+    """The atlas of a per-texel kind (conventions §11): the covered texels are the rows, in
+    raster order, and every other texel reads one of them or nothing (−1)."""
+    rows, coverage = arrays["texel_rows"], arrays["coverage"]
+    p = arrays["transport"].shape[0]
+    if rows.shape[0] != rows.shape[1]:
+        return f"'texel_rows' must be a square atlas, got {rows.shape}"
+    if coverage.size and (coverage.min() < 0 or coverage.max() > 1):
+        return "'coverage' must be 0 or 1"
+    own = rows.reshape(-1)[coverage.reshape(-1) > 0]
+    if own.size != p or not np.array_equal(own, np.arange(p)):
+        return (f"the {own.size} covered texels must be the {p} rows in raster order "
+                "('texel_rows' at covered texels: 0, 1, 2, …)")
+    if rows.size and (rows.min() < -1 or rows.max() >= p):
+        return f"'texel_rows' must index the {p} rows or be −1, got {rows.min()} … {rows.max()}"
+    uv = arrays["atlas_uv"]
+    if uv.size and not (np.isfinite(uv).all() and uv.min() >= 0.0 and uv.max() <= 1.0):
+        return "'atlas_uv' must be finite UVs in [0, 1]"
+    return None
+
+
+#: The atlas members of a per-texel kind (conventions §11): the texel → row map (−1: none),
+#: the coverage mask (1: the texel's own row) and each face corner's atlas UV.
+_ATLAS = (Member("texel_rows", ("N", "N"), dtype="int32"),
+          Member("coverage", ("N", "N"), dtype="uint8"),
+          Member("atlas_uv", ("F", 3, 2)))
+
 #: Every transport kind prt reads and writes (conventions §5). A new kind is one entry: its
 #: members and shapes; the loader, the writer and ``prt info`` follow from the table.
 KINDS = {k.name: k for k in (
@@ -177,6 +210,16 @@ KINDS = {k.name: k for k in (
                   per_channel=False, check=_check_glossy_cpca,
                   summary="glossy transfer compressed by CPCA (Sloan et al. 2003): K cluster "
                           "means and N-vector bases of the visibility, per-vertex weights"),
+    TransportKind("diffuse-texel", (Member("transport", ("P", "C")),
+                                    Member("direct", ("P", "C"), optional=True), *_ATLAS),
+                  per_channel=False, check=_check_texel, per_texel=True,
+                  summary="diffuse transport per texel of a UV atlas (conventions §11), the "
+                          "same for every colour channel"),
+    TransportKind("diffuse-texel-rgb", (Member("transport", ("P", "C", 3)),
+                                        Member("direct", ("P", "C"), optional=True), *_ATLAS),
+                  per_channel=True, check=_check_texel, per_texel=True,
+                  summary="diffuse transport per texel of a UV atlas (conventions §11), one "
+                          "vector per colour channel"),
 )}
 
 
@@ -221,7 +264,17 @@ class Transport:
 
     @property
     def n_vertices(self) -> int:
+        """Rows of a per-vertex kind (the mesh's vertices); a per-texel file records its mesh's
+        count in ``meta["n_vertices"]``."""
+        if self.per_texel:
+            return int(self.meta.get("n_vertices", -1))
         return self.transport.shape[0]
+
+    @property
+    def per_texel(self) -> bool:
+        """Rows are the texels of the atlas the file holds (conventions §11)."""
+        spec = KINDS.get(self.kind)
+        return bool(spec is not None and spec.per_texel)
 
     @property
     def per_channel(self) -> bool:
@@ -278,7 +331,11 @@ def _prepare(path, transport, meta: dict, kind: str | None, arrays: dict | None,
         stored[m.name] = a.astype(dtype, copy=False)
     m = dict(meta)
     m.update(format=TRANSPORT_FORMAT, version=FORMAT_VERSION, kind=kind, bands=bands,
-             n_vertices=dims["V"], per_channel=spec.per_channel, convention=TRANSPORT_CONVENTION)
+             per_channel=spec.per_channel, convention=TRANSPORT_CONVENTION)
+    if spec.per_texel:
+        m.update(n_texels=dims["P"], texels=dims["N"], n_faces=dims["F"])
+    else:
+        m["n_vertices"] = dims["V"]
     return stored, m
 
 
@@ -391,8 +448,11 @@ def transport_from_arrays(data: dict, path) -> Transport:
         raise FormatError("'bands' = {stored} disagrees with {n} columns", path, stored=stored,
                           n=dims["C"])
     n_vertices = typed(data, "n_vertices", "int", path)
-    if n_vertices is not None and n_vertices != dims["V"]:
+    if not spec.per_texel and n_vertices is not None and n_vertices != dims["V"]:
         raise FormatError("'n_vertices' disagrees with the transport array", path)
+    n_faces = typed(data, "n_faces", "int", path)
+    if spec.per_texel and n_faces is not None and n_faces != dims["F"]:
+        raise FormatError("'n_faces' disagrees with the 'atlas_uv' array", path)
     if not typed(data, "fingerprint", "text", path):
         # Without it a transport could be applied to the wrong mesh in silence.
         raise FormatError("has no mesh 'fingerprint'; bake it again with prt bake", path)

@@ -128,11 +128,17 @@ class Renderer:
         n_v = self.vertices.shape[0]
         fp_t = str(getattr(transport, "fingerprint", "") or "")
         fp_m = str(getattr(mesh, "fingerprint", "") or "")
-        if t.shape[0] != n_v or (fp_t and fp_m and fp_t != fp_m):
+        # A per-texel transport's rows are texels; its atlas UVs are per face.
+        atlas_uv = (getattr(transport, "arrays", None) or {}).get("atlas_uv")
+        per_texel = bool(getattr(transport, "per_texel", False))
+        count_t, count_m, what = ((atlas_uv.shape[0] if atlas_uv is not None else -1,
+                                   self.faces.shape[0], "faces") if per_texel
+                                  else (t.shape[0], n_v, "vertices"))
+        if count_t != count_m or (fp_t and fp_m and fp_t != fp_m):
             raise MismatchError(
-                "{transport_file} was baked for another mesh: it has {n_t} vertices{fp_t}, "
+                "{transport_file} was baked for another mesh: it has {n_t} {what}{fp_t}, "
                 "{mesh_file} has {n_m}{fp_m}; bake it again for this mesh",
-                transport_file=tpath, n_t=t.shape[0], mesh_file=mpath, n_m=n_v,
+                transport_file=tpath, n_t=count_t, mesh_file=mpath, n_m=count_m, what=what,
                 fp_t=f" (fingerprint {fp_t})" if fp_t else "",
                 fp_m=f" (fingerprint {fp_m})" if fp_m else "")
         self.transport = t

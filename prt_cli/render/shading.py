@@ -448,11 +448,20 @@ def _glossy_shader(surface: Surface, transport, **options) -> Shader:
     return GlossyShader(surface, transport, **options)
 
 
+def _texel_shader(surface: Surface, transport, *, per_channel: bool, **options) -> Shader:
+    """The per-texel kinds' shader (:mod:`~prt_cli.render.texel`, imported when first used)."""
+    from .texel import TexelShader
+
+    return TexelShader(surface, transport, per_channel=per_channel, **options)
+
+
 SHADERS: dict[str, Callable[..., Shader]] = {
     "diffuse": functools.partial(DiffuseShader, per_channel=False),
     "diffuse-rgb": functools.partial(DiffuseShader, per_channel=True),
     "glossy": _glossy_shader,
     "glossy-cpca": _glossy_shader,
+    "diffuse-texel": functools.partial(_texel_shader, per_channel=False),
+    "diffuse-texel-rgb": functools.partial(_texel_shader, per_channel=True),
 }
 
 

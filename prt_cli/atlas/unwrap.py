@@ -1,0 +1,122 @@
+"""A new UV atlas with xatlas (PyPI ``xatlas``), run in a child process.
+
+xatlas segments the surface into charts, flattens each and packs them into one N×N atlas
+with a few texels of padding between charts (``bilinear``: so a bilinear lookup near a
+chart's edge never reads its neighbour). It is C++ behind a thin binding, and it is known to
+crash (segfault, abort) on some large or broken meshes: running it in a child process keeps a
+crash from taking prt down — the parent names what happened in one line
+(:class:`~prt_cli.errors.InputError`) and nothing was written. The child reads the positions
+and faces from a temporary .npz and writes the corner UVs back into another; it needs no
+pickled Python state.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+
+#: Texels of padding xatlas keeps between charts (the dilation fills them: raster.GUTTER).
+PADDING = 2
+
+#: The child's time limit (seconds): xatlas on 1 M triangles takes a few minutes here.
+TIMEOUT = 3600.0
+
+
+def unwrap(vertices: np.ndarray, faces: np.ndarray, size: int, *, path=None):
+    """Corner UVs (F, 3, 2) float64 in [0, 1] (prt's convention, v up) and the chart count of
+    a new N×N atlas of the mesh (vertices (V, 3), faces (F, 3)).
+
+    Raises :class:`~prt_cli.errors.InputError` naming ``path`` when xatlas is missing,
+    crashes, or returns something other than one atlas of the mesh's faces.
+    """
+    try:
+        import xatlas  # noqa: F401  (in the parent only to refuse early and clearly)
+    except ImportError:
+        raise InputError("needs a UV atlas and xatlas is not installed (pip install xatlas), "
+                         "or give the mesh usable UVs of its own", path) from None
+    with tempfile.TemporaryDirectory(prefix="prt-xatlas-") as tmp:
+        src, dst = Path(tmp, "mesh.npz"), Path(tmp, "atlas.npz")
+        np.savez(src, vertices=np.asarray(vertices, np.float32),
+                 faces=np.asarray(faces, np.uint32), size=np.int64(size),
+                 padding=np.int64(PADDING))
+        env = dict(os.environ, OMP_NUM_THREADS="1")
+        try:
+            proc = subprocess.run([sys.executable, "-m", "prt_cli.atlas.unwrap", str(src),
+                                   str(dst)], capture_output=True, text=True, env=env,
+                                  timeout=TIMEOUT)
+        except subprocess.TimeoutExpired:
+            raise InputError(f"xatlas took more than {TIMEOUT:g} s to unwrap its "
+                             f"{len(faces):,} triangles; give the mesh UVs of its own",
+                             path) from None
+        if proc.returncode != 0:
+            raise InputError(f"xatlas {_how(proc)} unwrapping its {len(faces):,} triangles; "
+                             "give the mesh usable UVs of its own (--uv mesh)", path)
+        with np.load(dst) as got:
+            cuv, charts, atlases = got["corner_uv"], int(got["charts"]), int(got["atlases"])
+    if atlases != 1 or cuv.shape != (len(faces), 3, 2) or not np.isfinite(cuv).all():
+        raise InputError(f"xatlas made {atlases} atlases of shape {cuv.shape} for its "
+                         f"{len(faces):,} triangles (one was asked for); give the mesh UVs of "
+                         "its own", path)
+    return np.clip(cuv.astype(np.float64), 0.0, 1.0), charts
+
+
+def _how(proc) -> str:
+    """What ended the child: a signal by name, or the last line it printed."""
+    if proc.returncode < 0:
+        try:
+            name = signal.Signals(-proc.returncode).name
+        except ValueError:
+            name = f"signal {-proc.returncode}"
+        return f"crashed ({name})"
+    last = (proc.stderr or "").strip().splitlines()
+    return f"failed ({last[-1][:200] if last else f'exit {proc.returncode}'})"
+
+
+def _child(src: str, dst: str) -> None:
+    """The child process: xatlas on the mesh of ``src``, corner UVs into ``dst``."""
+    import xatlas
+
+    with np.load(src) as m:
+        v, f = m["vertices"], m["faces"]
+        size, padding = int(m["size"]), int(m["padding"])
+    atlas = xatlas.Atlas()
+    atlas.add_mesh(v, f)
+    pack = xatlas.PackOptions()
+    pack.resolution = size
+    pack.padding = padding
+    pack.bilinear = True
+    atlas.generate(xatlas.ChartOptions(), pack)
+    if max(atlas.width, atlas.height) > size:
+        # xatlas sizes its atlas near the resolution asked, not within it: pack again at the
+        # density that fits (charts are cut the same way; a pack of each size costs the same).
+        again = xatlas.PackOptions()
+        again.padding = padding
+        again.bilinear = True
+        again.texels_per_unit = atlas.texels_per_unit * size / max(atlas.width, atlas.height) \
+            * 0.99
+        atlas.generate(xatlas.ChartOptions(), again)
+    vmap, idx, uvs = atlas[0]
+    if idx.shape != f.shape:
+        raise SystemExit(f"xatlas returned {idx.shape[0]} faces for {f.shape[0]}")
+    # xatlas's uvs are normalised to its own width × height (u right, v down from the top of
+    # the image); as texels of the N×N atlas they keep xatlas's texel grid (×w/N, ×h/N) when
+    # it fits, and shrink uniformly into it when it does not. prt's UVs have v up.
+    w, h = atlas.width, atlas.height
+    fit = min(1.0, size / max(w, h))
+    cuv = uvs[idx].astype(np.float64)
+    cuv[..., 0] *= w * fit / size
+    cuv[..., 1] = 1.0 - cuv[..., 1] * (h * fit / size)
+    np.savez(dst, corner_uv=cuv, charts=np.int64(atlas.chart_count),
+             atlases=np.int64(atlas.atlas_count))
+
+
+if __name__ == "__main__":
+    _child(*sys.argv[1:3])

@@ -1,0 +1,96 @@
+"""The per-texel shader: PRT from transport baked at the texels of a UV atlas (conventions §11).
+
+Per frame the exit radiance of every row (a covered texel) of a white surface is one matrix
+product, s_p = Σ_i l_i T_p,i (per channel when T is), plus — for an interreflected file that
+keeps its direct part — the split-off lights' bounce light through T − T⁰, exactly as the
+per-vertex shader does (:class:`~prt_cli.render.shading.DiffuseShader`). Per hit, s is read at
+the hit's atlas UV bilinearly (:func:`prt_cli.atlas.bilinear_taps`: the four texels around it
+through the dilated texel → row map — the same taps and weights a bounce's gather reads, so the
+image shows what the bake computed) and multiplied by the albedo at the hit (the texture at
+the pixel's own UV, or the vertex albedo interpolated). Reading rows through the map is the
+bilinear lookup of the dilated atlas image :meth:`TexelShader.atlas_image` gives (the image a
+GPU would sample: gutters included), without building it.
+
+The split-off lights are shaded per pixel with shadow rays, as for every diffuse transport
+(:class:`~prt_cli.render.lights.DirectLights`), summed with the SH frame.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..atlas import atlas_image, bilinear_taps
+from .shading import DiffuseShader, Hits, SumFrame
+
+
+class TexelShader(DiffuseShader):
+    """Diffuse PRT per texel: albedo · s(atlas UV), s the rows' Σ_i l_i T_p,i read bilinearly.
+
+    surface : :class:`~prt_cli.render.surface.Surface`; transport : a
+    :class:`~prt_cli.formats.Transport` of kind ``diffuse-texel`` (P, n²) or
+    ``diffuse-texel-rgb`` (P, n², 3) with its atlas members ``texel_rows`` (N, N),
+    ``atlas_uv`` (F, 3, 2); per_channel : which of the two; light_samples : as for
+    :class:`DiffuseShader`.
+    """
+
+    def __init__(self, surface, transport, *, per_channel: bool = False, **options):
+        super().__init__(surface, transport, per_channel=per_channel, **options)
+        self.kind = "diffuse-texel-rgb" if per_channel else "diffuse-texel"
+        arrays = getattr(transport, "arrays", None) or {}
+        if "texel_rows" not in arrays or "atlas_uv" not in arrays:
+            raise ValueError(f"a {self.kind} transport needs its atlas ('texel_rows', "
+                             "'atlas_uv')")
+        self.texel_rows = np.ascontiguousarray(arrays["texel_rows"], dtype=np.int32)
+        self.atlas_uv = np.ascontiguousarray(arrays["atlas_uv"], dtype=np.float64)
+        if self.atlas_uv.shape != (surface.n_faces, 3, 2):
+            raise ValueError(f"the atlas has UVs for {self.atlas_uv.shape[0]} faces, the mesh "
+                             f"has {surface.n_faces}")
+
+    def row_light(self, coeffs: np.ndarray, lights_coeffs: np.ndarray | None = None
+                  ) -> np.ndarray:
+        """(P, 3) float32 exit radiance of a white surface at every row (the SH part; the
+        lights' own SH through T − T⁰ when given and kept): :meth:`DiffuseShader.vertex_light`
+        of the rows."""
+        return self.vertex_light(coeffs, lights_coeffs)
+
+    def atlas_image(self, coeffs: np.ndarray, lights_coeffs: np.ndarray | None = None
+                    ) -> np.ndarray:
+        """(N, N, 3) float32: :meth:`row_light` scattered into the atlas, gutters included
+        (row 0 of the image at v = 1, conventions §11) — what a GPU samples bilinearly."""
+        return atlas_image(self.row_light(coeffs, lights_coeffs), self.texel_rows)
+
+    def frame(self, coeffs: np.ndarray, rotation=None, lights=None):
+        """The frame's row radiance, summed with the lights' direct light when there are any."""
+        if lights is None or not len(lights):
+            return TexelFrame(self.row_light(coeffs), self)
+        world = lights if rotation is None else lights.rotated(rotation)
+        lights_sh = world.sh(self.bands) if self.lights_bounce else None
+        base = TexelFrame(self.row_light(coeffs, lights_sh), self)
+        return SumFrame(base, self.direct_lights.frame(world), warnings=self.lights_warnings())
+
+
+class TexelFrame:
+    """One frame of :class:`TexelShader`: the rows' radiance, read at each hit's atlas UV."""
+
+    shadow_rays_per_hit = 0
+
+    def __init__(self, rows: np.ndarray, shader: TexelShader):
+        self.rows = np.ascontiguousarray(rows, dtype=np.float32)
+        self.shader = shader
+
+    def radiance_bound(self) -> float:
+        """max |row| (a bilinear read is a convex combination; albedo ≤ 1)."""
+        return float(np.max(np.abs(self.rows))) if self.rows.size else 0.0
+
+    def shadow_rays(self, hits: Hits) -> None:
+        return None
+
+    def shade(self, hits: Hits, occluded=None) -> np.ndarray:
+        """(3, K) float32 radiance: albedo × the rows' radiance at the hits' atlas UVs."""
+        s = self.shader
+        taps, w = bilinear_taps(s.atlas_uv, s.texel_rows, hits.prim, hits.u, hits.v)
+        w = w.astype(np.float32)
+        light = self.rows[taps[:, 0]] * w[:, 0, None]
+        for k in range(1, 4):
+            light += self.rows[taps[:, k]] * w[:, k, None]
+        return (light * hits.albedo).T

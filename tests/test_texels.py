@@ -1,0 +1,209 @@
+"""Per-texel transport against independent references, and the atlas it lives in.
+
+The references are tests/mc_reference.py's (Embree and numpy only, none of prt's SH, transport
+or shading): images of the same scene under a *band-limited* map — the SH of a smooth lobe,
+so prt's SH holds it exactly and every difference is the transport's. Measured here (prt at
+256 rays a row, 4×4-block relative RMSE):
+
+- a bumpy blob over a ground of 2 triangles, 6 bands, 96×72: per texel (128²) 0.55 %
+  shadowed and 0.67 % with one bounce, against 18 % per vertex (the 4 ground vertices cannot
+  hold the blob's shadow);
+- an open box (floor and four walls, light through the opening), 4 bands, 64×48, against the
+  stratified reference (its own noise 0.46 % between two seeds): per vertex (5 walls of 33²
+  vertices) 0.53 % and per texel (its 10 triangles, 64²) 0.70 %; without the sample points
+  moved off the planes of the walls that meet their edges, 20.7 % and 7.4 % (the leak lines).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mc_reference import blob_on_plane, block_relative_rmse, reference_image
+from test_creases import BOX_TARGET, box_reference, lobe_light  # noqa: F401 (a fixture)
+from prt_cli import atlas, scenes, sh
+from prt_cli import render as R
+from prt_cli import transport
+from prt_cli.atlas.bake import bake_texels
+from prt_cli.formats import Transport
+
+#: Block RMSE a per-texel image may be off the reference: ≤ 1 % shadowed, ≤ 2 % with a bounce
+#: (the targets; measured 0.55 % and 0.67 %, module docstring).
+SHADOWED_TARGET = 0.01
+BOUNCE_TARGET = 0.02
+#: Per vertex, the 2-triangle ground misses the shadow: measured 18 %.
+PER_VERTEX_AT_LEAST = 0.08
+
+
+def as_transport(res) -> Transport:
+    return Transport(res.transport, {**res.meta, "kind": res.kind}, None, res.arrays)
+
+
+def texel_bake(mesh, size, mode, bands, bounces=0, **kw):
+    return as_transport(bake_texels(mesh, atlas.build_atlas(mesh, size), mode, bands, 256,
+                                    bounces, seed=1, **kw))
+
+
+# --------------------------------------------------------------------------- accuracy
+
+@pytest.fixture(scope="module")
+def ground():
+    mesh, camera = blob_on_plane(3, 2)                       # the ground: 2 triangles
+    assert mesh.n_faces == 1280 + 2
+    coeffs, image = lobe_light((0.4, 1.0, 0.3), 6, 8.0, 0.05)
+    return mesh, camera, coeffs, image
+
+
+@pytest.mark.parametrize("bounces, target", [(0, SHADOWED_TARGET), (1, BOUNCE_TARGET)])
+def test_a_two_triangle_ground_holds_the_shadow_per_texel_and_not_per_vertex(ground, bounces,
+                                                                              target):
+    mesh, camera, coeffs, image = ground
+    w, h = 96, 72
+    ref, cover = reference_image(mesh, image, camera, w, h, samples=256, seed=0,
+                                 bounces=bounces, paths=64)
+    mode = "interreflected" if bounces else "shadowed"
+    per_texel = texel_bake(mesh, 128, mode, 6, bounces)
+    got = R.render(mesh, per_texel, coeffs, camera, w, h).image[..., :3]
+    assert block_relative_rmse(got, ref, cover) <= target
+    per_vertex = transport.bake(mesh, mode, 6, 256, bounces, seed=1).transport
+    vertex_img = R.render(mesh, per_vertex, coeffs, camera, w, h).image[..., :3]
+    assert block_relative_rmse(vertex_img, ref, cover) >= PER_VERTEX_AT_LEAST
+
+
+def test_the_open_box_corners_do_not_leak_per_texel(box_reference):
+    camera, coeffs, _, ref, cover = box_reference
+    low = scenes.to_mesh(*scenes.open_box(2), albedo=0.8)
+    assert low.n_faces == 10
+    got = R.render(low, texel_bake(low, 64, "shadowed", 4), coeffs, camera, 64, 48).image
+    assert block_relative_rmse(got[..., :3], ref, cover) <= BOX_TARGET
+
+
+# --------------------------------------------------------------------------- the atlas
+
+def quad_with_uvs(uv):
+    """Two triangles of a unit square in the xz plane with the given corner UVs (4, 2)."""
+    v = np.array([[0, 0, 0], [1, 0, 0], [1, 0, -1], [0, 0, -1]], float)
+    f = np.array([[0, 1, 2], [0, 2, 3]])
+    uv = np.asarray(uv, float)
+    return scenes.to_mesh(v, f, np.tile([0, 1.0, 0], (4, 1)), uv=uv, corner_uv=uv[f])
+
+
+def test_good_uvs_are_kept_and_overlapping_ones_replaced():
+    good = quad_with_uvs([[0.1, 0.1], [0.9, 0.1], [0.9, 0.9], [0.1, 0.9]])
+    a = atlas.build_atlas(good, 32)
+    assert a.source == "mesh" and a.note is None
+    assert np.array_equal(a.corner_uv, good.corner_uv.astype(np.float32))   # as stored
+    # Both triangles on the same half of the texture: stacked charts.
+    stacked = quad_with_uvs([[0.1, 0.1], [0.9, 0.1], [0.9, 0.9], [0.9, 0.1]])
+    problem = atlas.uv_problem(stacked, 32)
+    assert problem and "overlap" in problem
+    b = atlas.build_atlas(stacked, 32)
+    assert b.source == "xatlas" and "overlap" in b.note
+    assert atlas.uv_problem(type("M", (), {"vertices": stacked.vertices, "faces": stacked.faces,
+                                            "corner_uv": b.corner_uv})(), 32) is None
+    tiled = quad_with_uvs([[0, 0], [2, 0], [2, 2], [0, 2]])
+    assert "outside [0, 1]" in atlas.uv_problem(tiled, 32)
+    with pytest.raises(Exception, match="cannot be a lightmap atlas"):
+        atlas.build_atlas(tiled, 32, "mesh")
+
+
+def test_every_texel_a_triangle_touches_is_covered_and_gutters_fill_around():
+    # One triangle at an angle, through texels in every kind of partial coverage.
+    uv = np.array([[[0.13, 0.21], [0.81, 0.33], [0.37, 0.88]]])
+    n = 32
+    face, _, centre = atlas.raster.rasterise(uv, n)
+    rows, coverage, texel_of_row = atlas.raster.row_map(face)
+    # Brute force: a texel is touched when one of 64² points of its square is inside.
+    k = 64
+    s = (np.arange(k) + 0.5) / k
+    jj, ii = np.mgrid[0:n, 0:n]
+    px = ii[:, :, None, None] + s[None, None, None, :] + 0 * s[None, None, :, None]
+    py = jj[:, :, None, None] + s[None, None, :, None] + 0 * s[None, None, None, :]
+    p = np.stack([px.ravel(), py.ravel()], 1)
+    tc = atlas.raster.texel_coords(uv[0], n)
+    b = atlas.raster._barycentric(p, *[np.broadcast_to(t, p.shape) for t in tc])
+    touched = np.all(b >= 0, axis=1).reshape(n, n, k * k).any(axis=2)
+    assert np.all(coverage[touched]) and coverage.sum() - touched.sum() <= 2  # + slivers
+    centres = np.stack([ii[coverage] + 0.5, jj[coverage] + 0.5], 1).astype(float)
+    _, dist = atlas.raster.closest_point(centres, *[np.broadcast_to(t, centres.shape)
+                                                    for t in tc])
+    assert dist.max() <= math.sqrt(0.5) + 1e-12               # each one within its square
+    assert centre.sum() < coverage.sum()                      # some texels only partly
+    assert np.array_equal(rows.reshape(-1)[texel_of_row], np.arange(texel_of_row.size))
+    from scipy import ndimage
+
+    dist = ndimage.distance_transform_edt(~coverage)
+    assert np.all((rows >= 0) == (dist <= atlas.GUTTER))
+    # Anywhere on the triangle, a bilinear lookup reads four texels that have rows.
+    rng = np.random.default_rng(0)
+    r = rng.random((4000, 2))
+    r = np.where(r.sum(1, keepdims=True) > 1, 1 - r, r)
+    prim = np.zeros(4000, np.int32)
+    taps, w = atlas.bilinear_taps(uv, rows, prim, r[:, 0].astype(np.float32),
+                                  r[:, 1].astype(np.float32))
+    x = atlas.raster.texel_coords(uv[0][0] * (1 - r.sum(1))[:, None] + uv[0][1] * r[:, :1]
+                                  + uv[0][2] * r[:, 1:], n) - 0.5
+    x0 = np.floor(x).astype(int)
+    assert np.all(rows[np.clip(x0[:, 1], 0, n - 1), np.clip(x0[:, 0], 0, n - 1)] >= 0)
+    assert np.allclose(w.sum(1), 1.0)
+    assert np.all((w > 0) <= (taps >= 0))
+
+
+def test_samples_stay_inside_their_triangle_and_off_its_edges():
+    mesh = scenes.to_mesh(*scenes.open_box(2), albedo=0.8)
+    a = atlas.build_atlas(mesh, 32)
+    eps = 1e-3
+    pts = atlas.texel_points(a, mesh, eps)
+    assert len(pts) == a.n_texels and pts.what == "texels"
+    tri = mesh.vertices[mesh.faces[a.face_of_row]]
+    # every sample on its triangle's plane, at least min(ε, r/2) inside each edge
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    assert np.allclose(np.einsum("kc,kc->k", pts.positions - tri[:, 0], normal), 0, atol=1e-12)
+    for i, j in ((0, 1), (1, 2), (2, 0)):
+        e = tri[:, j] - tri[:, i]
+        inward = np.cross(normal, e)
+        inward /= np.linalg.norm(inward, axis=1, keepdims=True)
+        d = np.einsum("kc,kc->k", pts.positions - tri[:, i], inward)
+        assert d.min() >= eps * (1 - 1e-9)
+
+
+def test_a_sample_behind_a_wall_moves_in_front_of_it():
+    # A floor quad crossed by a wall standing on it (the wall is not at the floor's edge): the
+    # floor texels under the wall's foot and just behind it get their samples moved to the
+    # wall's front, so none of them starts behind it.
+    floor = scenes.plane_part(2, 2.0, 0.0)
+    wv, wf = scenes.grid(2, 1.0, 0.0)
+    wall = (wv @ np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]).T + [0, 0.5, 0.01], wf,
+            np.tile([0, 0, 1.0], (4, 1)))          # faces +z, stands at z = 0.01
+    v, f, n = scenes.merge(floor, wall)
+    uv = np.zeros((len(f), 3, 2))
+    uv[:2] = (v[f[:2]][..., [0, 2]] / 2.0 + 0.5) * [1, -1] + [0, 1]
+    uv[2:] = [[0.9, 0.9], [0.95, 0.9], [0.9, 0.95]]
+    mesh = scenes.to_mesh(v, f, n, uv=None, corner_uv=uv)
+    a = atlas.Atlas.from_uvs(uv, 64)
+    pts = atlas.texel_points(a, mesh, 1e-4)
+    on_floor = a.face_of_row < 2
+    start = atlas.texels.into_triangle(mesh.vertices[mesh.faces[a.face_of_row]],
+                                       a.bary_of_row, 1e-4)
+    behind = on_floor & (start[:, 2] < 0.01) & (start[:, 2] > 0.01 - 2 / 64) & \
+        (np.abs(start[:, 0]) < 0.5)
+    assert behind.sum() >= 30
+    assert np.all(pts.positions[behind, 2] > 0.01)           # in front of the wall now
+    far = on_floor & (start[:, 2] < 0.01 - 3 / 64)
+    assert np.array_equal(pts.positions[far], start[far])    # nothing to move
+
+
+# --------------------------------------------------------------------------- the bytes
+
+def test_a_per_texel_bake_has_the_same_bytes_on_one_and_two_threads():
+    mesh = scenes.to_mesh(*scenes.sphere_on_plane(1, 2), albedo=(0.9, 0.5, 0.2))
+    a = atlas.build_atlas(mesh, 32)
+    runs = [bake_texels(mesh, a, "interreflected", 3, 32, 2, seed=4, threads=t, chunk_rays=c)
+            for t, c in ((1, None), (2, 64 * 32))]
+    assert runs[0].kind == "diffuse-texel-rgb"
+    assert runs[0].transport.shape == (a.n_texels, 9, 3)
+    assert runs[0].transport.tobytes() == runs[1].transport.tobytes()
+    assert runs[0].arrays["direct"].tobytes() == runs[1].arrays["direct"].tobytes()
