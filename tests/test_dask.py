@@ -562,3 +562,23 @@ def test_points_other_than_the_vertices_on_the_cluster_give_the_bytes_of_a_local
     at_vertices = kernel.BakeScene.from_mesh(mesh)
     assert tdask.scene_key(kernel.BakeScene.from_mesh(mesh, points=points, gather=gather)) \
         != tdask.scene_key(at_vertices)
+
+
+def test_a_per_texel_bake_on_the_cluster_gives_the_bytes_of_one_and_two_threads(cluster):
+    # Texels are sample points with a bilinear gather basis: the same kernel, the same bytes.
+    from prt_cli import atlas
+    from prt_cli.atlas.bake import bake_texels
+
+    mesh = scenes.to_mesh(*scenes.sphere_on_plane(1, 2), albedo=(0.9, 0.5, 0.2))
+    a = atlas.build_atlas(mesh, 32)
+    args = (mesh, a, "interreflected", N_BANDS, 32, 2)
+    one = bake_texels(*args, seed=4, threads=1)
+    two = bake_texels(*args, seed=4, threads=2, chunk_rays=64 * 32)
+    there = bake_texels(*args, seed=4, executor=tdask.DaskExecutor(cluster),
+                        chunk_rays=64 * 32)
+    assert one.kind == there.kind == "diffuse-texel-rgb"
+    assert one.transport.shape == (a.n_texels, N_BANDS ** 2, 3)
+    assert one.transport.tobytes() == two.transport.tobytes() == there.transport.tobytes()
+    assert one.arrays["direct"].tobytes() == there.arrays["direct"].tobytes()
+    report = there.stats["executor"]["cluster"]
+    assert sum(1 for w in report.workers.values() if w.chunks) == 2
