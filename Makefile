@@ -20,7 +20,8 @@ DEMO_MESH ?= knot_on_plane
 CAMERA  ?= --camera-origin 0,1.9,6.8 --camera-target 0,0.45,0 --fov 52
 RENDER_FLAGS ?= $(CAMERA) --background env --env scenes/sky.exr --exposure $(EXPOSURE) --tonemap aces
 
-SCENE_MESHES := scenes/knot_on_plane.obj scenes/sphere_on_plane.obj scenes/open_box.obj
+SCENE_MESHES := scenes/knot_on_plane.obj scenes/sphere_on_plane.obj scenes/open_box.obj \
+                scenes/lowpoly_knot.obj
 MODES := unshadowed shadowed interreflected
 
 include prt.mk
@@ -141,14 +142,35 @@ $(OUT)/turntable-glossy/.done: $(OUT)/$(DEMO_MESH).glossy.prt.npz $(LIGHT) | $(O
 	    --specular $(GLOSSY_SPECULAR) --exponent $(GLOSSY_TURNTABLE_EXPONENT)
 	touch $@
 
+# Per vertex vs per texel on a low-poly scene (docs/texels.md): the knot's 1,536 triangles
+# and a ground of 2, whose 4 vertices cannot hold the knot's shadow. With the sun kept in the
+# SH the shadow is all the transport's: missing per vertex, there per texel (prt.mk's texel
+# rules bake the same scene in a TEXELS² atlas); then per texel with the sun split off.
+TEXEL_MESH ?= lowpoly_knot
+# A 256² atlas holds this shadow (23 texels per unit); 2,048 rays a texel keep the grain of the
+# sun's high SH bands (it carries half the sky's energy) below what the eye sees.
+$(OUT)/$(TEXEL_MESH).shadowed.texels.prt.npz: TEXELS := 256
+$(OUT)/$(TEXEL_MESH).shadowed.texels.prt.npz: SAMPLES := 2048
+$(OUT)/$(TEXEL_MESH).%.sun-in-sh.png: $(OUT)/$(TEXEL_MESH).%.prt.npz $(OUT)/sky.sh-only.light.npz
+	$(PRT) render scenes/$(TEXEL_MESH).obj --transport $< --light $(OUT)/sky.sh-only.light.npz \
+	    -o $@ --spp $(SPP) --width $(WIDTH) --height $(HEIGHT) $(RENDER_FLAGS)
+
+TEXEL_IMAGES := $(OUT)/$(TEXEL_MESH).shadowed.sun-in-sh.png \
+                $(OUT)/$(TEXEL_MESH).shadowed.texels.sun-in-sh.png \
+                $(OUT)/$(TEXEL_MESH).shadowed.texels.png
+$(OUT)/texels.png: $(TEXEL_IMAGES) scenes/montage.py
+	$(PY) scenes/montage.py -o $@ $(TEXEL_IMAGES) --labels "per vertex, sun in SH" \
+	    "per texel (256x256), sun in SH" "per texel, sun split off"
+
 demo: $(STAMP) scenes $(OUT)/comparison.png $(OUT)/turntable/.done $(OUT)/glossy.png \
-      $(OUT)/turntable-glossy/.done
+      $(OUT)/turntable-glossy/.done $(OUT)/texels.png
 	@echo
 	@echo "demo done:"
 	@echo "  $(OUT)/comparison.png     sun in SH | unshadowed | shadowed | interreflected, sun split off ($(DEMO_MESH), $(BANDS) bands)"
 	@echo "  $(OUT)/turntable/         $(FRAMES) frames of a rotating sky (+ animated GIF)"
 	@echo "  $(OUT)/glossy.png         diffuse | glossy s = $(GLOSSY_EXPONENTS) (one glossy bake, the lobe chosen at render time)"
 	@echo "  $(OUT)/turntable-glossy/  the glossy knot under the rotating sky: the sun's highlight moves (+ GIF)"
+	@echo "  $(OUT)/texels.png         per vertex | per texel (sun in SH), per texel (sun split off): a low-poly knot on 2 triangles"
 	@echo "  $(OUT)/*.prt.npz, $(OUT)/sky.light.npz   transport and lighting (see: $(PRT) info FILE)"
 
 bench: $(STAMP)

@@ -51,7 +51,7 @@ _prt_mk_saved_goal := $(.DEFAULT_GOAL)
 .SECONDEXPANSION:
 .DELETE_ON_ERROR:
 # Keep baked files between runs (prt writes atomically, so they are never partial).
-.PRECIOUS: $(OUT)/%.prt.npz $(OUT)/%.light.npz
+.PRECIOUS: $(OUT)/%.prt.npz $(OUT)/%.texels.prt.npz $(OUT)/%.light.npz
 
 $(OUT):
 	mkdir -p $@

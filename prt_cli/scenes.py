@@ -79,6 +79,15 @@ def knot_on_plane(n_along: int = 320, n_around: int = 14, plane_n: int = 72):
     return merge((kv, kf, kn), plane_part(plane_n, 6.0, ground))
 
 
+def lowpoly_knot(n_along: int = 96, n_around: int = 8):
+    """The per-texel demo: a low-poly :func:`torus_knot` (1,536 triangles) hovering 0.05 above
+    a 6×6 ground of two triangles — the game-asset case, where a per-vertex transport has no
+    vertex on the ground to hold the knot's shadow."""
+    kv, kf, kn = torus_knot(n_along=n_along, n_around=n_around)
+    ground = kv[:, 1].min() - 0.05
+    return merge((kv, kf, kn), plane_part(2, 6.0, ground))
+
+
 def sphere_on_plane(subdivisions: int = 4, plane_n: int = 64):
     """A unit icosphere resting (touching at one point) on a 6×6 plane at y = 0."""
     v, f, n = icosphere(subdivisions)

@@ -2,7 +2,7 @@
 
     python scenes/make_scenes.py [OUTDIR]
 
-writes three OBJ files with smooth per-vertex normals (``v``/``vn``/``f v//vn``, one normal per
+writes four OBJ files with smooth per-vertex normals (``v``/``vn``/``f v//vn``, one normal per
 position, so prt's transport rows are exactly the file's vertices):
 
 - ``knot_on_plane.obj``  – a (2, 3) torus knot tube hovering just above a ground plane: deep
@@ -11,6 +11,8 @@ position, so prt's transport rows are exactly the file's vertices):
   the classic test of environment occlusion, with a closed-form-ish contact shadow.
 - ``open_box.obj`` – a unit box with its +z side open, normals facing inwards: a little room lit
   only through its opening, where interreflection matters most.
+- ``lowpoly_knot.obj`` – a low-poly knot (1,536 triangles) over a ground of 2 triangles: the
+  game-asset case that per-texel transport (``prt bake --texels``) is for.
 
 Units are arbitrary (the scene is about 6 units across); +y is up (conventions §1).
 """
@@ -23,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from prt_cli.scenes import knot_on_plane, open_box, sphere_on_plane  # noqa: E402
+from prt_cli.scenes import knot_on_plane, lowpoly_knot, open_box, sphere_on_plane  # noqa: E402
 
 
 def write_obj(path: Path, v, f, n, comment: str) -> None:
@@ -41,6 +43,8 @@ def main(outdir: str = "scenes") -> None:
     write_obj(out / "knot_on_plane.obj", *knot_on_plane(), "prt demo: (2,3) torus knot over a ground plane")
     write_obj(out / "sphere_on_plane.obj", *sphere_on_plane(), "prt demo: unit sphere resting on a plane")
     write_obj(out / "open_box.obj", *open_box(), "prt demo: unit box open towards +z, inward normals")
+    write_obj(out / "lowpoly_knot.obj", *lowpoly_knot(),
+              "prt demo: a low-poly knot over a 2-triangle ground (per vertex vs per texel)")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,146 @@
+"""Per-texel bakes: throughput against the raw Embree ceiling, the atlas's cost, the memory of a
+2048² atlas.
+
+    .venv/bin/python bench/bench_texels.py [--only throughput,atlas,memory] [--texels 512]
+                                           [--samples 256] [--repeats 3]
+
+1. **throughput** — :func:`prt_cli.atlas.bake.bake_texels` in shadowed mode on the demo's
+   knot over its ground (``--texels`` N atlas by xatlas, built once, outside the timing: the
+   bake's own work is the sample points — into their triangles, the tangent "unocclude" rays —
+   the albedo, and the kernel's chunks), against the very same occlusion rays (recorded from
+   one bake) traced by a bare ``scene.run`` loop on a thread pool of the same size. The two
+   are measured alternately so both see the same load; medians of ``--repeats``.
+2. **atlas** — :func:`prt_cli.atlas.build_atlas` (xatlas in its child process, then the
+   conservative rasteriser and the gutters) of torus knots of 10 k and 100 k triangles into a
+   1024² atlas, and the rasteriser alone.
+3. **memory** — the peak resident memory of a 2048² shadowed bake of the knot (16 samples:
+   the memory does not grow with them), in a child process, beside the estimate that
+   ``prt bake --texels`` checks against available memory.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "bench"))
+
+from bench_raycast import RecordingCaster, ceiling  # noqa: E402
+from prt_cli import atlas, scenes  # noqa: E402
+from prt_cli.atlas.bake import bake_needs, bake_texels  # noqa: E402
+from prt_cli.parallel import available_cores  # noqa: E402
+from prt_cli.raycast import RayCaster  # noqa: E402
+
+SECTIONS = ("throughput", "atlas", "memory")
+
+
+def knot_scene(n_along: int = 320, n_around: int = 14):
+    return scenes.to_mesh(*scenes.knot_on_plane(n_along, n_around, 72), albedo=0.8)
+
+
+def throughput(args) -> None:
+    mesh = knot_scene()
+    threads = args.threads or available_cores()
+    a = atlas.build_atlas(mesh, args.texels)
+    rec = RecordingCaster(mesh.vertices, mesh.faces, threads=1)
+    bake_texels(mesh, a, "shadowed", 4, args.samples, seed=0, caster=rec, threads=threads)
+    pieces = []
+    for o, d in rec.batches:
+        for lo, hi in rec._spans(len(o)):
+            pieces.append((o[lo:hi], d[lo:hi]))
+    n_rays = sum(len(p[0]) for p in pieces)
+    rec.batches = []
+    caster = RayCaster(mesh.vertices, mesh.faces, threads=1)
+    pool = ThreadPoolExecutor(threads) if threads > 1 else None
+    t_bake, t_ceil = [], []
+    for _ in range(args.repeats):
+        t = time.perf_counter()
+        bake_texels(mesh, a, "shadowed", 4, args.samples, seed=0, caster=caster,
+                    threads=threads)
+        t_bake.append(time.perf_counter() - t)
+        t_ceil.append(ceiling(caster, pool, pieces))
+    tb, tc = statistics.median(t_bake), statistics.median(t_ceil)
+    print(f"throughput: knot on its ground ({mesh.n_faces} faces), {a.size}x{a.size} atlas, "
+          f"{a.n_texels:,} texels, {args.samples} samples, {threads} threads, "
+          f"{n_rays / 1e6:.1f} M rays; medians of {args.repeats}")
+    print(f"  prt bake --texels --mode shadowed : {tb:6.3f} s  {n_rays / tb / 1e6:6.2f} M rays/s")
+    print(f"  raw embreex ceiling               : {tc:6.3f} s  {n_rays / tc / 1e6:6.2f} M rays/s")
+    print(f"  efficiency                        : {100 * tc / tb:5.1f} %  (target >= 85 %)")
+    caster.close()
+    rec.close()
+    if pool is not None:
+        pool.shutdown()
+
+
+def atlas_cost(args) -> None:
+    print("atlas: 1024x1024, xatlas in its child process + rasteriser + gutters; medians of "
+          f"{args.repeats}")
+    for n_along in (358, 3572):
+        mesh = scenes.to_mesh(*scenes.torus_knot(n_along=n_along, n_around=14))
+        times, raster = [], []
+        for _ in range(args.repeats):
+            t = time.perf_counter()
+            a = atlas.build_atlas(mesh, 1024, "xatlas")
+            times.append(time.perf_counter() - t)
+            t = time.perf_counter()
+            atlas.Atlas.from_uvs(a.corner_uv, 1024)
+            raster.append(time.perf_counter() - t)
+        print(f"  {mesh.n_faces:>7,} triangles: {statistics.median(times):6.2f} s in all, "
+              f"rasteriser {statistics.median(raster):5.2f} s; {a.charts} charts, "
+              f"{100 * a.n_texels / 1024 ** 2:.1f} % covered")
+
+
+_MEMORY_CHILD = """
+import json, resource, sys, time
+sys.path.insert(0, {repo!r})
+from prt_cli import atlas, scenes
+from prt_cli.atlas.bake import bake_texels
+mesh = scenes.to_mesh(*scenes.knot_on_plane(), albedo=0.8)
+t = time.perf_counter()
+a = atlas.build_atlas(mesh, {size})
+t_atlas = time.perf_counter() - t
+t = time.perf_counter()
+r = bake_texels(mesh, a, "shadowed", 4, 16, seed=0)
+print(json.dumps({{"texels": a.n_texels, "atlas_s": t_atlas, "bake_s": time.perf_counter() - t,
+                  "peak": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+                  "faces": mesh.n_faces}}))
+"""
+
+
+def memory(args) -> None:
+    size = 2048
+    out = subprocess.run([sys.executable, "-c", _MEMORY_CHILD.format(repo=str(REPO), size=size)],
+                         capture_output=True, text=True, check=True)
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    need = bake_needs(size, got["faces"], "shadowed", 4, 16, 0, False)
+    print(f"memory: {size}x{size} atlas of the knot, shadowed, 4 bands, 16 samples: "
+          f"{got['texels']:,} texels; atlas {got['atlas_s']:.1f} s, bake {got['bake_s']:.1f} s")
+    print(f"  peak resident {got['peak'] / 1e9:.2f} GB (the whole process); the estimate "
+          f"prt bake checks: {need / 1e9:.2f} GB (every texel counted as covered)")
+    need_ir = bake_needs(size, got["faces"], "interreflected", 4, 256, 1, False)
+    print(f"  interreflected at 256 samples the estimate is {need_ir / 1e9:.0f} GB (the gather "
+          "matrix): refused on this machine, as it should be")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--only", default=",".join(SECTIONS))
+    ap.add_argument("--texels", type=int, default=512)
+    ap.add_argument("--samples", type=int, default=256)
+    ap.add_argument("--threads", type=int, default=None)
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args()
+    for name in args.only.split(","):
+        {"throughput": throughput, "atlas": atlas_cost, "memory": memory}[name](args)
+
+
+if __name__ == "__main__":
+    main()
