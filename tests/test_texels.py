@@ -207,3 +207,49 @@ def test_a_per_texel_bake_has_the_same_bytes_on_one_and_two_threads():
     assert runs[0].transport.shape == (a.n_texels, 9, 3)
     assert runs[0].transport.tobytes() == runs[1].transport.tobytes()
     assert runs[0].arrays["direct"].tobytes() == runs[1].arrays["direct"].tobytes()
+
+
+# --------------------------------------------------------------------------- failures
+
+def test_an_xatlas_crash_is_one_line_naming_the_signal(monkeypatch):
+    import subprocess
+
+    from prt_cli.atlas import unwrap
+    from prt_cli.errors import InputError
+
+    def crashed(*args, **kw):
+        return subprocess.CompletedProcess(args, -11, "", "")
+
+    monkeypatch.setattr(unwrap.subprocess, "run", crashed)
+    mesh = scenes.to_mesh(*scenes.open_box(2))
+    with pytest.raises(InputError) as err:
+        atlas.build_atlas(mesh, 16, path="room.obj")
+    text = str(err.value)
+    assert text.startswith("room.obj: xatlas crashed (SIGSEGV)") and "\n" not in text
+    assert "--uv mesh" in text
+
+
+def test_a_texel_file_whose_atlas_does_not_hold_its_rows_is_refused(tmp_path):
+    from prt_cli.errors import FormatError
+    from prt_cli.formats import load_transport, save_transport
+
+    mesh = scenes.to_mesh(*scenes.open_box(2))
+    res = bake_texels(mesh, atlas.build_atlas(mesh, 16), "shadowed", 2, 4)
+    good = tmp_path / "good.npz"
+    save_transport(good, res.transport, res.meta, kind=res.kind, arrays=res.arrays)
+    assert load_transport(good).per_texel
+    import zipfile
+
+    for name, change in (("texel_rows", lambda a: a * 0 + 7),
+                         ("coverage", lambda a: np.roll(a, 1, axis=1)),
+                         ("atlas_uv", lambda a: a + 2.0)):
+        data = dict(np.load(good, allow_pickle=False))
+        data[name] = change(data[name])
+        bad = tmp_path / f"bad-{name}.npz"
+        with zipfile.ZipFile(bad, "w") as z:
+            for k, v in data.items():
+                with z.open(f"{k}.npy", "w") as fh:
+                    np.lib.format.write_array(fh, np.asarray(v), allow_pickle=False)
+        with pytest.raises(FormatError) as err:
+            load_transport(bad)
+        assert "\n" not in str(err.value) and str(bad) in str(err.value)

@@ -31,7 +31,11 @@ MIN_TEXELS, MAX_TEXELS = 4, 8192
 
 def check_texels(size) -> int:
     """N of an N×N atlas as int; ParameterError naming ``texels`` otherwise."""
-    if isinstance(size, bool) or int(size) != size or not MIN_TEXELS <= size <= MAX_TEXELS:
+    try:
+        whole = not isinstance(size, bool) and int(size) == size
+    except (TypeError, ValueError, OverflowError):
+        whole = False
+    if not whole or not MIN_TEXELS <= size <= MAX_TEXELS:
         raise ParameterError("{texels} must be a whole number from {lo} to {hi}, got {got!r}",
                              lo=MIN_TEXELS, hi=MAX_TEXELS, got=size)
     return int(size)
