@@ -27,7 +27,13 @@ def test_todays_targets():
     assert list(registry.exporters("lighting")) == ["npz", "json", "games202", "threejs", "gltf",
                                                     "filament", "unity", "babylon"]
     assert list(registry.exporters("transport")) == ["npz"]
-    assert list(registry.exporters("mesh+transport")) == ["games202", "gltf", "ply"]
+    assert list(registry.exporters("mesh+transport")) == ["games202", "gltf", "ply",
+                                                          "gltf-lightmap", "obj", "ply-lightmap"]
+    # One extension, two exporters: the transport's kind picks (per vertex or per texel).
+    assert registry.pick("mesh+transport", "a.glb").name == "gltf"
+    assert registry.pick("mesh+transport", "a.glb", kind="diffuse").name == "gltf"
+    assert registry.pick("mesh+transport", "a.glb", kind="diffuse-texel").name == "gltf-lightmap"
+    assert registry.pick("mesh+transport", "a.ply", kind="diffuse-texel-rgb").name == "ply-lightmap"
     g = registry.get("mesh+transport", "games202")
     assert g.file_name == "transport.txt" and not g.holds.per_channel
     assert registry.get("lighting", "npz").holds.lights
