@@ -11,8 +11,8 @@
    one bake) traced by a bare ``scene.run`` loop on a thread pool of the same size. The two
    are measured alternately so both see the same load; medians of ``--repeats``.
 2. **atlas** — :func:`prt_cli.atlas.build_atlas` (xatlas in its child process, then the
-   conservative rasteriser and the gutters) of torus knots of 10 k and 100 k triangles into a
-   1024² atlas, and the rasteriser alone.
+   conservative rasteriser and the gutters) of a torus knot of 10 k triangles and the Stanford
+   dragon's 100 k (../shared/assets) into a 1024² atlas, and the rasteriser alone.
 3. **memory** — the peak resident memory of a 2048² shadowed bake of the knot (16 samples:
    the memory does not grow with them), in a child process, beside the estimate that
    ``prt bake --texels`` checks against available memory.
@@ -83,8 +83,15 @@ def throughput(args) -> None:
 def atlas_cost(args) -> None:
     print("atlas: 1024x1024, xatlas in its child process + rasteriser + gutters; medians of "
           f"{args.repeats}")
-    for n_along in (358, 3572):
-        mesh = scenes.to_mesh(*scenes.torus_knot(n_along=n_along, n_around=14))
+    meshes = [("torus knot", lambda: scenes.to_mesh(*scenes.torus_knot(n_along=358,
+                                                                         n_around=14)))]
+    dragon = REPO.parent / "shared" / "assets" / "meshes" / "dragon_luke.obj"
+    if dragon.exists():
+        from prt_cli.meshio import load_mesh
+
+        meshes.append(("Stanford dragon", lambda: load_mesh(dragon)))
+    for name, make in meshes:
+        mesh = make()
         times, raster = [], []
         for _ in range(args.repeats):
             t = time.perf_counter()
@@ -93,7 +100,7 @@ def atlas_cost(args) -> None:
             t = time.perf_counter()
             atlas.Atlas.from_uvs(a.corner_uv, 1024)
             raster.append(time.perf_counter() - t)
-        print(f"  {mesh.n_faces:>7,} triangles: {statistics.median(times):6.2f} s in all, "
+        print(f"  {name}, {mesh.n_faces:>7,} triangles: {statistics.median(times):6.2f} s in all, "
               f"rasteriser {statistics.median(raster):5.2f} s; {a.charts} charts, "
               f"{100 * a.n_texels / 1024 ** 2:.1f} % covered")
 

@@ -192,6 +192,7 @@ def test_kind_table_shapes_are_documented_as_the_conventions_say():
         "diffuse": ["(V, n²)", "(V, n²)"], "diffuse-rgb": ["(V, n², 3)", "(V, n²)"],
         "glossy": ["(V, n²)", "(V, W)"],
         "glossy-cpca": ["(V, n²)", "(K, W)", "(K, N, W)", "(V, N)", "(V)"],
+        "glossy-texel": ["(P, n²)", "(P, W)", "(N, N)", "(N, N)", "(F, 3, 2)"],
         "diffuse-texel": ["(P, n²)", "(P, n²)", "(N, N)", "(N, N)", "(F, 3, 2)"],
         "diffuse-texel-rgb": ["(P, n², 3)", "(P, n²)", "(N, N)", "(N, N)", "(F, 3, 2)"]}
     assert all(spec.members[0].name == "transport" for spec in formats.KINDS.values())

@@ -209,6 +209,30 @@ def test_a_per_texel_bake_has_the_same_bytes_on_one_and_two_threads():
     assert runs[0].arrays["direct"].tobytes() == runs[1].arrays["direct"].tobytes()
 
 
+def test_a_glossy_bake_per_texel_renders_as_the_dense_per_vertex_one(tmp_path):
+    # Where the mesh is dense enough for both (a sphere on a 64² grid), the glossy transfer
+    # read per texel renders as the per-vertex one (measured 0.15 % at 4 bands, s = 4).
+    from prt_cli.formats import load_transport, save_transport
+
+    mesh = scenes.to_mesh(*scenes.sphere_on_plane(3, 48), albedo=0.8)
+    res = bake_texels(mesh, atlas.build_atlas(mesh, 192), "glossy", 3, 64, seed=2)
+    assert res.kind == "glossy-texel" and res.arrays["visibility"].shape[1] == 25
+    path = tmp_path / "g.npz"
+    save_transport(path, res.transport, res.meta, kind=res.kind, arrays=res.arrays)
+    per_texel = load_transport(path)
+    assert per_texel.per_texel and per_texel.kind == "glossy-texel"
+    per_vertex = transport.bake(mesh, "glossy", 3, 64, seed=2)
+    vt = Transport(per_vertex.transport, {**per_vertex.meta, "kind": "glossy"}, None,
+                   per_vertex.arrays)
+    camera = R.look_at((0.0, 2.6, 5.0), (0.0, 0.8, 0.0), fov=45.0)
+    coeffs, _ = lobe_light((0.4, 1.0, 0.3), 3, 4.0, 0.1)
+    shading = {"specular": (0.3, 0.3, 0.3), "exponent": 3.0}
+    imgs = [R.Renderer(mesh, t, shading=shading).render(coeffs, camera, 80, 60).image[..., :3]
+            for t in (per_texel, vt)]
+    assert np.abs(imgs[0] - imgs[1]).max() > 0                # two different lookups
+    assert block_relative_rmse(imgs[0], imgs[1], np.ones((60, 80), bool)) <= 0.01
+
+
 # --------------------------------------------------------------------------- failures
 
 def test_an_xatlas_crash_is_one_line_naming_the_signal(monkeypatch):

@@ -80,8 +80,9 @@ def test_what_cannot_hold_a_texel_transport_refuses_it_in_one_line(prt, scene_ob
     r = prt("bake", scene_obj, "-o", tmp_path / "t.prt.npz", "--texels", 16,
             "--format", "games202")
     assert r.exit_code == 2 and "per-vertex transport only" in r.output
-    r = prt("bake", scene_obj, "-o", tmp_path / "g.prt.npz", "--texels", 16, "--mode", "glossy")
-    assert r.exit_code == 2 and "no per-texel transport" in r.output
+    r = prt("bake", scene_obj, "-o", tmp_path / "g.prt.npz", "--texels", 16, "--mode", "glossy",
+            "--compress", "4:2")
+    assert r.exit_code == 2 and "apply to a per-vertex glossy bake" in r.output
     assert not list(tmp_path.glob("*.npz"))
     out = tmp_path / "t.prt.npz"
     assert prt("bake", scene_obj, "-o", out, "--texels", 16, "--samples", 4, "-q").exit_code == 0

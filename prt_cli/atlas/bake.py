@@ -19,9 +19,10 @@ import numpy as np
 from ..errors import ParameterError
 from .texels import Atlas, TexelGather, texel_albedo, texel_points
 
-#: Bake modes that have a per-texel kind. The glossy transfer per texel (its (2n − 1)²
-#: visibility per row) has no file kind and no shader yet: refused.
-TEXEL_MODES = ("unshadowed", "shadowed", "interreflected")
+#: Bake modes that have a per-texel kind: the diffuse ones (``diffuse-texel(-rgb)``) and the
+#: glossy transfer (``glossy-texel``: its (2n − 1)² visibility per row, held in memory —
+#: :func:`bake_needs` refuses atlases beyond it).
+TEXEL_MODES = ("unshadowed", "shadowed", "interreflected", "glossy")
 
 
 def bake_texels(mesh, atlas: Atlas, mode: str = "shadowed", n_bands: int = 4,
@@ -75,4 +76,7 @@ def bake_needs(size: int, n_faces: int, mode: str, n_bands: int, samples: int,
         need += p * c * 8 * k * 4                      # T^k, Σ, ρ⊙T^k, the product
         need += 2 * p * int(samples) * 4 * 12          # the gather matrix, stacked once
     need += p * c * 4 * k * 2                           # the float32 transport and direct
+    if mode == "glossy":
+        w = (2 * int(n_bands) - 1) ** 2
+        need += p * w * 4                               # the visibility, float32, in memory
     return int(need)

@@ -197,6 +197,9 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
         if fmt in beside:
             raise ParameterError(f"--format {fmt} holds per-vertex transport only: a per-texel "
                                  "bake is written as .npz (prt export turns it into textures)")
+        if compress is not None or storage != "float32":
+            raise ParameterError("--compress and --storage apply to a per-vertex glossy bake: "
+                                 "a per-texel one holds its visibility in float32")
     elif ctx.get_parameter_source("uv_source") == click.core.ParameterSource.COMMANDLINE:
         warn(ctx, "--uv applies to a per-texel bake (--texels N); this bake is per vertex")
     on_cluster = check_cluster_options(scheduler, workers, threads, scheduler_timeout)
@@ -234,7 +237,8 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
             # K and N against this mesh first: a K beyond the vertex count is the problem to
             # name, not the memory such a K would take.
             cpca_mod.check_sizes(kn[0], kn[1], m.n_vertices, visibility_size(bands))
-        _check_glossy_fits(m, bands, storage, kn, threads, out)
+        if texels is None:
+            _check_glossy_fits(m, bands, storage, kn, threads, out)
 
     atlas = None
     if texels is not None:
@@ -250,7 +254,7 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
         on_cluster = False
     t_cluster = None
     stream = None
-    if glossy and kn is None:
+    if glossy and kn is None and texels is None:
         from ..formats import TransportStream
         from ..transport.glossy import visibility_size
 
@@ -322,7 +326,7 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     t0 = time.perf_counter()
     if stream is not None:
         stream.finish(res.transport, meta)
-    elif glossy:
+    elif glossy and kn is not None:
         save_transport(out, res.transport, meta, kind="glossy-cpca", arrays=packed.arrays)
     else:
         save_transport(out, res.transport, meta, kind=res.kind, arrays=res.arrays)
@@ -338,7 +342,7 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     say(ctx, f"{out}: {mode} transport {shape} ({rows}, {m.n_faces} faces, "
              f"{res.meta['bands']} bands{rate})")
     if glossy:
-        _say_glossy(ctx, m.n_vertices, bands, storage, kn, packed if kn else None, out)
+        _say_glossy(ctx, n_rows, bands, storage, kn, packed if kn else None, out)
     report = res.stats.get("executor", {}).get("cluster")
     if report is not None:
         for line in report.lines():

@@ -210,6 +210,13 @@ KINDS = {k.name: k for k in (
                   per_channel=False, check=_check_glossy_cpca,
                   summary="glossy transfer compressed by CPCA (Sloan et al. 2003): K cluster "
                           "means and N-vector bases of the visibility, per-vertex weights"),
+    TransportKind("glossy-texel", (Member("transport", ("P", "C")),
+                                   Member("visibility", ("P", "W"), also=("float16",)),
+                                   *_ATLAS),
+                  per_channel=False, check=lambda a: _check_glossy(a) or _check_texel(a),
+                  per_texel=True,
+                  summary="glossy transfer per texel of a UV atlas (conventions §8, §11): the "
+                          "diffuse part and each texel's visibility at 2n − 1 bands"),
     TransportKind("diffuse-texel", (Member("transport", ("P", "C")),
                                     Member("direct", ("P", "C"), optional=True), *_ATLAS),
                   per_channel=False, check=_check_texel, per_texel=True,

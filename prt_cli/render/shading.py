@@ -455,11 +455,20 @@ def _texel_shader(surface: Surface, transport, *, per_channel: bool, **options) 
     return TexelShader(surface, transport, per_channel=per_channel, **options)
 
 
+def _glossy_texel_shader(surface: Surface, transport, **options) -> Shader:
+    """The glossy per-texel kind's shader (:mod:`~prt_cli.render.texel`)."""
+    from .texel import GlossyTexelShader
+
+    return GlossyTexelShader(surface, transport, **options)
+
+
 SHADERS: dict[str, Callable[..., Shader]] = {
     "diffuse": functools.partial(DiffuseShader, per_channel=False),
     "diffuse-rgb": functools.partial(DiffuseShader, per_channel=True),
     "glossy": _glossy_shader,
     "glossy-cpca": _glossy_shader,
+    "glossy-texel": lambda surface, transport, **options: _glossy_texel_shader(
+        surface, transport, **options),
     "diffuse-texel": functools.partial(_texel_shader, per_channel=False),
     "diffuse-texel-rgb": functools.partial(_texel_shader, per_channel=True),
 }

@@ -13,13 +13,20 @@ GPU would sample: gutters included), without building it.
 
 The split-off lights are shaded per pixel with shadow rays, as for every diffuse transport
 (:class:`~prt_cli.render.lights.DirectLights`), summed with the SH frame.
+
+The ``glossy-texel`` kind (:class:`GlossyTexelShader`) is the glossy shader of
+:mod:`~prt_cli.render.glossy` with its rows read the same way: per frame every row's lit
+transfer ks·ρ_l·(M_p c) (P, n², 3), per hit the bilinear mix of its four texels' rows
+evaluated at the mirror direction; the diffuse part is this module's texel frame.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from .. import sh
 from ..atlas import atlas_image, bilinear_taps
+from .glossy import SHADE_BATCH, GlossyFrame, GlossyLightsFrame, GlossyShader, mirror_directions
 from .shading import DiffuseShader, Hits, SumFrame
 
 
@@ -94,3 +101,49 @@ class TexelFrame:
         for k in range(1, 4):
             light += self.rows[taps[:, k]] * w[:, k, None]
         return (light * hits.albedo).T
+
+
+# --------------------------------------------------------------------------- glossy
+
+class GlossyTexelShader(GlossyShader):
+    """Glossy PRT per texel (``glossy-texel``): :class:`~prt_cli.render.glossy.GlossyShader`'s
+    lobe and lights, with its diffuse part (:class:`TexelShader`) and its per-row lit
+    transfer read through the atlas (module docstring)."""
+
+    def __init__(self, surface, transport, *, light_samples=None, **lobe):
+        super().__init__(surface, transport, light_samples=light_samples, **lobe)
+        self.kind = "glossy-texel"
+        self.diffuse = TexelShader(surface, transport, per_channel=False,
+                                   light_samples=light_samples)
+
+    def frame(self, coeffs, rotation=None, lights=None):
+        base = TexelFrame(self.diffuse.row_light(coeffs), self.diffuse)
+        if lights is not None and len(lights):
+            world = lights if rotation is None else lights.rotated(rotation)
+            base = SumFrame(base, GlossyLightsFrame(self.diffuse.direct_lights.frame(world),
+                                                    self.specular, self.exponent))
+        return GlossyTexelFrame(base, self.lit(coeffs), self.surface.faces, self.bands,
+                                self.diffuse)
+
+
+class GlossyTexelFrame(GlossyFrame):
+    """One frame of :class:`GlossyTexelShader`: the lit rows mixed at each hit's four texels."""
+
+    def __init__(self, base, lit, faces, n_bands, texel: TexelShader):
+        super().__init__(base, lit, faces, n_bands)
+        self.texel = texel
+
+    def shade(self, hits: Hits, occluded=None) -> np.ndarray:
+        out = self.base.shade(hits, occluded)
+        rr = mirror_directions(hits)
+        t = self.texel
+        taps, w = bilinear_taps(t.atlas_uv, t.texel_rows, hits.prim, hits.u, hits.v)
+        w = w.astype(np.float32)
+        for a in range(0, len(hits), SHADE_BATCH):
+            b = min(a + SHADE_BATCH, len(hits))
+            y = sh.eval_sh(rr[a:b], self.bands).astype(np.float32)      # (k, n²)
+            g = self.lit[taps[a:b, 0]] * w[a:b, 0, None, None]
+            for k in range(1, 4):
+                g += self.lit[taps[a:b, k]] * w[a:b, k, None, None]
+            out[:, a:b] += np.einsum("kic,ki->ck", g, y)
+        return out

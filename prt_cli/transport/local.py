@@ -69,10 +69,12 @@ class BakeResult:
     @property
     def kind(self) -> str:
         """The transport kind of the result (conventions §5)."""
+        if "texel_rows" in self.members:          # rows are an atlas's texels (prt_cli.atlas)
+            if "visibility" in self.members:
+                return "glossy-texel"
+            return "diffuse-texel-rgb" if self.transport.ndim == 3 else "diffuse-texel"
         if "visibility" in self.members:
             return "glossy"
-        if "texel_rows" in self.members:          # rows are an atlas's texels (prt_cli.atlas)
-            return "diffuse-texel-rgb" if self.transport.ndim == 3 else "diffuse-texel"
         return "diffuse-rgb" if self.transport.ndim == 3 else "diffuse"
 
 
