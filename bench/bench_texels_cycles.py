@@ -17,8 +17,11 @@ independent converged reference; CPU time at equal error.
   numpy (tests/mc_reference.py's importance sampler of the map, ``--reference-samples`` per
   texel) — none of prt's SH, transport or Cycles.
 - **The error**: relative RMS over the texels that, with their 4 neighbours, have their centres
-  inside triangles (where both bakers sample the same surface point), for each S; the CPU time at
-  2 % and 1 % is interpolated (log-log) between the two sample counts that bracket it.
+  inside triangles (where both bakers sample the same surface point), for each S, measured and
+  with the reference's own noise (from a second reference of a quarter of the samples) taken
+  out in quadrature; the CPU time at 2 % and 1 % is interpolated (log-log) between the two
+  sample counts that bracket it. prt at 6 and 8 bands: its error has a floor, the part of the
+  map that its bands and its lights (uniform caps) do not hold.
 """
 
 from __future__ import annotations
@@ -48,7 +51,8 @@ from prt_cli.meshio import load_mesh  # noqa: E402
 ASSETS = REPO.parent / "shared" / "assets"
 BLENDER = REPO / ".venv-blender" / "bin" / "python"
 PRT_SAMPLES = (16, 32, 64, 128, 256, 512)
-CYCLES_SAMPLES = (4, 8, 16, 32, 64, 128, 256)
+PRT_BANDS = (6, 8)
+CYCLES_SAMPLES = (4, 8, 16, 32, 64, 128, 256, 512)
 TARGETS = (0.02, 0.01)
 
 
@@ -129,21 +133,31 @@ def main() -> None:
     print(f"reference: {args.reference_samples} importance samples per texel "
           f"({time.perf_counter() - t:.0f} s)")
     ref2 = reference(mesh, a, load_envmap(hdr).image, args.reference_samples // 4, seed=1)
-    print(f"  its noise: a quarter of the samples is {100 * rel_rms(ref2, ref, keep):.2f} % "
-          f"off it (so itself ~{50 * rel_rms(ref2, ref, keep):.2f} %)")
+    # var(ref2 − ref) = 4σ² + σ² for a reference of noise σ: its own share of every error below
+    noise = rel_rms(ref2, ref, keep) / math.sqrt(5.0)
+    print(f"  its noise: {100 * noise:.2f} % (a quarter of the samples is "
+          f"{100 * rel_rms(ref2, ref, keep):.2f} % off it); errors below are measured, and in "
+          "brackets with that noise taken out in quadrature")
 
-    p = project_file(hdr, 6)
-    lighting = Lighting(p.coeffs, p.meta, None, p.lights)
-    prt_points = []
-    for s in PRT_SAMPLES:
-        c0 = time.process_time()
-        res = bake_texels(mesh, a, "shadowed", 6, s, seed=1, threads=args.threads)
-        t_ = Transport(res.transport, {**res.meta, "kind": res.kind}, None, res.arrays)
-        light = baked_texels(mesh, t_, lighting).light
-        cpu = time.process_time() - c0
-        rows = light.reshape(-1, 3)[a.texel_of_row]
-        prt_points.append((cpu, rel_rms(rows, ref, keep)))
-        print(f"  prt    {s:5d} rays/texel: {cpu:7.2f} CPU s, {100 * prt_points[-1][1]:5.2f} %")
+    def error(rows):
+        e = rel_rms(rows, ref, keep)
+        return e, math.sqrt(max(e * e - noise * noise, 0.0))
+
+    prt_points = {}
+    for nb in PRT_BANDS:
+        p = project_file(hdr, nb)
+        lighting = Lighting(p.coeffs, p.meta, None, p.lights)
+        prt_points[nb] = []
+        for s in PRT_SAMPLES:
+            c0 = time.process_time()
+            res = bake_texels(mesh, a, "shadowed", nb, s, seed=1, threads=args.threads)
+            t_ = Transport(res.transport, {**res.meta, "kind": res.kind}, None, res.arrays)
+            light = baked_texels(mesh, t_, lighting).light
+            cpu = time.process_time() - c0
+            e, true = error(light.reshape(-1, 3)[a.texel_of_row])
+            prt_points[nb].append((cpu, true))
+            print(f"  prt {nb} bands {s:5d} rays/texel: {cpu:7.2f} CPU s, {100 * e:5.2f} % "
+                  f"({100 * true:.2f} %)")
 
     with tempfile.TemporaryDirectory() as tmp:
         scene = Path(tmp, "scene.npz")
@@ -160,15 +174,19 @@ def main() -> None:
         got = np.load(out)
         cycles_points = []
         for s in CYCLES_SAMPLES:
-            rows = got[f"image_{s}"].reshape(-1, 3)[a.texel_of_row]
-            cycles_points.append((float(got[f"cpu_{s}"]), rel_rms(rows, ref, keep)))
-            print(f"  Cycles {s:5d} samples:    {cycles_points[-1][0]:7.2f} CPU s, "
-                  f"{100 * cycles_points[-1][1]:5.2f} %")
+            e, true = error(got[f"image_{s}"].reshape(-1, 3)[a.texel_of_row])
+            cycles_points.append((float(got[f"cpu_{s}"]), true))
+            print(f"  Cycles {s:5d} samples:         {cycles_points[-1][0]:7.2f} CPU s, "
+                  f"{100 * e:5.2f} % ({100 * true:.2f} %)")
     for target in TARGETS:
-        a_, b_ = at_error(prt_points, target), at_error(cycles_points, target)
-        ratio = f"{b_ / a_:.1f}x less CPU for prt" if a_ and b_ else "not bracketed"
-        print(f"at {100 * target:g} %: prt {a_ and f'{a_:.2f}'} CPU s, Cycles "
-              f"{b_ and f'{b_:.2f}'} CPU s: {ratio}")
+        b_ = at_error(cycles_points, target)
+        for nb in PRT_BANDS:
+            a_ = at_error(prt_points[nb], target)
+            if a_ is None and prt_points[nb][0][1] <= target:
+                a_ = prt_points[nb][0][0]                 # already there at the fewest rays
+            ratio = f"{b_ / a_:.1f}x less CPU for prt" if a_ and b_ else "not bracketed"
+            print(f"at {100 * target:g} % (noise taken out): prt {nb} bands "
+                  f"{a_ and f'{a_:.2f}'} CPU s, Cycles {b_ and f'{b_:.2f}'} CPU s: {ratio}")
 
 
 if __name__ == "__main__":

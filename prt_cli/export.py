@@ -139,7 +139,8 @@ def baked_colors(mesh, transport, lighting: Lighting) -> np.ndarray:
     return colours
 
 
-def baked_texels(mesh, transport, lighting: Lighting, exposure: float = 0.0):
+def baked_texels(mesh, transport, lighting: Lighting, exposure: float = 0.0,
+                 light_samples: int | None = None):
     """The :class:`~prt_cli.formats.lightmap.Lightmap` of a per-texel transport under
     ``lighting`` (used as given: rotate it first with :func:`rotated_lighting`).
 
@@ -148,7 +149,9 @@ def baked_texels(mesh, transport, lighting: Lighting, exposure: float = 0.0):
     light through T − T⁰ and their direct light at the texel's sample point, shadowed with
     rays as ``prt render`` shades them per pixel; times the albedo at the sample (texture or
     vertex albedo) for the baked colour. All three images are the rows scattered into the
-    atlas, gutters included (:func:`prt_cli.atlas.atlas_image`).
+    atlas, gutters included (:func:`prt_cli.atlas.atlas_image`). light_samples : shadow rays
+    per light per texel (default :data:`prt_cli.render.lights.LIGHT_SAMPLES`, as ``prt
+    render``).
     """
     from .atlas import Atlas, atlas_image, texel_albedo, texel_points
     from .raycast import RayCaster
@@ -171,7 +174,10 @@ def baked_texels(mesh, transport, lighting: Lighting, exposure: float = 0.0):
     if len(lights):
         eps = float(transport.meta.get("epsilon", 0.0) or 0.0) or 1e-4 * mesh.scale
         points = texel_points(atlas, mesh, eps)
-        frame = DirectLights(surface, shadowed=shader.direct_lights.shadowed).frame(lights)
+        from .render.lights import LIGHT_SAMPLES
+
+        frame = DirectLights(surface, LIGHT_SAMPLES if light_samples is None else light_samples,
+                             shadowed=shader.direct_lights.shadowed).frame(lights)
         normals = points.normals.astype(np.float32)
         geometric = front_normals(mesh)[atlas.face_of_row].astype(np.float32)
         ids = np.arange(len(points), dtype=np.int64)
