@@ -73,7 +73,7 @@ def _latlong_tables(height: int, n_bands: int):
     """(P, ls, ms): P (K, H) float64 row integrals of Λ_lm sin θ (deconvolved along θ) for the
     K = n(n+1)/2 pairs 0 ≤ m ≤ l < n, grouped by m (ls, ms: their l and m)."""
     n = n_bands
-    xg, wg = np.polynomial.legendre.leggauss(_LATLONG_ROW_NODES)
+    xg, wg = sh.gauss_legendre(_LATLONG_ROW_NODES)
     j = np.arange(height)[:, None]
     half = 0.5 * np.pi / height
     theta = (np.pi * (j + 0.5) / height + half * xg[None, :])              # (H, q)
@@ -190,9 +190,11 @@ class LatLong(Layout):
         return latlong_dir(u[None, :], v[:, None])
 
     def solid_angles(self, region: Region, rows: slice) -> np.ndarray:
+        # every pixel of a row covers the same solid angle: a read-only broadcast view, not
+        # an (H, W) array of copies (16 MB for a 2048×1024 map)
         h, w = region.shape
         om = latlong_row_solid_angles(w, h)[rows]
-        return np.repeat(om, w).reshape(om.size, w)
+        return np.broadcast_to(om[:, None], (om.size, w))
 
     def lookup(self, env, dirs: np.ndarray, sampler) -> np.ndarray:
         x, y, z = dirs[:, 0], dirs[:, 1], dirs[:, 2]
