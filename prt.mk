@@ -16,6 +16,8 @@
 #                                       take the lobe from RENDER_FLAGS, e.g. --specular 0.3
 #                                       --exponent 11)
 #     $(OUT)/MESH.MODE.{png,exr}     <- MESH.MODE.prt.npz + the mesh + $(LIGHT)              (prt render)
+#     $(OUT)/MESH.MODE.texels.prt.npz and .texels.{png,exr}: the same per texel of a
+#                                       TEXELS x TEXELS UV atlas (prt bake --texels, --uv UV)
 # The first existing file among the extensions, in that order, is the source. Every prt
 # command writes atomically, so a failed step leaves no target and `make -j2` is safe.
 #
@@ -36,6 +38,8 @@ SPP      ?= 4
 WIDTH    ?= 640
 HEIGHT   ?= 400
 SEED     ?= 1
+TEXELS   ?= 512
+UV       ?= auto
 OUT      ?= out
 MESHDIR  ?= scenes
 ENVDIR   ?= scenes
@@ -58,6 +62,8 @@ PRT_PROJECT_ARGS = --bands $(BANDS) $(PROJECT_FLAGS)
 # $(call prt_bake_args,MODE): --bounces only for the mode that has bounces.
 prt_bake_args = --mode $(1) --bands $(BANDS) --samples $(SAMPLES) \
     $(if $(filter interreflected,$(1)),--bounces $(BOUNCES)) --seed $(SEED) $(BAKE_FLAGS)
+# $(call prt_texel_bake_args,MODE): the same per texel of a TEXELS x TEXELS atlas.
+prt_texel_bake_args = $(call prt_bake_args,$(1)) --texels $(TEXELS) --uv $(UV)
 PRT_RENDER_ARGS = --spp $(SPP) --width $(WIDTH) --height $(HEIGHT) $(RENDER_FLAGS)
 
 # Including this file must not change the includer's default goal (the first target it
@@ -67,7 +73,8 @@ _prt_mk_saved_goal := $(.DEFAULT_GOAL)
 .SECONDEXPANSION:
 .DELETE_ON_ERROR:
 # Keep baked files between runs (prt writes atomically, so they are never partial).
-.PRECIOUS: $(OUT)/%.prt.npz $(OUT)/%.light.npz $(OUT)/.prt-flags/bake.%
+.PRECIOUS: $(OUT)/%.prt.npz $(OUT)/%.texels.prt.npz $(OUT)/%.light.npz \
+          $(OUT)/.prt-flags/bake.% $(OUT)/.prt-flags/bake-texels.%
 .PHONY: prt-force
 
 $(OUT) $(OUT)/.prt-flags:
@@ -84,6 +91,9 @@ $(OUT)/.prt-flags/project: prt-force | $(OUT)/.prt-flags
 $(OUT)/.prt-flags/bake.%: prt-force | $(OUT)/.prt-flags
 	$(call prt_keep,$(call prt_bake_args,$*))
 
+$(OUT)/.prt-flags/bake-texels.%: prt-force | $(OUT)/.prt-flags
+	$(call prt_keep,$(call prt_texel_bake_args,$*))
+
 $(OUT)/.prt-flags/render: prt-force | $(OUT)/.prt-flags
 	$(call prt_keep,$(PRT_RENDER_ARGS))
 
@@ -96,10 +106,24 @@ $(OUT)/%.prt.npz: $$(call prt_mesh,$$(basename $$*)) \
                   $(OUT)/.prt-flags/bake$$(suffix $$*) | $(OUT)
 	$(PRT) bake $< -o $@ $(call prt_bake_args,$(patsubst .%,%,$(suffix $*)))
 
+# Per texel: the stem is MESH.MODE (make prefers this rule to the one above: its stem is
+# shorter), so the mesh is $(basename $*) and the mode $(suffix $*) again.
+$(OUT)/%.texels.prt.npz: $$(call prt_mesh,$$(basename $$*)) \
+                         $(OUT)/.prt-flags/bake-texels$$(suffix $$*) | $(OUT)
+	$(PRT) bake $< -o $@ $(call prt_texel_bake_args,$(patsubst .%,%,$(suffix $*)))
+
 # One recipe for every image type: the transport is the first prerequisite, the mesh the second.
 define prt_render_recipe
 $(PRT) render $(word 2,$^) --transport $< --light $(LIGHT) -o $@ $(PRT_RENDER_ARGS)
 endef
+
+$(OUT)/%.texels.png: $(OUT)/%.texels.prt.npz $$(call prt_mesh,$$(basename $$*)) $(LIGHT) \
+                     $(OUT)/.prt-flags/render
+	$(prt_render_recipe)
+
+$(OUT)/%.texels.exr: $(OUT)/%.texels.prt.npz $$(call prt_mesh,$$(basename $$*)) $(LIGHT) \
+                     $(OUT)/.prt-flags/render
+	$(prt_render_recipe)
 
 $(OUT)/%.png: $(OUT)/%.prt.npz $$(call prt_mesh,$$(basename $$*)) $(LIGHT) \
               $(OUT)/.prt-flags/render

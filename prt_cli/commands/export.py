@@ -134,6 +134,7 @@ def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands,
     with bar:
         em = None
         without_lights = False
+        transport = load_transport(transport_path) if mesh_export else None
         if env_path is not None:
             em = envmap.load_envmap(env_path, layout=envmap.canonical_layout(layout),
                                     gamma=gamma, sanitize=sanitize)
@@ -144,7 +145,9 @@ def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands,
             if gamma is not None and "gamma" not in em.encoding:
                 warn(ctx, "--gamma only applies to 8/16-bit images; this map is linear "
                           "float, read as stored")
-        elif "specular" in exporter.options and (light_path or not mesh_export):
+        elif ("specular" in exporter.options and (light_path or not mesh_export)
+              and not (transport is not None and transport.per_texel)):
+            # (a per-texel export bakes its lighting into textures and holds no cube)
             # the map the lighting was projected from, as the lighting saw it
             from ..render.background import recorded_map
 
@@ -179,7 +182,6 @@ def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands,
             from .render import as_baked
 
             mesh = load_mesh(source)
-            transport = load_transport(transport_path)
             lighting = load_lighting(light_path) if light_path is not None else None
             texture = None if texture_path is None else read_texture(texture_path)
             mesh, texture, notes, cautions = as_baked(mesh, transport, texture, "auto")
