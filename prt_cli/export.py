@@ -123,14 +123,16 @@ def baked_colors(mesh, transport, lighting: Lighting) -> np.ndarray:
     if transport.kind not in SHADERS:
         raise ParameterError("a {kind} transport has no shader to bake colours with",
                              kind=transport.kind)
-    surface = resolve_surface(mesh, "vertex")
+    from .meshio import as_baked
+
+    surface = resolve_surface(as_baked(mesh, transport.meta), "vertex")
     shader = make_shader(surface, transport)
     if not hasattr(shader, "vertex_light"):
         # A glossy exit radiance depends on the view: no colour per vertex holds it.
         raise ParameterError("a {kind} transport has view-dependent colours: bake per-vertex "
                              "colours from a diffuse transport", kind=transport.kind)
     lights = lighting.lights
-    lights_sh = lights.sh(shader.bands) if len(lights) else None
+    lights_sh = lights.sh(shader.lights_sh_bands) if len(lights) else None
     light = shader.vertex_light(np.asarray(lighting.coeffs, dtype=np.float64), lights_sh)
     colours = np.asarray(light, dtype=np.float64) * surface.vertex_albedo
     if len(lights):
@@ -149,7 +151,10 @@ def export_mesh(mesh, transport, path, fmt: str | None = None, *, lighting: Ligh
     beside them). specular : the prefiltered cube for a GLB's ``EXT_lights_image_based``.
     A transport baked for another mesh is refused (MismatchError). Returns the report.
     """
+    from .meshio import as_baked
+
     exporter = registry.pick("mesh+transport", path, fmt)
+    mesh = as_baked(mesh, transport.meta)     # the normals the transport was baked with
     fp = transport.fingerprint
     if fp and fp != mesh.fingerprint:
         raise MismatchError("the transport belongs to another mesh (fingerprint {theirs}, this "

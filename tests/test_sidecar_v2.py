@@ -189,7 +189,8 @@ def test_a_new_kind_is_one_table_entry(tmp_path, monkeypatch):
 
 def test_kind_table_shapes_are_documented_as_the_conventions_say():
     assert {k: [m.shape_text() for m in spec.members] for k, spec in formats.KINDS.items()} == {
-        "diffuse": ["(V, n²)", "(V, n²)"], "diffuse-rgb": ["(V, n², 3)", "(V, n²)"],
+        "diffuse": ["(V, n²)", "(V, n²)", "(V, b²)"],
+        "diffuse-rgb": ["(V, n², 3)", "(V, n²)", "(V, b², 3)"],
         "glossy": ["(V, n²)", "(V, W)"],
         "glossy-cpca": ["(V, n²)", "(K, W)", "(K, N, W)", "(V, N)", "(V)"]}
     assert all(spec.members[0].name == "transport" for spec in formats.KINDS.values())
@@ -202,6 +203,27 @@ def test_kind_table_shapes_are_documented_as_the_conventions_say():
     assert all(formats.KINDS[k].members[1].name == "direct" and formats.KINDS[k].members[1].optional
                for k in carriers)
     assert not any(spec.members[0].optional for spec in formats.KINDS.values())
+    # the lights' indirect part at more bands (conventions §5): optional, diffuse kinds only
+    assert all(formats.KINDS[k].members[2].name == "lights_indirect"
+               and formats.KINDS[k].members[2].optional for k in carriers)
+
+
+def test_the_lights_indirect_part_has_more_bands_than_the_transport(tmp_path):
+    rng = np.random.default_rng(4)
+    p = tmp_path / "ir.npz"
+    meta = {"fingerprint": "f", "mode": "interreflected"}
+    formats.save_transport(p, rng.random((5, 4, 3)), meta,
+                           arrays={"direct": rng.random((5, 4)),
+                                   "lights_indirect": rng.random((5, 16, 3))})
+    t = formats.load_transport(p)
+    assert t.kind == "diffuse-rgb" and t.arrays["lights_indirect"].shape == (5, 16, 3)
+    for bad in ((5, 15, 3), (5, 4, 3), (5, 1, 3)):
+        with pytest.raises(ValueError, match="'lights_indirect' has .* columns: it must be b²"):
+            formats.save_transport(p, rng.random((5, 4, 3)), meta,
+                                   arrays={"lights_indirect": rng.random(bad)})
+    with pytest.raises(ValueError, match=r"'lights_indirect' .* must be a float \(V, b²\)"):
+        formats.save_transport(p, rng.random((5, 4)), meta,
+                               arrays={"lights_indirect": rng.random((5, 16, 3))})
 
 
 def test_the_direct_part_is_optional_and_checked(tmp_path):

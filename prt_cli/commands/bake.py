@@ -102,8 +102,18 @@ def check_cluster_options(scheduler, workers, threads, scheduler_timeout) -> boo
               help="Albedo texture (sRGB PNG/JPG or linear float) through the mesh's UVs, for "
                    "models whose material names none (as in prt render).")
 @click.option("--flip-normals", is_flag=True, help="Negate the mesh's normals.")
+@click.option("--fix-winding", is_flag=True,
+              help="A mesh without normals whose faces are wound against each other: compute "
+                   "its normals from a consistent winding (each closed piece facing out). "
+                   "The transport records it, and prt render follows it.")
 @click.option("--two-sided", is_flag=True,
               help="Back faces reflect light in interreflection (open surfaces, thin walls).")
+@click.option("--light-bands", type=int, default=0, show_default=True, metavar="N",
+              help="Interreflected: also keep the indirect part at N bands (above --bands) for "
+                   "the lights split off a map (prt project --lights): a sun's bounce light "
+                   "then lands where the sun puts it, not where its --bands blur would "
+                   "(16: within 1 %% in a sunlit room, 2 %% through 6 bands; docs/lights.md). "
+                   "Costs N² more numbers per vertex; 0: none.")
 @click.option("--format", "fmt", type=LazyChoice(formats), default="npz", show_default=True,
               help="games202: also write transport.txt (GAMES202 layout) beside the output.")
 @click.option("--sampler", type=LazyChoice("prt_cli.transport:SAMPLERS"), default="lattice", show_default=True,
@@ -121,8 +131,9 @@ def check_cluster_options(scheduler, workers, threads, scheduler_timeout) -> boo
 @quiet_opt
 @click.pass_context
 def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, albedo,
-            texture_path, flip_normals, two_sided, fmt, sampler, progress, reproducible,
-            storage, compress, scheduler, workers, scheduler_timeout):
+            texture_path, flip_normals, fix_winding, two_sided, light_bands, fmt, sampler,
+            progress,
+            reproducible, storage, compress, scheduler, workers, scheduler_timeout):
     """Bake per-vertex SH transport of MESH (OBJ, PLY, GLB/glTF, STL, OFF).
 
     Rows of the output are the file's vertices, in file order. Exit radiance at
@@ -172,9 +183,17 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
         if kn is not None and storage != "float32":
             raise ParameterError("--storage applies to an uncompressed glossy bake: --compress "
                                  "stores its CPCA form in float32")
-    if (mode != "interreflected"
-            and ctx.get_parameter_source("bounces") == click.core.ParameterSource.COMMANDLINE):
-        warn(ctx, f"--bounces applies to --mode interreflected; a {mode} bake has no bounces")
+    for flag, name in (("--bounces", "bounces"), ("--light-bands", "light_bands")):
+        if (mode != "interreflected"
+                and ctx.get_parameter_source(name) == click.core.ParameterSource.COMMANDLINE):
+            warn(ctx, f"{flag} applies to --mode interreflected; a {mode} bake has no bounces")
+    if mode == "interreflected":
+        from ..transport import BakeSettings
+
+        BakeSettings(mode, bands, max(samples, 1), max(bounces, 0), light_bands=light_bands)
+        if 0 < light_bands <= bands:
+            warn(ctx, f"--light-bands {light_bands} is not above --bands {bands}: the lights' "
+                      "bounce light goes through the transport's own bands")
     on_cluster = check_cluster_options(scheduler, workers, threads, scheduler_timeout)
     out = check_writable(output)
     if out.suffix.lower() != ".npz":
@@ -191,7 +210,7 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     check_distinct(outputs=[out, txt], inputs=[mesh, texture_path])
 
     t0 = time.perf_counter()
-    m = load_mesh(mesh, flip_normals=flip_normals, albedo=rgb)
+    m = load_mesh(mesh, flip_normals=flip_normals, albedo=rgb, fix_winding=fix_winding)
     if texture_path is not None:
         from ..texture import read_texture
 
@@ -243,7 +262,8 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
                 res = bake(m, mode, bands, samples, bounces, seed, threads, bar,
                            two_sided=two_sided, sampler=sampler, storage=storage,
                            visibility_out=None if stream is None else stream.rows,
-                           executor=executor)
+                           executor=executor,
+                           light_bands=light_bands if mode == "interreflected" else 0)
     except BaseException:
         if stream is not None:
             stream.abort()
@@ -261,6 +281,7 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
 
     meta = dict(res.meta)
     meta.update(albedo=np.asarray(rgb, dtype=np.float64), flip_normals=bool(flip_normals),
+                fix_winding=bool(m.winding_fixed),
                 normals_source=m.normals_source, load_seconds=t_load,
                 n_degenerate_faces=m.n_degenerate_faces, n_zero_normals=m.n_zero_normals,
                 n_split_normals=m.n_split_normals, n_bad_file_normals=m.n_bad_file_normals,

@@ -27,7 +27,7 @@ PARAM_FLAGS = {
     "mode": "--mode", "samples": "--samples", "bounces": "--bounces", "seed": "--seed",
     "sampler": "--sampler", "threads": "--threads", "albedo": "--albedo",
     "texture": "--texture", "two_sided": "--two-sided", "storage": "--storage",
-    "compress": "--compress",
+    "compress": "--compress", "light_bands": "--light-bands",
     "scheduler": "--scheduler", "workers": "--workers", "scheduler_timeout": "--scheduler-timeout",
     # render
     "origin": "--camera-origin", "target": "--camera-target", "up": "--camera-up",

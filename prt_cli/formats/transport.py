@@ -33,7 +33,8 @@ TRANSPORT_FORMAT = "prt-transport"
 TRANSPORT_FIELDS = {**COMMON_FIELDS, "kind": "text", "n_vertices": "int", "n_faces": "int",
                     "fingerprint": "text", "per_channel": "bool", "mode": "text",
                     "sampler": "text", "samples": "int", "bounces": "int", "seed": "int",
-                    "epsilon": "float", "two_sided": "bool", "storage": "text",
+                    "epsilon": "float", "two_sided": "bool", "storage": "text", "light_bands": "int",
+                    "flip_normals": "bool", "fix_winding": "bool",
                     "cpca_clusters": "int", "cpca_components": "int", "cpca_error": "float",
                     "cpca_iterations": "int"}
 
@@ -46,7 +47,8 @@ class Member:
 
     name : the member's name in the file.
     shape : one symbol per axis — ``"V"`` the vertex count, ``"C"`` the coefficient count n²
-        (a square number: the band count is its root), an int a fixed length, any other string
+        (a square number: the band count is its root), ``"L"`` another band count's b²
+        (checked by the kind), an int a fixed length, any other string
         a length that must be the same in every member that names it (e.g. a cluster count).
     dtype : the storage type written (float32 unless a writer chooses one of ``also``);
         reading accepts any dtype of the same kind (float or integer).
@@ -67,7 +69,7 @@ class Member:
 
 
 def _symbol_text(symbol) -> str:
-    return "n²" if symbol == "C" else str(symbol)
+    return {"C": "n²", "L": "b²"}.get(symbol, str(symbol))
 
 
 @dataclass(frozen=True)
@@ -157,13 +159,37 @@ _GLOSSY_DIFFUSE = Member("transport", ("V", "C"))
 #: direct part carries no albedo. Files baked before it existed leave it out.
 DIRECT = Member("direct", ("V", "C"), optional=True)
 
+#: The indirect part T − T⁰ of an interreflected transport at more bands than the transport
+#: (L = b² coefficients, b > n; per colour channel when the transport is), which the SH of the
+#: lights split off the map goes through instead: a sun's bounce light then lands where the
+#: sun puts it, not where its n-band blur would (conventions §5, §7). Optional: bakes with
+#: ``--light-bands 0`` and files written before it leave it out.
+LIGHTS_INDIRECT = Member("lights_indirect", ("V", "L"), optional=True)
+LIGHTS_INDIRECT_RGB = Member("lights_indirect", ("V", "L", 3), optional=True)
+
+
+def _check_lights_indirect(arrays: dict) -> str | None:
+    """``lights_indirect`` holds the coefficients of b > n bands: b² of them."""
+    a = arrays.get("lights_indirect")
+    if a is None:
+        return None
+    width, n = a.shape[1], arrays["transport"].shape[1]
+    b = int(round(width ** 0.5))
+    if b * b != width or width <= n:
+        return (f"'lights_indirect' has {width} columns: it must be b² for a band count b "
+                f"above the transport's {sh.bands_from_coeffs(n)} (more than {n} columns)")
+    return None
+
 #: Every transport kind prt reads and writes (conventions §5). A new kind is one entry: its
 #: members and shapes; the loader, the writer and ``prt info`` follow from the table.
 KINDS = {k.name: k for k in (
-    TransportKind("diffuse", (Member("transport", ("V", "C")), DIRECT), per_channel=False,
+    TransportKind("diffuse", (Member("transport", ("V", "C")), DIRECT, LIGHTS_INDIRECT),
+                  per_channel=False, check=_check_lights_indirect,
                   summary="diffuse transport, the same for every colour channel"),
-    TransportKind("diffuse-rgb", (Member("transport", ("V", "C", 3)), DIRECT),
-                  per_channel=True, summary="diffuse transport, one vector per colour channel"),
+    TransportKind("diffuse-rgb", (Member("transport", ("V", "C", 3)), DIRECT,
+                                  LIGHTS_INDIRECT_RGB),
+                  per_channel=True, check=_check_lights_indirect,
+                  summary="diffuse transport, one vector per colour channel"),
     TransportKind("glossy", (_GLOSSY_DIFFUSE,
                              Member("visibility", ("V", "W"), also=("float16",))),
                   per_channel=False, check=_check_glossy,

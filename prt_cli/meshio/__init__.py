@@ -27,19 +27,22 @@ from ..errors import InputError
 from ..paths import check_input
 from ..texture import sample_uv as sample_texture
 from .mesh import (DEFAULT_ALBEDO, DEGENERATE_AREA, SPLIT_NORMAL_TOL, Mesh, _finish,
-                   apply_texture, mesh_fingerprint, srgb_to_linear)
+                   apply_texture, as_baked, mesh_fingerprint, srgb_to_linear)
 from .obj import OBJ_EXTENSIONS, _read_obj
 from .trimesh_formats import TRIMESH_FORMATS, _read_trimesh
 
 __all__ = ["load_mesh", "apply_texture", "sample_texture", "srgb_to_linear", "Mesh",
            "OBJ_EXTENSIONS", "TRIMESH_FORMATS", "DEFAULT_ALBEDO", "DEGENERATE_AREA",
-           "SPLIT_NORMAL_TOL", "mesh_fingerprint"]
+           "SPLIT_NORMAL_TOL", "mesh_fingerprint", "as_baked"]
 
 
-def load_mesh(path, *, flip_normals: bool = False, albedo=DEFAULT_ALBEDO) -> Mesh:
+def load_mesh(path, *, flip_normals: bool = False, albedo=DEFAULT_ALBEDO,
+              fix_winding: bool = False) -> Mesh:
     """Load a mesh file as a :class:`Mesh` (every rule is in :mod:`prt_cli.meshio.mesh`).
 
     path : OBJ, PLY, STL, OFF, GLB/glTF, … ; flip_normals : negate the normals;
+    fix_winding : a file without normals whose faces are wound against each other gets its
+    normals from a consistent winding (:func:`prt_cli.meshio.topology.consistent_faces`);
     albedo : (3,) linear RGB in [0, 1] for vertices the file gives no colour.
     Raises InputError (one line naming the file) for unreadable or invalid meshes.
     """
@@ -56,4 +59,4 @@ def load_mesh(path, *, flip_normals: bool = False, albedo=DEFAULT_ALBEDO) -> Mes
     else:
         raise InputError("unsupported mesh format {ext} (prt reads OBJ, PLY, STL, OFF, GLB and "
                          "glTF)", path, ext=repr(p.suffix or "(no extension)"))
-    return _finish(raw, p, flip_normals)
+    return _finish(raw, p, flip_normals, fix_winding)

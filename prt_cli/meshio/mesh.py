@@ -15,7 +15,11 @@ Normals
     vertices concerned are counted (``n_bad_file_normals``; in OBJ, a vertex with any such
     corner). A normal that is still zero or not finite (unreferenced vertex, zero-area
     neighbourhood) becomes +y and is counted (``n_zero_normals``). ``flip_normals`` negates
-    all of them.
+    all of them. Without file normals the winding decides the normals, so faces wound against
+    their neighbours (:mod:`.topology`) are a warning, and ``fix_winding`` computes the normals
+    from a consistent re-winding instead (the faces themselves stay as in the file: rows and
+    fingerprint are the file's). Open edges are counted (``n_boundary_edges``): an open mesh
+    shows its backs (conventions §11).
 
 Albedo (per vertex, linear, in [0, 1]), the first that applies:
     1. vertex colours in the file (8-bit or OBJ float colours are display-encoded and decoded
@@ -54,6 +58,7 @@ import numpy as np
 from ..errors import InputError
 from ..conventions import MAX_COORDINATE
 from ..texture import sample_uv as sample_texture
+from .topology import consistent_faces, edge_counts
 
 #: A triangle is degenerate when its area is below this fraction of (bounding-box diagonal)².
 #: 1e-14 is ~ float64 rounding of products of coordinates of that size: only truly flat
@@ -96,6 +101,10 @@ class Mesh:
     n_split_normals: int = 0
     n_unreferenced: int = 0
     n_bad_file_normals: int = 0
+    n_boundary_edges: int = 0
+    n_inconsistent_edges: int = 0
+    winding_fixed: bool = False
+    normals_flipped: bool = False
     warnings: list[str] = field(default_factory=list)
     _fingerprint: str | None = field(default=None, repr=False)
 
@@ -129,11 +138,47 @@ class Mesh:
                         (self.n_bad_file_normals, "vertices with a zero-length or NaN normal in "
                                                   "the file (area-weighted normal used)"),
                         (self.n_zero_normals, "vertices without a usable normal (set to +y)"),
+                        (self.n_inconsistent_edges if self.winding_fixed else 0,
+                         "edges between faces wound against each other (normals computed "
+                         "from a consistent winding, --fix-winding)"),
                         (self.n_unreferenced, "vertices used by no face")):
             if n:
                 out.append(f"{n} {what}")
         return out
 
+
+
+def as_baked(mesh, meta: dict | None):
+    """``mesh`` with its normals made the way the bake that wrote ``meta`` (a transport's
+    metadata) made them: negated if it was baked with ``flip_normals`` and this mesh was not
+    loaded so, computed from a consistent winding if it was baked with ``fix_winding`` and
+    the winding needs it. The fingerprint (positions and faces) does not see normals, so a
+    transport says how its normals were made and every consumer — the renderer, the
+    exports — follows it; which side is a surface's front depends on them (conventions §11).
+    Returns ``mesh`` itself when nothing changes (and any object that is not a :class:`Mesh`)."""
+    import dataclasses
+
+    meta = meta or {}
+    if not isinstance(mesh, Mesh):
+        return mesh
+    normals = mesh.normals
+    fixed = mesh.winding_fixed
+    if (bool(meta.get("fix_winding", False)) and not fixed
+            and mesh.normals_source == "area-weighted" and mesh.n_inconsistent_edges):
+        normals = _unit(_area_weighted(mesh.vertices, consistent_faces(mesh.vertices,
+                                                                        mesh.faces)))
+        normals[~_usable(normals)] = (0.0, 1.0, 0.0)
+        normals = -normals if mesh.normals_flipped else normals
+        fixed = True
+    flipped = mesh.normals_flipped
+    if bool(meta.get("flip_normals", False)) != flipped:
+        normals, flipped = -normals, not flipped
+    if normals is mesh.normals:
+        return mesh
+    warnings = [w for w in mesh.warnings if "--fix-winding" not in w] if fixed else mesh.warnings
+    return dataclasses.replace(mesh, normals=normals, winding_fixed=fixed,
+                               normals_flipped=flipped, warnings=warnings,
+                               _fingerprint=mesh._fingerprint)
 
 
 def mesh_fingerprint(vertices: np.ndarray, faces: np.ndarray) -> str:
@@ -198,7 +243,7 @@ class _Raw:
     warnings: list[str] = field(default_factory=list)
 
 
-def _finish(raw: _Raw, path: Path, flip_normals: bool) -> Mesh:
+def _finish(raw: _Raw, path: Path, flip_normals: bool, fix_winding: bool = False) -> Mesh:
     v, f = raw.vertices, raw.faces
     nv = v.shape[0]
     if nv == 0:
@@ -272,6 +317,20 @@ def _finish(raw: _Raw, path: Path, flip_normals: bool) -> Mesh:
         normals = np.where(ok[:, None], mean, normals)
         source = "file" if ok[referenced].all() else "file+area-weighted"
 
+    edges = edge_counts(v, f)
+    warnings = list(raw.warnings)
+    fixed = False
+    if source == "area-weighted" and edges.inconsistent:
+        if fix_winding:
+            normals = _unit(_area_weighted(v, consistent_faces(v, f)))
+            fixed = True
+        else:
+            warnings.append(
+                f"{edges.inconsistent} edges join faces wound in opposite directions and the "
+                "file has no normals: the normals computed from the winding point both ways "
+                "(dark patches, backs taken for fronts); --fix-winding computes them from a "
+                "consistent winding")
+
     zero = ~_usable(normals)
     normals[zero] = (0.0, 1.0, 0.0)
     if flip_normals:
@@ -285,7 +344,9 @@ def _finish(raw: _Raw, path: Path, flip_normals: bool) -> Mesh:
         albedo_source=raw.albedo_source, n_triangulated=raw.n_triangulated,
         n_degenerate_faces=int(degenerate.sum()), n_zero_normals=int(zero.sum()),
         n_split_normals=n_split, n_unreferenced=int((~referenced).sum()),
-        n_bad_file_normals=n_bad_file, warnings=list(raw.warnings))
+        n_bad_file_normals=n_bad_file, n_boundary_edges=edges.boundary,
+        n_inconsistent_edges=edges.inconsistent, winding_fixed=fixed,
+        normals_flipped=bool(flip_normals), warnings=warnings)
 
 
 def _resolve_albedo(raw: _Raw, f: np.ndarray, nv: int) -> np.ndarray:
@@ -304,6 +365,12 @@ def _resolve_albedo(raw: _Raw, f: np.ndarray, nv: int) -> np.ndarray:
         s = np.bincount(idx, weights=ca[have, k], minlength=nv)
         out[got, k] = s[got] / count[got]
     return np.clip(out, 0.0, 1.0)
+
+
+def _area_weighted(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Σ over each vertex's faces of the face normal × twice its area, (V, 3) (not unit)."""
+    cross = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    return _scatter_sum(f, np.repeat(cross[:, None, :], 3, axis=1), v.shape[0])
 
 
 def _scatter_sum(f: np.ndarray, values: np.ndarray, nv: int) -> np.ndarray:

@@ -109,6 +109,10 @@ class Renderer:
     def __init__(self, mesh, transport, *, albedo="auto", texture=None,
                  threads: int | None = None, mesh_path=None, transport_path=None,
                  shading: dict | None = None):
+        from ..meshio import as_baked
+
+        # the normals the transport was baked with (a bake's --flip-normals, --fix-winding)
+        mesh = as_baked(mesh, getattr(transport, "meta", None))
         self.mesh = mesh
         self.vertices = np.asarray(mesh.vertices, dtype=np.float64)
         self.faces = np.asarray(mesh.faces, dtype=np.int64)

@@ -286,8 +286,12 @@ class DiffuseShader:
 
         L_o = albedo · [Σ_i c_i T_i + Σ_i c_L,i (T_i − T⁰_i)]  +  the lights' rays,
 
-    so that nothing of their direct light is counted twice. A file baked before ``direct``
-    existed renders without their bounce light, and the frame says so (``warnings``).
+    so that nothing of their direct light is counted twice. A transport baked with more
+    ``--light-bands`` than bands keeps that indirect part itself at those bands
+    (``lights_indirect``, I): the lights' SH then goes through it, l_L · I, sharp enough that a
+    sun's bounce light lands where the sun puts it and not where its n-band blur would. A file
+    baked before ``direct`` existed renders without their bounce light, and the frame says so
+    (``warnings``).
     """
 
     def __init__(self, surface: Surface, transport, *, per_channel: bool = False,
@@ -306,8 +310,13 @@ class DiffuseShader:
         self.transport = t
         self.bands = sh.bands_from_coeffs(t.shape[1])
         meta = getattr(transport, "meta", None) or {}
-        direct = (getattr(transport, "arrays", None) or {}).get("direct")
+        members = getattr(transport, "arrays", None) or {}
+        direct = members.get("direct")
         self.direct = None if direct is None else np.asarray(direct, dtype=np.float32)
+        indirect = members.get("lights_indirect")
+        #: (V, L) or (V, L, 3): the indirect part at more bands, for the lights' SH (or None)
+        self.lights_indirect = (None if indirect is None
+                                else np.asarray(indirect, dtype=np.float32))
         self.path = getattr(transport, "path", None) or "the transport"
         #: an interreflected bake whose bounces carry light of their own
         self.interreflected = (str(meta.get("mode", "")) == "interreflected"
@@ -330,10 +339,20 @@ class DiffuseShader:
         (albedo 1) surface: T already carries the 1/π of the diffuse BRDF (conventions §5).
         ``lights_coeffs`` : (≥ n², 3) the split-off lights' own SH, added through the indirect
         part T − T⁰ when the transport keeps its direct part (else ignored), computed as
-        T·(l + l_L) − T⁰·l_L so that no (V, n², 3) difference is ever stored.
+        T·(l + l_L) − T⁰·l_L so that no (V, n², 3) difference is ever stored; through the
+        transport's ``lights_indirect`` member at its L coefficients instead when it has one
+        (``lights_coeffs`` then needs ≥ L rows: :attr:`lights_sh_bands`).
         """
         k = self.bands_for(sh.bands_from_coeffs(coeffs.shape[0])) ** 2
         c = np.asarray(coeffs[:k], dtype=np.float64)
+        if lights_coeffs is not None and self.lights_indirect is not None:
+            t, ind = self.transport[:, :k], self.lights_indirect
+            cl = np.asarray(lights_coeffs[:ind.shape[1]], dtype=np.float32)
+            c = c.astype(np.float32)
+            if t.ndim == 2:
+                return t @ c + ind @ cl
+            return (np.einsum("vic,ic->vc", t, c, dtype=np.float32)
+                    + np.einsum("vic,ic->vc", ind, cl, dtype=np.float32))
         use_lights = lights_coeffs is not None and self.direct is not None
         if use_lights:
             cl = np.asarray(lights_coeffs[:k], dtype=np.float64)
@@ -377,15 +396,24 @@ class DiffuseShader:
         if lights is None or not len(lights):
             return DiffuseFrame(self.corner_table(coeffs), texture)
         world = lights if rotation is None else lights.rotated(rotation)
-        lights_sh = world.sh(self.bands) if self.lights_bounce else None
+        lights_sh = world.sh(self.lights_sh_bands) if self.lights_bounce else None
         base = DiffuseFrame(self.corner_table(coeffs, lights_sh), texture)
         return SumFrame(base, self.direct_lights.frame(world), warnings=self.lights_warnings())
 
     @property
     def lights_bounce(self) -> bool:
-        """Whether the lights' own SH goes through the indirect part T − T⁰ (the transport
-        keeps its direct part): their bounce light is in the image."""
-        return self.direct is not None
+        """Whether the lights' own SH goes through an indirect part (the transport keeps its
+        direct part, or the indirect part itself at more bands): their bounce light is in the
+        image."""
+        return self.direct is not None or self.lights_indirect is not None
+
+    @property
+    def lights_sh_bands(self) -> int:
+        """Bands of the lights' own SH the bounce light needs: those of ``lights_indirect``
+        when the transport has it, else the transport's."""
+        if self.lights_indirect is not None:
+            return sh.bands_from_coeffs(self.lights_indirect.shape[1])
+        return self.bands
 
     @property
     def lights_shadowed(self) -> bool:

@@ -83,7 +83,7 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
-from ..conventions import MAX_SEED
+from ..conventions import MAX_BANDS, MAX_SEED
 from ..errors import ParameterError
 from . import diffuse, glossy, interreflect
 from .interreflect import (apply_gather, bounce_rows, first_bounce_input,  # noqa: F401
@@ -136,7 +136,10 @@ class BakeSettings:
     0 … 2⁶³ − 1; sampler : one of :data:`SAMPLERS`; control_variate : subtract the occluded
     part from the closed form (default) rather than sum the visible part; epsilon : ray-origin
     offset in world units (None: EPSILON_REL × the mesh's bounding-box diagonal); two_sided :
-    back faces reflect in the gather; block_rays : rays per block (module docstring).
+    back faces reflect in the gather; block_rays : rays per block (module docstring);
+    light_bands : interreflection only: carry the bounces at this many bands (0, or at most
+    ``n_bands``: at ``n_bands``), so that the SH of lights split off a map reaches the image
+    through an indirect part sharper than the transport's (:attr:`bounce_bands`).
 
     Raises :class:`~prt_cli.errors.ParameterError` naming the parameter at fault. Fields a
     mode does not use (samples for unshadowed, bounces for all but interreflected) are not
@@ -153,6 +156,7 @@ class BakeSettings:
     epsilon: float | None = None
     two_sided: bool = False
     block_rays: int = BLOCK_RAYS
+    light_bands: int = 0
 
     def __post_init__(self):
         if self.mode not in MODE_KERNELS:
@@ -185,6 +189,13 @@ class BakeSettings:
                                  got=self.block_rays)
         set_(self, "control_variate", bool(self.control_variate))
         set_(self, "two_sided", bool(self.two_sided))
+        if self.light_bands != 0:
+            try:
+                nb = diffuse.check_n_bands(self.light_bands)
+            except ParameterError:
+                raise ParameterError("{light_bands} must be 0 or between 1 and {hi}, got {got}",
+                                     hi=MAX_BANDS, got=self.light_bands) from None
+            set_(self, "light_bands", nb)
 
     @property
     def traced(self) -> bool:
@@ -195,6 +206,14 @@ class BakeSettings:
     def gathers(self) -> bool:
         """Chunks return gather rows: interreflection with at least one bounce."""
         return self.mode == "interreflected" and self.bounces > 0
+
+    @property
+    def bounce_bands(self) -> int:
+        """Bands the direct part is traced at and the bounces carried at: ``light_bands`` when
+        the mode gathers and it is above ``n_bands``, else ``n_bands``. The first n² columns
+        are the transport's, bit for bit what they are without ``light_bands``; all of them
+        make the lights' indirect part."""
+        return max(self.n_bands, self.light_bands) if self.gathers else self.n_bands
 
     @property
     def warp(self) -> str:
@@ -270,7 +289,8 @@ def blocks(spec: ChunkSpec, settings: BakeSettings) -> list[tuple[int, int]]:
 class ChunkRows:
     """What :func:`bake_chunk` returns for one chunk of n = spec.size vertices.
 
-    direct : (n, n²) float64, the direct transport T⁰ of the chunk's vertices;
+    direct : (n, b²) float64, the direct transport T⁰ of the chunk's vertices at
+    b = settings.bounce_bands (n² columns unless the lights' bounces are carried at more);
     gather : scipy CSR (n, V) float64, the chunk's rows of the gather matrix G
     (interreflection with bounces ≥ 1), else None; rays : rays traced;
     visibility : (n, (2n−1)²) float64, the glossy mode's visibility, which holds the glossy
@@ -296,8 +316,9 @@ class ChunkRows:
 
 def row_widths(settings: BakeSettings) -> dict:
     """Columns of each per-vertex field the chunks of ``settings`` return ({name: width}):
-    ``direct`` n², and ``visibility`` (2n − 1)² in the glossy mode."""
-    out = {"direct": settings.n_bands ** 2}
+    ``direct`` b² (b = ``settings.bounce_bands``), and ``visibility`` (2n − 1)² in the glossy
+    mode."""
+    out = {"direct": settings.bounce_bands ** 2}
     if settings.mode == "glossy":
         out["visibility"] = glossy.visibility_size(settings.n_bands)
     return out
@@ -421,9 +442,10 @@ def _direct_chunk(scene: BakeScene, settings: BakeSettings, spec: ChunkSpec) -> 
     if gathers:
         faces32, front = scene.gather_tables(settings.two_sided)
     caster = scene.caster
+    wide = settings.bounce_bands
     with _NUMPY_TURN:
         u = diffuse.vertex_randoms(sampler, s, settings.seed, spec.start, spec.stop)
-        direct = np.empty((spec.size, nb * nb))
+        direct = np.empty((spec.size, wide * wide))
     rows = []
     for a, b in blocks(spec, settings):
         i, j = a - spec.start, b - spec.start
@@ -437,8 +459,16 @@ def _direct_chunk(scene: BakeScene, settings: BakeSettings, spec: ChunkSpec) -> 
         else:
             blocked = caster.occluded(origins, dirs, local=True)
         with _NUMPY_TURN:
-            direct[i:j] = diffuse.block_direct(blocked, scene.normals[a:b], state, sampler, s, nb,
-                                               settings.control_variate)
+            direct[i:j, :nb * nb] = diffuse.block_direct(blocked, scene.normals[a:b], state,
+                                                         sampler, s, nb,
+                                                         settings.control_variate)
+            if wide > nb:
+                # The lights' bands from the same rays. The transport's n² columns come from
+                # the n-band call above, so that they keep their bytes (a wider product may
+                # round them differently in the last bit).
+                direct[i:j, nb * nb:] = diffuse.block_direct(
+                    blocked, scene.normals[a:b], state, sampler, s, wide,
+                    settings.control_variate)[:, nb * nb:]
             if gathers:
                 rows.append(interreflect.gather_rows(faces32, hits, dirs, b - a, s,
                                                      scene.n_vertices, front))

@@ -80,7 +80,7 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
          sampler: str = "lattice", control_variate: bool = True, epsilon: float | None = None,
          robust: bool = False, chunk_rays: int | None = None, caster=None,
          block_rays: int = BLOCK_RAYS, visibility_out=None,
-         storage: str = "float32", executor=None) -> BakeResult:
+         storage: str = "float32", executor=None, light_bands: int = 0) -> BakeResult:
     """Bake the transport of a :class:`~prt_cli.meshio.Mesh`.
 
     mode : ``unshadowed`` | ``shadowed`` | ``interreflected`` | ``glossy``; n_bands : 1 … 16
@@ -96,6 +96,9 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
     bytes do not depend on it; default: the executor's, CHUNK_RAYS here); caster : a
     :class:`~prt_cli.raycast.RayCaster` to trace against instead of the mesh's own;
     block_rays : see :data:`.kernel.BLOCK_RAYS`.
+    light_bands : interreflected mode: also keep the indirect part T − T⁰ at this many bands
+    (above ``n_bands``) as ``result.arrays["lights_indirect"]``, which the SH of lights split
+    off a map goes through (conventions §5); 0 or ≤ ``n_bands``: none.
     visibility_out : where the glossy mode's visibility goes, rows written as chunks land
     (anything taking ``out[a:b] = rows``: a streaming member of
     :class:`prt_cli.formats.NpzWriter`, a memory map); default a new in-memory array of
@@ -113,7 +116,7 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
     ``result.arrays["visibility"]`` (:mod:`.glossy`: M_p = G·v_p).
     """
     settings = BakeSettings(mode, n_bands, samples, bounces, seed, sampler, control_variate,
-                            epsilon, two_sided, block_rays)
+                            epsilon, two_sided, block_rays, light_bands)
     n_threads = check_threads(threads) or available_cores()
     nb = settings.n_bands
     t0 = time.perf_counter()
@@ -166,8 +169,16 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
              "rays_per_second": rays / max(t_trace, 1e-12), "executor": info}
     # The bounces only add to T⁰, which is already here: keeping it costs V·n² floats.
     # (The glossy mode has no bounces: its transport is its direct part.)
-    kept = direct.astype(np.float32) if settings.gathers else None
-    return BakeResult(total.astype(np.float32), meta, stats, kept, arrays)
+    c = nb * nb
+    kept = np.ascontiguousarray(direct[:, :c], dtype=np.float32) if settings.gathers else None
+    wide = settings.bounce_bands
+    if wide > nb:
+        # What the lights' SH goes through: the indirect part at the bounces' bands.
+        indirect = total - (direct if total.ndim == 2 else direct[:, :, None])
+        arrays["lights_indirect"] = indirect.astype(np.float32)
+        meta["light_bands"] = wide
+        total = total[:, :c]
+    return BakeResult(np.ascontiguousarray(total, dtype=np.float32), meta, stats, kept, arrays)
 
 
 def run_here(scene: BakeScene, settings: BakeSettings, albedo: np.ndarray, progress=None,
@@ -223,7 +234,7 @@ def run_chunks(scene: BakeScene, settings: BakeSettings, specs, threads: int, pr
                outputs: dict | None = None):
     """Run ``bake_chunk`` for every spec on ``threads`` threads; write rows as they arrive.
 
-    Returns (direct (V, n²) float64, G (V, V) CSR or None, rays). ``progress.update(n)`` is
+    Returns (direct (V, b²) float64, b = ``settings.bounce_bands``, G (V, V) CSR or None, rays). ``progress.update(n)`` is
     called on this thread as each chunk of n vertices lands; if it raises (or the wait is
     interrupted), the queued chunks are cancelled and the running ones finish before the
     exception propagates, so no thread outlives the scene.
@@ -233,9 +244,9 @@ def run_chunks(scene: BakeScene, settings: BakeSettings, specs, threads: int, pr
     array. Every field the chunks return must have an output (the glossy matrices are too
     large to be collected here unasked).
     """
-    nb = settings.n_bands
     outputs = dict(outputs or {})
-    direct = outputs.setdefault("direct", np.empty((scene.n_vertices, nb * nb)))
+    direct = outputs.setdefault("direct",
+                                np.empty((scene.n_vertices, row_widths(settings)["direct"])))
     missing = set(row_widths(settings)) - set(outputs)
     if missing:
         raise ValueError(f"run_chunks needs an output for {sorted(missing)}")

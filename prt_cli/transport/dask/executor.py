@@ -200,7 +200,7 @@ class DaskExecutor:
         # Where each per-vertex field of the rows goes (the kernel's row_widths): direct here,
         # the others (the glossy visibility) where the caller says — a file being streamed.
         fields = dict(outputs or {})
-        fields.setdefault("direct", np.empty((n_vertices, settings.n_bands ** 2)))
+        fields.setdefault("direct", np.empty((n_vertices, row_widths(settings)["direct"])))
         missing = set(row_widths(settings)) - set(fields)
         if missing:
             raise ValueError(f"the Dask executor needs an output for {sorted(missing)}")
