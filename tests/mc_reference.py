@@ -211,18 +211,31 @@ def _cosine_directions(n, rng):
 
 def reference_image(mesh, latlong: np.ndarray, camera, width: int, height: int,
                     samples: int = 256, seed: int = 0, bounces: int = 0, paths: int = 64,
-                    bounce_samples: int = 4, portal: Portal | None = None):
+                    bounce_samples: int = 4, portal: Portal | None = None,
+                    two_sided: bool = False):
     """(image (H, W, 3) float64 linear, coverage (H, W) bool) of ``mesh`` (vertex albedo)
     under the lat-long map ``latlong`` (h, w, 3) — or a :class:`CapLight` — seen by
     ``camera``: ``samples`` stratified
     importance samples of the direct light per pixel centre, plus ``bounces`` bounces of
     ``paths`` paths per pixel with ``bounce_samples`` map samples at each bounce; with a
-    ``portal`` (:class:`Portal`) as many samples again towards it (:func:`_direct`)."""
+    ``portal`` (:class:`Portal`) as many samples again towards it (:func:`_direct`).
+
+    Fronts and backs: a hit's front is the side its flat normal points to once turned to the
+    side of its interpolated normal. Seen (or reached by a bounce) from behind, a surface is
+    black and reflects nothing — one-sided, as pbrt and Mitsuba shade a diffuse surface —
+    unless ``two_sided``: then its back is a surface of its own, both normals turned over."""
     from prt_cli.raycast import RayCaster
 
     caster = RayCaster(mesh.vertices, mesh.faces)
     try:
         hit, p, n, g, albedo = primary_hits(caster, mesh, camera, width, height)
+        behind = np.sum(g * (p - camera.origin), axis=1) > 0     # the camera sees the back
+        if two_sided:
+            n[behind] *= -1
+            g[behind] *= -1
+        else:
+            albedo = albedo.copy()
+            albedo[behind] = 0.0                                  # black, and no bounce
         sampler = latlong if isinstance(latlong, CapLight) else _MapSampler(latlong)
         rng = np.random.default_rng(seed)
         v = np.asarray(mesh.vertices, float)
@@ -239,7 +252,11 @@ def reference_image(mesh, latlong: np.ndarray, camera, width: int, height: int,
                 if not ok.any():
                     break
                 q, qn, qg, qa = _surface(mesh, found.prim[ok], found.u[ok], found.v[ok])
-                front = np.sum(qg * d[ok], axis=1) < 0        # the ray meets the lit side
+                front = np.sum(qg * d[ok], axis=1) < 0        # the ray meets the front
+                if two_sided:
+                    qn[~front] *= -1
+                    qg[~front] *= -1
+                    front[:] = True
                 keep = np.flatnonzero(ok)[front]
                 q, qn, qg, qa = q[front], qn[front], qg[front], qa[front]
                 where, throughput = where[keep], throughput[keep]
@@ -357,3 +374,27 @@ def sunlit_room(n: int = 24, albedo: float = 0.7):
     mesh = scenes.to_mesh(*scenes.merge(*parts), albedo=albedo)
     camera = render.look_at((1.8, 2.1, 1.4), (-0.8, 0.2, -0.8), fov=80.0)
     return mesh, camera, Portal([-1.5, 0.5, -lo], 2.0 * x, 1.5 * y)
+
+
+def thin_wall(n: int = 24):
+    """A thin wall — one sheet, its front facing −z — standing across a 6 × 6 ground, and a
+    camera on its +z side, where sky.hdr's sun (azimuth −34°, from +z) lights the wall's back
+    and the ground before it: what that ground gets from the wall is the back's light. n :
+    cells along the ground's 6 m.
+
+    No vertex sits on a plane its rays would slip through: the ground is two parts that end
+    1 mm either side of the wall, the wall reaches 2 cm below them (closing the gap) and has a
+    grid line 1 mm above the ground (its triangles below it are hidden under the ground)."""
+    from prt_cli import render, scenes
+
+    x, y, z = np.eye(3)
+    across, half = np.linspace(0, 1, n + 1), np.linspace(0, 1, n // 2 + 1)
+    parts = [quad_grid([-3.0, 0, 0.001], 2.999 * z, 6.0 * x, half, across),     # z > 0, +y
+             quad_grid([-3.0, 0, -3.0], 2.999 * z, 6.0 * x, half, across)]      # z < 0, +y
+    rows = n // 4
+    up = np.concatenate([[0.0], (0.021 + 1.499 * np.linspace(0, 1, rows + 1)) / 1.52])
+    parts.append(quad_grid([-1.5, -0.02, 0.0], 1.52 * y, 3.0 * x, up,
+                           np.linspace(0, 1, n // 2 + 1)))                      # wall, −z
+    mesh = scenes.to_mesh(*scenes.merge(*parts), albedo=0.7)
+    camera = render.look_at((1.5, 1.6, 3.4), (-0.2, 0.5, 0.0), fov=50.0)
+    return mesh, camera

@@ -21,6 +21,8 @@ from prt_cli import scenes, transport
 from prt_cli.errors import ParameterError
 from prt_cli.parallel import blas_threads
 from prt_cli.transport import kernel
+from prt_cli.transport.points import SamplePoints, TwoSidedGather, VertexGather
+from prt_cli.transport.points import two_sided as two_sided_points
 
 #: 100 samples and 9 coefficients: a shape at which this machine's OpenBLAS gives rows that
 #: differ in the last bits for products of 2, 3, 7 or 13 rows against one of many rows, so a
@@ -65,7 +67,16 @@ def run_plan(mesh, settings, specs, threads=1, shuffle=None, field="direct"):
     specs = list(specs)
     if shuffle is not None:
         np.random.default_rng(shuffle).shuffle(specs)
-    scene = kernel.BakeScene.from_mesh(mesh)
+    albedo = mesh.vertex_albedo
+    if backs_baked(settings):
+        # a two-sided bake's rows: the vertices, then the same with negated normals (backs)
+        fronts = SamplePoints.of_vertices(mesh.vertices, mesh.normals)
+        scene = kernel.BakeScene.from_mesh(
+            mesh, points=two_sided_points(fronts),
+            gather=TwoSidedGather(VertexGather(mesh.faces, mesh.n_vertices), len(fronts)))
+        albedo = np.concatenate([albedo, albedo])
+    else:
+        scene = kernel.BakeScene.from_mesh(mesh)
     with scene, blas_threads(1):
         if threads == 1:
             chunks = [kernel.bake_chunk(scene, settings, s) for s in specs]
@@ -73,12 +84,11 @@ def run_plan(mesh, settings, specs, threads=1, shuffle=None, field="direct"):
             with ThreadPoolExecutor(threads) as pool:
                 chunks = list(pool.map(lambda s: kernel.bake_chunk(scene, settings, s), specs))
         width = kernel.row_widths(settings)[field]
-        direct = np.full((mesh.n_vertices, width), np.nan)
+        direct = np.full((scene.n_points, width), np.nan)
         for c in chunks:
             direct[c.spec.start:c.spec.stop] = c.fields[field]
         if not settings.gathers:
-            return direct
-        albedo = mesh.vertex_albedo
+            return direct[:mesh.n_vertices]
         tk = kernel.first_bounce_input(direct, albedo)
         total = tk.copy()
         for _ in range(settings.bounces):
@@ -87,7 +97,12 @@ def run_plan(mesh, settings, specs, threads=1, shuffle=None, field="direct"):
                 nxt[c.spec.start:c.spec.stop] = kernel.bounce_rows(c.gather, albedo, tk)
             tk = nxt
             total += tk
-        return total
+        return total[:mesh.n_vertices]
+
+
+def backs_baked(settings) -> bool:
+    """A two-sided bake bakes the backs too (all but the glossy mode)."""
+    return settings.two_sided and settings.mode != "glossy"
 
 
 def uneven(n_vertices, seed):
@@ -124,8 +139,9 @@ def test_any_plan_order_and_thread_count_gives_the_same_bytes(case, sampler):
     assert ref.ndim == (3 if settings.gathers and isinstance(albedo, tuple) else 2)
     fields = list(kernel.row_widths(settings))
     assert fields == (["direct", "visibility"] if mode == "glossy" else ["direct"])
+    n_points = mesh.n_vertices * (2 if backs_baked(settings) else 1)
     for field in fields:
-        runs = {name: run_plan(mesh, settings, specs(mesh.n_vertices, settings), threads,
+        runs = {name: run_plan(mesh, settings, specs(n_points, settings), threads,
                                shuffle, field)
                 for name, (specs, threads, shuffle) in PLANS.items()}
         first = runs["one chunk"]

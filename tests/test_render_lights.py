@@ -280,12 +280,12 @@ def test_the_lights_sh_goes_through_the_indirect_part_only():
     np.testing.assert_allclose(shader.vertex_light(c, c_l), expected, rtol=1e-5, atol=1e-5)
     frame = shader.frame(c, None, lights)
     assert frame.warnings == []
-    np.testing.assert_allclose(frame.parts[0].table, shader.corner_table(c, c_l), rtol=1e-6)
+    np.testing.assert_allclose(frame.front.parts[0].table, shader.corner_table(c, c_l), rtol=1e-6)
     # without its direct part the same bake renders the lights' rays only, and says so
     old = formats.Transport(total, {"mode": "interreflected", "bounces": 2}, "old.prt.npz")
     frame = R.DiffuseShader(R.resolve_surface(mesh), old, per_channel=True).frame(c, None, lights)
     assert len(frame.warnings) == 1 and "old.prt.npz keeps no direct part" in frame.warnings[0]
-    np.testing.assert_allclose(frame.parts[0].table, shader.corner_table(c), rtol=1e-6)
+    np.testing.assert_allclose(frame.front.parts[0].table, shader.corner_table(c), rtol=1e-6)
     # a shadowed (direct) transport has no indirect part and nothing to warn about
     flat = formats.Transport(total[..., 0], {"mode": "shadowed"})
     assert R.DiffuseShader(R.resolve_surface(mesh), flat).frame(c, None, lights).warnings == []

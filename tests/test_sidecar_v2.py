@@ -189,8 +189,9 @@ def test_a_new_kind_is_one_table_entry(tmp_path, monkeypatch):
 
 def test_kind_table_shapes_are_documented_as_the_conventions_say():
     assert {k: [m.shape_text() for m in spec.members] for k, spec in formats.KINDS.items()} == {
-        "diffuse": ["(V, n²)", "(V, n²)", "(V, b²)"],
-        "diffuse-rgb": ["(V, n², 3)", "(V, n²)", "(V, b², 3)"],
+        "diffuse": ["(V, n²)", "(V, n²)", "(V, b²)", "(V, n²)", "(V, n²)", "(V, b²)"],
+        "diffuse-rgb": ["(V, n², 3)", "(V, n²)", "(V, b², 3)", "(V, n², 3)", "(V, n²)",
+                        "(V, b², 3)"],
         "glossy": ["(V, n²)", "(V, W)"],
         "glossy-cpca": ["(V, n²)", "(K, W)", "(K, N, W)", "(V, N)", "(V)"]}
     assert all(spec.members[0].name == "transport" for spec in formats.KINDS.values())
@@ -203,9 +204,26 @@ def test_kind_table_shapes_are_documented_as_the_conventions_say():
     assert all(formats.KINDS[k].members[1].name == "direct" and formats.KINDS[k].members[1].optional
                for k in carriers)
     assert not any(spec.members[0].optional for spec in formats.KINDS.values())
-    # the lights' indirect part at more bands (conventions §5): optional, diffuse kinds only
-    assert all(formats.KINDS[k].members[2].name == "lights_indirect"
-               and formats.KINDS[k].members[2].optional for k in carriers)
+    # the lights' indirect part at more bands (conventions §5) and the backs of a two-sided
+    # bake (§11): optional, diffuse kinds only
+    assert all([m.name for m in formats.KINDS[k].members[2:]]
+               == ["lights_indirect", "back", "back_direct", "back_lights_indirect"]
+               and all(m.optional for m in formats.KINDS[k].members[2:]) for k in carriers)
+
+
+def test_a_back_comes_with_its_parts(tmp_path):
+    rng = np.random.default_rng(5)
+    p = tmp_path / "two.npz"
+    meta = {"fingerprint": "f", "mode": "interreflected", "two_sided": True}
+    t, d = rng.random((5, 4)), rng.random((5, 4))
+    formats.save_transport(p, t, meta, arrays={"direct": d, "back": t, "back_direct": d})
+    assert sorted(formats.load_transport(p).arrays) == ["back", "back_direct", "direct"]
+    with pytest.raises(ValueError, match="needs 'back_direct' too"):
+        formats.save_transport(p, t, meta, arrays={"direct": d, "back": t})
+    with pytest.raises(ValueError, match="'back_direct' without 'back'"):
+        formats.save_transport(p, t, meta, arrays={"direct": d, "back_direct": d})
+    with pytest.raises(ValueError, match=r"'back' must be \(V, n²\) with n² = 4"):
+        formats.save_transport(p, t, meta, arrays={"back": rng.random((5, 9))})
 
 
 def test_the_lights_indirect_part_has_more_bands_than_the_transport(tmp_path):

@@ -107,7 +107,9 @@ def check_cluster_options(scheduler, workers, threads, scheduler_timeout) -> boo
                    "its normals from a consistent winding (each closed piece facing out). "
                    "The transport records it, and prt render follows it.")
 @click.option("--two-sided", is_flag=True,
-              help="Back faces reflect light in interreflection (open surfaces, thin walls).")
+              help="Bake the backs of surfaces too (leaves, cards, thin walls, open scans): "
+                   "their own transport, used wherever a back is seen or, in interreflection, "
+                   "reflects. Without it backs are black (one-sided). Twice the rays.")
 @click.option("--light-bands", type=int, default=0, show_default=True, metavar="N",
               help="Interreflected: also keep the indirect part at N bands (above --bands) for "
                    "the lights split off a map (prt project --lights): a sun's bounce light "
@@ -231,7 +233,9 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
             cpca_mod.check_sizes(kn[0], kn[1], m.n_vertices, visibility_size(bands))
         _check_glossy_fits(m, bands, storage, kn, threads, out)
     else:
-        _check_diffuse_fits(m, mode, bands, samples, bounces, sampler, threads, out)
+        _check_diffuse_fits(m, mode, bands, samples, bounces, sampler, threads, out,
+                            light_bands if mode == "interreflected" else 0, two_sided)
+    _say_sides(ctx, mesh, m, mode, two_sided)
 
     s_eff = samples if mode != "unshadowed" else 1
     bar = Progress(m.n_vertices, desc=f"bake {mode}", unit="rays" if mode != "unshadowed" else "",
@@ -344,6 +348,23 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
              f"total {time.perf_counter() - t_start:.2f} s")
 
 
+def _say_sides(ctx, path, mesh, mode: str, two_sided: bool) -> None:
+    """One line, once the bake goes on, on how the backs of an open mesh will look
+    (conventions §11) and how to change it; a glossy --two-sided bake is told it has none."""
+    if two_sided and mode == "glossy":
+        warn(ctx, "--two-sided: a glossy bake has no transport for the backs of surfaces; "
+                  "they render black")
+        return
+    if not mesh.n_boundary_edges:
+        return
+    edges = f"open ({mesh.n_boundary_edges:,} boundary edges)"
+    if two_sided:
+        say(ctx, f"{path}: {edges}: its backs get a transport of their own (--two-sided)")
+    else:
+        say(ctx, f"{path}: {edges}: its backs, wherever the camera or a bounce sees them, "
+                 "are black (one-sided); --two-sided gives them their own light")
+
+
 def _check_glossy_fits(mesh, bands: int, storage: str, kn, threads, out) -> None:
     """Refuse, before baking, a glossy bake that memory or the output's disk cannot hold."""
     from ..errors import InputError
@@ -369,7 +390,7 @@ def _check_glossy_fits(mesh, bands: int, storage: str, kn, threads, out) -> None
 
 
 def _check_diffuse_fits(mesh, mode: str, bands: int, samples: int, bounces: int, sampler: str,
-                        threads, out) -> None:
+                        threads, out, light_bands: int = 0, two_sided: bool = False) -> None:
     """Refuse, before baking, a diffuse bake (up to 1,024 coefficients a vertex at 32 bands)
     that memory or the output's disk cannot hold, naming the estimate."""
     from ..errors import InputError
@@ -380,7 +401,8 @@ def _check_diffuse_fits(mesh, mode: str, bands: int, samples: int, bounces: int,
 
     nb = check_n_bands(bands)
     need = bake_needs(mesh.n_vertices, mesh.n_faces, nb, mode, samples, bounces, sampler,
-                      not is_grey(mesh.vertex_albedo), threads or available_cores())
+                      not is_grey(mesh.vertex_albedo), threads or available_cores(),
+                      light_bands, two_sided)
     what = f"a {nb}-band {mode} bake of {mesh.n_vertices:,} vertices"
     mem = available_memory()
     if mem is not None and need["memory"] > mem:

@@ -29,6 +29,8 @@ class Holds:
     per_channel : it keeps a per-channel (``diffuse-rgb``) transport per channel; otherwise the
         writer reduces it to the channel mean, and the export says so.
     metadata : it keeps prt's provenance fields (source, mode, samples, …).
+    backs : it keeps a two-sided transport's back (conventions §11); otherwise it holds the
+        front side only, and the export says so.
     """
 
     max_bands: int = MAX_BANDS
@@ -36,6 +38,7 @@ class Holds:
     kinds: tuple | None = None
     per_channel: bool = True
     metadata: bool = False
+    backs: bool = False
 
 
 @dataclass(frozen=True)

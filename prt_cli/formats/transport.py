@@ -168,27 +168,46 @@ LIGHTS_INDIRECT = Member("lights_indirect", ("V", "L"), optional=True)
 LIGHTS_INDIRECT_RGB = Member("lights_indirect", ("V", "L", 3), optional=True)
 
 
-def _check_lights_indirect(arrays: dict) -> str | None:
-    """``lights_indirect`` holds the coefficients of b > n bands: b² of them."""
+#: The backs of a two-sided bake (``prt bake --two-sided``; conventions §11): the transport
+#: of the same points with their normals negated, the hemisphere behind the surface, and its
+#: own direct part and lights' indirect part. What a pixel or a bounce on the back of a
+#: surface uses; without them a back is black (one-sided).
+BACK = Member("back", ("V", "C"), optional=True)
+BACK_RGB = Member("back", ("V", "C", 3), optional=True)
+BACK_DIRECT = Member("back_direct", ("V", "C"), optional=True)
+BACK_LIGHTS_INDIRECT = Member("back_lights_indirect", ("V", "L"), optional=True)
+BACK_LIGHTS_INDIRECT_RGB = Member("back_lights_indirect", ("V", "L", 3), optional=True)
+
+
+def _check_diffuse(arrays: dict) -> str | None:
+    """``lights_indirect`` holds the coefficients of b > n bands: b² of them; the back's
+    members come with the back, and its parts match the front's."""
     a = arrays.get("lights_indirect")
-    if a is None:
-        return None
-    width, n = a.shape[1], arrays["transport"].shape[1]
-    b = int(round(width ** 0.5))
-    if b * b != width or width <= n:
-        return (f"'lights_indirect' has {width} columns: it must be b² for a band count b "
-                f"above the transport's {sh.bands_from_coeffs(n)} (more than {n} columns)")
+    if a is not None:
+        width, n = a.shape[1], arrays["transport"].shape[1]
+        b = int(round(width ** 0.5))
+        if b * b != width or width <= n:
+            return (f"'lights_indirect' has {width} columns: it must be b² for a band count b "
+                    f"above the transport's {sh.bands_from_coeffs(n)} (more than {n} columns)")
+    for part in ("direct", "lights_indirect"):
+        if ("back_" + part in arrays) and "back" not in arrays:
+            return f"'back_{part}' without 'back': the back's parts come with the back"
+        if "back" in arrays and (part in arrays) != ("back_" + part in arrays):
+            have, lack = ((part, "back_" + part) if part in arrays else ("back_" + part, part))
+            return f"a two-sided transport with {have!r} needs {lack!r} too"
     return None
 
 #: Every transport kind prt reads and writes (conventions §5). A new kind is one entry: its
 #: members and shapes; the loader, the writer and ``prt info`` follow from the table.
 KINDS = {k.name: k for k in (
-    TransportKind("diffuse", (Member("transport", ("V", "C")), DIRECT, LIGHTS_INDIRECT),
-                  per_channel=False, check=_check_lights_indirect,
+    TransportKind("diffuse", (Member("transport", ("V", "C")), DIRECT, LIGHTS_INDIRECT,
+                              BACK, BACK_DIRECT, BACK_LIGHTS_INDIRECT),
+                  per_channel=False, check=_check_diffuse,
                   summary="diffuse transport, the same for every colour channel"),
     TransportKind("diffuse-rgb", (Member("transport", ("V", "C", 3)), DIRECT,
-                                  LIGHTS_INDIRECT_RGB),
-                  per_channel=True, check=_check_lights_indirect,
+                                  LIGHTS_INDIRECT_RGB, BACK_RGB, BACK_DIRECT,
+                                  BACK_LIGHTS_INDIRECT_RGB),
+                  per_channel=True, check=_check_diffuse,
                   summary="diffuse transport, one vector per colour channel"),
     TransportKind("glossy", (_GLOSSY_DIFFUSE,
                              Member("visibility", ("V", "W"), also=("float16",))),

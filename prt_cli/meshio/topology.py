@@ -19,6 +19,19 @@ from typing import NamedTuple
 import numpy as np
 
 
+def front_normals(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """Each triangle's flat normal (F, 3) float64 (its length twice the area), turned to the
+    side its vertex normals point to: which side of a triangle is its front (conventions
+    §11). The flat normal, not the interpolated one, decides — on a closed mesh every ray from
+    outside meets a triangle's front, whereas interpolated normals tilt away from the facet
+    where curvature is high — and the vertex normals orient it, so --flip-normals and meshes
+    wound clockwise keep their fronts where their normals say."""
+    v, f = np.asarray(vertices, dtype=np.float64), np.asarray(faces)
+    geo = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    side = np.einsum("fk,fk->f", geo, np.asarray(normals, dtype=np.float64)[f].sum(axis=1))
+    return geo * np.where(side < 0, -1.0, 1.0)[:, None]
+
+
 class EdgeCounts(NamedTuple):
     """boundary : edges used by one face; inconsistent : edges whose two faces run along
     them in the same direction (one of the two is wound against the other); non_manifold :
@@ -33,9 +46,17 @@ def welded(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """``faces`` (F, 3) with every vertex replaced by the first vertex at the same position:
     a file that repeats a vertex at a hard edge or a UV seam (most PLY, STL and glTF files)
     still has its triangles meet there."""
-    _, first, inverse = np.unique(np.asarray(vertices, dtype=np.float64), axis=0,
-                                  return_index=True, return_inverse=True)
-    return first[inverse.reshape(-1)][np.asarray(faces, dtype=np.int64)]
+    v = np.asarray(vertices, dtype=np.float64)
+    order = np.lexsort((v[:, 2], v[:, 1], v[:, 0]))          # equal positions side by side
+    s = v[order]
+    new = np.ones(len(v), dtype=bool)
+    new[1:] = np.any(s[1:] != s[:-1], axis=1)
+    group = np.cumsum(new) - 1                                  # each sorted row's position
+    first = np.empty(int(group[-1]) + 1 if len(v) else 0, dtype=np.int64)
+    first[group[::-1]] = order[::-1]                            # the lowest index of each
+    canonical = np.empty(len(v), dtype=np.int64)
+    canonical[order] = first[group]
+    return canonical[np.asarray(faces, dtype=np.int64)]
 
 
 def _edges(w: np.ndarray):

@@ -52,7 +52,7 @@ import numpy as np
 from .. import sh
 from ..errors import ParameterError
 from ..values import parse_triple
-from .shading import DiffuseFrame, DiffuseShader, Hits, SumFrame
+from .shading import DiffuseFrame, DiffuseShader, Hits, SidedFrame, SumFrame
 from .surface import Surface
 
 #: ks when a glossy transport is rendered without ``specular``: a grey 0.2, so that with the
@@ -256,7 +256,7 @@ class GlossyShader:
         g = self.transfer.transferred(table.reshape(table.shape[0], -1))
         return g.reshape(-1, nb * nb, 3)
 
-    def frame(self, coeffs: np.ndarray, rotation=None, lights=None) -> "GlossyFrame":
+    def frame(self, coeffs: np.ndarray, rotation=None, lights=None) -> SidedFrame:
         """The frame of the rotated ``coeffs`` (the residual SH when lights were split off) and
         of ``lights`` (rotated by ``rotation`` here): module docstring."""
         texture = self.surface.texture if self.surface.textured else None
@@ -265,7 +265,9 @@ class GlossyShader:
             world = lights if rotation is None else lights.rotated(rotation)
             base = SumFrame(base, GlossyLightsFrame(self.diffuse.direct_lights.frame(world),
                                                     self.specular, self.exponent))
-        return GlossyFrame(base, self.lit(coeffs), self.surface.faces, self.bands)
+        # A glossy bake has no back: the backs of its surfaces are black (conventions §11).
+        return SidedFrame(GlossyFrame(base, self.lit(coeffs), self.surface.faces, self.bands),
+                          None, self.diffuse.front_normals)
 
 
 def mirror_directions(hits: Hits) -> np.ndarray:

@@ -131,14 +131,16 @@ def terminator_safe(hits) -> np.ndarray:
     (p − v_i)·n_i) n_i over the hit triangle's corners (barycentric weights w_i, positions v_i,
     unit normals n_i). Where the shading normal still sees a light that the flat neighbouring
     triangles hide (the shadow terminator), p' is above their planes, so the shadow does not
-    come in early in triangle-shaped steps; on flat parts p' = p."""
+    come in early in triangle-shaped steps; on flat parts p' = p. Hits shaded as backs
+    (``back_side``) are lifted onto the back's smooth surface, the normals negated."""
     s = hits.surface
     corners = s.faces[hits.prim]                                   # (H, 3)
     p = hits.positions
     lift = np.zeros_like(p)
     w = hits.weights
+    side = -1.0 if getattr(hits, "back_side", False) else 1.0     # a back's own normals
     for k in range(3):
-        n = s.normals[corners[:, k]].astype(np.float64)
+        n = side * s.normals[corners[:, k]].astype(np.float64)
         below = np.minimum(_dot(p - s.vertices[corners[:, k]], n), 0.0)
         lift -= (w[:, k] * below)[:, None] * n
     return p + lift

@@ -111,6 +111,9 @@ class Hits:
         self._ray_dirs = ray_dirs
         self._first = int(first_sample)
         self._index = index
+        #: The hits are on the backs of their triangles and are shaded as the back side's:
+        #: :attr:`normals` turned over (:meth:`subset`).
+        self.back_side = False
         #: What a frame shader keeps between its ``shadow_rays`` and ``shade`` of this chunk.
         self.scratch: dict = {}
 
@@ -153,10 +156,32 @@ class Hits:
 
     @functools.cached_property
     def normals(self) -> np.ndarray:
-        """(K, 3) float32 unit shading normals: the vertex normals interpolated, normalised."""
+        """(K, 3) float32 unit shading normals: the vertex normals interpolated, normalised
+        (negated for hits shaded as backs, :attr:`back_side`)."""
         n = self.interpolate(self.surface.normals)
         n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), np.float32(1e-30))
+        if self.back_side:
+            np.negative(n, out=n)
         return n
+
+    def facing_away(self, front_normals: np.ndarray) -> np.ndarray:
+        """(K,) bool: the hit is on the back of its triangle — the triangle's flat normal,
+        turned to the side its vertex normals point to (``front_normals`` (F, 3), as
+        :func:`prt_cli.transport.interreflect.front_normals` gives them), faces away from the
+        camera (conventions §11). The flat normal, not the interpolated one: near a closed
+        mesh's silhouette the interpolated normal tilts away from the camera on faces it
+        sees from the front."""
+        return _dot3(front_normals[self.prim], self.dirs) > 0
+
+    def subset(self, mask: np.ndarray, *, back_side: bool = False) -> "Hits":
+        """The hits where ``mask`` (K,) bool is set, as a chunk of their own (same frame-wide
+        sample indices); ``back_side`` : shade them as backs (their normals turned over)."""
+        idx = np.flatnonzero(mask)
+        dirs = self.dirs
+        out = Hits(self.surface, self.prim[idx], self.u[idx], self.v[idx], self.origin,
+                   lambda: dirs[idx], first_sample=0, index=self.samples[idx], seed=self.seed)
+        out.back_side = back_side
+        return out
 
     @functools.cached_property
     def uv(self) -> np.ndarray:
@@ -200,6 +225,14 @@ class Hits:
         return out.reshape((len(self), *tail))
 
 
+def front_normals_of(surface: Surface) -> np.ndarray:
+    """(F, 3) float32: the surface's triangles' flat normals, turned to their vertex normals'
+    side (:func:`prt_cli.meshio.topology.front_normals`), which decide front and back."""
+    from ..meshio.topology import front_normals
+
+    return front_normals(surface.vertices, surface.faces, surface.normals).astype(np.float32)
+
+
 # --------------------------------------------------------------------------- interface
 
 class FrameShader(Protocol):
@@ -212,6 +245,75 @@ class FrameShader(Protocol):
     def shadow_rays(self, hits: Hits): ...
 
     def shade(self, hits: Hits, occluded: np.ndarray | None) -> np.ndarray: ...
+
+
+def _dot3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Σ_c a[:, c] b[:, c] of two (K, 3) arrays, component by component (the same rounding
+    for every row, whatever the chunk)."""
+    return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1] + a[:, 2] * b[:, 2]
+
+
+def concat_rays(batches: list):
+    """One batch of shadow rays from several (:meth:`FrameShader.shadow_rays` answers, None
+    for none): origins shared by runs of rays (the lights' layout) are spelled out to one per
+    ray when there is more than one batch. Returns the batch or None."""
+    given = [b for b in batches if b is not None]
+    if not given:
+        return None
+    if len(given) == 1:
+        return given[0]
+    origins = [np.tile(b[0], (len(b[1]) // len(b[0]), 1)) for b in given]
+    tfar = [np.broadcast_to(np.asarray(b[2], np.float32), (len(b[1]),)) for b in given]
+    return (np.concatenate(origins), np.concatenate([b[1] for b in given]),
+            np.concatenate(tfar))
+
+
+class SidedFrame:
+    """Fronts and backs (conventions §11): hits on the front of their triangle go to
+    ``front``, those on its back (:meth:`Hits.facing_away`) to ``back`` — a frame of the
+    back side's own transport, its hits' normals turned over (:meth:`Hits.subset`) — or are
+    black when ``back`` is None (one-sided, as pbrt and Mitsuba shade a diffuse surface).
+    front_normals : (F, 3) float32, the triangles' flat normals on their vertex normals' side.
+    """
+
+    def __init__(self, front, back, front_normals: np.ndarray):
+        self.front, self.back = front, back
+        self.front_normals = front_normals
+        self.shadow_rays_per_hit = max(front.shadow_rays_per_hit,
+                                       0 if back is None else back.shadow_rays_per_hit)
+        self.warnings = list(getattr(front, "warnings", []))
+
+    def radiance_bound(self) -> float:
+        return max(self.front.radiance_bound(),
+                   0.0 if self.back is None else self.back.radiance_bound())
+
+    def shadow_rays(self, hits: Hits):
+        away = hits.facing_away(self.front_normals) if len(hits) else np.zeros(0, bool)
+        if not away.any():
+            hits.scratch["sided"] = None
+            return self.front.shadow_rays(hits)
+        fronts = hits.subset(~away)
+        backs = None if self.back is None else hits.subset(away, back_side=True)
+        batches = [self.front.shadow_rays(fronts) if len(fronts) else None,
+                   self.back.shadow_rays(backs) if backs is not None and len(backs) else None]
+        hits.scratch["sided"] = (away, fronts, backs,
+                                 [0 if b is None else len(b[1]) for b in batches])
+        return concat_rays(batches)
+
+    def shade(self, hits: Hits, occluded: np.ndarray | None) -> np.ndarray:
+        sided = hits.scratch.pop("sided", None)
+        if sided is None:
+            return self.front.shade(hits, occluded)
+        away, fronts, backs, (n_front, n_back) = sided
+        out = np.zeros((3, len(hits)), dtype=np.float32)
+        if len(fronts):
+            out[:, ~away] = self.front.shade(
+                fronts, occluded[:n_front] if occluded is not None and n_front else None)
+        if backs is not None and len(backs):
+            out[:, away] = self.back.shade(
+                backs, occluded[n_front:n_front + n_back]
+                if occluded is not None and n_back else None)
+        return out
 
 
 class SumFrame:
@@ -230,18 +332,8 @@ class SumFrame:
 
     def shadow_rays(self, hits: Hits):
         batches = [p.shadow_rays(hits) for p in self.parts]
-        counts = [0 if b is None else len(b[1]) for b in batches]
-        hits.scratch["sum"] = counts
-        given = [b for b in batches if b is not None]
-        if not given:
-            return None
-        if len(given) == 1:
-            return given[0]
-        # origins shared by runs of rays (the lights' layout) are spelled out to one per ray
-        origins = [np.tile(b[0], (len(b[1]) // len(b[0]), 1)) for b in given]
-        tfar = [np.broadcast_to(np.asarray(b[2], np.float32), (len(b[1]),)) for b in given]
-        return (np.concatenate(origins), np.concatenate([b[1] for b in given]),
-                np.concatenate(tfar))
+        hits.scratch["sum"] = [0 if b is None else len(b[1]) for b in batches]
+        return concat_rays(batches)
 
     def shade(self, hits: Hits, occluded: np.ndarray | None) -> np.ndarray:
         counts = hits.scratch.pop("sum", [0] * len(self.parts))
@@ -326,6 +418,23 @@ class DiffuseShader:
         self.direct_lights = DirectLights(surface, LIGHT_SAMPLES if light_samples is None
                                           else light_samples,
                                           shadowed=mode != "unshadowed")
+        #: (F, 3) float32, the triangles' flat normals on their fronts' side (conventions §11)
+        self.front_normals = front_normals_of(surface)
+        #: The back side's shader (a two-sided bake's ``back`` members), or None: backs black.
+        self.back = None
+        self.one_sided_warnings = []
+        if members.get("back") is not None:
+            from ..formats import Transport
+
+            side = {k[len("back_"):]: a for k, a in members.items() if k.startswith("back_")}
+            self.back = DiffuseShader(surface, Transport(np.asarray(members["back"]), meta,
+                                                         f"{self.path} (its back)", side),
+                                      per_channel=per_channel, light_samples=light_samples)
+        elif bool(meta.get("two_sided", False)) and mode != "glossy":
+            self.one_sided_warnings.append(
+                f"{self.path} was baked --two-sided before the backs of surfaces had a "
+                "transport of their own: its backs render black (one-sided); bake it again "
+                "to give them their own light")
 
     def bands_for(self, light_bands: int) -> int:
         """SH bands used with a light of ``light_bands``: min(n_light, n_transport)."""
@@ -390,8 +499,18 @@ class DiffuseShader:
         return np.ascontiguousarray(table.transpose(1, 0, 2)).reshape(-1, len(faces))
 
     def frame(self, coeffs: np.ndarray, rotation=None, lights=None):
+        """The frame of each side (:meth:`side_frame`): the back side's from the ``back``
+        members of a two-sided bake, else black backs (:class:`SidedFrame`)."""
+        back = None if self.back is None else self.back.side_frame(coeffs, rotation, lights)
+        sided = SidedFrame(self.side_frame(coeffs, rotation, lights), back,
+                           self.front_normals)
+        sided.warnings += self.one_sided_warnings
+        return sided
+
+    def side_frame(self, coeffs: np.ndarray, rotation=None, lights=None):
         """The frame's corner table (:meth:`corner_table`) of the rotated ``coeffs``, summed
-        with the direct light of ``lights`` (rotated by ``rotation`` here) when there are any."""
+        with the direct light of ``lights`` (rotated by ``rotation`` here) when there are any:
+        one side's light, the normals of its hits pointing to that side."""
         texture = self.surface.texture if self.surface.textured else None
         if lights is None or not len(lights):
             return DiffuseFrame(self.corner_table(coeffs), texture)

@@ -262,7 +262,8 @@ def _local_directions(sampler: str, u: np.ndarray, s: int, warp: str = "cosine")
 
 def bake_needs(n_vertices: int, n_faces: int, n_bands: int, mode: str = "shadowed",
                samples: int = 256, bounces: int = 1, sampler: str = "lattice",
-               per_channel: bool = False, threads: int = 2) -> dict:
+               per_channel: bool = False, threads: int = 2, light_bands: int = 0,
+               two_sided: bool = False) -> dict:
     """Bytes a diffuse bake needs: {"memory": …, "disk": …}, estimates of the arrays it
     allocates, so that a bake memory cannot hold is refused before it starts.
 
@@ -271,16 +272,21 @@ def bake_needs(n_vertices: int, n_faces: int, n_bands: int, mode: str = "shadowe
     most samples, 2²⁰, and 32 bands); the per-vertex samplers evaluate the basis per ray, at
     least one vertex of S rays per block and thread (B·S·n² float64, twice while it is
     transposed); interreflection adds its sparse gather matrix (up to 3 entries per ray that
-    hits) and four bounce arrays of V × n² (× 3 channels for a coloured albedo).
+    hits) and four bounce arrays of V × n² (× 3 channels for a coloured albedo). The lights'
+    bands b (``light_bands`` > n) widen the direct part and the bounces to b² columns and add
+    the lights' indirect part to the output; a two-sided bake has twice the rows.
     """
     from .kernel import BLOCK_RAYS, MAX_BLOCK_SH_VALUES, MAX_BLOCK_VERTICES
 
-    v, f, c = int(n_vertices), int(n_faces), int(n_bands) ** 2
+    mesh_v, f, c = int(n_vertices), int(n_faces), int(n_bands) ** 2
+    v = mesh_v * (2 if two_sided else 1)                               # the rows: the points
     s = int(samples) if mode != "unshadowed" else 0
-    k = 3 if (mode == "interreflected" and bounces > 0 and per_channel) else 1
-    mesh = v * (3 * 8 * 2 + 3 * 4) + f * (3 * 8 + 3 * 4 * 3 + 64)    # arrays, Embree, BVH
-    rows = v * c * 8                                                   # float64 direct part
-    out = v * c * k * 4 + (v * c * 4 if mode == "interreflected" and bounces > 0 else 0)
+    gathers = mode == "interreflected" and bounces > 0
+    k = 3 if (gathers and per_channel) else 1
+    wide = max(c, int(light_bands) ** 2) if gathers else c
+    mesh = mesh_v * (3 * 8 * 2 + 3 * 4) + f * (3 * 8 + 3 * 4 * 3 + 64)   # arrays, Embree, BVH
+    rows = v * wide * 8                                                # float64 direct part
+    out = v * c * k * 4 + (v * c * 4 if gathers else 0) + (v * wide * k * 4 if wide > c else 0)
     memory = mesh + rows + out
     if s:
         if sampler == "lattice":
@@ -290,6 +296,6 @@ def bake_needs(n_vertices: int, n_faces: int, n_bands: int, mode: str = "shadowe
         else:
             block = max(1, min(MAX_BLOCK_VERTICES, min(BLOCK_RAYS, MAX_BLOCK_SH_VALUES // c) // s))
             memory += threads * block * s * (2 * c * 8 + 3 * 8 * 3 + 3 * 4 * 2)
-        if mode == "interreflected" and bounces > 0:
-            memory += v * s * 3 * (8 + 4) + 4 * v * c * k * 8         # gather, bounces
+        if gathers:
+            memory += v * s * 3 * (8 + 4) + 4 * v * wide * k * 8      # gather, bounces
     return {"memory": memory, "disk": out}

@@ -26,8 +26,10 @@ furnace") the exact answer is L_o = 1 everywhere; the partial sums approach it f
 Per-channel albedo makes T per channel, (P, n², 3); ρ_j is the albedo of row j (a vertex's,
 or the albedo at a texel's sample point). Rays reaching the back of a triangle
 (its flat normal, oriented like its vertex normals, facing the ray's direction) gather
-nothing unless ``two_sided`` (then back faces reflect like front faces, as in Unity's
-double-sided GI).
+nothing — a back is black, one-sided, as in pbrt and Mitsuba (conventions §11) — unless the
+basis has back rows (a two-sided bake, :class:`.points.TwoSidedGather`: they read the back's
+own transport there) or the bake is ``two_sided`` without them (then back faces reflect the
+front's rows, as in Unity's double-sided GI: what :func:`.local.trace_direct` does).
 
 References
 [1] P.-P. Sloan, J. Kautz, J. Snyder, "Precomputed Radiance Transfer for Real-Time Rendering
@@ -46,8 +48,9 @@ def gather_rows(basis, hits, dirs, n_c, s, front_normals):
     their weights; ``n_columns``), e.g. the hit triangle's vertices with its barycentrics;
     hits : :class:`~prt_cli.raycast.Hits` of the block's n_c·s point-major rays; dirs :
     (n_c·s, 3) float32 ray directions; front_normals : (F, 3) float32 from
-    :func:`front_normals`, or None to gather from back faces too (two-sided).
-    Returns a scipy CSR (n_c, basis.n_columns) float64.
+    :func:`front_normals` — a hit on a back reads nothing, or the back rows
+    ``basis.back_offset`` further on when the basis has them —, or None to read the same
+    rows from both sides. Returns a scipy CSR (n_c, basis.n_columns) float64.
 
     Rays are point-major, so the kept hits are already sorted by row and the CSR arrays are
     written directly (repeated columns stay separate entries; a product sums them anyway).
@@ -56,10 +59,17 @@ def gather_rows(basis, hits, dirs, n_c, s, front_normals):
 
     keep = np.flatnonzero(hits.prim >= 0)
     prim = hits.prim[keep]
+    back_offset = getattr(basis, "back_offset", None)
+    back = None
     if front_normals is not None:
         front = np.einsum("hk,hk->h", front_normals[prim], dirs[keep]) < 0.0
-        keep, prim = keep[front], prim[front]
+        if back_offset is None:
+            keep, prim = keep[front], prim[front]
+        else:
+            back = ~front
     columns, weights = basis.lookup(prim, hits.u[keep], hits.v[keep])
+    if back is not None and back.any():
+        columns = columns + np.where(back, back_offset, 0).astype(columns.dtype)[:, None]
     m = columns.shape[1]
     counts = np.bincount(keep // s, minlength=n_c)
     indptr = np.zeros(n_c + 1, dtype=np.int64)
@@ -70,21 +80,16 @@ def gather_rows(basis, hits, dirs, n_c, s, front_normals):
 
 
 def front_normals(mesh) -> np.ndarray:
-    """Per-face geometric normal (F, 3) float64, turned to the side its vertex normals point to.
+    """Per-face geometric normal (F, 3) float64, turned to the side its vertex normals point to
+    (:func:`prt_cli.meshio.topology.front_normals`, which says why the flat normal decides).
 
     ``mesh`` : anything with ``vertices``, ``faces`` and ``normals`` (a Mesh, a BakeScene).
-
-    The front/back test of a gather hit uses the flat triangle, not the interpolated shading
-    normal: on a closed mesh every ray from outside meets a triangle's front, whereas
-    interpolated normals tilt away from the facet where curvature is high (measured on the
-    dragon: 3 % of hits would be called back faces, losing 4 % of the furnace's energy).
-    Orienting by the vertex normals keeps --flip-normals and meshes with clockwise winding
-    consistent.
+    Measured on the dragon: with interpolated normals 3 % of the gather's hits would be called
+    back faces, losing 4 % of the white furnace's energy.
     """
-    v, f = mesh.vertices, mesh.faces
-    geo = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-    side = np.einsum("fk,fk->f", geo, mesh.normals[f].sum(axis=1))
-    return geo * np.where(side < 0, -1.0, 1.0)[:, None]
+    from ..meshio.topology import front_normals as oriented
+
+    return oriented(mesh.vertices, mesh.faces, mesh.normals)
 
 
 def is_grey(albedo: np.ndarray) -> bool:

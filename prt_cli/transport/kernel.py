@@ -426,16 +426,18 @@ class BakeScene:
             return self._caster
 
     def gather_tables(self, two_sided: bool):
-        """(the gather basis, front normals (F, 3) float32 or None when two-sided)."""
+        """(the gather basis, front normals (F, 3) float32 — or None when two-sided with a
+        basis that has no back rows: back faces then read the front rows)."""
         with self._lock:
             if self._basis is None:
                 if self.n_points != self.n_vertices:
                     raise ValueError("the per-vertex gather basis needs the points to be the "
                                      "mesh's vertices: pass the points' own basis")
                 self._basis = VertexGather(self.faces, self.n_vertices)
-            if self._front is None and not two_sided:
+            sided = getattr(self._basis, "back_offset", None) is not None or not two_sided
+            if self._front is None and sided:
                 self._front = interreflect.front_normals(self).astype(np.float32)
-            return self._basis, (None if two_sided else self._front)
+            return self._basis, (self._front if sided else None)
 
     def close(self) -> None:
         """Free the Embree scene this object built (a caster passed in stays open)."""

@@ -33,6 +33,8 @@ from . import interreflect
 from .diffuse import unshadowed_rows
 from .kernel import (BLOCK_RAYS, CHUNK_RAYS, BakeScene, BakeSettings, bake_chunk, plan,
                      row_widths)
+from .points import SamplePoints, TwoSidedGather, VertexGather
+from .points import two_sided as two_sided_points
 
 #: Chunks queued per thread: one running, one waiting, so no thread idles between chunks.
 IN_FLIGHT_PER_THREAD = 2
@@ -90,7 +92,10 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
     seed : makes the output bitwise reproducible; threads : worker threads (default: every
     core); progress : object with ``update(n_vertices)`` (e.g. :class:`prt_cli.progress.Progress`),
     called once per vertex chunk — an exception raised there (Ctrl-C) aborts the bake.
-    two_sided : back faces reflect light in the gather; sampler : see :data:`.kernel.SAMPLERS`;
+    two_sided : bake the backs of the surfaces too (the points again with negated normals;
+    conventions §11): ``result.arrays["back"]`` (and ``back_direct``, ``back_lights_indirect``
+    beside ``direct``, ``lights_indirect``), and in the gather a hit on a back reads the back's
+    rows (a glossy bake has no back); sampler : see :data:`.kernel.SAMPLERS`;
     control_variate : subtract the occluded part from the closed form (default) rather than
     summing the visible part; epsilon : ray-origin offset (default EPSILON_REL × diagonal);
     robust : Embree's watertight traversal; chunk_rays : rays per chunk (scheduling only, the
@@ -135,6 +140,21 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
     if albedo.shape != (n_points, 3):
         raise ParameterError("{albedo} must be ({n}, 3), one linear RGB per sample point, got "
                              "{shape}", n=n_points, shape=albedo.shape)
+    # Two-sided: the backs are baked too, as the same points with negated normals, and a
+    # gather hit on a back reads their rows (.points.TwoSidedGather; conventions §11). The
+    # glossy mode has no back: its backs render black.
+    backs = settings.two_sided and mode != "glossy"
+    if backs:
+        fronts = points if points is not None else SamplePoints.of_vertices(mesh.vertices,
+                                                                            mesh.normals)
+        base = gather
+        if base is None:
+            if points is not None:
+                raise ParameterError("{gather}: a two-sided bake of sample {points} needs "
+                                     "their gather basis")
+            base = VertexGather(mesh.faces, mesh.n_vertices)
+        points, gather = two_sided_points(fronts), TwoSidedGather(base, n_points)
+        albedo = np.concatenate([albedo, albedo])
     t0 = time.perf_counter()
     eps = settings.ray_offset(mesh.scale)
     meta = {
@@ -154,7 +174,8 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
             progress.update(n_points)
         dt = time.perf_counter() - t0
         meta["bake_seconds"] = dt
-        return BakeResult(t, meta, {"rays": 0, "bake_seconds": dt})
+        members = {"back": t[n_points:]} if backs else {}
+        return BakeResult(t[:n_points], meta, {"rays": 0, "bake_seconds": dt}, None, members)
 
     outputs, arrays = {}, {}
     if mode == "glossy":
@@ -196,7 +217,18 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
         arrays["lights_indirect"] = indirect.astype(np.float32)
         meta["light_bands"] = wide
         total = total[:, :c]
-    return BakeResult(np.ascontiguousarray(total, dtype=np.float32), meta, stats, kept, arrays)
+    total = np.ascontiguousarray(total, dtype=np.float32)
+    if backs:
+        # rows P … 2P − 1 are the backs: their own members beside the fronts'
+        for name in [k for k in arrays if k != "visibility"]:
+            arrays["back_" + name] = arrays[name][n_points:]
+            arrays[name] = arrays[name][:n_points]
+        arrays["back"] = total[n_points:]
+        if kept is not None:
+            arrays["back_direct"] = kept[n_points:]
+            kept = kept[:n_points]
+        total = total[:n_points]
+    return BakeResult(total, meta, stats, kept, arrays)
 
 
 def run_here(scene: BakeScene, settings: BakeSettings, albedo: np.ndarray, progress=None,

@@ -21,10 +21,11 @@ the arrays its answers depend on beyond the mesh (for the cache key of a Dask wo
 scene). The per-vertex basis (:class:`VertexGather`) is the hit triangle's three vertices with
 the barycentric weights (1 − u − v, u, v) — the value a Gouraud-shaded renderer shows at the
 hit; the per-texel one reads the four texels around the hit's atlas UV, bilinearly
-(:class:`prt_cli.atlas.TexelGather`). A basis whose columns go beyond P (say the rows of a
-second set of points baked with negated normals, for the backs of surfaces) needs nothing else
+(:class:`prt_cli.atlas.TexelGather`). A basis whose columns go beyond P needs nothing else
 of the kernel: the gather matrix is (P × n_columns) and the bounce multiplies it by that many
-rows of ρ ⊙ T^k.
+rows of ρ ⊙ T^k. A two-sided bake is one (:class:`TwoSidedGather`, :func:`two_sided`): the
+points twice, the second time with negated normals (the surfaces' backs), and a hit on the
+back of a triangle reads the back rows (conventions §11).
 """
 
 from __future__ import annotations
@@ -91,3 +92,37 @@ class VertexGather:
     def key_arrays(self) -> tuple:
         """Nothing beyond the mesh: the faces are already part of the scene's key."""
         return ()
+
+
+class TwoSidedGather:
+    """A gather basis over the front and the back rows of a two-sided bake: points 0 … P − 1
+    are the fronts, P … 2P − 1 the same points with their normals negated (their backs). A
+    hit on the front of a triangle reads ``base``'s front rows, a hit on its back (the
+    triangle's flat normal, turned to its vertex normals' side, facing the ray:
+    :func:`.interreflect.front_normals`) the same rows of the backs, ``back_offset`` = P
+    further on (:func:`.interreflect.gather_rows` adds it).
+
+    base : the front points' own basis (its ``n_columns`` = P).
+    """
+
+    def __init__(self, base, n_points: int):
+        if int(base.n_columns) != int(n_points):
+            raise ValueError(f"a two-sided gather needs its base to read the {n_points} "
+                             f"front rows, it reads {base.n_columns}")
+        self.base = base
+        self.back_offset = int(n_points)
+        self.n_columns = 2 * int(n_points)
+
+    def lookup(self, prim: np.ndarray, u: np.ndarray, v: np.ndarray):
+        """The front rows a hit reads (``base``'s answer); the back rows are those + P."""
+        return self.base.lookup(prim, u, v)
+
+    def key_arrays(self) -> tuple:
+        return tuple(self.base.key_arrays())
+
+
+def two_sided(points: SamplePoints) -> SamplePoints:
+    """The points of a two-sided bake: ``points`` and then the same positions with their
+    normals negated, (2P) rows (:class:`TwoSidedGather` reads them)."""
+    return SamplePoints(np.concatenate([points.positions, points.positions]),
+                        np.concatenate([points.normals, -points.normals]), points.what)
