@@ -17,7 +17,8 @@ next surface y₁ (whose exit radiance it then needs), and so on, b times:
 L_o(x) = D(x) + ρ(x) [D(y₁) + ρ(y₁) [D(y₂) + …]] — the cosine density cancels the ρ/π · cos
 of the diffuse reflection. A ray that leaves the scene adds nothing (the map's light is all in
 the D terms, by importance sampling) and one that reaches the back of a triangle adds nothing
-either (prt's bake gathers only from front faces).
+either — a back is black, one-sided — unless ``two_sided``, when a back is a surface of its
+own (its normals turned over), seen or reached by a bounce alike (:func:`reference_image`).
 
 Inside a room lit through a window nearly every map sample would hit a wall: a
 :class:`Portal` (the window) adds as many samples towards uniform points of it, combined with

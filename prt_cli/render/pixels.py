@@ -143,10 +143,12 @@ class Trace:
     miss: np.ndarray          # (M,) int64 indices of missing samples (env/sh backgrounds only)
     miss_dirs: np.ndarray | None  # (M, 3) float32 unit directions (env/sh backgrounds only)
     backfacing: tuple = (0, 0)  # (back-facing, probed) hits
+    away: np.ndarray | None = None  # (K,) bool hits on the backs of their triangles (§11)
 
 
 def trace_chunk(caster, rays: ChunkRays, origins: np.ndarray, keep_misses: bool,
-                normals: np.ndarray, faces: np.ndarray) -> Trace:
+                normals: np.ndarray, faces: np.ndarray,
+                front_normals: np.ndarray | None = None) -> Trace:
     """Closest hits of one chunk's primary rays through ``caster`` (a single-threaded
     :class:`~prt_cli.raycast.RayCaster`; the calling worker is the parallelism).
 
@@ -154,6 +156,9 @@ def trace_chunk(caster, rays: ChunkRays, origins: np.ndarray, keep_misses: bool,
     (:meth:`~prt_cli.raycast.RayCaster.local`; one shared read-only buffer).
     keep_misses : record the missing samples and their unit directions (the ``env`` and ``sh``
     backgrounds look them up). normals (V, 3), faces (F, 3) : for the back-facing probe.
+    front_normals : (F, 3) float32, the triangles' flat normals on their fronts' side
+    (conventions §11): which hits are on backs (``Trace.away``), decided here, where the
+    rays' directions are at hand (a shader would have to make them again).
     """
     dirs = rays.dirs()
     n = dirs.shape[0]
@@ -167,9 +172,14 @@ def trace_chunk(caster, rays: ChunkRays, origins: np.ndarray, keep_misses: bool,
         miss_dirs /= np.linalg.norm(miss_dirs, axis=1, keepdims=True)
     prim, u, v = hits.prim[hit], hits.u[hit], hits.v[hit]
     probe = slice(None, None, max(1, hit.size // BACKFACE_PROBE))
+    away = None
+    if front_normals is not None:
+        # unnormalised directions: only the sign matters (np.take: 2× fancy indexing's speed)
+        away = np.einsum("ij,ij->i", np.take(front_normals, prim, axis=0),
+                         np.take(dirs, hit, axis=0)) > 0
     return Trace(rays.p0, rays.n_pix, n, hit, prim, u, v, miss, miss_dirs,
                  count_backfacing(normals, faces, prim[probe], u[probe], v[probe],
-                                  dirs[hit[probe]]))
+                                  dirs[hit[probe]]), away)
 
 
 def count_backfacing(normals, faces, prim, u, v, dirs) -> tuple[int, int]:

@@ -142,6 +142,12 @@ class Renderer:
         self.transport = t
         self.surface = resolve_surface(mesh, albedo, texture)
         self.shader = make_shader(self.surface, transport, shading, path=tpath)
+        from .shading import front_normals_of
+
+        #: (F, 3) float32, the triangles' flat normals on their fronts' side (conventions §11)
+        self.front_normals = getattr(self.shader, "front_normals", None)
+        if self.front_normals is None:
+            self.front_normals = front_normals_of(self.surface)
         self.transport_bands = self.shader.bands
         self.threads = check_threads(threads)
         self._caster = None
@@ -295,7 +301,7 @@ class Renderer:
                 tr = _cache["traces"][index]
             else:
                 tr = trace_chunk(caster, rays, origins, keep_misses, surface.normals,
-                                 surface.faces)
+                                 surface.faces, self.front_normals)
                 if progress is not None:
                     progress.update(tr.n)
             t1 = time.perf_counter()
@@ -307,7 +313,8 @@ class Renderer:
                 hit = tr.hit
                 hits = Hits(surface, tr.prim, tr.u, tr.v, camera.origin,
                             lambda: rays.dirs()[hit], first_sample=rays.first_sample,
-                            index=hit, seed=seed)
+                            index=hit, seed=seed,
+                            away=tr.away)
                 shadow = shader.shadow_rays(hits)
                 occluded = None
                 if shadow is not None:

@@ -89,7 +89,8 @@ class Hits:
         surface : :class:`~prt_cli.render.surface.Surface`.
         prim : (K,) int32 triangle of each hit; u, v : (K,) float32 Embree barycentrics (the
             hit is (1−u−v)·p₀ + u·p₁ + v·p₂ of the triangle's corners).
-        origin : (3,) float64 camera position (world units).
+        origin : (3,) float64 camera position (world units). away : optional (K,) bool, the
+            hits on backs (:meth:`facing_away`), when the loop has them already.
         samples : (K,) int64 frame-wide index p·spp + s of each hit's sample (pixel p in
             row-major order, sample s), for shaders that need a per-sample random pattern
             independent of how the frame is cut into chunks; seed : the render's seed.
@@ -101,7 +102,8 @@ class Hits:
 
     def __init__(self, surface: Surface, prim: np.ndarray, u: np.ndarray, v: np.ndarray,
                  origin: np.ndarray, ray_dirs: Callable[[], np.ndarray], *,
-                 first_sample: int = 0, index: np.ndarray | None = None, seed: int = 0):
+                 first_sample: int = 0, index: np.ndarray | None = None, seed: int = 0,
+                 away: np.ndarray | None = None):
         self.surface = surface
         self.prim = prim
         self.u = u
@@ -111,6 +113,9 @@ class Hits:
         self._ray_dirs = ray_dirs
         self._first = int(first_sample)
         self._index = index
+        #: (K,) bool, which hits are on the backs of their triangles when the loop knows it
+        #: already (:meth:`facing_away` otherwise)
+        self._away = away
         #: The hits are on the backs of their triangles and are shaded as the back side's:
         #: :attr:`normals` turned over (:meth:`subset`).
         self.back_side = False
@@ -171,15 +176,17 @@ class Hits:
         camera (conventions §11). The flat normal, not the interpolated one: near a closed
         mesh's silhouette the interpolated normal tilts away from the camera on faces it
         sees from the front."""
-        return _dot3(front_normals[self.prim], self.dirs) > 0
+        if self._away is not None:
+            return self._away
+        return _dot3(np.take(front_normals, self.prim, axis=0), self.dirs) > 0
 
     def subset(self, mask: np.ndarray, *, back_side: bool = False) -> "Hits":
         """The hits where ``mask`` (K,) bool is set, as a chunk of their own (same frame-wide
         sample indices); ``back_side`` : shade them as backs (their normals turned over)."""
         idx = np.flatnonzero(mask)
-        dirs = self.dirs
         out = Hits(self.surface, self.prim[idx], self.u[idx], self.v[idx], self.origin,
-                   lambda: dirs[idx], first_sample=0, index=self.samples[idx], seed=self.seed)
+                   lambda: self.dirs[idx], first_sample=0, index=self.samples[idx],
+                   seed=self.seed, away=np.full(idx.size, back_side))
         out.back_side = back_side
         return out
 
@@ -288,31 +295,28 @@ class SidedFrame:
                    0.0 if self.back is None else self.back.radiance_bound())
 
     def shadow_rays(self, hits: Hits):
+        # The front frame shades every hit (the backs' values are then replaced): no copy of
+        # the chunk for its fronts, at the price of the few backs' wasted work.
         away = hits.facing_away(self.front_normals) if len(hits) else np.zeros(0, bool)
-        if not away.any():
-            hits.scratch["sided"] = None
-            return self.front.shadow_rays(hits)
-        fronts = hits.subset(~away)
-        backs = None if self.back is None else hits.subset(away, back_side=True)
-        batches = [self.front.shadow_rays(fronts) if len(fronts) else None,
-                   self.back.shadow_rays(backs) if backs is not None and len(backs) else None]
-        hits.scratch["sided"] = (away, fronts, backs,
-                                 [0 if b is None else len(b[1]) for b in batches])
+        front_rays = self.front.shadow_rays(hits)
+        backs = None
+        if self.back is not None and away.any():
+            backs = hits.subset(away, back_side=True)
+        batches = [front_rays, None if backs is None else self.back.shadow_rays(backs)]
+        hits.scratch["sided"] = (away, backs, [0 if b is None else len(b[1]) for b in batches])
         return concat_rays(batches)
 
     def shade(self, hits: Hits, occluded: np.ndarray | None) -> np.ndarray:
-        sided = hits.scratch.pop("sided", None)
-        if sided is None:
-            return self.front.shade(hits, occluded)
-        away, fronts, backs, (n_front, n_back) = sided
-        out = np.zeros((3, len(hits)), dtype=np.float32)
-        if len(fronts):
-            out[:, ~away] = self.front.shade(
-                fronts, occluded[:n_front] if occluded is not None and n_front else None)
-        if backs is not None and len(backs):
-            out[:, away] = self.back.shade(
-                backs, occluded[n_front:n_front + n_back]
-                if occluded is not None and n_back else None)
+        away, backs, (n_front, n_back) = hits.scratch.pop("sided")
+        out = self.front.shade(hits, occluded[:n_front]
+                               if occluded is not None and n_front else None)
+        if not away.any():
+            return out
+        if backs is None:
+            out[:, away] = 0.0                         # one-sided: a back radiates nothing
+        else:
+            out[:, away] = self.back.shade(backs, occluded[n_front:n_front + n_back]
+                                           if occluded is not None and n_back else None)
         return out
 
 
