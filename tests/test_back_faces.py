@@ -1,4 +1,4 @@
-"""Fronts and backs (conventions §11): a surface seen, or reached by a bounce, from the side its
+"""Fronts and backs (conventions §12): a surface seen, or reached by a bounce, from the side its
 normals point away from is black — one-sided, as pbrt and Mitsuba shade it — unless it was
 baked ``two_sided``, which bakes the back's own transport (the same points, normals negated)
 and uses it wherever the back is seen or reflects. Against the independent Monte Carlo

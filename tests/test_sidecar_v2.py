@@ -205,7 +205,7 @@ def test_kind_table_shapes_are_documented_as_the_conventions_say():
                for k in carriers)
     assert not any(spec.members[0].optional for spec in formats.KINDS.values())
     # the lights' indirect part at more bands (conventions §5) and the backs of a two-sided
-    # bake (§11): optional, diffuse kinds only
+    # bake (§12): optional, diffuse kinds only
     assert all([m.name for m in formats.KINDS[k].members[2:]]
                == ["lights_indirect", "back", "back_direct", "back_lights_indirect"]
                and all(m.optional for m in formats.KINDS[k].members[2:]) for k in carriers)

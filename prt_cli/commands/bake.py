@@ -350,7 +350,7 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
 
 def _say_sides(ctx, path, mesh, mode: str, two_sided: bool) -> None:
     """One line, once the bake goes on, on how the backs of an open mesh will look
-    (conventions §11) and how to change it; a glossy --two-sided bake is told it has none."""
+    (conventions §12) and how to change it; a glossy --two-sided bake is told it has none."""
     if two_sided and mode == "glossy":
         warn(ctx, "--two-sided: a glossy bake has no transport for the backs of surfaces; "
                   "they render black")

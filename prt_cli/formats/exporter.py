@@ -29,7 +29,7 @@ class Holds:
     per_channel : it keeps a per-channel (``diffuse-rgb``) transport per channel; otherwise the
         writer reduces it to the channel mean, and the export says so.
     metadata : it keeps prt's provenance fields (source, mode, samples, …).
-    backs : it keeps a two-sided transport's back (conventions §11); otherwise it holds the
+    backs : it keeps a two-sided transport's back (conventions §12); otherwise it holds the
         front side only, and the export says so.
     """
 

@@ -122,7 +122,7 @@ def check(exporter: Exporter, path, *, lighting=None, transport=None, mesh=None,
             notes.append(f"{e.label} holds one transport vector per vertex: the per-channel "
                          "transport was written as the mean of its three channels")
         if "back" in (transport.arrays or {}) and not e.holds.backs:
-            # conventions §11: a two-sided bake's backs have their own transport
+            # conventions §12: a two-sided bake's backs have their own transport
             notes.append(f"{e.label} holds the front side of the surfaces: the backs' own "
                          "transport of this two-sided bake is not written (the file's colours "
                          "and transport are the fronts')")

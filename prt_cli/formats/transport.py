@@ -168,7 +168,7 @@ LIGHTS_INDIRECT = Member("lights_indirect", ("V", "L"), optional=True)
 LIGHTS_INDIRECT_RGB = Member("lights_indirect", ("V", "L", 3), optional=True)
 
 
-#: The backs of a two-sided bake (``prt bake --two-sided``; conventions §11): the transport
+#: The backs of a two-sided bake (``prt bake --two-sided``; conventions §12): the transport
 #: of the same points with their normals negated, the hemisphere behind the surface, and its
 #: own direct part and lights' indirect part. What a pixel or a bounce on the back of a
 #: surface uses; without them a back is black (one-sided).

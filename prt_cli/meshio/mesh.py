@@ -19,7 +19,7 @@ Normals
     their neighbours (:mod:`.topology`) are a warning, and ``fix_winding`` computes the normals
     from a consistent re-winding instead (the faces themselves stay as in the file: rows and
     fingerprint are the file's). Open edges are counted (``n_boundary_edges``): an open mesh
-    shows its backs (conventions §11).
+    shows its backs (conventions §12).
 
 Albedo (per vertex, linear, in [0, 1]), the first that applies:
     1. vertex colours in the file (8-bit or OBJ float colours are display-encoded and decoded
@@ -154,7 +154,7 @@ def as_baked(mesh, meta: dict | None):
     loaded so, computed from a consistent winding if it was baked with ``fix_winding`` and
     the winding needs it. The fingerprint (positions and faces) does not see normals, so a
     transport says how its normals were made and every consumer — the renderer, the
-    exports — follows it; which side is a surface's front depends on them (conventions §11).
+    exports — follows it; which side is a surface's front depends on them (conventions §12).
     Returns ``mesh`` itself when nothing changes (and any object that is not a :class:`Mesh`)."""
     import dataclasses
 

@@ -1,7 +1,7 @@
 """How a mesh's triangles meet: open edges, winding that disagrees across an edge, and a
 consistent re-winding for the normals a file does not give.
 
-Which side of a surface is its front is decided by its vertex normals (conventions §11).
+Which side of a surface is its front is decided by its vertex normals (conventions §12).
 Where a file gives none, prt computes them from the winding (area-weighted face normals,
 counter-clockwise seen from the front), so a mesh whose neighbouring faces are wound in
 opposite directions gets normals that point both ways — dark patches where they cancel, and
@@ -22,7 +22,7 @@ import numpy as np
 def front_normals(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray) -> np.ndarray:
     """Each triangle's flat normal (F, 3) float64 (its length twice the area), turned to the
     side its vertex normals point to: which side of a triangle is its front (conventions
-    §11). The flat normal, not the interpolated one, decides — on a closed mesh every ray from
+    §12). The flat normal, not the interpolated one, decides — on a closed mesh every ray from
     outside meets a triangle's front, whereas interpolated normals tilt away from the facet
     where curvature is high — and the vertex normals orient it, so --flip-normals and meshes
     wound clockwise keep their fronts where their normals say."""

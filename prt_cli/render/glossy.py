@@ -265,7 +265,7 @@ class GlossyShader:
             world = lights if rotation is None else lights.rotated(rotation)
             base = SumFrame(base, GlossyLightsFrame(self.diffuse.direct_lights.frame(world),
                                                     self.specular, self.exponent))
-        # A glossy bake has no back: the backs of its surfaces are black (conventions §11).
+        # A glossy bake has no back: the backs of its surfaces are black (conventions §12).
         return SidedFrame(GlossyFrame(base, self.lit(coeffs), self.surface.faces, self.bands),
                           None, self.diffuse.front_normals)
 

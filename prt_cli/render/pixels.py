@@ -143,7 +143,7 @@ class Trace:
     miss: np.ndarray          # (M,) int64 indices of missing samples (env/sh backgrounds only)
     miss_dirs: np.ndarray | None  # (M, 3) float32 unit directions (env/sh backgrounds only)
     backfacing: tuple = (0, 0)  # (back-facing, probed) hits
-    away: np.ndarray | None = None  # (K,) bool hits on the backs of their triangles (§11)
+    away: np.ndarray | None = None  # (K,) bool hits on the backs of their triangles (§12)
 
 
 def trace_chunk(caster, rays: ChunkRays, origins: np.ndarray, keep_misses: bool,
@@ -157,7 +157,7 @@ def trace_chunk(caster, rays: ChunkRays, origins: np.ndarray, keep_misses: bool,
     keep_misses : record the missing samples and their unit directions (the ``env`` and ``sh``
     backgrounds look them up). normals (V, 3), faces (F, 3) : for the back-facing probe.
     front_normals : (F, 3) float32, the triangles' flat normals on their fronts' side
-    (conventions §11): which hits are on backs (``Trace.away``), decided here, where the
+    (conventions §12): which hits are on backs (``Trace.away``), decided here, where the
     rays' directions are at hand (a shader would have to make them again).
     """
     dirs = rays.dirs()

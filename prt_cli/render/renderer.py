@@ -144,7 +144,7 @@ class Renderer:
         self.shader = make_shader(self.surface, transport, shading, path=tpath)
         from .shading import front_normals_of
 
-        #: (F, 3) float32, the triangles' flat normals on their fronts' side (conventions §11)
+        #: (F, 3) float32, the triangles' flat normals on their fronts' side (conventions §12)
         self.front_normals = getattr(self.shader, "front_normals", None)
         if self.front_normals is None:
             self.front_normals = front_normals_of(self.surface)

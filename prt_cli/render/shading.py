@@ -173,7 +173,7 @@ class Hits:
         """(K,) bool: the hit is on the back of its triangle — the triangle's flat normal,
         turned to the side its vertex normals point to (``front_normals`` (F, 3), as
         :func:`prt_cli.transport.interreflect.front_normals` gives them), faces away from the
-        camera (conventions §11). The flat normal, not the interpolated one: near a closed
+        camera (conventions §12). The flat normal, not the interpolated one: near a closed
         mesh's silhouette the interpolated normal tilts away from the camera on faces it
         sees from the front."""
         if self._away is not None:
@@ -276,7 +276,7 @@ def concat_rays(batches: list):
 
 
 class SidedFrame:
-    """Fronts and backs (conventions §11): hits on the front of their triangle go to
+    """Fronts and backs (conventions §12): hits on the front of their triangle go to
     ``front``, those on its back (:meth:`Hits.facing_away`) to ``back`` — a frame of the
     back side's own transport, its hits' normals turned over (:meth:`Hits.subset`) — or are
     black when ``back`` is None (one-sided, as pbrt and Mitsuba shade a diffuse surface).
@@ -422,7 +422,7 @@ class DiffuseShader:
         self.direct_lights = DirectLights(surface, LIGHT_SAMPLES if light_samples is None
                                           else light_samples,
                                           shadowed=mode != "unshadowed")
-        #: (F, 3) float32, the triangles' flat normals on their fronts' side (conventions §11)
+        #: (F, 3) float32, the triangles' flat normals on their fronts' side (conventions §12)
         self.front_normals = front_normals_of(surface)
         #: The back side's shader (a two-sided bake's ``back`` members), or None: backs black.
         self.back = None

@@ -26,7 +26,7 @@ furnace") the exact answer is L_o = 1 everywhere; the partial sums approach it f
 Per-channel albedo makes T per channel, (P, n², 3); ρ_j is the albedo of row j (a vertex's,
 or the albedo at a texel's sample point). Rays reaching the back of a triangle
 (its flat normal, oriented like its vertex normals, facing the ray's direction) gather
-nothing — a back is black, one-sided, as in pbrt and Mitsuba (conventions §11) — unless the
+nothing — a back is black, one-sided, as in pbrt and Mitsuba (conventions §12) — unless the
 basis has back rows (a two-sided bake, :class:`.points.TwoSidedGather`: they read the back's
 own transport there) or the bake is ``two_sided`` without them (then back faces reflect the
 front's rows, as in Unity's double-sided GI: what :func:`.local.trace_direct` does).

@@ -93,7 +93,7 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
     core); progress : object with ``update(n_vertices)`` (e.g. :class:`prt_cli.progress.Progress`),
     called once per vertex chunk — an exception raised there (Ctrl-C) aborts the bake.
     two_sided : bake the backs of the surfaces too (the points again with negated normals;
-    conventions §11): ``result.arrays["back"]`` (and ``back_direct``, ``back_lights_indirect``
+    conventions §12): ``result.arrays["back"]`` (and ``back_direct``, ``back_lights_indirect``
     beside ``direct``, ``lights_indirect``), and in the gather a hit on a back reads the back's
     rows (a glossy bake has no back); sampler : see :data:`.kernel.SAMPLERS`;
     control_variate : subtract the occluded part from the closed form (default) rather than
@@ -141,7 +141,7 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = 4, samples: int = 256, bou
         raise ParameterError("{albedo} must be ({n}, 3), one linear RGB per sample point, got "
                              "{shape}", n=n_points, shape=albedo.shape)
     # Two-sided: the backs are baked too, as the same points with negated normals, and a
-    # gather hit on a back reads their rows (.points.TwoSidedGather; conventions §11). The
+    # gather hit on a back reads their rows (.points.TwoSidedGather; conventions §12). The
     # glossy mode has no back: its backs render black.
     backs = settings.two_sided and mode != "glossy"
     if backs:

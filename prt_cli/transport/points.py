@@ -25,7 +25,7 @@ hit; the per-texel one reads the four texels around the hit's atlas UV, bilinear
 of the kernel: the gather matrix is (P × n_columns) and the bounce multiplies it by that many
 rows of ρ ⊙ T^k. A two-sided bake is one (:class:`TwoSidedGather`, :func:`two_sided`): the
 points twice, the second time with negated normals (the surfaces' backs), and a hit on the
-back of a triangle reads the back rows (conventions §11).
+back of a triangle reads the back rows (conventions §12).
 """
 
 from __future__ import annotations
