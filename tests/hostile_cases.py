@@ -138,7 +138,7 @@ def _layout_maps(root: Path) -> None:
 
 
 def _bake_glossy(mesh, out) -> None:
-    """A small glossy transport (issue 12's --mode glossy), through the CLI as a user makes it."""
+    """A small glossy transport (--mode glossy), through the CLI as a user makes it."""
     from click.testing import CliRunner
 
     from prt_cli.cli import cli
@@ -587,7 +587,7 @@ TRANSPORT_NPZ = {
         w, transport=np.full((42, 9), np.nan, np.float32))),
     "transport-3d": lambda w: _npz(_transport_members(w, transport=np.ones((2, 2, 2, 2)))),
     "version-abc": lambda w: _npz(_transport_members(w, version=np.array("abc"))),
-    # a glossy transport (issue 12) whose transfer matrices are damaged
+    # a glossy transport whose transfer matrices are damaged
     "glossy-visibility-nan": lambda w: _npz(_glossy_members(w, "nan")),
     "glossy-visibility-shape": lambda w: _npz(_glossy_members(w, "shape")),
     "glossy-visibility-missing": lambda w: _npz(_glossy_members(w, "missing")),
@@ -711,6 +711,9 @@ def _opt(cmd, extra, needle):
             return ["export", world.light, "--to", "threejs", "-o", d / "p.json", *extra]
         if cmd == "export-mesh":
             return ["export", world.mesh, "-t", world.transport, "-o", d / "m.glb", *extra]
+        if cmd == "export-games202":
+            return ["export", world.mesh, "-t", world.transport, "-o", d / "transport.txt",
+                    *extra]
         if cmd == "export-ply":
             return ["export", world.mesh, "-t", world.transport, "-l", world.light, "-o",
                     d / "m.ply", *extra]
@@ -786,7 +789,7 @@ BAD_OPTIONS = [
     ("view", ["--port", 70000, "--serve"], "--port"),
     ("export", ["--specular-size", 10 ** 6, "--env", "ENV"], "--specular-size"),
     ("export", ["--bands", 0], "--bands"),
-    # glossy PRT (issue 12), as it landed
+    # glossy PRT's options
     ("bake", ["--mode", "glossy", "--bands", 9], "--bands"),
     ("bake", ["--mode", "glossy", "--compress", "0:8"], "--compress"),
     ("bake", ["--mode", "glossy", "--compress", "abc"], "--compress"),
@@ -811,6 +814,7 @@ BAD_OPTIONS = [
     ("export-mesh", ["--rotate", "y:30"], "--rotate"),
     ("export-ply", ["--env", "ENV"], "--env"),
     ("export-ply", ["--specular-levels", 2], "--specular-levels"),
+    ("export-games202", ["-l", "LIGHT"], "--light"),
 ]
 
 
@@ -819,14 +823,14 @@ def _bad_option(cmd, extra, needle):
 
     def with_env(d, world):
         args = make(d, world)
-        return [world.env if a == "ENV" else (d / a if a in ("p.png", "c.png", "l.npz") else a)
-                for a in args]
+        return [world.env if a == "ENV" else world.light if a == "LIGHT" else
+                (d / a if a in ("p.png", "c.png", "l.npz") else a) for a in args]
     return with_env
 
 
 for _i, (_cmd, _extra, _needle) in enumerate(BAD_OPTIONS):
     _label = "-".join(str(x).lstrip("-").replace(",", "_").replace(".", "_")
-                      for x in _extra if x not in ("p.png", "c.png", "l.npz", "ENV"))[:48]
+                      for x in _extra if x not in ("p.png", "c.png", "l.npz", "ENV", "LIGHT"))[:48]
     case("options", f"{_cmd}-{_label}", _bad_option(_cmd, _extra, _needle), _needle)
 
 
@@ -1019,6 +1023,12 @@ def _earlier_site(d: Path) -> Path:
     for name in SITE_FILES:
         (site / name).write_bytes(b"an earlier viewer")
     return site
+
+
+def _site_files() -> tuple:
+    from prt_cli.viewer import SITE_FILES
+
+    return SITE_FILES
 
 
 def _view_into(d: Path, world: World) -> list:
@@ -1229,3 +1239,25 @@ case("good", "prefilter-sanitize", _sanitized("prefilter"), exit=0,
      outputs=_prefilter_made(8), warn="clamped 1 NaN/Inf")
 case("good", "export-env-sanitize", _sanitized("export-env"), exit=0,
      outputs=("out.glb",), warn="clamped 1 NaN/Inf")
+# Options given where they do nothing are said to do nothing (render and bake warn so).
+case("good", "render-env-gamma-without-env",
+     lambda d, w: [*_render(w, d / "out.png"), "--env-gamma", 2.2], exit=0,
+     outputs=("out.png",), warn="--env-gamma applies to --env")
+case("good", "view-env-layout-without-env",
+     lambda d, w: [*_view_into(d, w), "--env-layout", "angular"], exit=0,
+     outputs=("site", *(f"site/{n}" for n in _site_files())), warn="--env-layout applies to --env")
+case("good", "render-spin-axis-of-one-frame",
+     lambda d, w: [*_render(w, d / "out.png"), "--spin-axis", "x"], exit=0,
+     outputs=("out.png",), warn="--spin-axis only applies to a turntable")
+case("good", "bake-unshadowed-samples-and-seed",
+     lambda d, w: ["bake", w.mesh, "-o", d / "out.prt.npz", "--mode", "unshadowed",
+                   "--samples", 64, "--seed", 3], exit=0,
+     outputs=("out.prt.npz",), warn="--samples/--seed apply to the bakes that cast rays")
+# A gamma for a linear map does nothing: said, as prt project says it.
+case("good", "prefilter-gamma-of-a-linear-map",
+     lambda d, w: ["prefilter", w.env, "-o", d / "ibl", "--size", 4, "--no-lut", "--gamma", 2.2],
+     exit=0, outputs=_prefilter_made(4), warn="--gamma only applies to 8/16-bit")
+case("good", "export-env-gamma-of-a-linear-map",
+     lambda d, w: [*_env_cmd("export-env", w.env, d, w), "--env-gamma", 2.2,
+                   "--specular-size", 8],
+     exit=0, outputs=("out.glb",), warn="--env-gamma only applies to 8/16-bit")

@@ -196,6 +196,12 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
         if 0 < light_bands <= bands:
             warn(ctx, f"--light-bands {light_bands} is not above --bands {bands}: the lights' "
                       "bounce light goes through the transport's own bands")
+    if mode == "unshadowed":
+        rayed = [f"--{n}" for n in ("samples", "sampler", "seed")
+                 if ctx.get_parameter_source(n) == click.core.ParameterSource.COMMANDLINE]
+        if rayed:
+            warn(ctx, f"{'/'.join(rayed)} apply to the bakes that cast rays; an unshadowed "
+                      "bake is a closed form")
     on_cluster = check_cluster_options(scheduler, workers, threads, scheduler_timeout)
     out = check_writable(output)
     if out.suffix.lower() != ".npz":

@@ -39,6 +39,12 @@ def _background(ctx, background: str, env_path):
         raise ParameterError("--background env needs --env FILE (the environment map to show)")
     if env_path and bg.kind != "env":
         warn(ctx, f"--env is only shown with --background env (not {bg.kind}); ignored")
+    if not env_path:
+        from click.core import ParameterSource
+
+        for name in ("env_layout", "env_gamma"):
+            if ctx.get_parameter_source(name) == ParameterSource.COMMANDLINE:
+                warn(ctx, f"--{name.replace('_', '-')} applies to --env; ignored")
     return bg
 
 
@@ -160,7 +166,7 @@ def command(ctx, mesh, transport_path, light_path, output, width, height, spp, l
     width·height·spp ≤ 2^30 samples per frame.
     """
     from .. import render as R
-    from ..atomic import check_distinct, check_writable
+    from ..atomic import check_distinct, check_targets
     from ..formats import load_lighting, load_transport
     from ..imageio import OUTPUT_EXTENSIONS
     from ..texture import read_texture
@@ -181,6 +187,9 @@ def command(ctx, mesh, transport_path, light_path, output, width, height, spp, l
     _check_env_gamma(env_gamma)
     if (gif or sheet) and frames == 1:
         warn(ctx, "--gif/--sheet only apply to a turntable (--frames N > 1); ignored")
+    if (frames == 1 and ctx.get_parameter_source("spin_axis")
+            == click.core.ParameterSource.COMMANDLINE):
+        warn(ctx, "--spin-axis only applies to a turntable (--frames N > 1); ignored")
     R.check_turntable_extras(width, height, frames, gif=gif, sheet=sheet)
     spin = R.parse_spin_axis(spin_axis)
     rot = parse_rotation(rotate)
@@ -202,13 +211,11 @@ def command(ctx, mesh, transport_path, light_path, output, width, height, spp, l
     paths = R.frame_paths(out, frames)
     gif_path = out.with_suffix(".gif") if gif and frames > 1 else None
     sheet_path = out.with_name(f"{out.stem}_sheet.png") if sheet and frames > 1 else None
-    # Every target, before any work: a turntable's frames are staged temporaries written by
-    # the atomic image writer (two temporary names deep); the GIF and the sheet one.
-    for p in paths:
-        check_writable(p, temporaries=2 if frames > 1 else 1)
-    for p in (gif_path, sheet_path):
-        if p is not None:
-            check_writable(p)
+    # Every target, before any work (the one check of a multi-file output's targets): a
+    # turntable's frames are staged temporaries written by the atomic image writer (two
+    # temporary names deep); the GIF and the sheet one.
+    check_targets(paths, temporaries=2 if frames > 1 else 1)
+    check_targets([p for p in (gif_path, sheet_path) if p is not None])
     check_distinct([*paths, gif_path, sheet_path],
                    [mesh, transport_path, light_path, texture_path,
                     env_path if bg.kind == "env" else None])
