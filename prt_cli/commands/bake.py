@@ -114,7 +114,7 @@ def check_cluster_options(scheduler, workers, threads, scheduler_timeout) -> boo
               help="Interreflected: also keep the indirect part at N bands (above --bands) for "
                    "the lights split off a map (prt project --lights): a sun's bounce light "
                    "then lands where the sun puts it, not where its --bands blur would "
-                   "(16: within 1 % in a sunlit room, 2 % through 6 bands; docs/lights.md). "
+                   "(16: the sun's light 1.3 % off in a sunlit room, 2.1 % through 6 bands; docs/lights.md). "
                    "Costs N² more numbers per vertex; 0: none.")
 @click.option("--format", "fmt", type=LazyChoice(formats), default="npz", show_default=True,
               help="games202: also write transport.txt (GAMES202 layout) beside the output.")
