@@ -114,8 +114,8 @@ def check_cluster_options(scheduler, workers, threads, scheduler_timeout) -> boo
               help="Interreflected: also keep the indirect part at N bands (above --bands) for "
                    "the lights split off a map (prt project --lights): a sun's bounce light "
                    "then lands where the sun puts it, not where its --bands blur would "
-                   "(16: the sun's light 1.3 % off in a sunlit room, 2.1 % through 6 bands; docs/lights.md). "
-                   "Costs N² more numbers per vertex; 0: none.")
+                   "(16: the sun's light 1.3 % off in a sunlit room, 2.1 % through 6 "
+                   "bands; docs/lights.md). Costs N² more numbers per vertex; 0: none.")
 @click.option("--format", "fmt", type=LazyChoice(formats), default="npz", show_default=True,
               help="games202: also write transport.txt (GAMES202 layout) beside the output.")
 @click.option("--sampler", type=LazyChoice("prt_cli.transport:SAMPLERS"), default="lattice", show_default=True,
