@@ -189,12 +189,16 @@ def test_a_new_kind_is_one_table_entry(tmp_path, monkeypatch):
 
 def test_kind_table_shapes_are_documented_as_the_conventions_say():
     assert {k: [m.shape_text() for m in spec.members] for k, spec in formats.KINDS.items()} == {
-        "diffuse": ["(V, n²)", "(V, n²)"], "diffuse-rgb": ["(V, n², 3)", "(V, n²)"],
+        "diffuse": ["(V, n²)", "(V, n²)", "(V, b²)", "(V, n²)", "(V, n²)", "(V, b²)"],
+        "diffuse-rgb": ["(V, n², 3)", "(V, n²)", "(V, b², 3)", "(V, n², 3)", "(V, n²)",
+                        "(V, b², 3)"],
         "glossy": ["(V, n²)", "(V, W)"],
         "glossy-cpca": ["(V, n²)", "(K, W)", "(K, N, W)", "(V, N)", "(V)"],
         "glossy-texel": ["(P, n²)", "(P, W)", "(N, N)", "(N, N)", "(F, 3, 2)"],
-        "diffuse-texel": ["(P, n²)", "(P, n²)", "(N, N)", "(N, N)", "(F, 3, 2)"],
-        "diffuse-texel-rgb": ["(P, n², 3)", "(P, n²)", "(N, N)", "(N, N)", "(F, 3, 2)"]}
+        "diffuse-texel": ["(P, n²)", "(P, n²)", "(P, b²)", "(P, n²)", "(P, n²)", "(P, b²)",
+                          "(N, N)", "(N, N)", "(F, 3, 2)"],
+        "diffuse-texel-rgb": ["(P, n², 3)", "(P, n²)", "(P, b², 3)", "(P, n², 3)", "(P, n²)",
+                              "(P, b², 3)", "(N, N)", "(N, N)", "(F, 3, 2)"]}
     assert all(spec.members[0].name == "transport" for spec in formats.KINDS.values())
     # the direct part of an interreflected transport (conventions §5): optional, so that files
     # written before it existed still read. The diffuse kinds carry it; the glossy kinds do not
@@ -205,6 +209,48 @@ def test_kind_table_shapes_are_documented_as_the_conventions_say():
     assert all(formats.KINDS[k].members[1].name == "direct" and formats.KINDS[k].members[1].optional
                for k in carriers)
     assert not any(spec.members[0].optional for spec in formats.KINDS.values())
+    # the lights' indirect part at more bands (conventions §5) and the backs of a two-sided
+    # bake (§12): optional, diffuse kinds only
+    assert all([m.name for m in formats.KINDS[k].members[2:6]]
+               == ["lights_indirect", "back", "back_direct", "back_lights_indirect"]
+               and all(m.optional for m in formats.KINDS[k].members[2:6]) for k in carriers)
+    # the per-texel kinds' atlas after them (conventions §11): required
+    assert all([m.name for m in formats.KINDS[k].members[6:]]
+               == (["texel_rows", "coverage", "atlas_uv"] if formats.KINDS[k].per_texel else [])
+               and not any(m.optional for m in formats.KINDS[k].members[6:]) for k in carriers)
+
+
+def test_a_back_comes_with_its_parts(tmp_path):
+    rng = np.random.default_rng(5)
+    p = tmp_path / "two.npz"
+    meta = {"fingerprint": "f", "mode": "interreflected", "two_sided": True}
+    t, d = rng.random((5, 4)), rng.random((5, 4))
+    formats.save_transport(p, t, meta, arrays={"direct": d, "back": t, "back_direct": d})
+    assert sorted(formats.load_transport(p).arrays) == ["back", "back_direct", "direct"]
+    with pytest.raises(ValueError, match="needs 'back_direct' too"):
+        formats.save_transport(p, t, meta, arrays={"direct": d, "back": t})
+    with pytest.raises(ValueError, match="'back_direct' without 'back'"):
+        formats.save_transport(p, t, meta, arrays={"direct": d, "back_direct": d})
+    with pytest.raises(ValueError, match=r"'back' must be \(V, n²\) with n² = 4"):
+        formats.save_transport(p, t, meta, arrays={"back": rng.random((5, 9))})
+
+
+def test_the_lights_indirect_part_has_more_bands_than_the_transport(tmp_path):
+    rng = np.random.default_rng(4)
+    p = tmp_path / "ir.npz"
+    meta = {"fingerprint": "f", "mode": "interreflected"}
+    formats.save_transport(p, rng.random((5, 4, 3)), meta,
+                           arrays={"direct": rng.random((5, 4)),
+                                   "lights_indirect": rng.random((5, 16, 3))})
+    t = formats.load_transport(p)
+    assert t.kind == "diffuse-rgb" and t.arrays["lights_indirect"].shape == (5, 16, 3)
+    for bad in ((5, 15, 3), (5, 4, 3), (5, 1, 3)):
+        with pytest.raises(ValueError, match="'lights_indirect' has .* columns: it must be b²"):
+            formats.save_transport(p, rng.random((5, 4, 3)), meta,
+                                   arrays={"lights_indirect": rng.random(bad)})
+    with pytest.raises(ValueError, match=r"'lights_indirect' .* must be a float \(V, b²\)"):
+        formats.save_transport(p, rng.random((5, 4)), meta,
+                               arrays={"lights_indirect": rng.random((5, 16, 3))})
 
 
 def test_the_direct_part_is_optional_and_checked(tmp_path):

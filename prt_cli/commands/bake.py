@@ -118,8 +118,20 @@ def check_cluster_options(scheduler, workers, threads, scheduler_timeout) -> boo
                    "copies): a mesh split at UV seams or hard edges shows no seam in its "
                    "transport. The file's rows stay the mesh file's vertices; welded ones "
                    "share one row's values.")
+@click.option("--fix-winding", is_flag=True,
+              help="A mesh without normals whose faces are wound against each other: compute "
+                   "its normals from a consistent winding (each closed piece facing out). "
+                   "The transport records it, and prt render follows it.")
 @click.option("--two-sided", is_flag=True,
-              help="Back faces reflect light in interreflection (open surfaces, thin walls).")
+              help="Bake the backs of surfaces too (leaves, cards, thin walls, open scans): "
+                   "their own transport, used wherever a back is seen or, in interreflection, "
+                   "reflects. Without it backs are black (one-sided). Twice the rays.")
+@click.option("--light-bands", type=int, default=0, show_default=True, metavar="N",
+              help="Interreflected: also keep the indirect part at N bands (above --bands) for "
+                   "the lights split off a map (prt project --lights): a sun's bounce light "
+                   "then lands where the sun puts it, not where its --bands blur would "
+                   "(16: the sun's light 1.3 % off in a sunlit room, 2.1 % through 6 "
+                   "bands; docs/lights.md). Costs N² more numbers per vertex; 0: none.")
 @click.option("--format", "fmt", type=LazyChoice(formats), default="npz", show_default=True,
               help="games202: also write transport.txt (GAMES202 layout) beside the output.")
 @click.option("--sampler", type=LazyChoice("prt_cli.transport:SAMPLERS"), default="lattice", show_default=True,
@@ -137,8 +149,9 @@ def check_cluster_options(scheduler, workers, threads, scheduler_timeout) -> boo
 @quiet_opt
 @click.pass_context
 def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, albedo,
-            texture_path, flip_normals, weld, two_sided, fmt, sampler, progress, reproducible,
-            storage, compress, scheduler, workers, scheduler_timeout, texels, uv_source):
+            texture_path, flip_normals, weld, fix_winding, two_sided, light_bands, fmt,
+            sampler, progress, reproducible, storage, compress, scheduler, workers,
+            scheduler_timeout, texels, uv_source):
     """Bake per-vertex SH transport of MESH (OBJ, PLY, GLB/glTF, STL, OFF).
 
     Rows of the output are the file's vertices, in file order. Exit radiance at
@@ -195,7 +208,9 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
 
     # Every setting checked before the mesh is read, and before any warning: a refused option
     # is one line, never after advice about a bake that will not run.
-    BakeSettings(mode, bands, samples, bounces, seed, sampler, two_sided=two_sided)
+    reflected = mode == "interreflected"
+    BakeSettings(mode, bands, samples, bounces, seed, sampler, two_sided=two_sided,
+                 light_bands=light_bands if reflected else 0)
     if texels is not None:
         from ..atlas import check_texels
         from ..atlas.bake import TEXEL_MODES
@@ -210,10 +225,15 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
         if compress is not None or storage != "float32":
             raise ParameterError("--compress and --storage apply to a per-vertex glossy bake: "
                                  "a per-texel one holds its visibility in float32")
-    given = {name for name in ("bounces", "samples", "sampler", "seed", "uv_source")
+    given = {name for name in ("bounces", "light_bands", "samples", "sampler", "seed",
+                               "uv_source")
              if ctx.get_parameter_source(name) == click.core.ParameterSource.COMMANDLINE}
-    if mode != "interreflected" and "bounces" in given:
-        warn(ctx, f"--bounces applies to --mode interreflected; a {mode} bake has no bounces")
+    for flag, name in (("--bounces", "bounces"), ("--light-bands", "light_bands")):
+        if not reflected and name in given:
+            warn(ctx, f"{flag} applies to --mode interreflected; a {mode} bake has no bounces")
+    if reflected and 0 < light_bands <= bands:
+        warn(ctx, f"--light-bands {light_bands} is not above --bands {bands}: the lights' "
+                  "bounce light goes through the transport's own bands")
     rayed = [f"--{n}" for n in ("samples", "sampler", "seed") if n in given]
     if mode == "unshadowed" and rayed:
         warn(ctx, f"{'/'.join(rayed)} apply to the bakes that cast rays; an unshadowed bake is "
@@ -237,7 +257,7 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     check_distinct(outputs=[out, txt], inputs=[mesh, texture_path])
 
     t0 = time.perf_counter()
-    m = load_mesh(mesh, flip_normals=flip_normals, albedo=rgb)
+    m = load_mesh(mesh, flip_normals=flip_normals, albedo=rgb, fix_winding=fix_winding)
     if texture_path is not None:
         from ..texture import read_texture
 
@@ -253,7 +273,8 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
         if texels is None:
             _check_glossy_fits(m, bands, storage, kn, threads, out)
     elif texels is None:
-        _check_diffuse_fits(m, mode, bands, samples, bounces, sampler, threads, out)
+        _check_diffuse_fits(m, mode, bands, samples, bounces, sampler, threads, out,
+                            light_bands if reflected else 0, two_sided)
     # The bake goes on: what the mesh file repaired, and advice, are worth reading now.
     for w in m.warnings:
         if texture_path is not None and "material" in w and "--albedo" in w:
@@ -261,6 +282,7 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
         warn(ctx, f"{mesh}: {w}")
     for r in m.repairs():
         warn(ctx, f"{mesh}: {r}")
+    _say_sides(ctx, mesh, m, mode, two_sided)
     baked_mesh, rows = _welded(ctx, m, mesh, weld, bands)
 
     atlas = None
@@ -296,6 +318,7 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
                 executor = dask.DaskExecutor(client, scheduler_timeout=scheduler_timeout)
                 t_cluster = time.perf_counter() - t0
             with bar:
+                lights = light_bands if reflected else 0
                 if atlas is not None:
                     from ..atlas.bake import bake_texels
                     from ..meshio import welded_normals
@@ -304,12 +327,13 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
                     # interpolate, and the geometry stays the file's.
                     res = bake_texels(m if rows is None else welded_normals(m), atlas, mode,
                                       bands, samples, bounces, seed, threads, bar,
-                                      two_sided=two_sided, sampler=sampler, executor=executor)
+                                      two_sided=two_sided, sampler=sampler, executor=executor,
+                                      light_bands=lights)
                 else:
                     res = bake(baked_mesh, mode, bands, samples, bounces, seed, threads, bar,
                                two_sided=two_sided, sampler=sampler, storage=storage,
                                visibility_out=None if stream is None else stream.rows,
-                               executor=executor)
+                               executor=executor, light_bands=lights)
     except BaseException:
         if stream is not None:
             stream.abort()
@@ -331,6 +355,7 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
 
     meta = dict(res.meta)
     meta.update(albedo=np.asarray(rgb, dtype=np.float64), flip_normals=bool(flip_normals),
+                fix_winding=bool(m.winding_fixed),
                 normals_source=m.normals_source, load_seconds=t_load,
                 n_degenerate_faces=m.n_degenerate_faces, n_zero_normals=m.n_zero_normals,
                 n_split_normals=m.n_split_normals, n_bad_file_normals=m.n_bad_file_normals,
@@ -446,6 +471,23 @@ def _unwelded(res, rows):
                                direct=None if res.direct is None else res.direct[rows])
 
 
+def _say_sides(ctx, path, mesh, mode: str, two_sided: bool) -> None:
+    """One line, once the bake goes on, on how the backs of an open mesh will look
+    (conventions §12) and how to change it; a glossy --two-sided bake is told it has none."""
+    if two_sided and mode == "glossy":
+        warn(ctx, "--two-sided: a glossy bake has no transport for the backs of surfaces; "
+                  "they render black")
+        return
+    if not mesh.n_boundary_edges:
+        return
+    edges = f"open ({mesh.n_boundary_edges:,} boundary edges)"
+    if two_sided:
+        say(ctx, f"{path}: {edges}: its backs get a transport of their own (--two-sided)")
+    else:
+        say(ctx, f"{path}: {edges}: its backs, wherever the camera or a bounce sees them, "
+                 "are black (one-sided); --two-sided gives them their own light")
+
+
 def _check_glossy_fits(mesh, bands: int, storage: str, kn, threads, out) -> None:
     """Refuse, before baking, a glossy bake that memory or the output's disk cannot hold."""
     from ..errors import InputError
@@ -471,7 +513,7 @@ def _check_glossy_fits(mesh, bands: int, storage: str, kn, threads, out) -> None
 
 
 def _check_diffuse_fits(mesh, mode: str, bands: int, samples: int, bounces: int, sampler: str,
-                        threads, out) -> None:
+                        threads, out, light_bands: int = 0, two_sided: bool = False) -> None:
     """Refuse, before baking, a diffuse bake (up to 1,024 coefficients a vertex at 32 bands)
     that memory or the output's disk cannot hold, naming the estimate."""
     from ..errors import InputError
@@ -482,7 +524,8 @@ def _check_diffuse_fits(mesh, mode: str, bands: int, samples: int, bounces: int,
 
     nb = check_n_bands(bands)
     need = bake_needs(mesh.n_vertices, mesh.n_faces, nb, mode, samples, bounces, sampler,
-                      not is_grey(mesh.vertex_albedo), threads or available_cores())
+                      not is_grey(mesh.vertex_albedo), threads or available_cores(),
+                      light_bands, two_sided)
     what = f"a {nb}-band {mode} bake of {mesh.n_vertices:,} vertices"
     mem = available_memory()
     if mem is not None and need["memory"] > mem:

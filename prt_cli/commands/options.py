@@ -28,6 +28,7 @@ PARAM_FLAGS = {
     "sampler": "--sampler", "threads": "--threads", "albedo": "--albedo",
     "texture": "--texture", "two_sided": "--two-sided", "storage": "--storage",
     "compress": "--compress", "texels": "--texels", "uv": "--uv",
+    "light_bands": "--light-bands",
     "scheduler": "--scheduler", "workers": "--workers", "scheduler_timeout": "--scheduler-timeout",
     # render
     "origin": "--camera-origin", "target": "--camera-target", "up": "--camera-up",

@@ -368,12 +368,12 @@ def as_baked(mesh_obj, transport, texture, albedo):
     the texture it was given (:func:`recorded_texture`). Returns (mesh, texture, notes,
     warnings): the mesh file's own warnings (less the material colour a texture replaces) and
     a recorded texture that cannot be read."""
-    from ..meshio import welded_normals
+    from ..meshio import as_baked as baked_normals
 
     notes, warnings = [], []
+    mesh_obj = baked_normals(mesh_obj, transport.meta)   # flipped, re-wound, welded
     welded = (transport.meta or {}).get("welded")
     if isinstance(welded, (int, np_integer())) and welded > 0:
-        mesh_obj = welded_normals(mesh_obj)
         notes.append(f"normals welded at the {welded} shared positions, as the bake of "
                      f"{transport.path or 'the transport'} was (--weld)")
     found, note = recorded_texture(mesh_obj, transport, texture, albedo)

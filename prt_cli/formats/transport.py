@@ -33,7 +33,8 @@ TRANSPORT_FORMAT = "prt-transport"
 TRANSPORT_FIELDS = {**COMMON_FIELDS, "kind": "text", "n_vertices": "int", "n_faces": "int",
                     "fingerprint": "text", "per_channel": "bool", "mode": "text",
                     "sampler": "text", "samples": "int", "bounces": "int", "seed": "int",
-                    "epsilon": "float", "two_sided": "bool", "storage": "text",
+                    "epsilon": "float", "two_sided": "bool", "storage": "text", "light_bands": "int",
+                    "flip_normals": "bool", "fix_winding": "bool",
                     "cpca_clusters": "int", "cpca_components": "int", "cpca_error": "float",
                     "cpca_iterations": "int", "n_texels": "int", "texels": "int",
                     "atlas_source": "text", "atlas_charts": "int",
@@ -48,8 +49,9 @@ class Member:
 
     name : the member's name in the file.
     shape : one symbol per axis — ``"V"`` the vertex count, ``"P"`` the texel rows of a
-        per-texel kind, ``"N"`` an atlas side, ``"F"`` the face count, ``"C"`` the coefficient count n²
-        (a square number: the band count is its root), an int a fixed length, any other string
+        per-texel kind, ``"N"`` an atlas side, ``"F"`` the face count, ``"C"`` the coefficient
+        count n² (a square number: the band count is its root), ``"L"`` another band count's b²
+        (checked by the kind), an int a fixed length, any other string
         a length that must be the same in every member that names it (e.g. a cluster count).
     dtype : the storage type written (float32 unless a writer chooses one of ``also``);
         reading accepts any dtype of the same kind (float or integer).
@@ -70,7 +72,7 @@ class Member:
 
 
 def _symbol_text(symbol) -> str:
-    return "n²" if symbol == "C" else str(symbol)
+    return {"C": "n²", "L": "b²"}.get(symbol, str(symbol))
 
 
 @dataclass(frozen=True)
@@ -157,12 +159,6 @@ def _check_glossy_cpca(arrays: dict) -> str | None:
 #: The glossy kinds' diffuse part: the same for every colour channel (conventions §8).
 _GLOSSY_DIFFUSE = Member("transport", ("V", "C"))
 
-#: The direct part T⁰ (V, n²) of an interreflected transport, kept beside the total so that
-#: the SH of lights split off the map (conventions §7) reaches the image through the indirect
-#: part only (their direct light is traced per pixel). The same for every colour channel: the
-#: direct part carries no albedo. Files baked before it existed leave it out.
-DIRECT = Member("direct", ("V", "C"), optional=True)
-
 def _check_texel(arrays: dict) -> str | None:
     """The atlas of a per-texel kind (conventions §11): the covered texels are the rows, in
     raster order, and every other texel reads one of them or nothing (−1)."""
@@ -190,13 +186,58 @@ _ATLAS = (Member("texel_rows", ("N", "N"), dtype="int32"),
           Member("coverage", ("N", "N"), dtype="uint8"),
           Member("atlas_uv", ("F", 3, 2)))
 
+
+def _check_diffuse(arrays: dict) -> str | None:
+    """``lights_indirect`` holds the coefficients of b > n bands: b² of them; the back's
+    members come with the back, and its parts match the front's."""
+    a = arrays.get("lights_indirect")
+    if a is not None:
+        width, n = a.shape[1], arrays["transport"].shape[1]
+        b = int(round(width ** 0.5))
+        if b * b != width or width <= n:
+            return (f"'lights_indirect' has {width} columns: it must be b² for a band count b "
+                    f"above the transport's {sh.bands_from_coeffs(n)} (more than {n} columns)")
+    for part in ("direct", "lights_indirect"):
+        if ("back_" + part in arrays) and "back" not in arrays:
+            return f"'back_{part}' without 'back': the back's parts come with the back"
+        if "back" in arrays and (part in arrays) != ("back_" + part in arrays):
+            have, lack = ((part, "back_" + part) if part in arrays else ("back_" + part, part))
+            return f"a two-sided transport with {have!r} needs {lack!r} too"
+    return None
+
+def _sides(rows: str, per_channel: bool) -> tuple:
+    """The optional members a diffuse kind holds beside its transport, for rows ``rows``
+    (``"V"`` per vertex, ``"P"`` per texel); files baked before a member existed leave it out.
+
+    - ``direct`` (rows, n²): the direct part T⁰ of an interreflected transport, kept beside
+      the total so that the SH of lights split off the map (conventions §7) reaches the image
+      through the indirect part only (their direct light is traced per pixel); the same for
+      every colour channel: the direct part carries no albedo.
+    - ``lights_indirect`` (rows, L[, 3]): the indirect part T − T⁰ at more bands than the
+      transport (L = b², b > n), which the lights' SH goes through instead, so that a sun's
+      bounce light lands where the sun puts it, not where its n-band blur would (§5, §7;
+      ``--light-bands``).
+    - ``back``, ``back_direct``, ``back_lights_indirect``: the backs of a two-sided bake
+      (``--two-sided``, §12) — the same points with their normals negated, the hemisphere
+      behind the surface, with its own parts; without them a back is black (one-sided).
+    """
+    rgb = (3,) if per_channel else ()
+    return (Member("direct", (rows, "C"), optional=True),
+            Member("lights_indirect", (rows, "L", *rgb), optional=True),
+            Member("back", (rows, "C", *rgb), optional=True),
+            Member("back_direct", (rows, "C"), optional=True),
+            Member("back_lights_indirect", (rows, "L", *rgb), optional=True))
+
+
 #: Every transport kind prt reads and writes (conventions §5). A new kind is one entry: its
 #: members and shapes; the loader, the writer and ``prt info`` follow from the table.
 KINDS = {k.name: k for k in (
-    TransportKind("diffuse", (Member("transport", ("V", "C")), DIRECT), per_channel=False,
+    TransportKind("diffuse", (Member("transport", ("V", "C")), *_sides("V", False)),
+                  per_channel=False, check=_check_diffuse,
                   summary="diffuse transport, the same for every colour channel"),
-    TransportKind("diffuse-rgb", (Member("transport", ("V", "C", 3)), DIRECT),
-                  per_channel=True, summary="diffuse transport, one vector per colour channel"),
+    TransportKind("diffuse-rgb", (Member("transport", ("V", "C", 3)), *_sides("V", True)),
+                  per_channel=True, check=_check_diffuse,
+                  summary="diffuse transport, one vector per colour channel"),
     TransportKind("glossy", (_GLOSSY_DIFFUSE,
                              Member("visibility", ("V", "W"), also=("float16",))),
                   per_channel=False, check=_check_glossy,
@@ -217,14 +258,16 @@ KINDS = {k.name: k for k in (
                   per_texel=True,
                   summary="glossy transfer per texel of a UV atlas (conventions §8, §11): the "
                           "diffuse part and each texel's visibility at 2n − 1 bands"),
-    TransportKind("diffuse-texel", (Member("transport", ("P", "C")),
-                                    Member("direct", ("P", "C"), optional=True), *_ATLAS),
-                  per_channel=False, check=_check_texel, per_texel=True,
+    TransportKind("diffuse-texel", (Member("transport", ("P", "C")), *_sides("P", False),
+                                    *_ATLAS),
+                  per_channel=False, check=lambda a: _check_diffuse(a) or _check_texel(a),
+                  per_texel=True,
                   summary="diffuse transport per texel of a UV atlas (conventions §11), the "
                           "same for every colour channel"),
     TransportKind("diffuse-texel-rgb", (Member("transport", ("P", "C", 3)),
-                                        Member("direct", ("P", "C"), optional=True), *_ATLAS),
-                  per_channel=True, check=_check_texel, per_texel=True,
+                                        *_sides("P", True), *_ATLAS),
+                  per_channel=True, check=lambda a: _check_diffuse(a) or _check_texel(a),
+                  per_texel=True,
                   summary="diffuse transport per texel of a UV atlas (conventions §11), one "
                           "vector per colour channel"),
 )}

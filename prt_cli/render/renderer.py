@@ -112,6 +112,10 @@ class Renderer:
     def __init__(self, mesh, transport, *, albedo="auto", texture=None,
                  threads: int | None = None, mesh_path=None, transport_path=None,
                  shading: dict | None = None):
+        from ..meshio import as_baked
+
+        # the normals the transport was baked with (a bake's --flip-normals, --fix-winding)
+        mesh = as_baked(mesh, getattr(transport, "meta", None))
         self.mesh = mesh
         self.vertices = np.asarray(mesh.vertices, dtype=np.float64)
         self.faces = np.asarray(mesh.faces, dtype=np.int64)
@@ -147,6 +151,12 @@ class Renderer:
         self.transport = t
         self.surface = resolve_surface(mesh, albedo, texture)
         self.shader = make_shader(self.surface, transport, shading, path=tpath)
+        from .shading import front_normals_of
+
+        #: (F, 3) float32, the triangles' flat normals on their fronts' side (conventions §12)
+        self.front_normals = getattr(self.shader, "front_normals", None)
+        if self.front_normals is None:
+            self.front_normals = front_normals_of(self.surface)
         self.transport_bands = self.shader.bands
         self.threads = check_threads(threads)
         self._caster = None
@@ -304,7 +314,7 @@ class Renderer:
                 tr = _cache["traces"][index]
             else:
                 tr = trace_chunk(caster, rays, origins, keep_misses, surface.normals,
-                                 surface.faces)
+                                 surface.faces, self.front_normals)
                 if progress is not None:
                     progress.update(tr.n)
             t1 = time.perf_counter()
@@ -316,7 +326,8 @@ class Renderer:
                 hit = tr.hit
                 hits = Hits(surface, tr.prim, tr.u, tr.v, camera.origin,
                             lambda: rays.dirs()[hit], first_sample=rays.first_sample,
-                            index=hit, seed=seed)
+                            index=hit, seed=seed,
+                            away=tr.away)
                 shadow = shader.shadow_rays(hits)
                 occluded = None
                 if shadow is not None:

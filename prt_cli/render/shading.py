@@ -89,7 +89,8 @@ class Hits:
         surface : :class:`~prt_cli.render.surface.Surface`.
         prim : (K,) int32 triangle of each hit; u, v : (K,) float32 Embree barycentrics (the
             hit is (1−u−v)·p₀ + u·p₁ + v·p₂ of the triangle's corners).
-        origin : (3,) float64 camera position (world units).
+        origin : (3,) float64 camera position (world units). away : optional (K,) bool, the
+            hits on backs (:meth:`facing_away`), when the loop has them already.
         samples : (K,) int64 frame-wide index p·spp + s of each hit's sample (pixel p in
             row-major order, sample s), for shaders that need a per-sample random pattern
             independent of how the frame is cut into chunks; seed : the render's seed.
@@ -101,7 +102,8 @@ class Hits:
 
     def __init__(self, surface: Surface, prim: np.ndarray, u: np.ndarray, v: np.ndarray,
                  origin: np.ndarray, ray_dirs: Callable[[], np.ndarray], *,
-                 first_sample: int = 0, index: np.ndarray | None = None, seed: int = 0):
+                 first_sample: int = 0, index: np.ndarray | None = None, seed: int = 0,
+                 away: np.ndarray | None = None):
         self.surface = surface
         self.prim = prim
         self.u = u
@@ -111,6 +113,12 @@ class Hits:
         self._ray_dirs = ray_dirs
         self._first = int(first_sample)
         self._index = index
+        #: (K,) bool, which hits are on the backs of their triangles when the loop knows it
+        #: already (:meth:`facing_away` otherwise)
+        self._away = away
+        #: The hits are on the backs of their triangles and are shaded as the back side's:
+        #: :attr:`normals` turned over (:meth:`subset`).
+        self.back_side = False
         #: What a frame shader keeps between its ``shadow_rays`` and ``shade`` of this chunk.
         self.scratch: dict = {}
 
@@ -153,10 +161,34 @@ class Hits:
 
     @functools.cached_property
     def normals(self) -> np.ndarray:
-        """(K, 3) float32 unit shading normals: the vertex normals interpolated, normalised."""
+        """(K, 3) float32 unit shading normals: the vertex normals interpolated, normalised
+        (negated for hits shaded as backs, :attr:`back_side`)."""
         n = self.interpolate(self.surface.normals)
         n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), np.float32(1e-30))
+        if self.back_side:
+            np.negative(n, out=n)
         return n
+
+    def facing_away(self, front_normals: np.ndarray) -> np.ndarray:
+        """(K,) bool: the hit is on the back of its triangle — the triangle's flat normal,
+        turned to the side its vertex normals point to (``front_normals`` (F, 3), as
+        :func:`prt_cli.transport.interreflect.front_normals` gives them), faces away from the
+        camera (conventions §12). The flat normal, not the interpolated one: near a closed
+        mesh's silhouette the interpolated normal tilts away from the camera on faces it
+        sees from the front."""
+        if self._away is not None:
+            return self._away
+        return _dot3(np.take(front_normals, self.prim, axis=0), self.dirs) > 0
+
+    def subset(self, mask: np.ndarray, *, back_side: bool = False) -> "Hits":
+        """The hits where ``mask`` (K,) bool is set, as a chunk of their own (same frame-wide
+        sample indices); ``back_side`` : shade them as backs (their normals turned over)."""
+        idx = np.flatnonzero(mask)
+        out = Hits(self.surface, self.prim[idx], self.u[idx], self.v[idx], self.origin,
+                   lambda: self.dirs[idx], first_sample=0, index=self.samples[idx],
+                   seed=self.seed, away=np.full(idx.size, back_side))
+        out.back_side = back_side
+        return out
 
     @functools.cached_property
     def uv(self) -> np.ndarray:
@@ -200,6 +232,14 @@ class Hits:
         return out.reshape((len(self), *tail))
 
 
+def front_normals_of(surface: Surface) -> np.ndarray:
+    """(F, 3) float32: the surface's triangles' flat normals, turned to their vertex normals'
+    side (:func:`prt_cli.meshio.topology.front_normals`), which decide front and back."""
+    from ..meshio.topology import front_normals
+
+    return front_normals(surface.vertices, surface.faces, surface.normals).astype(np.float32)
+
+
 # --------------------------------------------------------------------------- interface
 
 class FrameShader(Protocol):
@@ -212,6 +252,72 @@ class FrameShader(Protocol):
     def shadow_rays(self, hits: Hits): ...
 
     def shade(self, hits: Hits, occluded: np.ndarray | None) -> np.ndarray: ...
+
+
+def _dot3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Σ_c a[:, c] b[:, c] of two (K, 3) arrays, component by component (the same rounding
+    for every row, whatever the chunk)."""
+    return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1] + a[:, 2] * b[:, 2]
+
+
+def concat_rays(batches: list):
+    """One batch of shadow rays from several (:meth:`FrameShader.shadow_rays` answers, None
+    for none): origins shared by runs of rays (the lights' layout) are spelled out to one per
+    ray when there is more than one batch. Returns the batch or None."""
+    given = [b for b in batches if b is not None]
+    if not given:
+        return None
+    if len(given) == 1:
+        return given[0]
+    origins = [np.tile(b[0], (len(b[1]) // len(b[0]), 1)) for b in given]
+    tfar = [np.broadcast_to(np.asarray(b[2], np.float32), (len(b[1]),)) for b in given]
+    return (np.concatenate(origins), np.concatenate([b[1] for b in given]),
+            np.concatenate(tfar))
+
+
+class SidedFrame:
+    """Fronts and backs (conventions §12): hits on the front of their triangle go to
+    ``front``, those on its back (:meth:`Hits.facing_away`) to ``back`` — a frame of the
+    back side's own transport, its hits' normals turned over (:meth:`Hits.subset`) — or are
+    black when ``back`` is None (one-sided, as pbrt and Mitsuba shade a diffuse surface).
+    front_normals : (F, 3) float32, the triangles' flat normals on their vertex normals' side.
+    """
+
+    def __init__(self, front, back, front_normals: np.ndarray):
+        self.front, self.back = front, back
+        self.front_normals = front_normals
+        self.shadow_rays_per_hit = max(front.shadow_rays_per_hit,
+                                       0 if back is None else back.shadow_rays_per_hit)
+        self.warnings = list(getattr(front, "warnings", []))
+
+    def radiance_bound(self) -> float:
+        return max(self.front.radiance_bound(),
+                   0.0 if self.back is None else self.back.radiance_bound())
+
+    def shadow_rays(self, hits: Hits):
+        # The front frame shades every hit (the backs' values are then replaced): no copy of
+        # the chunk for its fronts, at the price of the few backs' wasted work.
+        away = hits.facing_away(self.front_normals) if len(hits) else np.zeros(0, bool)
+        front_rays = self.front.shadow_rays(hits)
+        backs = None
+        if self.back is not None and away.any():
+            backs = hits.subset(away, back_side=True)
+        batches = [front_rays, None if backs is None else self.back.shadow_rays(backs)]
+        hits.scratch["sided"] = (away, backs, [0 if b is None else len(b[1]) for b in batches])
+        return concat_rays(batches)
+
+    def shade(self, hits: Hits, occluded: np.ndarray | None) -> np.ndarray:
+        away, backs, (n_front, n_back) = hits.scratch.pop("sided")
+        out = self.front.shade(hits, occluded[:n_front]
+                               if occluded is not None and n_front else None)
+        if not away.any():
+            return out
+        if backs is None:
+            out[:, away] = 0.0                         # one-sided: a back radiates nothing
+        else:
+            out[:, away] = self.back.shade(backs, occluded[n_front:n_front + n_back]
+                                           if occluded is not None and n_back else None)
+        return out
 
 
 class SumFrame:
@@ -230,18 +336,8 @@ class SumFrame:
 
     def shadow_rays(self, hits: Hits):
         batches = [p.shadow_rays(hits) for p in self.parts]
-        counts = [0 if b is None else len(b[1]) for b in batches]
-        hits.scratch["sum"] = counts
-        given = [b for b in batches if b is not None]
-        if not given:
-            return None
-        if len(given) == 1:
-            return given[0]
-        # origins shared by runs of rays (the lights' layout) are spelled out to one per ray
-        origins = [np.tile(b[0], (len(b[1]) // len(b[0]), 1)) for b in given]
-        tfar = [np.broadcast_to(np.asarray(b[2], np.float32), (len(b[1]),)) for b in given]
-        return (np.concatenate(origins), np.concatenate([b[1] for b in given]),
-                np.concatenate(tfar))
+        hits.scratch["sum"] = [0 if b is None else len(b[1]) for b in batches]
+        return concat_rays(batches)
 
     def shade(self, hits: Hits, occluded: np.ndarray | None) -> np.ndarray:
         counts = hits.scratch.pop("sum", [0] * len(self.parts))
@@ -286,8 +382,12 @@ class DiffuseShader:
 
         L_o = albedo · [Σ_i c_i T_i + Σ_i c_L,i (T_i − T⁰_i)]  +  the lights' rays,
 
-    so that nothing of their direct light is counted twice. A file baked before ``direct``
-    existed renders without their bounce light, and the frame says so (``warnings``).
+    so that nothing of their direct light is counted twice. A transport baked with more
+    ``--light-bands`` than bands keeps that indirect part itself at those bands
+    (``lights_indirect``, I): the lights' SH then goes through it, l_L · I, sharp enough that a
+    sun's bounce light lands where the sun puts it and not where its n-band blur would. A file
+    baked before ``direct`` existed renders without their bounce light, and the frame says so
+    (``warnings``).
     """
 
     def __init__(self, surface: Surface, transport, *, per_channel: bool = False,
@@ -306,8 +406,13 @@ class DiffuseShader:
         self.transport = t
         self.bands = sh.bands_from_coeffs(t.shape[1])
         meta = getattr(transport, "meta", None) or {}
-        direct = (getattr(transport, "arrays", None) or {}).get("direct")
+        members = getattr(transport, "arrays", None) or {}
+        direct = members.get("direct")
         self.direct = None if direct is None else np.asarray(direct, dtype=np.float32)
+        indirect = members.get("lights_indirect")
+        #: (V, L) or (V, L, 3): the indirect part at more bands, for the lights' SH (or None)
+        self.lights_indirect = (None if indirect is None
+                                else np.asarray(indirect, dtype=np.float32))
         self.path = getattr(transport, "path", None) or "the transport"
         #: an interreflected bake whose bounces carry light of their own
         self.interreflected = (str(meta.get("mode", "")) == "interreflected"
@@ -317,6 +422,30 @@ class DiffuseShader:
         self.direct_lights = DirectLights(surface, LIGHT_SAMPLES if light_samples is None
                                           else light_samples,
                                           shadowed=mode != "unshadowed")
+        #: (F, 3) float32, the triangles' flat normals on their fronts' side (conventions §12)
+        self.front_normals = front_normals_of(surface)
+        #: The back side's shader (a two-sided bake's ``back`` members), or None: backs black.
+        self.back = None
+        self.one_sided_warnings = []
+        if members.get("back") is not None:
+            from ..formats import Transport
+
+            side = {k[len("back_"):]: a for k, a in members.items() if k.startswith("back_")}
+            side.update(self.side_members(members))
+            # The back side is a shader of the same kind (a per-texel one reads its atlas too).
+            self.back = type(self)(surface, Transport(np.asarray(members["back"]), meta,
+                                                      f"{self.path} (its back)", side),
+                                   per_channel=per_channel, light_samples=light_samples)
+        elif bool(meta.get("two_sided", False)) and mode != "glossy":
+            self.one_sided_warnings.append(
+                f"{self.path} was baked --two-sided before the backs of surfaces had a "
+                "transport of their own: its backs render black (one-sided); bake it again "
+                "to give them their own light")
+
+    def side_members(self, members: dict) -> dict:
+        """The members both sides share, which the back side's shader reads beside its own
+        ``back_*`` ones: none per vertex (a per-texel shader's atlas)."""
+        return {}
 
     def bands_for(self, light_bands: int) -> int:
         """SH bands used with a light of ``light_bands``: min(n_light, n_transport)."""
@@ -330,10 +459,20 @@ class DiffuseShader:
         (albedo 1) surface: T already carries the 1/π of the diffuse BRDF (conventions §5).
         ``lights_coeffs`` : (≥ n², 3) the split-off lights' own SH, added through the indirect
         part T − T⁰ when the transport keeps its direct part (else ignored), computed as
-        T·(l + l_L) − T⁰·l_L so that no (V, n², 3) difference is ever stored.
+        T·(l + l_L) − T⁰·l_L so that no (V, n², 3) difference is ever stored; through the
+        transport's ``lights_indirect`` member at its L coefficients instead when it has one
+        (``lights_coeffs`` then needs ≥ L rows: :attr:`lights_sh_bands`).
         """
         k = self.bands_for(sh.bands_from_coeffs(coeffs.shape[0])) ** 2
         c = np.asarray(coeffs[:k], dtype=np.float64)
+        if lights_coeffs is not None and self.lights_indirect is not None:
+            t, ind = self.transport[:, :k], self.lights_indirect
+            cl = np.asarray(lights_coeffs[:ind.shape[1]], dtype=np.float32)
+            c = c.astype(np.float32)
+            if t.ndim == 2:
+                return t @ c + ind @ cl
+            return (np.einsum("vic,ic->vc", t, c, dtype=np.float32)
+                    + np.einsum("vic,ic->vc", ind, cl, dtype=np.float32))
         use_lights = lights_coeffs is not None and self.direct is not None
         if use_lights:
             cl = np.asarray(lights_coeffs[:k], dtype=np.float64)
@@ -371,21 +510,40 @@ class DiffuseShader:
         return np.ascontiguousarray(table.transpose(1, 0, 2)).reshape(-1, len(faces))
 
     def frame(self, coeffs: np.ndarray, rotation=None, lights=None):
+        """The frame of each side (:meth:`side_frame`): the back side's from the ``back``
+        members of a two-sided bake, else black backs (:class:`SidedFrame`)."""
+        back = None if self.back is None else self.back.side_frame(coeffs, rotation, lights)
+        sided = SidedFrame(self.side_frame(coeffs, rotation, lights), back,
+                           self.front_normals)
+        sided.warnings += self.one_sided_warnings
+        return sided
+
+    def side_frame(self, coeffs: np.ndarray, rotation=None, lights=None):
         """The frame's corner table (:meth:`corner_table`) of the rotated ``coeffs``, summed
-        with the direct light of ``lights`` (rotated by ``rotation`` here) when there are any."""
+        with the direct light of ``lights`` (rotated by ``rotation`` here) when there are any:
+        one side's light, the normals of its hits pointing to that side."""
         texture = self.surface.texture if self.surface.textured else None
         if lights is None or not len(lights):
             return DiffuseFrame(self.corner_table(coeffs), texture)
         world = lights if rotation is None else lights.rotated(rotation)
-        lights_sh = world.sh(self.bands) if self.lights_bounce else None
+        lights_sh = world.sh(self.lights_sh_bands) if self.lights_bounce else None
         base = DiffuseFrame(self.corner_table(coeffs, lights_sh), texture)
         return SumFrame(base, self.direct_lights.frame(world), warnings=self.lights_warnings())
 
     @property
     def lights_bounce(self) -> bool:
-        """Whether the lights' own SH goes through the indirect part T − T⁰ (the transport
-        keeps its direct part): their bounce light is in the image."""
-        return self.direct is not None
+        """Whether the lights' own SH goes through an indirect part (the transport keeps its
+        direct part, or the indirect part itself at more bands): their bounce light is in the
+        image."""
+        return self.direct is not None or self.lights_indirect is not None
+
+    @property
+    def lights_sh_bands(self) -> int:
+        """Bands of the lights' own SH the bounce light needs: those of ``lights_indirect``
+        when the transport has it, else the transport's."""
+        if self.lights_indirect is not None:
+            return sh.bands_from_coeffs(self.lights_indirect.shape[1])
+        return self.bands
 
     @property
     def lights_shadowed(self) -> bool:

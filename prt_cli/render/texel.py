@@ -27,7 +27,7 @@ import numpy as np
 from .. import sh
 from ..atlas import atlas_image, bilinear_taps
 from .glossy import SHADE_BATCH, GlossyFrame, GlossyLightsFrame, GlossyShader, mirror_directions
-from .shading import DiffuseShader, Hits, SumFrame
+from .shading import DiffuseShader, Hits, SidedFrame, SumFrame
 
 
 class TexelShader(DiffuseShader):
@@ -66,12 +66,17 @@ class TexelShader(DiffuseShader):
         (row 0 of the image at v = 1, conventions §11) — what a GPU samples bilinearly."""
         return atlas_image(self.row_light(coeffs, lights_coeffs), self.texel_rows)
 
-    def frame(self, coeffs: np.ndarray, rotation=None, lights=None):
-        """The frame's row radiance, summed with the lights' direct light when there are any."""
+    def side_members(self, members: dict) -> dict:
+        """The atlas, which a two-sided file's back rows are read through as its front's."""
+        return {k: members[k] for k in ("texel_rows", "coverage", "atlas_uv") if k in members}
+
+    def side_frame(self, coeffs: np.ndarray, rotation=None, lights=None):
+        """One side's row radiance, summed with the lights' direct light when there are any
+        (:meth:`DiffuseShader.frame` puts the two sides together, conventions §12)."""
         if lights is None or not len(lights):
             return TexelFrame(self.row_light(coeffs), self)
         world = lights if rotation is None else lights.rotated(rotation)
-        lights_sh = world.sh(self.bands) if self.lights_bounce else None
+        lights_sh = world.sh(self.lights_sh_bands) if self.lights_bounce else None
         base = TexelFrame(self.row_light(coeffs, lights_sh), self)
         return SumFrame(base, self.direct_lights.frame(world), warnings=self.lights_warnings())
 
@@ -122,8 +127,10 @@ class GlossyTexelShader(GlossyShader):
             world = lights if rotation is None else lights.rotated(rotation)
             base = SumFrame(base, GlossyLightsFrame(self.diffuse.direct_lights.frame(world),
                                                     self.specular, self.exponent))
-        return GlossyTexelFrame(base, self.lit(coeffs), self.surface.faces, self.bands,
-                                self.diffuse)
+        # A glossy bake has no back: the backs of its surfaces are black (conventions §12).
+        return SidedFrame(GlossyTexelFrame(base, self.lit(coeffs), self.surface.faces,
+                                           self.bands, self.diffuse),
+                          None, self.diffuse.front_normals)
 
 
 class GlossyTexelFrame(GlossyFrame):

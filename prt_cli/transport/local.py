@@ -32,9 +32,10 @@ from ..errors import ParameterError
 from ..parallel import available_cores, blas_threads, check_threads, shared_pool
 from . import interreflect
 from .diffuse import unshadowed_rows
-from .points import vertex_points
 from .kernel import (BLOCK_RAYS, CHUNK_RAYS, BakeScene, BakeSettings, bake_chunk, plan,
                      row_widths)
+from .points import TwoSidedGather, VertexGather, vertex_points
+from .points import two_sided as two_sided_points
 
 #: Chunks queued per thread: one running, one waiting, so no thread idles between chunks.
 IN_FLIGHT_PER_THREAD = 2
@@ -87,7 +88,7 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = DEFAULT_BANDS, samples: in
          robust: bool = False, chunk_rays: int | None = None, caster=None,
          block_rays: int = BLOCK_RAYS, visibility_out=None,
          storage: str = "float32", executor=None, points=None, gather=None,
-         albedo=None) -> BakeResult:
+         albedo=None, light_bands: int = 0) -> BakeResult:
     """Bake the transport of a :class:`~prt_cli.meshio.Mesh`.
 
     mode : ``unshadowed`` | ``shadowed`` | ``interreflected`` | ``glossy``; n_bands : 1 … 16
@@ -96,13 +97,19 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = DEFAULT_BANDS, samples: in
     seed : makes the output bitwise reproducible; threads : worker threads (default: every
     core); progress : object with ``update(n_vertices)`` (e.g. :class:`prt_cli.progress.Progress`),
     called once per vertex chunk — an exception raised there (Ctrl-C) aborts the bake.
-    two_sided : back faces reflect light in the gather; sampler : see :data:`.kernel.SAMPLERS`;
+    two_sided : bake the backs of the surfaces too (the points again with negated normals;
+    conventions §12): ``result.arrays["back"]`` (and ``back_direct``, ``back_lights_indirect``
+    beside ``direct``, ``lights_indirect``), and in the gather a hit on a back reads the back's
+    rows (a glossy bake has no back); sampler : see :data:`.kernel.SAMPLERS`;
     control_variate : subtract the occluded part from the closed form (default) rather than
     summing the visible part; epsilon : ray-origin offset (default EPSILON_REL × diagonal);
     robust : Embree's watertight traversal; chunk_rays : rays per chunk (scheduling only, the
     bytes do not depend on it; default: the executor's, CHUNK_RAYS here); caster : a
     :class:`~prt_cli.raycast.RayCaster` to trace against instead of the mesh's own;
     block_rays : see :data:`.kernel.BLOCK_RAYS`.
+    light_bands : interreflected mode: also keep the indirect part T − T⁰ at this many bands
+    (above ``n_bands``) as ``result.arrays["lights_indirect"]``, which the SH of lights split
+    off a map goes through (conventions §5); 0 or ≤ ``n_bands``: none.
     visibility_out : where the glossy mode's visibility goes, rows written as chunks land
     (anything taking ``out[a:b] = rows``: a streaming member of
     :class:`prt_cli.formats.NpzWriter`, a memory map); default a new in-memory array of
@@ -125,7 +132,7 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = DEFAULT_BANDS, samples: in
     M_p = G·v_p).
     """
     settings = BakeSettings(mode, n_bands, samples, bounces, seed, sampler, control_variate,
-                            epsilon, two_sided, block_rays)
+                            epsilon, two_sided, block_rays, light_bands)
     n_threads = check_threads(threads) or available_cores()
     nb = settings.n_bands
     if points is None and (gather is not None or albedo is not None):
@@ -142,8 +149,25 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = DEFAULT_BANDS, samples: in
     if albedo.shape != (n_points, 3):
         raise ParameterError("{albedo} must be ({n}, 3), one linear RGB per sample point, got "
                              "{shape}", n=n_points, shape=albedo.shape)
-    t0 = time.perf_counter()
+    # Two-sided: the backs are baked too, as the same points with negated normals, and a
+    # gather hit on a back reads their rows (.points.TwoSidedGather; conventions §12). The
+    # glossy mode has no back: its backs render black.
+    backs = settings.two_sided and mode != "glossy"
     eps = settings.ray_offset(mesh.scale)
+    if backs:
+        # (a vertex's back starts where its front does: off the planes of what meets its open
+        # edges, .points.vertex_points)
+        fronts = (points if points is not None else
+                  vertex_points(mesh.vertices, mesh.faces, mesh.normals, eps))
+        base = gather
+        if base is None:
+            if points is not None:
+                raise ParameterError("{gather}: a two-sided bake of sample {points} needs "
+                                     "their gather basis")
+            base = VertexGather(mesh.faces, mesh.n_vertices)
+        points, gather = two_sided_points(fronts), TwoSidedGather(base, n_points)
+        albedo = np.concatenate([albedo, albedo])
+    t0 = time.perf_counter()
     meta = {
         "mode": mode, "bands": nb, "samples": int(samples) if mode != "unshadowed" else 0,
         "bounces": int(bounces) if mode == "interreflected" else 0, "seed": int(seed),
@@ -161,7 +185,8 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = DEFAULT_BANDS, samples: in
             progress.update(n_points)
         dt = time.perf_counter() - t0
         meta["bake_seconds"] = dt
-        return BakeResult(t, meta, {"rays": 0, "bake_seconds": dt})
+        members = {"back": t[n_points:]} if backs else {}
+        return BakeResult(t[:n_points], meta, {"rays": 0, "bake_seconds": dt}, None, members)
 
     outputs, arrays = {}, {}
     if mode == "glossy":
@@ -197,8 +222,27 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = DEFAULT_BANDS, samples: in
              "rays_per_second": rays / max(t_trace, 1e-12), "executor": info}
     # The bounces only add to T⁰, which is already here: keeping it costs V·n² floats.
     # (The glossy mode has no bounces: its transport is its direct part.)
-    kept = direct.astype(np.float32) if settings.gathers else None
-    return BakeResult(total.astype(np.float32), meta, stats, kept, arrays)
+    c = nb * nb
+    kept = np.ascontiguousarray(direct[:, :c], dtype=np.float32) if settings.gathers else None
+    wide = settings.bounce_bands
+    if wide > nb:
+        # What the lights' SH goes through: the indirect part at the bounces' bands.
+        indirect = total - (direct if total.ndim == 2 else direct[:, :, None])
+        arrays["lights_indirect"] = indirect.astype(np.float32)
+        meta["light_bands"] = wide
+        total = total[:, :c]
+    total = np.ascontiguousarray(total, dtype=np.float32)
+    if backs:
+        # rows P … 2P − 1 are the backs: their own members beside the fronts'
+        for name in [k for k in arrays if k != "visibility"]:
+            arrays["back_" + name] = arrays[name][n_points:]
+            arrays[name] = arrays[name][:n_points]
+        arrays["back"] = total[n_points:]
+        if kept is not None:
+            arrays["back_direct"] = kept[n_points:]
+            kept = kept[:n_points]
+        total = total[:n_points]
+    return BakeResult(total, meta, stats, kept, arrays)
 
 
 def run_here(scene: BakeScene, settings: BakeSettings, albedo: np.ndarray, progress=None,
@@ -255,19 +299,19 @@ def run_chunks(scene: BakeScene, settings: BakeSettings, specs, threads: int, pr
                outputs: dict | None = None):
     """Run ``bake_chunk`` for every spec on ``threads`` threads; write rows as they arrive.
 
-    Returns (direct (P, n²) float64, G (P, P) CSR or None, rays). ``progress.update(n)`` is
-    called on this thread as each chunk of n points lands; if it raises (or the wait is
-    interrupted), the queued chunks are cancelled and the running ones finish before the
-    exception propagates, so no thread outlives the scene.
+    Returns (direct (P, b²) float64 (b = ``settings.bounce_bands``), G (P, P) CSR or None,
+    rays). ``progress.update(n)`` is called on this thread as each chunk of n points lands;
+    if it raises (or the wait is interrupted), the queued chunks are cancelled and the running
+    ones finish before the exception propagates, so no thread outlives the scene.
 
     outputs : where each per-point field of the rows goes ({name: array-like taking
     ``out[a:b] = rows``}, :func:`.kernel.row_widths`); ``direct`` defaults to a new float64
     array. Every field the chunks return must have an output (the glossy matrices are too
     large to be collected here unasked).
     """
-    nb = settings.n_bands
     outputs = dict(outputs or {})
-    direct = outputs.setdefault("direct", np.empty((scene.n_points, nb * nb)))
+    direct = outputs.setdefault("direct",
+                                np.empty((scene.n_points, row_widths(settings)["direct"])))
     missing = set(row_widths(settings)) - set(outputs)
     if missing:
         raise ValueError(f"run_chunks needs an output for {sorted(missing)}")
