@@ -57,6 +57,13 @@ def scene(tmp_path_factory):
     save_lighting(d / "light.npz", c, {"source": "test"})
     sun = Lights([[0.0, 0.6, 0.8]], [[5e4, 5e4, 5e4]], [6.8e-5])
     save_lighting(d / "sun.npz", c, {"source": "test"}, sun)
+    from click.testing import CliRunner
+    from prt_cli.cli import cli
+
+    for name, extra in (("glossy", ()), ("cpca", ("--compress", "4:2"))):
+        res = CliRunner().invoke(cli, ["bake", str(d / "ball.obj"), "-o", str(d / f"{name}.prt.npz"),
+                                       "--mode", "glossy", "--bands", "3", "--samples", "16", *extra])
+        assert res.exit_code == 0, res.output
     return d
 
 
@@ -172,6 +179,69 @@ def test_the_data_says_how_lights_combine_with_each_transport_as_prt_render(scen
         assert "diffuse part" not in res.stderr
 
 
+def test_the_glossy_part_round_trips_with_prt_renders_lobe(scene, tmp_path):
+    """A raw and a CPCA glossy transport: the visibility, the CPCA means, bases, clusters and
+    weights come back bit for bit from their planar layout, the Gaunt coefficients are
+    prt's, and each transport's lobe is prt render's (the view's when given, else the
+    defaults prt render would take, with its notes)."""
+    from prt_cli.formats import load_lighting, load_transport
+    from prt_cli.render import Renderer, look_at, parse_background
+    from prt_cli.transport.glossy import gaunt
+    from prt_cli.viewer import build_view_data, write_data
+    from prt_cli.viewer.glossy import unpack_planar
+
+    mesh = load_mesh(scene / "ball.obj")
+    ts = [(load_transport(scene / n), n) for n in ("glossy.prt.npz", "cpca.prt.npz")]
+    surface = Renderer(mesh, ts[0][0]).surface
+    for shading in ({}, {"specular": (0.3, 0.2, 0.1), "exponent": 3.0}):
+        data = build_view_data(surface, ts, [(load_lighting(scene / "light.npz"), "l.npz")],
+                               camera=look_at((0, 0, 3), (0, 0, 0), (0, 1, 0), 40.0), width=32,
+                               height=24, background=parse_background("sh"), shading=shading)
+        write_data(tmp_path / DATA_NAME, data)
+        header, arrays = read_data(tmp_path / DATA_NAME)
+        raw, cpca = (e["glossy"] for e in header["transports"])
+        for e in (raw, cpca):
+            assert e["bands"] == 3 and e["vis_coeffs"] == 25 and e["lit"]["planes"] == 9
+            assert e["lit"]["count"] == mesh.n_vertices
+            assert e["specular"] == list(shading.get("specular", (0.2, 0.2, 0.2)))
+            assert e["exponent"] == shading.get("exponent", 2.0)   # 3 bands hold s ≤ 2 well
+            assert bool(e["notes"]) is not shading
+        assert header["view"]["specular"] == (list(shading["specular"]) if shading else None)
+        assert header["view"]["exponent"] == shading.get("exponent")
+    assert raw["form"] == "raw" and cpca["form"] == "cpca"
+    vis = ts[0][0].arrays["visibility"]
+    np.testing.assert_array_equal(unpack_planar(arrays[raw["rows"]["array"]],
+                                                raw["rows"]["layout"], 25), vis)
+    a = ts[1][0].arrays
+    k, n = a["cpca_basis"].shape[:2]
+    assert (cpca["clusters"], cpca["components"]) == (k, n) == (4, 2)
+    assert cpca["error"] == pytest.approx(float(ts[1][0].meta["cpca_error"]))
+    rows = unpack_planar(arrays[cpca["rows"]["array"]], cpca["rows"]["layout"], 25)
+    np.testing.assert_array_equal(rows.reshape(k, n + 1, 25)[:, 0], a["cpca_mean"])
+    np.testing.assert_array_equal(rows.reshape(k, n + 1, 25)[:, 1:], a["cpca_basis"])
+    w = unpack_planar(arrays[cpca["weights"]["array"]], cpca["weights"]["layout"], n + 1)
+    np.testing.assert_array_equal(w[:, 0], a["cpca_cluster"])
+    np.testing.assert_array_equal(w[:, 1:], a["cpca_weights"])
+    g = np.zeros((9, 9, 25))
+    idx = arrays[raw["gaunt"]["index"]]
+    g[idx[:, 0], idx[:, 1], idx[:, 2]] = arrays[raw["gaunt"]["value"]]
+    np.testing.assert_array_equal(g, gaunt(3))                                 # exact
+    # planes of four, slices of 2048² rows: the layout for more rows than one slice holds
+    from prt_cli.viewer.glossy import PlanarArray, PlanarLayout
+
+    big = PlanarLayout(5_000_000, 3)
+    assert (big.slices, big.height, big.layers) == (2, 2048, 6)
+    values = np.random.default_rng(1).normal(size=(3000, 7)).astype(np.float32)
+    import io
+
+    buf = io.BytesIO()
+    arr = PlanarArray.of(values)
+    arr.write(buf)
+    texels = np.frombuffer(buf.getvalue(), np.float32)
+    assert texels.size == np.prod(arr.shape)
+    np.testing.assert_array_equal(unpack_planar(texels, arr.layout.to_json(), 7), values)
+
+
 def test_uv_seams_split_vertices_once_per_distinct_uv():
     faces = np.array([[0, 1, 2], [0, 2, 3]])
     cuv = np.array([[[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]],
@@ -252,7 +322,8 @@ def test_a_folder_with_other_files_is_refused_unless_force(prt, scene, tmp_path)
 
 @pytest.mark.parametrize("case", ["mismatch", "no-parent", "is-file", "bad-port", "bad-fov",
                                   "bad-exposure", "env-missing", "missing-transport", "big",
-                                  "layers"])
+                                  "layers", "glossy-gpu", "specular-not-glossy",
+                                  "bad-exponent"])
 def test_bad_input_is_one_line_and_writes_nothing(prt, scene, tmp_path, case, monkeypatch):
     out = tmp_path / "site"
     extra, kw, needles = [], {}, []
@@ -280,6 +351,15 @@ def test_bad_input_is_one_line_and_writes_nothing(prt, scene, tmp_path, case, mo
     elif case == "layers":          # a transport texture deeper than WebGL2 guarantees
         monkeypatch.setattr("prt_cli.viewer.data.MAX_TEXTURE_LAYERS", 0)
         needles = ["ball.obj", "transport0", "texture layers", "WebGL2", "fewer bands"]
+    elif case == "glossy-gpu":      # a glossy part beyond the GPU memory the viewer allows
+        monkeypatch.setattr("prt_cli.viewer.glossy.MAX_GLOSSY_GPU_BYTES", 10_000)
+        kw["transports"] = ("glossy.prt.npz",)
+        needles = ["glossy.prt.npz", "GPU textures", "--compress"]
+    elif case == "specular-not-glossy":
+        extra, needles = ["--specular", "0.3"], ["--specular", "glossy transport"]
+    elif case == "bad-exponent":
+        extra, kw["transports"] = ["--exponent", "-2"], ("glossy.prt.npz",)
+        needles = ["--exponent", "> 0"]
     before = sorted(os.listdir(tmp_path))
     res = prt(*view_args(scene, out, *extra, **kw))
     assert_one_line_error(res, *needles)

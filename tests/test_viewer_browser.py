@@ -263,6 +263,102 @@ def test_sh_rotation_in_javascript_equals_python(main_page):
         assert err <= ROTATION_TOL, f"{want.shape[0]} coefficients: {err:.3g}"
 
 
+#: The JS rotation at 17 to 32 bands against a direct evaluation of the rotated function,
+#: relative to its peak (float64 throughout: the recurrence's rounding grows ~linearly with the
+#: band: measured 1.3e-14 at 32 bands), and the blocks' orthogonality (measured 1.9e-14).
+ROTATION_32_TOL = 1e-10
+ORTHOGONALITY_TOL = 1e-12
+
+
+def test_sh_rotation_in_javascript_holds_to_32_bands(main_page):
+    """The page lays out and rotates up to 1,024 coefficients (32 bands): there the rotated
+    coefficients c' = D(R) c are those of the rotated function, Σ c'_i Y_i(ω) = Σ c_i Y_i(R⁻¹ω)
+    at random directions — an independent reference: prt_cli.sh's evaluation, no rotation
+    recurrence — and every block D_l is orthogonal (a reflection too)."""
+    from prt_cli import sh
+    from prt_cli.rotation import rotation_from_euler
+
+    rng = np.random.default_rng(11)
+    dirs = rng.normal(size=(600, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    for bands in (17, 24, 32):
+        r = rotation_from_euler(rng.uniform(-180, 180, 3))
+        if bands == 24:
+            r = r @ np.diag([1.0, 1.0, -1.0])                      # det −1
+        c = rng.normal(size=(bands * bands, 3))
+        got = np.array(main_page.eval("([c, R]) => Array.from(prtSH.rotateCoeffs(c, R, 3))",
+                                      [c.ravel().tolist(), r.ravel().tolist()])).reshape(c.shape)
+        want = sh.eval_sh(dirs @ r, bands) @ c                     # rows: R⁻¹ω = Rᵀω
+        err = np.max(np.abs(sh.eval_sh(dirs, bands) @ got - want)) / np.max(np.abs(want))
+        assert err <= ROTATION_32_TOL, f"{bands} bands: {err:.3g}"
+        blocks = main_page.eval("([R, n]) => prtSH.shRotationBlocks(R, n).map((b) => Array.from(b))",
+                                [r.ravel().tolist(), bands])
+        worst = max(np.max(np.abs((b := np.reshape(d, (2 * l + 1, 2 * l + 1))) @ b.T
+                                  - np.eye(2 * l + 1))) for l, d in enumerate(blocks))
+        assert worst <= ORTHOGONALITY_TOL, f"{bands} bands: D Dᵀ − I up to {worst:.3g}"
+        print(f"\n{bands} bands: rotation {err:.2g}, orthogonality {worst:.2g}")
+
+
+#: The radiance pass at 32 bands against numpy's T·l in float64, relative to the largest
+#: value: float32 products of 1,024 terms (measured 3e-7).
+RADIANCE_32_TOL = 1e-5
+
+
+def test_32_band_transports_are_laid_out_and_shaded_exactly(browser, site_server, tmp_path):
+    """1,024 coefficients a vertex (32 bands, the most the page takes): mono (256 texels a
+    vertex) and per-channel (768) transports of random values — every coefficient weighs —
+    under a 32-band lighting. The radiance pass equals numpy's albedo · Σ l·T, and the first
+    frame equals prt render's image of the same in-memory objects (prt's files stop at
+    16 bands on this branch; the renderer does not)."""
+    from prt_cli.formats import Lighting, Transport
+    from prt_cli.imageio import encode_display
+    from prt_cli.render import Renderer, parse_background
+    from prt_cli.viewer import build_view_data, write_site
+
+    v, f, n = scenes.icosphere(3)
+    mesh = scenes.to_mesh(v, f)
+    rng = np.random.default_rng(5)
+    c = rng.normal(size=(1024, 3)) * 0.05
+    c[0] += 2.0 * math.sqrt(4 * math.pi)
+    light = Lighting(c)
+    meta = {"fingerprint": mesh.fingerprint, "mode": "unshadowed"}
+    values = (rng.normal(size=(mesh.n_vertices, 1024)) * 0.02).astype(np.float32)
+    values[:, 0] += 0.25
+    mono = Transport(values, meta)
+    rgb = Transport(np.stack([values, 0.8 * values[:, ::-1], 1.1 * values], axis=2),
+                    meta)
+    camera = look_at((0.4, 0.9, 3.2), (0, 0, 0), (0, 1, 0), 40.0)
+    with Renderer(mesh, mono) as r:
+        surface = r.surface
+        ref = encode_display(r.render(light, camera, W, H, background="sh").image[..., :3],
+                             exposure=-1.0)
+    data = build_view_data(surface, [(mono, "mono32"), (rgb, "rgb32")], [(light, "light32")],
+                           camera=camera, width=W, height=H, exposure=-1.0,
+                           background=parse_background("sh"))
+    assert [t["layout"]["stride"] for t in data.header["transports"]] == [256, 768]
+    write_site(site_server.root / "bands32", data)
+    page = Page(browser, site_server.url_of("bands32"))
+    try:
+        assert page.eval("window.prtError") is None, page.eval("window.prtError")
+        got = page.capture()
+        radiance = []
+        for index in (0, 1):
+            page.eval("(s) => prtView.set(s)", {"transport": index})
+            raw = base64.b64decode(page.eval("prtView.vertexRadiance()"))
+            radiance.append(np.frombuffer(raw, np.float32).reshape(-1, 4)[:, :3])
+        assert page.problems() == []
+    finally:
+        page.close()
+    albedo = surface.vertex_albedo.astype(np.float64)
+    for t, have in zip((mono, rgb), radiance):
+        tt = np.asarray(t.transport, np.float64)
+        want = albedo * (tt @ c if tt.ndim == 2 else np.einsum("vic,ic->vc", tt, c))
+        err = np.max(np.abs(have - want)) / np.max(np.abs(want))
+        assert err <= RADIANCE_32_TOL, f"{t.kind} at 32 bands: {err:.2e}"
+    mask = interior_mask(mesh.vertices, mesh.faces, camera, W, H)
+    assert_equal_images(got, ref, mask, "32 bands, first frame")
+
+
 def test_a_drag_rotates_the_light_by_what_the_page_reports(main_page, scene, tmp_path):
     page = main_page.page
     main_page.eval("(s) => prtView.set(s)", {"transport": 0, "euler": [0, 0, 0],
@@ -326,9 +422,9 @@ def test_a_missing_or_damaged_data_file_is_a_readable_message(browser, main_site
             page.close()
 
 
-def test_a_textured_mesh_equals_prt_render(browser, site_server, tmp_path):
-    """Per-corner UVs across a seam (vertices split for the GPU), an 8-bit sRGB texture and a
-    float one, looked up per pixel exactly as prt render does."""
+def seam_ball(d):
+    """``d/ball.obj``: an icosphere with spherical per-corner UVs across a seam (its vertices
+    are split for the GPU) and an 8-bit texture ``d/tex.png`` through ``d/m.mtl``."""
     v, f, n = scenes.icosphere(3)
     # spherical UVs with a seam: faces that straddle u = 0/1 get corners past 1
     u = 0.5 + np.arctan2(v[:, 0], v[:, 2]) / (2 * np.pi)
@@ -340,9 +436,15 @@ def test_a_textured_mesh_equals_prt_render(browser, site_server, tmp_path):
     face_uv = np.arange(uv.shape[0]).reshape(-1, 3)
     yy, xx = np.mgrid[0:32, 0:64]
     tex = np.stack([(xx * 4) % 256, (yy * 8) % 256, ((xx // 8 + yy // 8) % 2) * 200 + 30], -1)
-    Image.fromarray(tex.astype(np.uint8)).save(tmp_path / "tex.png")
-    (tmp_path / "m.mtl").write_text("newmtl m\nKd 1 1 1\nmap_Kd tex.png\n")
-    write_obj(tmp_path / "ball.obj", v, f, n, uv=uv, face_uv=face_uv, mtl="m.mtl")
+    Image.fromarray(tex.astype(np.uint8)).save(d / "tex.png")
+    (d / "m.mtl").write_text("newmtl m\nKd 1 1 1\nmap_Kd tex.png\n")
+    write_obj(d / "ball.obj", v, f, n, uv=uv, face_uv=face_uv, mtl="m.mtl")
+
+
+def test_a_textured_mesh_equals_prt_render(browser, site_server, tmp_path):
+    """Per-corner UVs across a seam (vertices split for the GPU), an 8-bit sRGB texture and a
+    float one, looked up per pixel exactly as prt render does."""
+    seam_ball(tmp_path)
     from prt_cli.imageio import read_image, write_image
 
     write_image(tmp_path / "tex.exr", read_image(tmp_path / "tex.png") ** 0.7)
@@ -481,7 +583,7 @@ def test_the_sh_background_grid_equals_prts_sh_reconstruction(main_page):
     from prt_cli.envmap import latlong_dir
 
     rng = np.random.default_rng(3)
-    for bands, (w, h) in ((1, (8, 4)), (5, (24, 12)), (16, (64, 32))):
+    for bands, (w, h) in ((1, (8, 4)), (5, (24, 12)), (16, (64, 32)), (32, (96, 48))):
         c = rng.normal(size=(bands * bands, 3))
         got = np.array(main_page.eval(
             "async ([c, w, h]) => Array.from((await import('./shgrid.js')).shGrid(c, w, h))",

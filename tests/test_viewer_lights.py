@@ -442,11 +442,12 @@ def test_the_readme_screenshot_is_the_demo_in_the_viewer_equal_to_prt_render(
         Path(target).write_bytes(shot.read_bytes())
 
 
-def test_a_glossy_transport_shows_its_diffuse_part_with_the_lights(browser, site_server, lit):
-    """A glossy bake (the glossy issue): the page draws its diffuse part — with the lights'
-    shadowed direct light — and says so on the command line and in its status line; the
-    image equals prt render's of that diffuse part saved on its own (a shadowed transport),
-    so the glossy members are left out, not mixed in."""
+def test_a_glossy_transports_diffuse_part_with_the_lights(browser, site_server, lit):
+    """A glossy bake with its glossy part switched off (the page's checkbox): the page draws
+    its diffuse part — with the lights' shadowed direct light — and says so in its status
+    line; the image equals prt render's of that diffuse part saved on its own (a shadowed
+    transport), so the glossy members are left out, not mixed in. (The glossy part itself:
+    tests/test_viewer_glossy.py.)"""
     from prt_cli.formats import load_lighting, load_transport, save_transport
     from prt_cli.rotation import parse_rotation
 
@@ -459,17 +460,26 @@ def test_a_glossy_transport_shows_its_diffuse_part_with_the_lights(browser, site
                    kind="diffuse")
     flags = ["--rotate", "0,120,0", "--background", "sh", "--tonemap", "aces", "--exposure",
              "-4.5"]
-    res = run("view", d / "scene.obj", "-t", d / "glossy.prt.npz", "-l", d / "sky.npz", "-o",
-              site_server.root / "glossy", *CAMERA_FLAGS, *flags)
-    assert "a glossy transport; the viewer shows its diffuse part" in res.output, res.output
+    run("view", d / "scene.obj", "-t", d / "glossy.prt.npz", "-l", d / "sky.npz", "-o",
+        site_server.root / "glossy", *CAMERA_FLAGS, *flags)
     refs = []
     for seed in (0, 1):
         out = d / f"glossy-{seed}.png"
         run("render", d / "scene.obj", "-t", d / "glossy-diffuse.prt.npz", "-l", d / "sky.npz",
             "-o", out, *CAMERA_FLAGS, *flags, "--seed", seed)
         refs.append(read_png(out))
-    got, status = open_view(browser, site_server, "glossy")
-    assert "shows the diffuse part of this glossy transport" in status, status
+    page = Page(browser, site_server.url_of("glossy"))
+    try:
+        assert page.eval("window.prtError") is None, page.eval("window.prtError")
+        page.page.uncheck("#glossy")
+        got = page.capture()
+        page.page.wait_for_function("document.getElementById('status').textContent"
+                                    ".includes('glossy part off')", timeout=30000)
+        status = page.page.locator("#status").inner_text()
+        assert page.problems() == []
+    finally:
+        page.close()
+    assert "glossy part off (diffuse part shown)" in status, status
     regions = shadow_regions(lit["mesh"], load_lighting(d / "sky.npz").lights,
                              parse_rotation("0,120,0"))
     assert_lit_view_equal(got, refs[0], refs[1], lit["mask"], regions, "glossy: diffuse part")

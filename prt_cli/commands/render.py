@@ -23,6 +23,20 @@ def _vec3(text: str | None, name: str):
     return list(vals)
 
 
+def _glossy_options(specular, exponent) -> dict:
+    """The glossy shader's render-time options from --specular and --exponent (only those
+    given), checked."""
+    opts = {}
+    if specular is not None or exponent is not None:
+        from ..render.glossy import parse_exponent, parse_specular
+
+        if specular is not None:
+            opts["specular"] = parse_specular(specular)
+        if exponent is not None:
+            opts["exponent"] = parse_exponent(exponent)
+    return opts
+
+
 def _check_env_gamma(env_gamma: float | None) -> None:
     if env_gamma is not None and not (math.isfinite(env_gamma) and env_gamma > 0):
         raise ParameterError(f"--env-gamma must be a positive number, got {env_gamma:g}")
@@ -186,14 +200,7 @@ def command(ctx, mesh, transport_path, light_path, output, width, height, spp, l
     rot = parse_rotation(rotate)
     bg = _background(ctx, background, env_path)
     alb = R.parse_albedo(albedo)
-    glossy_opts = {}
-    if specular is not None or exponent is not None:
-        from ..render.glossy import parse_exponent, parse_specular
-
-        if specular is not None:
-            glossy_opts["specular"] = parse_specular(specular)
-        if exponent is not None:
-            glossy_opts["exponent"] = parse_exponent(exponent)
+    glossy_opts = _glossy_options(specular, exponent)
     origin = _vec3(camera_origin, "--camera-origin")
     target = _vec3(camera_target, "--camera-target")
     up = _vec3(camera_up, "--camera-up")

@@ -25,6 +25,9 @@ RENDER_OPTIONS = {
     "tonemap": "Display mapping of the first view (the page has a menu): clamp = clip to "
                "[0,1]; reinhard = x/(1+x); aces = Narkowicz's ACES filmic fit.",
     "albedo": None, "texture_path": None, "rotate": None,
+    "specular": "Glossy transport: the lobe's colour ks of the first view (linear, each in "
+                "[0, 1]; default 0.2 grey, stated when used); the page has a field.",
+    "exponent": None,
 }
 
 
@@ -65,7 +68,8 @@ def _with_render_options(cmd: click.Command) -> click.Command:
 @click.pass_context
 def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port, width, height,
             camera_origin, camera_target, camera_up, fov, background, env_path, env_layout,
-            env_gamma, exposure, tonemap, albedo, texture_path, rotate) -> None:
+            env_gamma, exposure, tonemap, albedo, texture_path, rotate, specular,
+            exponent) -> None:
     """Write a real-time WebGL2 viewer of a mesh's PRT: orbit, rotate the light, switch transports.
 
     The page's vertex shader computes exit radiance = albedo · Σ lighting · transport exactly
@@ -76,9 +80,12 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
     split off the map (a lighting file's lights, conventions §7) are handled as prt render
     handles them: their direct light shadowed with a shadow map softened by their angular
     size (unshadowed with an unshadowed bake), their bounce light through an interreflected
-    transport's direct part, and the SH background showing the whole map. The folder is
-    static (HTML, JS, GLSL and one data file, nothing fetched from elsewhere): open it
-    through any web server, e.g. with --serve.
+    transport's direct part, and the SH background showing the whole map. A glossy
+    transport (prt bake --mode glossy, raw or --compress K:N) is shown as prt render shows
+    it: M_p·l per vertex when the light turns, the Phong lobe (--specular, --exponent; the
+    page has fields and a switch) at the mirror direction per pixel, so the highlight moves
+    as you orbit. The folder is static (HTML, JS, GLSL and one data file, nothing fetched
+    from elsewhere): open it through any web server, e.g. with --serve.
 
     \b
     Examples:
@@ -86,10 +93,14 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
           -l sky.light.npz -o knot-view/ --serve
       prt view bunny.obj -t bunny.prt.npz -l light.npz -o site/ --width 800 --height 600 \\
           --camera-origin 0,0.3,1.2 --fov 35 --background env --env sky.hdr --tonemap aces
+      prt view knot.obj -t knot.glossy.prt.npz -l sky.light.npz -o glossy/ \\
+          --specular 0.3 --exponent 11 --serve
 
     Limits: the data must fit the textures every WebGL2 browser has (transport textures of
     2048 texels per row and at most 256 layers, albedo and background maps up to 8192 on a
-    side) and stay below 2 GiB; what does not fit is refused before anything is written.
+    side) and stay below 2 GiB, and a glossy transport's textures 1 GiB of GPU memory (about
+    1 M vertices raw at 6 bands, 2 M compressed); what does not fit is refused before
+    anything is written.
     """
     from .. import render as R
     from ..atomic import check_distinct
@@ -107,6 +118,7 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
                              f"{MAX_TEXTURE_SIDE}x{MAX_TEXTURE_SIDE} browsers draw")
     R.check_exposure(exposure)
     render_command._check_env_gamma(env_gamma)
+    glossy_opts = render_command._glossy_options(specular, exponent)
     rot = parse_rotation(rotate)
     bg = render_command._background(ctx, background, env_path)
     alb = R.parse_albedo(albedo)
@@ -139,9 +151,12 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
                 surface, vertices = renderer.surface, renderer.vertices
             extra = V.shown_parts(t)
             if extra:
-                warn(ctx, f"{path}: a {t.kind} transport; the viewer shows its diffuse part "
-                          f"(not {', '.join(extra)})")
+                warn(ctx, f"{path}: a {t.kind} transport; the viewer leaves out its "
+                          f"{', '.join(extra)}")
             transports.append((t, path))
+        if glossy_opts and not any(t.kind.startswith("glossy") for t, _ in transports):
+            raise ParameterError("--specular and --exponent apply to a glossy transport; none "
+                                 "of the transports is one (bake it with --mode glossy)")
         lightings = [(load_lighting(p), p) for p in light_paths]
         for t, tp in transports:
             for lt, lp in lightings:
@@ -160,8 +175,12 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
         data = V.build_view_data(surface, transports, lightings, camera=camera, width=width,
                                  height=height, exposure=exposure, tonemap=tonemap,
                                  rotation=rot, background=bg, env=env, target=pivot, up=up,
-                                 mesh_path=mesh, rotation_text=rotate or "")
+                                 mesh_path=mesh, rotation_text=rotate or "",
+                                 shading=glossy_opts)
         V.check_limits(data, f"the viewer data of {mesh}")
+        for entry in data.header["transports"]:
+            for note in (entry["glossy"] or {}).get("notes", ()):
+                warn(ctx, f"{entry['name']}: {note}")
         if any(len(lt["lights"]) for lt in data.header["lightings"]):
             # what prt render says of these transports with lights, said here too
             for entry in data.header["transports"]:

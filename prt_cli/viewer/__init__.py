@@ -10,6 +10,8 @@ lightings, and see split-off lights (conventions §7) shadowed with a shadow map
 One concept per module:
 
 - :mod:`.data`     the binary data file (``scene.prtv``): layout, texture limits, writer, reader;
+- :mod:`.glossy`   a glossy transport's glossy part in the data: the planar layout of its
+  visibility or CPCA, the Gaunt coefficients, the lobe, the GPU memory it needs;
 - :mod:`.scene`    prt's objects (surface, transports, lightings, camera, settings) → the data;
 - :mod:`.site`     the folder: the page's static files (package data in ``static/``) and the
   all-or-nothing write;
@@ -20,10 +22,15 @@ The page itself (``static/``): ``main.js`` (start-up, ``window.prtReady``/``prtE
 ``prtView``), ``data.js`` (reads the data file), ``shrotation.js`` (SH rotation, Euler
 angles), ``shgrid.js`` (the SH background, tabulated), ``camera.js`` (look-at, projection,
 orbit), ``renderer.js`` (WebGL2: buffers, textures, the radiance pass by transform feedback,
-shadow maps, frames), ``ui.js`` (menus, slider, mouse); GLSL in ``radiance.vert`` (Σ l·T per
-vertex, and the lights' bounce light Σ l_L (T − T⁰)), ``surface.*`` (Gouraud, texture, the
-lights' direct light through the shadow maps), ``background.*``, ``shadow.*`` and
-``common.glsl`` (exposure, tone mapping, sRGB — the formulas of :mod:`prt_cli.imageio`).
+shadow maps, frames), ``glossy.js`` (the glossy table G·l, the transfer passes, the glossy
+surface's textures), ``glutil.js`` (programs, the planar layout), ``timing.js`` (each pass's
+cost), ``ui.js`` (menus, slider, lobe, mouse); GLSL in ``radiance.vert`` (Σ l·T per vertex,
+and the lights' bounce light Σ l_L (T − T⁰)), ``transfer.frag`` (M_p·l per vertex, raw and
+CPCA) with ``pass.vert``, ``surface.*`` (Gouraud, texture, the lights' direct light through
+the shadow maps; the glossy term and highlights, its corners pulled from textures),
+``sh.glsl`` (ρ_l·Y(r)), ``transfer_vertex.glsl`` (the per-fragment transfer lookup),
+``planar.glsl``, ``background.*``, ``shadow.*`` and ``common.glsl`` (exposure, tone mapping,
+sRGB — the formulas of :mod:`prt_cli.imageio`).
 """
 
 from .data import (DATA_NAME, MAX_DATA_BYTES, MAX_TEXTURE_LAYERS, MAX_VIEW_LIGHTS,

@@ -36,6 +36,13 @@ from the start of the array block, so the page takes zero-copy typed-array views
     lights send their bounce light through it (an interreflected transport that keeps it).
 ``env`` (H, W, 3) float32
     the ``--background env`` map as a lat-long (conventions §3), linear.
+``glossy<k>`` (L, H, 2048, 4) float32, ``cpca_weights<k>`` likewise
+    the glossy part of a ``glossy`` or ``glossy-cpca`` transport k in the planar layout of
+    :mod:`.glossy`: the per-vertex visibility v_p (W = (2n − 1)² numbers a vertex), or the
+    CPCA cluster means and bases (K·(N + 1) rows of W, cluster k's mean then its N basis
+    vectors) and per vertex its cluster (as a float: exact below 2²⁴) and N weights.
+``gaunt<n>_index`` (nnz, 3) uint32, ``gaunt<n>_value`` (nnz,) float64
+    the non-zero real Gaunt coefficients G_ij,w of n-band glossy transfer (conventions §8).
 
 Lighting coefficients (n² × 3) and lights (conventions §7) are small: they are in the header,
 as JSON numbers that round-trip float32 exactly; with lights, also their own SH projection
@@ -43,8 +50,10 @@ as JSON numbers that round-trip float32 exactly; with lights, also their own SH 
 as prt render's shader does: ``shadowed``, ``bounce`` (through T − T⁰) and the ``note`` the
 page shows when their bounce light is left out.
 
-Version 2 (the light-split issue) added ``direct<k>``, ``lights_sh`` and the transports'
-``lights``; a page reads only its own version (page and data are always written together).
+Version 2 added ``direct<k>``, ``lights_sh`` and the transports' ``lights``; version 3 the
+glossy arrays, each glossy transport's ``glossy`` entry (:func:`.glossy.glossy_entry`) and the
+view's lobe (``specular``, ``exponent``, ``glossy``). A page reads only its own version (page
+and data are always written together).
 
 Limits (:func:`check_limits`): every texture must fit the sizes every WebGL2 implementation
 supports (:data:`TRANSPORT_TEXTURE_WIDTH`, :data:`MAX_TEXTURE_LAYERS`, :data:`MAX_TEXTURE_SIDE`),
@@ -64,7 +73,7 @@ import numpy as np
 from ..errors import FormatError, ParameterError
 
 MAGIC = b"PRTV"
-DATA_VERSION = 2
+DATA_VERSION = 3
 #: Every array starts at a multiple of this many bytes (typed arrays need their element size;
 #: 16 keeps every view aligned whatever the dtype).
 ALIGN = 16
@@ -195,6 +204,9 @@ class ViewData:
             lay = data.layout
             self.arrays.append(Array(name, data, "float32", (lay.layers, lay.height, lay.width, 4)))
             return
+        if hasattr(data, "write"):            # streamed (glossy.PlanarArray)
+            self.arrays.append(Array(name, data, data.dtype, tuple(data.shape)))
+            return
         a = np.ascontiguousarray(data, dtype=dtype)
         self.arrays.append(Array(name, a, a.dtype.name, tuple(a.shape)))
 
@@ -261,7 +273,7 @@ def write_data(path, data: ViewData) -> int:
         for a in data.arrays:
             start = table[a.name]["offset"]
             _write_zeros(f, start - pos)
-            if isinstance(a.data, TransportArray):
+            if hasattr(a.data, "write"):
                 a.data.write(f)
             else:
                 f.write(np.ascontiguousarray(a.data).astype(a.data.dtype.newbyteorder("<"),

@@ -21,6 +21,11 @@ l_L the lights' own SH (:meth:`~prt_cli.lights.Lights.sh`, computed here once in
 frame, float64) rotated in the page with the same exact SH rotation as l. Which of these applies
 to a transport is asked of prt render's own shader (:func:`~prt_cli.render.make_shader`), so the
 two cannot disagree.
+
+A glossy transport adds what :class:`~prt_cli.render.glossy.GlossyShader` adds — the glossy
+term ks Σ ρ_l Y(r)·(M_p l) per pixel and the lights' highlights — from the data of
+:mod:`.glossy`, with the lobe (specular colour, exponent, defaults and notes) of prt render's
+own shader built with the same options.
 """
 
 from __future__ import annotations
@@ -29,10 +34,12 @@ import os
 
 import numpy as np
 
+from ..conventions import MAX_BANDS
 from ..errors import ParameterError
 from ..imageio import linear_to_srgb
 from .data import (DATA_VERSION, MAX_ENV_WIDTH, MAX_VIEW_LIGHTS, TextureLayout, TransportArray,
                    ViewData, json_floats, transport_stride)
+from .glossy import glossy_entry
 
 #: A texture is stored as 8-bit sRGB (4 B/texel, decoded by the GPU) when that reproduces it
 #: to within this much (an 8-bit sRGB source decoded by prt round-trips to ~1e-7); otherwise
@@ -104,6 +111,7 @@ def transport_entry(transport, path, index: int, shader=None
                     ) -> tuple[dict, TransportArray, TransportArray | None]:
     """Header entry and texel arrays of one transport: its diffuse part (``transport``) and,
     when the lights' bounce light goes through it, its direct part T⁰ (``direct``, mono).
+    A glossy kind's glossy part is :func:`.glossy.glossy_entry`'s (``build_view_data`` adds it).
 
     shader : prt render's shader of the transport (:func:`~prt_cli.render.make_shader`), which
     says how split-off lights combine with it; None for a bare array (no lights terms).
@@ -122,8 +130,10 @@ def transport_entry(transport, path, index: int, shader=None
         "name": _name(path), "kind": kind, "mode": str(meta.get("mode", "") or ""),
         "bands": bands, "coeffs": n_coeffs, "per_channel": per_channel,
         "array": f"transport{index}", "layout": layout.to_json(),
-        # Kinds with more than the diffuse part (glossy): the page shows the diffuse part.
+        # Members the page does not draw (none of prt's kinds today: a glossy kind's glossy
+        # part is drawn, its entry ``glossy``).
         "shown": "diffuse part" if extra else "all",
+        "glossy": None,
         # Split-off lights (conventions §7), as prt render's shader combines them:
         # shadowed or not, and whether their bounce light goes through T − T⁰.
         "lights": {"shadowed": bool(getattr(shader, "lights_shadowed", True)),
@@ -142,10 +152,16 @@ def transport_entry(transport, path, index: int, shader=None
     return entry, TransportArray(t, layout), direct
 
 
+#: The members of a transport file the page draws: the diffuse part, its direct part T⁰, and
+#: a glossy kind's visibility or its CPCA (conventions §8).
+DRAWN_MEMBERS = frozenset({"transport", "direct", "visibility", "cpca_mean", "cpca_basis",
+                           "cpca_weights", "cpca_cluster"})
+
+
 def shown_parts(transport) -> list:
-    """Members of a transport beyond what the page draws (its diffuse ``transport`` and the
-    direct part ``direct``): a glossy kind's lobes, which the page leaves out."""
-    return sorted(set(getattr(transport, "arrays", None) or {}) - {"transport", "direct"})
+    """Members of a transport beyond what the page draws (:data:`DRAWN_MEMBERS`): none for
+    the kinds prt bakes today."""
+    return sorted(set(getattr(transport, "arrays", None) or {}) - DRAWN_MEMBERS)
 
 
 def lighting_entry(lighting, path, sh_bands: int = 0) -> dict:
@@ -169,14 +185,14 @@ def lighting_entry(lighting, path, sh_bands: int = 0) -> dict:
             "radiance": json_floats(np.asarray(lights.radiance[k], np.float32)),
             "solid_angle": float(np.float32(lights.solid_angle[k]))})
     if n_lights:
-        entry["lights_sh"] = json_floats(lights.sh(min(16, max(bands, int(sh_bands)))))
+        entry["lights_sh"] = json_floats(lights.sh(min(MAX_BANDS, max(bands, int(sh_bands)))))
     return entry
 
 
 def build_view_data(surface, transports, lightings, *, camera, width: int, height: int,
                     exposure: float = 0.0, tonemap: str = "clamp", rotation=None,
                     background=None, env=None, target=None, up=None, mesh_path=None,
-                    rotation_text: str = "") -> ViewData:
+                    rotation_text: str = "", shading: dict | None = None) -> ViewData:
     """The data file of a viewer site.
 
     surface : :class:`~prt_cli.render.Surface` (from a :class:`~prt_cli.render.Renderer`, so
@@ -188,7 +204,9 @@ def build_view_data(surface, transports, lightings, *, camera, width: int, heigh
     :class:`~prt_cli.envmap.EnvMap` shown by the ``env`` background. target : the point the
     orbit turns about (default: the point of the view ray nearest the bounding sphere's
     centre); up : the world up the orbit keeps (default: the camera's image up).
-    rotation_text : the ``--rotate`` text, shown by the page.
+    rotation_text : the ``--rotate`` text, shown by the page. shading : prt render's
+    render-time options of the glossy kinds (``specular``, ``exponent``: the first view's lobe,
+    defaults resolved per transport as prt render resolves them).
     """
     from ..render import bounding_sphere
 
@@ -228,13 +246,21 @@ def build_view_data(surface, transports, lightings, *, camera, width: int, heigh
     from ..render import make_shader
 
     t_entries = []
+    added = set()
     for k, (t, path) in enumerate(transports):
-        shader = make_shader(surface, t, path=path)
+        glossy = str(getattr(t, "kind", "")).startswith("glossy")
+        shader = make_shader(surface, t, shading if glossy else None, path=path)
         entry, arr, direct = transport_entry(t, path, k, shader)
         t_entries.append(entry)
         data.add(entry["array"], arr)
         if direct is not None:
             data.add(entry["direct"]["array"], direct)
+        if glossy:
+            entry["glossy"], arrays = glossy_entry(t, shader, k, _name(path))
+            for name, a in arrays:
+                if name not in added:
+                    data.add(name, a)
+                    added.add(name)
     most = max(e["bands"] for e in t_entries)
     l_entries = [lighting_entry(lt, path, most) for lt, path in lightings]
 
@@ -273,6 +299,13 @@ def build_view_data(surface, transports, lightings, *, camera, width: int, heigh
             "background": {"kind": bg.kind if bg is not None else "color",
                            "color": json_floats(bg.color if bg is not None else (0, 0, 0))},
             "transport": 0, "lighting": 0,
+            # the glossy lobe as given (None: each glossy transport's own default, its
+            # entry's), and whether a glossy transport shows its glossy part
+            "specular": None if not (shading or {}).get("specular") else
+            [float(x) for x in shading["specular"]],
+            "exponent": None if (shading or {}).get("exponent") is None else
+            float(shading["exponent"]),
+            "glossy": True,
         },
     }
     return data

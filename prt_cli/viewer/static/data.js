@@ -3,12 +3,15 @@
 // uint32 0), a JSON header, then little-endian arrays at 16-byte-aligned offsets, returned as
 // zero-copy typed-array views. Every check a damaged or foreign file can fail says so in words.
 
-export const DATA_VERSION = 2;
+import { MAX_BANDS } from "./shrotation.js";
+
+export const DATA_VERSION = 3;
 
 export class DataError extends Error {}
 
 const DTYPES = {
   float32: Float32Array, float16: Uint16Array, uint32: Uint32Array, uint8: Uint8Array,
+  float64: Float64Array,
 };
 
 function fail(name, problem) {
@@ -153,9 +156,10 @@ function checkScene(h, a, name) {
   };
   for (const t of h.transports) {
     texels(t.array, t.layout, `transport ${t.name}`);
-    if (t.bands < 1 || t.bands > 16 || t.coeffs !== t.bands * t.bands) {
-      fail(name, `transport ${t.name} has ${t.coeffs} coefficients, not 1 to 16 bands`);
+    if (t.bands < 1 || t.bands > MAX_BANDS || t.coeffs !== t.bands * t.bands) {
+      fail(name, `transport ${t.name} has ${t.coeffs} coefficients, not 1 to ${MAX_BANDS} bands`);
     }
+    if (t.glossy) checkGlossy(t, a, vertices, (problem) => fail(name, `transport ${t.name}: ${problem}`));
     if (!t.lights) fail(name, `transport ${t.name} does not say how lights combine with it`);
     if (t.direct) {
       texels(t.direct.array, t.direct.layout, `the direct part of transport ${t.name}`);
@@ -167,15 +171,59 @@ function checkScene(h, a, name) {
   const most = Math.max(...h.transports.map((t) => t.bands));
   for (const l of h.lightings) {
     if (!Array.isArray(l.coeffs) || l.coeffs.length !== l.bands * l.bands ||
-        l.bands < 1 || l.bands > 16) {
-      fail(name, `lighting ${l.name} must hold n² coefficients of 1 to 16 bands`);
+        l.bands < 1 || l.bands > MAX_BANDS) {
+      fail(name, `lighting ${l.name} must hold n² coefficients of 1 to ${MAX_BANDS} bands`);
     }
     if (!Array.isArray(l.lights)) fail(name, `lighting ${l.name} has no list of lights`);
     if (l.lights.length) {
-      const n = Math.min(16, Math.max(l.bands, most));
+      const n = Math.min(MAX_BANDS, Math.max(l.bands, most));
       if (!Array.isArray(l.lights_sh) || l.lights_sh.length !== n * n) {
         fail(name, `lighting ${l.name} must hold its lights' SH (${n * n} coefficients)`);
       }
     }
+  }
+}
+
+/** The glossy part of a transport entry against its arrays (prt_cli/viewer/glossy.py). */
+function checkGlossy(t, a, vertices, fail) {
+  const e = t.glossy;
+  const planar = (key, L, count, planes) => {
+    const arr = a[key];
+    if (!arr) fail(`has no ${key} array`);
+    const s = arr.shape;
+    if (!L || L.count !== count || L.planes !== planes || s[0] !== L.layers ||
+        s[1] !== L.height || s[2] !== 2048 || s[3] !== 4 || L.layers !== L.planes * L.slices ||
+        L.height * 2048 * L.slices < count) {
+      fail(`${key}: its planar layout does not fit its array`);
+    }
+  };
+  const n = e.bands, w = (2 * n - 1) ** 2;
+  if (n !== t.bands || e.vis_coeffs !== w || n < 2 || n > 8) {
+    fail(`its glossy part is not ${t.bands}-band transfer of 2 to 8 bands`);
+  }
+  if (e.lit.count !== vertices || e.lit.planes !== 3 * Math.ceil(n * n / 4)) {
+    fail("its lit layout does not fit its vertices");
+  }
+  const rows = e.form === "cpca" ? e.clusters * (e.components + 1) : vertices;
+  planar(e.rows.array, e.rows.layout, rows, Math.ceil(w / 4));
+  if (e.form === "cpca") {
+    planar(e.weights.array, e.weights.layout, vertices, Math.ceil((e.components + 1) / 4));
+    const wt = a[e.weights.array];
+    for (let v = 0; v < vertices; v++) {
+      const k = wt[Math.floor(v / 4194304) * e.weights.layout.height * 8192 + (v % 4194304) * 4];
+      if (!(k >= 0 && k < e.clusters && Number.isInteger(k))) fail(`vertex ${v} has no cluster`);
+    }
+  } else if (e.form !== "raw") {
+    fail(`its glossy form ${e.form} is unknown`);
+  }
+  const gi = a[e.gaunt.index], gv = a[e.gaunt.value];
+  if (!gi || !gv || gv.length !== e.gaunt.count || gi.length !== 3 * e.gaunt.count) {
+    fail("has no Gaunt coefficients of its bands");
+  }
+  for (let k = 0; k < gi.length; k += 3) {
+    if (gi[k] >= n * n || gi[k + 1] >= n * n || gi[k + 2] >= w) fail("a Gaunt index is out of range");
+  }
+  if (!(Array.isArray(e.specular) && e.specular.length === 3 && e.exponent > 0)) {
+    fail("its glossy lobe has no specular colour or exponent");
   }
 }

@@ -11,13 +11,15 @@ import { OrbitCamera } from "./camera.js";
 import { Renderer, ViewerError } from "./renderer.js";
 import { Controls, DEG_PER_PIXEL } from "./ui.js";
 import * as sh from "./shrotation.js";
+import { MAX_EXPONENT, WELL_REPRESENTED, energyBeyond } from "./glossy.js";
 
 window.prtReady = false;
 window.prtError = null;
 window.prtSH = sh;
 
-const SHADERS = ["common.glsl", "radiance.vert", "radiance.frag", "surface.vert", "surface.frag", "background.vert", "background.frag",
-                 "shadow.vert", "shadow.frag"];
+const SHADERS = ["common.glsl", "radiance.vert", "radiance.frag", "surface.vert", "surface.frag",
+                 "background.vert", "background.frag", "shadow.vert", "shadow.frag", "planar.glsl",
+                 "pass.vert", "transfer.frag", "sh.glsl", "transfer_vertex.glsl"];
 
 function showError(message) {
   window.prtError = message;
@@ -41,6 +43,36 @@ async function fetchText(name) {
   }
   if (!r.ok) throw new DataError(`${name}: not found (HTTP ${r.status}): the viewer folder is incomplete`);
   return r.text();
+}
+
+/** The glossy part of the status line: the transfer's form, the lobe, and what it costs. */
+function glossyText(t, lobe) {
+  const e = t.glossy;
+  const form = e.form === "cpca"
+    ? `CPCA ${e.clusters} clusters × ${e.components}` +
+      (e.error !== null ? ` (error ${(100 * e.error).toFixed(2)} %)` : "")
+    : "raw transfer";
+  if (!lobe) return `glossy ${form}: glossy part off (diffuse part shown)`;
+  const beyond = energyBeyond(lobe.exponent, e.bands);
+  return `glossy ${form}, exponent ${+lobe.exponent.toPrecision(6)}` +
+    (beyond > WELL_REPRESENTED ? ` (too sharp for ${e.bands} bands: ` +
+      `${(100 * beyond).toFixed(0)} % of the lobe's energy beyond them, blurred)` : "");
+}
+
+/** A specular colour ks: [r, g, b] (or one grey value), each in [0, 1]. */
+function checkSpecular(v) {
+  const rgb = typeof v === "number" ? [v, v, v] : Array.from(v, Number);
+  if (rgb.length !== 3 || rgb.some((x) => !(x >= 0 && x <= 1))) {
+    throw new RangeError("specular must be R,G,B (or one grey value), each in [0, 1]");
+  }
+  return rgb;
+}
+
+/** A Phong exponent in (0, 10⁴]. */
+function checkExponent(v) {
+  const s = Number(v);
+  if (!(s > 0 && s <= MAX_EXPONENT)) throw new RangeError(`exponent must be > 0 and ≤ ${MAX_EXPONENT}`);
+  return s;
 }
 
 function toBase64(bytes) {
@@ -94,6 +126,8 @@ async function main() {
     rotation: h.view.rotation.flat(), exposure: h.view.exposure, tonemap: h.view.tonemap,
     background: { kind: h.view.background.kind, color: h.view.background.color },
     camera,
+    // the glossy lobe: null = each glossy transport's own (its entry's); glossy: shown or not
+    specular: h.view.specular, exponent: h.view.exponent, glossy: h.view.glossy !== false,
   };
   view.home = { rotation: view.rotation.slice() };
 
@@ -102,7 +136,8 @@ async function main() {
   const draw = () => {
     renderer.draw(view);
   };
-  const controls = new Controls(document.getElementById("panel"), canvas, h, view, camera, () => {
+  const controls = new Controls(document.getElementById("panel"), canvas, h, view, camera,
+                                { specular: checkSpecular, exponent: checkExponent }, () => {
     if (pending) return;
     pending = true;
     requestAnimationFrame((now) => {
@@ -115,17 +150,36 @@ async function main() {
       }
       const dt = last ? now - last : 0;
       last = now;
-      controls.showStatus(status(dt));
+      pollTimes(dt);
     });
   });
   const status = (dt) => {
-    const t = h.transports[view.transport];
+    const t = h.transports[view.transport], ms = renderer.timer.ms;
+    const f = (x) => (x === undefined ? "…" : x.toFixed(x < 10 ? 2 : 1));
+    const lobe = renderer.glossyLobe(view);
+    const mb = (b) => `${(b / 2 ** 20).toFixed(b < 2 ** 24 ? 1 : 0)} MB`;
     return `${h.mesh.vertices.toLocaleString("en")} vertices, ${h.mesh.faces.toLocaleString("en")} ` +
       `triangles · ${t.bands} bands${t.per_channel ? " RGB" : ""}` +
+      (t.glossy ? ` · ${glossyText(t, lobe)}` : "") +
       (dt ? ` · ${dt.toFixed(1)} ms between frames` : "") +
-      ` · light rotation ${(renderer.rotationMs || 0).toFixed(2)} ms` +
+      ` · light change: CPU ${f(renderer.cpuMs)} ms (SH rotation ${f(renderer.rotationMs || 0)}` +
+      (lobe ? `, glossy table ${f(renderer.glossy.cpuMs)}` : "") + `), radiance pass ` +
+      `${f(ms.radiance)} ms` + (h.lightings[view.lighting].lights.length ? `, shadow maps ${f(ms.shadows)} ms` : "") +
+      ` · surface pass ${f(ms.surface)} ms (${renderer.timer.method})` +
+      ` · transport textures ${mb(renderer.textureBytes(view.transport))}` +
       (t.shown !== "all" ? ` · shows the ${t.shown} of this ${t.kind} transport` : "") +
       (h.lightings[view.lighting].lights.length && t.lights.note ? ` · ${t.lights.note}` : "");
+  };
+  // the passes' costs arrive a frame or more after it: refresh the status line when they do
+  let polling = 0;
+  const pollTimes = (dt) => {
+    clearTimeout(polling);
+    const tick = (left) => {
+      const done = renderer.timer.poll();
+      controls.showStatus(status(dt));
+      if (!done && left > 0) polling = setTimeout(() => tick(left - 1), 20);
+    };
+    tick(100);
   };
 
   draw();
@@ -133,7 +187,7 @@ async function main() {
   await new Promise((resolve) => requestAnimationFrame(resolve));   // presented
   const tFirst = performance.now() - t1;
   loading.hidden = true;
-  controls.showStatus(status(0));
+  pollTimes(0);
 
   window.prtView = {
     header: h,
@@ -142,11 +196,15 @@ async function main() {
     /** The view as prt render's options would state it. */
     state() {
       const e = sh.matrixToEuler(view.rotation);
+      const lobe = renderer.glossyLobe({ ...view, glossy: true });
       return {
         transport: view.transport, lighting: view.lighting, exposure: view.exposure,
         tonemap: view.tonemap, background: { ...view.background },
         rotation: view.rotation.slice(), euler: e, rotate: e.map((x) => x.toPrecision(12)).join(","),
         camera: { origin: camera.origin.slice(), target: camera.target.slice(), up: camera.up.slice(), fov: camera.fov },
+        // the glossy lobe in effect (the transport's own where the view sets none)
+        glossy: view.glossy, specular: lobe ? lobe.specular.slice() : null,
+        exponent: lobe ? lobe.exponent : null,
       };
     },
     set(changes) {
@@ -154,6 +212,8 @@ async function main() {
         if (k === "euler") view.rotation = sh.eulerToMatrix(...v);
         else if (k === "rotation") view.rotation = v.slice();
         else if (k === "background") view.background = { ...view.background, ...v };
+        else if (k === "specular") view.specular = v === null ? null : checkSpecular(v);
+        else if (k === "exponent") view.exponent = v === null ? null : checkExponent(v);
         else if (k in view) view[k] = v;
         else throw new Error(`unknown view setting ${k}`);
       }
@@ -161,29 +221,64 @@ async function main() {
       draw();
       return this.state();
     },
+    /** The radiance pass's result for the view shown (drawn now): base64 float32, drawn
+     *  vertices × RGBA (albedo · Σ l·T, or Σ l·T with a texture; for tests). */
+    async vertexRadiance() {
+      draw();
+      await renderer.done();
+      const out = new Float32Array(renderer.drawn * 4);
+      gl.bindBuffer(gl.COPY_READ_BUFFER, renderer.radianceBuf);
+      gl.getBufferSubData(gl.COPY_READ_BUFFER, 0, out);
+      gl.bindBuffer(gl.COPY_READ_BUFFER, null);
+      return toBase64(new Uint8Array(out.buffer));
+    },
+    /** The transferred radiance M_p·l of every vertex of the glossy transport shown (drawn
+     *  now): {layout, data: base64 float32 of the lit texture's layers} (for tests). */
+    async glossyLit() {
+      draw();
+      const lit = await renderer.glossy.readLit(view.transport, () => renderer.done());
+      return { layout: lit.layout, data: toBase64(new Uint8Array(lit.data.buffer)) };
+    },
     /** Draw now and return the canvas as base64 RGBA bytes, rows top to bottom. */
     async capture() {
       draw();
       return toBase64(await renderer.pixels());
     },
-    /** Median milliseconds of `n` frames, each forced to completion by a 1-pixel read.
-     *  mode "camera": the camera orbits; "light": the lighting turns (SH rotation each frame). */
+    /** Median milliseconds of `n` frames, each forced to completion by a 1-pixel read, and of
+     *  their parts (each part waited for: radiance pass with the CPU's share of a lighting
+     *  change, shadow maps, surface pass with the background; `cpuMs` that CPU share: SH
+     *  rotation, glossy table, issuing the passes). mode "camera": the camera orbits; "light":
+     *  the lighting turns (SH rotation each frame). */
     benchmark(n = 20, mode = "camera") {
-      const times = [], rot = [];
+      const times = [], rot = [], parts = { radiance: [], shadows: [], surface: [] }, cpu = [];
+      const table = [];
       const saved = view.rotation.slice();
       draw();
       renderer.finish();
-      for (let i = 0; i < n; i++) {
-        const t = performance.now();
-        if (mode === "light") view.rotation = sh.matMul(sh.axisRotation(1, 1), view.rotation);
-        else camera.orbit(0.5, 0);
-        draw();
-        renderer.finish();
-        times.push(performance.now() - t);
-        rot.push(renderer.rotationMs || 0);
+      renderer.syncPasses = true;
+      try {
+        for (let i = 0; i < n; i++) {
+          const t = performance.now();
+          renderer.cpuMs = 0;
+          if (renderer.glossy) renderer.glossy.cpuMs = 0;
+          if (mode === "light") view.rotation = sh.matMul(sh.axisRotation(1, 1), view.rotation);
+          else camera.orbit(0.5, 0);
+          draw();
+          renderer.finish();
+          times.push(performance.now() - t);
+          rot.push(mode === "light" ? renderer.rotationMs || 0 : 0);
+          for (const k of Object.keys(parts)) parts[k].push(renderer.passMs[k] || 0);
+          cpu.push(renderer.cpuMs || 0);
+          table.push(renderer.glossy ? renderer.glossy.cpuMs : 0);
+        }
+      } finally {
+        renderer.syncPasses = false;
+        view.rotation = saved;
       }
-      view.rotation = saved;
-      return { frameMs: median(times), rotationMs: median(rot), frames: times };
+      return { frameMs: median(times), rotationMs: median(rot), frames: times,
+               radianceMs: median(parts.radiance), shadowsMs: median(parts.shadows),
+               surfaceMs: median(parts.surface), cpuMs: median(cpu), tableMs: median(table),
+               textureBytes: renderer.textureBytes(view.transport) };
     },
     /** Median milliseconds of one exact SH rotation of lighting `i` (all its bands). */
     rotationCost(n = 50, i = 0) {

@@ -29,18 +29,24 @@ uniform bool u_bounce;       // subtract Σ l_L T⁰
 uniform bool u_split;        // drawn vertices carry their transport row in a_vid
 uniform bool u_textured;     // albedo per pixel from the texture (the fragment shader)
 
-// The rotated lighting in a uniform block (6 KB: two sets of 16 bands would overflow the 256
-// vec4 of plain vertex uniforms WebGL2 guarantees): channel c's coefficient i at vec4
-// c·64 + ⌊i/4⌋, component i mod 4.
+// The rotated lighting in two uniform blocks, sized by the page for the most coefficients a
+// transport of the scene uses (CHANNEL_VEC4 = ⌈n²/4⌉ vec4 per channel): channel c's coefficient
+// i at vec4 c·CHANNEL_VEC4 + ⌊i/4⌋, component i mod 4. At 32 bands (1,024 coefficients) one
+// block is 3 × 256 vec4 = 12 KB — within the 16 KB every WebGL2 implementation gives a block,
+// where the 256 vec4 of plain vertex uniforms it guarantees would hold 5 bands.
 layout(std140) uniform Lighting {
-  vec4 u_light[192];     // l, or l + l_L with u_bounce
-  vec4 u_lightsSH[192];  // l_L (read with u_bounce only)
+  vec4 u_light[3 * CHANNEL_VEC4];     // l, or l + l_L with u_bounce
+};
+layout(std140) uniform LightsSH {
+  vec4 u_lightsSH[3 * CHANNEL_VEC4];  // l_L (read with u_bounce only)
 };
 
 in vec3 a_albedo;
 in uint a_vid;
 
-out vec3 v_radiance;   // albedo · Σ l T, or Σ l T when the albedo comes from the texture
+// albedo · Σ l T, or Σ l T when the albedo comes from the texture (alpha 1: RGBA texels, so
+// that the glossy surface copies the buffer into a texture without a conversion)
+out vec4 v_radiance;
 
 ivec3 texelOf(int vid, int stride, int perRow, int rowsPerLayer) {
   int row = vid / perRow;
@@ -56,13 +62,14 @@ void main() {
     int g = u_channelTexels, b = 2 * u_channelTexels;
     for (int k = 0; k < u_texels; k++) {
       s.r += dot(texelFetch(u_transport, at + ivec3(k, 0, 0), 0), u_light[k]);
-      s.g += dot(texelFetch(u_transport, at + ivec3(g + k, 0, 0), 0), u_light[64 + k]);
-      s.b += dot(texelFetch(u_transport, at + ivec3(b + k, 0, 0), 0), u_light[128 + k]);
+      s.g += dot(texelFetch(u_transport, at + ivec3(g + k, 0, 0), 0), u_light[CHANNEL_VEC4 + k]);
+      s.b += dot(texelFetch(u_transport, at + ivec3(b + k, 0, 0), 0), u_light[2 * CHANNEL_VEC4 + k]);
     }
   } else {
     for (int k = 0; k < u_texels; k++) {
       vec4 t = texelFetch(u_transport, at + ivec3(k, 0, 0), 0);
-      s += vec3(dot(t, u_light[k]), dot(t, u_light[64 + k]), dot(t, u_light[128 + k]));
+      s += vec3(dot(t, u_light[k]), dot(t, u_light[CHANNEL_VEC4 + k]),
+                dot(t, u_light[2 * CHANNEL_VEC4 + k]));
     }
   }
   if (u_bounce) {
@@ -70,10 +77,11 @@ void main() {
     vec3 direct = vec3(0.0);
     for (int k = 0; k < u_texels; k++) {
       vec4 t = texelFetch(u_direct, d + ivec3(k, 0, 0), 0);
-      direct += vec3(dot(t, u_lightsSH[k]), dot(t, u_lightsSH[64 + k]), dot(t, u_lightsSH[128 + k]));
+      direct += vec3(dot(t, u_lightsSH[k]), dot(t, u_lightsSH[CHANNEL_VEC4 + k]),
+                     dot(t, u_lightsSH[2 * CHANNEL_VEC4 + k]));
     }
     s -= direct;
   }
-  v_radiance = u_textured ? s : s * a_albedo;
+  v_radiance = vec4(u_textured ? s : s * a_albedo, 1.0);
   gl_Position = vec4(0.0, 0.0, 0.0, 1.0);
 }

@@ -1,11 +1,12 @@
-// WebGL2: the scene's buffers and textures, the shadow maps of the split-off lights, and one
-// frame = (radiance pass and shadow passes, when the lighting or its rotation changed) →
-// surface → background, all in raw WebGL2.
+// WebGL2: the scene's buffers and textures, and one frame = (radiance pass and shadow passes,
+// when the lighting or its rotation changed) → surface → background, all in raw WebGL2.
 //
 // The radiance pass (radiance.vert) computes every drawn vertex's exit radiance Σ l·T into a
 // buffer by transform feedback; the surface pass reads it as an attribute. Orbiting the
 // camera redraws the surface only; turning the light re-runs the radiance pass (one vertex
-// shader invocation per vertex, not per triangle corner) and the shadow maps.
+// shader invocation per vertex, not per triangle corner) and the shadow maps (shadows.js).
+// A glossy transport's radiance pass also computes M_p·l per vertex (glossy.js), and its
+// surface is the glossy variant of surface.vert/.frag, drawn unindexed.
 //
 // Split-off lights (conventions §7) follow prt render's shader for each transport (the data
 // file's `lights` entry): their direct light per pixel, shadowed unless the bake is
@@ -16,90 +17,38 @@
 // Texture units: 0 transport (RGBA32F texture array, texelFetch), 1 albedo texture,
 // 2 shadow maps with depth comparison (hardware 2×2 PCF), 3 the same maps read raw (blocker
 // search), 4 the lat-long environment, 5 the SH background's grid (RGB32F, texelFetch +
-// bilinear in the shader) and 6 the direct part T⁰ of the transport shown. Units that a scene
-// does not use hold a 1×1 placeholder of the right type, so no draw ever samples an
-// incomplete texture. The rotated lighting reaches the radiance pass in a uniform buffer
-// (binding 0).
+// bilinear in the shader), 6 the direct part T⁰ of the transport shown, 7–12 the glossy
+// passes' (glossy.js). Units that a scene does not use hold a 1×1 placeholder of the right
+// type, so no draw ever samples an incomplete texture. The rotated lighting reaches the
+// radiance pass in two uniform buffers (bindings 2 and 3), the glossy table the transfer
+// pass in another (binding 1).
 
-import { lookAt, viewProjection, depthRange, cross, normalize, dot } from "./camera.js";
-import { apply, rotateCoeffs } from "./shrotation.js";
+import { lookAt, viewProjection, depthRange } from "./camera.js";
+import { rotateCoeffs } from "./shrotation.js";
 import { shGrid, GRID_WIDTH, GRID_HEIGHT } from "./shgrid.js";
+import { ATTR, HEADER, PLANAR_WIDTH, ViewerError, program } from "./glutil.js";
+import { Glossy, lobeWeights, shConstants } from "./glossy.js";
+import { PassTimer } from "./timing.js";
+import { SHADOW_TAPS, ShadowMaps } from "./shadows.js";
 
-export class ViewerError extends Error {}
+export { ViewerError };
 
-const ATTR = { position: 0, normal: 1, albedo: 2, uv: 3, vid: 4, radiance: 5 };
 const TONEMAPS = { clamp: 0, reinhard: 1, aces: 2 };
 const BACKGROUNDS = { color: 0, env: 1, sh: 2, transparent: -1 };
-/** Shadow-map side: 2048 texels for one or two lights, 1024 for more (memory). */
-const shadowSize = (lights) => (lights <= 2 ? 2048 : 1024);
-
-function compile(gl, type, source, name) {
-  const s = gl.createShader(type);
-  gl.shaderSource(s, source);
-  gl.compileShader(s);
-  if (!gl.getShaderParameter(s, gl.COMPILE_STATUS)) {
-    throw new ViewerError(`${name} does not compile: ${gl.getShaderInfoLog(s)}`);
-  }
-  return s;
-}
-
-function program(gl, vs, fs, names, feedback) {
-  const p = gl.createProgram();
-  gl.attachShader(p, compile(gl, gl.VERTEX_SHADER, vs, names[0]));
-  gl.attachShader(p, compile(gl, gl.FRAGMENT_SHADER, fs, names[1]));
-  for (const [name, loc] of Object.entries(ATTR)) gl.bindAttribLocation(p, loc, `a_${name}`);
-  if (feedback) gl.transformFeedbackVaryings(p, feedback, gl.SEPARATE_ATTRIBS);
-  gl.linkProgram(p);
-  if (!gl.getProgramParameter(p, gl.LINK_STATUS)) {
-    throw new ViewerError(`${names.join(" + ")} do not link: ${gl.getProgramInfoLog(p)}`);
-  }
-  const uniforms = {};
-  const n = gl.getProgramParameter(p, gl.ACTIVE_UNIFORMS);
-  for (let i = 0; i < n; i++) {
-    const info = gl.getActiveUniform(p, i);
-    const base = info.name.replace(/\[0\]$/, "");
-    uniforms[base] = gl.getUniformLocation(p, info.name);
-  }
-  return { program: p, u: uniforms };
-}
-
-const HEADER = "#version 300 es\nprecision highp float;\nprecision highp int;\n";
-/** Taps of the shadow filter (surface.frag). */
-const SEARCH_TAPS = 24, PCF_TAPS = 32;
-
-/** GLSL constants: `n` points of a Fibonacci spiral in the unit disc, area-uniform or, with
- *  `radial`, uniform in radius (then also their radii). */
-function discConstants(name, n, radial) {
-  const pts = [], radii = [];
-  for (let i = 0; i < n; i++) {
-    const t = (i + 0.5) / n, r = radial ? t : Math.sqrt(t), a = i * 2.39996323;
-    pts.push(`vec2(${(r * Math.cos(a)).toFixed(8)}, ${(r * Math.sin(a)).toFixed(8)})`);
-    radii.push(r.toFixed(8));
-  }
-  let out = `const vec2 ${name}_DISC[${n}] = vec2[${n}](${pts.join(", ")});\n`;
-  if (radial) out += `const float ${name}_RADIUS[${n}] = float[${n}](${radii.join(", ")});\n`;
-  return out;
-}
-
-const SHADOW_TAPS = `#define SEARCH_TAPS ${SEARCH_TAPS}\n#define PCF_TAPS ${PCF_TAPS}\n` +
-  discConstants("SEARCH", SEARCH_TAPS, true) + discConstants("PCF", PCF_TAPS, false);
-
-/** vec4s of the radiance pass's `Lighting` block (radiance.vert): u_light then u_lightsSH. */
-const LIGHTING_VEC4 = 2 * 192;
-
-/** The `Lighting` block's data: coefficients i < `count` of channel c at vec4 c·64 + ⌊i/4⌋ —
- *  of l (+ l_L when `lightsSH` is given, the bounce light through T − T⁰) in u_light, and of
- *  l_L in u_lightsSH. Sums in float64, then float32: prt render's float32(l + l_L). */
-function lightingBlock(rotated, lightsSH, count) {
-  const out = new Float32Array(LIGHTING_VEC4 * 4);
+/** The radiance pass's two uniform blocks (radiance.vert), `Lighting` (l, or l + l_L when
+ *  `lightsSH` is given: the bounce light through T − T⁰) and `LightsSH` (l_L), each 3 ×
+ *  `perChannel` vec4: coefficient i < `count` of channel c at vec4 c·perChannel + ⌊i/4⌋.
+ *  Sums in float64, then float32: prt render's float32(l + l_L). */
+function lightingBlocks(rotated, lightsSH, count, perChannel) {
+  const light = new Float32Array(3 * perChannel * 4), extra = new Float32Array(3 * perChannel * 4);
   for (let i = 0; i < count; i++) {
     for (let c = 0; c < 3; c++) {
-      const at = (c * 64 + (i >> 2)) * 4 + (i & 3), extra = lightsSH ? lightsSH[i * 3 + c] : 0;
-      out[at] = rotated[i * 3 + c] + extra;
-      out[192 * 4 + at] = extra;
+      const at = (c * perChannel + (i >> 2)) * 4 + (i & 3), x = lightsSH ? lightsSH[i * 3 + c] : 0;
+      light[at] = rotated[i * 3 + c] + x;
+      extra[at] = x;
     }
   }
-  return out;
+  return [light, extra];
 }
 
 export class Renderer {
@@ -111,15 +60,22 @@ export class Renderer {
     this.width = h.view.width;
     this.height = h.view.height;
     this.checkLimits();
-    this.radiance = program(gl, HEADER + sources["radiance.vert"], HEADER + sources["radiance.frag"],
-                            ["radiance.vert", "radiance.frag"], ["v_radiance"]);
-    const block = gl.getUniformBlockIndex(this.radiance.program, "Lighting");
-    if (block === gl.INVALID_INDEX) throw new ViewerError("radiance.vert has no Lighting block");
-    gl.uniformBlockBinding(this.radiance.program, block, 0);
-    this.lightingBuf = gl.createBuffer();
-    gl.bindBuffer(gl.UNIFORM_BUFFER, this.lightingBuf);
-    gl.bufferData(gl.UNIFORM_BUFFER, LIGHTING_VEC4 * 16, gl.DYNAMIC_DRAW);
+    // vec4 per channel of the lighting blocks: the most coefficients a transport uses
+    this.channelVec4 = Math.max(1, ...h.transports.map((t) => Math.ceil(t.coeffs / 4)));
+    this.radiance = program(gl, `${HEADER}#define CHANNEL_VEC4 ${this.channelVec4}\n${sources["radiance.vert"]}`,
+                            HEADER + sources["radiance.frag"], ["radiance.vert", "radiance.frag"],
+                            ["v_radiance"]);
+    this.lightingBufs = ["Lighting", "LightsSH"].map((name, binding) => {
+      const block = gl.getUniformBlockIndex(this.radiance.program, name);
+      if (block === gl.INVALID_INDEX) throw new ViewerError(`radiance.vert has no ${name} block`);
+      gl.uniformBlockBinding(this.radiance.program, block, binding + 2);
+      const buf = gl.createBuffer();
+      gl.bindBuffer(gl.UNIFORM_BUFFER, buf);
+      gl.bufferData(gl.UNIFORM_BUFFER, 3 * this.channelVec4 * 16, gl.DYNAMIC_DRAW);
+      return buf;
+    });
     gl.bindBuffer(gl.UNIFORM_BUFFER, null);
+    this.glossy = h.transports.some((t) => t.glossy) ? new Glossy(gl, scene, sources) : null;
     this.sources = sources;
     this.surfaces = new Map();      // variants by split-off lights or not (surfaceProgram)
     // one background program per kind (colour, env, sh): no branch between them per pixel
@@ -134,9 +90,11 @@ export class Renderer {
     this.transportTextures = new Map();
     this.cache = {};
     this.radianceKey = null;
-    this.lightKey = null;
-    this.shadowKey = null;
     this.frames = 0;
+    this.timer = new PassTimer(gl);
+    this.syncPasses = false;        // benchmarks: wait for each part of a frame (passMs)
+    this.passMs = {};
+    this.copiedKey = null;
   }
 
   checkLimits() {
@@ -183,7 +141,9 @@ export class Renderer {
     const albedo = a.albedo ? buffer(a.albedo) : null;
     const uv = a.uv ? buffer(a.uv) : null;
     const vid = a.vid ? buffer(a.vid) : null;
-    this.radianceBuf = buffer(this.drawn * 12, gl.DYNAMIC_COPY);
+    // whole rows of 2048 texels, so the glossy surface can copy it into a texture
+    this.radianceBuf = buffer(Math.ceil(this.drawn / PLANAR_WIDTH) * PLANAR_WIDTH * 16,
+                              gl.DYNAMIC_COPY);
     // the surface pass
     this.vao = gl.createVertexArray();
     gl.bindVertexArray(this.vao);
@@ -191,7 +151,7 @@ export class Renderer {
     attrib(normal, "normal", 3);
     if (albedo) attrib(albedo, "albedo", 3);
     if (uv) attrib(uv, "uv", 2);
-    attrib(this.radianceBuf, "radiance", 3);
+    attrib(this.radianceBuf, "radiance", 4);
     const ibuf = gl.createBuffer();
     gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, ibuf);
     gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, a.index, gl.STATIC_DRAW);
@@ -253,45 +213,7 @@ export class Renderer {
     gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
     gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
     this.shGridKey = null;
-    // shadow maps (units 2 and 3): one depth layer per light, at least a 1×1 placeholder
-    const most = Math.max(0, ...h.lightings.map((l) => l.lights.length));
-    this.shadowTexels = most ? shadowSize(most) : 1;
-    this.shadowTex = gl.createTexture();
-    gl.activeTexture(gl.TEXTURE2);
-    gl.bindTexture(gl.TEXTURE_2D_ARRAY, this.shadowTex);
-    gl.texStorage3D(gl.TEXTURE_2D_ARRAY, 1, gl.DEPTH_COMPONENT32F, this.shadowTexels,
-                    this.shadowTexels, Math.max(1, most));
-    gl.activeTexture(gl.TEXTURE3);
-    gl.bindTexture(gl.TEXTURE_2D_ARRAY, this.shadowTex);
-    this.compareSampler = gl.createSampler();
-    gl.samplerParameteri(this.compareSampler, gl.TEXTURE_COMPARE_MODE, gl.COMPARE_REF_TO_TEXTURE);
-    gl.samplerParameteri(this.compareSampler, gl.TEXTURE_COMPARE_FUNC, gl.LEQUAL);
-    for (const s of [gl.TEXTURE_MIN_FILTER, gl.TEXTURE_MAG_FILTER]) {
-      gl.samplerParameteri(this.compareSampler, s, gl.LINEAR);
-    }
-    this.rawSampler = gl.createSampler();
-    for (const s of [gl.TEXTURE_MIN_FILTER, gl.TEXTURE_MAG_FILTER]) {
-      gl.samplerParameteri(this.rawSampler, s, gl.NEAREST);
-    }
-    for (const sampler of [this.compareSampler, this.rawSampler]) {
-      gl.samplerParameteri(sampler, gl.TEXTURE_WRAP_S, gl.CLAMP_TO_EDGE);
-      gl.samplerParameteri(sampler, gl.TEXTURE_WRAP_T, gl.CLAMP_TO_EDGE);
-    }
-    gl.bindSampler(2, this.compareSampler);
-    gl.bindSampler(3, this.rawSampler);
-    this.shadowFbo = [];
-    for (let k = 0; k < most; k++) {
-      const fbo = gl.createFramebuffer();
-      gl.bindFramebuffer(gl.FRAMEBUFFER, fbo);
-      gl.framebufferTextureLayer(gl.FRAMEBUFFER, gl.DEPTH_ATTACHMENT, this.shadowTex, 0, k);
-      gl.drawBuffers([gl.NONE]);
-      gl.readBuffer(gl.NONE);
-      if (gl.checkFramebufferStatus(gl.FRAMEBUFFER) !== gl.FRAMEBUFFER_COMPLETE) {
-        throw new ViewerError("this browser cannot render shadow maps (depth texture arrays)");
-      }
-      this.shadowFbo.push(fbo);
-    }
-    gl.bindFramebuffer(gl.FRAMEBUFFER, null);
+    this.shadows = new ShadowMaps(gl, h, this.shadow);
     // the direct part T⁰ (unit 6): a placeholder until a transport that has one is shown
     this.directPlaceholder = gl.createTexture();
     gl.activeTexture(gl.TEXTURE6);
@@ -311,15 +233,22 @@ export class Renderer {
     gl.uniform1i(this.backgrounds[2].u.u_map, 5);
   }
 
-  /** The surface program for this scene's texturing, with or without split-off lights
-   *  (compiled when first needed: each variant interpolates only what it uses). */
-  surfaceProgram(lights) {
-    const key = lights ? 1 : 0;
+  /** The surface program for this scene's texturing, with or without split-off lights, and
+   *  with the glossy term of `glossyBands` bands (0: none) — compiled when first needed: each
+   *  variant interpolates only what it uses. */
+  surfaceProgram(lights, glossyBands = 0) {
+    const key = `${lights ? 1 : 0}|${glossyBands}`;
     if (!this.surfaces.has(key)) {
       const gl = this.gl, src = this.sources;
-      const defs = `#define TEXTURED ${this.header.texture ? 1 : 0}\n#define LIGHTS ${key}\n`;
-      const p = program(gl, HEADER + defs + src["surface.vert"],
-                        HEADER + defs + src["common.glsl"] + "\n" + SHADOW_TAPS + src["surface.frag"],
+      const defs = `#define TEXTURED ${this.header.texture ? 1 : 0}\n#define LIGHTS ${lights ? 1 : 0}\n` +
+        `#define GLOSSY ${glossyBands ? 1 : 0}\n` +
+        (glossyBands ? `#define GLOSSY_BANDS ${glossyBands}\n` : "");
+      const glossy = glossyBands ? shConstants(glossyBands) + src["sh.glsl"] +
+        src["transfer_vertex.glsl"] : "";
+      const p = program(gl, HEADER + defs + src["planar.glsl"] + src["surface.vert"],
+                        HEADER + defs + src["common.glsl"] + "\n" + SHADOW_TAPS + src["planar.glsl"] +
+                        glossy +
+                        src["surface.frag"],
                         ["surface.vert", `surface.frag (${defs.trim().replace(/\n/g, ", ")})`]);
       gl.useProgram(p.program);
       gl.uniform1i(p.u.u_albedoTex, 1);
@@ -368,7 +297,7 @@ export class Renderer {
    *  they changed). */
   updateRadiance(view, rot) {
     const key = `${view.transport}|${view.lighting}|${view.rotation.join(",")}`;
-    if (this.radianceKey === key) return;
+    if (this.radianceKey === key) return false;
     const gl = this.gl, h = this.header;
     const t = h.transports[view.transport], lt = h.lightings[view.lighting];
     const r = this.radiance, u = r.u;
@@ -383,10 +312,12 @@ export class Renderer {
     }
     gl.uniform1i(u.u_bounce, bounce ? 1 : 0);
     const k = Math.min(lt.bands, t.bands) ** 2;
-    gl.bindBuffer(gl.UNIFORM_BUFFER, this.lightingBuf);
-    gl.bufferSubData(gl.UNIFORM_BUFFER, 0, lightingBlock(rot.coeffs, bounce ? rot.lightsSH : null, k));
+    lightingBlocks(rot.coeffs, bounce ? rot.lightsSH : null, k, this.channelVec4).forEach((b, i) => {
+      gl.bindBuffer(gl.UNIFORM_BUFFER, this.lightingBufs[i]);
+      gl.bufferSubData(gl.UNIFORM_BUFFER, 0, b);
+      gl.bindBufferBase(gl.UNIFORM_BUFFER, i + 2, this.lightingBufs[i]);
+    });
     gl.bindBuffer(gl.UNIFORM_BUFFER, null);
-    gl.bindBufferBase(gl.UNIFORM_BUFFER, 0, this.lightingBuf);
     gl.uniform1i(u.u_stride, t.layout.stride);
     gl.uniform1i(u.u_perRow, t.layout.per_row);
     gl.uniform1i(u.u_rowsPerLayer, t.layout.height);
@@ -407,6 +338,7 @@ export class Renderer {
     gl.bindTransformFeedback(gl.TRANSFORM_FEEDBACK, null);
     gl.bindVertexArray(null);
     this.radianceKey = key;
+    return true;
   }
 
   /** Tabulate the SH background of the rotated lighting `rot` (:meth:`rotated`): the whole
@@ -427,74 +359,6 @@ export class Renderer {
     this.shGridKey = key;
   }
 
-  /** The orthographic frame of a light along `d` over the bounding sphere. */
-  lightFrame(d) {
-    const m = this.header.mesh, c = m.centre, rs = 1.02 * m.radius;
-    const helper = Math.abs(d[1]) < 0.9 ? [0, 1, 0] : [1, 0, 0];
-    const right = normalize(cross(helper, d)), up = cross(d, right);
-    // clip x = right·(p − c)/rs, y = up·(p − c)/rs, z = (rs − d·(p − c))/rs − 1 ∈ [−1, 1]
-    const rows = [
-      [...right.map((v) => v / rs), -dot(right, c) / rs],
-      [...up.map((v) => v / rs), -dot(up, c) / rs],
-      [...d.map((v) => -v / rs), dot(d, c) / rs],
-      [0, 0, 0, 1],
-    ];
-    const clip = new Float32Array(16), tex = new Float32Array(16);
-    for (let i = 0; i < 4; i++) {
-      for (let j = 0; j < 4; j++) {
-        clip[j * 4 + i] = rows[i][j];
-        // texture (u, v, depth) = clip · ½ + ½
-        tex[j * 4 + i] = i < 3 ? 0.5 * rows[i][j] + (j === 3 ? 0.5 : 0) : rows[i][j];
-      }
-    }
-    return { clip, tex, span: 2 * rs };
-  }
-
-  /** The lights of lighting `li` rotated by `r`: their directions and shadow-map frames. */
-  lightFrames(li, r) {
-    const key = `${li}|${r.join(",")}`;
-    if (this.lightKey !== key) {
-      const state = { dirs: [], tex: [], clip: [], span: 0 };
-      for (const light of this.header.lightings[li].lights) {
-        const d = normalize(apply(r, light.direction));
-        const f = this.lightFrame(d);
-        state.dirs.push(d);
-        state.tex.push(f.tex);
-        state.clip.push(f.clip);
-        state.span = f.span;
-      }
-      this.lightKey = key;
-      this.lightState = state;
-    }
-    return this.lightState;
-  }
-
-  /** Render the depth of each light of lighting `li` rotated by `r` into its layer (only
-   *  when a shadowed transport is shown: an unshadowed bake's lights cast no shadow). */
-  renderShadows(li, r) {
-    const gl = this.gl, state = this.lightFrames(li, r);
-    const key = `${li}|${r.join(",")}`;
-    if (this.shadowKey === key) return state;
-    gl.useProgram(this.shadow.program);
-    gl.bindVertexArray(this.vao);
-    gl.viewport(0, 0, this.shadowTexels, this.shadowTexels);
-    gl.enable(gl.DEPTH_TEST);
-    gl.depthFunc(gl.LESS);
-    gl.depthMask(true);
-    gl.enable(gl.POLYGON_OFFSET_FILL);
-    gl.polygonOffset(2.0, 2.0);
-    state.clip.forEach((clip, k) => {
-      gl.bindFramebuffer(gl.FRAMEBUFFER, this.shadowFbo[k]);
-      gl.clear(gl.DEPTH_BUFFER_BIT);
-      gl.uniformMatrix4fv(this.shadow.u.u_lightClip, false, clip);
-      gl.drawElements(gl.TRIANGLES, this.indexCount, gl.UNSIGNED_INT, 0);
-    });
-    gl.disable(gl.POLYGON_OFFSET_FILL);
-    gl.bindFramebuffer(gl.FRAMEBUFFER, null);
-    this.shadowKey = key;
-    return state;
-  }
-
   /**
    * Draw one frame of `view`: {transport, lighting, rotation (9, row-major), exposure (stops),
    * tonemap, background: {kind, color}, camera: {origin, target, up, fov}}.
@@ -504,12 +368,39 @@ export class Renderer {
     const lt = h.lightings[view.lighting];
     const frame = lookAt(view.camera.origin, view.camera.target, view.camera.up);
     if (!frame) throw new ViewerError("the camera's up direction is parallel to its view direction");
+    const t0 = performance.now();
     const rot = this.rotated(view.lighting, view.rotation);
-    const shadowed = h.transports[view.transport].lights.shadowed;
-    const lights = !lt.lights.length ? null
-      : shadowed ? this.renderShadows(view.lighting, view.rotation)
-        : this.lightFrames(view.lighting, view.rotation);
+    const t = h.transports[view.transport];
+    const glossy = this.glossyLobe(view);
+    const timer = this.timer;
 
+    // the work of a lighting change: the radiance pass (Σ l·T per vertex; for the glossy
+    // term also M·l per vertex), then the lights' shadow maps
+    timer.begin("radiance");
+    let ran = this.updateRadiance(view, rot);
+    if (glossy) {
+      if (this.copiedKey !== this.radianceKey) {
+        this.glossy.copyRadiance(this.radianceBuf);
+        this.copiedKey = this.radianceKey;
+      }
+      ran = this.glossy.update(view.transport, rot.coeffs, lt.bands,
+                               `${view.lighting}|${view.rotation.join(",")}`) || ran;
+    }
+    timer.end(ran);
+    if (ran) this.cpuMs = performance.now() - t0;   // the CPU's part of a lighting change
+    if (this.syncPasses) this.passMs.radiance = (this.finish(), performance.now() - t0);
+    const shadowed = t.lights.shadowed;
+    timer.begin("shadows");
+    const drawnShadows = this.shadows.key;
+    const lights = !lt.lights.length ? null
+      : shadowed ? this.shadows.render(view.lighting, view.rotation, this.vao, this.indexCount)
+        : this.shadows.frames(view.lighting, view.rotation);
+    timer.end(this.shadows.key !== drawnShadows);
+    const t1 = performance.now();
+    if (this.syncPasses) this.passMs.shadows = (this.finish(), performance.now() - t1);
+
+    timer.begin("surface");
+    const t2 = performance.now();
     gl.bindFramebuffer(gl.FRAMEBUFFER, null);
     gl.viewport(0, 0, this.width, this.height);
     const transparent = view.background.kind === "transparent";
@@ -526,8 +417,7 @@ export class Renderer {
     const tonemap = TONEMAPS[view.tonemap] ?? 0;
 
     // surface
-    this.updateRadiance(view, rot);
-    const s = this.surfaceProgram(Boolean(lights)), u = s.u;
+    const s = this.surfaceProgram(Boolean(lights), glossy ? glossy.bands : 0), u = s.u;
     gl.useProgram(s.program);
     gl.uniformMatrix4fv(u.u_viewProj, false,
                         viewProjection(frame, view.camera.fov, this.width, this.height, near, far));
@@ -546,10 +436,20 @@ export class Renderer {
       lights.tex.forEach((m, i) => mats.set(m, 16 * i));
       gl.uniformMatrix4fv(u.u_lightMatrix, false, mats);
       gl.uniform1f(u.u_shadowSpan, lights.span);
-      gl.uniform1f(u.u_shadowTexels, this.shadowTexels);
+      gl.uniform1f(u.u_shadowTexels, this.shadows.texels);
     }
-    gl.bindVertexArray(this.vao);
-    gl.drawElements(gl.TRIANGLES, this.indexCount, gl.UNSIGNED_INT, 0);
+    if (glossy) {
+      gl.uniform3fv(u.u_eye, view.camera.origin);
+      gl.uniform3fv(u.u_specular, glossy.specular);
+      gl.uniform1f(u.u_exponent, glossy.exponent);
+      gl.uniform1fv(u.u_rho, Float32Array.from(lobeWeights(glossy.exponent, glossy.bands)));
+      const corners = this.glossy.bind(s, view.transport);
+      gl.bindVertexArray(this.emptyVao);
+      gl.drawArrays(gl.TRIANGLES, 0, corners);
+    } else {
+      gl.bindVertexArray(this.vao);
+      gl.drawElements(gl.TRIANGLES, this.indexCount, gl.UNSIGNED_INT, 0);
+    }
 
     // background: only where the surface left the far plane
     let kind = BACKGROUNDS[view.background.kind] ?? 0;
@@ -577,7 +477,28 @@ export class Renderer {
       gl.depthMask(true);
     }
     gl.bindVertexArray(null);
+    timer.end();
+    if (this.syncPasses) this.passMs.surface = (this.finish(), performance.now() - t2);
     this.frames += 1;
+  }
+
+  /** The glossy lobe drawn with `view` ({bands, specular, exponent}), or null: the transport
+   *  is not glossy or its glossy part is switched off. The view's specular colour and exponent,
+   *  where it has them, else the transport's own (prt render's defaults, resolved by prt). */
+  glossyLobe(view) {
+    const e = this.header.transports[view.transport].glossy;
+    if (!e || !view.glossy) return null;
+    return { bands: e.bands, specular: view.specular || e.specular,
+             exponent: view.exponent ?? e.exponent };
+  }
+
+  /** GPU bytes of the textures transport `ti` needs (its transport, direct part and glossy
+   *  part, and the glossy surface's geometry). */
+  textureBytes(ti) {
+    const t = this.header.transports[ti];
+    const size = (L) => L.width * L.height * L.layers * 16;
+    return size(t.layout) + (t.direct ? size(t.direct.layout) : 0) +
+      (this.glossy && t.glossy ? this.glossy.bytes(ti) : 0);
   }
 
   /** Wait for the frame to be done (SwiftShader ignores gl.finish: a 1-pixel read does not).

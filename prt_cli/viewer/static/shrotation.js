@@ -13,7 +13,10 @@
 //     Determination by Recursion", J. Phys. Chem. 100(15), 6342–6347, 1996.
 // [2] J. Ivanic, K. Ruedenberg, "Additions and Corrections", J. Phys. Chem. A 102(45), 1998.
 
-export const MAX_BANDS = 16;
+/** The most bands the page rotates and lays out: 32 (1,024 coefficients), the recurrence being
+ *  exact and stable that far (tests/test_viewer_browser.py checks it against a direct
+ *  evaluation at 17 to 32 bands). */
+export const MAX_BANDS = 32;
 
 // ------------------------------------------------------------------------------ 3×3 rotations
 

@@ -4,6 +4,13 @@
 // the visibility V from a shadow map filtered over the light's angular size (V = 1 with an
 // unshadowed transport, as prt render), then prt's display transform. (The lights' bounce
 // light is in the radiance pass's Σ l·T.)
+//
+// GLOSSY adds the glossy term of conventions §8 as prt render's GlossyShader computes it: with
+// n the interpolated shading normal, v the unit vector towards the camera and
+// r = 2(n·v)n − v, ks · Σ_i ρ_l(i) Y_i(r) (M·l)_i — the transferred radiance M·l of the
+// pixel from transferAt (transfer_vertex.glsl: the corners' vectors interpolated) — and for
+// each split-off light its highlight ks (s+1)/2π · L · V · ∫_cap H max(0, r·ω)^s dω, the same
+// visibility V as its diffuse light and the cap's integral by a fixed quadrature (lobeOverCap).
 
 uniform sampler2D u_albedoTex;
 
@@ -24,12 +31,17 @@ in vec3 v_radiance;
 #if TEXTURED
 in vec2 v_uv;
 #endif
-#if LIGHTS
+#if LIGHTS || GLOSSY
 in vec3 v_normal;
 in vec3 v_world;
 #if !TEXTURED
 in vec3 v_albedo;
 #endif
+#endif
+#if GLOSSY
+uniform vec3 u_eye;        // the camera's origin
+uniform vec3 u_specular;   // ks
+uniform float u_exponent;  // s
 #endif
 
 out vec4 o_color;
@@ -106,6 +118,48 @@ float visibility(int k, vec3 ng) {
 
 #endif
 
+#if GLOSSY
+// transfer_vertex.glsl (transferAt) and sh.glsl (shLobe) are compiled in front of this file.
+
+// ks · Σ_i ρ_l Y_i(r) (M·l)_i, per channel (the lit planes: R's, then G's, then B's).
+vec3 glossySH(vec3 r) {
+  vec4 y[SH_VEC4];
+  shLobe(r, y);
+  vec3 g = vec3(0.0);
+  for (int k = 0; k < SH_VEC4; k++) {
+    g.r += dot(transferAt(k), y[k]);
+    g.g += dot(transferAt(SH_VEC4 + k), y[k]);
+    g.b += dot(transferAt(2 * SH_VEC4 + k), y[k]);
+  }
+  return u_specular * g;
+}
+
+#if LIGHTS
+// ∫_cap H(ω) max(0, r·ω)^s dω over light k's cap, H = [n·ω > 0]: the mean over the PCF
+// spiral's points mapped to the cap (area-uniform in the disc is uniform in solid angle on the
+// cap: cos θ = 1 − ρ²(1 − cos α)), times the cap's solid angle. prt render estimates the same
+// integral from its shadow rays' random points of the cap; the lobe is smooth across a cap
+// (a 0.27° sun, a few-degree softbox), so both agree to far below a display level.
+float lobeOverCap(int k, vec3 n, vec3 r) {
+  vec3 d = u_lightDir[k];
+  vec3 t = normalize(cross(abs(d.y) < 0.9 ? vec3(0.0, 1.0, 0.0) : vec3(1.0, 0.0, 0.0), d));
+  vec3 b = cross(d, t);
+  float oneMinusCos = u_lightSin2[k] / (1.0 + sqrt(max(1.0 - u_lightSin2[k], 0.0)));
+  float sum = 0.0;
+  for (int i = 0; i < PCF_TAPS; i++) {
+    vec2 p = PCF_DISC[i];
+    float rr = dot(p, p);
+    float ct = 1.0 - rr * oneMinusCos;
+    float st = sqrt(max(1.0 - ct * ct, 0.0));
+    vec3 w = ct * d + (rr > 0.0 ? st * inversesqrt(rr) : 0.0) * (p.x * t + p.y * b);
+    if (dot(n, w) > 0.0) sum += pow(max(dot(r, w), 0.0), u_exponent);
+  }
+  // Ω = 2π(1 − cos α)
+  return 2.0 * PI * oneMinusCos * sum / float(PCF_TAPS);
+}
+#endif
+#endif
+
 void main() {
 #if TEXTURED
   vec3 albedo = texture(u_albedoTex, vec2(v_uv.x, 1.0 - v_uv.y)).rgb;
@@ -116,8 +170,15 @@ void main() {
   vec3 albedo = v_albedo;
 #endif
 #endif
-#if LIGHTS
+#if LIGHTS || GLOSSY
   vec3 n = normalize(v_normal);
+#endif
+#if GLOSSY
+  vec3 toEye = normalize(u_eye - v_world);
+  vec3 r = 2.0 * dot(n, toEye) * n - toEye;
+  L += glossySH(r);
+#endif
+#if LIGHTS
   vec3 ng = normalize(cross(dFdx(v_world), dFdy(v_world)));   // the triangle's own plane
   for (int k = 0; k < MAX_LIGHTS; k++) {
     if (k >= u_nLights) break;
@@ -125,6 +186,10 @@ void main() {
     if (c > 0.0) {
       float v = u_shadowed ? visibility(k, ng) : 1.0;
       L += albedo * (u_lightRadiance[k] * (c / PI) * v);
+#if GLOSSY
+      L += u_specular * u_lightRadiance[k] * ((u_exponent + 1.0) / (2.0 * PI) * v
+                                              * lobeOverCap(k, n, r));
+#endif
     }
   }
 #endif

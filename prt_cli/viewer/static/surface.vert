@@ -4,23 +4,67 @@
 // the fragment shader needs besides: the UVs of a textured surface (TEXTURED), the albedo,
 // normal and position for split-off lights (LIGHTS). The page compiles the variants it uses;
 // a CPU rasteriser pays for every interpolated value of every triangle.
+//
+// GLOSSY: the glossy term needs each pixel's triangle — its three corners' transport rows and
+// the pixel's barycentrics — which an indexed draw cannot give a fragment (a vertex shared by
+// several triangles has one set of outputs). So the glossy variant draws 3·F unindexed corners
+// and pulls each corner's vertex from textures (u_faces: each face's drawn vertices and
+// transport rows; u_points: each drawn vertex's position, normal, albedo or UV, and the
+// radiance pass's result, copied there), all in the planar layout (planar.glsl); the corner
+// k = gl_VertexID mod 3 of face ⌊gl_VertexID / 3⌋ passes the unit vector e_k, which the
+// rasteriser interpolates into the pixel's barycentrics.
 
 uniform mat4 u_viewProj;
 
-in vec3 a_position;
-in vec3 a_radiance;
 out vec3 v_radiance;
 #if TEXTURED
-in vec2 a_uv;
 out vec2 v_uv;
 #endif
-#if LIGHTS
-in vec3 a_normal;
+#if LIGHTS || GLOSSY
 out vec3 v_normal;
 out vec3 v_world;
 #if !TEXTURED
-in vec3 a_albedo;
 out vec3 v_albedo;
+#endif
+#endif
+
+#if GLOSSY
+uniform highp usampler2DArray u_faces;   // plane 0 (a, b, c) drawn vertices, plane 1 transport rows
+uniform highp sampler2DArray u_points;   // planes: position, normal, albedo | (u, v, 0), radiance
+uniform int u_faceSlices;
+uniform int u_pointSlices;
+flat out ivec3 v_rows;
+out vec3 v_bary;
+
+void main() {
+  int f = gl_VertexID / 3, k = gl_VertexID - 3 * f;
+  uvec4 ids = texelFetch(u_faces, planar(f, 0, u_faceSlices), 0);
+  int d = int(k == 0 ? ids.x : (k == 1 ? ids.y : ids.z));
+  v_rows = ivec3(texelFetch(u_faces, planar(f, 1, u_faceSlices), 0).xyz);
+  v_bary = vec3(k == 0 ? 1.0 : 0.0, k == 1 ? 1.0 : 0.0, k == 2 ? 1.0 : 0.0);
+  vec3 position = texelFetch(u_points, planar(d, 0, u_pointSlices), 0).xyz;
+  v_normal = texelFetch(u_points, planar(d, 1, u_pointSlices), 0).xyz;
+  vec3 third = texelFetch(u_points, planar(d, 2, u_pointSlices), 0).xyz;
+  v_radiance = texelFetch(u_points, planar(d, 3, u_pointSlices), 0).xyz;
+  v_world = position;
+#if TEXTURED
+  v_uv = third.xy;
+#else
+  v_albedo = third;
+#endif
+  gl_Position = u_viewProj * vec4(position, 1.0);
+}
+
+#else
+in vec3 a_position;
+in vec3 a_radiance;
+#if TEXTURED
+in vec2 a_uv;
+#endif
+#if LIGHTS
+in vec3 a_normal;
+#if !TEXTURED
+in vec3 a_albedo;
 #endif
 #endif
 
@@ -38,3 +82,4 @@ void main() {
 #endif
   gl_Position = u_viewProj * vec4(a_position, 1.0);
 }
+#endif

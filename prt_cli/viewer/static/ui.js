@@ -1,5 +1,6 @@
 // The controls: menus (transport, lighting, background, tone map), the exposure slider, the
-// light's Euler angles, and the mouse on the canvas.
+// light's Euler angles, a glossy transport's lobe (its glossy part on or off, the specular
+// colour ks as --specular takes it, the exponent as --exponent), and the mouse on the canvas.
 //
 // Mouse: left drag orbits; Shift + left drag (or right drag) rotates the lighting — dragging
 // right turns it about the camera's up axis (+0.5° per pixel, right-handed: a light in front
@@ -37,8 +38,9 @@ const fmt = (x) => {
 };
 
 export class Controls {
-  constructor(panel, canvas, header, view, camera, redraw) {
+  constructor(panel, canvas, header, view, camera, checks, redraw) {
     this.view = view;
+    this.checks = checks;
     this.camera = camera;
     this.redraw = redraw;
     this.header = header;
@@ -65,6 +67,19 @@ export class Controls {
       input.addEventListener("change", () => this.setEuler(this.euler.map((e) => Number(e.value) || 0)));
       return input;
     });
+    this.glossyBox = el("input", { id: "glossy", type: "checkbox" });
+    this.glossyBox.checked = v.glossy;
+    this.glossyBox.addEventListener("change", () => { v.glossy = this.glossyBox.checked; this.redraw(); });
+    this.specularInput = el("input", { id: "specular", type: "text", size: "12" });
+    this.specularInput.addEventListener("change", () => this.setLobe("specular", this.specularInput.value
+      .split(",").map((x) => Number(x.trim()))));
+    this.exponentInput = el("input", { id: "exponent", type: "number", step: "1", min: "0" });
+    this.exponentInput.addEventListener("change", () => this.setLobe("exponent", this.exponentInput.value));
+    this.glossyPanel = el("fieldset", { id: "glossy-panel", class: "glossy" },
+      el("legend", { text: "glossy lobe (Phong, about the mirror direction)" }),
+      el("label", { for: "glossy" }, el("span", { text: "glossy part" }), this.glossyBox),
+      el("label", { for: "specular" }, el("span", { text: "specular ks" }), this.specularInput),
+      el("label", { for: "exponent" }, el("span", { text: "exponent s" }), this.exponentInput));
     const resetLight = el("button", { type: "button", id: "reset-light", text: "reset light" });
     resetLight.addEventListener("click", () => { v.rotation = v.home.rotation.slice(); this.sync(); this.redraw(); });
     const resetView = el("button", { type: "button", id: "reset-view", text: "reset view" });
@@ -72,7 +87,8 @@ export class Controls {
     this.status = el("p", { id: "status" });
     panel.append(
       el("h1", { text: `prt view — ${h.mesh.name}` }),
-      select("transport", "transport", transports, v.transport, (x) => { v.transport = Number(x); this.redraw(); }),
+      select("transport", "transport", transports, v.transport,
+             (x) => { v.transport = Number(x); this.sync(); this.redraw(); }),
       select("lighting", "lighting", lightings, v.lighting, (x) => { v.lighting = Number(x); this.redraw(); }),
       select("background", "background", backgrounds, v.background.kind, (x) => { v.background.kind = x; this.redraw(); }),
       select("tonemap", "tone map", [["clamp", "clamp"], ["reinhard", "Reinhard"], ["aces", "ACES"]], v.tonemap,
@@ -80,6 +96,7 @@ export class Controls {
       el("label", { for: "exposure" }, el("span", { text: "exposure" }), this.evInput, this.evText),
       el("fieldset", {}, el("legend", { text: "light rotation (Euler °, x then y then z)" }),
          ...this.euler.map((e, i) => el("label", { for: e.id }, el("span", { text: "xyz"[i] }), e)), resetLight),
+      this.glossyPanel,
       resetView,
       el("p", { class: "help", text: "drag: orbit · shift+drag or right-drag: rotate the light · " +
                                       "ctrl+drag or middle-drag: pan · wheel: zoom" }),
@@ -94,10 +111,39 @@ export class Controls {
     this.redraw();
   }
 
-  /** Show the rotation's Euler angles in the inputs. */
+  /** Set the lobe's `what` ("specular" or "exponent") from the inputs; a value the checks
+   *  refuse is shown as the error tooltip and leaves the lobe as it was. */
+  setLobe(what, value) {
+    const input = what === "specular" ? this.specularInput : this.exponentInput;
+    try {
+      const x = this.checks[what](what === "specular" && value.length === 1 ? value[0] : value);
+      this.view[what] = x;
+      input.setCustomValidity("");
+      input.title = "";
+    } catch (err) {
+      input.setCustomValidity(err.message);
+      input.title = err.message;
+    }
+    this.sync();
+    this.redraw();
+  }
+
+  /** Show the rotation's Euler angles in the inputs, and the lobe of a glossy transport. */
   sync() {
     const e = matrixToEuler(this.view.rotation);
     this.euler.forEach((input, i) => { input.value = fmt(e[i]); });
+    const g = this.header.transports[this.view.transport].glossy;
+    this.glossyPanel.hidden = !g;
+    if (g) {
+      const ks = this.view.specular || g.specular;
+      this.glossyBox.checked = this.view.glossy;
+      if (document.activeElement !== this.specularInput) {
+        this.specularInput.value = ks.every((x) => x === ks[0]) ? fmt(ks[0]) : ks.map(fmt).join(",");
+      }
+      if (document.activeElement !== this.exponentInput) {
+        this.exponentInput.value = String(+(this.view.exponent ?? g.exponent).toPrecision(6));
+      }
+    }
   }
 
   rotateLight(dx, dy) {
