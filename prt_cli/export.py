@@ -115,6 +115,7 @@ def baked_colors(mesh, transport, lighting: Lighting) -> np.ndarray:
     at each vertex, shadowed with rays like ``prt render`` shades them
     (:func:`~prt_cli.render.lights.direct_light_at_vertices`; unshadowed for an unshadowed
     transport), and their bounce light through an interreflected transport's indirect part.
+    Of a glossy transport, the colours of its diffuse part (the glossy lobe is view-dependent).
     ``lighting`` is used as given (rotate it first with :func:`rotated_lighting`)."""
     from .render.lights import direct_light_at_vertices
     from .render.shading import SHADERS, make_shader
@@ -125,8 +126,10 @@ def baked_colors(mesh, transport, lighting: Lighting) -> np.ndarray:
                              kind=transport.kind)
     surface = resolve_surface(mesh, "vertex")
     shader = make_shader(surface, transport)
+    # A glossy exit radiance depends on the view: no colour per vertex holds it, so a glossy
+    # transport's colours are its diffuse part's (the glossy shader's own diffuse shader).
+    shader = getattr(shader, "diffuse", shader)
     if not hasattr(shader, "vertex_light"):
-        # A glossy exit radiance depends on the view: no colour per vertex holds it.
         raise ParameterError("a {kind} transport has view-dependent colours: bake per-vertex "
                              "colours from a diffuse transport", kind=transport.kind)
     lights = lighting.lights

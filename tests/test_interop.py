@@ -393,18 +393,18 @@ def test_mesh_export_refuses_a_transport_of_another_mesh(tmp_path, prt):
                     tmp_path / "x.glb")
 
 
-def test_glossy_transports_are_refused_by_every_mesh_target(tmp_path):
+def test_glossy_transports_are_refused_by_the_mesh_targets_that_cannot_hold_them(tmp_path):
+    """PLY holds vertex colours and one transport vector: a glossy transport is refused there
+    (the GLB holds its diffuse part: tests/test_interop_clients.py)."""
     t = load_transport(V1 / "tiny.unshadowed.prt.npz")
     glossy = type(t)(t.transport, {**t.meta, "kind": "glossy"})
     mesh = load_mesh(V1 / "tiny.obj")
     save_lighting(tmp_path / "l.npz", random_lighting(2))
-    # with a lighting too: the refusal comes before the colours are baked (a glossy shader
-    # has no per-vertex colour to bake)
+    # with a lighting too: the refusal comes before the colours are baked
     for lighting in (None, load_lighting(tmp_path / "l.npz")):
-        for ext in ("glb", "ply"):
-            with pytest.raises(OutputError, match="cannot hold a glossy transport"):
-                export_mesh(mesh, glossy, tmp_path / f"m.{ext}", lighting=lighting)
-            assert not (tmp_path / f"m.{ext}").exists()
+        with pytest.raises(OutputError, match="cannot hold a glossy transport"):
+            export_mesh(mesh, glossy, tmp_path / "m.ply", lighting=lighting)
+        assert not (tmp_path / "m.ply").exists()
 
 
 def test_options_that_do_not_apply_are_refused(tmp_path, prt):

@@ -174,6 +174,51 @@ def test_gltf_validator_mesh_glb_with_transport_colours_lights_and_ibl(scene, tm
     _clean(validate_glb(tmp_path / "lights.glb"))
 
 
+def test_a_glossy_bake_exports_its_diffuse_part_and_lights_to_a_valid_glb(scene, tmp_path):
+    """A glossy bake (raw, and CPCA) to GLB: glTF-Validator finds no problem; the transport
+    attributes are the bake's diffuse part bit for bit, COLOR_0 and _PRT_RADIANCE the colours
+    of that diffuse part with the sun's diffuse light (the same file saved as a shadowed
+    diffuse transport exports the same numbers), the sun a KHR_lights_punctual light; the
+    export and the file say that the glossy part is not in it."""
+    from prt_cli.formats import save_transport
+
+    _cli("-q", "project", scene / "sky.exr", "-o", scene / "sun.npz", "--bands", 4)
+    assert len(load_lighting(scene / "sun.npz").lights) == 1
+    for extra in ((), ("--compress", "8:2")):
+        name = "cpca" if extra else "glossy"
+        _cli("-q", "bake", scene / "mesh.obj", "-o", scene / f"{name}.prt.npz", "--mode",
+             "glossy", "--samples", 32, "--bands", 4, *extra)
+        g = load_transport(scene / f"{name}.prt.npz")
+        save_transport(tmp_path / "diffuse.prt.npz", g.transport, dict(g.meta, mode="shadowed"),
+                       kind="diffuse")
+        outs, said = {}, {}
+        for what, t in (("glossy", scene / f"{name}.prt.npz"),
+                        ("diffuse", tmp_path / "diffuse.prt.npz")):
+            outs[what] = tmp_path / f"{name}-as-{what}.glb"
+            said[what] = _cli("export", scene / "mesh.obj", "-t", t, "-l", scene / "sun.npz",
+                              "-o", outs[what]).output
+        r = said["glossy"]
+        assert f"a {g.kind} transport: the GLB holds its diffuse part" in r, r
+        assert "its glossy part, view-dependent, is not in glTF" in r
+        assert "GLB holds its diffuse part" not in said["diffuse"]
+        _clean(validate_glb(outs["glossy"]))
+        docs = {w: gltf.read_glb(p) for w, p in outs.items()}
+        doc, binary = docs["glossy"]
+        prim = doc["meshes"][0]["primitives"][0]["attributes"]
+        meta = doc["meshes"][0]["extras"]["prt"]["transport"]
+        assert meta["kind"] == g.kind and "diffuse part only" in meta["holds"]
+        back = gltf.attributes_to_transport(
+            {a: gltf.accessor_array(doc, binary, i) for a, i in prim.items()
+             if a.startswith("_PRT_T")}, 16, False)
+        np.testing.assert_array_equal(back, g.transport)
+        d_doc, d_bin = docs["diffuse"]
+        d_prim = d_doc["meshes"][0]["primitives"][0]["attributes"]
+        for a in ("COLOR_0", "_PRT_RADIANCE"):
+            np.testing.assert_array_equal(gltf.accessor_array(doc, binary, prim[a]),
+                                          gltf.accessor_array(d_doc, d_bin, d_prim[a]))
+        assert len(doc["extensions"]["KHR_lights_punctual"]["lights"]) == 1
+
+
 def test_gltf_validator_per_channel_transport(tmp_path):
     out = tmp_path / "rgb.glb"
     _cli("-q", "export", V1 / "tiny.obj", "-t", V1 / "tiny.interreflected.prt.npz", "-o", out)

@@ -9,7 +9,11 @@ What a prt GLB holds (each part only when it is given):
   j of attribute k (the last one zero-padded): ``_PRT_T0 … _PRT_T{⌈n²/4⌉−1}`` for a
   ``diffuse`` transport, ``_PRT_TR*``, ``_PRT_TG*``, ``_PRT_TB*`` for ``diffuse-rgb`` (one set
   per channel); ``mesh.extras.prt.transport`` names them and states the convention
-  (conventions §5: exit radiance = albedo · Σ_i coeffs[i] · T[v, i]);
+  (conventions §5: exit radiance = albedo · Σ_i coeffs[i] · T[v, i]). Of a ``glossy`` or
+  ``glossy-cpca`` transport the GLB holds the diffuse part (``transport``, the same
+  attributes; ``extras.prt.transport.holds`` says so): its glossy part — each vertex's
+  transfer matrix, seen through a view-dependent lobe — has no place in glTF that a viewer
+  would read (it would take 31 more VEC4 attributes at 6 bands, twice what a GPU reads);
 - **baked colours**: the exit radiance for one lighting and rotation, exactly, in
   ``_PRT_RADIANCE`` (VEC4 float, alpha 1), and as ``COLOR_0`` (VEC3 float, linear, ×2^exposure and
   clipped to [0, 1]: glTF requires COLOR_0 in [0, 1]) on an unlit material
@@ -306,6 +310,7 @@ def _mesh(b: _Builder, mesh, transport, colors, exposure: float) -> dict:
                              []).append(name)
         meta["transport"] = {
             "kind": transport.kind, "bands": transport.bands,
+            **({"holds": GLOSSY_HOLDS} if transport.kind in GLOSSY_KINDS else {}),
             "attributes": names,
             "packing": "coefficient 4k+j in component j of attribute k (zero-padded)",
             "convention": TRANSPORT_CONVENTION,
@@ -407,6 +412,13 @@ def accessor_array(doc: dict, binary: bytes, index: int) -> np.ndarray:
 MAX_GPU_ATTRIBUTES = 16
 
 
+#: The glossy kinds (conventions §8): the GLB holds their diffuse part.
+GLOSSY_KINDS = ("glossy", "glossy-cpca")
+#: What ``extras.prt.transport.holds`` says of them.
+GLOSSY_HOLDS = ("the diffuse part only: the glossy part (each vertex's transfer matrix, a "
+                "view-dependent lobe) is not stored; prt render and prt view show it")
+
+
 def _lighting_notes(lighting, specular) -> list:
     notes = []
     if len(lighting.lights) and specular is not None:
@@ -442,6 +454,12 @@ def _write_mesh(path, *, mesh, transport, lighting=None, colors=None, specular=N
 
 def _notes_mesh(*, mesh, transport, lighting=None, colors=None, specular=None, exposure=0.0):
     notes = []
+    if transport.kind in GLOSSY_KINDS:
+        notes.append(f"a {transport.kind} transport: the GLB holds its diffuse part (the "
+                     "_PRT_T attributes" + (", COLOR_0 baked from it with the lights' diffuse "
+                                            "light" if colors is not None else "")
+                     + "); its glossy part, view-dependent, is not in glTF (prt render and "
+                     "prt view show it)")
     if lighting is not None:
         if specular is None:
             notes.append("EXT_lights_image_based not written: its schema requires the "
@@ -464,7 +482,8 @@ def _notes_mesh(*, mesh, transport, lighting=None, colors=None, specular=None, e
 
 
 def _summary_mesh(*, mesh, transport, lighting=None, colors=None, specular=None, exposure=0.0):
-    parts = [f"{mesh.n_vertices} vertices, {transport.bands}-band {transport.kind} transport"]
+    parts = [f"{mesh.n_vertices} vertices, {transport.bands}-band {transport.kind} transport"
+             + (" (its diffuse part)" if transport.kind in GLOSSY_KINDS else "")]
     if colors is not None:
         parts.append("COLOR_0")
     if lighting is not None and len(lighting.lights):
@@ -484,8 +503,8 @@ def _exporters():
                         + (f", {len(lighting.lights)} KHR_lights_punctual light(s)"
                            if len(lighting.lights) else ""))
     mesh = Exporter("gltf", "mesh+transport", (".glb",), _write_mesh,
-                    Holds(lights=True, kinds=("diffuse", "diffuse-rgb"), per_channel=True,
-                          metadata=True),
+                    Holds(lights=True, kinds=("diffuse", "diffuse-rgb") + GLOSSY_KINDS,
+                          per_channel=True, metadata=True),
                     label="glTF binary", writes="a glTF binary (.glb)", notes=_notes_mesh,
                     summary=_summary_mesh, optional=("lighting",),
                     options=("colors", "specular", "exposure"))
