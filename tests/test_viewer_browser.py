@@ -250,7 +250,7 @@ def test_sh_rotation_in_javascript_equals_python(main_page):
 
     rng = np.random.default_rng(7)
     cases = []
-    for bands in range(1, 17):
+    for bands in range(1, 33):
         r = rotation_from_euler(rng.uniform(-180, 180, 3))
         if bands % 4 == 0:
             r = r @ np.diag([1.0, -1.0, 1.0])        # a reflection too (det −1)
@@ -305,58 +305,73 @@ RADIANCE_32_TOL = 1e-5
 
 
 def test_32_band_transports_are_laid_out_and_shaded_exactly(browser, site_server, tmp_path):
-    """1,024 coefficients a vertex (32 bands, the most the page takes): mono (256 texels a
-    vertex) and per-channel (768) transports of random values — every coefficient weighs —
-    under a 32-band lighting. The radiance pass equals numpy's albedo · Σ l·T, and the first
-    frame equals prt render's image of the same in-memory objects (prt's files stop at
-    16 bands on this branch; the renderer does not)."""
-    from prt_cli.formats import Lighting, Transport
-    from prt_cli.imageio import encode_display
-    from prt_cli.render import Renderer, parse_background
-    from prt_cli.viewer import build_view_data, write_site
+    """1,024 coefficients a vertex (32 bands, the most prt writes): mono (256 texels a vertex),
+    per-channel (768) and interreflected-with-T⁰ transports of random values — every
+    coefficient weighs — under a 32-band lighting, and under the same with a sun split off
+    (its 32-band SH through T − T⁰: the second uniform block full). The radiance pass equals
+    numpy's albedo · Σ l·T (with the sun, albedo · (Σ (l + l_L)·T − Σ l_L·T⁰)), and the first
+    frame equals prt render's image of the same files."""
+    from prt_cli.formats import load_lighting, load_transport, save_transport
+    from prt_cli.lights import Lights
+    from prt_cli.meshio import load_mesh
 
     v, f, n = scenes.icosphere(3)
-    mesh = scenes.to_mesh(v, f)
+    write_obj(tmp_path / "ball.obj", v, f, n)
+    mesh = load_mesh(tmp_path / "ball.obj")
     rng = np.random.default_rng(5)
     c = rng.normal(size=(1024, 3)) * 0.05
     c[0] += 2.0 * math.sqrt(4 * math.pi)
-    light = Lighting(c)
+    from prt_cli.formats import save_lighting
+
+    save_lighting(tmp_path / "l32.npz", c, {"source": "test"})
+    sun = Lights([np.array([0.3, 0.8, 0.52]) / np.linalg.norm([0.3, 0.8, 0.52])], [[2e3, 2e3, 2e3]],
+                 [6.8e-5])
+    save_lighting(tmp_path / "sun32.npz", c, {"source": "test"}, sun)
     meta = {"fingerprint": mesh.fingerprint, "mode": "unshadowed"}
     values = (rng.normal(size=(mesh.n_vertices, 1024)) * 0.02).astype(np.float32)
     values[:, 0] += 0.25
-    mono = Transport(values, meta)
-    rgb = Transport(np.stack([values, 0.8 * values[:, ::-1], 1.1 * values], axis=2),
-                    meta)
-    camera = look_at((0.4, 0.9, 3.2), (0, 0, 0), (0, 1, 0), 40.0)
-    with Renderer(mesh, mono) as r:
-        surface = r.surface
-        ref = encode_display(r.render(light, camera, W, H, background="sh").image[..., :3],
-                             exposure=-1.0)
-    data = build_view_data(surface, [(mono, "mono32"), (rgb, "rgb32")], [(light, "light32")],
-                           camera=camera, width=W, height=H, exposure=-1.0,
-                           background=parse_background("sh"))
-    assert [t["layout"]["stride"] for t in data.header["transports"]] == [256, 768]
-    write_site(site_server.root / "bands32", data)
+    save_transport(tmp_path / "mono.npz", values, meta)
+    save_transport(tmp_path / "rgb.npz", np.stack([values, 0.8 * values[:, ::-1], 1.1 * values],
+                                                  axis=2), meta)
+    save_transport(tmp_path / "inter.npz", 1.2 * values, dict(meta, mode="interreflected",
+                                                              bounces=1),
+                   arrays={"direct": values})
+    flags = ["--camera-origin", "0.4,0.9,3.2", "--camera-target", "0,0,0", "--fov", "40",
+             "--width", W, "--height", H, "--exposure", "-1", "--background", "sh"]
+    inputs = [tmp_path / "ball.obj", "-t", tmp_path / "mono.npz"]
+    run("view", *inputs, "-t", tmp_path / "rgb.npz", "-t", tmp_path / "inter.npz", "-l",
+        tmp_path / "l32.npz", "-l", tmp_path / "sun32.npz", "-o", site_server.root / "bands32",
+        *flags)
+    run("render", *inputs, "-l", tmp_path / "l32.npz", "-o", tmp_path / "ref.png", *flags)
     page = Page(browser, site_server.url_of("bands32"))
     try:
         assert page.eval("window.prtError") is None, page.eval("window.prtError")
+        assert [t["layout"]["stride"] for t in page.eval("prtView.header.transports")] == [
+            256, 768, 256]
         got = page.capture()
         radiance = []
-        for index in (0, 1):
-            page.eval("(s) => prtView.set(s)", {"transport": index})
+        for index, lighting in ((0, 0), (1, 0), (2, 1)):
+            page.eval("(s) => prtView.set(s)", {"transport": index, "lighting": lighting})
             raw = base64.b64decode(page.eval("prtView.vertexRadiance()"))
             radiance.append(np.frombuffer(raw, np.float32).reshape(-1, 4)[:, :3])
         assert page.problems() == []
     finally:
         page.close()
-    albedo = surface.vertex_albedo.astype(np.float64)
-    for t, have in zip((mono, rgb), radiance):
+    albedo = mesh.vertex_albedo.astype(np.float64)
+    lights_sh = load_lighting(tmp_path / "sun32.npz").lights.sh(32)
+    for name, have in zip(("mono", "rgb", "inter"), radiance):
+        t = load_transport(tmp_path / f"{name}.npz")
         tt = np.asarray(t.transport, np.float64)
-        want = albedo * (tt @ c if tt.ndim == 2 else np.einsum("vic,ic->vc", tt, c))
+        if name == "inter":
+            want = tt @ (c + lights_sh) - np.asarray(t.arrays["direct"], np.float64) @ lights_sh
+        else:
+            want = tt @ c if tt.ndim == 2 else np.einsum("vic,ic->vc", tt, c)
+        want *= albedo
         err = np.max(np.abs(have - want)) / np.max(np.abs(want))
-        assert err <= RADIANCE_32_TOL, f"{t.kind} at 32 bands: {err:.2e}"
-    mask = interior_mask(mesh.vertices, mesh.faces, camera, W, H)
-    assert_equal_images(got, ref, mask, "32 bands, first frame")
+        assert err <= RADIANCE_32_TOL, f"{name} at 32 bands: {err:.2e}"
+    mask = interior_mask(mesh.vertices, mesh.faces,
+                         look_at((0.4, 0.9, 3.2), (0, 0, 0), (0, 1, 0), 40.0), W, H)
+    assert_equal_images(got, read_png(tmp_path / "ref.png"), mask, "32 bands, first frame")
 
 
 def test_a_drag_rotates_the_light_by_what_the_page_reports(main_page, scene, tmp_path):

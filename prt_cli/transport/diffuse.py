@@ -25,7 +25,8 @@ per ray ((B, S, n²) values per block), which is why they are for comparisons on
 
 The Monte Carlo functions here work on one block of vertices (see :mod:`.kernel` for why the
 arithmetic runs block by block) and take their random numbers as arguments, drawn per vertex
-by :func:`vertex_randoms`.
+by :func:`point_randoms`. A block's rows are sample points (:mod:`.points`): a mesh's
+vertices, or the texels of an atlas; "vertex" below is any such point.
 
 References
 [1] P.-P. Sloan, J. Kautz, J. Snyder, "Precomputed Radiance Transfer for Real-Time Rendering
@@ -126,13 +127,13 @@ def rotate_to_world(c_local: np.ndarray, theta, phi, alpha) -> np.ndarray:
 
 # --------------------------------------------------------------------------- Monte Carlo
 
-def vertex_randoms(sampler: str, samples: int, seed: int, start: int, stop: int) -> np.ndarray:
-    """The uniforms vertices start … stop − 1 use, (stop − start, k) float64 in [0, 1).
+def point_randoms(sampler: str, samples: int, seed: int, start: int, stop: int) -> np.ndarray:
+    """The uniforms sample points start … stop − 1 use, (stop − start, k) float64 in [0, 1).
 
     lattice: k = 1 (α_v = 2π u); lattice-cp, sobol-cp: k = 2 (the shift); jittered: the cell
     keys and jitter of one set (:func:`prt_cli.sampling.jittered_uniform_count`); random,
-    uniform: k = 2S. Each vertex has its own run of its sampler's stream, so the values
-    depend on (seed, vertex index) only.
+    uniform: k = 2S. Each point has its own run of its sampler's stream, so the values
+    depend on (seed, point index) only (:func:`prt_cli.sampling.vertex_uniforms`).
     """
     if sampler == "lattice":
         k, stream = 1, STREAM_AZIMUTH
@@ -179,17 +180,19 @@ def _base_points(sampler: str, samples: int) -> np.ndarray:
     return sampling.point_set("sobol" if sampler == "sobol-cp" else "lattice", samples)
 
 
-def block_rays(vertices: np.ndarray, normals: np.ndarray, u: np.ndarray, sampler: str,
+def block_rays(positions: np.ndarray, normals: np.ndarray, u: np.ndarray, sampler: str,
                samples: int, epsilon: float, warp: str = "cosine"):
-    """The rays of one block of B vertices: (origins (B·S, 3) float32, dirs (B·S, 3) float32,
-    state for :func:`block_direct` or :func:`.glossy.block_glossy`).
+    """The rays of one block of B sample points: (origins (B·S, 3) float32, dirs (B·S, 3)
+    float32, state for :func:`block_direct` or :func:`.glossy.block_glossy`).
 
-    vertices, normals : (B, 3) float64 (normals unit); u : (B, k), :func:`vertex_randoms` of
+    positions, normals : (B, 3) float64 (normals unit), the positions in the ray caster's
+    local frame (:meth:`prt_cli.raycast.RayCaster.local`: the origins are rounded to float32
+    once, and near the scene's centre that rounding is fine); u : (B, k), :func:`point_randoms` of
     the block; epsilon : ray-origin offset along the normal (world units); warp : one of
-    :data:`WARPS`. Rays are vertex-major: ray v·S + s is sample s of vertex v.
+    :data:`WARPS`. Rays are point-major: ray v·S + s is sample s of point v.
     """
     s = samples
-    n_c = vertices.shape[0]
+    n_c = positions.shape[0]
     theta, phi = sampling.normal_angles(normals)
     if sampler == "lattice":
         alpha = 2.0 * math.pi * u[:, 0]
@@ -207,7 +210,7 @@ def block_rays(vertices: np.ndarray, normals: np.ndarray, u: np.ndarray, sampler
         state = (d, weight)
     # np.repeat copies each 12-byte origin S times; a broadcasting assignment into a
     # (B, S, 3) array is 3-5x slower (its inner loop is 3 floats long).
-    origins = np.repeat((vertices + epsilon * normals).astype(np.float32), s, axis=0)
+    origins = np.repeat((positions + epsilon * normals).astype(np.float32), s, axis=0)
     return origins, dirs.reshape(-1, 3), state
 
 
@@ -253,3 +256,40 @@ def _local_directions(sampler: str, u: np.ndarray, s: int, warp: str = "cosine")
         # f/p = V Y cos/π ÷ (1/2π) = 2 cos · V Y
         return w, 2.0 * w[..., 2]
     return sampling.sample_cosine_hemisphere(pts), np.ones(pts.shape[:2])
+
+
+# --------------------------------------------------------------------------- resources
+
+def bake_needs(n_vertices: int, n_faces: int, n_bands: int, mode: str = "shadowed",
+               samples: int = 256, bounces: int = 1, sampler: str = "lattice",
+               per_channel: bool = False, threads: int = 2) -> dict:
+    """Bytes a diffuse bake needs: {"memory": …, "disk": …}, estimates of the arrays it
+    allocates, so that a bake memory cannot hold is refused before it starts.
+
+    At 32 bands (1,024 coefficients) the per-vertex rows dominate: the float64 direct part
+    (V × n² × 8) and the float32 output; the lattice's SH table is S × n² × 8 (8 GB at the
+    most samples, 2²⁰, and 32 bands); the per-vertex samplers evaluate the basis per ray, at
+    least one vertex of S rays per block and thread (B·S·n² float64, twice while it is
+    transposed); interreflection adds its sparse gather matrix (up to 3 entries per ray that
+    hits) and four bounce arrays of V × n² (× 3 channels for a coloured albedo).
+    """
+    from .kernel import BLOCK_RAYS, MAX_BLOCK_SH_VALUES, MAX_BLOCK_VERTICES
+
+    v, f, c = int(n_vertices), int(n_faces), int(n_bands) ** 2
+    s = int(samples) if mode != "unshadowed" else 0
+    k = 3 if (mode == "interreflected" and bounces > 0 and per_channel) else 1
+    mesh = v * (3 * 8 * 2 + 3 * 4) + f * (3 * 8 + 3 * 4 * 3 + 64)    # arrays, Embree, BVH
+    rows = v * c * 8                                                   # float64 direct part
+    out = v * c * k * 4 + (v * c * 4 if mode == "interreflected" and bounces > 0 else 0)
+    memory = mesh + rows + out
+    if s:
+        if sampler == "lattice":
+            memory += s * (c * 8 + 3 * 8 + 3 * 4)                      # Y (S, n²), directions
+            block = min(MAX_BLOCK_VERTICES, max(1, BLOCK_RAYS // s))
+            memory += threads * block * (s * (3 * 4 * 2 + 1) + 6 * c * 8)
+        else:
+            block = max(1, min(MAX_BLOCK_VERTICES, min(BLOCK_RAYS, MAX_BLOCK_SH_VALUES // c) // s))
+            memory += threads * block * s * (2 * c * 8 + 3 * 8 * 3 + 3 * 4 * 2)
+        if mode == "interreflected" and bounces > 0:
+            memory += v * s * 3 * (8 + 4) + 4 * v * c * k * 8         # gather, bounces
+    return {"memory": memory, "disk": out}

@@ -96,6 +96,11 @@ MAX_ENV_WIDTH = 4096
 MAX_DATA_BYTES = 2 ** 31
 #: Split-off lights shadowed in real time (one shadow-map layer each).
 MAX_VIEW_LIGHTS = 8
+#: Most SH bands the page reads (static/shrotation.js's MAX_BANDS, which data.js checks):
+#: 32, 1,024 coefficients a vertex — the transport textures' layout, the lighting's uniform
+#: blocks (12 KB each at 32 bands) and the JavaScript rotation hold that many. Transports and
+#: lightings with more are refused by ``prt view`` before anything is written.
+MAX_VIEW_BANDS = 32
 #: The data file's name inside the site folder.
 DATA_NAME = "scene.prtv"
 
