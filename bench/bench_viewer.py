@@ -3,6 +3,9 @@
 
     .venv/bin/python bench/bench_viewer.py [--sizes 100000,1000000] [--bands 6]
                                            [--width 800] [--height 600] [--frames 15]
+                                           [--glossy-sizes 10000,100000] [--clusters 64,256]
+                                           [--glossy-frames 7] [--bands32-size 10000]
+                                           [--skip-diffuse]
 
 For each mesh size (a wavy height field of about that many vertices, closed-form unshadowed
 transport — the frame cost depends on the band count, not on how the transport was made):
@@ -22,6 +25,19 @@ transport — the frame cost depends on the band count, not on how the transport
    labelled with each mode, since the cost depends on the path, not the values;
 6. the exact SH rotation of a 16-band lighting in JavaScript, median of 200 (must be ≪ a
    frame).
+
+Glossy transports (``--glossy-sizes``, default 10 k and 100 k vertices; ``--glossy-bands``, 6):
+the same height field with a glossy transport — raw (each vertex's visibility at 2n − 1
+bands, the closed form of an unoccluded surface) and CPCA (``--clusters`` 64,256 × 8
+components; clusters and weights synthetic: a frame's cost depends on the vertices, bands,
+clusters and components, not on the values) — camera orbit and light turning, the frame
+split into its parts (each waited for): the radiance pass with the CPU's share of a lighting
+change (the SH rotation and the glossy table G·l in JavaScript, issuing the passes), the
+surface pass; the GPU textures each takes; beside the diffuse frames of the same mesh.
+
+32 bands (``--bands32-size``, default 10 k vertices): the frame with a 32-band transport
+(1,024 coefficients a vertex, random values) under a 32-band lighting, orbit and light turning,
+and the exact 32-band SH rotation in JavaScript.
 
 The README's screenshot (docs/viewer.png) is taken by the tests, which also check it equals
 ``prt render``: ``PRT_VIEWER_SCREENSHOT=docs/viewer.png .venv/bin/python -m pytest
@@ -151,6 +167,91 @@ def bench_size(context, server, root, n_vertices, args):
     }
 
 
+def glossy_transports(mesh, n_bands: int, clusters, components: int):
+    """[(label, Transport)]: the raw glossy transport of an unoccluded ``mesh`` (closed form)
+    and CPCA ones of ``clusters`` × ``components`` (synthetic: see the module docstring)."""
+    from prt_cli.transport.glossy import diffuse_from_visibility, unshadowed_visibility
+
+    normals = np.asarray(mesh.normals, dtype=np.float64)
+    vis = unshadowed_visibility(normals, n_bands)
+    diffuse = diffuse_from_visibility(vis, normals, n_bands).astype(np.float32)
+    meta = {"fingerprint": mesh.fingerprint, "mode": "glossy"}
+    out = [("raw", Transport(diffuse, {**meta, "kind": "glossy"},
+                             arrays={"visibility": vis.astype(np.float32)}))]
+    rng = np.random.default_rng(0)
+    v, w = vis.shape
+    for k in clusters:
+        cluster = (np.arange(v) * k // v).astype(np.int32)
+        mean = np.stack([vis[cluster == c].mean(axis=0) for c in range(k)]).astype(np.float32)
+        basis = (rng.normal(size=(k, components, w)) * 0.05).astype(np.float32)
+        weights = rng.normal(size=(v, components)).astype(np.float32)
+        out.append((f"CPCA {k}x{components}", Transport(
+            diffuse, {**meta, "kind": "glossy-cpca", "cpca_error": 0.0},
+            arrays={"cpca_mean": mean, "cpca_basis": basis, "cpca_weights": weights,
+                    "cpca_cluster": cluster})))
+    return out
+
+
+def bench_glossy(context, server, root, n_vertices, args):
+    """Rows of the glossy table for one mesh size: diffuse, then each glossy transport."""
+    mesh = height_field(n_vertices)
+    light = [(lighting(args.glossy_bands), "bench.npz")]
+    rows = []
+    for label, t in [("diffuse", None)] + glossy_transports(
+            mesh, args.glossy_bands, [int(k) for k in args.clusters.split(",")], 8):
+        if t is None:
+            t = Transport(bake_unshadowed(mesh, args.glossy_bands),
+                          {"fingerprint": mesh.fingerprint, "mode": "unshadowed"})
+        renderer = R.Renderer(mesh, t)
+        camera = R.frame_bounding_sphere(renderer.vertices, args.width, args.height,
+                                         view=(0.3, 0.8, 0.6))
+        name = f"glossy{n_vertices}-{label.replace(' ', '')}"
+        page, size, _ = site(context, server, root, name, renderer, t, light, camera, args)
+        page.evaluate("prtView.benchmark(2, 'light')")              # warm-up: compile, upload
+        cam = page.evaluate(f"prtView.benchmark({args.glossy_frames}, 'camera')")
+        turn = page.evaluate(f"prtView.benchmark({args.glossy_frames}, 'light')")
+        cpu_clusters = (page.evaluate("prtView.cpcaCpuCost(5)") if label.startswith("CPCA")
+                        else None)
+        page.close()
+        rows.append({"label": label, "vertices": mesh.n_vertices, "bytes": size,
+                     "gpu": turn["textureBytes"], "camera": cam, "light": turn,
+                     "cpu_clusters": cpu_clusters})
+    return rows
+
+
+def bench_bands32(context, server, root, n_vertices, args):
+    """The frame at 32 bands: random 1,024-coefficient transport and lighting."""
+    mesh = height_field(n_vertices)
+    rng = np.random.default_rng(2)
+    values = (rng.normal(size=(mesh.n_vertices, 1024)) * 0.01).astype(np.float32)
+    values[:, 0] += 0.25
+    t = Transport(values, {"fingerprint": mesh.fingerprint, "mode": "unshadowed"})
+    c = rng.normal(size=(1024, 3)) * 0.05
+    c[0] += math.sqrt(4 * math.pi)
+    renderer = R.Renderer(mesh, t)
+    camera = R.frame_bounding_sphere(renderer.vertices, args.width, args.height,
+                                     view=(0.3, 0.8, 0.6))
+    page, size, _ = site(context, server, root, "bands32", renderer, t,
+                         [(Lighting(c), "bench32.npz")], camera, args)
+    page.evaluate("prtView.benchmark(3, 'light')")
+    cam = page.evaluate(f"prtView.benchmark({args.frames}, 'camera')")
+    turn = page.evaluate(f"prtView.benchmark({args.frames}, 'light')")
+    rot = page.evaluate("prtView.rotationCost(50, 0)")
+    page.close()
+    return {"vertices": mesh.n_vertices, "bytes": size, "camera": cam, "light": turn,
+            "rotation_ms": rot}
+
+
+def print_glossy(rows) -> None:
+    for r in rows:
+        c, t = r["camera"], r["light"]
+        print(f"{r['vertices']:>10,} {r['label']:>14} {r['bytes'] / 1e6:>8.1f} "
+              f"{r['gpu'] / 2 ** 20:>8.1f} {c['frameMs']:>9.1f} {t['frameMs']:>9.1f} "
+              f"{t['radianceMs']:>10.1f} {t['cpuMs']:>8.2f} {t['tableMs']:>8.2f} "
+              f"{t['surfaceMs']:>9.1f} "
+              + (f"{r['cpu_clusters']:>12.1f}" if r["cpu_clusters"] is not None else f"{'':>12}"))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--sizes", default="100000,1000000")
@@ -158,6 +259,13 @@ def main() -> None:
     ap.add_argument("--width", type=int, default=800)
     ap.add_argument("--height", type=int, default=600)
     ap.add_argument("--frames", type=int, default=15)
+    ap.add_argument("--glossy-sizes", default="10000,100000")
+    ap.add_argument("--glossy-bands", type=int, default=6)
+    ap.add_argument("--glossy-frames", type=int, default=7)
+    ap.add_argument("--clusters", default="64,256")
+    ap.add_argument("--bands32-size", type=int, default=10000)
+    ap.add_argument("--skip-diffuse", action="store_true",
+                    help="only the glossy and 32-band tables")
     args = ap.parse_args()
     from playwright.sync_api import sync_playwright
 
@@ -176,7 +284,7 @@ def main() -> None:
                   f"{'ns/vert':>8} {'1st ms':>7} {'orbit ms':>9} {'light ms':>9} "
                   f"{'sun orbit':>9} {'sun light':>9} {'bounce':>9} {'render ms':>10} "
                   f"{'SH16 ms':>8}")
-            for n in (int(x) for x in args.sizes.split(",")):
+            for n in ([] if args.skip_diffuse else (int(x) for x in args.sizes.split(","))):
                 r = bench_size(context, server, root, n, args)
                 print(f"{r['vertices']:>10,} {r['bytes'] / 1e6:>8.1f} "
                       f"{r['bytes'] / r['vertices']:>7.0f} {r['load_ms']:>8.0f} "
@@ -184,6 +292,21 @@ def main() -> None:
                       f"{r['camera_ms']:>9.1f} {r['light_ms']:>9.1f} "
                       f"{r['sun_camera_ms']:>9.1f} {r['sun_light_ms']:>9.1f} "
                       f"{r['bounce_light_ms']:>9.1f} {r['cpu_ms']:>10.1f} {r['rot16_ms']:>8.3f}")
+            print(f"\nglossy, {args.glossy_bands} bands, {args.width}x{args.height}: median ms "
+                  "(radiance pass: with the CPU's share; CPU: SH rotation + glossy table + "
+                  "issuing; table: G·l in JavaScript; clusters JS: the CPCA clusters' K(N+1) "
+                  "vectors lit in JavaScript instead of the GPU pass, for comparison)")
+            print(f"{'vertices':>10} {'transport':>14} {'file MB':>8} {'GPU MB':>8} "
+                  f"{'orbit':>9} {'light':>9} {'radiance':>10} {'CPU':>8} {'table':>8} "
+                  f"{'surface':>9} {'clusters JS':>12}")
+            for n in (int(x) for x in args.glossy_sizes.split(",")):
+                print_glossy(bench_glossy(context, server, root, n, args))
+            b = bench_bands32(context, server, root, args.bands32_size, args)
+            print(f"\n32 bands (1,024 coefficients), {b['vertices']:,} vertices, file "
+                  f"{b['bytes'] / 1e6:.1f} MB: orbit {b['camera']['frameMs']:.1f} ms, light "
+                  f"turning {b['light']['frameMs']:.1f} ms (radiance pass "
+                  f"{b['light']['radianceMs']:.1f} ms), SH rotation in JavaScript "
+                  f"{b['rotation_ms']:.2f} ms")
             print(f"load average after: {' '.join(f'{x:.1f}' for x in os.getloadavg())}")
             print("orbit/light: median frame time (camera moving / lighting turning), each "
                   "forced to completion by a 1-pixel readPixels; sun: the same with a split-off "

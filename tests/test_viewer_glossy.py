@@ -277,8 +277,9 @@ def test_an_orbit_moves_the_highlight_as_prt_render_shows(browser, site_server, 
 
 def test_the_controls_give_prt_renders_images(browser, site_server, gloss):
     """The glossy part switched off shows the diffuse part (prt render of that part saved on
-    its own), and a specular colour and exponent typed in give prt render's image with those
-    options."""
+    its own), a specular colour and exponent typed in give prt render's image with those
+    options, and so does the light turned afterwards (typed angles: the transfer pass runs
+    again)."""
     from prt_cli.formats import load_transport, save_transport
 
     d = gloss["dir"]
@@ -307,6 +308,11 @@ def test_the_controls_give_prt_renders_images(browser, site_server, gloss):
         page.page.fill("#exponent", "-3")                 # refused: the lobe stays
         page.page.dispatch_event("#exponent", "change")
         assert page.eval("prtView.state()")["exponent"] == 4
+        # turning the light after the first frame: M·l again, the highlight with it
+        page.page.fill("#roty", "-40")
+        page.page.dispatch_event("#roty", "change")
+        turned_state = page.eval("prtView.state()")
+        turned = page.capture()
         assert page.problems() == []
     finally:
         page.close()
@@ -320,6 +326,11 @@ def test_the_controls_give_prt_renders_images(browser, site_server, gloss):
                      [*flags, "--specular", "0.6,0.5,0.3", "--exponent", "4"])
     assert_equal_images(lobe, ref, mask, "controls: specular 0.6,0.5,0.3, exponent 4")
     assert compare(lobe, plain, mask)[1] > CHANGE_P99 and compare(lobe, first, mask)[1] > CHANGE_P99
+    ref = render_png(gloss, "c-turned", "raw.prt.npz", "nolights.npz",
+                     [*DISPLAY, "--rotate", turned_state["rotate"], "--specular", "0.6,0.5,0.3",
+                      "--exponent", "4"])
+    assert_equal_images(turned, ref, mask, "controls: the light turned")
+    assert compare(turned, lobe, mask)[1] > CHANGE_P99
 
 
 def test_a_textured_glossy_mesh_equals_prt_render(browser, site_server, tmp_path):

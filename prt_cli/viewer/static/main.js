@@ -11,7 +11,7 @@ import { OrbitCamera } from "./camera.js";
 import { Renderer, ViewerError } from "./renderer.js";
 import { Controls, DEG_PER_PIXEL } from "./ui.js";
 import * as sh from "./shrotation.js";
-import { MAX_EXPONENT, WELL_REPRESENTED, energyBeyond } from "./glossy.js";
+import { MAX_EXPONENT, WELL_REPRESENTED, energyBeyond, transferTable } from "./glossy.js";
 
 window.prtReady = false;
 window.prtError = null;
@@ -279,6 +279,41 @@ async function main() {
                radianceMs: median(parts.radiance), shadowsMs: median(parts.shadows),
                surfaceMs: median(parts.surface), cpuMs: median(cpu), tableMs: median(table),
                textureBytes: renderer.textureBytes(view.transport) };
+    },
+    /** Median milliseconds, for the CPCA transport shown, of lighting its K·(N + 1) cluster
+     *  vectors on the CPU in JavaScript (float64) — Sloan et al.'s split, which the page
+     *  leaves to the GPU's transfer pass: for the benchmark's comparison. */
+    cpcaCpuCost(n = 5) {
+      const t = h.transports[view.transport], e = t.glossy;
+      if (!e || e.form !== "cpca") throw new Error("not a CPCA transport");
+      const rows = scene.arrays[e.rows.array], L = e.rows.layout, w = e.vis_coeffs;
+      const count = e.clusters * (e.components + 1), n2 = e.bands * e.bands;
+      const vectors = new Float64Array(count * w);      // out of the planar layout
+      for (let p = 0; p < L.planes; p++) {
+        for (let i = 0; i < count; i++) {
+          for (let c = 0; c < 4 && 4 * p + c < w; c++) {
+            vectors[i * w + 4 * p + c] = rows[((p * L.slices) * L.height * 2048 + i) * 4 + c];
+          }
+        }
+      }
+      const table = transferTable(scene.arrays[e.gaunt.index], scene.arrays[e.gaunt.value],
+                                  h.lightings[view.lighting].coeffs.flat(), e.bands,
+                                  h.lightings[view.lighting].bands, w);
+      const out = new Float64Array(count * n2 * 3), times = [];
+      for (let k = 0; k < n; k++) {
+        const t0 = performance.now();
+        out.fill(0);
+        for (let i = 0; i < count; i++) {
+          for (let j = 0; j < w; j++) {
+            const v = vectors[i * w + j];
+            if (v === 0) continue;
+            const a = j * n2 * 3, o = i * n2 * 3;
+            for (let q = 0; q < n2 * 3; q++) out[o + q] += v * table[a + q];
+          }
+        }
+        times.push(performance.now() - t0);
+      }
+      return median(times);
     },
     /** Median milliseconds of one exact SH rotation of lighting `i` (all its bands). */
     rotationCost(n = 50, i = 0) {
