@@ -49,7 +49,7 @@ DISPLAY = ["--background", "sh", "--tonemap", "aces", "--exposure", "-4.5"]
 #: The lighting turned so that the sun's mirror image lies on the visible side of the sphere.
 ROTATE = "0,-120,0"
 #: The page's M_p·l against Python's, relative to the largest |value|: both float32 products of
-#: ~121 terms (float32 rounding ~1e-7 each, measured 2e-7); the bound leaves room for the
+#: ~121 terms (float32 rounding ~1e-7 each, measured 4e-7); the bound leaves room for the
 #: table's float32 rounding.
 LIT_TOL = 1e-5
 #: The glossy part must change the image by more than this (p99, levels) for a comparison to
