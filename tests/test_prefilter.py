@@ -176,7 +176,7 @@ def test_written_levels_round_trip_through_prts_readers(tmp_path, prt):
 
 def test_latlong_layout_writes_images_prt_reads(tmp_path, prt):
     env = sunny_map(32)
-    r = prt("-q", "prefilter", *_map(tmp_path, env), "-o", tmp_path / "ll", "--layout",
+    r = prt("-q", "prefilter", *_map(tmp_path, env), "-o", tmp_path / "ll", "--output-layout",
             "latlong", "--size", 16, "--levels", 2, "--format", "hdr", "--no-lut")
     assert r.exit_code == 0, r.output
     assert sorted(p.name for p in (tmp_path / "ll").iterdir()) == ["mip0.hdr", "mip1.hdr",
@@ -212,7 +212,8 @@ def test_brdf_lut_matches_plain_quadrature():
     (["--size", "16", "--levels", "9"], "--levels must be from 1 to 5 for size 16, got 9"),
     (["--roughness", "0,2"], "--roughness must be 1 to 9 values in [0, 1]"),
     (["--roughness", "0,0.5", "--levels", "3"], "--levels 3 disagrees with the 2 --roughness"),
-    (["--layout", "cross"], "--layout must be one of faces, latlong"),
+    (["--output-layout", "cross"], "--output-layout must be one of faces, latlong"),
+    (["--layout", "cross"], "--layout must be one of auto, latlong, angular"),
     (["--format", "png"], "--format must be exr or hdr"),
 ])
 def test_prefilter_refuses_bad_options(tmp_path, prt, args, text):
@@ -229,3 +230,16 @@ def test_prefilter_output_must_be_a_folder(tmp_path, prt):
     r = prt("prefilter", *_map(tmp_path, env), "-o", f)
     assert r.exit_code == 2 and "is a file" in r.stderr and f.read_text() == "x"
     assert r.stderr.count("\n") == 1
+
+
+def test_an_old_layout_flag_says_which_layout_it_now_names(tmp_path, prt):
+    """--layout is ENV's layout in every subcommand; prefilter's levels are --output-layout.
+    An old script's --layout latlong still runs, and one warning says what it now means."""
+    env = sunny_map(16)
+    r = prt("prefilter", *_map(tmp_path, env), "-o", tmp_path / "ibl", "--layout", "latlong",
+            "--size", 4, "--levels", 1, "--no-lut")
+    assert r.exit_code == 0, r.output
+    assert r.stderr.strip() == ("prt: warning: --layout latlong is the layout of ENV (as in "
+                                "every subcommand); the levels' layout is --output-layout "
+                                "(faces)")
+    assert (tmp_path / "ibl" / "mip0").is_dir()

@@ -8,7 +8,8 @@ from pathlib import Path
 import click
 
 from ..errors import ParameterError
-from .options import output_opt, quiet_opt, rotate_opt, say, warn
+from .options import (AliasedOption, gamma_opt, layout_opt, output_folder, output_opt,
+                      progress_enabled, progress_opt, quiet_opt, rotate_opt, say, warn)
 
 
 def _targets(takes: str) -> list:
@@ -20,10 +21,13 @@ def _targets(takes: str) -> list:
 @click.command("export")
 @click.argument("source", type=click.Path(dir_okay=False), metavar="LIGHT.npz|MESH")
 @output_opt
-@click.option("--to", "fmt", default=None, metavar="FMT",
+@click.option("--format", "--to", "fmt", default=None, metavar="FMT", cls=AliasedOption,
+              hidden_aliases=("--to",),
               help="Target: for a lighting threejs, gltf, filament, unity, babylon (or npz, "
                    "json, games202); for a mesh gltf, ply, games202. Default: from the -o "
-                   "extension (.glb gltf, .ply ply, sh.txt filament, .json prt JSON).")
+                   "name (.glb gltf, .ply ply, .json prt JSON; of the .txt targets only "
+                   "sh.txt (filament) and light.txt (games202) decide, any other .txt needs "
+                   "--format).")
 @click.option("--transport", "-t", "transport_path", type=click.Path(dir_okay=False),
               default=None, help="Transport of MESH from `prt bake` (makes this a mesh export).")
 @click.option("--light", "-l", "light_path", type=click.Path(dir_okay=False), default=None,
@@ -31,19 +35,18 @@ def _targets(takes: str) -> list:
                    "in a .glb).")
 @rotate_opt
 @click.option("--bands", type=int, default=None,
-              help="Keep the first N bands of the lighting (targets that hold fewer bands "
-                   "than it has refuse it otherwise; the export says what is dropped).")
+              help="Keep the first N bands of the lighting (default: all that the target "
+                   "holds — every engine target holds 3; the export says what is dropped).")
 @click.option("--equirect", is_flag=True,
               help="three.js: line the probe up with a three.js scene that shows the same "
                    "equirect image as its background (three.js puts the image centre at +x, "
                    "prt at +z).")
 @click.option("--env", "env_path", type=click.Path(), default=None,
-              help="glTF: the environment map the lighting came from, prefiltered into the "
-                   "specular cube that EXT_lights_image_based requires.")
-@click.option("--env-layout", default="auto", show_default=True, metavar="LAYOUT",
-              help="Layout of --env (as prt project --layout).")
-@click.option("--env-gamma", type=float, default=None,
-              help="Decode an 8-bit --env with this power law instead of sRGB.")
+              help="glTF: the environment map prefiltered into the specular cube that "
+                   "EXT_lights_image_based requires (default: the map the lighting records, "
+                   "when it can be read).")
+@layout_opt("Layout of --env (as prt project --layout).")
+@gamma_opt("Decode an 8-bit --env with this power law instead of sRGB.")
 @click.option("--sanitize", is_flag=True,
               help="Clamp NaN/Inf and negative pixels of --env to 0 (and count them) instead "
                    "of failing.")
@@ -51,21 +54,27 @@ def _targets(takes: str) -> list:
               help="glTF: face size of the specular cube's first mip (a power of two).")
 @click.option("--specular-levels", type=int, default=None,
               help="glTF: number of specular mips (default: down to 8x8), roughness k/(N-1).")
-@click.option("--exposure", type=float, default=0.0, show_default=True,
+@click.option("--exposure", default="auto", show_default=True, metavar="auto|EV",
               help="Mesh export: stops applied to the displayed colours (COLOR_0, PLY "
                    "red/green/blue), which are clipped to [0, 1]; the exact radiance is kept "
-                   "beside them.")
+                   "beside them. auto: the surface's lit median at 18 % grey × 0.6, lowered "
+                   "so that at most 1 % of it clips (printed).")
+@click.option("--texture", "texture_path", default=None, type=click.Path(dir_okay=False),
+              help="Mesh export: albedo texture through the mesh's UVs for the baked colours "
+                   "(default: the mesh's own, else the one its bake was given).")
+@progress_opt
 @quiet_opt
 @click.pass_context
 def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands, equirect,
-            env_path, env_layout, env_gamma, sanitize, specular_size, specular_levels,
-            exposure) -> None:
+            env_path, layout, gamma, sanitize, specular_size, specular_levels, exposure,
+            texture_path, progress) -> None:
     """Export a lighting, or a mesh with its transport, to another tool's format.
 
     \b
     Lighting (LIGHT.npz from prt project):
       threejs   LightProbe JSON for THREE.ObjectLoader (--equirect for equirect backgrounds)
-      gltf      .glb with EXT_lights_image_based (needs --env) and KHR_lights_punctual lights
+      gltf      .glb with EXT_lights_image_based (from --env, or the map the lighting
+                records) and KHR_lights_punctual lights
       filament  sh.txt as cmgen writes it (pre-scaled irradiance)
       unity     SphericalHarmonicsL2 (27 floats) and the unity_SHA/B/C constants, JSON
       babylon   SphericalHarmonics and SphericalPolynomial, JSON
@@ -73,16 +82,18 @@ def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands,
       gltf      .glb: mesh, transport as _PRT_T* VEC4 attributes, COLOR_0 baked with -l
       ply       .ply: vertex colours baked with -l, the transport as float properties
 
-    What a target cannot hold is refused (or written reduced, with a warning saying so);
-    docs/interop.md says what each target stores and how it was checked.
+    What a target holds in a reduced form is written so, with one warning saying what
+    (a 6-band lighting to a 3-band target: its first 3 bands); what it cannot hold at
+    all is refused. docs/interop.md says what each target stores and how it was checked.
 
     \b
     Examples:
-      prt export light.npz --to threejs -o probe.json
+      prt export light.npz --format threejs -o probe.json
       prt export light.npz -o sh.txt                     # Filament
-      prt export light.npz --to gltf --env sky.hdr -o env.glb
+      prt export light.npz -o env.glb                    # its map, prefiltered
       prt export bunny.obj -t bunny.prt.npz -l light.npz --rotate y:90 -o bunny.glb
       prt export bunny.obj -t bunny.prt.npz -l light.npz -o bunny.ply --exposure -1
+      prt export light.npz --format games202 -o sky_light.txt
     """
     import math
 
@@ -90,19 +101,23 @@ def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands,
     from ..atomic import check_distinct, check_writable
     from ..export import export_lighting, export_mesh, prefiltered_specular
     from ..formats import load_lighting, load_transport
-    from ..meshio import load_mesh
+    from ..meshio import apply_texture, load_mesh
     from ..rotation import parse_rotation
+    from ..texture import read_texture
+
+    from ..progress import Progress
+    from ..render.settings import parse_exposure
 
     rot = parse_rotation(rotate)
-    if not math.isfinite(exposure) or abs(exposure) > 64:
-        raise ParameterError(f"--exposure must be within ±64 stops, got {exposure:g}")
+    ev = parse_exposure(exposure)
+    output_folder(ctx, output)
     check_writable(output)
-    check_distinct([output], [source, transport_path, light_path, env_path])
+    check_distinct([output], [source, transport_path, light_path, env_path, texture_path])
     mesh_export = transport_path is not None
     takes = "mesh+transport" if mesh_export else "lighting"
     if fmt is not None and fmt not in _targets(takes):
         what = "a mesh export (with --transport)" if mesh_export else "a lighting"
-        raise ParameterError(f"--to must be one of {', '.join(_targets(takes))} for {what}, "
+        raise ParameterError(f"--format must be one of {', '.join(_targets(takes))} for {what}, "
                              f"got {fmt!r}")
     if not mesh_export:
         if light_path is not None:
@@ -113,39 +128,84 @@ def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands,
                                  "project (a mesh needs --transport T.npz)")
     from ..formats import registry
 
-    _check_options_apply(ctx, registry.pick(takes, output, fmt), mesh_export)
-    specular = None
-    if env_path is not None:
-        em = envmap.load_envmap(env_path, layout=envmap.canonical_layout(env_layout),
-                                gamma=env_gamma, sanitize=sanitize)
-        fixed = em.sanitized
-        if fixed["nan_inf"] or fixed["negative"]:
-            warn(ctx, f"{env_path}: clamped {fixed['nan_inf']} NaN/Inf and "
-                      f"{fixed['negative']} negative pixel(s) to 0")
-        from ..prefilter import check_levels
+    exporter = registry.pick(takes, output, fmt)
+    _check_options_apply(ctx, exporter, mesh_export)
+    bar = Progress(3, desc="export", enabled=progress_enabled(ctx, progress))
+    with bar:
+        em = None
+        without_lights = False
+        if env_path is not None:
+            em = envmap.load_envmap(env_path, layout=envmap.canonical_layout(layout),
+                                    gamma=gamma, sanitize=sanitize)
+            fixed = em.sanitized
+            if fixed["nan_inf"] or fixed["negative"]:
+                warn(ctx, f"{env_path}: clamped {fixed['nan_inf']} NaN/Inf and "
+                          f"{fixed['negative']} negative pixel(s) to 0")
+            if gamma is not None and "gamma" not in em.encoding:
+                warn(ctx, "--gamma only applies to 8/16-bit images; this map is linear "
+                          "float, read as stored")
+        elif "specular" in exporter.options and (light_path or not mesh_export):
+            # the map the lighting was projected from, as the lighting saw it
+            from ..render.background import recorded_map
 
-        n = specular_levels
-        if n is None:
-            n = max(1, int(math.log2(max(specular_size, 1))) - 2) if specular_size >= 8 else 1
-        check_levels(specular_size, n)
-        specular = prefiltered_specular(em, specular_size, n)
+            recorded = load_lighting(light_path if mesh_export else source)
+            em, why = recorded_map(recorded)
+            if em is not None:
+                if len(recorded.lights):
+                    # The lights go to KHR_lights_punctual: take them out of the map as the
+                    # projection did, so that no viewer counts them twice in its specular.
+                    from ..envmap.split import split_lights
 
-    if mesh_export:
-        mesh = load_mesh(source)
-        for w in mesh.warnings:
-            warn(ctx, f"{source}: {w}")
-        transport = load_transport(transport_path)
-        lighting = load_lighting(light_path) if light_path is not None else None
-        report = export_mesh(mesh, transport, output, fmt, lighting=lighting,
-                             rotation=rot if rotate else None, exposure=exposure,
-                             specular=specular)
-    else:
-        lighting = load_lighting(source)
-        report = export_lighting(lighting, output, fmt, bands=bands,
-                                 rotation=rot if rotate else None, equirect=equirect,
+                    em = split_lights(em, len(recorded.lights)).env
+                    without_lights = True
+                say(ctx, f"specular cube: prefiltered from {why}, the map the lighting records"
+                         + (" (less its lights)" if len(recorded.lights) else "")
+                         + " (--env overrides it)")
+            elif why:
+                warn(ctx, why.replace("; showing the SH background", ""))
+        specular = None
+        if em is not None:
+            from ..prefilter import check_levels
+
+            n = specular_levels
+            if n is None:
+                n = (max(1, int(math.log2(max(specular_size, 1))) - 2) if specular_size >= 8
+                     else 1)
+            check_levels(specular_size, n)
+            specular = prefiltered_specular(em, specular_size, n)
+        bar.update(1)
+
+        if mesh_export:
+            from .render import as_baked
+
+            mesh = load_mesh(source)
+            transport = load_transport(transport_path)
+            lighting = load_lighting(light_path) if light_path is not None else None
+            texture = None if texture_path is None else read_texture(texture_path)
+            mesh, texture, notes, cautions = as_baked(mesh, transport, texture, "auto")
+            if texture is not None:
+                apply_texture(mesh, texture, source="--texture")
+            for note in notes:
+                say(ctx, note)
+            for note in cautions:
+                warn(ctx, note)
+            bar.update(1)
+            report = export_mesh(mesh, transport, output, fmt, lighting=lighting,
+                                 rotation=rot if rotate else None, exposure=ev,
                                  specular=specular)
+        else:
+            lighting = load_lighting(source)
+            bar.update(1)
+            report = export_lighting(lighting, output, fmt, bands=bands,
+                                     rotation=rot if rotate else None, equirect=equirect,
+                                     specular=specular)
+        bar.update(1)
     for note in report.notes:
+        if without_lights and "prefiltered from the map as given" in note:
+            continue                     # it is not: the lights were taken out above
         warn(ctx, f"{output}: {note}")
+    if report.exposure is not None:
+        say(ctx, report.exposure.describe("the surface", what="colours' exposure"))
     say(ctx, f"wrote {output}: {report.summary}")
 
 
@@ -161,6 +221,8 @@ def _check_options_apply(ctx, exporter, mesh_export: bool) -> None:
     has_env = "env_path" in given
     colours = mesh_export and "light_path" in given
     env_target = "specular" in e.options
+    # a glTF target prefilters --env, or else the map its lighting records
+    prefilters = env_target and (has_env or not mesh_export or "light_path" in given)
     # option: (applies here, where it applies, why not here)
     rules = {
         "bands": (not mesh_export, "a lighting export",
@@ -168,12 +230,15 @@ def _check_options_apply(ctx, exporter, mesh_export: bool) -> None:
         "equirect": ("equirect" in e.options, "three.js", f" (the target is {e.name})"),
         "env_path": (env_target, "glTF", f" (the target is {e.name}, which holds no "
                                          "environment map)"),
-        "env_layout": (has_env, "--env", ""),
-        "env_gamma": (has_env, "--env", ""),
+        "layout": (has_env, "--env", ""),
+        "gamma": (has_env, "--env", ""),
         "sanitize": (has_env, "--env", ""),
-        "specular_size": (has_env, "--env", " (the specular cube it is prefiltered into)"),
-        "specular_levels": (has_env, "--env", " (the specular cube it is prefiltered into)"),
+        "specular_size": (prefilters, "a glTF export's specular cube", ""),
+        "specular_levels": (prefilters, "a glTF export's specular cube", ""),
+        "light_path": (not mesh_export or "lighting" in e.optional,
+                       "a mesh export that holds colours", f" (the target is {e.name})"),
         "exposure": (colours, "the colours a mesh export bakes with --light", ""),
+        "texture_path": (mesh_export, "a mesh export", ""),
     }
     for name, (applies, where, why) in rules.items():
         if name in given and not applies:
@@ -181,8 +246,11 @@ def _check_options_apply(ctx, exporter, mesh_export: bool) -> None:
 
 
 def _flag(ctx, name: str) -> str:
-    """The long flag of option ``name`` as this command spells it (``--specular-levels``)."""
+    """The long flag of option ``name`` as this command spells it (``--specular-levels``),
+    not an old spelling it also answers to."""
     for p in ctx.command.params:
         if p.name == name:
-            return max(p.opts, key=len)
+            hidden = getattr(p, "hidden_aliases", ())
+            longs = [o for o in p.opts if o.startswith("--") and o not in hidden]
+            return longs[0] if longs else max(p.opts, key=len)
     return name
