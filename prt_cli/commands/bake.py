@@ -1,4 +1,5 @@
-"""``prt bake MESH -o mesh.prt.npz``: per-vertex SH transport (unshadowed/shadowed/interreflected/glossy).
+"""``prt bake MESH -o mesh.prt.npz``: SH transport (unshadowed/shadowed/interreflected/glossy),
+per vertex, or per texel of a UV atlas with ``--texels N`` (:mod:`prt_cli.atlas`).
 
 Thin: parse options, check the output can be written (and, for a glossy bake, that memory and
 disk can hold it), call :func:`prt_cli.meshio.load_mesh` and :func:`prt_cli.transport.bake`
@@ -102,6 +103,15 @@ def check_cluster_options(scheduler, workers, threads, scheduler_timeout) -> boo
 @click.option("--texture", "texture_path", default=None, type=click.Path(dir_okay=False),
               help="Albedo texture (sRGB PNG/JPG or linear float) through the mesh's UVs, for "
                    "models whose material names none (as in prt render).")
+@click.option("--texels", type=int, default=None, metavar="N",
+              help="Bake per texel of an N x N UV atlas instead of per vertex, so shadows are "
+                   "as sharp as the atlas, not the mesh (docs/texels.md); unshadowed, "
+                   "shadowed and interreflected.")
+@click.option("--uv", "uv_source", type=click.Choice(["auto", "mesh", "xatlas"]),
+              default="auto", show_default=True,
+              help="With --texels: the atlas is the mesh's own UVs when usable (in [0, 1], "
+                   "not overlapping, not degenerate) and a new xatlas unwrap otherwise (auto), "
+                   "the mesh's or an error (mesh), or always a new one (xatlas).")
 @click.option("--flip-normals", is_flag=True, help="Negate the mesh's normals.")
 @click.option("--weld", is_flag=True,
               help="Bake vertices at the same position as one (normals averaged over the "
@@ -128,7 +138,7 @@ def check_cluster_options(scheduler, workers, threads, scheduler_timeout) -> boo
 @click.pass_context
 def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, albedo,
             texture_path, flip_normals, weld, two_sided, fmt, sampler, progress, reproducible,
-            storage, compress, scheduler, workers, scheduler_timeout):
+            storage, compress, scheduler, workers, scheduler_timeout, texels, uv_source):
     """Bake per-vertex SH transport of MESH (OBJ, PLY, GLB/glTF, STL, OFF).
 
     Rows of the output are the file's vertices, in file order. Exit radiance at
@@ -147,6 +157,7 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
       prt bake knot.obj -o knot.glossy.prt.npz --mode glossy --bands 6 --samples 512
       prt bake knot.obj -o knot.cpca.prt.npz --mode glossy --bands 6 --compress 64:8
       prt bake scan.ply -o scan.prt.npz --samples 1024 --scheduler tcp://head:8786
+      prt bake room.obj -o room.texel.prt.npz --texels 512 --mode interreflected
 
     \b
     Glossy: rows of 'visibility' ((2n-1)^2 numbers per vertex) hold each vertex's
@@ -180,21 +191,35 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
         if kn is not None and storage != "float32":
             raise ParameterError("--storage applies to an uncompressed glossy bake: --compress "
                                  "stores its CPCA form in float32")
-    if (mode != "interreflected"
-            and ctx.get_parameter_source("bounces") == click.core.ParameterSource.COMMANDLINE):
-        warn(ctx, f"--bounces applies to --mode interreflected; a {mode} bake has no bounces")
     from ..transport import BakeSettings
 
-    # Every setting checked before the mesh is read: a refused option is one line, never
-    # after advice about a mesh the run will not bake.
+    # Every setting checked before the mesh is read, and before any warning: a refused option
+    # is one line, never after advice about a bake that will not run.
     BakeSettings(mode, bands, samples, bounces, seed, sampler, two_sided=two_sided)
+    if texels is not None:
+        from ..atlas import check_texels
+        from ..atlas.bake import TEXEL_MODES
 
-    if mode == "unshadowed":
-        rayed = [f"--{n}" for n in ("samples", "sampler", "seed")
-                 if ctx.get_parameter_source(n) == click.core.ParameterSource.COMMANDLINE]
-        if rayed:
-            warn(ctx, f"{'/'.join(rayed)} apply to the bakes that cast rays; an unshadowed "
-                      "bake is a closed form")
+        check_texels(texels)
+        if mode not in TEXEL_MODES:
+            raise ParameterError(f"--texels bakes {', '.join(TEXEL_MODES)}; --mode {mode} has "
+                                 "no per-texel transport (bake it per vertex)")
+        if fmt in beside:
+            raise ParameterError(f"--format {fmt} holds per-vertex transport only: a per-texel "
+                                 "bake is written as .npz (prt export turns it into textures)")
+        if compress is not None or storage != "float32":
+            raise ParameterError("--compress and --storage apply to a per-vertex glossy bake: "
+                                 "a per-texel one holds its visibility in float32")
+    given = {name for name in ("bounces", "samples", "sampler", "seed", "uv_source")
+             if ctx.get_parameter_source(name) == click.core.ParameterSource.COMMANDLINE}
+    if mode != "interreflected" and "bounces" in given:
+        warn(ctx, f"--bounces applies to --mode interreflected; a {mode} bake has no bounces")
+    rayed = [f"--{n}" for n in ("samples", "sampler", "seed") if n in given]
+    if mode == "unshadowed" and rayed:
+        warn(ctx, f"{'/'.join(rayed)} apply to the bakes that cast rays; an unshadowed bake is "
+                  "a closed form")
+    if texels is None and "uv_source" in given:
+        warn(ctx, "--uv applies to a per-texel bake (--texels N); this bake is per vertex")
     on_cluster = check_cluster_options(scheduler, workers, threads, scheduler_timeout)
     output_folder(ctx, output)
     out = check_writable(output)
@@ -225,8 +250,9 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
             # K and N against this mesh first: a K beyond the vertex count is the problem to
             # name, not the memory such a K would take.
             cpca_mod.check_sizes(kn[0], kn[1], m.n_vertices, visibility_size(bands))
-        _check_glossy_fits(m, bands, storage, kn, threads, out)
-    else:
+        if texels is None:
+            _check_glossy_fits(m, bands, storage, kn, threads, out)
+    elif texels is None:
         _check_diffuse_fits(m, mode, bands, samples, bounces, sampler, threads, out)
     # The bake goes on: what the mesh file repaired, and advice, are worth reading now.
     for w in m.warnings:
@@ -237,17 +263,21 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
         warn(ctx, f"{mesh}: {r}")
     baked_mesh, rows = _welded(ctx, m, mesh, weld, bands)
 
+    atlas = None
+    if texels is not None:
+        atlas = _texel_atlas(ctx, m, mesh, texels, uv_source, mode, bands, samples, bounces,
+                             two_sided, progress)
     s_eff = samples if mode != "unshadowed" else 1
-    bar = Progress(baked_mesh.n_vertices, desc=f"bake {mode}",
-                   unit="rays" if mode != "unshadowed" else "", scale=s_eff,
-                   enabled=progress_enabled(ctx, progress))
+    n_rows = baked_mesh.n_vertices if atlas is None else atlas.n_texels
+    bar = Progress(n_rows, desc=f"bake {mode}", unit="rays" if mode != "unshadowed" else "",
+                   scale=s_eff, enabled=progress_enabled(ctx, progress))
     if on_cluster and mode == "unshadowed":
         warn(ctx, "unshadowed transport is a closed form without rays: it is computed here, "
                   "not on the Dask cluster")
         on_cluster = False
     t_cluster = None
     stream = None
-    if glossy and kn is None and rows is None:
+    if glossy and kn is None and rows is None and texels is None:
         from ..formats import TransportStream
         from ..transport.glossy import visibility_size
 
@@ -266,17 +296,28 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
                 executor = dask.DaskExecutor(client, scheduler_timeout=scheduler_timeout)
                 t_cluster = time.perf_counter() - t0
             with bar:
-                res = bake(baked_mesh, mode, bands, samples, bounces, seed, threads, bar,
-                           two_sided=two_sided, sampler=sampler, storage=storage,
-                           visibility_out=None if stream is None else stream.rows,
-                           executor=executor)
+                if atlas is not None:
+                    from ..atlas.bake import bake_texels
+                    from ..meshio import welded_normals
+
+                    # Per texel the rows are texels: --weld smooths the normals they
+                    # interpolate, and the geometry stays the file's.
+                    res = bake_texels(m if rows is None else welded_normals(m), atlas, mode,
+                                      bands, samples, bounces, seed, threads, bar,
+                                      two_sided=two_sided, sampler=sampler, executor=executor)
+                else:
+                    res = bake(baked_mesh, mode, bands, samples, bounces, seed, threads, bar,
+                               two_sided=two_sided, sampler=sampler, storage=storage,
+                               visibility_out=None if stream is None else stream.rows,
+                               executor=executor)
     except BaseException:
         if stream is not None:
             stream.abort()
         raise
-    _advise_coarse(ctx, baked_mesh, mesh, res.meta["bands"], res.transport)
-    if rows is not None:
-        res = _unwelded(res, rows)
+    if atlas is None:
+        _advise_coarse(ctx, baked_mesh, mesh, res.meta["bands"], res.transport)
+        if rows is not None:
+            res = _unwelded(res, rows)
     t_bake = res.stats["bake_seconds"]
     t_compress = None
     if glossy and kn is not None:
@@ -323,8 +364,7 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     elif glossy and kn is not None:
         save_transport(out, res.transport, meta, kind="glossy-cpca", arrays=packed.arrays)
     else:
-        save_transport(out, res.transport, meta, kind="glossy" if glossy else None,
-                       arrays=res.arrays)
+        save_transport(out, res.transport, meta, kind=res.kind, arrays=res.arrays)
     if txt is not None:
         beside = registry.export(beside[fmt], txt, transport=baked, mesh=m)
     t_write = time.perf_counter() - t0
@@ -332,10 +372,12 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     shape = "x".join(str(d) for d in res.transport.shape)
     rays = res.stats.get("rays", 0)
     rate = f", {rays / max(t_bake, 1e-12) / 1e6:.1f} M rays/s" if rays else ""
-    say(ctx, f"{out}: {mode} transport {shape} ({m.n_vertices} vertices, {m.n_faces} faces, "
+    what = (f"{m.n_vertices} vertices" if atlas is None else
+            f"{atlas.n_texels:,} texels of a {atlas.size}x{atlas.size} atlas")
+    say(ctx, f"{out}: {mode} transport {shape} ({what}, {m.n_faces} faces, "
              f"{res.meta['bands']} bands{rate})")
     if glossy:
-        _say_glossy(ctx, m.n_vertices, bands, storage, kn, packed if kn else None, out)
+        _say_glossy(ctx, n_rows, bands, storage, kn, packed if kn else None, out)
     report = res.stats.get("executor", {}).get("cluster")
     if report is not None:
         for line in report.lines():
@@ -477,3 +519,39 @@ def _say_glossy(ctx, n_vertices: int, bands: int, storage: str, kn, packed, out)
              f"smaller than the float32 visibility ({dense / size:.0f}x than packed matrices); "
              f"matrix error {100 * packed.error:.2f} % (relative RMS, Frobenius), "
              f"{packed.iterations} rounds")
+
+
+def _texel_atlas(ctx, mesh, mesh_path, size, uv_source, mode, bands, samples, bounces,
+                 two_sided, progress):
+    """The atlas of a per-texel bake, after refusing (before any work) one that memory cannot
+    hold; says where the atlas came from and why the mesh's UVs were replaced."""
+    from ..atlas import build_atlas
+    from ..atlas.bake import bake_needs
+    from ..errors import InputError
+    from ..resources import available_memory, size_text
+    from ..transport.interreflect import is_grey
+
+    rgb = mode == "interreflected" and bounces > 0 and not is_grey(mesh.vertex_albedo)
+    need = bake_needs(size, mesh.n_faces, mode, bands, samples, bounces,
+                      rgb or mesh.texture is not None)
+    mem = available_memory()
+    if mem is not None and need > mem:
+        hint = ("; fewer --samples shrink its gather matrix" if mode == "interreflected"
+                else "")
+        raise InputError(f"a {size}x{size}-texel {mode} bake at {bands} bands needs up to "
+                         f"{size_text(need)} of memory, {size_text(mem)} are available; use a "
+                         f"smaller --texels{hint}", mesh_path)
+    t0 = time.perf_counter()
+    atlas = build_atlas(mesh, size, uv_source, path=mesh_path)
+    if atlas.note and mesh.corner_uv is not None:
+        warn(ctx, f"{mesh_path}: its UVs are not a usable lightmap atlas ({atlas.note}): "
+                  f"xatlas made a new one")
+    density = atlas.texels_per_unit(mesh.vertices, mesh.faces)
+    charts = f", {atlas.charts} charts" if atlas.charts else ""
+    source = "the mesh UVs" if atlas.source == "mesh" else (
+        "xatlas" + (" (the mesh has no UVs)" if mesh.corner_uv is None else ""))
+    say(ctx, f"atlas: {atlas.size}x{atlas.size} from {source}{charts}, "
+             f"{atlas.n_texels:,} texels covered "
+             f"({100 * atlas.n_texels / atlas.size ** 2:.1f} %), {density:.3g} texels per unit "
+             f"({time.perf_counter() - t0:.2f} s)")
+    return atlas
