@@ -179,7 +179,10 @@ def test_a_diffuse_bake_memory_cannot_hold_is_refused_with_its_size(prt, scene, 
     assert bake_needs(1000, 2000, 3, samples=4096)["memory"] < 4096 * N * N * 8
 
 
-def test_prt_view_refuses_more_bands_than_the_page_reads(prt, scene, tmp_path):
+def test_prt_view_refuses_more_bands_than_the_page_reads(prt, scene, tmp_path, monkeypatch):
+    # The page reads all 32 bands prt writes (tests/test_viewer_browser.py): a page that
+    # read fewer must refuse the rest in one line.
+    monkeypatch.setattr("prt_cli.viewer.MAX_VIEW_BANDS", N - 1)
     from prt_cli.viewer import MAX_VIEW_BANDS
 
     t = tmp_path / "t.npz"

@@ -31,6 +31,9 @@ RENDER_OPTIONS = {
     "tonemap": "Display mapping of the first view (the page has a menu): aces = Narkowicz's "
                "ACES filmic fit; reinhard = x/(1+x); clamp = clip to [0,1].",
     "albedo": None, "texture_path": None, "rotate": None,
+    "specular": "Glossy transport: the lobe's colour ks of the first view (linear, each in "
+                "[0, 1]; default 0.2 grey, stated when used); the page has a field.",
+    "exponent": None,
 }
 
 
@@ -73,7 +76,8 @@ def _with_render_options(cmd: click.Command) -> click.Command:
 def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port, progress,
             width, height,
             camera_dir, camera_origin, camera_target, camera_up, fov, background, env_path,
-            layout, gamma, exposure, tonemap, albedo, texture_path, rotate) -> None:
+            layout, gamma, exposure, tonemap, albedo, texture_path, rotate, specular,
+            exponent) -> None:
     """Write a real-time WebGL2 viewer of a mesh's PRT: orbit, rotate the light, switch transports.
 
     The page's vertex shader computes exit radiance = albedo · Σ lighting · transport exactly
@@ -84,9 +88,12 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
     split off the map (a lighting file's lights, conventions §7) are handled as prt render
     handles them: their direct light shadowed with a shadow map softened by their angular
     size (unshadowed with an unshadowed bake), their bounce light through an interreflected
-    transport's direct part, and the SH background showing the whole map. The folder is
-    static (HTML, JS, GLSL and one data file, nothing fetched from elsewhere): open it
-    through any web server, e.g. with --serve.
+    transport's direct part, and the SH background showing the whole map. A glossy
+    transport (prt bake --mode glossy, raw or --compress K:N) is shown as prt render shows
+    it: M_p·l per vertex when the light turns, the Phong lobe (--specular, --exponent; the
+    page has fields and a switch) at the mirror direction per pixel, so the highlight moves
+    as you orbit. The folder is static (HTML, JS, GLSL and one data file, nothing fetched
+    from elsewhere): open it through any web server, e.g. with --serve.
 
     \b
     Examples:
@@ -94,10 +101,14 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
           -l sky.light.npz -o knot-view/ --serve
       prt view bunny.obj -t bunny.prt.npz -l light.npz -o site/ --width 800 --height 600 \\
           --camera 40,15 --fov 35 --background env --env sky.hdr --exposure -2
+      prt view knot.obj -t knot.glossy.prt.npz -l sky.light.npz -o glossy/ \\
+          --specular 0.3 --exponent 11 --serve
 
     Limits: the data must fit the textures every WebGL2 browser has (transport textures of
     2048 texels per row and at most 256 layers, albedo and background maps up to 8192 on a
-    side) and stay below 2 GiB; what does not fit is refused before anything is written.
+    side) and stay below 2 GiB, and a glossy transport's textures 1 GiB of GPU memory (about
+    1 M vertices raw at 6 bands, 2 M compressed); what does not fit is refused before
+    anything is written.
     """
     from .. import render as R
     from ..atomic import check_distinct
@@ -115,6 +126,7 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
                              f"{MAX_TEXTURE_SIDE}x{MAX_TEXTURE_SIDE} browsers draw")
     ev = R.parse_exposure(exposure)
     render_command._check_env_gamma(gamma)
+    glossy_opts = render_command._glossy_options(specular, exponent)
     rot = parse_rotation(rotate)
     bg = render_command._background(ctx, background, env_path)
     alb = R.parse_albedo(albedo)
@@ -148,6 +160,9 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
                                  "by the viewer yet: render it with prt render, or bake per "
                                  "vertex for prt view", path)
             _check_view_bands(t.bands, path)
+        if glossy_opts and not any(t.kind.startswith("glossy") for t in loaded):
+            raise ParameterError("--specular and --exponent apply to a glossy transport; none "
+                                 "of the transports is one (bake it with --mode glossy)")
         lightings = [(load_lighting(p), p) for p in light_paths]
         for lt, lp in lightings:
             _check_view_bands(lt.bands, lp)
@@ -170,14 +185,16 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
                 warn(ctx, note)
         transports, surface, vertices, first = [], None, None, None
         for t, path in zip(loaded, transport_paths):
+            # the glossy lobe as given, so that an automatic exposure meters prt render's image
             renderer = R.Renderer(mesh_obj, t, albedo="auto" if isinstance(alb, tuple) else alb,
-                                  texture=texture, mesh_path=mesh, transport_path=path)
+                                  texture=texture, mesh_path=mesh, transport_path=path,
+                                  shading=glossy_opts if t.kind.startswith("glossy") else None)
             if surface is None:
                 surface, vertices, first = renderer.surface, renderer.vertices, renderer
             extra = V.shown_parts(t)
             if extra:
-                warn(ctx, f"{path}: a {t.kind} transport; the viewer shows its diffuse part "
-                          f"(not {', '.join(extra)})")
+                warn(ctx, f"{path}: a {t.kind} transport; the viewer leaves out its "
+                          f"{', '.join(extra)}")
             transports.append((t, path))
         for t, tp in transports:
             for lt, lp in lightings:
@@ -204,8 +221,11 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
                                  height=height, exposure=ev, tonemap=tonemap,
                                  rotation=rot, background=shown_bg, env=env, envs=envs,
                                  target=pivot, up=up, mesh_path=mesh,
-                                 rotation_text=rotate or "")
+                                 rotation_text=rotate or "", shading=glossy_opts)
         V.check_limits(data, f"the viewer data of {mesh}")
+        for entry in data.header["transports"]:
+            for note in (entry["glossy"] or {}).get("notes", ()):
+                warn(ctx, f"{entry['name']}: {note}")
         if any(len(lt["lights"]) for lt in data.header["lightings"]):
             # what prt render says of these transports with lights, said here too
             for entry in data.header["transports"]:
