@@ -11,8 +11,10 @@ Modules
       trimesh's splits and reorders vertices.
     - :mod:`.trimesh_formats` — **PLY, STL, OFF, GLB/glTF** through trimesh, each file sniffed
       first so that a damaged one is named in words.
-    - :mod:`.weld` — duplicated positions and ``--weld``; whether a mesh is coarse for its
-      bands.
+    - :mod:`.welding` — duplicated positions and the weld (:func:`weld`, ``--weld``);
+      whether a mesh is coarse for its bands.
+    - :mod:`.topology` — how the triangles meet: open edges, winding, the one grouping of
+      equal positions.
     - :mod:`.records` — the texture a bake was given, recorded in its transport file so that
       render, view and export use it without being told again.
 
@@ -34,7 +36,7 @@ from .mesh import (DEFAULT_ALBEDO, DEGENERATE_AREA, SPLIT_NORMAL_TOL, Mesh, _fin
                    apply_texture, as_baked, mesh_fingerprint, srgb_to_linear)
 from .obj import OBJ_EXTENSIONS, _read_obj
 from .records import recorded_texture, texture_record
-from .weld import coarseness, duplicated_vertices, weld, welded_normals
+from .welding import coarseness, duplicated_vertices, weld, welded_normals
 from .trimesh_formats import TRIMESH_FORMATS, _read_trimesh
 
 __all__ = ["load_mesh", "apply_texture", "recorded_texture", "texture_record", "weld",

@@ -59,7 +59,7 @@ import numpy as np
 from ..errors import InputError
 from ..conventions import MAX_COORDINATE
 from ..texture import sample_uv as sample_texture
-from .topology import consistent_faces, edge_counts
+from .topology import PositionGroups, consistent_faces, edge_counts, position_groups
 
 #: A triangle is degenerate when its area is below this fraction of (bounding-box diagonal)².
 #: 1e-14 is ~ float64 rounding of products of coordinates of that size: only truly flat
@@ -84,6 +84,9 @@ class Mesh:
     uv : (V, 2) float64 or None, texture coordinates (OBJ/glTF convention, v up), first corner's.
     corner_uv : (F, 3, 2) float64 or None, each face corner's own UV (exact across UV seams).
     texture : (H, W, 3) float32 linear or None, the (first) base-colour texture.
+    winding_fixed, normals_flipped, normals_welded : how the normals were made (from a
+    consistent re-winding, negated, averaged over each shared position by
+    :func:`~.welding.welded_normals`), so that :func:`as_baked` makes each change once.
     """
 
     vertices: np.ndarray
@@ -106,8 +109,10 @@ class Mesh:
     n_inconsistent_edges: int = 0
     winding_fixed: bool = False
     normals_flipped: bool = False
+    normals_welded: bool = False
     warnings: list[str] = field(default_factory=list)
     _fingerprint: str | None = field(default=None, repr=False)
+    _groups: PositionGroups | None = field(default=None, repr=False)
 
     @property
     def n_vertices(self) -> int:
@@ -123,6 +128,15 @@ class Mesh:
         if self._fingerprint is None:
             self._fingerprint = mesh_fingerprint(self.vertices, self.faces)
         return self._fingerprint
+
+    @property
+    def position_groups(self) -> PositionGroups:
+        """The vertices grouped by equal positions (:func:`~.topology.position_groups`),
+        made once and kept: the edge counts, the weld and the advice about split meshes all
+        read the same grouping."""
+        if self._groups is None:
+            self._groups = position_groups(self.vertices)
+        return self._groups
 
     @property
     def scale(self) -> float:
@@ -151,39 +165,48 @@ class Mesh:
 
 def as_baked(mesh, meta: dict | None):
     """``mesh`` with its normals made the way the bake that wrote ``meta`` (a transport's
-    metadata) made them: negated if it was baked with ``flip_normals`` and this mesh was not
-    loaded so, computed from a consistent winding if it was baked with ``fix_winding`` and
-    the winding needs it, averaged over each shared position if it was baked with ``--weld``. The fingerprint (positions and faces) does not see normals, so a
-    transport says how its normals were made and every consumer — the renderer, the
+    metadata) made them: computed from a consistent winding if it was baked with
+    ``fix_winding`` and the winding needs it, negated if it was baked with ``flip_normals``
+    and this mesh was not loaded so, averaged over each shared position if it was baked with
+    ``--weld`` (``welded`` > 0). The fingerprint (positions and faces) does not see normals, so
+    a transport says how its normals were made and every consumer — the renderer, the
     exports — follows it; which side is a surface's front depends on them (conventions §12).
-    Returns ``mesh`` itself when nothing changes (and any object that is not a :class:`Mesh`)."""
+
+    ``mesh`` is the file's (or one already made as baked for the same transport): each change
+    is recorded on the mesh (``winding_fixed``, ``normals_flipped``, ``normals_welded``) and
+    made once, so the layers that each call this (a command, then the renderer or the
+    exporter) do the work once. A weld is not undone: give every transport the file's mesh.
+    Returns ``mesh`` itself when nothing changes (and any object that is not a :class:`Mesh`).
+    """
     import dataclasses
 
     meta = meta or {}
     if not isinstance(mesh, Mesh):
         return mesh
     normals = mesh.normals
-    fixed = mesh.winding_fixed
+    fixed, welded_now = mesh.winding_fixed, mesh.normals_welded
     if (bool(meta.get("fix_winding", False)) and not fixed
             and mesh.normals_source == "area-weighted" and mesh.n_inconsistent_edges):
-        normals = _unit(_area_weighted(mesh.vertices, consistent_faces(mesh.vertices,
-                                                                        mesh.faces)))
+        normals = _unit(_area_weighted(mesh.vertices,
+                                       consistent_faces(mesh.vertices, mesh.faces,
+                                                        mesh.position_groups)))
         normals[~_usable(normals)] = (0.0, 1.0, 0.0)
         normals = -normals if mesh.normals_flipped else normals
-        fixed = True
+        fixed, welded_now = True, False          # new normals: a weld is made again below
     flipped = mesh.normals_flipped
     if bool(meta.get("flip_normals", False)) != flipped:
-        normals, flipped = -normals, not flipped
-    welded = meta.get("welded")
+        normals, flipped = -normals, not flipped  # (negating commutes with the weld's mean)
     if normals is not mesh.normals:
         warnings = ([w for w in mesh.warnings if "--fix-winding" not in w] if fixed
                     else mesh.warnings)
         mesh = dataclasses.replace(mesh, normals=normals, winding_fixed=fixed,
-                                   normals_flipped=flipped, warnings=warnings,
-                                   _fingerprint=mesh._fingerprint)
-    if isinstance(welded, (int, np.integer)) and not isinstance(welded, bool) and welded > 0:
-        # a --weld bake: the normals averaged over each shared position (.weld)
-        from .weld import welded_normals
+                                   normals_flipped=flipped, normals_welded=welded_now,
+                                   warnings=warnings)
+    welded = meta.get("welded")
+    if (isinstance(welded, (int, np.integer)) and not isinstance(welded, bool) and welded > 0
+            and not mesh.normals_welded):
+        # a --weld bake: the normals averaged over each shared position (.welding)
+        from .welding import welded_normals
 
         mesh = welded_normals(mesh)
     return mesh
@@ -325,12 +348,13 @@ def _finish(raw: _Raw, path: Path, flip_normals: bool, fix_winding: bool = False
         normals = np.where(ok[:, None], mean, normals)
         source = "file" if ok[referenced].all() else "file+area-weighted"
 
-    edges = edge_counts(v, f)
+    groups = position_groups(v)            # made once: edges, winding, weld, advice
+    edges = edge_counts(v, f, groups)
     warnings = list(raw.warnings)
     fixed = False
     if source == "area-weighted" and edges.inconsistent:
         if fix_winding:
-            normals = _unit(_area_weighted(v, consistent_faces(v, f)))
+            normals = _unit(_area_weighted(v, consistent_faces(v, f, groups)))
             fixed = True
         else:
             warnings.append(
@@ -355,7 +379,7 @@ def _finish(raw: _Raw, path: Path, flip_normals: bool, fix_winding: bool = False
         n_split_normals=n_split, n_unreferenced=int((~referenced).sum()),
         n_bad_file_normals=n_bad_file, n_boundary_edges=edges.boundary,
         n_inconsistent_edges=edges.inconsistent, winding_fixed=fixed,
-        normals_flipped=bool(flip_normals), warnings=warnings)
+        normals_flipped=bool(flip_normals), warnings=warnings, _groups=groups)
 
 
 def _resolve_albedo(raw: _Raw, f: np.ndarray, nv: int) -> np.ndarray:

@@ -1,5 +1,9 @@
-"""How a mesh's triangles meet: open edges, winding that disagrees across an edge, and a
-consistent re-winding for the normals a file does not give.
+"""How a mesh's triangles meet: which vertices share a position, open edges, winding that
+disagrees across an edge, and a consistent re-winding for the normals a file does not give.
+
+:func:`position_groups` is the one grouping of equal positions: a file that repeats a vertex
+at a seam still has its triangles meet there (:func:`welded`), and ``--weld`` bakes each
+position once (:mod:`.welding`); a loaded :class:`~.mesh.Mesh` makes it once and keeps it.
 
 Which side of a surface is its front is decided by its vertex normals (conventions §12).
 Where a file gives none, prt computes them from the winding (area-weighted face normals,
@@ -42,21 +46,50 @@ class EdgeCounts(NamedTuple):
     non_manifold: int
 
 
-def welded(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """``faces`` (F, 3) with every vertex replaced by the first vertex at the same position:
-    a file that repeats a vertex at a hard edge or a UV seam (most PLY, STL and glTF files)
-    still has its triangles meet there."""
-    v = np.asarray(vertices, dtype=np.float64)
+class PositionGroups(NamedTuple):
+    """Vertices grouped by equal positions: ``inverse`` (V,) int64, each vertex's group,
+    numbered in the order the groups first appear in the file; ``first`` (G,) int64, each
+    group's lowest vertex index (ascending, so ``first[g]`` is where group g first appears)."""
+
+    inverse: np.ndarray
+    first: np.ndarray
+
+    @property
+    def count(self) -> int:
+        """G, the distinct positions."""
+        return int(self.first.shape[0])
+
+
+def position_groups(vertices: np.ndarray) -> PositionGroups:
+    """:class:`PositionGroups` of ``vertices`` (V, 3): equal when every coordinate compares
+    equal in float64 (as the copies a file writes at its seams are). The one grouping of
+    positions prt makes: :func:`welded` (edges, winding) and the weld of
+    :mod:`.welding` are both built on it."""
+    v = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
+    if not len(v):
+        return PositionGroups(np.zeros(0, np.int64), np.zeros(0, np.int64))
     order = np.lexsort((v[:, 2], v[:, 1], v[:, 0]))          # equal positions side by side
     s = v[order]
     new = np.ones(len(v), dtype=bool)
     new[1:] = np.any(s[1:] != s[:-1], axis=1)
-    group = np.cumsum(new) - 1                                  # each sorted row's position
-    first = np.empty(int(group[-1]) + 1 if len(v) else 0, dtype=np.int64)
-    first[group[::-1]] = order[::-1]                            # the lowest index of each
-    canonical = np.empty(len(v), dtype=np.int64)
-    canonical[order] = first[group]
-    return canonical[np.asarray(faces, dtype=np.int64)]
+    # lexsort is stable: the first row of each run is its group's lowest index
+    run_first = order[new]
+    by_appearance = np.argsort(run_first, kind="stable")
+    rank = np.empty_like(by_appearance)
+    rank[by_appearance] = np.arange(by_appearance.size)
+    inverse = np.empty(len(v), dtype=np.int64)
+    inverse[order] = rank[np.cumsum(new) - 1]
+    return PositionGroups(inverse, run_first[by_appearance].astype(np.int64))
+
+
+def welded(vertices: np.ndarray, faces: np.ndarray,
+           groups: PositionGroups | None = None) -> np.ndarray:
+    """``faces`` (F, 3) with every vertex replaced by the first vertex at the same position:
+    a file that repeats a vertex at a hard edge or a UV seam (most PLY, STL and glTF files)
+    still has its triangles meet there. ``groups``: the vertices' :func:`position_groups`,
+    when the caller has them already."""
+    g = position_groups(vertices) if groups is None else groups
+    return g.first[g.inverse][np.asarray(faces, dtype=np.int64)]
 
 
 def _edges(w: np.ndarray):
@@ -77,11 +110,12 @@ def _edges(w: np.ndarray):
     return key, face, forward, starts, uses
 
 
-def edge_counts(vertices: np.ndarray, faces: np.ndarray) -> EdgeCounts:
+def edge_counts(vertices: np.ndarray, faces: np.ndarray,
+                groups: PositionGroups | None = None) -> EdgeCounts:
     """:class:`EdgeCounts` of triangles ``faces`` (F, 3) int over ``vertices`` (V, 3),
-    vertices at the same position welded (:func:`welded`); degenerate triangles included (a
-    zero-area triangle still closes the edges it names)."""
-    _, _, forward, starts, uses = _edges(welded(vertices, faces))
+    vertices at the same position welded (:func:`welded`, ``groups`` as there); degenerate
+    triangles included (a zero-area triangle still closes the edges it names)."""
+    _, _, forward, starts, uses = _edges(welded(vertices, faces, groups))
     ups = np.add.reduceat(forward.astype(np.int64), starts) if starts.size else uses
     pairs = uses == 2
     return EdgeCounts(int(np.count_nonzero(uses == 1)),
@@ -89,10 +123,12 @@ def edge_counts(vertices: np.ndarray, faces: np.ndarray) -> EdgeCounts:
                       int(np.count_nonzero(uses > 2)))
 
 
-def consistent_faces(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+def consistent_faces(vertices: np.ndarray, faces: np.ndarray,
+                     groups: PositionGroups | None = None) -> np.ndarray:
     """``faces`` (F, 3) re-wound so that neighbours agree, (F, 3) int64 in the same order
     (each row the same triangle, its last two corners perhaps swapped); a closed piece is then
-    turned to face outwards (its signed volume positive). Vertices are untouched.
+    turned to face outwards (its signed volume positive). Vertices are untouched; ``groups``
+    as in :func:`welded`.
 
     Faces are neighbours across an edge that exactly two of them use (welded positions). Each
     connected piece keeps the winding of its first face; every other face is turned or not by
@@ -105,7 +141,7 @@ def consistent_faces(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
     n = f.shape[0]
-    w = welded(v, f)
+    w = welded(v, f, groups)
     _, face, forward, starts, uses = _edges(w)
     pair = starts[uses == 2]
     f1, f2 = face[pair], face[pair + 1]

@@ -5,10 +5,12 @@
 file's rows (conventions §9), so each copy is baked on its own: the copies see the same light
 but different sample rays and, at a hard edge, different normals, and the seam shows as a
 line. :func:`weld` merges the vertices whose positions are equal — bit for bit, as a file's
-copies are — into one vertex (normals averaged over the copies, weighted by the faces' areas
-through :mod:`.mesh`'s own normal rule; albedo averaged), for the bake only: the transport is
-baked on the welded mesh and its rows copied back to every copy (``prt bake --weld``), so the
-file's rows are still the mesh file's vertices, welded ones sharing one row's values.
+copies are (:func:`~.topology.position_groups`, the one grouping of positions prt makes) —
+into one vertex (normals averaged over the copies, albedo averaged), for the bake only: the
+transport is baked on the welded mesh and its rows copied back to every copy
+(:func:`prt_cli.transport.bake` with ``weld=True``, ``prt bake --weld``), so the file's rows
+are still the mesh file's vertices, welded ones sharing one row's values. Per texel the rows
+are texels, and a weld only averages the normals they interpolate (:func:`welded_normals`).
 
 **Coarse for its bands.** n bands hold angular detail down to about π/n: the shadow or bounce
 light that geometry at the mesh's own scale (its bounding radius r) casts varies across the
@@ -26,28 +28,24 @@ from dataclasses import dataclass
 
 import numpy as np
 
-
-def coincident(vertices: np.ndarray) -> tuple[np.ndarray, int]:
-    """(inverse, unique count): ``inverse`` (V,) int64 maps each vertex to its group of equal
-    positions, numbered in the order each group first appears in the file."""
-    v = np.ascontiguousarray(vertices, dtype=np.float64)
-    _, first, inverse = np.unique(v, axis=0, return_index=True, return_inverse=True)
-    inverse = inverse.reshape(-1)
-    # Renumber the groups by their first vertex, so that welding keeps the file's order.
-    order = np.argsort(first, kind="stable")
-    rank = np.empty_like(order)
-    rank[order] = np.arange(order.size)
-    return rank[inverse].astype(np.int64), int(order.size)
+from .topology import position_groups
 
 
-def duplicated_vertices(vertices: np.ndarray) -> int:
-    """How many vertices repeat the position of an earlier one (V − unique positions)."""
-    return int(np.asarray(vertices).shape[0]) - coincident(vertices)[1]
+def duplicated_vertices(vertices) -> int:
+    """How many vertices repeat the position of an earlier one (V − distinct positions) of
+    ``vertices`` (V, 3), or of a :class:`~.mesh.Mesh` (whose grouping is made once and kept,
+    :attr:`~.mesh.Mesh.position_groups`)."""
+    groups = getattr(vertices, "position_groups", None)
+    if groups is None:
+        groups = position_groups(vertices)
+    return int(groups.inverse.shape[0]) - groups.count
 
 
 def weld(mesh):
     """(welded :class:`~.mesh.Mesh`, inverse (V,) int64): ``mesh`` with its equal positions
-    merged, for a bake whose rows are then copied back with ``rows[inverse]``.
+    merged (:attr:`~.mesh.Mesh.position_groups`), for a bake whose rows are then copied back
+    with ``rows[inverse]``; ``mesh`` itself and ``arange(V)`` when no two vertices share a
+    position.
 
     The welded mesh's faces index the merged vertices (a face whose corners merge keeps its
     place, degenerate); its normals are the normalised sum over each group's copies of their
@@ -58,12 +56,11 @@ def weld(mesh):
     """
     from .mesh import Mesh, _unit
 
-    inverse, n = coincident(mesh.vertices)
+    groups = mesh.position_groups
+    inverse, first, n = groups.inverse, groups.first, groups.count
     if n == mesh.n_vertices:
         return mesh, np.arange(n, dtype=np.int64)
     count = np.bincount(inverse, minlength=n).astype(np.float64)
-    first = np.full(n, mesh.n_vertices, dtype=np.int64)
-    np.minimum.at(first, inverse, np.arange(mesh.n_vertices))
     vertices = np.asarray(mesh.vertices, dtype=np.float64)[first]
     normals = np.empty((n, 3))
     albedo = np.empty((n, 3))
@@ -77,7 +74,10 @@ def weld(mesh):
     welded = Mesh(vertices=vertices, faces=inverse[np.asarray(mesh.faces)], normals=normals,
                   vertex_albedo=albedo, uv=uv, texture=mesh.texture, path=mesh.path,
                   corner_uv=mesh.corner_uv, normals_source=mesh.normals_source,
-                  albedo_source=mesh.albedo_source)
+                  albedo_source=mesh.albedo_source, winding_fixed=mesh.winding_fixed,
+                  normals_flipped=mesh.normals_flipped, normals_welded=True,
+                  n_boundary_edges=mesh.n_boundary_edges,
+                  n_inconsistent_edges=mesh.n_inconsistent_edges)
     return welded, inverse
 
 
@@ -123,12 +123,15 @@ def coarseness(vertices: np.ndarray, faces: np.ndarray, n_bands: int,
 
 def welded_normals(mesh):
     """``mesh`` (a shallow copy) with the normals of :func:`weld` on every copy of a shared
-    position: what ``prt render``, ``prt view`` and ``prt export`` shade a ``--weld`` bake's
-    mesh with, so that the lights' per-pixel light has no seam where the transport has none.
-    The rows, positions, faces and UVs are the file's."""
+    position, marked :attr:`~.mesh.Mesh.normals_welded`: the normals a ``--weld`` bake's
+    texels interpolate, and what ``prt render``, ``prt view`` and ``prt export`` shade a
+    ``--weld`` bake's mesh with, so that the lights' per-pixel light has no seam where the
+    transport has none. The rows, positions, faces and UVs are the file's. A mesh already
+    marked is returned as it is: welding is made once however many consumers ask."""
     import dataclasses
 
-    welded, inverse = weld(mesh)
-    if welded is mesh:
+    if mesh.normals_welded:
         return mesh
-    return dataclasses.replace(mesh, normals=np.asarray(welded.normals)[inverse])
+    welded, inverse = weld(mesh)
+    normals = mesh.normals if welded is mesh else np.asarray(welded.normals)[inverse]
+    return dataclasses.replace(mesh, normals=normals, normals_welded=True)
