@@ -1,5 +1,7 @@
-"""--weld: each command welds the normals once (as_baked records it on the mesh); one grouping
-of equal positions, made once at load."""
+"""--weld as an API: ``prt_cli.bake(weld=True)`` and ``bake_texels(weld=True)`` are what ``prt
+bake --weld`` writes; the rows stay the file's vertices (conventions §9); each command welds
+the normals once; one grouping of equal positions; what prt says about welding; the
+memory a welded bake holds."""
 
 from __future__ import annotations
 
@@ -43,6 +45,17 @@ def split_cube(path):
     c = trimesh.creation.box()
     v = c.vertices[c.faces].reshape(-1, 3)
     return write_obj(path, v, np.arange(len(v)).reshape(-1, 3))
+
+
+def split_roof(path):
+    """Two quads meeting at a ridge, each with its own copy of the ridge's two vertices and
+    its own half of the UV square (a usable lightmap atlas): 8 rows, 6 positions."""
+    v = np.array([[0, -1, 0], [1, -1, 0], [1, 0, 1], [0, 0, 1],       # one slope
+                  [0, 0, 1], [1, 0, 1], [1, 1, 0], [0, 1, 0.0]])      # the other
+    f = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]])
+    uv = np.array([[0.05, 0.05], [0.45, 0.05], [0.45, 0.95], [0.05, 0.95],
+                   [0.55, 0.05], [0.95, 0.05], [0.95, 0.95], [0.55, 0.95]])
+    return write_obj(path, v, f, uv=uv)
 
 
 @pytest.fixture
@@ -118,6 +131,108 @@ def test_no_public_name_of_meshio_hides_one_of_its_modules():
     assert isinstance(welding, types.ModuleType) and welding.weld is meshio.weld
 
 
+# --------------------------------------------------------------------------- the API is the CLI
+
+@pytest.mark.parametrize("extra,api", [
+    (("--mode", "shadowed"), dict(mode="shadowed")),
+    (("--mode", "interreflected", "--two-sided", "--light-bands", "4"),
+     dict(mode="interreflected", two_sided=True, light_bands=4)),
+])
+def test_the_api_bakes_what_prt_bake_weld_writes(prt, tmp_path, extra, api):
+    path = split_cube(tmp_path / "cube.obj")
+    out = tmp_path / "w.prt.npz"
+    ok(prt("bake", path, "-o", out, "--bands", 3, "--samples", 16, "--seed", 5, "--weld",
+           *extra, "-q"))
+    file = load_transport(out)
+    mesh = load_mesh(path)
+    res = prt_cli.bake(mesh, n_bands=3, samples=16, seed=5, weld=True, **api)
+    assert res.meta["welded"] == file.meta["welded"] == 28
+    assert res.meta["fingerprint"] == file.fingerprint == mesh.fingerprint
+    assert set(res.arrays) == set(file.arrays)
+    groups = mesh.position_groups
+    for name, rows in {"transport": res.transport, **res.arrays}.items():
+        np.testing.assert_array_equal(rows, file.arrays.get(name, file.transport), err_msg=name)
+        assert rows.shape[0] == 36, name                  # the file's rows …
+        np.testing.assert_array_equal(rows, rows[groups.first][groups.inverse], err_msg=name)
+    # … each holding its position's values: those of a bake of the welded mesh itself
+    w, inverse = meshio.weld(mesh)
+    alone = prt_cli.bake(w, n_bands=3, samples=16, seed=5, **api)
+    for name, rows in {"transport": alone.transport, **alone.arrays}.items():
+        np.testing.assert_array_equal(res.arrays.get(name, res.transport), rows[inverse],
+                                      err_msg=name)
+
+
+def test_a_glossy_weld_bake_streams_the_files_rows_from_the_welded_ones(prt, tmp_path):
+    path = split_cube(tmp_path / "cube.obj")
+    out = tmp_path / "g.prt.npz"
+    r = ok(prt("bake", path, "-o", out, "--mode", "glossy", "--bands", 3, "--samples", 16,
+               "--weld"))
+    assert "visibility 36x25 float32" in r.output          # the file's rows
+    file = load_transport(out)
+    mesh = load_mesh(path)
+
+    class Rows:
+        """A stream's rows: blocks a:b, in order, each once."""
+
+        def __init__(self, shape, dtype):
+            self.dtype, self.data, self.next = np.dtype(dtype), np.empty(shape, dtype), 0
+
+        def __setitem__(self, index, block):
+            a, b, _ = index.indices(len(self.data))
+            assert a == self.next
+            self.data[a:b] = block
+            self.next = b
+
+    rows = Rows((36, 25), "float32")
+    res = prt_cli.bake(mesh, "glossy", n_bands=3, samples=16, weld=True, visibility_out=rows)
+    assert rows.next == 36 and res.arrays["visibility"] is rows and res.meta["storage"] == "float32"
+    np.testing.assert_array_equal(rows.data, file.arrays["visibility"])
+    np.testing.assert_array_equal(res.transport, file.transport)
+
+
+def test_a_weld_of_sample_points_is_refused_naming_the_parameters(tmp_path):
+    from prt_cli.errors import ParameterError
+    from prt_cli.transport.points import vertex_points
+
+    mesh = load_mesh(split_cube(tmp_path / "cube.obj"))
+    points = vertex_points(mesh.vertices, mesh.faces, mesh.normals, 1e-4)
+    with pytest.raises(ParameterError) as e:
+        prt_cli.bake(mesh, "unshadowed", n_bands=2, points=points, weld=True)
+    assert {"weld", "points"} <= set(e.value.params)
+
+
+def test_a_texel_weld_bake_is_the_apis_and_welds_once(prt, tmp_path, welds):
+    from prt_cli.atlas import build_atlas
+    from prt_cli.atlas.bake import bake_texels
+
+    path = split_roof(tmp_path / "roof.obj")
+    out = tmp_path / "t.prt.npz"
+    r = ok(prt("bake", path, "-o", out, "--texels", 16, "--uv", "mesh", "--bands", 3,
+               "--samples", 16, "--weld"))
+    assert welds == [8]
+    assert "texels interpolate one normal" in r.output and "baking" not in r.output
+    assert "copy's row" not in r.output
+    file = load_transport(out)
+    assert file.meta["welded"] == 2 and file.fingerprint == load_mesh(path).fingerprint
+    mesh = load_mesh(path)
+    res = bake_texels(mesh, build_atlas(mesh, 16, "mesh"), "shadowed", 3, 16, weld=True)
+    np.testing.assert_array_equal(res.transport, file.transport)
+    assert res.meta["welded"] == 2
+    plain = bake_texels(mesh, build_atlas(mesh, 16, "mesh"), "shadowed", 3, 16)
+    assert "welded" not in plain.meta
+    # the ridge's normal is the slopes' mean: its texels differ from an unwelded bake's
+    assert not np.array_equal(plain.transport, res.transport)
+
+
+def test_a_texel_bake_of_a_split_mesh_says_what_is_true_per_texel(prt, tmp_path):
+    path = split_roof(tmp_path / "roof.obj")
+    r = ok(prt("bake", path, "-o", tmp_path / "t.prt.npz", "--texels", 16, "--uv", "mesh",
+               "--bands", 3, "--samples", 16))
+    advice = [ln for ln in r.stderr.splitlines() if "repeat another's position" in ln]
+    assert len(advice) == 1 and "texels interpolate" in advice[0] and "--weld" in advice[0]
+    assert "rows stay the file's vertices" not in r.stderr
+
+
 # --------------------------------------------------------------------------- welded once
 
 @pytest.fixture
@@ -158,3 +273,33 @@ def test_as_baked_is_idempotent(tmp_path):
     # welded, then flipped: the same normals as flipped, then welded
     flipped_first = meshio.welded_normals(meshio.as_baked(mesh, {"flip_normals": True}))
     np.testing.assert_array_equal(once.normals, flipped_first.normals)
+
+
+# --------------------------------------------------------------------------- what prt says
+
+def test_a_welded_glossy_bake_is_refused_for_the_memory_it_holds(prt, tmp_path, monkeypatch):
+    from prt_cli import resources
+    from prt_cli.transport.glossy import bake_needs, visibility_size
+
+    path = split_cube(tmp_path / "cube.obj")
+    streamed = bake_needs(36, 12, 4, threads=1)["memory"]
+    held = bake_needs(36, 12, 4, threads=1, welded_vertices=8)["memory"]
+    # the welded visibility is held whole, and the diffuse part copied to the file's rows
+    assert held >= streamed + 8 * visibility_size(4) * 4 + 36 * 16 * 4
+    monkeypatch.setattr(resources, "available_memory", lambda: (streamed + held) // 2)
+    ok(prt("bake", path, "-o", tmp_path / "s.prt.npz", "--mode", "glossy", "--bands", 4,
+           "--samples", 4, "--threads", 1, "-q"))
+    r = prt("bake", path, "-o", tmp_path / "w.prt.npz", "--mode", "glossy", "--bands", 4,
+            "--samples", 4, "--threads", 1, "--weld")
+    assert r.exit_code == 2 and "memory" in r.stderr and "--weld" in r.stderr
+    assert not (tmp_path / "w.prt.npz").exists()
+
+
+def test_a_welded_diffuse_bake_counts_its_copied_rows():
+    from prt_cli.transport.diffuse import bake_needs
+
+    alone = bake_needs(36, 12, 8, "interreflected", 16, two_sided=True, light_bands=10)
+    welded = bake_needs(36, 12, 8, "interreflected", 16, two_sided=True, light_bands=10,
+                        welded_vertices=8)
+    assert welded["memory"] >= alone["memory"] + alone["disk"]
+    assert welded["disk"] == alone["disk"]

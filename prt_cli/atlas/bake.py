@@ -27,11 +27,15 @@ TEXEL_MODES = ("unshadowed", "shadowed", "interreflected", "glossy")
 
 def bake_texels(mesh, atlas: Atlas, mode: str = "shadowed", n_bands: int = 4,
                 samples: int = 256, bounces: int = 1, seed: int = 0, threads=None,
-                progress=None, **options):
+                progress=None, *, weld: bool = False, **options):
     """Bake transport at the covered texels of ``atlas`` (a :class:`.Atlas` of ``mesh``).
 
     Arguments as :func:`prt_cli.transport.bake` (``options`` passed on: two_sided, sampler,
-    epsilon, executor, chunk_rays, …). Returns its :class:`~prt_cli.transport.BakeResult`
+    epsilon, executor, chunk_rays, …). weld : the rows are texels, so a weld (``prt bake
+    --texels N --weld``) averages the normals the texels interpolate over the vertices that
+    share a position (:func:`prt_cli.meshio.welded_normals`: no crease where a file splits a
+    smooth surface); the geometry stays the mesh's, and ``welded`` is recorded as per vertex.
+    Returns its :class:`~prt_cli.transport.BakeResult`
     with transport (P, n²) or (P, n², 3) float32 — one row per covered texel, in raster order
     — and the atlas members ``texel_rows``, ``coverage``, ``atlas_uv`` beside ``direct``.
     """
@@ -41,6 +45,12 @@ def bake_texels(mesh, atlas: Atlas, mode: str = "shadowed", n_bands: int = 4,
         raise ParameterError("{mode} {got} has no per-texel transport (per texel prt bakes "
                              "{names}); bake it per vertex", got=mode,
                              names=", ".join(TEXEL_MODES))
+    welded = 0
+    if weld:
+        from ..meshio import duplicated_vertices, welded_normals
+
+        welded = duplicated_vertices(mesh)
+        mesh = welded_normals(mesh)
     eps = options.get("epsilon")
     eps = float(eps) if eps is not None else EPSILON_REL * max(mesh.scale, 1e-30)
     points = texel_points(atlas, mesh, eps, caster=options.get("caster"))
@@ -53,6 +63,8 @@ def bake_texels(mesh, atlas: Atlas, mode: str = "shadowed", n_bands: int = 4,
     res.meta.update(n_vertices=mesh.n_vertices, texels=atlas.size, n_texels=atlas.n_texels,
                     atlas_source=atlas.source, atlas_charts=int(atlas.charts),
                     texels_per_unit=atlas.texels_per_unit(mesh.vertices, mesh.faces))
+    if welded:
+        res.meta["welded"] = int(welded)
     return res
 
 

@@ -117,7 +117,8 @@ def check_cluster_options(scheduler, workers, threads, scheduler_timeout) -> boo
               help="Bake vertices at the same position as one (normals averaged over the "
                    "copies): a mesh split at UV seams or hard edges shows no seam in its "
                    "transport. The file's rows stay the mesh file's vertices; welded ones "
-                   "share one row's values.")
+                   "share one row's values. With --texels the rows are texels: the normals "
+                   "they interpolate are averaged so.")
 @click.option("--fix-winding", is_flag=True,
               help="A mesh without normals whose faces are wound against each other: compute "
                    "its normals from a consistent winding (each closed piece facing out). "
@@ -181,7 +182,7 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
 
     from ..atomic import check_distinct, check_writable
     from ..formats import Transport, registry, save_transport
-    from ..meshio import apply_texture, load_mesh, texture_record
+    from ..meshio import apply_texture, duplicated_vertices, load_mesh, texture_record
     from ..progress import Progress
     from ..transport import bake
 
@@ -263,6 +264,10 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
 
         apply_texture(m, read_texture(texture_path), source=f"--texture {texture_path}")
     t_load = time.perf_counter() - t0
+    n_copies = duplicated_vertices(m)
+    # the rows a per-vertex bake computes (a weld bakes each shared position once)
+    n_baked = m.n_vertices - n_copies if weld else m.n_vertices
+    welded_vertices = n_baked if n_baked < m.n_vertices else None
     if glossy:
         if kn is not None:
             from ..transport.glossy import visibility_size
@@ -271,10 +276,11 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
             # name, not the memory such a K would take.
             cpca_mod.check_sizes(kn[0], kn[1], m.n_vertices, visibility_size(bands))
         if texels is None:
-            _check_glossy_fits(m, bands, storage, kn, threads, out)
+            _check_glossy_fits(m, bands, storage, kn, threads, out, welded_vertices)
     elif texels is None:
         _check_diffuse_fits(m, mode, bands, samples, bounces, sampler, threads, out,
-                            light_bands if reflected else 0, two_sided)
+                            light_bands if reflected else 0, two_sided,
+                            welded_vertices)
     # The bake goes on: what the mesh file repaired, and advice, are worth reading now.
     for w in m.warnings:
         if texture_path is not None and "material" in w and "--albedo" in w:
@@ -283,14 +289,14 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     for r in m.repairs():
         warn(ctx, f"{mesh}: {r}")
     _say_sides(ctx, mesh, m, mode, two_sided)
-    baked_mesh, rows = _welded(ctx, m, mesh, weld, bands)
+    _say_weld(ctx, m, mesh, weld, n_copies, per_texel=texels is not None)
 
     atlas = None
     if texels is not None:
         atlas = _texel_atlas(ctx, m, mesh, texels, uv_source, mode, bands, samples, bounces,
                              two_sided, progress)
     s_eff = samples if mode != "unshadowed" else 1
-    n_rows = baked_mesh.n_vertices if atlas is None else atlas.n_texels
+    n_rows = n_baked if atlas is None else atlas.n_texels
     bar = Progress(n_rows, desc=f"bake {mode}", unit="rays" if mode != "unshadowed" else "",
                    scale=s_eff, enabled=progress_enabled(ctx, progress))
     if on_cluster and mode == "unshadowed":
@@ -299,11 +305,12 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
         on_cluster = False
     t_cluster = None
     stream = None
-    if glossy and kn is None and rows is None and texels is None:
+    if glossy and kn is None and texels is None:
         from ..formats import TransportStream
         from ..transport.glossy import visibility_size
 
-        # The visibility goes into the file as its chunks land (never held whole).
+        # The visibility goes into the file as its chunks land (never held whole; a --weld
+        # bake holds its distinct positions' and copies them in, _check_glossy_fits).
         stream = TransportStream(out, "glossy", "visibility",
                                  (m.n_vertices, visibility_size(bands)), storage)
     try:
@@ -321,27 +328,21 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
                 lights = light_bands if reflected else 0
                 if atlas is not None:
                     from ..atlas.bake import bake_texels
-                    from ..meshio import welded_normals
 
-                    # Per texel the rows are texels: --weld smooths the normals they
-                    # interpolate, and the geometry stays the file's.
-                    res = bake_texels(m if rows is None else welded_normals(m), atlas, mode,
-                                      bands, samples, bounces, seed, threads, bar,
-                                      two_sided=two_sided, sampler=sampler, executor=executor,
-                                      light_bands=lights)
+                    res = bake_texels(m, atlas, mode, bands, samples, bounces, seed, threads,
+                                      bar, two_sided=two_sided, sampler=sampler,
+                                      executor=executor, light_bands=lights, weld=weld)
                 else:
-                    res = bake(baked_mesh, mode, bands, samples, bounces, seed, threads, bar,
+                    res = bake(m, mode, bands, samples, bounces, seed, threads, bar,
                                two_sided=two_sided, sampler=sampler, storage=storage,
                                visibility_out=None if stream is None else stream.rows,
-                               executor=executor, light_bands=lights)
+                               executor=executor, light_bands=lights, weld=weld)
     except BaseException:
         if stream is not None:
             stream.abort()
         raise
     if atlas is None:
-        _advise_coarse(ctx, baked_mesh, mesh, res.meta["bands"], res.transport)
-        if rows is not None:
-            res = _unwelded(res, rows)
+        _advise_coarse(ctx, m, mesh, res.meta["bands"], res.transport)
     t_bake = res.stats["bake_seconds"]
     t_compress = None
     if glossy and kn is not None:
@@ -361,9 +362,6 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
                 n_split_normals=m.n_split_normals, n_bad_file_normals=m.n_bad_file_normals,
                 n_triangulated=m.n_triangulated,
                 n_unreferenced=m.n_unreferenced)
-    if rows is not None:
-        # the rows are the file's vertices again: the transport belongs to the file's mesh
-        meta.update(welded=int(m.n_vertices - baked_mesh.n_vertices), fingerprint=m.fingerprint)
     if texture_path is not None:
         meta.update(texture_record(texture_path, out, absolute=not reproducible))
     if glossy and kn is not None:
@@ -402,7 +400,9 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     say(ctx, f"{out}: {mode} transport {shape} ({what}, {m.n_faces} faces, "
              f"{res.meta['bands']} bands{rate})")
     if glossy:
-        _say_glossy(ctx, n_rows, bands, storage, kn, packed if kn else None, out)
+        # (the file's rows: a --weld bake baked fewer, n_rows)
+        _say_glossy(ctx, res.transport.shape[0], bands, storage, kn, packed if kn else None,
+                    out)
     report = res.stats.get("executor", {}).get("cluster")
     if report is not None:
         for line in report.lines():
@@ -423,29 +423,33 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
              f"total {time.perf_counter() - t_start:.2f} s")
 
 
-def _welded(ctx, m, mesh_path, weld: bool, bands: int):
-    """(the mesh to bake, the rows to copy its transport to or None): ``m`` welded with
-    --weld (:func:`prt_cli.meshio.weld`); without it, one line of advice when the mesh is
-    split at duplicated positions (seams that would show)."""
-    from ..meshio import duplicated_vertices
-    from ..meshio import weld as weld_mesh
-
+def _say_weld(ctx, m, mesh_path, weld: bool, n_copies: int, per_texel: bool) -> None:
+    """What --weld does to this bake (a per-vertex bake bakes each shared position once and
+    copies its row to every copy; a per-texel one averages the normals its texels
+    interpolate), or, without it, one line of advice when the mesh is split at duplicated
+    positions, where the seams may show."""
     if weld:
-        welded, inverse = weld_mesh(m)
-        merged = m.n_vertices - welded.n_vertices
-        say(ctx, f"welded {merged} of {m.n_vertices} vertices onto copies at the same position: "
-                 f"baking {welded.n_vertices}, each copy's row gets its group's values"
-                 if merged else "--weld: no two vertices share a position; nothing to weld")
-        baked, rows = (welded, inverse) if merged else (m, None)
+        if not n_copies:
+            say(ctx, "--weld: no two vertices share a position; nothing to weld")
+        elif per_texel:
+            say(ctx, f"--weld: {n_copies} of {m.n_vertices} vertices repeat another's position: "
+                     "their normals are averaged over the copies, so the texels interpolate "
+                     "one normal across each seam (the rows stay the atlas's texels)")
+        else:
+            say(ctx, f"welded {n_copies} of {m.n_vertices} vertices onto copies at the same "
+                     f"position: baking {m.n_vertices - n_copies}, each copy's row gets its "
+                     "group's values")
+        return
+    if not n_copies:
+        return
+    split = (f"{mesh_path}: {n_copies} of its {m.n_vertices} vertices repeat another's position "
+             "(the mesh is split there, at UV seams or hard edges): ")
+    if per_texel:
+        warn(ctx, split + "the texels interpolate each copy's own normal, so a normal split "
+                          "there shows as a crease; --weld averages the normals over the copies")
     else:
-        baked, rows = m, None
-        dup = duplicated_vertices(m.vertices)
-        if dup:
-            warn(ctx, f"{mesh_path}: {dup} of its {m.n_vertices} vertices repeat another's "
-                      "position (the mesh is split there, at UV seams or hard edges): each copy "
-                      "is baked on its own and the seams may show; --weld bakes them as one "
-                      "(the rows stay the file's vertices)")
-    return baked, rows
+        warn(ctx, split + "each copy is baked on its own and the seams may show; --weld bakes "
+                          "them as one (the rows stay the file's vertices)")
 
 
 def _advise_coarse(ctx, m, mesh_path, bands: int, transport) -> None:
@@ -458,17 +462,6 @@ def _advise_coarse(ctx, m, mesh_path, bands: int, transport) -> None:
                   f"edges over {c.edge:.3g}, and its vertices would need to be {c.detail:.3g} "
                   f"apart to hold what {bands} bands resolve across it; the shading is "
                   "blurred into the triangles (--texels bakes per texel; or subdivide it)")
-
-
-def _unwelded(res, rows):
-    """A bake of the welded mesh with every per-vertex array copied back to the file's rows."""
-    import dataclasses
-
-    n = res.transport.shape[0]
-    members = {k: (a[rows] if getattr(a, "shape", (0,))[0] == n else a)
-               for k, a in (res.members or {}).items()}
-    return dataclasses.replace(res, transport=res.transport[rows], members=members,
-                               direct=None if res.direct is None else res.direct[rows])
 
 
 def _say_sides(ctx, path, mesh, mode: str, two_sided: bool) -> None:
@@ -488,21 +481,25 @@ def _say_sides(ctx, path, mesh, mode: str, two_sided: bool) -> None:
                  "are black (one-sided); --two-sided gives them their own light")
 
 
-def _check_glossy_fits(mesh, bands: int, storage: str, kn, threads, out) -> None:
-    """Refuse, before baking, a glossy bake that memory or the output's disk cannot hold."""
+def _check_glossy_fits(mesh, bands: int, storage: str, kn, threads, out,
+                       welded_vertices: int | None = None) -> None:
+    """Refuse, before baking, a glossy bake that memory or the output's disk cannot hold
+    (``welded_vertices``: the distinct positions a --weld bake bakes, in memory)."""
     from ..errors import InputError
     from ..parallel import available_cores
     from ..resources import available_memory, free_disk, size_text
     from ..transport.glossy import bake_needs
 
     need = bake_needs(mesh.n_vertices, mesh.n_faces, bands, storage, kn,
-                      threads or available_cores())
+                      threads or available_cores(), welded_vertices)
     what = (f"a {bands}-band glossy bake of {mesh.n_vertices:,} vertices"
-            + (f" compressed {kn[0]}:{kn[1]}" if kn else f" ({storage})"))
+            + (f" compressed {kn[0]}:{kn[1]}" if kn else f" ({storage})")
+            + (f", welded to {welded_vertices:,} held in memory" if welded_vertices else ""))
     mem = available_memory()
     if mem is not None and need["memory"] > mem:
         hint = ("; bake without --compress (the visibility is then streamed to the file)"
-                if kn else "")
+                if kn else "; bake without --weld (the visibility is then streamed to the "
+                           "file)" if welded_vertices else "")
         raise InputError(f"{what} needs {size_text(need['memory'])} of memory, "
                          f"{size_text(mem)} are available{hint}", mesh.path)
     disk = free_disk(out)
@@ -513,9 +510,11 @@ def _check_glossy_fits(mesh, bands: int, storage: str, kn, threads, out) -> None
 
 
 def _check_diffuse_fits(mesh, mode: str, bands: int, samples: int, bounces: int, sampler: str,
-                        threads, out, light_bands: int = 0, two_sided: bool = False) -> None:
+                        threads, out, light_bands: int = 0, two_sided: bool = False,
+                        welded_vertices: int | None = None) -> None:
     """Refuse, before baking, a diffuse bake (up to 1,024 coefficients a vertex at 32 bands)
-    that memory or the output's disk cannot hold, naming the estimate."""
+    that memory or the output's disk cannot hold, naming the estimate (``welded_vertices``:
+    the distinct positions of a --weld bake, whose rows are then copied to the file's)."""
     from ..errors import InputError
     from ..parallel import available_cores
     from ..resources import available_memory, free_disk, size_text
@@ -525,7 +524,7 @@ def _check_diffuse_fits(mesh, mode: str, bands: int, samples: int, bounces: int,
     nb = check_n_bands(bands)
     need = bake_needs(mesh.n_vertices, mesh.n_faces, nb, mode, samples, bounces, sampler,
                       not is_grey(mesh.vertex_albedo), threads or available_cores(),
-                      light_bands, two_sided)
+                      light_bands, two_sided, welded_vertices)
     what = f"a {nb}-band {mode} bake of {mesh.n_vertices:,} vertices"
     mem = available_memory()
     if mem is not None and need["memory"] > mem:

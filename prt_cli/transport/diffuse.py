@@ -297,7 +297,7 @@ def _local_directions(sampler: str, u: np.ndarray, s: int, warp: str = "cosine")
 def bake_needs(n_vertices: int, n_faces: int, n_bands: int, mode: str = "shadowed",
                samples: int = 256, bounces: int = 1, sampler: str = "lattice",
                per_channel: bool = False, threads: int = 2, light_bands: int = 0,
-               two_sided: bool = False) -> dict:
+               two_sided: bool = False, welded_vertices: int | None = None) -> dict:
     """Bytes a diffuse bake needs: {"memory": …, "disk": …}, estimates of the arrays it
     allocates, so that a bake memory cannot hold is refused before it starts.
 
@@ -308,7 +308,9 @@ def bake_needs(n_vertices: int, n_faces: int, n_bands: int, mode: str = "shadowe
     transposed); interreflection adds its sparse gather matrix (up to 3 entries per ray that
     hits) and four bounce arrays of V × n² (× 3 channels for a coloured albedo). The lights'
     bands b (``light_bands`` > n) widen the direct part and the bounces to b² columns and add
-    the lights' indirect part to the output; a two-sided bake has twice the rows.
+    the lights' indirect part to the output; a two-sided bake has twice the rows. A welded
+    bake (``bake(weld=True)``, ``welded_vertices`` distinct positions) bakes fewer rows (counted
+    here as the mesh's, an upper bound) and then copies every output to the mesh's rows.
     """
     from .kernel import BLOCK_RAYS, MAX_BLOCK_SH_VALUES, MAX_BLOCK_VERTICES
 
@@ -332,4 +334,6 @@ def bake_needs(n_vertices: int, n_faces: int, n_bands: int, mode: str = "shadowe
             memory += threads * block * s * (2 * c * 8 + 3 * 8 * 3 + 3 * 4 * 2)
         if gathers:
             memory += v * s * 3 * (8 + 4) + 4 * v * wide * k * 8      # gather, bounces
+    if welded_vertices is not None:
+        memory += out + int(welded_vertices) * (3 * 8 * 2 + 3 * 4)      # copies, welded mesh
     return {"memory": memory, "disk": out}

@@ -383,12 +383,16 @@ def block_glossy(blocked: np.ndarray, normals: np.ndarray, state, sampler: str, 
 # --------------------------------------------------------------------------- resources
 
 def bake_needs(n_vertices: int, n_faces: int, n_bands: int, storage: str = "float32",
-               compress: tuple[int, int] | None = None, threads: int = 2) -> dict:
+               compress: tuple[int, int] | None = None, threads: int = 2,
+               welded_vertices: int | None = None) -> dict:
     """Bytes a glossy bake needs: {"memory": …, "disk": …} (estimates of what it allocates).
 
     Without ``compress`` the visibility is streamed to the file as chunks land (memory holds
     the mesh, its Embree scene, the diffuse part and a few chunks); with ``compress`` (K, N)
     it is held in memory twice in float32 (the data and its whitened copy) while CPCA runs.
+    welded_vertices : the distinct positions of a welded bake (``bake(weld=True)``), which
+    bakes them into memory — the visibility is not streamed as it lands but held whole, then
+    copied to the mesh's rows — beside the welded mesh and the diffuse part's copy.
     """
     v, f = int(n_vertices), int(n_faces)
     c, w = n_bands * n_bands, visibility_size(n_bands)
@@ -396,6 +400,12 @@ def bake_needs(n_vertices: int, n_faces: int, n_bands: int, storage: str = "floa
     diffuse_part = v * c * (8 + 4)                                     # float64 rows, float32 out
     chunk = (1 << 17) // 16 * (c + w) * 8                              # a chunk at S = 16
     memory = mesh + diffuse_part + 2 * threads * chunk
+    if welded_vertices is not None:
+        u = int(welded_vertices)
+        memory += u * (3 * 8 * 2 + 3 * 4) + v * c * 4                  # welded mesh, copied rows
+        # the welded visibility, whole (with compress it is copied to the mesh's rows before
+        # the whitened copy is made, so the 2·V rows below hold the peak)
+        memory += u * w * (2 if storage == "float16" else 4) if compress is None else 0
     disk = v * c * 4
     if compress is None:
         disk += v * w * (2 if storage == "float16" else 4)

@@ -40,6 +40,10 @@ from .points import two_sided as two_sided_points
 #: Chunks queued per thread: one running, one waiting, so no thread idles between chunks.
 IN_FLIGHT_PER_THREAD = 2
 
+#: Rows copied at a time from a welded bake's visibility to the mesh's rows (a stream takes
+#: them in order; 4,096 rows of 8 bands' 225 floats are 3.7 MB).
+COPY_ROWS = 4096
+
 #: Storage types of the glossy visibility: float16 halves the file (|v_k| ≤ √(2π), so its
 #: rounding is ≤ 1.2e-3 absolute; docs/accuracy.md measures what it does to an image).
 GLOSSY_STORAGE = ("float32", "float16")
@@ -47,12 +51,16 @@ GLOSSY_STORAGE = ("float32", "float16")
 
 @dataclass
 class BakeResult:
-    """transport : (V, n²) or (V, n², 3) float32, the diffuse part; meta : file metadata;
+    """transport : (P, n²) or (P, n², 3) float32, the diffuse part, a row per sample point
+    (the mesh's vertices by default); meta : file metadata;
     stats : timings; direct : (V, n²) float32, the direct part T⁰ of an interreflected
     transport (bounces ≥ 1), else None — kept beside the total so that lights split off a map
     reach the image through the indirect part only (conventions §5, §7); members : the kind's
-    other members (the glossy mode's ``visibility`` (V, (2n−1)²), which holds its transfer
-    matrices, or the output it was written to); :attr:`arrays` gives both as file members."""
+    other members, each a row per point as :func:`bake` makes them (the glossy mode's
+    ``visibility`` (P, (2n−1)²), which holds its transfer matrices, or the output it was
+    written to; ``lights_indirect``; a two-sided bake's ``back*``) — a per-texel bake adds its
+    atlas's after (:func:`prt_cli.atlas.bake.bake_texels`); :attr:`arrays` gives both as file
+    members."""
 
     transport: np.ndarray
     meta: dict = field(default_factory=dict)
@@ -88,15 +96,25 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = DEFAULT_BANDS, samples: in
          robust: bool = False, chunk_rays: int | None = None, caster=None,
          block_rays: int = BLOCK_RAYS, visibility_out=None,
          storage: str = "float32", executor=None, points=None, gather=None,
-         albedo=None, light_bands: int = 0) -> BakeResult:
+         albedo=None, light_bands: int = 0, weld: bool = False) -> BakeResult:
     """Bake the transport of a :class:`~prt_cli.meshio.Mesh`.
 
-    mode : ``unshadowed`` | ``shadowed`` | ``interreflected`` | ``glossy``; n_bands : 1 … 16
-    (glossy: 2 … 8);
-    samples : rays per vertex S; bounces : interreflection bounces (0 = shadowed only);
+    mode : ``unshadowed`` | ``shadowed`` | ``interreflected`` | ``glossy``; n_bands : 1 …
+    :data:`~prt_cli.conventions.MAX_BANDS` (glossy: 2 … 8);
+    samples : rays per sample point S; bounces : interreflection bounces (0 = shadowed only);
     seed : makes the output bitwise reproducible; threads : worker threads (default: every
-    core); progress : object with ``update(n_vertices)`` (e.g. :class:`prt_cli.progress.Progress`),
-    called once per vertex chunk — an exception raised there (Ctrl-C) aborts the bake.
+    core); progress : object with ``update(n_points)`` (e.g. :class:`prt_cli.progress.Progress`),
+    called once per chunk of the points baked (with ``weld``, the mesh's distinct positions)
+    — an exception raised there (Ctrl-C) aborts the bake.
+    weld : bake the vertices at the same position as one (``prt bake --weld``;
+    :func:`prt_cli.meshio.weld`: their normals averaged over the copies), so a mesh split at
+    UV seams or hard edges shows no seam in its transport; the rows stay the mesh's vertices,
+    every copy's row holding its group's values, and the metadata records ``welded`` (how
+    many vertices were baked as one with another, when any were) and the mesh's own
+    ``fingerprint``. A glossy visibility is held in memory at the distinct positions and
+    copied into ``visibility_out`` in row order. Not with ``points``: the rows are then the
+    points, and a weld is the normals they are made from
+    (:func:`prt_cli.atlas.bake.bake_texels` ``weld``).
     two_sided : bake the backs of the surfaces too (the points again with negated normals;
     conventions §12): ``result.arrays["back"]`` (and ``back_direct``, ``back_lights_indirect``
     beside ``direct``, ``lights_indirect``), and in the gather a hit on a back reads the back's
@@ -134,6 +152,23 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = DEFAULT_BANDS, samples: in
     settings = BakeSettings(mode, n_bands, samples, bounces, seed, sampler, control_variate,
                             epsilon, two_sided, block_rays, light_bands)
     n_threads = check_threads(threads) or available_cores()
+    if weld:
+        if points is not None:
+            raise ParameterError("{weld} merges the mesh's vertices, the rows of a bake "
+                                 "without sample {points}: make the points from welded normals "
+                                 "instead (prt_cli.meshio.welded_normals)")
+        from ..meshio import weld as weld_mesh
+
+        welded, inverse = weld_mesh(mesh)
+        if welded is not mesh:
+            # (the stream's own storage type, so that the rows copy into it unchanged)
+            stored = str(np.dtype(getattr(visibility_out, "dtype", storage)))
+            res = bake(welded, mode, n_bands, samples, bounces, seed, n_threads, progress,
+                       two_sided=two_sided, sampler=sampler, control_variate=control_variate,
+                       epsilon=epsilon, robust=robust, chunk_rays=chunk_rays, caster=caster,
+                       block_rays=block_rays, storage=stored, executor=executor,
+                       light_bands=light_bands)
+            return _on_file_rows(res, inverse, mesh, visibility_out)
     nb = settings.n_bands
     if points is None and (gather is not None or albedo is not None):
         raise ParameterError("{gather} and {albedo} describe the sample {points}: pass them "
@@ -243,6 +278,26 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = DEFAULT_BANDS, samples: in
             kept = kept[:n_points]
         total = total[:n_points]
     return BakeResult(total, meta, stats, kept, arrays)
+
+
+def _on_file_rows(res: BakeResult, inverse: np.ndarray, mesh, visibility_out) -> BakeResult:
+    """A bake of the welded ``mesh`` on the mesh's own rows: row v of every array is row
+    ``inverse[v]`` of the welded bake's (each array of a :func:`bake` result is a row per
+    point, :class:`BakeResult`), a glossy visibility copied into ``visibility_out`` (when
+    given) a block of rows at a time, in order, as a stream takes them. The metadata names the
+    mesh's fingerprint and how many vertices were welded (conventions §9)."""
+    members = {}
+    for name, rows in res.members.items():
+        if name == "visibility" and visibility_out is not None:
+            for a in range(0, inverse.size, COPY_ROWS):
+                visibility_out[a:a + COPY_ROWS] = rows[inverse[a:a + COPY_ROWS]]
+            members[name] = visibility_out
+        else:
+            members[name] = rows[inverse]
+    meta = dict(res.meta, welded=int(inverse.size - res.transport.shape[0]),
+                fingerprint=mesh.fingerprint)
+    return BakeResult(res.transport[inverse], meta, res.stats,
+                      None if res.direct is None else res.direct[inverse], members)
 
 
 def run_here(scene: BakeScene, settings: BakeSettings, albedo: np.ndarray, progress=None,
