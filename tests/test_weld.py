@@ -1,7 +1,7 @@
 """--weld as an API: ``prt_cli.bake(weld=True)`` and ``bake_texels(weld=True)`` are what ``prt
 bake --weld`` writes; the rows stay the file's vertices (conventions §9); each command welds
-the normals once; one grouping of equal positions; what prt says about welding; the
-memory a welded bake holds."""
+the normals once; one grouping of equal positions; what prt says about welding and
+--fix-winding; the memory a welded bake holds."""
 
 from __future__ import annotations
 
@@ -276,6 +276,28 @@ def test_as_baked_is_idempotent(tmp_path):
 
 
 # --------------------------------------------------------------------------- what prt says
+
+def test_fix_winding_says_when_there_is_nothing_to_fix(prt, tmp_path):
+    v, f, _ = scenes.sphere_on_plane(subdivisions=1, plane_n=2)
+    agreeing = write_obj(tmp_path / "agree.obj", v, f)
+    normals = write_obj(tmp_path / "normals.obj", v, f, n=np.tile([0.0, 1.0, 0.0], (len(v), 1)))
+    turned = f.copy()
+    turned[::3] = turned[::3, [0, 2, 1]]
+    disagreeing = write_obj(tmp_path / "turned.obj", v, turned)
+    args = ("--mode", "unshadowed", "--bands", 2, "--fix-winding")
+    r = ok(prt("bake", agreeing, "-o", tmp_path / "a.prt.npz", *args))
+    lines = [ln for ln in r.stderr.splitlines() if "--fix-winding" in ln]
+    assert len(lines) == 1 and "nothing to fix" in lines[0] and "winding already" in lines[0]
+    r = ok(prt("bake", normals, "-o", tmp_path / "n.prt.npz", *args))
+    lines = [ln for ln in r.stderr.splitlines() if "--fix-winding" in ln]
+    assert len(lines) == 1 and "nothing to fix" in lines[0] and "own normals" in lines[0]
+    r = ok(prt("bake", disagreeing, "-o", tmp_path / "t.prt.npz", *args))
+    assert "nothing to fix" not in r.stderr
+    # a refused option is one line, without the advice
+    r = prt("bake", agreeing, "-o", tmp_path / "b.prt.npz", *args[:-3], "--bands", 40,
+            "--fix-winding")
+    assert r.exit_code == 2 and len(r.stderr.strip().splitlines()) == 1
+
 
 def test_a_welded_glossy_bake_is_refused_for_the_memory_it_holds(prt, tmp_path, monkeypatch):
     from prt_cli import resources

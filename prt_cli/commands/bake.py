@@ -288,6 +288,11 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
         warn(ctx, f"{mesh}: {w}")
     for r in m.repairs():
         warn(ctx, f"{mesh}: {r}")
+    if fix_winding and not m.winding_fixed:
+        why = (f"{mesh} gives its own normals, which the winding does not make"
+               if m.normals_source != "area-weighted" else
+               f"the faces of {mesh} agree in their winding already")
+        warn(ctx, f"--fix-winding: {why}; nothing to fix")
     _say_sides(ctx, mesh, m, mode, two_sided)
     _say_weld(ctx, m, mesh, weld, n_copies, per_texel=texels is not None)
 
