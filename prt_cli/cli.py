@@ -178,7 +178,7 @@ COMMANDS = {
     "project": ("prt_cli.commands.project",
                 "Project an environment map onto spherical harmonics (lighting coefficients)."),
     "bake": ("prt_cli.commands.bake",
-             "Bake per-vertex SH transport of MESH (OBJ, PLY, GLB/glTF, STL, OFF)."),
+             "Bake SH transport of MESH (OBJ, PLY, GLB/glTF, STL, OFF) per vertex or per texel."),
     "render": ("prt_cli.commands.render",
                "Render a mesh lit by SH lighting through its baked transport (PRT)."),
     "view": ("prt_cli.commands.view",

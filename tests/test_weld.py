@@ -1,7 +1,8 @@
 """--weld as an API: ``prt_cli.bake(weld=True)`` and ``bake_texels(weld=True)`` are what ``prt
 bake --weld`` writes; the rows stay the file's vertices (conventions §9); each command welds
 the normals once; one grouping of equal positions; what prt says about welding and
---fix-winding; the memory a welded bake holds."""
+--fix-winding; the memory a welded glossy bake holds; and the API's defaults equal the command
+line's."""
 
 from __future__ import annotations
 
@@ -325,3 +326,64 @@ def test_a_welded_diffuse_bake_counts_its_copied_rows():
                         welded_vertices=8)
     assert welded["memory"] >= alone["memory"] + alone["disk"]
     assert welded["disk"] == alone["disk"]
+
+
+# --------------------------------------------------------------------------- help and defaults
+
+def _cli_defaults(name):
+    from prt_cli.cli import cli
+
+    cmd = cli.get_command(click.Context(cli), name)
+    return {p.name: p.default for p in cmd.params if isinstance(p, click.Option)}
+
+
+def _api_defaults(function):
+    return {k: p.default for k, p in inspect.signature(function).parameters.items()
+            if p.default is not inspect.Parameter.empty}
+
+
+@pytest.mark.parametrize("command,function,names", [
+    ("bake", "prt_cli.transport:bake", {"n_bands": "bands", "mode": "mode",
+                                        "samples": "samples", "bounces": "bounces",
+                                        "seed": "seed", "sampler": "sampler",
+                                        "storage": "storage", "light_bands": "light_bands"}),
+    ("bake", "prt_cli.atlas.bake:bake_texels", {"n_bands": "bands", "mode": "mode",
+                                                "samples": "samples", "bounces": "bounces",
+                                                "seed": "seed"}),
+    ("project", "prt_cli.envmap:project_file", {"n_bands": "bands", "exposure": "exposure",
+                                                "scale": "scale", "window": "window",
+                                                "window_strength": "window_strength",
+                                                "lights": "lights"}),
+    ("sky", "prt_cli.sky:make_sky", {"width": "width", "sun_disc": "sun_disc"}),
+])
+def test_the_apis_defaults_are_the_command_lines(command, function, names):
+    import importlib
+
+    module, name = function.split(":")
+    api = _api_defaults(getattr(importlib.import_module(module), name))
+    cli = _cli_defaults(command)
+    for a, c in names.items():
+        assert api[a] == cli[c], f"{function}({a}={api[a]!r}) but prt {command} --{c} {cli[c]!r}"
+
+
+def test_bake_help_describes_per_texel_bakes_too():
+    from prt_cli.commands import bake
+
+    helps = {p.name: p.help for p in bake.command.params if isinstance(p, click.Option)}
+    assert "glossy" in helps["texels"] and "memory" in helps["texels"]
+    assert "per vertex" not in helps["samples"] and "sample point" in helps["samples"]
+    assert "texel" in bake.command.help.split("\n\n")[0]
+    assert "texels" in bake.command.help.split("\n\n")[1]
+
+
+def test_a_per_texel_glossy_bake_and_the_dask_report_name_their_rows(prt, tmp_path):
+    from prt_cli.transport.dask.executor import ClusterReport
+
+    path = split_roof(tmp_path / "roof.obj")
+    r = ok(prt("bake", path, "-o", tmp_path / "g.prt.npz", "--texels", 16, "--uv", "mesh",
+               "--mode", "glossy", "--bands", 3, "--samples", 4))
+    line = [ln for ln in r.output.splitlines() if "visibility" in ln and "transfer" in ln]
+    assert len(line) == 1 and "each texel's" in line[0] and "vertex" not in line[0]
+    report = ClusterReport(address="tcp://here", chunks=2, chunk_vertices=512)
+    assert "512 points" in report.lines()[0]
+    assert "512 texels" in report.lines(rows="texels")[0]

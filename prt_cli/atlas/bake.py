@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..conventions import DEFAULT_BANDS
 from ..errors import ParameterError
 from .texels import Atlas, TexelGather, texel_albedo, texel_points
 
@@ -25,7 +26,7 @@ from .texels import Atlas, TexelGather, texel_albedo, texel_points
 TEXEL_MODES = ("unshadowed", "shadowed", "interreflected", "glossy")
 
 
-def bake_texels(mesh, atlas: Atlas, mode: str = "shadowed", n_bands: int = 4,
+def bake_texels(mesh, atlas: Atlas, mode: str = "shadowed", n_bands: int = DEFAULT_BANDS,
                 samples: int = 256, bounces: int = 1, seed: int = 0, threads=None,
                 progress=None, *, weld: bool = False, **options):
     """Bake transport at the covered texels of ``atlas`` (a :class:`.Atlas` of ``mesh``).

@@ -81,7 +81,8 @@ def check_cluster_options(scheduler, workers, threads, scheduler_timeout) -> boo
                    "prints the lobe's energy beyond its bands).")
 @bands_opt(DEFAULT_BANDS)
 @click.option("--samples", type=int, default=256, show_default=True,
-              help="Rays per vertex (shadowed, interreflected).")
+              help="Rays per sample point, each vertex or texel (shadowed, interreflected, "
+                   "glossy).")
 @click.option("--bounces", type=int, default=1, show_default=True,
               help="Interreflection bounces (interreflected mode).")
 @click.option("--storage", type=click.Choice(["float32", "float16"]), default="float32",
@@ -105,8 +106,10 @@ def check_cluster_options(scheduler, workers, threads, scheduler_timeout) -> boo
                    "models whose material names none (as in prt render).")
 @click.option("--texels", type=int, default=None, metavar="N",
               help="Bake per texel of an N x N UV atlas instead of per vertex, so shadows are "
-                   "as sharp as the atlas, not the mesh (docs/texels.md); unshadowed, "
-                   "shadowed and interreflected.")
+                   "as sharp as the atlas, not the mesh (docs/texels.md); every mode: "
+                   "unshadowed, shadowed, interreflected and glossy (a per-texel glossy "
+                   "bake holds its visibility in memory, (2n-1)^2 float32 a texel: 0.5 GB "
+                   "at 1024 and 6 bands; an atlas memory cannot hold is refused).")
 @click.option("--uv", "uv_source", type=click.Choice(["auto", "mesh", "xatlas"]),
               default="auto", show_default=True,
               help="With --texels: the atlas is the mesh's own UVs when usable (in [0, 1], "
@@ -132,12 +135,13 @@ def check_cluster_options(scheduler, workers, threads, scheduler_timeout) -> boo
                    "the lights split off a map (prt project --lights): a sun's bounce light "
                    "then lands where the sun puts it, not where its --bands blur would "
                    "(16: the sun's light 1.3 % off in a sunlit room, 2.1 % through 6 "
-                   "bands; docs/lights.md). Costs N² more numbers per vertex; 0: none.")
+                   "bands; docs/lights.md). Costs N² more numbers per row (vertex or texel); "
+                   "0: none.")
 @click.option("--format", "fmt", type=LazyChoice(formats), default="npz", show_default=True,
               help="games202: also write transport.txt (GAMES202 layout) beside the output.")
 @click.option("--sampler", type=LazyChoice("prt_cli.transport:SAMPLERS"), default="lattice", show_default=True,
               help="Hemisphere sampling (lattice: cosine-weighted Fibonacci lattice, randomly "
-                   "rotated per vertex; the others are for comparisons).")
+                   "rotated per sample point; the others are for comparisons).")
 @click.option("--scheduler", default=None, metavar="ADDRESS",
               help="Bake on the Dask cluster of this scheduler (tcp://HOST:8786, or its "
                    "scheduler file): the same bytes as a bake here (docs/cluster.md).")
@@ -153,10 +157,11 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
             texture_path, flip_normals, weld, fix_winding, two_sided, light_bands, fmt,
             sampler, progress, reproducible, storage, compress, scheduler, workers,
             scheduler_timeout, texels, uv_source):
-    """Bake per-vertex SH transport of MESH (OBJ, PLY, GLB/glTF, STL, OFF).
+    """Bake SH transport of MESH (OBJ, PLY, GLB/glTF, STL, OFF) per vertex or per texel.
 
-    Rows of the output are the file's vertices, in file order. Exit radiance at
-    vertex v is albedo(v) * sum_i light[i] * transport[v, i]. The output is a
+    Rows of the output are the file's vertices, in file order, or with --texels N the
+    covered texels of an N x N UV atlas, in raster order. Exit radiance at row v is
+    albedo(v) * sum_i light[i] * transport[v, i]. The output is a
     .npz file; --format games202 also writes transport.txt in its folder. A --texture is
     recorded in it, so that prt render, view and export use it without being told again.
 
@@ -174,8 +179,8 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
       prt bake room.obj -o room.texel.prt.npz --texels 512 --mode interreflected
 
     \b
-    Glossy: rows of 'visibility' ((2n-1)^2 numbers per vertex) hold each vertex's
-    n^2 x n^2 transfer matrix exactly (docs/glossy.md); the file's 'transport' is
+    Glossy: rows of 'visibility' ((2n-1)^2 numbers per vertex or texel) hold each
+    row's n^2 x n^2 transfer matrix exactly (docs/glossy.md); the file's 'transport' is
     the diffuse part, so every diffuse consumer reads it as before.
     """
     import numpy as np
@@ -405,12 +410,11 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     say(ctx, f"{out}: {mode} transport {shape} ({what}, {m.n_faces} faces, "
              f"{res.meta['bands']} bands{rate})")
     if glossy:
-        # (the file's rows: a --weld bake baked fewer, n_rows)
         _say_glossy(ctx, res.transport.shape[0], bands, storage, kn, packed if kn else None,
-                    out)
+                    "vertex" if atlas is None else "texel")
     report = res.stats.get("executor", {}).get("cluster")
     if report is not None:
-        for line in report.lines():
+        for line in report.lines(rows="vertices" if atlas is None else "texels"):
             say(ctx, line)
         for note in report.warnings:
             warn(ctx, note)
@@ -542,7 +546,9 @@ def _check_diffuse_fits(mesh, mode: str, bands: int, samples: int, bounces: int,
                           f"{size_text(disk)} free", out)
 
 
-def _say_glossy(ctx, n_vertices: int, bands: int, storage: str, kn, packed, out) -> None:
+def _say_glossy(ctx, n_rows: int, bands: int, storage: str, kn, packed, row: str) -> None:
+    """The lobes a glossy bake's bands hold and what its visibility (n_rows rows, each a
+    ``row``: vertex or texel) or its CPCA form takes."""
     from ..render.glossy import ROUGHNESS, energy_beyond, sharpest_exponent
     from ..resources import size_text
     from ..transport.glossy import packed_size, visibility_size
@@ -552,11 +558,11 @@ def _say_glossy(ctx, n_vertices: int, bands: int, storage: str, kn, packed, out)
     say(ctx, f"  lobes {bands} bands hold well: exponent <= {best}; energy beyond them: "
              + ", ".join(f"s={s:g} {100 * energy_beyond(s, bands):.1f} %" for s in shown))
     c, w = bands * bands, visibility_size(bands)
-    raw = n_vertices * w * 4
-    dense = n_vertices * packed_size(c) * 4
+    raw = n_rows * w * 4
+    dense = n_rows * packed_size(c) * 4
     if packed is None:
-        size = n_vertices * w * (2 if storage == "float16" else 4)
-        say(ctx, f"  visibility {n_vertices}x{w} {storage}, {size_text(size)}: each vertex's "
+        size = n_rows * w * (2 if storage == "float16" else 4)
+        say(ctx, f"  visibility {n_rows}x{w} {storage}, {size_text(size)}: each {row}'s "
                  f"{c}x{c} transfer matrix exactly (packed matrices would take "
                  f"{size_text(dense)} in float32)")
         return

@@ -140,9 +140,9 @@ def _whole(value) -> bool:
 class BakeSettings:
     """Everything a chunk's result depends on besides the mesh: frozen, hashable, picklable.
 
-    mode : a name of :data:`MODES`; n_bands : 1 … 16 (n² coefficients; glossy 2 … 8); samples : rays per
-    vertex S (traced modes); bounces : interreflection bounces (interreflected mode); seed :
-    0 … 2⁶³ − 1; sampler : one of :data:`SAMPLERS`; control_variate : subtract the occluded
+    mode : a name of :data:`MODES`; n_bands : 1 … :data:`~prt_cli.conventions.MAX_BANDS` (n²
+    coefficients; glossy 2 … 8); samples : rays per sample point S (traced modes); bounces :
+    interreflection bounces (interreflected mode); seed : 0 … 2⁶³ − 1; sampler : one of :data:`SAMPLERS`; control_variate : subtract the occluded
     part from the closed form (default) rather than sum the visible part; epsilon : ray-origin
     offset in world units (None: EPSILON_REL × the mesh's bounding-box diagonal); two_sided :
     back faces reflect in the gather; block_rays : rays per block (module docstring);

@@ -88,8 +88,9 @@ class ClusterReport:
     joined: list = field(default_factory=list)
     warnings: list = field(default_factory=list)
 
-    def lines(self, per_worker_limit: int = 8) -> list[str]:
-        """The summary ``prt bake`` prints: workers, threads each, chunks, rays/s per worker."""
+    def lines(self, per_worker_limit: int = 8, rows: str = "points") -> list[str]:
+        """The summary ``prt bake`` prints: workers, threads each, chunks (of ``rows``: the
+        sample points, which ``prt bake`` names vertices or texels), rays/s per worker."""
         active = {a: w for a, w in self.workers.items() if w.chunks}
         threads = sorted({w.threads for w in self.workers.values() if w.threads})
         each = (f"{threads[0]}" if len(threads) == 1 else
@@ -97,7 +98,7 @@ class ClusterReport:
         n = len(self.workers)
         head = (f"ran on Dask at {self.address}: {_plural(n, 'worker')} × {each} "
                 f"thread{'s' if each != '1' else ''}, {_plural(self.chunks, 'chunk')} of ≤ "
-                f"{self.chunk_vertices:,} vertices, at most {self.peak_in_flight} in flight")
+                f"{self.chunk_vertices:,} {rows}, at most {self.peak_in_flight} in flight")
         out = [head]
         wall = max(self.trace_seconds, 1e-12)
         rates = {a: w.rays / wall for a, w in active.items()}
