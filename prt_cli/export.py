@@ -172,10 +172,10 @@ def baked_texels(mesh, transport, lighting: Lighting, exposure: float = 0.0,
     """
     from .atlas import Atlas, atlas_image, texel_albedo, texel_points
     from .raycast import RayCaster
-    from .render.lights import DirectLights
+    from .render.lights import LIGHT_SAMPLES, direct_light_at
     from .render.surface import resolve_surface
     from .render.texel import TexelShader
-    from .transport.interreflect import front_normals
+    from .transport import EPSILON_REL
 
     surface = resolve_surface(mesh, "vertex")
     shader = TexelShader(surface, transport, per_channel=transport.per_channel)
@@ -185,25 +185,21 @@ def baked_texels(mesh, transport, lighting: Lighting, exposure: float = 0.0,
         raise MismatchError("{problem}: it was not baked for this mesh's faces",
                             transport.path, problem=str(exc)) from None
     lights = lighting.lights
-    lights_sh = lights.sh(shader.bands) if len(lights) else None
+    lights_sh = lights.sh(shader.lights_sh_bands) if len(lights) else None
     light = np.asarray(shader.row_light(np.asarray(lighting.coeffs, np.float64), lights_sh),
                        dtype=np.float64)
     if len(lights):
-        eps = float(transport.meta.get("epsilon", 0.0) or 0.0) or 1e-4 * mesh.scale
-        points = texel_points(atlas, mesh, eps)
-        from .render.lights import LIGHT_SAMPLES
-
-        frame = DirectLights(surface, LIGHT_SAMPLES if light_samples is None else light_samples,
-                             shadowed=shader.direct_lights.shadowed).frame(lights)
-        normals = points.normals.astype(np.float32)
-        geometric = front_normals(mesh)[atlas.face_of_row].astype(np.float32)
-        ids = np.arange(len(points), dtype=np.int64)
-        weights = occluded = None
-        if frame.owner.shadowed:
-            rays, weights = frame.rays_at(points.positions, normals, geometric, ids, 0)
-            with RayCaster(mesh.vertices, mesh.faces) as caster:
-                occluded = caster.occluded(*rays)
-        light += frame.shade_at(normals, np.ones_like(normals), weights, occluded)
+        # The texels' own sample points, as the bake placed them, and the lights' shadow rays
+        # from there as prt render shades a pixel: offset along the flat triangle's unit normal.
+        eps = float(transport.meta.get("epsilon", 0.0) or 0.0) or EPSILON_REL * mesh.scale
+        with RayCaster(mesh.vertices, mesh.faces) as caster:
+            points = texel_points(atlas, mesh, eps, caster=caster)
+            geometric = shader.direct_lights.face_normals[atlas.face_of_row]
+            light += direct_light_at(
+                surface, lights, points.positions, points.normals, geometric,
+                np.ones((len(points), 3)),
+                samples=LIGHT_SAMPLES if light_samples is None else light_samples,
+                shadowed=shader.direct_lights.shadowed, caster=caster)
     color = light * texel_albedo(atlas, mesh)
     t = np.asarray(transport.transport, np.float32)
     c = t.shape[1]

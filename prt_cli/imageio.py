@@ -225,6 +225,30 @@ def read_image_info(path, *, gamma: float | None = None,
     return pixels, info
 
 
+def image_header(path) -> dict:
+    """What an image's header says, without reading its pixels: ``width``, ``height``,
+    ``channel_names`` and ``attributes`` ({name: value} of its metadata). Raises
+    :class:`~prt_cli.errors.InputError` naming ``path`` when it cannot be opened."""
+    p, _ = _check_input(path)
+    oiio = _oiio()
+    name = native_name(p)
+    try:
+        with c_stderr_captured():
+            inp = oiio.ImageInput.open(name)
+            if inp is None:
+                raise InputError("{problem}", path,
+                                 problem=_first_error(oiio) or "not a readable image")
+            try:
+                spec = inp.spec()
+            finally:
+                inp.close()
+    finally:
+        close_native(name)
+    attributes = {a.name: a.value for a in spec.extra_attribs}
+    return {"width": spec.width, "height": spec.height,
+            "channel_names": tuple(spec.channelnames), "attributes": attributes}
+
+
 def _read_pixels(oiio, name: str, config, ext: str, gamma, path):
     """Open, read and close one image; every failure OpenImageIO records (also the ones it
     reports only through its error state after returning pixels, e.g. a truncated JPEG's

@@ -122,3 +122,87 @@ def test_a_texel_export_without_a_lighting_is_one_line(baked):
     r = run("export", mesh_path, "-t", t_path, "-o", tmp / "nolight.glb")
     assert r.exit_code == 2 and "bakes its lighting into textures" in r.output
     assert not (tmp / "nolight.glb").exists() and not (tmp / "nolight.lightmap.exr").exists()
+
+
+def test_the_suns_direct_light_on_open_texels_is_the_closed_form():
+    """Texels of a sphere that face a small sun, with nothing between: their light is
+    L·sin²α·(n·d) (the cap's irradiance over π) to float32 rounding — their shadow rays leave
+    ε off the flat triangle along its unit normal, as prt render's do, and hit nothing."""
+    from prt_cli.atlas.bake import bake_texels
+    from prt_cli.lights import Lights
+    from prt_cli.render.surface import resolve_surface
+    from prt_cli.render.texel import TexelShader
+
+    # a millimetre-sized scene: the offset must be ε along a unit normal whatever the
+    # triangles' area (ε·2A would be far below float32's spacing here: acne)
+    v, f, nv = scenes.sphere_on_plane(3, 2)
+    mesh = scenes.to_mesh(v * 1e-3, f, nv)
+    a = atlas.build_atlas(mesh, 128)
+    t = bake_texels(mesh, a, "shadowed", 3, 16, seed=1)
+    t = load_transport_of(t)
+    d = np.array([0.3, 1.0, 0.2]) / np.linalg.norm([0.3, 1.0, 0.2])
+    omega = 1e-3
+    sun = Lights(d[None], np.array([[100.0, 80.0, 60.0]]), np.array([omega]))
+    lm = baked_texels(mesh, t, Lighting(np.zeros((9, 3)), {}, None, sun))
+    points = atlas.texel_points(a, mesh, t.meta["epsilon"])
+    n = points.normals / np.linalg.norm(points.normals, axis=1, keepdims=True)
+    cos = n @ d
+    # on the sphere (above the ground) and facing the sun, far from its terminator
+    open_ = (points.positions[:, 1] > 0.05e-3) & (cos > 0.5)
+    assert open_.sum() > 500
+    sin2 = 1.0 - (1.0 - omega / (2 * np.pi)) ** 2
+    want = sun.radiance[0] * sin2 * cos[open_, None]
+    rows = t.arrays["texel_rows"]
+    got = np.zeros((t.transport.shape[0], 3))
+    cov = t.arrays["coverage"] > 0
+    got[rows[cov]] = lm.light[cov]
+    np.testing.assert_allclose(got[open_], want, rtol=2e-5)
+    assert TexelShader(resolve_surface(mesh, "vertex"), t).bands == 3
+
+
+def load_transport_of(res):
+    from prt_cli.formats import Transport
+
+    return Transport(res.transport, {**res.meta, "kind": res.kind}, None, res.arrays)
+
+
+def test_a_texel_export_with_light_bands_and_of_a_glossy_texel_bake(baked, tmp_path):
+    """The lights' bounce light at more bands goes through the lightmap as through prt
+    render; a glossy-texel bake exports its diffuse part, and says so."""
+    tmp, mesh_path, t_path, light, run = baked
+    for extra, name in ((["--mode", "interreflected", "--light-bands", 6, "--two-sided"],
+                         "lb"), (["--mode", "glossy"], "gl")):
+        t = tmp_path / f"{name}.npz"
+        r = run("bake", mesh_path, "-o", t, "--texels", 32, "--samples", 16, "--bands", 3,
+                *extra, "-q")
+        assert r.exit_code == 0, r.output
+        r = run("export", mesh_path, "-t", t, "-l", light, "-o", tmp_path / f"{name}.glb")
+        assert r.exit_code == 0, r.output
+        assert validate_glb(tmp_path / f"{name}.glb")["issues"]["numErrors"] == 0
+    assert "diffuse part of the glossy transport" in r.output
+
+
+def test_texel_export_options_are_judged_against_the_texel_target(baked, tmp_path):
+    """--env and --specular-size mean a glTF environment, which a per-texel GLB does not
+    hold: refused before any map is read, in one line."""
+    tmp, mesh_path, t_path, light, run = baked
+    for extra in (["--env", tmp / "sky.exr"], ["--specular-size", 16]):
+        r = run("export", mesh_path, "-t", t_path, "-l", light, "-o", tmp_path / "x.glb",
+                *extra)
+        assert r.exit_code == 2 and len(r.output.strip().splitlines()) == 1, r.output
+        assert not (tmp_path / "x.glb").exists()
+
+
+def test_prt_info_describes_a_texel_exports_files(baked):
+    tmp, mesh_path, t_path, light, run = baked
+    assert run("export", mesh_path, "-t", t_path, "-l", light, "-o", tmp / "info.obj",
+               "-q").exit_code == 0
+    r = run("info", tmp / "info.lightmap.exr")
+    assert r.exit_code == 0 and "white surface" in r.output, r.output
+    r = run("info", tmp / "info.transport.exr")
+    assert r.exit_code == 0 and "3 bands" in r.output, r.output
+    r = run("info", tmp / "info.obj")
+    assert r.exit_code == 0 and "per face corner" in r.output, r.output
+    # an environment map is still refused as one, with the command that projects it
+    r = run("info", tmp / "sky.exr")
+    assert r.exit_code == 2 and "prt project" in r.output

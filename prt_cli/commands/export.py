@@ -128,13 +128,20 @@ def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands,
                                  "project (a mesh needs --transport T.npz)")
     from ..formats import registry
 
-    exporter = registry.pick(takes, output, fmt)
+    # The transport's kind picks among the targets of one extension (a per-texel .glb is
+    # another exporter than a per-vertex one), so it is read before the options are judged;
+    # the mesh, the maps and the lighting only after.
+    transport = load_transport(transport_path) if mesh_export else None
+    exporter = registry.pick(takes, output, fmt,
+                             kind=None if transport is None else transport.kind)
     _check_options_apply(ctx, exporter, mesh_export)
     bar = Progress(3, desc="export", enabled=progress_enabled(ctx, progress))
     with bar:
         em = None
         without_lights = False
-        transport = load_transport(transport_path) if mesh_export else None
+        lighting = None
+        if light_path is not None or not mesh_export:
+            lighting = load_lighting(light_path if mesh_export else source)
         if env_path is not None:
             em = envmap.load_envmap(env_path, layout=envmap.canonical_layout(layout),
                                     gamma=gamma, sanitize=sanitize)
@@ -145,13 +152,11 @@ def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands,
             if gamma is not None and "gamma" not in em.encoding:
                 warn(ctx, "--gamma only applies to 8/16-bit images; this map is linear "
                           "float, read as stored")
-        elif ("specular" in exporter.options and (light_path or not mesh_export)
-              and not (transport is not None and transport.per_texel)):
-            # (a per-texel export bakes its lighting into textures and holds no cube)
+        elif "specular" in exporter.options and lighting is not None:
             # the map the lighting was projected from, as the lighting saw it
             from ..render.background import recorded_map
 
-            recorded = load_lighting(light_path if mesh_export else source)
+            recorded = lighting
             em, why = recorded_map(recorded)
             if em is not None:
                 if len(recorded.lights):
@@ -182,7 +187,6 @@ def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands,
             from .render import as_baked
 
             mesh = load_mesh(source)
-            lighting = load_lighting(light_path) if light_path is not None else None
             texture = None if texture_path is None else read_texture(texture_path)
             mesh, texture, notes, cautions = as_baked(mesh, transport, texture, "auto")
             if texture is not None:
@@ -196,7 +200,6 @@ def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands,
                                  rotation=rot if rotate else None, exposure=ev,
                                  specular=specular)
         else:
-            lighting = load_lighting(source)
             bar.update(1)
             report = export_lighting(lighting, output, fmt, bands=bands,
                                      rotation=rot if rotate else None, equirect=equirect,
@@ -214,7 +217,7 @@ def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands,
 def _check_options_apply(ctx, exporter, mesh_export: bool) -> None:
     """Refuse an option the user gave that does nothing for this export (ParameterError
     naming it): each option below applies to some targets only, and one given elsewhere
-    would be dropped in silence. Checked before anything is loaded."""
+    would be dropped in silence. Checked before anything but the transport is read."""
     from click.core import ParameterSource
 
     given = {p.name for p in ctx.command.params

@@ -39,6 +39,12 @@ def describe(path) -> tuple[str, Rows]:
     """
     p = check_input(path)
     ext = p.suffix.lower()
+    if ext == ".exr" and p.is_file():
+        described = _describe_texel_exr(p)
+        if described is not None:
+            return described
+    if ext == ".obj":
+        return _describe_obj(p)
     refuse_map(p)
     if ext == ".json":
         return _describe_json(p)
@@ -244,6 +250,52 @@ def _describe_glb(p: Path) -> tuple[str, Rows]:
         if lit:
             rows.append(("lighting (prt)", _describe_array(np.array(lit["coeffs"]))))
     return "gltf", rows
+
+
+def _describe_texel_exr(p: Path) -> tuple[str, Rows] | None:
+    """A per-texel export's float image (its header says so, :data:`.lightmap.CONTENT_ATTRIBUTE`),
+    or None for any other EXR (an environment map, which ``prt info`` refuses as such)."""
+    from ..errors import FormatError
+    from ..imageio import image_header
+    from .lightmap import CONTENT_ATTRIBUTE, LIGHTMAP_CONTENT, TRANSPORT_CONTENT
+
+    header = image_header(p)
+    content = header["attributes"].get(CONTENT_ATTRIBUTE)
+    if content not in (LIGHTMAP_CONTENT, TRANSPORT_CONTENT):
+        return None
+    names = header["channel_names"]
+    rows = [("format", f"OpenEXR, {header['width']}x{header['height']} texels, "
+                       f"{len(names)} float channels")]
+    if content == LIGHTMAP_CONTENT:
+        rows.append(("holds", "the exit radiance of a white surface per atlas texel (linear "
+                              "RGB; gutters filled): multiply by the albedo (conventions §11)"))
+        return "prt-lightmap", rows
+    per_channel = bool(names) and names[0] == "R0"
+    n = len(names) // (3 if per_channel else 1)
+    try:
+        bands = sh.bands_from_coeffs(n)
+    except ValueError:
+        raise FormatError("a per-texel transport image with {n} coefficients, not a square "
+                          "number", p, n=n) from None
+    rows.append(("holds", f"per-texel transport, {bands} bands ({n} coefficients"
+                          f"{' per colour channel' if per_channel else ''}): exit radiance = "
+                          "albedo · Σ_i coeffs[i] · T_i (conventions §5, §11)"))
+    rows.append(("channels", f"{names[0]} … {names[-1]}"))
+    return "prt-texel-transport", rows
+
+
+def _describe_obj(p: Path) -> tuple[str, Rows]:
+    """An OBJ (a per-texel export writes one with the atlas UVs): read as prt bakes it."""
+    from ..meshio import load_mesh
+
+    m = load_mesh(p)
+    rows = [("vertices", str(m.n_vertices)), ("faces", str(m.n_faces)),
+            ("normals", m.normals_source),
+            ("UVs", "per face corner" if m.corner_uv is not None else "none"),
+            ("texture", "yes" if m.texture is not None else "none"),
+            ("albedo", m.albedo_source)]
+    rows += [("warning", w) for w in m.warnings]
+    return "obj", rows
 
 
 def _describe_ply(p: Path) -> tuple[str, Rows]:

@@ -34,8 +34,12 @@ from ..conventions import TRANSPORT_CONVENTION
 from ..errors import OutputError
 from .exporter import Exporter, Holds
 
-#: The per-texel kinds these writers take.
-TEXEL_KINDS = ("diffuse-texel", "diffuse-texel-rgb")
+def _texel_kinds() -> tuple:
+    """The per-texel kinds these writers take: every kind of the table whose rows are texels
+    (a glossy one's diffuse part, as a per-vertex glossy GLB holds it)."""
+    from .transport import KINDS
+
+    return tuple(name for name, spec in KINDS.items() if spec.per_texel)
 
 
 @dataclass
@@ -79,15 +83,25 @@ def display8(color: np.ndarray, exposure: float) -> tuple[np.ndarray, int]:
             .astype(np.uint8), clipped)
 
 
-def write_channels_exr(path, pixels: np.ndarray, names) -> None:
+#: The EXR header attribute that says what a per-texel export's image holds (``prt info``
+#: reads it back: :data:`LIGHTMAP_CONTENT`, :data:`TRANSPORT_CONTENT`).
+CONTENT_ATTRIBUTE = "prt:content"
+LIGHTMAP_CONTENT = "lightmap"
+TRANSPORT_CONTENT = "texel-transport"
+
+
+def write_channels_exr(path, pixels: np.ndarray, names, content: str | None = None) -> None:
     """A float EXR of any number of named channels (pixels (H, W, C) float32, row 0 at the
-    top) at ``path`` (not atomic: callers stage it)."""
+    top) at ``path`` (not atomic: callers stage it); ``content`` goes into its header as
+    :data:`CONTENT_ATTRIBUTE`."""
     import OpenImageIO as oiio
 
     a = np.ascontiguousarray(pixels, dtype=np.float32)
     spec = oiio.ImageSpec(a.shape[1], a.shape[0], a.shape[2], "float")
     spec.channelnames = tuple(str(n) for n in names)
     spec.attribute("compression", "zip")
+    if content is not None:
+        spec.attribute(CONTENT_ATTRIBUTE, content)
     out = oiio.ImageOutput.create(str(path))
     if out is None or not out.open(str(path), spec):
         raise OutputError(f"cannot write an EXR: {oiio.geterror() or 'no writer'}", path)
@@ -113,11 +127,11 @@ def _corners(mesh, transport):
 def _write_images(staged, path, lightmap: Lightmap, png: bool = True) -> None:
     """The side files: the float lightmap and transport, and (``png``: not for a GLB, which
     embeds it) the 8-bit baked colour."""
-    from ..imageio import write_image
-
     files = side_files(path)
-    write_image(staged.temp(files["exr"]), lightmap.light)
-    write_channels_exr(staged.temp(files["transport"]), lightmap.transport, lightmap.names)
+    write_channels_exr(staged.temp(files["exr"]), lightmap.light, ("R", "G", "B"),
+                       LIGHTMAP_CONTENT)
+    write_channels_exr(staged.temp(files["transport"]), lightmap.transport, lightmap.names,
+                       TRANSPORT_CONTENT)
     if png:
         from PIL import Image
 
@@ -262,6 +276,9 @@ def _write_ply(path, *, mesh, transport, lightmap, lighting=None):
 
 def _notes(*, mesh, transport, lightmap=None, lighting=None):
     notes = []
+    if transport is not None and transport.kind.startswith("glossy"):
+        notes.append("the textures hold the diffuse part of the glossy transport: its glossy "
+                     "part, view-dependent, is in no texture (prt render and prt view show it)")
     if lightmap is None:                       # checked before the lightmap is baked
         return notes
     _, clipped = display8(lightmap.color, lightmap.exposure)
@@ -280,7 +297,7 @@ def _summary(label):
 
 
 def _exporters():
-    holds = Holds(lights=True, kinds=TEXEL_KINDS, per_channel=True, metadata=True)
+    holds = Holds(lights=True, kinds=_texel_kinds(), per_channel=True, metadata=True)
     common = dict(optional=("lighting",), options=("lightmap",), notes=_notes)
     return (Exporter("gltf-lightmap", "mesh+transport", (".glb",), _write_glb, holds,
                      label="glTF binary + lightmap", writes="a glTF binary (.glb)",

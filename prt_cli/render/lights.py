@@ -280,25 +280,47 @@ class LightsFrame:
         return out
 
 
+def direct_light_at(surface, lights: Lights, positions, normals, geometric, albedo, *,
+                    samples: int = LIGHT_SAMPLES, shadowed: bool = True, seed: int = 0,
+                    caster=None, threads=None) -> np.ndarray:
+    """The lights' direct exit radiance at points of ``surface``, (H, 3) float64:
+    ρ/π Σ_k L_k ∫_cap V max(0, n·ω) dω with ``samples`` shadow rays per light from each point
+    (``shadowed`` False: no rays, the closed form), as ``prt render`` shades a pixel.
+
+    positions (H, 3) world points on the surface; normals (H, 3) unit shading normals;
+    geometric (H, 3) unit normals the ray offset follows (:meth:`LightsFrame.rays_at`: the
+    flat triangle's where the point has one); albedo (H, 3) linear. ``lights`` in the world
+    frame (already rotated). caster : a :class:`~prt_cli.raycast.RayCaster` of the surface to
+    trace with (default: one built here)."""
+    from ..raycast import RayCaster
+
+    frame = DirectLights(surface, samples, shadowed=shadowed).frame(lights)
+    n_points = np.shape(positions)[0]
+    if frame is None:
+        return np.zeros((n_points, 3))
+    normals = np.asarray(normals, dtype=np.float32)
+    weights = occluded = None
+    if shadowed:
+        rays, weights = frame.rays_at(np.asarray(positions, dtype=np.float64), normals,
+                                      np.asarray(geometric, dtype=np.float32),
+                                      np.arange(n_points, dtype=np.int64), seed)
+        if caster is None:
+            with RayCaster(surface.vertices, surface.faces, threads=threads) as own:
+                occluded = own.occluded(*rays)
+        else:
+            occluded = caster.occluded(*rays)
+    return frame.shade_at(normals, np.asarray(albedo, dtype=np.float32), weights,
+                          occluded).astype(np.float64)
+
+
 def direct_light_at_vertices(mesh, lights: Lights, *, samples: int = LIGHT_SAMPLES,
                              shadowed: bool = True, seed: int = 0, threads=None) -> np.ndarray:
-    """The lights' direct exit radiance at every vertex of ``mesh`` (its albedo ρ, normals n),
-    (V, 3) float64: ρ/π Σ_k L_k ∫_cap V max(0, n·ω) dω with ``samples`` shadow rays per light
-    from each vertex, offset along its normal (``shadowed`` False: no rays, the closed form) —
-    what :func:`prt_cli.export.baked_colors` adds to the SH part. ``lights`` in the world
-    frame (already rotated)."""
-    from ..raycast import RayCaster
+    """:func:`direct_light_at` every vertex of ``mesh`` (its albedo ρ, normals n), offset along
+    its own normal: (V, 3) float64, what :func:`prt_cli.export.baked_colors` adds to the SH
+    part."""
     from .surface import resolve_surface
 
     surface = resolve_surface(mesh, "vertex")
-    frame = DirectLights(surface, samples, shadowed=shadowed).frame(lights)
-    if frame is None:
-        return np.zeros((surface.n_vertices, 3))
-    normals = np.asarray(surface.normals, dtype=np.float32)
-    ids = np.arange(surface.n_vertices, dtype=np.int64)
-    weights = occluded = None
-    if shadowed:
-        rays, weights = frame.rays_at(surface.vertices, normals, normals, ids, seed)
-        with RayCaster(surface.vertices, surface.faces, threads=threads) as caster:
-            occluded = caster.occluded(*rays)
-    return frame.shade_at(normals, surface.vertex_albedo, weights, occluded).astype(np.float64)
+    return direct_light_at(surface, lights, surface.vertices, surface.normals, surface.normals,
+                           surface.vertex_albedo, samples=samples, shadowed=shadowed,
+                           seed=seed, threads=threads)
