@@ -30,6 +30,12 @@ PADDING = 2
 TIMEOUT = 3600.0
 
 
+#: The bounding-box diagonal (world units) a mesh is scaled to for xatlas: measured on the
+#: demo's sphere on a plane, the teapot and the bunny at 1e-3, 1, 10 and 100, charts and atlas
+#: use were best at 1–10 and broke down at 1e-3.
+UNWRAP_DIAGONAL = 10.0
+
+
 def unwrap(vertices: np.ndarray, faces: np.ndarray, size: int, *, path=None):
     """Corner UVs (F, 3, 2) float64 in [0, 1] (prt's convention, v up) and the chart count of
     a new N×N atlas of the mesh (vertices (V, 3), faces (F, 3)).
@@ -42,9 +48,19 @@ def unwrap(vertices: np.ndarray, faces: np.ndarray, size: int, *, path=None):
     except ImportError:
         raise InputError("needs a UV atlas and xatlas is not installed (pip install xatlas), "
                          "or give the mesh usable UVs of its own", path) from None
+    # A layout does not depend on the mesh's size or place, but xatlas's area and length
+    # tolerances are absolute: a millimetre-sized mesh came back as one chart of 4 texels, the
+    # Stanford bunny at its own scale (a 0.25 m diagonal) as 1,053 charts filling 7.6 % of the
+    # atlas (61 charts, 43 % at a 1–10 m diagonal), and a mesh far from the origin loses its
+    # shape to float32. Unwrap it centred, at UNWRAP_DIAGONAL.
+    v = np.asarray(vertices, np.float64)
+    if v.size:
+        lo, hi = v.min(axis=0), v.max(axis=0)
+        v = (v - 0.5 * (lo + hi)) * (UNWRAP_DIAGONAL
+                                     / max(float(np.linalg.norm(hi - lo)), 1e-300))
     with tempfile.TemporaryDirectory(prefix="prt-xatlas-") as tmp:
         src, dst = Path(tmp, "mesh.npz"), Path(tmp, "atlas.npz")
-        np.savez(src, vertices=np.asarray(vertices, np.float32),
+        np.savez(src, vertices=v.astype(np.float32),
                  faces=np.asarray(faces, np.uint32), size=np.int64(size),
                  padding=np.int64(PADDING))
         env = dict(os.environ, OMP_NUM_THREADS="1")
