@@ -277,3 +277,15 @@ def test_a_texel_file_whose_atlas_does_not_hold_its_rows_is_refused(tmp_path):
         with pytest.raises(FormatError) as err:
             load_transport(bad)
         assert "\n" not in str(err.value) and str(bad) in str(err.value)
+
+
+def test_the_unwrap_does_not_depend_on_the_meshs_size_or_place():
+    """xatlas's tolerances are absolute; prt unwraps every mesh at one size, so a millimetre
+    scene and one far from the origin get the atlas of the same scene at unit size (a
+    millimetre mesh came back as one chart of 4 texels before)."""
+    v, f, n = scenes.sphere_on_plane(2, 2)
+    ref = atlas.build_atlas(scenes.to_mesh(v, f, n), 64, "xatlas")
+    for scale, shift in ((1e-3, 0.0), (1.0, 1e5)):
+        got = atlas.build_atlas(scenes.to_mesh(v * scale + shift, f, n), 64, "xatlas")
+        assert got.charts == ref.charts and got.n_texels == ref.n_texels
+        np.testing.assert_allclose(got.corner_uv, ref.corner_uv, atol=1e-3)
