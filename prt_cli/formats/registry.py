@@ -142,8 +142,14 @@ def check(exporter: Exporter, path, *, lighting=None, transport=None, mesh=None,
         _check_bands(e, transport.bands, "transport", path)
         kinds = e.holds.kinds
         if kinds is not None and transport.kind not in kinds:
-            raise OutputError("{name} cannot hold a {kind} transport (it holds {kinds})", path,
-                              name=e.name, kind=transport.kind, kinds=", ".join(kinds))
+            # the names a file of this kind could have instead
+            others = sorted({x for o in EXPORTERS[e.takes].values()
+                             if o.holds.kinds is None or transport.kind in o.holds.kinds
+                             for x in o.extensions})
+            instead = f"; name it {' or '.join(others)}" if others else ""
+            raise OutputError("{name} cannot hold a {kind} transport (it holds {kinds}){instead}",
+                              path, name=e.name, kind=transport.kind, kinds=", ".join(kinds),
+                              instead=instead)
         if transport.per_channel and not e.holds.per_channel:
             notes.append(f"{e.label} holds one transport vector per vertex: the per-channel "
                          "transport was written as the mean of its three channels")
