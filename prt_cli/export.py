@@ -21,7 +21,7 @@ import dataclasses
 import numpy as np
 
 from . import sh
-from .errors import MismatchError, OutputError, ParameterError
+from .errors import MismatchError, ParameterError
 from .formats import Lighting, gltf, registry
 from .formats.sh9 import dropped_irradiance
 

@@ -91,3 +91,13 @@ def resolve_surface(mesh, albedo="auto", texture=None) -> Surface:
     return Surface(**geometry, albedo_mode="vertex",
                    vertex_albedo=(np.full((n_v, 3), 0.8, np.float32) if va is None
                                   else np.asarray(va, dtype=np.float32)[:, :3]))
+
+
+def front_normals_of(surface: Surface) -> np.ndarray:
+    """(F, 3) float32: the surface's triangles' flat normals, turned to their vertex normals'
+    side (:func:`prt_cli.meshio.topology.front_normals`), which decide front and back."""
+    from ..meshio.topology import front_normals
+
+    return front_normals(surface.vertices, surface.faces, surface.normals).astype(np.float32)
+
+
