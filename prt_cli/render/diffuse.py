@@ -187,17 +187,24 @@ class DiffuseShader:
         sided.warnings += self.one_sided_warnings
         return sided
 
-    def side_frame(self, coeffs: np.ndarray, rotation=None, lights=None):
-        """The frame's corner table (:meth:`corner_table`) of the rotated ``coeffs``, summed
-        with the direct light of ``lights`` (rotated by ``rotation`` here) when there are any:
-        one side's light, the normals of its hits pointing to that side."""
+    def base_frame(self, coeffs: np.ndarray, lights_coeffs: np.ndarray | None = None):
+        """One side's SH part of a frame, the lights' bounce light included when their own SH
+        ``lights_coeffs`` is given (:meth:`vertex_light`): the corner table of the rotated
+        ``coeffs``. The one place a kind's way of reading its rows back differs (a per-texel
+        shader reads them through its atlas)."""
         texture = self.surface.texture if self.surface.textured else None
+        return DiffuseFrame(self.corner_table(coeffs, lights_coeffs), texture)
+
+    def side_frame(self, coeffs: np.ndarray, rotation=None, lights=None):
+        """One side's frame (:meth:`base_frame` of the rotated ``coeffs``), summed with the
+        direct light of ``lights`` (rotated by ``rotation`` here) when there are any: one
+        side's light, the normals of its hits pointing to that side."""
         if lights is None or not len(lights):
-            return DiffuseFrame(self.corner_table(coeffs), texture)
+            return self.base_frame(coeffs)
         world = lights if rotation is None else lights.rotated(rotation)
         lights_sh = world.sh(self.lights_sh_bands) if self.lights_bounce else None
-        base = DiffuseFrame(self.corner_table(coeffs, lights_sh), texture)
-        return SumFrame(base, self.direct_lights.frame(world), warnings=self.lights_warnings())
+        return SumFrame(self.base_frame(coeffs, lights_sh), self.direct_lights.frame(world),
+                        warnings=self.lights_warnings())
 
     @property
     def lights_bounce(self) -> bool:

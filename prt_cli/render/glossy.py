@@ -52,7 +52,7 @@ import numpy as np
 from .. import sh
 from ..errors import ParameterError
 from ..values import parse_triple
-from .shading import DiffuseFrame, DiffuseShader, Hits, SidedFrame, SumFrame
+from .shading import DiffuseShader, Hits, SidedFrame, SumFrame
 from .surface import Surface
 
 #: ks when a glossy transport is rendered without ``specular``: a grey 0.2, so that with the
@@ -203,8 +203,7 @@ class GlossyShader:
     def __init__(self, surface: Surface, transport, *, specular=None, exponent=None,
                  light_samples: int | None = None):
         self.kind = str(getattr(transport, "kind", "glossy"))
-        self.diffuse = DiffuseShader(surface, np.asarray(transport.transport), per_channel=False,
-                                     light_samples=light_samples)
+        self.diffuse = self.make_diffuse(surface, transport, light_samples)
         self.surface = surface
         self.bands = self.diffuse.bands
         self.notes: list[str] = []
@@ -256,18 +255,26 @@ class GlossyShader:
         g = self.transfer.transferred(table.reshape(table.shape[0], -1))
         return g.reshape(-1, nb * nb, 3)
 
+    def make_diffuse(self, surface: Surface, transport, light_samples):
+        """The shader of the diffuse part (its bare array: a glossy bake keeps no direct part
+        and no backs): per vertex here, through the atlas per texel."""
+        return DiffuseShader(surface, np.asarray(transport.transport), per_channel=False,
+                             light_samples=light_samples)
+
+    def lit_frame(self, base, coeffs: np.ndarray):
+        """The glossy part of a frame on top of ``base`` (the diffuse part and the lights)."""
+        return GlossyFrame(base, self.lit(coeffs), self.surface.faces, self.bands)
+
     def frame(self, coeffs: np.ndarray, rotation=None, lights=None) -> SidedFrame:
         """The frame of the rotated ``coeffs`` (the residual SH when lights were split off) and
         of ``lights`` (rotated by ``rotation`` here): module docstring."""
-        texture = self.surface.texture if self.surface.textured else None
-        base = DiffuseFrame(self.diffuse.corner_table(coeffs), texture)
+        base = self.diffuse.base_frame(coeffs)
         if lights is not None and len(lights):
             world = lights if rotation is None else lights.rotated(rotation)
             base = SumFrame(base, GlossyLightsFrame(self.diffuse.direct_lights.frame(world),
                                                     self.specular, self.exponent))
         # A glossy bake has no back: the backs of its surfaces are black (conventions §12).
-        return SidedFrame(GlossyFrame(base, self.lit(coeffs), self.surface.faces, self.bands),
-                          None, self.diffuse.front_normals)
+        return SidedFrame(self.lit_frame(base, coeffs), None, self.diffuse.front_normals)
 
 
 def mirror_directions(hits: Hits) -> np.ndarray:

@@ -26,8 +26,8 @@ import numpy as np
 
 from .. import sh
 from ..atlas import atlas_image, bilinear_taps
-from .glossy import SHADE_BATCH, GlossyFrame, GlossyLightsFrame, GlossyShader, mirror_directions
-from .shading import DiffuseShader, Hits, SidedFrame, SumFrame
+from .glossy import SHADE_BATCH, GlossyFrame, GlossyShader, mirror_directions
+from .shading import DiffuseShader, Hits
 
 
 class TexelShader(DiffuseShader):
@@ -70,15 +70,11 @@ class TexelShader(DiffuseShader):
         """The atlas, which a two-sided file's back rows are read through as its front's."""
         return {k: members[k] for k in ("texel_rows", "coverage", "atlas_uv") if k in members}
 
-    def side_frame(self, coeffs: np.ndarray, rotation=None, lights=None):
-        """One side's row radiance, summed with the lights' direct light when there are any
-        (:meth:`DiffuseShader.frame` puts the two sides together, conventions §12)."""
-        if lights is None or not len(lights):
-            return TexelFrame(self.row_light(coeffs), self)
-        world = lights if rotation is None else lights.rotated(rotation)
-        lights_sh = world.sh(self.lights_sh_bands) if self.lights_bounce else None
-        base = TexelFrame(self.row_light(coeffs, lights_sh), self)
-        return SumFrame(base, self.direct_lights.frame(world), warnings=self.lights_warnings())
+    def base_frame(self, coeffs: np.ndarray, lights_coeffs: np.ndarray | None = None):
+        """One side's row radiance (:meth:`row_light`), read at each hit's atlas UV
+        (:meth:`DiffuseShader.side_frame` adds the lights' direct light, :meth:`frame` puts
+        the two sides together, conventions §12)."""
+        return TexelFrame(self.row_light(coeffs, lights_coeffs), self)
 
 
 class TexelFrame:
@@ -115,22 +111,12 @@ class GlossyTexelShader(GlossyShader):
     lobe and lights, with its diffuse part (:class:`TexelShader`) and its per-row lit
     transfer read through the atlas (module docstring)."""
 
-    def __init__(self, surface, transport, *, light_samples=None, **lobe):
-        super().__init__(surface, transport, light_samples=light_samples, **lobe)
-        self.kind = "glossy-texel"
-        self.diffuse = TexelShader(surface, transport, per_channel=False,
-                                   light_samples=light_samples)
+    def make_diffuse(self, surface, transport, light_samples):
+        return TexelShader(surface, transport, per_channel=False, light_samples=light_samples)
 
-    def frame(self, coeffs, rotation=None, lights=None):
-        base = TexelFrame(self.diffuse.row_light(coeffs), self.diffuse)
-        if lights is not None and len(lights):
-            world = lights if rotation is None else lights.rotated(rotation)
-            base = SumFrame(base, GlossyLightsFrame(self.diffuse.direct_lights.frame(world),
-                                                    self.specular, self.exponent))
-        # A glossy bake has no back: the backs of its surfaces are black (conventions §12).
-        return SidedFrame(GlossyTexelFrame(base, self.lit(coeffs), self.surface.faces,
-                                           self.bands, self.diffuse),
-                          None, self.diffuse.front_normals)
+    def lit_frame(self, base, coeffs):
+        return GlossyTexelFrame(base, self.lit(coeffs), self.surface.faces, self.bands,
+                                self.diffuse)
 
 
 class GlossyTexelFrame(GlossyFrame):
