@@ -417,3 +417,16 @@ def test_the_fixture_copy_reads_the_same(tmp_path):
     shutil.copy(V1 / "light.npz", tmp_path / "l.npz")
     a, b = formats.read_npz(tmp_path / "l.npz"), raw(V1 / "light.npz")
     assert set(a) == set(b) and all(np.array_equal(a[k], b[k]) for k in a)
+
+
+def test_the_kind_of_a_set_of_members_is_the_tables():
+    """A bake's kind follows from its members through the table of kinds alone."""
+    t, t3 = np.zeros((4, 9)), np.zeros((4, 9, 3))
+    atlas = ("texel_rows", "coverage", "atlas_uv")
+    assert formats.transport.kind_of(t, ()) == "diffuse"
+    assert formats.transport.kind_of(t3, ("direct", "back")) == "diffuse-rgb"
+    assert formats.transport.kind_of(t, ("visibility",)) == "glossy"
+    assert formats.transport.kind_of(t, ("visibility", *atlas)) == "glossy-texel"
+    assert formats.transport.kind_of(t3, ("direct", *atlas)) == "diffuse-texel-rgb"
+    with pytest.raises(ValueError):
+        formats.transport.kind_of(t, ("visibility", "back"))

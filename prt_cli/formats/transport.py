@@ -282,6 +282,20 @@ def transport_kind(kind: str) -> TransportKind:
     return spec
 
 
+def kind_of(transport: np.ndarray, members) -> str:
+    """The kind (a key of :data:`KINDS`) whose members are ``transport`` and ``members``
+    (names of the other arrays): the one kind that needs none missing, allows all of them and
+    has the transport's per-channel shape. Raises ValueError when no kind fits."""
+    names = {"transport", *members}
+    per_channel = np.ndim(transport) == 3
+    for name, spec in KINDS.items():
+        allowed = {m.name for m in spec.members}
+        needed = {m.name for m in spec.members if not m.optional}
+        if needed <= names <= allowed and spec.per_channel == per_channel:
+            return name
+    raise ValueError(f"no transport kind holds the members {sorted(names)}")
+
+
 def diffuse_kind_of(transport: np.ndarray) -> str:
     """The diffuse kind of an array by its shape: (V, n²) → diffuse, (V, n², 3) → diffuse-rgb.
 

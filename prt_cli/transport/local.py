@@ -70,14 +70,11 @@ class BakeResult:
 
     @property
     def kind(self) -> str:
-        """The transport kind of the result (conventions §5)."""
-        if "texel_rows" in self.members:          # rows are an atlas's texels (prt_cli.atlas)
-            if "visibility" in self.members:
-                return "glossy-texel"
-            return "diffuse-texel-rgb" if self.transport.ndim == 3 else "diffuse-texel"
-        if "visibility" in self.members:
-            return "glossy"
-        return "diffuse-rgb" if self.transport.ndim == 3 else "diffuse"
+        """The transport kind of the result (conventions §5): the one of the table of kinds
+        (:data:`prt_cli.formats.KINDS`) that holds its members."""
+        from ..formats.transport import kind_of
+
+        return kind_of(self.transport, self.arrays)
 
 
 # --------------------------------------------------------------------------- bake
