@@ -84,7 +84,7 @@ def interior_mask(vertices, faces, camera, width, height) -> np.ndarray:
     from prt_cli.raycast import RayCaster
 
     dirs = camera.row_dirs(width, height, 0, height)
-    origins = np.broadcast_to(camera.origin.astype(np.float32), dirs.shape).copy()
+    origins = np.broadcast_to(camera.origin, dirs.shape).copy()     # float64: exact far away
     with RayCaster(vertices, faces, threads=1) as rc:
         hits = rc.intersect(origins, dirs)
     prim = hits.prim.reshape(height, width)
@@ -508,7 +508,7 @@ def sun_reference(mesh, camera, lights, rotation, width, height):
     from prt_cli.raycast import RayCaster
 
     dirs = camera.row_dirs(width, height, 0, height)
-    origins = np.broadcast_to(camera.origin.astype(np.float32), dirs.shape).copy()
+    origins = np.broadcast_to(camera.origin, dirs.shape).copy()     # float64: exact far away
     rc = RayCaster(mesh.vertices, mesh.faces)
     h = rc.intersect(origins, dirs)
     hit = np.flatnonzero(h.prim >= 0)
@@ -532,7 +532,7 @@ def sun_reference(mesh, camera, lights, rotation, width, height):
         t2 = np.cross(d, t1)
         ws = ((sz * np.cos(phi)).reshape(-1, 1) * t1 + (sz * np.sin(phi)).reshape(-1, 1) * t2
               + cz.reshape(-1, 1) * d)
-        o = (p + nrm * (1e-4 * mesh.scale) * np.sign(nrm @ d)[:, None]).astype(np.float32)
+        o = p + nrm * (1e-4 * mesh.scale) * np.sign(nrm @ d)[:, None]     # world, float64
         unblocked = np.stack([~rc.occluded(o, np.broadcast_to(s.astype(np.float32), o.shape).copy())
                               for s in ws], axis=1)
         cosw = np.maximum(nrm @ ws.T, 0.0)

@@ -114,7 +114,7 @@ def shadow_regions(mesh, lights, rotation, camera=CAMERA, width=W, height=H) -> 
     band = grow(partial)
 
     dirs = cam.row_dirs(width, height, 0, height)
-    origins = np.broadcast_to(cam.origin.astype(np.float32), dirs.shape).copy()
+    origins = np.broadcast_to(cam.origin, dirs.shape).copy()     # float64: exact far away
     with RayCaster(mesh.vertices, mesh.faces, threads=1) as rc:
         h = rc.intersect(origins, dirs)
     hit = np.flatnonzero(h.prim >= 0)

@@ -15,7 +15,10 @@ from the start of the array block, so the page takes zero-copy typed-array views
 ``ArrayBuffer``. Arrays:
 
 ``position`` (V', 3) float32, ``normal`` (V', 3) float32
-    the mesh's drawn vertices and unit shading normals (the Surface prt render shades).
+    the mesh's drawn vertices and unit shading normals (the Surface prt render shades); the
+    positions relative to the header's ``mesh.frame_origin`` (world units, float64: the frame
+    prt traces in, :func:`prt_cli.raycast.local_frame`), so that float32 holds a scene far from
+    the world's origin as finely as a centred one.
 ``albedo`` (V', 3) float32
     linear per-vertex albedo (absent with a texture).
 ``uv`` (V', 2) float32, ``texture`` (H, W, 4) uint8 sRGB or float16 linear
@@ -55,8 +58,9 @@ page shows when their bounce light is left out.
 
 Version 2 added ``direct<k>``, ``lights_sh`` and the transports' ``lights``; version 3 the
 glossy arrays, each glossy transport's ``glossy`` entry (:func:`.glossy.glossy_entry`) and the
-view's lobe (``specular``, ``exponent``, ``glossy``). A page reads only its own version (page
-and data are always written together).
+view's lobe (``specular``, ``exponent``, ``glossy``); version 4 the positions relative to
+``mesh.frame_origin``. A page reads only its own version (page and data are always written
+together).
 
 Limits (:func:`check_limits`): every texture must fit the sizes every WebGL2 implementation
 supports (:data:`TRANSPORT_TEXTURE_WIDTH`, :data:`MAX_TEXTURE_LAYERS`, :data:`MAX_TEXTURE_SIDE`),
@@ -76,7 +80,7 @@ import numpy as np
 from ..errors import FormatError, ParameterError
 
 MAGIC = b"PRTV"
-DATA_VERSION = 3
+DATA_VERSION = 4
 #: Every array starts at a multiple of this many bytes (typed arrays need their element size;
 #: 16 keeps every view aligned whatever the dtype).
 ALIGN = 16

@@ -199,18 +199,26 @@ def build_view_data(surface, transports, lightings, *, camera, width: int, heigh
         raise ParameterError("{transport} is required: at least one transport file")
     if not lightings:
         raise ParameterError("{light} is required: at least one lighting file")
+    from ..raycast import local_frame
+
     data = ViewData({})
     faces = np.asarray(surface.faces, dtype=np.int64)
     vertices = np.asarray(surface.vertices, dtype=np.float64)
+    # Positions relative to the frame prt traces in (prt_cli/raycast.py): float32 then resolves
+    # a scene far from the world's origin (a survey at 1e4–1e6) as finely as a centred one,
+    # where world coordinates would round its vertices, the camera's and the lights' matrices
+    # by ~6e-8·|x| (speckled depth and shadow tests). The page moves its camera by the same
+    # origin in float64 (JavaScript numbers) before it builds a matrix.
+    frame_origin = local_frame(vertices)[0] if len(vertices) else np.zeros(3)
     normals = np.asarray(surface.normals, dtype=np.float32)
     vid = None
     uv = None
     if surface.textured and surface.corner_uv is not None:
         vid, uv, index = split_uv_seams(faces, surface.corner_uv)
-        pos, nrm = vertices[vid], normals[vid]
+        pos, nrm = vertices[vid] - frame_origin, normals[vid]
     else:
         index = faces.astype(np.uint32)
-        pos, nrm = vertices, normals
+        pos, nrm = vertices - frame_origin, normals
         if surface.textured:
             uv = np.asarray(surface.uv, dtype=np.float32)
     data.add("position", pos, "<f4")
@@ -280,7 +288,9 @@ def build_view_data(surface, transports, lightings, *, camera, width: int, heigh
         "mesh": {"name": _name(mesh_path), "vertices": int(vertices.shape[0]),
                  "drawn_vertices": int(pos.shape[0]), "faces": int(faces.shape[0]),
                  "albedo": surface.albedo_mode, "split": vid is not None,
-                 "centre": json_floats(centre), "radius": float(max(radius, 1e-6))},
+                 "centre": json_floats(centre), "radius": float(max(radius, 1e-6)),
+                 # world position of the arrays' origin (``position`` is relative to it)
+                 "frame_origin": json_floats(frame_origin)},
         "texture": texture,
         "transports": t_entries,
         "lightings": l_entries,

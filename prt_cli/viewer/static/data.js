@@ -5,7 +5,7 @@
 
 import { MAX_BANDS } from "./shrotation.js";
 
-export const DATA_VERSION = 3;
+export const DATA_VERSION = 4;
 
 export class DataError extends Error {}
 

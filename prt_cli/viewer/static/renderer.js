@@ -23,7 +23,7 @@
 // radiance pass in two uniform buffers (bindings 2 and 3), the glossy table the transfer
 // pass in another (binding 1).
 
-import { lookAt, viewProjection, depthRange, normalize } from "./camera.js";
+import { lookAt, viewProjection, depthRange, normalize, sub } from "./camera.js";
 import { apply, rotateCoeffs } from "./shrotation.js";
 import { shGrid, GRID_WIDTH, GRID_HEIGHT } from "./shgrid.js";
 import { ATTR, HEADER, PLANAR_WIDTH, ViewerError, program } from "./glutil.js";
@@ -60,6 +60,9 @@ export class Renderer {
     this.width = h.view.width;
     this.height = h.view.height;
     this.checkLimits();
+    // the arrays' positions are relative to this world point (data.py): cameras and lights
+    // are moved by it in float64 before any matrix is made
+    this.frameOrigin = h.mesh.frame_origin;
     // vec4 per channel of the lighting blocks: the most coefficients a transport uses
     this.channelVec4 = Math.max(1, ...h.transports.map((t) => Math.ceil(t.coeffs / 4)));
     this.radiance = program(gl, `${HEADER}#define CHANNEL_VEC4 ${this.channelVec4}\n${sources["radiance.vert"]}`,
@@ -430,8 +433,9 @@ export class Renderer {
     // surface
     const s = this.surfaceProgram(Boolean(lights), glossy ? glossy.bands : 0), u = s.u;
     gl.useProgram(s.program);
+    const local = { ...frame, origin: sub(frame.origin, this.frameOrigin) };
     gl.uniformMatrix4fv(u.u_viewProj, false,
-                        viewProjection(frame, view.camera.fov, this.width, this.height, near, far));
+                        viewProjection(local, view.camera.fov, this.width, this.height, near, far));
     gl.uniform1f(u.u_exposure, exposure);
     gl.uniform1i(u.u_tonemap, tonemap);
     gl.uniform1i(u.u_nLights, lights ? lights.dirs.length : 0);
@@ -450,7 +454,7 @@ export class Renderer {
       gl.uniform1f(u.u_shadowTexels, this.shadows.texels);
     }
     if (glossy) {
-      gl.uniform3fv(u.u_eye, view.camera.origin);
+      gl.uniform3fv(u.u_eye, local.origin);
       gl.uniform3fv(u.u_specular, glossy.specular);
       gl.uniform1f(u.u_exponent, glossy.exponent);
       gl.uniform1fv(u.u_rho, Float32Array.from(lobeWeights(glossy.exponent, glossy.bands)));

@@ -4,7 +4,7 @@
 // two samplers on one texture array: unit 2 with depth comparison (hardware 2×2 PCF), unit 3
 // raw (the blocker search). The filter's taps are GLSL constants written here (SHADOW_TAPS).
 
-import { cross, normalize, dot } from "./camera.js";
+import { cross, normalize, dot, sub } from "./camera.js";
 import { ViewerError } from "./glutil.js";
 import { apply } from "./shrotation.js";
 
@@ -81,7 +81,8 @@ export class ShadowMaps {
 
   /** The orthographic frame of a light along `d` over the bounding sphere. */
   frame(d) {
-    const m = this.header.mesh, c = m.centre, rs = 1.02 * m.radius;
+    // in the frame of the positions (relative to mesh.frame_origin), as the surface draws them
+    const m = this.header.mesh, c = sub(m.centre, m.frame_origin), rs = 1.02 * m.radius;
     const helper = Math.abs(d[1]) < 0.9 ? [0, 1, 0] : [1, 0, 0];
     const right = normalize(cross(helper, d)), up = cross(d, right);
     // clip x = right·(p − c)/rs, y = up·(p − c)/rs, z = (rs − d·(p − c))/rs − 1 ∈ [−1, 1]
