@@ -483,3 +483,65 @@ def test_a_glossy_transports_diffuse_part_with_the_lights(browser, site_server, 
     regions = shadow_regions(lit["mesh"], load_lighting(d / "sky.npz").lights,
                              parse_rotation("0,120,0"))
     assert_lit_view_equal(got, refs[0], refs[1], lit["mask"], regions, "glossy: diffuse part")
+
+
+#: The sunlit room of tests/mc_reference.py (the sun of sky.hdr falls through its window onto
+#: its floor, and much of what the camera sees is the sun's bounce light), seen from inside.
+ROOM_CAMERA = dict(origin=(1.8, 2.1, 1.4), target=(-0.8, 0.2, -0.8), up=(0.0, 1.0, 0.0),
+                   fov=80.0)
+ROOM_FLAGS = ["--camera-origin", "1.8,2.1,1.4", "--camera-target", "-0.8,0.2,-0.8", "--fov",
+              "80", "--width", W, "--height", H, "--background", "color:0.1,0.1,0.1",
+              "--tonemap", "aces", "--exposure", "-2"]
+
+
+@pytest.mark.parametrize("colour", [False, True])
+def test_the_lights_bounce_light_at_more_bands_equals_prt_render(browser, site_server,
+                                                                   tmp_path, colour):
+    """An interreflected bake with ``--light-bands 16`` keeps the indirect part at 16 bands
+    (``lights_indirect``: mono for a grey room, per channel for a coloured one), and the sun
+    of Poly Haven's sky.hdr — split off by prt project's default — sends its bounce light
+    through it instead of through the transport's 6-band T − T⁰: the page equals prt render's
+    image of that file, and prt render's images of the file with and without the member
+    differ beyond the bounds (measured p99 11 levels grey, 6 coloured; a page that read
+    T − T⁰ instead was measured mean 4.7 and 2.0 levels off, p99 15 and 8)."""
+    from mc_reference import sunlit_room
+    from prt_cli.formats import load_lighting, load_transport, save_transport
+    from prt_cli.meshio import load_mesh
+
+    d = tmp_path
+    hdr = asset("envmaps/sky.hdr")
+    res = run("project", hdr, "-o", d / "real.npz", "--bands", 6)
+    assert "1 split off the map" in res.output, res.output
+    room, _, _ = sunlit_room()
+    colours = None
+    if colour:       # a warm floor, cool walls: coloured bounce light (a per-channel bake)
+        floor = room.normals[:, 1] > 0.9
+        colours = np.where(floor[:, None], [0.9, 0.75, 0.6], [0.7, 0.75, 0.85])
+    write_obj(d / "room.obj", room.vertices, room.faces, room.normals, colours=colours)
+    run("bake", d / "room.obj", "-o", d / "room.prt.npz", "--mode", "interreflected", "--bands",
+        6, "--samples", 64, "--bounces", 1, "--light-bands", 16)
+    t = load_transport(d / "room.prt.npz")
+    ind = t.arrays["lights_indirect"]
+    assert ind.shape[1] == 256 and t.per_channel is colour and (ind.ndim == 3) is colour
+    save_transport(d / "plain.prt.npz", t.transport, dict(t.meta), kind=t.kind,
+                   arrays={"direct": t.arrays["direct"]})      # the same, bounce via T − T⁰
+    inputs = [d / "room.obj", "-t", d / "room.prt.npz", "-l", d / "real.npz"]
+    res = run("view", *inputs, "-o", site_server.root / f"room-{colour}", *ROOM_FLAGS)
+    assert "warning" not in res.output, res.output
+    refs = []
+    for seed in (0, 1):
+        run("render", *inputs, "-o", d / f"ref{seed}.png", *ROOM_FLAGS, "--seed", seed)
+        refs.append(read_png(d / f"ref{seed}.png"))
+    got, status = open_view(browser, site_server, f"room-{colour}")
+    assert "bounce light at 16 bands" in status, status
+    mesh = load_mesh(d / "room.obj")
+    mask = interior_mask(mesh.vertices, mesh.faces, look_at(**ROOM_CAMERA), W, H)
+    regions = shadow_regions(mesh, load_lighting(d / "real.npz").lights, np.eye(3),
+                             ROOM_CAMERA)
+    assert_lit_view_equal(got, refs[0], refs[1], mask, regions,
+                          f"light bands 16, {'coloured' if colour else 'grey'} room")
+    run("render", d / "room.obj", "-t", d / "plain.prt.npz", "-l", d / "real.npz", "-o",
+        d / "plain.png", *ROOM_FLAGS)
+    _, p99 = compare(refs[0], read_png(d / "plain.png"), mask)
+    print(f"\nlight bands 16 vs T − T⁰: p99 {p99}")
+    assert p99 > P99_TOL, f"the 16-band bounce light changes the image by p99 {p99} only"

@@ -88,55 +88,101 @@ def _name(path) -> str:
     return os.path.basename(str(path)) if path is not None else "(memory)"
 
 
-def transport_entry(transport, path, index: int, shader=None
-                    ) -> tuple[dict, TransportArray, TransportArray | None]:
-    """Header entry and texel arrays of one transport: its diffuse part (``transport``) and,
-    when the lights' bounce light goes through it, its direct part T⁰ (``direct``, mono).
-    A glossy kind's glossy part is :func:`.glossy.glossy_entry`'s (``build_view_data`` adds it).
+def side_entry(shader, values, name: str) -> tuple[dict, list]:
+    """Header entry and texel arrays of one side of a diffuse transport (its front, or the
+    back of a two-sided bake): the transport ``values`` (rows, n²[, 3]) and what the split-off
+    lights' bounce light goes through there, as prt render's shader of that side takes it
+    (:meth:`~prt_cli.render.DiffuseShader.vertex_light`): the indirect part at more bands,
+    ``lights_indirect`` (rows, L[, 3]), when the side has it, else T − T⁰ when it keeps its
+    direct part T⁰ (``direct``, mono), else nothing. name : the arrays' name stem.
+
+    shader : that side's :class:`~prt_cli.render.DiffuseShader` (None: a bare array, or a
+    glossy kind's diffuse part, whose lights add no bounce light)."""
+    t = np.asarray(values)
+    per_channel = t.ndim == 3
+    n_coeffs = int(t.shape[1])
+    layout = TextureLayout.for_vertices(int(t.shape[0]), transport_stride(n_coeffs, per_channel))
+    entry = {"array": name, "layout": layout.to_json(), "direct": None,
+             "lights_indirect": None}
+    arrays = [(name, TransportArray(t, layout))]
+    indirect = getattr(shader, "lights_indirect", None)
+    direct = getattr(shader, "direct", None)
+    if indirect is not None:
+        ind = np.asarray(indirect)
+        width = int(ind.shape[1])
+        lay = TextureLayout.for_vertices(int(ind.shape[0]),
+                                         transport_stride(width, ind.ndim == 3))
+        entry["lights_indirect"] = {"array": f"{name}_lights_indirect", "layout": lay.to_json(),
+                                    "coeffs": width, "bands": int(round(width ** 0.5))}
+        arrays.append((f"{name}_lights_indirect", TransportArray(ind, lay)))
+    elif direct is not None:
+        t0 = np.asarray(direct)
+        lay = TextureLayout.for_vertices(int(t0.shape[0]), transport_stride(n_coeffs, False))
+        entry["direct"] = {"array": f"{name}_direct", "layout": lay.to_json()}
+        arrays.append((f"{name}_direct", TransportArray(t0, lay)))
+    return entry, arrays
+
+
+def transport_entry(transport, path, index: int, shader=None) -> tuple[dict, list]:
+    """Header entry and texel arrays [(name, array)] of one transport: its diffuse part
+    (``transport``) with what the lights' bounce light goes through (:func:`side_entry`),
+    and — for a two-sided bake — the same of its back (``back``, conventions §12). A glossy
+    kind's glossy part is :func:`.glossy.glossy_entry`'s (``build_view_data`` adds it).
 
     shader : prt render's shader of the transport (:func:`~prt_cli.render.make_shader`), which
-    says how split-off lights combine with it; None for a bare array (no lights terms).
+    says how split-off lights combine with it and whether its backs have a transport of their
+    own; None for a bare array (no lights terms, black backs).
     """
     t = np.asarray(getattr(transport, "transport", transport))
     per_channel = t.ndim == 3
     n_coeffs = int(t.shape[1])
     bands = int(round(n_coeffs ** 0.5))
-    layout = TextureLayout.for_vertices(int(t.shape[0]), transport_stride(n_coeffs, per_channel))
     meta = getattr(transport, "meta", {}) or {}
     kind = str(getattr(transport, "kind", "diffuse-rgb" if per_channel else "diffuse"))
     extra = shown_parts(transport)
     bounce = bool(getattr(shader, "lights_bounce", False))
     warnings = list(shader.lights_warnings()) if hasattr(shader, "lights_warnings") else []
+    diffuse = shader if hasattr(shader, "vertex_light") else None
+    front, arrays = side_entry(diffuse, t, f"transport{index}")
+    back = getattr(diffuse, "back", None)
+    back_entry = None
+    if back is not None:
+        back_entry, more = side_entry(back, back.transport, f"back{index}")
+        arrays += more
+    indirect = front["lights_indirect"]
     entry = {
         "name": _name(path), "kind": kind, "mode": str(meta.get("mode", "") or ""),
         "bands": bands, "coeffs": n_coeffs, "per_channel": per_channel,
-        "array": f"transport{index}", "layout": layout.to_json(),
+        "array": front["array"], "layout": front["layout"],
         # Members the page does not draw (none of prt's kinds today: a glossy kind's glossy
         # part is drawn, its entry ``glossy``).
         "shown": "diffuse part" if extra else "all",
         "glossy": None,
         # Split-off lights (conventions §7), as prt render's shader combines them:
-        # shadowed or not, and whether their bounce light goes through T − T⁰.
+        # shadowed or not, and whether their bounce light goes through T − T⁰ or through
+        # the indirect part at more bands (``bands``: the lights' SH it takes).
         "lights": {"shadowed": bool(getattr(shader, "lights_shadowed", True)),
                    "bounce": bounce,
+                   "bands": int(getattr(shader, "lights_sh_bands", bands)) if bounce else 0,
                    "note": ("the lights' bounce light is left out: this interreflected "
                             "transport keeps no direct part (bake it again)") if warnings else "",
                    "warnings": warnings},
-        "direct": None,
+        "direct": front["direct"],
+        "lights_indirect": indirect,
+        # The backs (conventions §12): a two-sided bake's own transport, else black.
+        "back": back_entry,
+        "back_warnings": list(getattr(diffuse, "one_sided_warnings", []) or []),
     }
-    direct = None
-    if bounce:
-        t0 = np.asarray(shader.direct)
-        d_layout = TextureLayout.for_vertices(int(t0.shape[0]), transport_stride(n_coeffs, False))
-        entry["direct"] = {"array": f"direct{index}", "layout": d_layout.to_json()}
-        direct = TransportArray(t0, d_layout)
-    return entry, TransportArray(t, layout), direct
+    return entry, arrays
 
 
-#: The members of a transport file the page draws: the diffuse part, its direct part T⁰, and
-#: a glossy kind's visibility or its CPCA (conventions §8).
-DRAWN_MEMBERS = frozenset({"transport", "direct", "visibility", "cpca_mean", "cpca_basis",
-                           "cpca_weights", "cpca_cluster"})
+#: The members of a transport file the page draws: the diffuse part, its direct part T⁰ and
+#: its indirect part at more bands, a two-sided bake's backs with theirs, a glossy kind's
+#: visibility or its CPCA (conventions §8), and a per-texel kind's atlas (§11).
+DRAWN_MEMBERS = frozenset({"transport", "direct", "lights_indirect", "back", "back_direct",
+                           "back_lights_indirect", "visibility", "cpca_mean", "cpca_basis",
+                           "cpca_weights", "cpca_cluster", "texel_rows", "coverage",
+                           "atlas_uv"})
 
 
 def shown_parts(transport) -> list:
@@ -243,18 +289,18 @@ def build_view_data(surface, transports, lightings, *, camera, width: int, heigh
     for k, (t, path) in enumerate(transports):
         glossy = str(getattr(t, "kind", "")).startswith("glossy")
         shader = make_shader(surface, t, shading if glossy else None, path=path)
-        entry, arr, direct = transport_entry(t, path, k, shader)
+        entry, arrays = transport_entry(t, path, k, shader)
         t_entries.append(entry)
-        data.add(entry["array"], arr)
-        if direct is not None:
-            data.add(entry["direct"]["array"], direct)
+        for name, a in arrays:
+            data.add(name, a)
         if glossy:
             entry["glossy"], arrays = glossy_entry(t, shader, k, _name(path))
             for name, a in arrays:
                 if name not in added:
                     data.add(name, a)
                     added.add(name)
-    most = max(e["bands"] for e in t_entries)
+    # the lights' SH at the most bands a transport sends it through (its lights_indirect's)
+    most = max(max(e["bands"], e["lights"]["bands"]) for e in t_entries)
     l_entries = [lighting_entry(lt, path, most) for lt, path in lightings]
 
     own = list(envs or []) + [None] * (len(lightings) - len(envs or []))

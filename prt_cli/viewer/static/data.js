@@ -161,14 +161,28 @@ function checkScene(h, a, name) {
     }
     if (t.glossy) checkGlossy(t, a, vertices, (problem) => fail(name, `transport ${t.name}: ${problem}`));
     if (!t.lights) fail(name, `transport ${t.name} does not say how lights combine with it`);
-    if (t.direct) {
-      texels(t.direct.array, t.direct.layout, `the direct part of transport ${t.name}`);
-      if (t.direct.layout.stride !== Math.ceil(t.coeffs / 4)) {
-        fail(name, `the direct part of transport ${t.name} has ${t.direct.layout.stride} texels a vertex`);
+    // each side (the front, a two-sided bake's back): its transport and the part the
+    // lights' bounce light goes through
+    for (const [side, what] of [[t, ""], [t.back, "the back of "]]) {
+      if (!side) continue;
+      if (side !== t) texels(side.array, side.layout, `${what}transport ${t.name}`);
+      if (side.direct) {
+        texels(side.direct.array, side.direct.layout, `the direct part of ${what}transport ${t.name}`);
+        if (side.direct.layout.stride !== Math.ceil(t.coeffs / 4)) {
+          fail(name, `the direct part of ${what}transport ${t.name} has ${side.direct.layout.stride} texels a vertex`);
+        }
+      }
+      const ind = side.lights_indirect;
+      if (ind) {
+        texels(ind.array, ind.layout, `the lights' indirect part of ${what}transport ${t.name}`);
+        if (ind.coeffs !== ind.bands * ind.bands || ind.bands <= t.bands || ind.bands > MAX_BANDS ||
+            ind.layout.stride !== (t.per_channel ? 3 : 1) * Math.ceil(ind.coeffs / 4)) {
+          fail(name, `the lights' indirect part of ${what}transport ${t.name} is not ${t.bands}+ bands`);
+        }
       }
     }
   }
-  const most = Math.max(...h.transports.map((t) => t.bands));
+  const most = Math.max(...h.transports.map((t) => Math.max(t.bands, t.lights.bands || 0)));
   for (const l of h.lightings) {
     if (!Array.isArray(l.coeffs) || l.coeffs.length !== l.bands * l.bands ||
         l.bands < 1 || l.bands > MAX_BANDS) {

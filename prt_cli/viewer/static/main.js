@@ -168,7 +168,9 @@ async function main() {
       ` · surface pass ${f(ms.surface)} ms (${renderer.timer.method})` +
       ` · transport textures ${mb(renderer.textureBytes(view.transport))}` +
       (t.shown !== "all" ? ` · shows the ${t.shown} of this ${t.kind} transport` : "") +
-      (h.lightings[view.lighting].lights.length && t.lights.note ? ` · ${t.lights.note}` : "");
+      (h.lightings[view.lighting].lights.length && t.lights.note ? ` · ${t.lights.note}` : "") +
+      (h.lightings[view.lighting].lights.length && t.lights_indirect
+        ? ` · the lights' bounce light at ${t.lights_indirect.bands} bands` : "");
   };
   // the passes' costs arrive a frame or more after it: refresh the status line when they do
   let polling = 0;

@@ -4,10 +4,17 @@
 // The transport is a texture array read with texelFetch (prt_cli/viewer/data.py,
 // TextureLayout): vertex v's `u_stride` RGBA texels start at texel v·stride, row-major.
 //
-// With lights split off the map and a transport that keeps its direct part T⁰ (u_bounce), the
-// lights' own SH l_L reaches the vertex through the indirect part only, as prt render computes
-// it: Σ_i (l_i + l_L,i) T_v,i − Σ_i l_L,i T⁰_v,i (u_light holds l + l_L, u_lightsSH l_L; T⁰ is
-// mono, the same for every channel). Their direct light is the surface pass's.
+// With lights split off the map, the lights' own SH l_L reaches the vertex through the indirect
+// part only, as prt render computes it (u_extraMode): 1, a transport that keeps its direct
+// part T⁰: Σ_i (l_i + l_L,i) T_v,i − Σ_i l_L,i T⁰_v,i (u_light holds l + l_L, u_lightsSH l_L;
+// T⁰ is mono, the same for every channel); 2, one that keeps the indirect part itself at more
+// bands, I (`lights_indirect`, mono or per channel like T): Σ_i l_i T_v,i + Σ_{i<L} l_L,i I_v,i
+// (u_light holds l alone, u_lightsSH l_L over I's L coefficients). Their direct light is the
+// surface pass's.
+//
+// The same pass computes the rows of a per-texel transport (one point per row, u_split off,
+// no albedo: the surface pass reads the rows through the atlas) and the back of a two-sided
+// bake (its own transport and parts, into its own buffer).
 //
 // Run as points with the rasteriser off, once per drawn vertex, whenever the lighting, its
 // rotation or the transport changes; transform feedback keeps the result in a buffer that
@@ -15,17 +22,20 @@
 // moves does no PRT work at all.
 
 uniform highp sampler2DArray u_transport;
-uniform highp sampler2DArray u_direct;   // T⁰, when u_bounce
+uniform highp sampler2DArray u_extra;    // T⁰ (u_extraMode 1) or I (u_extraMode 2)
 uniform int u_stride;        // texels per vertex
 uniform int u_perRow;        // vertices per texture row
 uniform int u_rowsPerLayer;  // rows of one layer
 uniform int u_channelTexels; // texels per colour channel (per-channel transports)
 uniform int u_texels;        // texels used: ⌈min(n_light, n_transport)² / 4⌉
-uniform int u_directStride;  // the same three for T⁰'s own layout
-uniform int u_directPerRow;
-uniform int u_directRowsPerLayer;
+uniform int u_extraStride;   // the same three for the extra part's own layout
+uniform int u_extraPerRow;
+uniform int u_extraRowsPerLayer;
+uniform int u_extraChannelTexels;  // its texels per channel (I per channel)
+uniform int u_extraTexels;   // its texels used: ⌈n²/4⌉ (T⁰) or ⌈L/4⌉ (I)
 uniform bool u_perChannel;
-uniform bool u_bounce;       // subtract Σ l_L T⁰
+uniform bool u_extraPerChannel;
+uniform int u_extraMode;     // 0 none, 1 subtract Σ l_L T⁰, 2 add Σ l_L I
 uniform bool u_split;        // drawn vertices carry their transport row in a_vid
 uniform bool u_textured;     // albedo per pixel from the texture (the fragment shader)
 
@@ -35,10 +45,10 @@ uniform bool u_textured;     // albedo per pixel from the texture (the fragment 
 // block is 3 × 256 vec4 = 12 KB — within the 16 KB every WebGL2 implementation gives a block,
 // where the 256 vec4 of plain vertex uniforms it guarantees would hold 5 bands.
 layout(std140) uniform Lighting {
-  vec4 u_light[3 * CHANNEL_VEC4];     // l, or l + l_L with u_bounce
+  vec4 u_light[3 * CHANNEL_VEC4];     // l, or l + l_L with u_extraMode 1
 };
 layout(std140) uniform LightsSH {
-  vec4 u_lightsSH[3 * CHANNEL_VEC4];  // l_L (read with u_bounce only)
+  vec4 u_lightsSH[3 * CHANNEL_VEC4];  // l_L (read with u_extraMode 1 or 2 only)
 };
 
 in vec3 a_albedo;
@@ -72,15 +82,24 @@ void main() {
                 dot(t, u_light[2 * CHANNEL_VEC4 + k]));
     }
   }
-  if (u_bounce) {
-    ivec3 d = texelOf(vid, u_directStride, u_directPerRow, u_directRowsPerLayer);
-    vec3 direct = vec3(0.0);
-    for (int k = 0; k < u_texels; k++) {
-      vec4 t = texelFetch(u_direct, d + ivec3(k, 0, 0), 0);
-      direct += vec3(dot(t, u_lightsSH[k]), dot(t, u_lightsSH[CHANNEL_VEC4 + k]),
-                     dot(t, u_lightsSH[2 * CHANNEL_VEC4 + k]));
+  if (u_extraMode != 0) {
+    ivec3 d = texelOf(vid, u_extraStride, u_extraPerRow, u_extraRowsPerLayer);
+    vec3 e = vec3(0.0);
+    if (u_extraPerChannel) {
+      int g = u_extraChannelTexels, b = 2 * u_extraChannelTexels;
+      for (int k = 0; k < u_extraTexels; k++) {
+        e.r += dot(texelFetch(u_extra, d + ivec3(k, 0, 0), 0), u_lightsSH[k]);
+        e.g += dot(texelFetch(u_extra, d + ivec3(g + k, 0, 0), 0), u_lightsSH[CHANNEL_VEC4 + k]);
+        e.b += dot(texelFetch(u_extra, d + ivec3(b + k, 0, 0), 0), u_lightsSH[2 * CHANNEL_VEC4 + k]);
+      }
+    } else {
+      for (int k = 0; k < u_extraTexels; k++) {
+        vec4 t = texelFetch(u_extra, d + ivec3(k, 0, 0), 0);
+        e += vec3(dot(t, u_lightsSH[k]), dot(t, u_lightsSH[CHANNEL_VEC4 + k]),
+                  dot(t, u_lightsSH[2 * CHANNEL_VEC4 + k]));
+      }
     }
-    s -= direct;
+    s += u_extraMode == 1 ? -e : e;
   }
   v_radiance = vec4(u_textured ? s : s * a_albedo, 1.0);
   gl_Position = vec4(0.0, 0.0, 0.0, 1.0);

@@ -35,17 +35,22 @@ export { ViewerError };
 
 const TONEMAPS = { clamp: 0, reinhard: 1, aces: 2 };
 const BACKGROUNDS = { color: 0, env: 1, sh: 2, transparent: -1 };
-/** The radiance pass's two uniform blocks (radiance.vert), `Lighting` (l, or l + l_L when
- *  `lightsSH` is given: the bounce light through T − T⁰) and `LightsSH` (l_L), each 3 ×
- *  `perChannel` vec4: coefficient i < `count` of channel c at vec4 c·perChannel + ⌊i/4⌋.
- *  Sums in float64, then float32: prt render's float32(l + l_L). */
-function lightingBlocks(rotated, lightsSH, count, perChannel) {
+/** The radiance pass's two uniform blocks (radiance.vert), `Lighting` and `LightsSH`, each 3 ×
+ *  `perChannel` vec4: coefficient i of channel c at vec4 c·perChannel + ⌊i/4⌋. `Lighting`
+ *  holds the first `count` coefficients of l — of l + l_L when the lights' SH goes through
+ *  T − T⁰ (`mode` 1; sums in float64, then float32: prt render's float32(l + l_L)) — and
+ *  `LightsSH` the first `extraCount` of l_L (`mode` 1 or 2, else zeros). */
+function lightingBlocks(rotated, lightsSH, count, perChannel, mode, extraCount) {
   const light = new Float32Array(3 * perChannel * 4), extra = new Float32Array(3 * perChannel * 4);
+  const at = (i, c) => (c * perChannel + (i >> 2)) * 4 + (i & 3);
   for (let i = 0; i < count; i++) {
     for (let c = 0; c < 3; c++) {
-      const at = (c * perChannel + (i >> 2)) * 4 + (i & 3), x = lightsSH ? lightsSH[i * 3 + c] : 0;
-      light[at] = rotated[i * 3 + c] + x;
-      extra[at] = x;
+      light[at(i, c)] = rotated[i * 3 + c] + (mode === 1 ? lightsSH[i * 3 + c] : 0);
+    }
+  }
+  if (mode) {
+    for (let i = 0; i < extraCount; i++) {
+      for (let c = 0; c < 3; c++) extra[at(i, c)] = lightsSH[i * 3 + c];
     }
   }
   return [light, extra];
@@ -63,8 +68,10 @@ export class Renderer {
     // the arrays' positions are relative to this world point (data.py): cameras and lights
     // are moved by it in float64 before any matrix is made
     this.frameOrigin = h.mesh.frame_origin;
-    // vec4 per channel of the lighting blocks: the most coefficients a transport uses
-    this.channelVec4 = Math.max(1, ...h.transports.map((t) => Math.ceil(t.coeffs / 4)));
+    // vec4 per channel of the lighting blocks: the most coefficients a transport uses (its
+    // lights' indirect part at more bands included)
+    this.channelVec4 = Math.max(1, ...h.transports.map((t) => Math.ceil(
+      Math.max(t.coeffs, t.lights_indirect ? t.lights_indirect.coeffs : 0) / 4)));
     this.radiance = program(gl, `${HEADER}#define CHANNEL_VEC4 ${this.channelVec4}\n${sources["radiance.vert"]}`,
                             HEADER + sources["radiance.frag"], ["radiance.vert", "radiance.frag"],
                             ["v_radiance"]);
@@ -110,7 +117,10 @@ export class Renderer {
         `browser's ${vp[0]}×${vp[1]} limit; write the viewer with a smaller --width/--height`);
     }
     for (const t of h.transports) {
-      for (const L of [t.layout, t.direct && t.direct.layout].filter(Boolean)) {
+      const sides = [t, t.back].filter(Boolean);
+      const layouts = sides.flatMap((x) => [x.layout, x.direct && x.direct.layout,
+                                             x.lights_indirect && x.lights_indirect.layout]);
+      for (const L of layouts.filter(Boolean)) {
         if (L.width > maxTex || L.height > maxTex || L.layers > maxLayers) {
           throw new ViewerError(`transport ${t.name} needs a ${L.width}×${L.height}` +
             `×${L.layers} texture array; this browser allows ${maxTex}×${maxTex}×${maxLayers}`);
@@ -230,7 +240,8 @@ export class Renderer {
     gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
     this.shGridKey = null;
     this.shadows = new ShadowMaps(gl, h, this.shadow);
-    // the direct part T⁰ (unit 6): a placeholder until a transport that has one is shown
+    // the direct part T⁰ or the indirect part at more bands (unit 6): a placeholder until a
+    // transport that has one is shown
     this.directPlaceholder = gl.createTexture();
     gl.activeTexture(gl.TEXTURE6);
     gl.bindTexture(gl.TEXTURE_2D_ARRAY, this.directPlaceholder);
@@ -242,7 +253,7 @@ export class Renderer {
     // samplers of each program
     gl.useProgram(this.radiance.program);
     gl.uniform1i(this.radiance.u.u_transport, 0);
-    gl.uniform1i(this.radiance.u.u_direct, 6);
+    gl.uniform1i(this.radiance.u.u_extra, 6);
     gl.useProgram(this.backgrounds[1].program);
     gl.uniform1i(this.backgrounds[1].u.u_map, 4);
     gl.useProgram(this.backgrounds[2].program);
@@ -316,27 +327,47 @@ export class Renderer {
     if (this.radianceKey === key) return false;
     const gl = this.gl, h = this.header;
     const t = h.transports[view.transport], lt = h.lightings[view.lighting];
-    const r = this.radiance, u = r.u;
-    gl.useProgram(r.program);
-    this.texelArray(t.array, t.layout, 0);
-    const bounce = Boolean(t.lights.bounce && t.direct && rot.lightsSH);
-    if (bounce) {
-      this.texelArray(t.direct.array, t.direct.layout, 6);
-      gl.uniform1i(u.u_directStride, t.direct.layout.stride);
-      gl.uniform1i(u.u_directPerRow, t.direct.layout.per_row);
-      gl.uniform1i(u.u_directRowsPerLayer, t.direct.layout.height);
-    }
-    gl.uniform1i(u.u_bounce, bounce ? 1 : 0);
+    gl.useProgram(this.radiance.program);
     const k = Math.min(lt.bands, t.bands) ** 2;
-    lightingBlocks(rot.coeffs, bounce ? rot.lightsSH : null, k, this.channelVec4).forEach((b, i) => {
+    this.radiancePass(t, t, rot, k, this.radianceBuf, this.drawn);
+    this.radianceKey = key;
+    return true;
+  }
+
+  /** One run of the radiance pass over `count` points into `buffer`: side `side` of
+   *  transport `t` (its front: `t` itself; a two-sided bake's back: `t.back`) — its
+   *  transport and what the lights' bounce light goes through there (data.py: side_entry) —
+   *  under the rotated lighting `rot` over its first `k` coefficients. */
+  radiancePass(t, side, rot, k, buffer, count) {
+    const gl = this.gl, h = this.header, u = this.radiance.u;
+    this.texelArray(side.array, side.layout, 0);
+    const lights = Boolean(t.lights.bounce && rot.lightsSH);
+    const extra = !lights ? null : side.lights_indirect ? [2, side.lights_indirect]
+      : side.direct ? [1, side.direct] : null;
+    const mode = extra ? extra[0] : 0;
+    let extraCount = 0;
+    if (extra) {
+      const L = extra[1].layout;
+      this.texelArray(extra[1].array, L, 6);
+      gl.uniform1i(u.u_extraStride, L.stride);
+      gl.uniform1i(u.u_extraPerRow, L.per_row);
+      gl.uniform1i(u.u_extraRowsPerLayer, L.height);
+      extraCount = mode === 2 ? extra[1].coeffs : k;
+      const perChannel = mode === 2 && t.per_channel;
+      gl.uniform1i(u.u_extraPerChannel, perChannel ? 1 : 0);
+      gl.uniform1i(u.u_extraChannelTexels, Math.ceil((mode === 2 ? extra[1].coeffs : t.coeffs) / 4));
+      gl.uniform1i(u.u_extraTexels, Math.ceil(extraCount / 4));
+    }
+    gl.uniform1i(u.u_extraMode, mode);
+    lightingBlocks(rot.coeffs, rot.lightsSH, k, this.channelVec4, mode, extraCount).forEach((b, i) => {
       gl.bindBuffer(gl.UNIFORM_BUFFER, this.lightingBufs[i]);
       gl.bufferSubData(gl.UNIFORM_BUFFER, 0, b);
       gl.bindBufferBase(gl.UNIFORM_BUFFER, i + 2, this.lightingBufs[i]);
     });
     gl.bindBuffer(gl.UNIFORM_BUFFER, null);
-    gl.uniform1i(u.u_stride, t.layout.stride);
-    gl.uniform1i(u.u_perRow, t.layout.per_row);
-    gl.uniform1i(u.u_rowsPerLayer, t.layout.height);
+    gl.uniform1i(u.u_stride, side.layout.stride);
+    gl.uniform1i(u.u_perRow, side.layout.per_row);
+    gl.uniform1i(u.u_rowsPerLayer, side.layout.height);
     gl.uniform1i(u.u_channelTexels, Math.ceil(t.coeffs / 4));
     gl.uniform1i(u.u_texels, Math.ceil(k / 4));
     gl.uniform1i(u.u_perChannel, t.per_channel ? 1 : 0);
@@ -344,17 +375,15 @@ export class Renderer {
     gl.uniform1i(u.u_textured, h.texture ? 1 : 0);
     gl.bindVertexArray(this.radianceVao);
     gl.bindTransformFeedback(gl.TRANSFORM_FEEDBACK, this.feedback);
-    gl.bindBufferBase(gl.TRANSFORM_FEEDBACK_BUFFER, 0, this.radianceBuf);
+    gl.bindBufferBase(gl.TRANSFORM_FEEDBACK_BUFFER, 0, buffer);
     gl.enable(gl.RASTERIZER_DISCARD);
     gl.beginTransformFeedback(gl.POINTS);
-    gl.drawArrays(gl.POINTS, 0, this.drawn);
+    gl.drawArrays(gl.POINTS, 0, count);
     gl.endTransformFeedback();
     gl.disable(gl.RASTERIZER_DISCARD);
     gl.bindBufferBase(gl.TRANSFORM_FEEDBACK_BUFFER, 0, null);
     gl.bindTransformFeedback(gl.TRANSFORM_FEEDBACK, null);
     gl.bindVertexArray(null);
-    this.radianceKey = key;
-    return true;
   }
 
   /** Tabulate the SH background of the rotated lighting `rot` (:meth:`rotated`): its
@@ -526,8 +555,10 @@ export class Renderer {
    *  part, and the glossy surface's geometry). */
   textureBytes(ti) {
     const t = this.header.transports[ti];
-    const size = (L) => L.width * L.height * L.layers * 16;
-    return size(t.layout) + (t.direct ? size(t.direct.layout) : 0) +
+    const size = (L) => (L ? L.width * L.height * L.layers * 16 : 0);
+    const side = (x) => (x ? size(x.layout) + size(x.direct && x.direct.layout) +
+      size(x.lights_indirect && x.lights_indirect.layout) : 0);
+    return side(t) + side(t.back) +
       (this.glossy && t.glossy ? this.glossy.bytes(ti) : 0);
   }
 
