@@ -179,6 +179,76 @@ def test_the_data_says_how_lights_combine_with_each_transport_as_prt_render(scen
         assert "diffuse part" not in res.stderr
 
 
+def test_a_two_sided_bake_with_lights_bands_round_trips_every_part(scene, tmp_path):
+    """A two-sided interreflected file whose sides keep T⁰ and the indirect part at 4 bands:
+    every part round-trips bit for bit under its side's entry, the lights go through the
+    indirect part (at its bands: the lights' SH in the header has them), and the page is told
+    it draws all of the file — nothing is labelled "diffuse part"."""
+    from prt_cli.formats import load_lighting, load_transport
+    from prt_cli.render import Renderer, look_at, parse_background
+    from prt_cli.viewer import build_view_data, write_data
+
+    mesh = load_mesh(scene / "ball.obj")
+    t = load_transport(scene / "ball.prt.npz").transport
+    rng = np.random.default_rng(1)
+    parts = {"direct": 0.5 * t, "lights_indirect": rng.normal(size=(len(t), 16)) * 0.1,
+             "back": 0.3 * t, "back_direct": 0.2 * t,
+             "back_lights_indirect": rng.normal(size=(len(t), 16)) * 0.05}
+    meta = dict(mode="interreflected", bounces=1, fingerprint=mesh.fingerprint,
+                n_faces=mesh.n_faces, two_sided=True)
+    save_transport(tmp_path / "two.prt.npz", t, meta, arrays=parts)
+    two = load_transport(tmp_path / "two.prt.npz")
+    lt = load_lighting(scene / "sun.npz")
+    surface = Renderer(mesh, two).surface
+    data = build_view_data(surface, [(two, "two.prt.npz")], [(lt, "sun.npz")],
+                           camera=look_at((0, 0, 3), (0, 0, 0), (0, 1, 0), 40.0), width=32,
+                           height=24, background=parse_background("sh"))
+    write_data(tmp_path / DATA_NAME, data)
+    header, arrays = read_data(tmp_path / DATA_NAME)
+    e = header["transports"][0]
+    assert e["shown"] == "all" and e["lights"]["bounce"] and e["lights"]["bands"] == 4
+    assert header["mesh"]["winding"] == "agrees"
+    v = mesh.n_vertices
+    for side, name in ((e, ""), (e["back"], "back_")):
+        got = unpack_transport(arrays[side["array"]], side["layout"], v, 9, False)
+        np.testing.assert_array_equal(got, two.arrays["back"] if name else two.transport)
+        ind = side["lights_indirect"]
+        assert ind["coeffs"] == 16 and side["direct"] is None     # I is what the lights take
+        np.testing.assert_array_equal(
+            unpack_transport(arrays[ind["array"]], ind["layout"], v, 16, False),
+            two.arrays[name + "lights_indirect"])
+    np.testing.assert_array_equal(np.array(header["lightings"][0]["lights_sh"]),
+                                  lt.lights.sh(4))
+
+
+def test_a_mesh_wound_against_its_normals_carries_each_triangles_side(tmp_path):
+    """Every other triangle wound clockwise (its normals still up): each triangle's flag
+    reaches its last corner — a copy of that vertex where the flag differs — and the copies
+    read their original vertex's transport row."""
+    from prt_cli.render import Renderer, look_at, parse_background
+    from prt_cli.viewer import build_view_data, write_data
+
+    v, f = scenes.grid(5, 1.0)
+    f = f.copy()
+    f[::2] = f[::2][:, [0, 2, 1]]
+    n = np.tile([0.0, 1.0, 0.0], (len(v), 1))
+    write_obj(tmp_path / "mixed.obj", v, f, n)
+    mesh = load_mesh(tmp_path / "mixed.obj")
+    t = bake_unshadowed(mesh, 2)
+    surface = Renderer(mesh, t).surface
+    data = build_view_data(surface, [(t, "t.npz")], [(np.eye(4, 3), "l.npz")],
+                           camera=look_at((0, 3, 1), (0, 0, 0), (0, 1, 0), 40.0), width=32,
+                           height=24, background=parse_background("sh"))
+    write_data(tmp_path / DATA_NAME, data)
+    header, arrays = read_data(tmp_path / DATA_NAME)
+    assert header["mesh"]["winding"] == "mixed" and header["mesh"]["split"]
+    index, agree, vid = arrays["index"], arrays["agree"], arrays["vid"]
+    wound_up = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])[:, 1] > 0
+    np.testing.assert_array_equal(agree[index[:, 2]] > 0.5, wound_up)
+    np.testing.assert_array_equal(vid[index], f)                  # the same triangles
+    np.testing.assert_array_equal(arrays["position"][index], v[f].astype(np.float32))
+
+
 def test_the_glossy_part_round_trips_with_prt_renders_lobe(scene, tmp_path):
     """A raw and a CPCA glossy transport: the visibility, the CPCA means, bases, clusters and
     weights come back bit for bit from their planar layout, the Gaunt coefficients are

@@ -6,6 +6,15 @@ uploads its positions relative to the same origin and moves its camera and its l
 maps by it in float64. A unit scene moved to 1e4 must then show what ``prt render`` shows of it
 — the shadow-map comparison of tests/test_viewer_lights.py included, since a shadow map in
 world float32 coordinates at 1e4 rounds its receivers by a sizeable part of its depth bias.
+
+**Backs.** A fragment is on a back when its triangle's flat normal, turned to the side of its
+vertex normals, faces away from the camera — the page knows it from the triangle's winding on
+screen and a flag per triangle (its winding agrees with its front or not), so a mesh whose
+winding disagrees with its normals from face to face still has its fronts where its normals
+say. One-sided, a back is opaque black (no SH part, no lights), as in prt render (pbrt's and
+Mitsuba's rule); a two-sided bake's back shows its own transport and the lights' direct light
+with the normal turned over; glossy backs are black. A bent leaf (tests/test_back_faces.py's),
+seen from below with the sun below it too, against prt render of the same command line.
 """
 
 from __future__ import annotations
@@ -15,8 +24,9 @@ import pytest
 
 from prt_cli import scenes
 from prt_cli.render import look_at
-from test_viewer_browser import Page, interior_mask, read_png, run
-from test_viewer_lights import assert_lit_view_equal, shadow_regions
+from test_viewer_browser import (Page, assert_equal_images, interior_mask, read_png, run,
+                                 write_obj)
+from test_viewer_lights import MIN_UMBRA, assert_lit_view_equal, shadow_regions
 
 W, H = 160, 120
 
@@ -113,3 +123,132 @@ def test_a_far_scene_shows_what_prt_render_shows(browser, site_server, sky, tmp_
         worst = int(np.abs(got.astype(int) - centred.astype(int)).max())
         print(f"\nfar page vs centred page: max {worst}")
         assert worst <= FAR_VS_CENTRED_MAX, f"the far scene's page differs by up to {worst} levels"
+
+
+# ------------------------------------------------------------------ backs
+
+LEAF_W, LEAF_H = 128, 96
+BELOW = dict(origin=(0.4, -1.0, 1.3), target=(0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0), fov=50.0)
+ABOVE = dict(origin=(0.4, 1.4, 1.2), target=(0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0), fov=50.0)
+#: The sky turned upside down: its sun shines on the leaf's back.
+SUN_BELOW = "180,0,0"
+
+
+def _camera_flags(camera):
+    return ["--camera-origin", _vec(camera["origin"]), "--camera-target",
+            _vec(camera["target"]), "--fov", camera["fov"], "--width", LEAF_W, "--height",
+            LEAF_H]
+
+
+def _leaf():
+    """(vertices, faces, normals): a bent leaf, one sheet of 33 × 33 vertices, its front up."""
+    v, f = scenes.grid(33, 1.0)
+    v = v * [1.0, 1.0, 1.4]
+    v[:, 1] = 0.35 * v[:, 0] ** 2 - 0.1 * v[:, 2]
+    m = scenes.to_mesh(v, f, None, albedo=0.6)
+    return m.vertices, m.faces, m.normals
+
+
+@pytest.fixture(scope="module")
+def leaf(tmp_path_factory):
+    """The leaf as an OBJ with its normals, and the same leaf with every other triangle wound
+    the other way (its normals unchanged: its fronts stay up); one-sided, two-sided and
+    glossy bakes."""
+    d = tmp_path_factory.mktemp("viewer_leaf")
+    v, f, n = _leaf()
+    write_obj(d / "leaf.obj", v, f, n)
+    mixed = f.copy()
+    mixed[::2] = mixed[::2][:, [0, 2, 1]]
+    write_obj(d / "mixed.obj", v, mixed, n)
+    common = ["--bands", 6, "--samples", 64]
+    run("bake", d / "leaf.obj", "-o", d / "one.prt.npz", *common)
+    run("bake", d / "leaf.obj", "-o", d / "two.prt.npz", *common, "--two-sided")
+    run("bake", d / "mixed.obj", "-o", d / "mixed.prt.npz", *common)
+    run("bake", d / "leaf.obj", "-o", d / "glossy.prt.npz", "--mode", "glossy", "--bands", 4,
+        "--samples", 32)
+    return d
+
+
+def _view(browser, site_server, leaf, name, mesh, transport, lighting, camera, rotate,
+          extra=()):
+    """(page capture, status line, [prt render seeds 0 and 1], mask) of one view."""
+    from prt_cli.meshio import load_mesh
+
+    d = leaf
+    flags = [*_camera_flags(camera), "--rotate", rotate, "--background", "color:0.2,0.3,0.4",
+             "--tonemap", "aces", "--exposure", "-4", *extra]
+    inputs = [d / mesh, "-t", d / transport, "-l", lighting]
+    run("view", *inputs, "-o", site_server.root / name, *flags)
+    refs = []
+    for seed in (0, 1):
+        run("render", *inputs, "-o", d / f"{name}{seed}.png", *flags, "--seed", seed)
+        refs.append(read_png(d / f"{name}{seed}.png"))
+    page = Page(browser, site_server.url_of(name))
+    try:
+        assert page.eval("window.prtError") is None, page.eval("window.prtError")
+        got = page.capture()
+        status = page.page.locator("#status").inner_text()
+        assert page.problems() == []
+    finally:
+        page.close()
+    m = load_mesh(d / mesh)
+    mask = interior_mask(m.vertices, m.faces, look_at(**camera), LEAF_W, LEAF_H)
+    return got, status, refs, mask, m
+
+
+def _covered(mesh, camera):
+    """(H, W) bool: pixels whose primary ray hits the mesh."""
+    from prt_cli.raycast import RayCaster
+
+    cam = look_at(**camera)
+    dirs = cam.row_dirs(LEAF_W, LEAF_H, 0, LEAF_H)
+    with RayCaster(mesh.vertices, mesh.faces, threads=1) as rc:
+        h = rc.intersect(np.broadcast_to(cam.origin, dirs.shape).copy(), dirs)
+    return (h.prim >= 0).reshape(LEAF_H, LEAF_W)
+
+
+@pytest.mark.parametrize("mesh,transport", [("leaf.obj", "one.prt.npz"),
+                                            ("mixed.obj", "mixed.prt.npz"),
+                                            ("leaf.obj", "glossy.prt.npz")])
+def test_a_one_sided_back_is_black_and_its_front_is_lit(browser, site_server, sky, leaf, mesh,
+                                                        transport):
+    """One-sided (and glossy) backs are opaque black from below, the fronts lit from above —
+    also where the winding disagrees with the normals on every other triangle, which a page
+    deciding by its winding alone would draw black from above and lit from below."""
+    name = f"{transport.split('.')[0]}"
+    for camera, where in ((BELOW, "below"), (ABOVE, "above")):
+        got, _, refs, mask, m = _view(browser, site_server, leaf, f"{name}-{where}", mesh,
+                                      transport, sky, camera, "0,0,0")
+        inside = mask & _covered(m, camera)
+        assert inside.sum() > 1000
+        if where == "below":
+            assert np.all(refs[0][inside][:, :3] == 0)              # prt render: black
+            assert np.all(got[inside][:, :3] == 0), "a back is not black"
+            assert np.all(got[inside][:, 3] == 255)                 # covered, opaque
+        else:
+            assert got[inside][:, :3].mean() > 40, "a front is dark"
+        assert_equal_images(got, refs[0], mask, f"{name} from {where}")
+
+
+def test_a_two_sided_back_shows_its_own_light_and_the_sun_below(browser, site_server, sky,
+                                                               leaf):
+    """The two-sided bake from below with the sun below: the back's own transport and the
+    sun's direct light with the normal turned over, shadow-mapped, as prt render shows it;
+    the status line says the backs have their own transport. From above, the fronts."""
+    from prt_cli.formats import load_lighting
+    from prt_cli.rotation import parse_rotation
+
+    lights = load_lighting(sky).lights
+    for camera, where in ((BELOW, "below"), (ABOVE, "above")):
+        got, status, refs, mask, m = _view(browser, site_server, leaf, f"two-{where}",
+                                           "leaf.obj", "two.prt.npz", sky, camera, SUN_BELOW)
+        assert "two-sided" in status, status
+        inside = mask & _covered(m, camera)
+        if where == "below":                  # lit by the sun: far from black
+            assert got[inside][:, :3].mean() > 40
+        regions = shadow_regions(m, lights, parse_rotation(SUN_BELOW),
+                                 dict(camera), LEAF_W, LEAF_H)
+        if (mask & regions.umbra).sum() >= MIN_UMBRA:
+            assert_lit_view_equal(got, refs[0], refs[1], mask, regions, f"two-sided from {where}")
+        else:                  # nothing in the leaf's shadow from here: lit, and the band
+            assert_equal_images(got, refs[0], mask & ~regions.band, f"two-sided from {where}")

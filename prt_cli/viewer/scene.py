@@ -217,6 +217,44 @@ def lighting_entry(lighting, path, sh_bands: int = 0) -> dict:
     return entry
 
 
+def face_agreement(surface) -> np.ndarray:
+    """(F,) bool: whether each triangle's winding agrees with its front — its flat normal
+    (cross product of its edges) already on the side its vertex normals point to
+    (:func:`prt_cli.meshio.topology.front_normals`, conventions §12). A GPU tells a fragment
+    only which way its triangle is wound on screen (``gl_FrontFacing``, counter-clockwise);
+    the fragment is on the triangle's front exactly when that equals this flag."""
+    from ..meshio.topology import front_normals
+
+    v = np.asarray(surface.vertices, dtype=np.float64)
+    f = np.asarray(surface.faces, dtype=np.int64)
+    geo = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    front = front_normals(v, f, surface.normals)
+    return np.einsum("fk,fk->f", geo, front) >= 0.0
+
+
+def split_provoking(vid, uv, index, agree, n_vertices: int):
+    """Drawn vertices with a per-triangle flag: the triangles' ``agree`` (F,) bool carried by
+    their last corner — the provoking vertex, whose value a GLSL ``flat`` output takes in
+    WebGL2 — so that a triangle whose flag differs from its last vertex's gets a copy of that
+    vertex (the same position, normal, UV and transport row) carrying its own.
+
+    vid : (V',) drawn vertex → transport row, or None (V' = n_vertices, the identity);
+    uv : (V', 2) or None; index : (F, 3) drawn vertices. Returns (vid, uv, index, agree per
+    drawn vertex (V'', ) float32)."""
+    index = np.array(index, dtype=np.uint32)
+    drawn = int(index.max()) + 1 if index.size else 0
+    drawn = max(drawn, n_vertices if vid is None else len(vid))
+    rows = np.arange(drawn, dtype=np.uint32) if vid is None else np.asarray(vid, np.uint32)
+    need = ~np.asarray(agree, dtype=bool)
+    copies, which = np.unique(index[need, 2], return_inverse=True)
+    index[need, 2] = drawn + which.astype(np.uint32)
+    out = np.concatenate([np.ones(drawn, np.float32), np.zeros(len(copies), np.float32)])
+    vid = np.concatenate([rows, rows[copies]])
+    if uv is not None:
+        uv = np.concatenate([uv, np.asarray(uv)[copies]])
+    return vid, uv, index, out
+
+
 def build_view_data(surface, transports, lightings, *, camera, width: int, height: int,
                     exposure: float = 0.0, tonemap: str = "clamp", rotation=None,
                     background=None, env=None, target=None, up=None, mesh_path=None,
@@ -261,17 +299,24 @@ def build_view_data(surface, transports, lightings, *, camera, width: int, heigh
     uv = None
     if surface.textured and surface.corner_uv is not None:
         vid, uv, index = split_uv_seams(faces, surface.corner_uv)
-        pos, nrm = vertices[vid] - frame_origin, normals[vid]
     else:
         index = faces.astype(np.uint32)
-        pos, nrm = vertices - frame_origin, normals
         if surface.textured:
             uv = np.asarray(surface.uv, dtype=np.float32)
+    agree = face_agreement(surface)
+    winding = "agrees" if agree.all() else ("disagrees" if not agree.any() else "mixed")
+    agree_drawn = None
+    if winding == "mixed":
+        vid, uv, index, agree_drawn = split_provoking(vid, uv, index, agree, len(vertices))
+    rows = np.arange(len(vertices)) if vid is None else vid
+    pos, nrm = vertices[rows] - frame_origin, normals[rows]
     data.add("position", pos, "<f4")
     data.add("normal", nrm, "<f4")
     data.add("index", index, "<u4")
     if vid is not None:
         data.add("vid", vid, "<u4")
+    if agree_drawn is not None:
+        data.add("agree", agree_drawn, "<f4")
     texture = None
     if surface.textured:
         data.add("uv", uv, "<f4")
@@ -279,8 +324,8 @@ def build_view_data(surface, transports, lightings, *, camera, width: int, heigh
         data.add("texture", tex)
         texture = {"array": "texture", "format": fmt, "width": int(tex.shape[1]),
                    "height": int(tex.shape[0])}
-    else:                                   # (vertices are split for textures only)
-        data.add("albedo", np.asarray(surface.vertex_albedo, dtype=np.float32), "<f4")
+    else:
+        data.add("albedo", np.asarray(surface.vertex_albedo, dtype=np.float32)[rows], "<f4")
 
     from ..render import make_shader
 
@@ -334,6 +379,10 @@ def build_view_data(surface, transports, lightings, *, camera, width: int, heigh
         "mesh": {"name": _name(mesh_path), "vertices": int(vertices.shape[0]),
                  "drawn_vertices": int(pos.shape[0]), "faces": int(faces.shape[0]),
                  "albedo": surface.albedo_mode, "split": vid is not None,
+                 # how the winding of the triangles relates to their fronts (conventions §12):
+                 # "agrees" (counter-clockwise seen from the front), "disagrees" (clockwise),
+                 # "mixed" (the drawn vertices' ``agree``, each triangle's at its last corner)
+                 "winding": winding,
                  "centre": json_floats(centre), "radius": float(max(radius, 1e-6)),
                  # world position of the arrays' origin (``position`` is relative to it)
                  "frame_origin": json_floats(frame_origin)},

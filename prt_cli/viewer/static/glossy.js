@@ -5,12 +5,12 @@
 // means and bases and then the per-vertex combination — and, once per scene, the textures the
 // glossy surface variant pulls its corners from (surface.vert: faces and points).
 //
-// Texture units: 7 faces (RGB32UI), 8 points (RGBA32F: position, normal, albedo | UV, the
-// radiance pass's result), 9 the lit texture shown; 10–12 the transfer passes' inputs (rows,
-// CPCA weights, the clusters' lit vectors). The transfer table reaches the pass in a uniform
+// Texture units: 7 and 8 the pulled geometry's faces and points (geometry.js), 9 the lit
+// texture shown; 10–12 the transfer passes' inputs (rows, CPCA weights, the clusters' lit
+// vectors). The transfer table reaches the pass in a uniform
 // buffer (binding 1), one block per group of four lit planes.
 
-import { HEADER, PLANAR_WIDTH, SLICE_ROWS, ViewerError, planarLayout, planarTexels, program,
+import { HEADER, PLANAR_WIDTH, ViewerError, bytesOf, planarLayout, planarTexture, program,
          sliceHeight } from "./glutil.js";
 
 /** GLSL constants of sh.glsl's recurrence for `n` bands (sh.py's _normalised_legendre). */
@@ -36,7 +36,7 @@ export function shConstants(n) {
 export const WELL_REPRESENTED = 0.05;
 /** The most exponent prt accepts (MAX_EXPONENT). */
 export const MAX_EXPONENT = 1e4;
-const UNIT = { faces: 7, points: 8, lit: 9, rows: 10, weights: 11, clusterLit: 12 };
+const UNIT = { lit: 9, rows: 10, weights: 11, clusterLit: 12 };
 
 /** ρ_l = (s+1) ∫₀¹ t^s P_l(t) dt, l < n (conventions §8; lobe_weights). */
 export function lobeWeights(s, n) {
@@ -113,35 +113,14 @@ export function tableBlocks(table, n, width, planes, litPlanes, stride) {
   return out;
 }
 
-/** An RGBA32F (or `format`) 2-D texture array of a planar layout on `unit`, filled with `data`
- *  (or storage only). Returns the texture. */
-function planarTexture(gl, unit, L, data, format) {
-  const f = format || { internal: gl.RGBA32F, format: gl.RGBA, type: gl.FLOAT };
-  const tex = gl.createTexture();
-  gl.activeTexture(gl.TEXTURE0 + unit);
-  gl.bindTexture(gl.TEXTURE_2D_ARRAY, tex);
-  gl.texParameteri(gl.TEXTURE_2D_ARRAY, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
-  gl.texParameteri(gl.TEXTURE_2D_ARRAY, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
-  gl.texStorage3D(gl.TEXTURE_2D_ARRAY, 1, f.internal, PLANAR_WIDTH, L.height, L.layers);
-  if (data) {
-    gl.pixelStorei(gl.UNPACK_ALIGNMENT, 4);
-    gl.texSubImage3D(gl.TEXTURE_2D_ARRAY, 0, 0, 0, 0, PLANAR_WIDTH, L.height, L.layers,
-                     f.format, f.type, data);
-  }
-  gl.activeTexture(gl.TEXTURE0);
-  return tex;
-}
-
-const bytesOf = (L, texelBytes = 16) => L.layers * L.height * PLANAR_WIDTH * texelBytes;
-
 export class Glossy {
-  constructor(gl, scene, sources) {
+  constructor(gl, scene, sources, pulled) {
     this.gl = gl;
     this.scene = scene;
     this.sources = sources;
+    this.pulled = pulled;           // the glossy surface's corners (geometry.js)
     this.programs = new Map();
     this.transports = new Map();    // per transport index: its textures and framebuffers
-    this.geometryTex = null;
     this.cpuMs = 0;                 // the table of the last lighting change (CPU)
   }
 
@@ -169,49 +148,6 @@ export class Glossy {
       this.programs.set(defines, p);
     }
     return this.programs.get(defines);
-  }
-
-  /** The faces and points textures of the glossy surface (once per scene); the points'
-   *  plane 3 is the radiance pass's result (copyRadiance). */
-  geometry() {
-    if (this.geometryTex) return this.geometryTex;
-    const gl = this.gl, a = this.scene.arrays, h = this.scene.header;
-    const drawn = a.position.length / 3, faces = a.index.length / 3;
-    const rows = a.vid ? Uint32Array.from(a.index, (d) => a.vid[d]) : a.index;
-    const faceL = planarLayout(faces, 2), pointL = planarLayout(drawn, 4);
-    const faceData = new Uint32Array(faceL.layers * faceL.height * PLANAR_WIDTH * 3);
-    const half = faceData.length / 2;
-    faceData.set(planarTexels(Uint32Array, a.index, faces, 3, 1, 3));
-    faceData.set(planarTexels(Uint32Array, rows, faces, 3, 1, 3), half);
-    const third = h.texture ? Float32Array.from({ length: drawn * 3 },
-      (_, k) => (k % 3 === 2 ? 0 : a.uv[(k / 3 | 0) * 2 + (k % 3)])) : a.albedo;
-    const plane = pointL.height * PLANAR_WIDTH * 4 * pointL.slices;
-    const pointData = new Float32Array(4 * plane);
-    [a.position, a.normal, third].forEach((values, p) => {
-      pointData.set(planarTexels(Float32Array, values, drawn, 3, 1, 4), p * plane);
-    });
-    const faceTex = planarTexture(gl, UNIT.faces, faceL, faceData,
-                                  { internal: gl.RGB32UI, format: gl.RGB_INTEGER, type: gl.UNSIGNED_INT });
-    const pointTex = planarTexture(gl, UNIT.points, pointL, pointData);
-    this.geometryTex = { faceTex, pointTex, faceL, pointL, faces,
-                         bytes: bytesOf(faceL, 12) + bytesOf(pointL, 16) };
-    return this.geometryTex;
-  }
-
-  /** Copy the radiance pass's buffer (drawn vertices × RGBA float32, rows padded to whole
-   *  texture rows) into the points' plane 3: on the GPU, no read-back. */
-  copyRadiance(buffer) {
-    const gl = this.gl, g = this.geometry(), L = g.pointL;
-    gl.activeTexture(gl.TEXTURE0 + UNIT.points);
-    gl.bindTexture(gl.TEXTURE_2D_ARRAY, g.pointTex);
-    gl.bindBuffer(gl.PIXEL_UNPACK_BUFFER, buffer);
-    gl.pixelStorei(gl.UNPACK_ALIGNMENT, 4);
-    for (let s = 0; s < L.slices; s++) {
-      gl.texSubImage3D(gl.TEXTURE_2D_ARRAY, 0, 0, 0, 3 * L.slices + s, PLANAR_WIDTH,
-                       sliceHeight(L, s), 1, gl.RGBA, gl.FLOAT, s * SLICE_ROWS * 16);
-    }
-    gl.bindBuffer(gl.PIXEL_UNPACK_BUFFER, null);
-    gl.activeTexture(gl.TEXTURE0);
   }
 
   /** Framebuffers writing groups of four planes of `tex` (layout L): [slice][group]. */
@@ -285,7 +221,7 @@ export class Glossy {
   /** Bytes of GPU textures glossy transport `ti` holds (with the shared geometry). */
   bytes(ti) {
     const s = this.transports.get(ti);
-    return s ? s.bytes + (this.geometryTex ? this.geometryTex.bytes : 0) : 0;
+    return s ? s.bytes + this.pulled.bytes() : 0;
   }
 
   /** Render the lit texture of transport `ti` for the rotated lighting `coeffs` (flat
@@ -378,22 +314,16 @@ export class Glossy {
     return { layout: L, data };
   }
 
-  /** Bind what the glossy surface variant `p` reads for transport `ti` (after update). */
+  /** Bind what the glossy surface variant `p` reads for transport `ti` (after update), its
+   *  corners' geometry included; returns the corners to draw. */
   bind(p, ti) {
-    const gl = this.gl, s = this.transports.get(ti), g = this.geometry();
-    gl.activeTexture(gl.TEXTURE0 + UNIT.faces);
-    gl.bindTexture(gl.TEXTURE_2D_ARRAY, g.faceTex);
-    gl.activeTexture(gl.TEXTURE0 + UNIT.points);
-    gl.bindTexture(gl.TEXTURE_2D_ARRAY, g.pointTex);
+    const gl = this.gl, s = this.transports.get(ti);
+    const corners = this.pulled.bind(p);
     gl.activeTexture(gl.TEXTURE0 + UNIT.lit);
     gl.bindTexture(gl.TEXTURE_2D_ARRAY, s.lit);
     gl.activeTexture(gl.TEXTURE0);
-    gl.uniform1i(p.u.u_faces, UNIT.faces);
-    gl.uniform1i(p.u.u_points, UNIT.points);
     gl.uniform1i(p.u.u_lit, UNIT.lit);
-    gl.uniform1i(p.u.u_faceSlices, g.faceL.slices);
-    gl.uniform1i(p.u.u_pointSlices, g.pointL.slices);
     gl.uniform1i(p.u.u_litSlices, s.litL.slices);
-    return g.faces * 3;
+    return corners;
   }
 }

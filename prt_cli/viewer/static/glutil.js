@@ -4,7 +4,8 @@
 export class ViewerError extends Error {}
 
 /** Attribute locations of every program (the surface VAO's and the radiance pass's). */
-export const ATTR = { position: 0, normal: 1, albedo: 2, uv: 3, vid: 4, radiance: 5 };
+export const ATTR = { position: 0, normal: 1, albedo: 2, uv: 3, vid: 4, radiance: 5, agree: 6,
+                      backRadiance: 7 };
 
 export const HEADER = "#version 300 es\nprecision highp float;\nprecision highp int;\n";
 
@@ -77,3 +78,25 @@ export function planarTexels(Type, values, count, width, planes, channels) {
   }
   return out;
 }
+
+/** An RGBA32F (or `format`) 2-D texture array of a planar layout on `unit`, filled with `data`
+ *  (or storage only). Returns the texture. */
+export function planarTexture(gl, unit, L, data, format) {
+  const f = format || { internal: gl.RGBA32F, format: gl.RGBA, type: gl.FLOAT };
+  const tex = gl.createTexture();
+  gl.activeTexture(gl.TEXTURE0 + unit);
+  gl.bindTexture(gl.TEXTURE_2D_ARRAY, tex);
+  gl.texParameteri(gl.TEXTURE_2D_ARRAY, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
+  gl.texParameteri(gl.TEXTURE_2D_ARRAY, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
+  gl.texStorage3D(gl.TEXTURE_2D_ARRAY, 1, f.internal, PLANAR_WIDTH, L.height, L.layers);
+  if (data) {
+    gl.pixelStorei(gl.UNPACK_ALIGNMENT, 4);
+    gl.texSubImage3D(gl.TEXTURE_2D_ARRAY, 0, 0, 0, 0, PLANAR_WIDTH, L.height, L.layers,
+                     f.format, f.type, data);
+  }
+  gl.activeTexture(gl.TEXTURE0);
+  return tex;
+}
+
+export const bytesOf = (L, texelBytes = 16) => L.layers * L.height * PLANAR_WIDTH * texelBytes;
+

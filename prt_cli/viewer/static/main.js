@@ -160,6 +160,7 @@ async function main() {
     const mb = (b) => `${(b / 2 ** 20).toFixed(b < 2 ** 24 ? 1 : 0)} MB`;
     return `${h.mesh.vertices.toLocaleString("en")} vertices, ${h.mesh.faces.toLocaleString("en")} ` +
       `triangles · ${t.bands} bands${t.per_channel ? " RGB" : ""}` +
+      (t.back ? " · two-sided (the backs have their own transport)" : "") +
       (t.glossy ? ` · ${glossyText(t, lobe)}` : "") +
       (dt ? ` · ${dt.toFixed(1)} ms between frames` : "") +
       ` · light change: CPU ${f(renderer.cpuMs)} ms (SH rotation ${f(renderer.rotationMs || 0)}` +

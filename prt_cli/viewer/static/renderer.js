@@ -28,6 +28,7 @@ import { apply, rotateCoeffs } from "./shrotation.js";
 import { shGrid, GRID_WIDTH, GRID_HEIGHT } from "./shgrid.js";
 import { ATTR, HEADER, PLANAR_WIDTH, ViewerError, program } from "./glutil.js";
 import { Glossy, lobeWeights, shConstants } from "./glossy.js";
+import { PulledGeometry } from "./geometry.js";
 import { PassTimer } from "./timing.js";
 import { SHADOW_TAPS, ShadowMaps } from "./shadows.js";
 
@@ -85,7 +86,9 @@ export class Renderer {
       return buf;
     });
     gl.bindBuffer(gl.UNIFORM_BUFFER, null);
-    this.glossy = h.transports.some((t) => t.glossy) ? new Glossy(gl, scene, sources) : null;
+    this.pulled = new PulledGeometry(gl, scene);    // the unindexed surface's corners
+    this.glossy = h.transports.some((t) => t.glossy) ? new Glossy(gl, scene, sources, this.pulled)
+      : null;
     this.sources = sources;
     this.surfaces = new Map();      // variants by split-off lights or not (surfaceProgram)
     // one background program per kind (colour, env, sh): no branch between them per pixel
@@ -159,6 +162,11 @@ export class Renderer {
     // whole rows of 2048 texels, so the glossy surface can copy it into a texture
     this.radianceBuf = buffer(Math.ceil(this.drawn / PLANAR_WIDTH) * PLANAR_WIDTH * 16,
                               gl.DYNAMIC_COPY);
+    // the backs' radiance of a two-sided per-vertex bake (conventions §12)
+    const twoSided = this.header.transports.some((t) => t.back && !t.texel);
+    this.backRadianceBuf = twoSided ? buffer(this.drawn * 16, gl.DYNAMIC_COPY) : null;
+    // whether each triangle's winding agrees with its front, at its last corner (data.py)
+    const agree = a.agree ? buffer(a.agree) : null;
     // the surface pass
     this.vao = gl.createVertexArray();
     gl.bindVertexArray(this.vao);
@@ -167,6 +175,8 @@ export class Renderer {
     if (albedo) attrib(albedo, "albedo", 3);
     if (uv) attrib(uv, "uv", 2);
     attrib(this.radianceBuf, "radiance", 4);
+    if (this.backRadianceBuf) attrib(this.backRadianceBuf, "backRadiance", 4);
+    if (agree) attrib(agree, "agree", 1);
     const ibuf = gl.createBuffer();
     gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, ibuf);
     gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, a.index, gl.STATIC_DRAW);
@@ -181,6 +191,8 @@ export class Renderer {
     if (!albedo) gl.vertexAttrib3f(ATTR.albedo, 1, 1, 1);
     if (!uv) gl.vertexAttrib2f(ATTR.uv, 0, 0);
     if (!vid) gl.vertexAttribI4ui(ATTR.vid, 0, 0, 0, 0);
+    if (!agree) gl.vertexAttrib1f(ATTR.agree, this.header.mesh.winding === "disagrees" ? 0 : 1);
+    if (!this.backRadianceBuf) gl.vertexAttrib4f(ATTR.backRadiance, 0, 0, 0, 1);
     this.feedback = gl.createTransformFeedback();
     this.emptyVao = gl.createVertexArray();
   }
@@ -261,14 +273,15 @@ export class Renderer {
   }
 
   /** The surface program for this scene's texturing, with or without split-off lights, and
-   *  with the glossy term of `glossyBands` bands (0: none) — compiled when first needed: each
-   *  variant interpolates only what it uses. */
-  surfaceProgram(lights, glossyBands = 0) {
-    const key = `${lights ? 1 : 0}|${glossyBands}`;
+   *  with the glossy term of `glossyBands` bands (0: none), with the backs' own transport
+   *  (`twoSided`) or black backs — compiled when first needed: each variant interpolates only
+   *  what it uses. */
+  surfaceProgram(lights, glossyBands = 0, twoSided = false) {
+    const key = `${lights ? 1 : 0}|${glossyBands}|${twoSided ? 1 : 0}`;
     if (!this.surfaces.has(key)) {
       const gl = this.gl, src = this.sources;
       const defs = `#define TEXTURED ${this.header.texture ? 1 : 0}\n#define LIGHTS ${lights ? 1 : 0}\n` +
-        `#define GLOSSY ${glossyBands ? 1 : 0}\n` +
+        `#define GLOSSY ${glossyBands ? 1 : 0}\n#define TWO_SIDED ${twoSided ? 1 : 0}\n` +
         (glossyBands ? `#define GLOSSY_BANDS ${glossyBands}\n` : "");
       const glossy = glossyBands ? shConstants(glossyBands) + src["sh.glsl"] +
         src["transfer_vertex.glsl"] : "";
@@ -330,6 +343,7 @@ export class Renderer {
     gl.useProgram(this.radiance.program);
     const k = Math.min(lt.bands, t.bands) ** 2;
     this.radiancePass(t, t, rot, k, this.radianceBuf, this.drawn);
+    if (t.back) this.radiancePass(t, t.back, rot, k, this.backRadianceBuf, this.drawn);
     this.radianceKey = key;
     return true;
   }
@@ -423,7 +437,7 @@ export class Renderer {
     let ran = this.updateRadiance(view, rot);
     if (glossy) {
       if (this.copiedKey !== this.radianceKey) {
-        this.glossy.copyRadiance(this.radianceBuf);
+        this.pulled.copyRadiance(this.radianceBuf);
         this.copiedKey = this.radianceKey;
       }
       ran = this.glossy.update(view.transport, rot.coeffs, lt.bands,
@@ -452,7 +466,7 @@ export class Renderer {
     gl.enable(gl.DEPTH_TEST);
     gl.depthFunc(gl.LESS);
     gl.depthMask(true);
-    gl.disable(gl.CULL_FACE);         // prt render shades both sides of every triangle
+    gl.disable(gl.CULL_FACE);         // a back is drawn: black, or its own transport's light
     gl.clear(gl.COLOR_BUFFER_BIT | gl.DEPTH_BUFFER_BIT);
 
     const [near, far] = depthRange(view.camera.origin, h.mesh.centre, h.mesh.radius);
@@ -460,7 +474,8 @@ export class Renderer {
     const tonemap = TONEMAPS[view.tonemap] ?? 0;
 
     // surface
-    const s = this.surfaceProgram(Boolean(lights), glossy ? glossy.bands : 0), u = s.u;
+    const s = this.surfaceProgram(Boolean(lights), glossy ? glossy.bands : 0,
+                                  Boolean(t.back) && !glossy), u = s.u;
     gl.useProgram(s.program);
     const local = { ...frame, origin: sub(frame.origin, this.frameOrigin) };
     gl.uniformMatrix4fv(u.u_viewProj, false,

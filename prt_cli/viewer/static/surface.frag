@@ -5,6 +5,14 @@
 // unshadowed transport, as prt render), then prt's display transform. (The lights' bounce
 // light is in the radiance pass's Σ l·T.)
 //
+// Fronts and backs (conventions §12): the fragment is on its triangle's front when the
+// triangle's winding on screen (gl_FrontFacing) is the way its winding relates to its front
+// (v_agree) — the flat normal turned to the vertex normals' side decides, as in prt render,
+// not the interpolated normal. A back is opaque black (no SH part, no lights), unless the bake
+// is two-sided (TWO_SIDED): then it shows its own transport's radiance, and the lights' direct
+// light with the normal turned over (the same shadow map: it holds depths, not sides). A
+// glossy transport has no back: its backs are black.
+//
 // GLOSSY adds the glossy term of conventions §8 as prt render's GlossyShader computes it: with
 // n the interpolated shading normal, v the unit vector towards the camera and
 // r = 2(n·v)n − v, ks · Σ_i ρ_l(i) Y_i(r) (M·l)_i — the transferred radiance M·l of the
@@ -28,6 +36,10 @@ uniform float u_shadowTexels;  // its resolution
 uniform bool u_shadowed;       // false for an unshadowed bake: its lights cast no shadow either
 
 in vec3 v_radiance;
+flat in float v_agree;
+#if TWO_SIDED
+in vec3 v_backRadiance;
+#endif
 #if TEXTURED
 in vec2 v_uv;
 #endif
@@ -161,17 +173,28 @@ float lobeOverCap(int k, vec3 n, vec3 r) {
 #endif
 
 void main() {
+  bool front = gl_FrontFacing == (v_agree > 0.5);
+#if TWO_SIDED
+  vec3 radiance = front ? v_radiance : v_backRadiance;
+#else
+  if (!front) {
+    o_color = vec4(0.0, 0.0, 0.0, 1.0);     // one-sided: a back radiates nothing
+    return;
+  }
+  vec3 radiance = v_radiance;
+#endif
 #if TEXTURED
   vec3 albedo = texture(u_albedoTex, vec2(v_uv.x, 1.0 - v_uv.y)).rgb;
-  vec3 L = v_radiance * albedo;
+  vec3 L = radiance * albedo;
 #else
-  vec3 L = v_radiance;
+  vec3 L = radiance;
 #if LIGHTS
   vec3 albedo = v_albedo;
 #endif
 #endif
 #if LIGHTS || GLOSSY
   vec3 n = normalize(v_normal);
+  if (!front) n = -n;
 #endif
 #if GLOSSY
   vec3 toEye = normalize(u_eye - v_world);

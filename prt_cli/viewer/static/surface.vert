@@ -14,9 +14,17 @@
 // k = gl_VertexID mod 3 of face ⌊gl_VertexID / 3⌋ passes the unit vector e_k, which the
 // rasteriser interpolates into the pixel's barycentrics.
 
+// Every variant passes which way the triangle's winding relates to its front (v_agree, flat:
+// the last corner's, data.py's split_provoking), so that the fragment knows its side as prt
+// render does (conventions §12); TWO_SIDED also the back's radiance from its own pass.
+
 uniform mat4 u_viewProj;
 
 out vec3 v_radiance;
+flat out float v_agree;
+#if TWO_SIDED
+out vec3 v_backRadiance;
+#endif
 #if TEXTURED
 out vec2 v_uv;
 #endif
@@ -30,7 +38,7 @@ out vec3 v_albedo;
 
 #if GLOSSY
 uniform highp usampler2DArray u_faces;   // plane 0 (a, b, c) drawn vertices, plane 1 transport rows
-uniform highp sampler2DArray u_points;   // planes: position, normal, albedo | (u, v, 0), radiance
+uniform highp sampler2DArray u_points;   // planes: (position, agree), normal, albedo | (u, v, 0), radiance
 uniform int u_faceSlices;
 uniform int u_pointSlices;
 flat out ivec3 v_rows;
@@ -43,6 +51,7 @@ void main() {
   v_rows = ivec3(texelFetch(u_faces, planar(f, 1, u_faceSlices), 0).xyz);
   v_bary = vec3(k == 0 ? 1.0 : 0.0, k == 1 ? 1.0 : 0.0, k == 2 ? 1.0 : 0.0);
   vec3 position = texelFetch(u_points, planar(d, 0, u_pointSlices), 0).xyz;
+  v_agree = texelFetch(u_points, planar(int(ids.z), 0, u_pointSlices), 0).w;
   v_normal = texelFetch(u_points, planar(d, 1, u_pointSlices), 0).xyz;
   vec3 third = texelFetch(u_points, planar(d, 2, u_pointSlices), 0).xyz;
   v_radiance = texelFetch(u_points, planar(d, 3, u_pointSlices), 0).xyz;
@@ -58,6 +67,10 @@ void main() {
 #else
 in vec3 a_position;
 in vec3 a_radiance;
+in float a_agree;
+#if TWO_SIDED
+in vec3 a_backRadiance;
+#endif
 #if TEXTURED
 in vec2 a_uv;
 #endif
@@ -70,6 +83,10 @@ in vec3 a_albedo;
 
 void main() {
   v_radiance = a_radiance;
+  v_agree = a_agree;
+#if TWO_SIDED
+  v_backRadiance = a_backRadiance;
+#endif
 #if TEXTURED
   v_uv = a_uv;
 #endif
