@@ -60,8 +60,7 @@ def test_a_texel_bake_writes_its_atlas_and_info_shows_it(prt, scene_obj, tmp_pat
     assert "texels per unit length" in info.output
 
 
-def test_a_texel_transport_renders_and_the_viewer_refuses_it_in_one_line(prt, scene_obj, light,
-                                                                         tmp_path):
+def test_a_texel_transport_renders_and_the_viewer_writes_it(prt, scene_obj, light, tmp_path):
     out = tmp_path / "t.prt.npz"
     assert prt("bake", scene_obj, "-o", out, "--texels", 32, "--samples", 16,
                "--bands", 3, "-q").exit_code == 0
@@ -71,9 +70,10 @@ def test_a_texel_transport_renders_and_the_viewer_refuses_it_in_one_line(prt, sc
     assert r.exit_code == 0, r.output
     img = read_image(png)
     assert img.shape[:2] == (48, 64) and np.ptp(img[..., :3]) > 0.05
+    # (the page's pixels against prt render: tests/test_viewer_texels.py)
     v = prt("view", scene_obj, "-t", out, "-l", light, "-o", tmp_path / "site")
-    assert v.exit_code == 2 and "not shown by the viewer yet" in v.output
-    assert len(v.output.strip().splitlines()) == 1 and not (tmp_path / "site").exists()
+    assert v.exit_code == 0, v.output
+    assert (tmp_path / "site" / "scene.prtv").exists()
 
 
 def test_what_cannot_hold_a_texel_transport_refuses_it_in_one_line(prt, scene_obj, tmp_path):

@@ -7,7 +7,7 @@ import time
 
 import click
 
-from ..errors import InputError, ParameterError
+from ..errors import ParameterError
 from . import render as render_command
 from .options import progress_enabled, progress_opt, quiet_opt, say, warn
 
@@ -154,11 +154,6 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
         texture = None if texture_path is None else read_texture(texture_path)
         loaded = [load_transport(path) for path in transport_paths]
         for t, path in zip(loaded, transport_paths):
-            if t.per_texel:
-                # The page samples per-vertex transport only; its per-texel lookup is to come.
-                raise InputError(f"a {t.kind} transport (per texel of a UV atlas) is not shown "
-                                 "by the viewer yet: render it with prt render, or bake per "
-                                 "vertex for prt view", path)
             _check_view_bands(t.bands, path)
         if glossy_opts and not any(t.kind.startswith("glossy") for t in loaded):
             raise ParameterError("--specular and --exponent apply to a glossy transport; none "

@@ -41,6 +41,7 @@ from ..texture import split_uv_seams  # noqa: F401  (re-exported: the viewer dra
 from .data import (DATA_VERSION, MAX_ENV_WIDTH, MAX_VIEW_LIGHTS, TextureLayout, TransportArray,
                    ViewData, json_floats, transport_stride)
 from .glossy import glossy_entry
+from .texel import texel_entry
 
 #: A texture is stored as 8-bit sRGB (4 B/texel, decoded by the GPU) when that reproduces it
 #: to within this much (an 8-bit sRGB source decoded by prt round-trips to ~1e-7); otherwise
@@ -172,6 +173,8 @@ def transport_entry(transport, path, index: int, shader=None) -> tuple[dict, lis
         # The backs (conventions §12): a two-sided bake's own transport, else black.
         "back": back_entry,
         "back_warnings": list(getattr(diffuse, "one_sided_warnings", []) or []),
+        # A per-texel kind's atlas (conventions §11, :mod:`.texel`), None per vertex.
+        "texel": None,
     }
     return entry, arrays
 
@@ -331,10 +334,14 @@ def build_view_data(surface, transports, lightings, *, camera, width: int, heigh
 
     t_entries = []
     added = set()
+    atlases: dict = {}
     for k, (t, path) in enumerate(transports):
         glossy = str(getattr(t, "kind", "")).startswith("glossy")
         shader = make_shader(surface, t, shading if glossy else None, path=path)
         entry, arrays = transport_entry(t, path, k, shader)
+        if getattr(t, "per_texel", False):
+            entry["texel"], more = texel_entry(t, k, atlases, _name(path))
+            arrays += more
         t_entries.append(entry)
         for name, a in arrays:
             data.add(name, a)

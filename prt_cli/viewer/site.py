@@ -29,7 +29,7 @@ from .data import DATA_NAME, ViewData, write_data
 STATIC_FILES = (
     "index.html", "viewer.css",
     "main.js", "data.js", "shrotation.js", "shgrid.js", "camera.js", "renderer.js", "ui.js",
-    "glutil.js", "glossy.js", "timing.js", "shadows.js", "geometry.js",
+    "glutil.js", "glossy.js", "timing.js", "shadows.js", "geometry.js", "atlas.glsl",
     "common.glsl", "radiance.vert", "radiance.frag", "surface.vert", "surface.frag",
     "background.vert", "background.frag", "shadow.vert", "shadow.frag", "planar.glsl",
     "pass.vert", "transfer.frag", "sh.glsl", "transfer_vertex.glsl",

@@ -11,7 +11,7 @@ export class DataError extends Error {}
 
 const DTYPES = {
   float32: Float32Array, float16: Uint16Array, uint32: Uint32Array, uint8: Uint8Array,
-  float64: Float64Array,
+  float64: Float64Array, int32: Int32Array,
 };
 
 function fail(name, problem) {
@@ -144,37 +144,40 @@ function checkScene(h, a, name) {
   } else if (drawn !== vertices) {
     fail(name, "drawn vertices differ from the mesh's but no vid array maps them");
   }
-  const texels = (arrayName, L, what) => {
+  const texels = (arrayName, L, what, rows = vertices) => {
     const arr = a[arrayName];
     if (!arr) fail(name, `has no ${arrayName} array for ${what}`);
     const s = arr.shape;
     if (s[0] !== L.layers || s[1] !== L.height || s[2] !== L.width || s[3] !== 4 ||
         L.per_row * L.stride !== L.width ||
-        L.layers * L.height * L.per_row < vertices) {
+        L.layers * L.height * L.per_row < rows) {
       fail(name, `${what}: its texture layout does not fit its array`);
     }
   };
   for (const t of h.transports) {
-    texels(t.array, t.layout, `transport ${t.name}`);
+    // a per-texel transport's rows are its atlas's covered texels (conventions §11)
+    const rows = t.texel ? t.texel.rows : vertices;
+    if (t.texel) checkAtlas(t, a, h.mesh.faces, (problem) => fail(name, `transport ${t.name}: ${problem}`));
+    texels(t.array, t.layout, `transport ${t.name}`, rows);
     if (t.bands < 1 || t.bands > MAX_BANDS || t.coeffs !== t.bands * t.bands) {
       fail(name, `transport ${t.name} has ${t.coeffs} coefficients, not 1 to ${MAX_BANDS} bands`);
     }
-    if (t.glossy) checkGlossy(t, a, vertices, (problem) => fail(name, `transport ${t.name}: ${problem}`));
+    if (t.glossy) checkGlossy(t, a, rows, (problem) => fail(name, `transport ${t.name}: ${problem}`));
     if (!t.lights) fail(name, `transport ${t.name} does not say how lights combine with it`);
     // each side (the front, a two-sided bake's back): its transport and the part the
     // lights' bounce light goes through
     for (const [side, what] of [[t, ""], [t.back, "the back of "]]) {
       if (!side) continue;
-      if (side !== t) texels(side.array, side.layout, `${what}transport ${t.name}`);
+      if (side !== t) texels(side.array, side.layout, `${what}transport ${t.name}`, rows);
       if (side.direct) {
-        texels(side.direct.array, side.direct.layout, `the direct part of ${what}transport ${t.name}`);
+        texels(side.direct.array, side.direct.layout, `the direct part of ${what}transport ${t.name}`, rows);
         if (side.direct.layout.stride !== Math.ceil(t.coeffs / 4)) {
           fail(name, `the direct part of ${what}transport ${t.name} has ${side.direct.layout.stride} texels a vertex`);
         }
       }
       const ind = side.lights_indirect;
       if (ind) {
-        texels(ind.array, ind.layout, `the lights' indirect part of ${what}transport ${t.name}`);
+        texels(ind.array, ind.layout, `the lights' indirect part of ${what}transport ${t.name}`, rows);
         if (ind.coeffs !== ind.bands * ind.bands || ind.bands <= t.bands || ind.bands > MAX_BANDS ||
             ind.layout.stride !== (t.per_channel ? 3 : 1) * Math.ceil(ind.coeffs / 4)) {
           fail(name, `the lights' indirect part of ${what}transport ${t.name} is not ${t.bands}+ bands`);
@@ -195,6 +198,19 @@ function checkScene(h, a, name) {
         fail(name, `lighting ${l.name} must hold its lights' SH (${n * n} coefficients)`);
       }
     }
+  }
+}
+
+/** The atlas of a per-texel transport entry against its arrays (prt_cli/viewer/texel.py):
+ *  an N × N texel → row map of rows below P (or −1), every face corner's atlas UV. */
+function checkAtlas(t, a, faces, fail) {
+  const e = t.texel, map = a[e.map], uv = a[e.corner_uv];
+  if (!map || map.shape.length !== 2 || map.shape[0] !== e.size || map.shape[1] !== e.size) {
+    fail(`its atlas map ${e.map} is not ${e.size}×${e.size}`);
+  }
+  if (!uv || uv.length !== faces * 6) fail(`its atlas UVs ${e.corner_uv} are not 3 a face`);
+  for (let i = 0; i < map.length; i++) {
+    if (map[i] < -1 || map[i] >= e.rows) fail(`its atlas map names row ${map[i]} of ${e.rows}`);
   }
 }
 

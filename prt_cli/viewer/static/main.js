@@ -19,7 +19,7 @@ window.prtSH = sh;
 
 const SHADERS = ["common.glsl", "radiance.vert", "radiance.frag", "surface.vert", "surface.frag",
                  "background.vert", "background.frag", "shadow.vert", "shadow.frag", "planar.glsl",
-                 "pass.vert", "transfer.frag", "sh.glsl", "transfer_vertex.glsl"];
+                 "pass.vert", "transfer.frag", "sh.glsl", "transfer_vertex.glsl", "atlas.glsl"];
 
 function showError(message) {
   window.prtError = message;
@@ -160,6 +160,8 @@ async function main() {
     const mb = (b) => `${(b / 2 ** 20).toFixed(b < 2 ** 24 ? 1 : 0)} MB`;
     return `${h.mesh.vertices.toLocaleString("en")} vertices, ${h.mesh.faces.toLocaleString("en")} ` +
       `triangles · ${t.bands} bands${t.per_channel ? " RGB" : ""}` +
+      (t.texel ? ` · per texel: ${t.texel.size}×${t.texel.size} atlas, ` +
+        `${t.texel.rows.toLocaleString("en")} rows` : "") +
       (t.back ? " · two-sided (the backs have their own transport)" : "") +
       (t.glossy ? ` · ${glossyText(t, lobe)}` : "") +
       (dt ? ` · ${dt.toFixed(1)} ms between frames` : "") +

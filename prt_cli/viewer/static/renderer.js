@@ -18,7 +18,8 @@
 // 2 shadow maps with depth comparison (hardware 2×2 PCF), 3 the same maps read raw (blocker
 // search), 4 the lat-long environment, 5 the SH background's grid (RGB32F, texelFetch +
 // bilinear in the shader), 6 the direct part T⁰ of the transport shown, 7–12 the glossy
-// passes' (glossy.js). Units that a scene does not use hold a 1×1 placeholder of the right
+// passes' (glossy.js); a per-texel transport's: 10 its corners' atlas UVs (while the surface
+// draws), 13 its texel → row map, 14 and 15 its rows' radiance (front, back). Units that a scene does not use hold a 1×1 placeholder of the right
 // type, so no draw ever samples an incomplete texture. The rotated lighting reaches the
 // radiance pass in two uniform buffers (bindings 2 and 3), the glossy table the transfer
 // pass in another (binding 1).
@@ -26,9 +27,10 @@
 import { lookAt, viewProjection, depthRange, normalize, sub } from "./camera.js";
 import { apply, rotateCoeffs } from "./shrotation.js";
 import { shGrid, GRID_WIDTH, GRID_HEIGHT } from "./shgrid.js";
-import { ATTR, HEADER, PLANAR_WIDTH, ViewerError, program } from "./glutil.js";
+import { ATTR, HEADER, PLANAR_WIDTH, ViewerError, bytesOf, planarLayout, planarTexels,
+         planarTexture, program } from "./glutil.js";
 import { Glossy, lobeWeights, shConstants } from "./glossy.js";
-import { PulledGeometry } from "./geometry.js";
+import { PulledGeometry, copyIntoPlane } from "./geometry.js";
 import { PassTimer } from "./timing.js";
 import { SHADOW_TAPS, ShadowMaps } from "./shadows.js";
 
@@ -276,24 +278,31 @@ export class Renderer {
    *  with the glossy term of `glossyBands` bands (0: none), with the backs' own transport
    *  (`twoSided`) or black backs — compiled when first needed: each variant interpolates only
    *  what it uses. */
-  surfaceProgram(lights, glossyBands = 0, twoSided = false) {
-    const key = `${lights ? 1 : 0}|${glossyBands}|${twoSided ? 1 : 0}`;
+  surfaceProgram(lights, glossyBands = 0, twoSided = false, texel = false) {
+    const key = `${lights ? 1 : 0}|${glossyBands}|${twoSided ? 1 : 0}|${texel ? 1 : 0}`;
     if (!this.surfaces.has(key)) {
       const gl = this.gl, src = this.sources;
       const defs = `#define TEXTURED ${this.header.texture ? 1 : 0}\n#define LIGHTS ${lights ? 1 : 0}\n` +
         `#define GLOSSY ${glossyBands ? 1 : 0}\n#define TWO_SIDED ${twoSided ? 1 : 0}\n` +
+        `#define TEXEL ${texel ? 1 : 0}\n` +
         (glossyBands ? `#define GLOSSY_BANDS ${glossyBands}\n` : "");
       const glossy = glossyBands ? shConstants(glossyBands) + src["sh.glsl"] +
         src["transfer_vertex.glsl"] : "";
       const p = program(gl, HEADER + defs + src["planar.glsl"] + src["surface.vert"],
                         HEADER + defs + src["common.glsl"] + "\n" + SHADOW_TAPS + src["planar.glsl"] +
-                        glossy +
+                        (texel ? src["atlas.glsl"] : "") + glossy +
                         src["surface.frag"],
                         ["surface.vert", `surface.frag (${defs.trim().replace(/\n/g, ", ")})`]);
       gl.useProgram(p.program);
       gl.uniform1i(p.u.u_albedoTex, 1);
       gl.uniform1i(p.u.u_shadow, 2);
       gl.uniform1i(p.u.u_shadowDepth, 3);
+      if (texel) {
+        gl.uniform1i(p.u.u_cornerUV, 10);
+        gl.uniform1i(p.u.u_atlasRows, 13);
+        gl.uniform1i(p.u.u_rowLight, 14);
+        if (p.u.u_backRowLight) gl.uniform1i(p.u.u_backRowLight, 15);
+      }
       this.surfaces.set(key, p);
     }
     return this.surfaces.get(key);
@@ -332,6 +341,67 @@ export class Renderer {
     return this.cache;
   }
 
+  /** The buffers and textures of the per-texel rows' radiance (front and back), sized for
+   *  the most rows of the scene's per-texel transports (made on first use). */
+  rowTargets() {
+    if (this.rows) return this.rows;
+    const gl = this.gl, h = this.header;
+    const texels = h.transports.filter((t) => t.texel);
+    const most = Math.max(...texels.map((t) => t.texel.rows)), L = planarLayout(most, 1);
+    const make = () => {
+      const buf = gl.createBuffer();
+      gl.bindBuffer(gl.ARRAY_BUFFER, buf);
+      gl.bufferData(gl.ARRAY_BUFFER, L.slices * L.height * PLANAR_WIDTH * 16, gl.DYNAMIC_COPY);
+      gl.bindBuffer(gl.ARRAY_BUFFER, null);
+      return buf;
+    };
+    const twoSided = texels.some((t) => t.back);
+    this.rows = { L, buf: make(), tex: planarTexture(gl, 14, L, null),
+                  backBuf: twoSided ? make() : null,
+                  backTex: planarTexture(gl, 15, twoSided ? L : planarLayout(1, 1), null) };
+    this.rows.bytes = (twoSided ? 4 : 2) * bytesOf(L);
+    return this.rows;
+  }
+
+  /** The atlas of per-texel transport `t` on the GPU (made when first shown, shared by the
+   *  transports of the same atlas): its texel → row map (R32I) and its corners' atlas UVs
+   *  (planar, one corner a row). */
+  atlas(t) {
+    const gl = this.gl, a = this.scene.arrays, e = t.texel;
+    this.atlases ??= new Map();
+    if (!this.atlases.has(e.map)) {
+      const map = gl.createTexture();
+      gl.activeTexture(gl.TEXTURE13);
+      gl.bindTexture(gl.TEXTURE_2D, map);
+      gl.pixelStorei(gl.UNPACK_ALIGNMENT, 4);
+      gl.texImage2D(gl.TEXTURE_2D, 0, gl.R32I, e.size, e.size, 0, gl.RED_INTEGER, gl.INT, a[e.map]);
+      gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
+      gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
+      const corners = a[e.corner_uv].length / 2, L = planarLayout(corners, 1);
+      const uv = planarTexture(gl, 10, L, planarTexels(Float32Array, a[e.corner_uv], corners, 2, 1, 4));
+      gl.activeTexture(gl.TEXTURE0);
+      this.atlases.set(e.map, { map, uv, L, bytes: 4 * e.size * e.size + bytesOf(L) });
+    }
+    return this.atlases.get(e.map);
+  }
+
+  /** Bind what the per-texel surface variant `p` reads for transport `t`. */
+  bindTexel(p, t) {
+    const gl = this.gl, at = this.atlas(t), r = this.rowTargets();
+    gl.activeTexture(gl.TEXTURE10);
+    gl.bindTexture(gl.TEXTURE_2D_ARRAY, at.uv);
+    gl.activeTexture(gl.TEXTURE13);
+    gl.bindTexture(gl.TEXTURE_2D, at.map);
+    gl.activeTexture(gl.TEXTURE14);
+    gl.bindTexture(gl.TEXTURE_2D_ARRAY, r.tex);
+    gl.activeTexture(gl.TEXTURE15);
+    gl.bindTexture(gl.TEXTURE_2D_ARRAY, r.backTex);
+    gl.activeTexture(gl.TEXTURE0);
+    gl.uniform1i(p.u.u_cornerSlices, at.L.slices);
+    gl.uniform1i(p.u.u_atlasSize, t.texel.size);
+    gl.uniform1i(p.u.u_rowSlices, planarLayout(t.texel.rows, 1).slices);
+  }
+
   /** Exit radiance of every drawn vertex for transport `view.transport` and the rotated
    *  lighting `rot` (:meth:`rotated`), by transform feedback into the radiance buffer (when
    *  they changed). */
@@ -342,8 +412,20 @@ export class Renderer {
     const t = h.transports[view.transport], lt = h.lightings[view.lighting];
     gl.useProgram(this.radiance.program);
     const k = Math.min(lt.bands, t.bands) ** 2;
-    this.radiancePass(t, t, rot, k, this.radianceBuf, this.drawn);
-    if (t.back) this.radiancePass(t, t.back, rot, k, this.backRadianceBuf, this.drawn);
+    if (t.texel) {
+      // per texel: every row's Σ l·T (no albedo: the fragment multiplies its own), copied
+      // into the rows' textures the surface reads through the atlas
+      const r = this.rowTargets();
+      this.radiancePass(t, t, rot, k, r.buf, t.texel.rows, true);
+      copyIntoPlane(gl, 14, r.tex, planarLayout(t.texel.rows, 1), 0, r.buf);
+      if (t.back) {
+        this.radiancePass(t, t.back, rot, k, r.backBuf, t.texel.rows, true);
+        copyIntoPlane(gl, 15, r.backTex, planarLayout(t.texel.rows, 1), 0, r.backBuf);
+      }
+    } else {
+      this.radiancePass(t, t, rot, k, this.radianceBuf, this.drawn);
+      if (t.back) this.radiancePass(t, t.back, rot, k, this.backRadianceBuf, this.drawn);
+    }
     this.radianceKey = key;
     return true;
   }
@@ -351,8 +433,9 @@ export class Renderer {
   /** One run of the radiance pass over `count` points into `buffer`: side `side` of
    *  transport `t` (its front: `t` itself; a two-sided bake's back: `t.back`) — its
    *  transport and what the lights' bounce light goes through there (data.py: side_entry) —
-   *  under the rotated lighting `rot` over its first `k` coefficients. */
-  radiancePass(t, side, rot, k, buffer, count) {
+   *  under the rotated lighting `rot` over its first `k` coefficients. `rows`: the points are
+   *  a per-texel transport's rows (row = point, no albedo), not the drawn vertices. */
+  radiancePass(t, side, rot, k, buffer, count, rows = false) {
     const gl = this.gl, h = this.header, u = this.radiance.u;
     this.texelArray(side.array, side.layout, 0);
     const lights = Boolean(t.lights.bounce && rot.lightsSH);
@@ -385,9 +468,9 @@ export class Renderer {
     gl.uniform1i(u.u_channelTexels, Math.ceil(t.coeffs / 4));
     gl.uniform1i(u.u_texels, Math.ceil(k / 4));
     gl.uniform1i(u.u_perChannel, t.per_channel ? 1 : 0);
-    gl.uniform1i(u.u_split, h.mesh.split ? 1 : 0);
-    gl.uniform1i(u.u_textured, h.texture ? 1 : 0);
-    gl.bindVertexArray(this.radianceVao);
+    gl.uniform1i(u.u_split, !rows && h.mesh.split ? 1 : 0);
+    gl.uniform1i(u.u_textured, rows || h.texture ? 1 : 0);
+    gl.bindVertexArray(rows ? this.emptyVao : this.radianceVao);
     gl.bindTransformFeedback(gl.TRANSFORM_FEEDBACK, this.feedback);
     gl.bindBufferBase(gl.TRANSFORM_FEEDBACK_BUFFER, 0, buffer);
     gl.enable(gl.RASTERIZER_DISCARD);
@@ -436,7 +519,7 @@ export class Renderer {
     timer.begin("radiance");
     let ran = this.updateRadiance(view, rot);
     if (glossy) {
-      if (this.copiedKey !== this.radianceKey) {
+      if (!t.texel && this.copiedKey !== this.radianceKey) {
         this.pulled.copyRadiance(this.radianceBuf);
         this.copiedKey = this.radianceKey;
       }
@@ -475,7 +558,7 @@ export class Renderer {
 
     // surface
     const s = this.surfaceProgram(Boolean(lights), glossy ? glossy.bands : 0,
-                                  Boolean(t.back) && !glossy), u = s.u;
+                                  Boolean(t.back) && !glossy, Boolean(t.texel)), u = s.u;
     gl.useProgram(s.program);
     const local = { ...frame, origin: sub(frame.origin, this.frameOrigin) };
     gl.uniformMatrix4fv(u.u_viewProj, false,
@@ -503,6 +586,12 @@ export class Renderer {
       gl.uniform1f(u.u_exponent, glossy.exponent);
       gl.uniform1fv(u.u_rho, Float32Array.from(lobeWeights(glossy.exponent, glossy.bands)));
       const corners = this.glossy.bind(s, view.transport);
+      if (t.texel) this.bindTexel(s, t);
+      gl.bindVertexArray(this.emptyVao);
+      gl.drawArrays(gl.TRIANGLES, 0, corners);
+    } else if (t.texel) {
+      const corners = this.pulled.bind(s);
+      this.bindTexel(s, t);
       gl.bindVertexArray(this.emptyVao);
       gl.drawArrays(gl.TRIANGLES, 0, corners);
     } else {
@@ -573,7 +662,9 @@ export class Renderer {
     const size = (L) => (L ? L.width * L.height * L.layers * 16 : 0);
     const side = (x) => (x ? size(x.layout) + size(x.direct && x.direct.layout) +
       size(x.lights_indirect && x.lights_indirect.layout) : 0);
-    return side(t) + side(t.back) +
+    const texel = t.texel && this.rows ? this.rows.bytes + this.atlas(t).bytes +
+      (t.glossy ? 0 : this.pulled.bytes()) : 0;
+    return side(t) + side(t.back) + texel +
       (this.glossy && t.glossy ? this.glossy.bytes(ti) : 0);
   }
 

@@ -35,9 +35,14 @@ uniform float u_shadowSpan;    // world size of the shadow map's side (and of it
 uniform float u_shadowTexels;  // its resolution
 uniform bool u_shadowed;       // false for an unshadowed bake: its lights cast no shadow either
 
-in vec3 v_radiance;
+#define PULLED (GLOSSY || TEXEL)
+#define ALBEDO ((LIGHTS || PULLED) && !TEXTURED)
+
 flat in float v_agree;
-#if TWO_SIDED
+#if !TEXEL
+in vec3 v_radiance;
+#endif
+#if TWO_SIDED && !TEXEL
 in vec3 v_backRadiance;
 #endif
 #if TEXTURED
@@ -46,9 +51,16 @@ in vec2 v_uv;
 #if LIGHTS || GLOSSY
 in vec3 v_normal;
 in vec3 v_world;
-#if !TEXTURED
+#endif
+#if ALBEDO
 in vec3 v_albedo;
 #endif
+#if TEXEL
+// atlas.glsl (atlasTaps, atlasLight) is compiled in front of this file: the rows' radiance
+// Σ l·T of the front (and of a two-sided bake's back), per row, from the radiance pass
+uniform highp sampler2DArray u_rowLight;
+uniform highp sampler2DArray u_backRowLight;
+uniform int u_rowSlices;
 #endif
 #if GLOSSY
 uniform vec3 u_eye;        // the camera's origin
@@ -174,17 +186,30 @@ float lobeOverCap(int k, vec3 n, vec3 r) {
 
 void main() {
   bool front = gl_FrontFacing == (v_agree > 0.5);
-#if TWO_SIDED
-  vec3 radiance = front ? v_radiance : v_backRadiance;
-#else
+#if !TWO_SIDED
   if (!front) {
     o_color = vec4(0.0, 0.0, 0.0, 1.0);     // one-sided: a back radiates nothing
     return;
   }
+#endif
+#if TEXEL
+  // per texel: the rows' radiance read through the atlas at this fragment, times the albedo
+  atlasTaps(v_atlas);
+#if TWO_SIDED
+  vec3 radiance = front ? atlasLight(u_rowLight, u_rowSlices) : atlasLight(u_backRowLight, u_rowSlices);
+#else
+  vec3 radiance = atlasLight(u_rowLight, u_rowSlices);
+#endif
+#elif TWO_SIDED
+  vec3 radiance = front ? v_radiance : v_backRadiance;
+#else
   vec3 radiance = v_radiance;
 #endif
 #if TEXTURED
   vec3 albedo = texture(u_albedoTex, vec2(v_uv.x, 1.0 - v_uv.y)).rgb;
+  vec3 L = radiance * albedo;
+#elif TEXEL
+  vec3 albedo = v_albedo;
   vec3 L = radiance * albedo;
 #else
   vec3 L = radiance;

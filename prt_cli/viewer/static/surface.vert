@@ -14,15 +14,24 @@
 // k = gl_VertexID mod 3 of face ⌊gl_VertexID / 3⌋ passes the unit vector e_k, which the
 // rasteriser interpolates into the pixel's barycentrics.
 
+// TEXEL (a per-texel transport, conventions §11) is pulled the same way: each corner passes its
+// face corner's atlas UV (u_cornerUV, per corner 3f + k), which the rasteriser interpolates
+// into the fragment's atlas UV; the radiance is the fragment's (atlas.glsl), not the corners'.
+//
 // Every variant passes which way the triangle's winding relates to its front (v_agree, flat:
 // the last corner's, data.py's split_provoking), so that the fragment knows its side as prt
 // render does (conventions §12); TWO_SIDED also the back's radiance from its own pass.
 
+#define PULLED (GLOSSY || TEXEL)
+#define ALBEDO ((LIGHTS || PULLED) && !TEXTURED)
+
 uniform mat4 u_viewProj;
 
-out vec3 v_radiance;
 flat out float v_agree;
-#if TWO_SIDED
+#if !TEXEL
+out vec3 v_radiance;
+#endif
+#if TWO_SIDED && !TEXEL
 out vec3 v_backRadiance;
 #endif
 #if TEXTURED
@@ -31,31 +40,48 @@ out vec2 v_uv;
 #if LIGHTS || GLOSSY
 out vec3 v_normal;
 out vec3 v_world;
-#if !TEXTURED
+#endif
+#if ALBEDO
 out vec3 v_albedo;
 #endif
+#if TEXEL
+out vec2 v_atlas;
+uniform highp sampler2DArray u_cornerUV;   // each face corner's atlas UV (planar, 3f + k)
+uniform int u_cornerSlices;
 #endif
 
-#if GLOSSY
+#if PULLED
 uniform highp usampler2DArray u_faces;   // plane 0 (a, b, c) drawn vertices, plane 1 transport rows
 uniform highp sampler2DArray u_points;   // planes: (position, agree), normal, albedo | (u, v, 0), radiance
 uniform int u_faceSlices;
 uniform int u_pointSlices;
+#if GLOSSY && !TEXEL
 flat out ivec3 v_rows;
 out vec3 v_bary;
+#endif
 
 void main() {
   int f = gl_VertexID / 3, k = gl_VertexID - 3 * f;
   uvec4 ids = texelFetch(u_faces, planar(f, 0, u_faceSlices), 0);
   int d = int(k == 0 ? ids.x : (k == 1 ? ids.y : ids.z));
+#if GLOSSY && !TEXEL
   v_rows = ivec3(texelFetch(u_faces, planar(f, 1, u_faceSlices), 0).xyz);
   v_bary = vec3(k == 0 ? 1.0 : 0.0, k == 1 ? 1.0 : 0.0, k == 2 ? 1.0 : 0.0);
-  vec3 position = texelFetch(u_points, planar(d, 0, u_pointSlices), 0).xyz;
+#endif
+#if TEXEL
+  v_atlas = texelFetch(u_cornerUV, planar(gl_VertexID, 0, u_cornerSlices), 0).xy;
+#endif
+  vec4 first = texelFetch(u_points, planar(d, 0, u_pointSlices), 0);
+  vec3 position = first.xyz;
   v_agree = texelFetch(u_points, planar(int(ids.z), 0, u_pointSlices), 0).w;
+#if LIGHTS || GLOSSY
   v_normal = texelFetch(u_points, planar(d, 1, u_pointSlices), 0).xyz;
-  vec3 third = texelFetch(u_points, planar(d, 2, u_pointSlices), 0).xyz;
-  v_radiance = texelFetch(u_points, planar(d, 3, u_pointSlices), 0).xyz;
   v_world = position;
+#endif
+  vec3 third = texelFetch(u_points, planar(d, 2, u_pointSlices), 0).xyz;
+#if !TEXEL
+  v_radiance = texelFetch(u_points, planar(d, 3, u_pointSlices), 0).xyz;
+#endif
 #if TEXTURED
   v_uv = third.xy;
 #else
