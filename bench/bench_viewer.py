@@ -39,6 +39,14 @@ surface pass; the GPU textures each takes; beside the diffuse frames of the same
 (1,024 coefficients a vertex, random values) under a 32-band lighting, orbit and light turning,
 and the exact 32-band SH rotation in JavaScript.
 
+Per texel (``--texel-sizes``, default 512,2048; ``--texel-mesh`` vertices, default 10 k): the
+height field with UVs over ``--texel-coverage`` (0.5) of an N×N atlas (one chart; the rows are
+its covered texels, about coverage × N²), a ``diffuse-texel`` transport of random values (the
+cost depends on the rows, the atlas and the bands), camera orbit and light turning, each frame
+split into its parts — the radiance pass over the rows (per light change), the surface pass
+(per fragment: 4 reads of the texel → row map, 4 of the rows' radiance) — and the GPU textures;
+beside the per-vertex diffuse frames of the same mesh.
+
 The README's screenshot (docs/viewer.png) is taken by the tests, which also check it equals
 ``prt render``: ``PRT_VIEWER_SCREENSHOT=docs/viewer.png .venv/bin/python -m pytest
 tests/test_viewer_lights.py -k readme``.
@@ -242,6 +250,47 @@ def bench_bands32(context, server, root, n_vertices, args):
             "rotation_ms": rot}
 
 
+def bench_texels(context, server, root, n_vertices, size, args):
+    """One per-texel row: the height field's UVs over ``args.texel_coverage`` of a size² atlas,
+    a diffuse-texel transport of random values; (per-vertex row, per-texel row) of frames."""
+    from prt_cli.atlas import Atlas
+
+    mesh = height_field(n_vertices)
+    v = np.asarray(mesh.vertices)
+    side = math.sqrt(args.texel_coverage)
+    uv = np.stack([(v[:, 0] + 2.0) / 4.0, (v[:, 2] + 2.0) / 4.0], axis=1) * side
+    corner_uv = uv[np.asarray(mesh.faces)]
+    t0 = time.perf_counter()
+    atlas = Atlas.from_uvs(corner_uv, size)
+    raster_s = time.perf_counter() - t0
+    rng = np.random.default_rng(3)
+    n2 = args.bands * args.bands
+    values = (rng.random((atlas.n_texels, n2), dtype=np.float32) * 0.05)
+    values[:, 0] += 0.3
+    meta = {"fingerprint": mesh.fingerprint, "mode": "shadowed", "kind": "diffuse-texel"}
+    arrays = {"texel_rows": atlas.texel_rows, "coverage": atlas.coverage.astype(np.uint8),
+              "atlas_uv": atlas.corner_uv.astype(np.float32)}
+    texel = Transport(values, meta, None, arrays)
+    light = [(lighting(args.bands), "bench.npz")]
+    out = []
+    for label, t in (("per vertex", Transport(bake_unshadowed(mesh, args.bands),
+                                               {"fingerprint": mesh.fingerprint,
+                                                "mode": "shadowed"})),
+                     (f"texel {size}²", texel)):
+        renderer = R.Renderer(mesh, t)
+        camera = R.frame_bounding_sphere(renderer.vertices, args.width, args.height,
+                                         view=(0.3, 0.8, 0.6))
+        name = f"texel{size}-{'v' if label == 'per vertex' else 't'}"
+        page, nbytes, _ = site(context, server, root, name, renderer, t, light, camera, args)
+        page.evaluate("prtView.benchmark(2, 'light')")              # warm-up: upload, compile
+        cam = page.evaluate(f"prtView.benchmark({args.frames}, 'camera')")
+        turn = page.evaluate(f"prtView.benchmark({args.frames}, 'light')")
+        page.close()
+        out.append({"label": label, "rows": atlas.n_texels if t is texel else mesh.n_vertices,
+                    "bytes": nbytes, "camera": cam, "light": turn, "raster_s": raster_s})
+    return out
+
+
 def print_glossy(rows) -> None:
     for r in rows:
         c, t = r["camera"], r["light"]
@@ -264,8 +313,12 @@ def main() -> None:
     ap.add_argument("--glossy-frames", type=int, default=7)
     ap.add_argument("--clusters", default="64,256")
     ap.add_argument("--bands32-size", type=int, default=10000)
+    ap.add_argument("--texel-sizes", default="512,2048")
+    ap.add_argument("--texel-mesh", type=int, default=10000)
+    ap.add_argument("--texel-coverage", type=float, default=0.5)
     ap.add_argument("--skip-diffuse", action="store_true",
-                    help="only the glossy and 32-band tables")
+                    help="only the glossy, per-texel and 32-band tables")
+    ap.add_argument("--only-texels", action="store_true", help="only the per-texel table")
     args = ap.parse_args()
     from playwright.sync_api import sync_playwright
 
@@ -284,6 +337,20 @@ def main() -> None:
                   f"{'ns/vert':>8} {'1st ms':>7} {'orbit ms':>9} {'light ms':>9} "
                   f"{'sun orbit':>9} {'sun light':>9} {'bounce':>9} {'render ms':>10} "
                   f"{'SH16 ms':>8}")
+            print(f"\nper texel, {args.bands} bands, {args.width}x{args.height}, a "
+                  f"{args.texel_mesh:,}-vertex mesh over {args.texel_coverage:.0%} of the "
+                  "atlas: median ms (radiance: the pass over the rows or vertices, per light "
+                  "change; surface: per frame)")
+            print(f"{'transport':>14} {'rows':>10} {'file MB':>8} {'GPU MB':>8} {'orbit':>8} "
+                  f"{'light':>8} {'radiance':>9} {'surface':>8}")
+            for size in (int(x) for x in args.texel_sizes.split(",")):
+                for r in bench_texels(context, server, root, args.texel_mesh, size, args):
+                    c, t = r["camera"], r["light"]
+                    print(f"{r['label']:>14} {r['rows']:>10,} {r['bytes'] / 1e6:>8.1f} "
+                          f"{t['textureBytes'] / 2 ** 20:>8.1f} {c['frameMs']:>8.1f} "
+                          f"{t['frameMs']:>8.1f} {t['radianceMs']:>9.1f} {t['surfaceMs']:>8.1f}")
+            if args.only_texels:
+                return
             for n in ([] if args.skip_diffuse else (int(x) for x in args.sizes.split(","))):
                 r = bench_size(context, server, root, n, args)
                 print(f"{r['vertices']:>10,} {r['bytes'] / 1e6:>8.1f} "
