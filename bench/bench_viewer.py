@@ -333,10 +333,6 @@ def main() -> None:
                   "(WebGL2 on SwiftShader) vs prt render on the CPU, same machine, same run")
             print(f"load average before: {' '.join(f'{x:.1f}' for x in os.getloadavg())} "
                   f"({os.cpu_count()} cores; other work on the machine slows both sides)")
-            print(f"{'vertices':>10} {'file MB':>8} {'B/vert':>7} {'load ms':>8} "
-                  f"{'ns/vert':>8} {'1st ms':>7} {'orbit ms':>9} {'light ms':>9} "
-                  f"{'sun orbit':>9} {'sun light':>9} {'bounce':>9} {'render ms':>10} "
-                  f"{'SH16 ms':>8}")
             print(f"\nper texel, {args.bands} bands, {args.width}x{args.height}, a "
                   f"{args.texel_mesh:,}-vertex mesh over {args.texel_coverage:.0%} of the "
                   "atlas: median ms (radiance: the pass over the rows or vertices, per light "
@@ -351,6 +347,10 @@ def main() -> None:
                           f"{t['frameMs']:>8.1f} {t['radianceMs']:>9.1f} {t['surfaceMs']:>8.1f}")
             if args.only_texels:
                 return
+            print(f"\n{'vertices':>10} {'file MB':>8} {'B/vert':>7} {'load ms':>8} "
+                  f"{'ns/vert':>8} {'1st ms':>7} {'orbit ms':>9} {'light ms':>9} "
+                  f"{'sun orbit':>9} {'sun light':>9} {'bounce':>9} {'render ms':>10} "
+                  f"{'SH16 ms':>8}")
             for n in ([] if args.skip_diffuse else (int(x) for x in args.sizes.split(","))):
                 r = bench_size(context, server, root, n, args)
                 print(f"{r['vertices']:>10,} {r['bytes'] / 1e6:>8.1f} "
