@@ -18,16 +18,19 @@
 // 2 shadow maps with depth comparison (hardware 2×2 PCF), 3 the same maps read raw (blocker
 // search), 4 the lat-long environment, 5 the SH background's grid (RGB32F, texelFetch +
 // bilinear in the shader), 6 the direct part T⁰ of the transport shown, 7–12 the glossy
-// passes' (glossy.js). Units that a scene does not use hold a 1×1 placeholder of the right
+// passes' (glossy.js); a per-texel transport's: 10 its corners' atlas UVs (while the surface
+// draws), 13 its texel → row map, 14 and 15 its rows' radiance (front, back). Units that a scene does not use hold a 1×1 placeholder of the right
 // type, so no draw ever samples an incomplete texture. The rotated lighting reaches the
 // radiance pass in two uniform buffers (bindings 2 and 3), the glossy table the transfer
 // pass in another (binding 1).
 
-import { lookAt, viewProjection, depthRange, normalize } from "./camera.js";
+import { lookAt, viewProjection, depthRange, normalize, sub } from "./camera.js";
 import { apply, rotateCoeffs } from "./shrotation.js";
 import { shGrid, GRID_WIDTH, GRID_HEIGHT } from "./shgrid.js";
-import { ATTR, HEADER, PLANAR_WIDTH, ViewerError, program } from "./glutil.js";
+import { ATTR, HEADER, PLANAR_WIDTH, ViewerError, bytesOf, planarLayout, planarTexels,
+         planarTexture, program } from "./glutil.js";
 import { Glossy, lobeWeights, shConstants } from "./glossy.js";
+import { PulledGeometry, copyIntoPlane } from "./geometry.js";
 import { PassTimer } from "./timing.js";
 import { SHADOW_TAPS, ShadowMaps } from "./shadows.js";
 
@@ -35,17 +38,22 @@ export { ViewerError };
 
 const TONEMAPS = { clamp: 0, reinhard: 1, aces: 2 };
 const BACKGROUNDS = { color: 0, env: 1, sh: 2, transparent: -1 };
-/** The radiance pass's two uniform blocks (radiance.vert), `Lighting` (l, or l + l_L when
- *  `lightsSH` is given: the bounce light through T − T⁰) and `LightsSH` (l_L), each 3 ×
- *  `perChannel` vec4: coefficient i < `count` of channel c at vec4 c·perChannel + ⌊i/4⌋.
- *  Sums in float64, then float32: prt render's float32(l + l_L). */
-function lightingBlocks(rotated, lightsSH, count, perChannel) {
+/** The radiance pass's two uniform blocks (radiance.vert), `Lighting` and `LightsSH`, each 3 ×
+ *  `perChannel` vec4: coefficient i of channel c at vec4 c·perChannel + ⌊i/4⌋. `Lighting`
+ *  holds the first `count` coefficients of l — of l + l_L when the lights' SH goes through
+ *  T − T⁰ (`mode` 1; sums in float64, then float32: prt render's float32(l + l_L)) — and
+ *  `LightsSH` the first `extraCount` of l_L (`mode` 1 or 2, else zeros). */
+function lightingBlocks(rotated, lightsSH, count, perChannel, mode, extraCount) {
   const light = new Float32Array(3 * perChannel * 4), extra = new Float32Array(3 * perChannel * 4);
+  const at = (i, c) => (c * perChannel + (i >> 2)) * 4 + (i & 3);
   for (let i = 0; i < count; i++) {
     for (let c = 0; c < 3; c++) {
-      const at = (c * perChannel + (i >> 2)) * 4 + (i & 3), x = lightsSH ? lightsSH[i * 3 + c] : 0;
-      light[at] = rotated[i * 3 + c] + x;
-      extra[at] = x;
+      light[at(i, c)] = rotated[i * 3 + c] + (mode === 1 ? lightsSH[i * 3 + c] : 0);
+    }
+  }
+  if (mode) {
+    for (let i = 0; i < extraCount; i++) {
+      for (let c = 0; c < 3; c++) extra[at(i, c)] = lightsSH[i * 3 + c];
     }
   }
   return [light, extra];
@@ -60,8 +68,13 @@ export class Renderer {
     this.width = h.view.width;
     this.height = h.view.height;
     this.checkLimits();
-    // vec4 per channel of the lighting blocks: the most coefficients a transport uses
-    this.channelVec4 = Math.max(1, ...h.transports.map((t) => Math.ceil(t.coeffs / 4)));
+    // the arrays' positions are relative to this world point (data.py): cameras and lights
+    // are moved by it in float64 before any matrix is made
+    this.frameOrigin = h.mesh.frame_origin;
+    // vec4 per channel of the lighting blocks: the most coefficients a transport uses (its
+    // lights' indirect part at more bands included)
+    this.channelVec4 = Math.max(1, ...h.transports.map((t) => Math.ceil(
+      Math.max(t.coeffs, t.lights_indirect ? t.lights_indirect.coeffs : 0) / 4)));
     this.radiance = program(gl, `${HEADER}#define CHANNEL_VEC4 ${this.channelVec4}\n${sources["radiance.vert"]}`,
                             HEADER + sources["radiance.frag"], ["radiance.vert", "radiance.frag"],
                             ["v_radiance"]);
@@ -75,7 +88,9 @@ export class Renderer {
       return buf;
     });
     gl.bindBuffer(gl.UNIFORM_BUFFER, null);
-    this.glossy = h.transports.some((t) => t.glossy) ? new Glossy(gl, scene, sources) : null;
+    this.pulled = new PulledGeometry(gl, scene);    // the unindexed surface's corners
+    this.glossy = h.transports.some((t) => t.glossy) ? new Glossy(gl, scene, sources, this.pulled)
+      : null;
     this.sources = sources;
     this.surfaces = new Map();      // variants by split-off lights or not (surfaceProgram)
     // one background program per kind (colour, env, sh): no branch between them per pixel
@@ -107,7 +122,10 @@ export class Renderer {
         `browser's ${vp[0]}×${vp[1]} limit; write the viewer with a smaller --width/--height`);
     }
     for (const t of h.transports) {
-      for (const L of [t.layout, t.direct && t.direct.layout].filter(Boolean)) {
+      const sides = [t, t.back].filter(Boolean);
+      const layouts = sides.flatMap((x) => [x.layout, x.direct && x.direct.layout,
+                                             x.lights_indirect && x.lights_indirect.layout]);
+      for (const L of layouts.filter(Boolean)) {
         if (L.width > maxTex || L.height > maxTex || L.layers > maxLayers) {
           throw new ViewerError(`transport ${t.name} needs a ${L.width}×${L.height}` +
             `×${L.layers} texture array; this browser allows ${maxTex}×${maxTex}×${maxLayers}`);
@@ -146,6 +164,11 @@ export class Renderer {
     // whole rows of 2048 texels, so the glossy surface can copy it into a texture
     this.radianceBuf = buffer(Math.ceil(this.drawn / PLANAR_WIDTH) * PLANAR_WIDTH * 16,
                               gl.DYNAMIC_COPY);
+    // the backs' radiance of a two-sided per-vertex bake (conventions §12)
+    const twoSided = this.header.transports.some((t) => t.back && !t.texel);
+    this.backRadianceBuf = twoSided ? buffer(this.drawn * 16, gl.DYNAMIC_COPY) : null;
+    // whether each triangle's winding agrees with its front, at its last corner (data.py)
+    const agree = a.agree ? buffer(a.agree) : null;
     // the surface pass
     this.vao = gl.createVertexArray();
     gl.bindVertexArray(this.vao);
@@ -154,6 +177,8 @@ export class Renderer {
     if (albedo) attrib(albedo, "albedo", 3);
     if (uv) attrib(uv, "uv", 2);
     attrib(this.radianceBuf, "radiance", 4);
+    if (this.backRadianceBuf) attrib(this.backRadianceBuf, "backRadiance", 4);
+    if (agree) attrib(agree, "agree", 1);
     const ibuf = gl.createBuffer();
     gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, ibuf);
     gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, a.index, gl.STATIC_DRAW);
@@ -168,6 +193,8 @@ export class Renderer {
     if (!albedo) gl.vertexAttrib3f(ATTR.albedo, 1, 1, 1);
     if (!uv) gl.vertexAttrib2f(ATTR.uv, 0, 0);
     if (!vid) gl.vertexAttribI4ui(ATTR.vid, 0, 0, 0, 0);
+    if (!agree) gl.vertexAttrib1f(ATTR.agree, this.header.mesh.winding === "disagrees" ? 0 : 1);
+    if (!this.backRadianceBuf) gl.vertexAttrib4f(ATTR.backRadiance, 0, 0, 0, 1);
     this.feedback = gl.createTransformFeedback();
     this.emptyVao = gl.createVertexArray();
   }
@@ -227,7 +254,8 @@ export class Renderer {
     gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
     this.shGridKey = null;
     this.shadows = new ShadowMaps(gl, h, this.shadow);
-    // the direct part T⁰ (unit 6): a placeholder until a transport that has one is shown
+    // the direct part T⁰ or the indirect part at more bands (unit 6): a placeholder until a
+    // transport that has one is shown
     this.directPlaceholder = gl.createTexture();
     gl.activeTexture(gl.TEXTURE6);
     gl.bindTexture(gl.TEXTURE_2D_ARRAY, this.directPlaceholder);
@@ -239,7 +267,7 @@ export class Renderer {
     // samplers of each program
     gl.useProgram(this.radiance.program);
     gl.uniform1i(this.radiance.u.u_transport, 0);
-    gl.uniform1i(this.radiance.u.u_direct, 6);
+    gl.uniform1i(this.radiance.u.u_extra, 6);
     gl.useProgram(this.backgrounds[1].program);
     gl.uniform1i(this.backgrounds[1].u.u_map, 4);
     gl.useProgram(this.backgrounds[2].program);
@@ -247,26 +275,34 @@ export class Renderer {
   }
 
   /** The surface program for this scene's texturing, with or without split-off lights, and
-   *  with the glossy term of `glossyBands` bands (0: none) — compiled when first needed: each
-   *  variant interpolates only what it uses. */
-  surfaceProgram(lights, glossyBands = 0) {
-    const key = `${lights ? 1 : 0}|${glossyBands}`;
+   *  with the glossy term of `glossyBands` bands (0: none), with the backs' own transport
+   *  (`twoSided`) or black backs — compiled when first needed: each variant interpolates only
+   *  what it uses. */
+  surfaceProgram(lights, glossyBands = 0, twoSided = false, texel = false) {
+    const key = `${lights ? 1 : 0}|${glossyBands}|${twoSided ? 1 : 0}|${texel ? 1 : 0}`;
     if (!this.surfaces.has(key)) {
       const gl = this.gl, src = this.sources;
       const defs = `#define TEXTURED ${this.header.texture ? 1 : 0}\n#define LIGHTS ${lights ? 1 : 0}\n` +
-        `#define GLOSSY ${glossyBands ? 1 : 0}\n` +
+        `#define GLOSSY ${glossyBands ? 1 : 0}\n#define TWO_SIDED ${twoSided ? 1 : 0}\n` +
+        `#define TEXEL ${texel ? 1 : 0}\n` +
         (glossyBands ? `#define GLOSSY_BANDS ${glossyBands}\n` : "");
       const glossy = glossyBands ? shConstants(glossyBands) + src["sh.glsl"] +
         src["transfer_vertex.glsl"] : "";
       const p = program(gl, HEADER + defs + src["planar.glsl"] + src["surface.vert"],
                         HEADER + defs + src["common.glsl"] + "\n" + SHADOW_TAPS + src["planar.glsl"] +
-                        glossy +
+                        (texel ? src["atlas.glsl"] : "") + glossy +
                         src["surface.frag"],
                         ["surface.vert", `surface.frag (${defs.trim().replace(/\n/g, ", ")})`]);
       gl.useProgram(p.program);
       gl.uniform1i(p.u.u_albedoTex, 1);
       gl.uniform1i(p.u.u_shadow, 2);
       gl.uniform1i(p.u.u_shadowDepth, 3);
+      if (texel) {
+        gl.uniform1i(p.u.u_cornerUV, 10);
+        gl.uniform1i(p.u.u_atlasRows, 13);
+        gl.uniform1i(p.u.u_rowLight, 14);
+        if (p.u.u_backRowLight) gl.uniform1i(p.u.u_backRowLight, 15);
+      }
       this.surfaces.set(key, p);
     }
     return this.surfaces.get(key);
@@ -305,6 +341,67 @@ export class Renderer {
     return this.cache;
   }
 
+  /** The buffers and textures of the per-texel rows' radiance (front and back), sized for
+   *  the most rows of the scene's per-texel transports (made on first use). */
+  rowTargets() {
+    if (this.rows) return this.rows;
+    const gl = this.gl, h = this.header;
+    const texels = h.transports.filter((t) => t.texel);
+    const most = Math.max(...texels.map((t) => t.texel.rows)), L = planarLayout(most, 1);
+    const make = () => {
+      const buf = gl.createBuffer();
+      gl.bindBuffer(gl.ARRAY_BUFFER, buf);
+      gl.bufferData(gl.ARRAY_BUFFER, L.slices * L.height * PLANAR_WIDTH * 16, gl.DYNAMIC_COPY);
+      gl.bindBuffer(gl.ARRAY_BUFFER, null);
+      return buf;
+    };
+    const twoSided = texels.some((t) => t.back);
+    this.rows = { L, buf: make(), tex: planarTexture(gl, 14, L, null),
+                  backBuf: twoSided ? make() : null,
+                  backTex: planarTexture(gl, 15, twoSided ? L : planarLayout(1, 1), null) };
+    this.rows.bytes = (twoSided ? 4 : 2) * bytesOf(L);
+    return this.rows;
+  }
+
+  /** The atlas of per-texel transport `t` on the GPU (made when first shown, shared by the
+   *  transports of the same atlas): its texel → row map (R32I) and its corners' atlas UVs
+   *  (planar, one corner a row). */
+  atlas(t) {
+    const gl = this.gl, a = this.scene.arrays, e = t.texel;
+    this.atlases ??= new Map();
+    if (!this.atlases.has(e.map)) {
+      const map = gl.createTexture();
+      gl.activeTexture(gl.TEXTURE13);
+      gl.bindTexture(gl.TEXTURE_2D, map);
+      gl.pixelStorei(gl.UNPACK_ALIGNMENT, 4);
+      gl.texImage2D(gl.TEXTURE_2D, 0, gl.R32I, e.size, e.size, 0, gl.RED_INTEGER, gl.INT, a[e.map]);
+      gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
+      gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
+      const corners = a[e.corner_uv].length / 2, L = planarLayout(corners, 1);
+      const uv = planarTexture(gl, 10, L, planarTexels(Float32Array, a[e.corner_uv], corners, 2, 1, 4));
+      gl.activeTexture(gl.TEXTURE0);
+      this.atlases.set(e.map, { map, uv, L, bytes: 4 * e.size * e.size + bytesOf(L) });
+    }
+    return this.atlases.get(e.map);
+  }
+
+  /** Bind what the per-texel surface variant `p` reads for transport `t`. */
+  bindTexel(p, t) {
+    const gl = this.gl, at = this.atlas(t), r = this.rowTargets();
+    gl.activeTexture(gl.TEXTURE10);
+    gl.bindTexture(gl.TEXTURE_2D_ARRAY, at.uv);
+    gl.activeTexture(gl.TEXTURE13);
+    gl.bindTexture(gl.TEXTURE_2D, at.map);
+    gl.activeTexture(gl.TEXTURE14);
+    gl.bindTexture(gl.TEXTURE_2D_ARRAY, r.tex);
+    gl.activeTexture(gl.TEXTURE15);
+    gl.bindTexture(gl.TEXTURE_2D_ARRAY, r.backTex);
+    gl.activeTexture(gl.TEXTURE0);
+    gl.uniform1i(p.u.u_cornerSlices, at.L.slices);
+    gl.uniform1i(p.u.u_atlasSize, t.texel.size);
+    gl.uniform1i(p.u.u_rowSlices, planarLayout(t.texel.rows, 1).slices);
+  }
+
   /** Exit radiance of every drawn vertex for transport `view.transport` and the rotated
    *  lighting `rot` (:meth:`rotated`), by transform feedback into the radiance buffer (when
    *  they changed). */
@@ -313,45 +410,77 @@ export class Renderer {
     if (this.radianceKey === key) return false;
     const gl = this.gl, h = this.header;
     const t = h.transports[view.transport], lt = h.lightings[view.lighting];
-    const r = this.radiance, u = r.u;
-    gl.useProgram(r.program);
-    this.texelArray(t.array, t.layout, 0);
-    const bounce = Boolean(t.lights.bounce && t.direct && rot.lightsSH);
-    if (bounce) {
-      this.texelArray(t.direct.array, t.direct.layout, 6);
-      gl.uniform1i(u.u_directStride, t.direct.layout.stride);
-      gl.uniform1i(u.u_directPerRow, t.direct.layout.per_row);
-      gl.uniform1i(u.u_directRowsPerLayer, t.direct.layout.height);
-    }
-    gl.uniform1i(u.u_bounce, bounce ? 1 : 0);
+    gl.useProgram(this.radiance.program);
     const k = Math.min(lt.bands, t.bands) ** 2;
-    lightingBlocks(rot.coeffs, bounce ? rot.lightsSH : null, k, this.channelVec4).forEach((b, i) => {
+    if (t.texel) {
+      // per texel: every row's Σ l·T (no albedo: the fragment multiplies its own), copied
+      // into the rows' textures the surface reads through the atlas
+      const r = this.rowTargets();
+      this.radiancePass(t, t, rot, k, r.buf, t.texel.rows, true);
+      copyIntoPlane(gl, 14, r.tex, planarLayout(t.texel.rows, 1), 0, r.buf);
+      if (t.back) {
+        this.radiancePass(t, t.back, rot, k, r.backBuf, t.texel.rows, true);
+        copyIntoPlane(gl, 15, r.backTex, planarLayout(t.texel.rows, 1), 0, r.backBuf);
+      }
+    } else {
+      this.radiancePass(t, t, rot, k, this.radianceBuf, this.drawn);
+      if (t.back) this.radiancePass(t, t.back, rot, k, this.backRadianceBuf, this.drawn);
+    }
+    this.radianceKey = key;
+    return true;
+  }
+
+  /** One run of the radiance pass over `count` points into `buffer`: side `side` of
+   *  transport `t` (its front: `t` itself; a two-sided bake's back: `t.back`) — its
+   *  transport and what the lights' bounce light goes through there (data.py: side_entry) —
+   *  under the rotated lighting `rot` over its first `k` coefficients. `rows`: the points are
+   *  a per-texel transport's rows (row = point, no albedo), not the drawn vertices. */
+  radiancePass(t, side, rot, k, buffer, count, rows = false) {
+    const gl = this.gl, h = this.header, u = this.radiance.u;
+    this.texelArray(side.array, side.layout, 0);
+    const lights = Boolean(t.lights.bounce && rot.lightsSH);
+    const extra = !lights ? null : side.lights_indirect ? [2, side.lights_indirect]
+      : side.direct ? [1, side.direct] : null;
+    const mode = extra ? extra[0] : 0;
+    let extraCount = 0;
+    if (extra) {
+      const L = extra[1].layout;
+      this.texelArray(extra[1].array, L, 6);
+      gl.uniform1i(u.u_extraStride, L.stride);
+      gl.uniform1i(u.u_extraPerRow, L.per_row);
+      gl.uniform1i(u.u_extraRowsPerLayer, L.height);
+      extraCount = mode === 2 ? extra[1].coeffs : k;
+      const perChannel = mode === 2 && t.per_channel;
+      gl.uniform1i(u.u_extraPerChannel, perChannel ? 1 : 0);
+      gl.uniform1i(u.u_extraChannelTexels, Math.ceil((mode === 2 ? extra[1].coeffs : t.coeffs) / 4));
+      gl.uniform1i(u.u_extraTexels, Math.ceil(extraCount / 4));
+    }
+    gl.uniform1i(u.u_extraMode, mode);
+    lightingBlocks(rot.coeffs, rot.lightsSH, k, this.channelVec4, mode, extraCount).forEach((b, i) => {
       gl.bindBuffer(gl.UNIFORM_BUFFER, this.lightingBufs[i]);
       gl.bufferSubData(gl.UNIFORM_BUFFER, 0, b);
       gl.bindBufferBase(gl.UNIFORM_BUFFER, i + 2, this.lightingBufs[i]);
     });
     gl.bindBuffer(gl.UNIFORM_BUFFER, null);
-    gl.uniform1i(u.u_stride, t.layout.stride);
-    gl.uniform1i(u.u_perRow, t.layout.per_row);
-    gl.uniform1i(u.u_rowsPerLayer, t.layout.height);
+    gl.uniform1i(u.u_stride, side.layout.stride);
+    gl.uniform1i(u.u_perRow, side.layout.per_row);
+    gl.uniform1i(u.u_rowsPerLayer, side.layout.height);
     gl.uniform1i(u.u_channelTexels, Math.ceil(t.coeffs / 4));
     gl.uniform1i(u.u_texels, Math.ceil(k / 4));
     gl.uniform1i(u.u_perChannel, t.per_channel ? 1 : 0);
-    gl.uniform1i(u.u_split, h.mesh.split ? 1 : 0);
-    gl.uniform1i(u.u_textured, h.texture ? 1 : 0);
-    gl.bindVertexArray(this.radianceVao);
+    gl.uniform1i(u.u_split, !rows && h.mesh.split ? 1 : 0);
+    gl.uniform1i(u.u_textured, rows || h.texture ? 1 : 0);
+    gl.bindVertexArray(rows ? this.emptyVao : this.radianceVao);
     gl.bindTransformFeedback(gl.TRANSFORM_FEEDBACK, this.feedback);
-    gl.bindBufferBase(gl.TRANSFORM_FEEDBACK_BUFFER, 0, this.radianceBuf);
+    gl.bindBufferBase(gl.TRANSFORM_FEEDBACK_BUFFER, 0, buffer);
     gl.enable(gl.RASTERIZER_DISCARD);
     gl.beginTransformFeedback(gl.POINTS);
-    gl.drawArrays(gl.POINTS, 0, this.drawn);
+    gl.drawArrays(gl.POINTS, 0, count);
     gl.endTransformFeedback();
     gl.disable(gl.RASTERIZER_DISCARD);
     gl.bindBufferBase(gl.TRANSFORM_FEEDBACK_BUFFER, 0, null);
     gl.bindTransformFeedback(gl.TRANSFORM_FEEDBACK, null);
     gl.bindVertexArray(null);
-    this.radianceKey = key;
-    return true;
   }
 
   /** Tabulate the SH background of the rotated lighting `rot` (:meth:`rotated`): its
@@ -390,8 +519,8 @@ export class Renderer {
     timer.begin("radiance");
     let ran = this.updateRadiance(view, rot);
     if (glossy) {
-      if (this.copiedKey !== this.radianceKey) {
-        this.glossy.copyRadiance(this.radianceBuf);
+      if (!t.texel && this.copiedKey !== this.radianceKey) {
+        this.pulled.copyRadiance(this.radianceBuf);
         this.copiedKey = this.radianceKey;
       }
       ran = this.glossy.update(view.transport, rot.coeffs, lt.bands,
@@ -420,7 +549,7 @@ export class Renderer {
     gl.enable(gl.DEPTH_TEST);
     gl.depthFunc(gl.LESS);
     gl.depthMask(true);
-    gl.disable(gl.CULL_FACE);         // prt render shades both sides of every triangle
+    gl.disable(gl.CULL_FACE);         // a back is drawn: black, or its own transport's light
     gl.clear(gl.COLOR_BUFFER_BIT | gl.DEPTH_BUFFER_BIT);
 
     const [near, far] = depthRange(view.camera.origin, h.mesh.centre, h.mesh.radius);
@@ -428,10 +557,12 @@ export class Renderer {
     const tonemap = TONEMAPS[view.tonemap] ?? 0;
 
     // surface
-    const s = this.surfaceProgram(Boolean(lights), glossy ? glossy.bands : 0), u = s.u;
+    const s = this.surfaceProgram(Boolean(lights), glossy ? glossy.bands : 0,
+                                  Boolean(t.back) && !glossy, Boolean(t.texel)), u = s.u;
     gl.useProgram(s.program);
+    const local = { ...frame, origin: sub(frame.origin, this.frameOrigin) };
     gl.uniformMatrix4fv(u.u_viewProj, false,
-                        viewProjection(frame, view.camera.fov, this.width, this.height, near, far));
+                        viewProjection(local, view.camera.fov, this.width, this.height, near, far));
     gl.uniform1f(u.u_exposure, exposure);
     gl.uniform1i(u.u_tonemap, tonemap);
     gl.uniform1i(u.u_nLights, lights ? lights.dirs.length : 0);
@@ -450,11 +581,17 @@ export class Renderer {
       gl.uniform1f(u.u_shadowTexels, this.shadows.texels);
     }
     if (glossy) {
-      gl.uniform3fv(u.u_eye, view.camera.origin);
+      gl.uniform3fv(u.u_eye, local.origin);
       gl.uniform3fv(u.u_specular, glossy.specular);
       gl.uniform1f(u.u_exponent, glossy.exponent);
       gl.uniform1fv(u.u_rho, Float32Array.from(lobeWeights(glossy.exponent, glossy.bands)));
       const corners = this.glossy.bind(s, view.transport);
+      if (t.texel) this.bindTexel(s, t);
+      gl.bindVertexArray(this.emptyVao);
+      gl.drawArrays(gl.TRIANGLES, 0, corners);
+    } else if (t.texel) {
+      const corners = this.pulled.bind(s);
+      this.bindTexel(s, t);
       gl.bindVertexArray(this.emptyVao);
       gl.drawArrays(gl.TRIANGLES, 0, corners);
     } else {
@@ -522,8 +659,12 @@ export class Renderer {
    *  part, and the glossy surface's geometry). */
   textureBytes(ti) {
     const t = this.header.transports[ti];
-    const size = (L) => L.width * L.height * L.layers * 16;
-    return size(t.layout) + (t.direct ? size(t.direct.layout) : 0) +
+    const size = (L) => (L ? L.width * L.height * L.layers * 16 : 0);
+    const side = (x) => (x ? size(x.layout) + size(x.direct && x.direct.layout) +
+      size(x.lights_indirect && x.lights_indirect.layout) : 0);
+    const texel = t.texel && this.rows ? this.rows.bytes + this.atlas(t).bytes +
+      (t.glossy ? 0 : this.pulled.bytes()) : 0;
+    return side(t) + side(t.back) + texel +
       (this.glossy && t.glossy ? this.glossy.bytes(ti) : 0);
   }
 
