@@ -29,6 +29,8 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import numpy as np
+
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "bench"))
@@ -80,9 +82,41 @@ def throughput(args) -> None:
         pool.shutdown()
 
 
+#: xatlas set-ups compared by ``--only atlas`` (:func:`prt_cli.atlas.unwrap.unwrap`'s options):
+#: the first is prt's; ``--atlas-variants`` runs the rest too.
+ATLAS_VARIANTS = {
+    "prt: one pass, 3-texel padding, scaled into N": {},
+    "before: 2-texel padding, packed again if too large": {"padding": 2},
+    "one pass at 40 % fill, scaled up into N": {"first_fill": 0.4, "padding": 2},
+    "charts on a 4-texel grid (blockAlign)": {"pack": {"bilinear": True, "blockAlign": True}},
+    "charts not rotated": {"pack": {"bilinear": True, "rotate_charts": False}},
+    "brute-force packing": {"pack": {"bilinear": True, "bruteForce": True}},
+    "larger charts (max_cost 4)": {"chart": {"max_cost": 4.0}},
+}
+
+
+def density_spread(a, mesh) -> float:
+    """Texel density's spread over the surface: the area-weighted 90th over 10th percentile
+    of each triangle's texels per unit length (1: every triangle at the same density)."""
+    from prt_cli.atlas.uvs import face_areas, uv_areas
+
+    a3 = face_areas(mesh.vertices, mesh.faces)
+    auv = np.abs(uv_areas(a.corner_uv)) * a.size ** 2
+    ok = (a3 > 0) & (auv > 0)
+    d = np.sqrt(auv[ok] / a3[ok])
+    order = np.argsort(d)
+    cum = np.cumsum(a3[ok][order]) / a3[ok].sum()
+    lo, hi = d[order][np.searchsorted(cum, [0.1, 0.9])]
+    return float(hi / lo)
+
+
 def atlas_cost(args) -> None:
-    print("atlas: 1024x1024, xatlas in its child process + rasteriser + gutters; medians of "
-          f"{args.repeats}")
+    from prt_cli.atlas.unwrap import unwrap
+    from prt_cli.atlas.uvs import face_areas
+
+    size = args.atlas_size
+    print(f"atlas: {size}x{size}, xatlas in its child process + rasteriser + gutters; medians "
+          f"of {args.repeats}")
     meshes = [("torus knot", lambda: scenes.to_mesh(*scenes.torus_knot(n_along=358,
                                                                          n_around=14)))]
     dragon = REPO.parent / "shared" / "assets" / "meshes" / "dragon_luke.obj"
@@ -90,19 +124,29 @@ def atlas_cost(args) -> None:
         from prt_cli.meshio import load_mesh
 
         meshes.append(("Stanford dragon", lambda: load_mesh(dragon)))
+    variants = list(ATLAS_VARIANTS.items())
+    if not args.atlas_variants:
+        variants = variants[:2]
     for name, make in meshes:
         mesh = make()
-        times, raster = [], []
-        for _ in range(args.repeats):
-            t = time.perf_counter()
-            a = atlas.build_atlas(mesh, 1024, "xatlas")
-            times.append(time.perf_counter() - t)
-            t = time.perf_counter()
-            atlas.Atlas.from_uvs(a.corner_uv, 1024)
-            raster.append(time.perf_counter() - t)
-        print(f"  {name}, {mesh.n_faces:>7,} triangles: {statistics.median(times):6.2f} s in all, "
-              f"rasteriser {statistics.median(raster):5.2f} s; {a.charts} charts, "
-              f"{100 * a.n_texels / 1024 ** 2:.1f} % covered")
+        area = face_areas(mesh.vertices, mesh.faces)
+        usable = area > 1e-12 * float(area.max())
+        print(f"  {name}, {mesh.n_faces:,} triangles:")
+        for label, options in variants:
+            times, raster = [], []
+            for _ in range(args.repeats):
+                t = time.perf_counter()
+                cuv, charts = unwrap(mesh.vertices, mesh.faces, size, options=options)
+                t_x = time.perf_counter() - t
+                t = time.perf_counter()
+                a = atlas.Atlas.from_uvs(cuv, size, usable, charts=charts, source="xatlas")
+                raster.append(time.perf_counter() - t)
+                times.append(t_x + raster[-1])
+            print(f"    {label:48s} {statistics.median(times):6.2f} s (rasteriser "
+                  f"{statistics.median(raster):5.2f} s); {a.charts:,} charts, "
+                  f"{100 * a.n_texels / size ** 2:4.1f} % covered, "
+                  f"{a.texels_per_unit(mesh.vertices, mesh.faces):.0f} texels a unit, "
+                  f"density p90/p10 {density_spread(a, mesh):.2f}", flush=True)
 
 
 _MEMORY_CHILD = """
@@ -144,6 +188,10 @@ def main() -> None:
     ap.add_argument("--samples", type=int, default=256)
     ap.add_argument("--threads", type=int, default=None)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--atlas-size", type=int, default=1024)
+    ap.add_argument("--atlas-variants", action="store_true",
+                    help="--only atlas: every xatlas set-up of ATLAS_VARIANTS, not only prt's "
+                         "and the one before it")
     args = ap.parse_args()
     for name in args.only.split(","):
         {"throughput": throughput, "atlas": atlas_cost, "memory": memory}[name](args)

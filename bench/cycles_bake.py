@@ -6,9 +6,12 @@ usage: python cycles_bake.py SCENE.npz OUT.npz
 
 SCENE.npz holds ``vertices`` (V, 3) and ``normals`` (V, 3) in prt's frame (+y up), ``faces``
 (F, 3), ``atlas_uv`` (F, 3, 2) (v up, as Blender's UVs), ``size`` N, ``hdr`` (the lat-long
-map's path), ``samples`` (the sample counts to bake with) and ``threads``. OUT.npz gets, per
-sample count, the baked image (N, N, 3) float32 with row 0 at the top (v = 1) and the CPU
-seconds of the bake (``time.process_time`` of this process: every render thread).
+map's path), ``samples`` (the sample counts to bake with), ``threads`` and ``settings`` (a
+JSON list of Cycles configurations, {name: {property: value}}: ``scene.cycles`` properties,
+and ``world.*`` for the world's ``cycles`` ones). OUT.npz gets, per configuration and sample
+count, the baked image ``{name}/image_{S}`` (N, N, 3) float32 with row 0 at the top (v = 1)
+and the CPU seconds of the bake ``{name}/cpu_{S}`` (``time.process_time`` of this process:
+every render thread; the bake operator's own scene sync and BVH build included).
 
 Conventions (prt's, docs/conventions.md §1, §3, against Blender's): Blender is +z up, so prt's
 (x, y, z) is Blender's (x, −z, y); Blender's equirectangular lookup puts the image centre
@@ -19,6 +22,7 @@ irradiance over π, E/π: the exit radiance of a white surface, which is what pr
 holds for a shadowed transport.
 """
 
+import json
 import math
 import sys
 import time
@@ -91,14 +95,26 @@ def main(scene_path, out_path):
     obj.select_set(True)
 
     results = {}
-    for s in data["samples"].tolist():
-        scene.cycles.samples = int(s)
-        t = time.process_time()
-        bpy.ops.object.bake(type="DIFFUSE")
-        cpu = time.process_time() - t
-        px = np.array(image.pixels[:], dtype=np.float32).reshape(size, size, 4)
-        results[f"image_{s}"] = px[::-1, :, :3]              # Blender's row 0 is the bottom
-        results[f"cpu_{s}"] = np.float64(cpu)
+    defaults = {k: getattr(scene.cycles, k) for k in dir(scene.cycles) if not k.startswith("_")}
+    for name, config in json.loads(str(data["settings"])).items():
+        for key, value in defaults.items():
+            try:
+                setattr(scene.cycles, key, value)
+            except (AttributeError, TypeError):
+                pass                                    # read-only properties
+        for key, value in config.items():
+            if key.startswith("world."):
+                setattr(world.cycles, key[len("world."):], value)
+            else:
+                setattr(scene.cycles, key, value)
+        for s in data["samples"].tolist():
+            scene.cycles.samples = int(s)
+            t = time.process_time()
+            bpy.ops.object.bake(type="DIFFUSE")
+            cpu = time.process_time() - t
+            px = np.array(image.pixels[:], dtype=np.float32).reshape(size, size, 4)
+            results[f"{name}/image_{s}"] = px[::-1, :, :3]       # Blender's row 0: the bottom
+            results[f"{name}/cpu_{s}"] = np.float64(cpu)
     np.savez(out_path, **results)
 
 

@@ -80,6 +80,42 @@ class Progress:
         self.close()
 
 
+class Ticker(Progress):
+    """The line of work whose amount is not known beforehand (a library that reports nothing
+    until it is done): what runs and for how long, redrawn on ``update(0)`` — ``atlas
+    1024x1024: xatlas on 100,000 triangles  12.4 s``. :meth:`stage` names the next step.
+    """
+
+    def __init__(self, desc: str = "", enabled: bool | None = None, stream=None,
+                 interval: float = 0.2):
+        super().__init__(1, desc, enabled=enabled, stream=stream, interval=interval)
+        self.prefix, self.step = desc, ""
+        self._width = 0
+
+    def stage(self, step: str) -> None:
+        """Say that ``step`` runs now (drawn at once)."""
+        with self._lock:
+            self.step = step
+            self.desc = f"{self.prefix}: {step}" if self.prefix else step
+            if self.enabled:
+                self._draw(time.perf_counter())
+
+    def _draw(self, now: float) -> None:
+        self._drawn = self.done
+        self._last = now
+        text = f"\r{self.desc}  {now - self.start:5.1f} s"
+        # pad over a longer line drawn before (a stage's name shorter than the last one)
+        self.stream.write(text.ljust(self._width))
+        self._width = len(text)
+        self.stream.flush()
+
+    def _close(self) -> None:
+        if self.enabled:
+            self._draw(time.perf_counter())
+            self.stream.write("\n")
+            self.stream.flush()
+
+
 def _si(x: float) -> str:
     for div, suffix in ((1e9, "G"), (1e6, "M"), (1e3, "k")):
         if x >= div:

@@ -358,3 +358,13 @@ def test_the_per_vertex_basis_needs_the_points_to_be_the_vertices():
     with pytest.raises(ParameterError) as err:
         transport.bake(mesh, "shadowed", 2, 4, albedo=mesh.vertex_albedo)
     assert "points" in err.value.params
+
+
+@pytest.mark.parametrize("times", [1, 2, 3, 7, 256, 1000])
+def test_the_origins_repeat_is_np_repeat(times):
+    from prt_cli.transport.diffuse import repeat_rows
+
+    rows = np.random.default_rng(times).random((37, 3)).astype(np.float32)
+    got = repeat_rows(rows, times)
+    assert got.dtype == rows.dtype and np.array_equal(got, np.repeat(rows, times, axis=0))
+    assert repeat_rows(rows[:0], times).shape == (0, 3)

@@ -170,10 +170,9 @@ def test_samples_stay_inside_their_triangle_and_off_its_edges():
         assert d.min() >= eps * (1 - 1e-9)
 
 
-def test_a_sample_behind_a_wall_moves_in_front_of_it():
-    # A floor quad crossed by a wall standing on it (the wall is not at the floor's edge): the
-    # floor texels under the wall's foot and just behind it get their samples moved to the
-    # wall's front, so none of them starts behind it.
+def wall_on_floor():
+    """A floor quad crossed by a wall standing on it (not at the floor's edge), with UVs: the
+    floor's own, the wall's in a corner; and its 64² atlas."""
     floor = scenes.plane_part(2, 2.0, 0.0)
     wv, wf = scenes.grid(2, 1.0, 0.0)
     wall = (wv @ np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]).T + [0, 0.5, 0.01], wf,
@@ -184,6 +183,14 @@ def test_a_sample_behind_a_wall_moves_in_front_of_it():
     uv[2:] = [[0.9, 0.9], [0.95, 0.9], [0.9, 0.95]]
     mesh = scenes.to_mesh(v, f, n, uv=None, corner_uv=uv)
     a = atlas.Atlas.from_uvs(uv, 64)
+    return mesh, a
+
+
+def test_a_sample_behind_a_wall_moves_in_front_of_it():
+    # A floor quad crossed by a wall standing on it (the wall is not at the floor's edge): the
+    # floor texels under the wall's foot and just behind it get their samples moved to the
+    # wall's front, so none of them starts behind it.
+    mesh, a = wall_on_floor()
     pts = atlas.texel_points(a, mesh, 1e-4)
     on_floor = a.face_of_row < 2
     start = atlas.texels.into_triangle(mesh.vertices[mesh.faces[a.face_of_row]],
@@ -194,6 +201,81 @@ def test_a_sample_behind_a_wall_moves_in_front_of_it():
     assert np.all(pts.positions[behind, 2] > 0.01)           # in front of the wall now
     far = on_floor & (start[:, 2] < 0.01 - 3 / 64)
     assert np.array_equal(pts.positions[far], start[far])    # nothing to move
+
+
+def chart_of_faces(mesh, corner_uv):
+    """(F,) the UV chart of each face: faces that share a mesh edge whose two corners have the
+    same UVs on both sides are one chart (connected components)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    f = np.asarray(mesh.faces)
+    uv = np.round(np.asarray(corner_uv, np.float64) * 2 ** 20).astype(np.int64)
+    keys = {}
+    pairs = []
+    for face in range(len(f)):            # (a test's small mesh: a loop over its faces)
+        for k in range(3):
+            a, b = f[face, k], f[face, (k + 1) % 3]
+            ua, ub = tuple(uv[face, k]), tuple(uv[face, (k + 1) % 3])
+            key = (a, ua, b, ub) if a < b else (b, ub, a, ua)
+            if key in keys:
+                pairs.append((keys[key], face))
+            keys[key] = face
+    i, j = np.array(pairs).T if pairs else (np.zeros(0, int), np.zeros(0, int))
+    graph = coo_matrix((np.ones(len(i)), (i, j)), shape=(len(f), len(f)))
+    return connected_components(graph, directed=False)[1]
+
+
+def test_xatlas_charts_are_packed_once_and_stay_apart_in_the_texels():
+    # The charts are packed once and the packed atlas scaled into N (atlas/unwrap.py): the
+    # padding must survive the scaling, so that no bilinear lookup mixes two charts' texels.
+    mesh = scenes.to_mesh(*scenes.torus_knot(n_along=96, n_around=8))
+    n = 64
+    a = atlas.build_atlas(mesh, n, "xatlas")
+    chart = chart_of_faces(mesh, a.corner_uv)
+    assert chart.max() + 1 == a.charts > 1
+    owner = np.full(n * n, -1)
+    owner[a.texel_of_row] = chart[a.face_of_row]
+    owner = owner.reshape(n, n)
+    for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):      # every neighbour, once
+        here = owner[:n - dy, max(0, -dx):n - max(0, dx)]
+        there = owner[dy:, max(0, dx):n - max(0, -dx) if dx < 0 else n]
+        both = (here >= 0) & (there >= 0)
+        assert np.all(here[both] == there[both])
+    u, v = a.corner_uv[..., 0], a.corner_uv[..., 1]
+    assert max(u.max(), v.max()) > 1 - 2 / n and min(u.min(), v.min()) >= 0  # fills N
+
+
+def test_the_atlas_line_says_what_runs():
+    import io
+
+    from prt_cli.progress import Ticker
+
+    out = io.StringIO()
+    mesh = scenes.to_mesh(*scenes.open_box(2))
+    with Ticker("atlas 16x16", enabled=True, stream=out) as ticker:
+        atlas.build_atlas(mesh, 16, progress=ticker)
+    text = out.getvalue()
+    assert "atlas 16x16: xatlas on 10 triangles" in text and "rasterising" in text
+    assert text.endswith("\n") and text.count("\n") == 1
+    quiet = io.StringIO()
+    with Ticker("atlas 16x16", enabled=False, stream=quiet) as ticker:
+        atlas.build_atlas(mesh, 16, progress=ticker)
+    assert quiet.getvalue() == ""
+
+
+def test_the_sample_points_are_the_same_bytes_in_any_blocks_and_threads(monkeypatch):
+    from prt_cli.atlas import texels
+
+    mesh, a = wall_on_floor()
+    whole = texels.texel_points(a, mesh, 1e-4, threads=1)
+    start = texels.into_triangle(mesh.vertices[mesh.faces[a.face_of_row]], a.bary_of_row, 1e-4)
+    assert np.sum(np.any(whole.positions != start, axis=1)) >= 30   # the tangent rays moved some
+    monkeypatch.setattr(texels, "POINT_BLOCK_ROWS", 37)
+    for threads in (1, 2):
+        got = texels.texel_points(a, mesh, 1e-4, threads=threads)
+        assert got.positions.tobytes() == whole.positions.tobytes()
+        assert got.normals.tobytes() == whole.normals.tobytes()
 
 
 # --------------------------------------------------------------------------- the bytes

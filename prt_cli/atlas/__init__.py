@@ -41,13 +41,14 @@ def check_texels(size) -> int:
     return int(size)
 
 
-def build_atlas(mesh, size: int, uv: str = "auto", *, path=None) -> Atlas:
+def build_atlas(mesh, size: int, uv: str = "auto", *, path=None, progress=None) -> Atlas:
     """The N×N atlas of ``mesh`` (a :class:`~prt_cli.meshio.Mesh`): its own corner UVs when
     ``uv`` allows and they are usable (:func:`uv_problem`), else a new one by xatlas.
 
     The result's ``source`` says which and ``note`` why the mesh's UVs were replaced. Raises
     :class:`~prt_cli.errors.InputError` naming ``path`` (``uv="mesh"`` with unusable UVs, an
-    xatlas failure) and ParameterError for a bad ``uv`` or ``size``.
+    xatlas failure) and ParameterError for a bad ``uv`` or ``size``. progress : an object with
+    ``update(0)`` and ``stage(text)`` (:class:`prt_cli.progress.Ticker`), told what runs.
     """
     import numpy as np
 
@@ -57,18 +58,25 @@ def build_atlas(mesh, size: int, uv: str = "auto", *, path=None) -> Atlas:
                              names=", ".join(UV_SOURCES), got=uv)
     area = face_areas(mesh.vertices, mesh.faces)
     usable = area > 1e-12 * max(float(area.max()), 1e-300)
+    stage = getattr(progress, "stage", lambda text: None)
+    if uv != "xatlas" and getattr(mesh, "corner_uv", None) is not None:
+        stage("checking the mesh UVs")
     problem = "a new atlas was asked for" if uv == "xatlas" else uv_problem(mesh, n)
     if problem is None:
+        stage("rasterising")
         return Atlas.from_uvs(np.asarray(mesh.corner_uv, np.float64).reshape(-1, 3, 2), n,
-                              usable, source="mesh")
+                              usable, source="mesh", progress=progress)
     if uv == "mesh":
         raise InputError("its UVs cannot be a lightmap atlas: {problem}; use --uv auto for a "
                          "new one", path, problem=problem)
     from .unwrap import unwrap
 
-    cuv, charts = unwrap(mesh.vertices, mesh.faces, n, path=path)
+    stage(f"xatlas on {len(mesh.faces):,} triangles")
+    cuv, charts = unwrap(mesh.vertices, mesh.faces, n, path=path, progress=progress)
     note = None if uv == "xatlas" else problem
-    return Atlas.from_uvs(cuv, n, usable, charts=charts, source="xatlas", note=note)
+    stage("rasterising")
+    return Atlas.from_uvs(cuv, n, usable, charts=charts, source="xatlas", note=note,
+                          progress=progress)
 
 
 __all__ = ["Atlas", "GUTTER", "MAX_TEXELS", "MIN_TEXELS", "TexelGather", "UV_SOURCES",

@@ -96,13 +96,14 @@ def _overlaps_square(centre, a, b, c, half: float) -> np.ndarray:
     return ok
 
 
-def rasterise(corner_uv: np.ndarray, size: int, usable: np.ndarray | None = None):
+def rasterise(corner_uv: np.ndarray, size: int, usable: np.ndarray | None = None,
+              progress=None):
     """Each texel's triangle and sample: (face (N, N) int64, −1 where none; barycentrics
     (N, N, 3) float64 of the sample on that face; covered_centre (N, N) bool, the centre is
     inside the face).
 
     corner_uv : (F, 3, 2) UVs in [0, 1] (v up); usable : (F,) bool, faces that may own texels
-    (degenerate ones may not), default all.
+    (degenerate ones may not), default all; progress : ``update(0)`` after each batch.
     """
     n = int(size)
     tc = texel_coords(corner_uv, n)                                   # (F, 3, 2)
@@ -148,6 +149,8 @@ def rasterise(corner_uv: np.ndarray, size: int, usable: np.ndarray | None = None
         t = texel[better]
         best_d[t], best_f[t], best_w[t] = dist[better], f[better], bary[better]
         start = stop
+        if progress is not None:
+            progress.update(0)
     return (best_f.reshape(n, n), best_w.reshape(n, n, 3),
             (best_d == 0.0).reshape(n, n))
 

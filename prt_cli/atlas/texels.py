@@ -34,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..transport.diffuse import repeat_rows
 from .raster import GUTTER, row_map, rasterise, texel_coords
 
 #: Tangent rays per sample of the "out of nearby geometry" pass (point 2 above).
@@ -72,15 +73,16 @@ class Atlas:
     @classmethod
     def from_uvs(cls, corner_uv: np.ndarray, size: int, usable=None, *, charts: int = 0,
                  source: str = "mesh", note: str | None = None,
-                 gutter: int = GUTTER) -> "Atlas":
+                 gutter: int = GUTTER, progress=None) -> "Atlas":
         """Rasterise ``corner_uv`` (F, 3, 2) into an N×N atlas (:mod:`.raster`); ``usable``
-        (F,) bool: faces that may own texels (default all).
+        (F,) bool: faces that may own texels (default all); progress : ``update(0)`` per
+        batch of the rasteriser.
 
         The UVs are rounded to float32 first — what a transport file stores — so that
         rasterising the stored UVs again (:meth:`of_transport`) finds the very same texels and
         samples."""
         cuv = np.asarray(corner_uv, dtype=np.float32).astype(np.float64)
-        face, bary, _ = rasterise(cuv, size, usable)
+        face, bary, _ = rasterise(cuv, size, usable, progress=progress)
         rows, coverage, texel_of_row = row_map(face, gutter)
         return cls(int(size), cuv, rows, coverage,
                    texel_of_row, face.reshape(-1)[texel_of_row],
@@ -132,18 +134,25 @@ def _incentres(tri: np.ndarray):
     return inc, 2.0 * area / per
 
 
-def into_triangle(tri: np.ndarray, bary: np.ndarray, delta: float) -> np.ndarray:
-    """Points (K, 3) of triangles (K, 3, 3) at ``bary`` (K, 3), moved towards the incentre until
-    at least min(δ, r/2) from every edge (r the inradius; a point already that far stays)."""
-    p = np.einsum("kj,kjc->kc", bary, tri)
+def triangle_tables(tri: np.ndarray):
+    """What :func:`into_triangle` needs of triangles (K, 3, 3) besides the points: (incentres
+    (K, 3), inradii (K,), heights (K, 3) — from each corner to the opposite edge)."""
     inc, r = _incentres(tri)
-    # Distance of the point to edge i (opposite corner i) is bary_i × the height from corner i.
     lengths = np.stack([np.linalg.norm(tri[:, 1] - tri[:, 2], axis=1),
                         np.linalg.norm(tri[:, 2] - tri[:, 0], axis=1),
                         np.linalg.norm(tri[:, 0] - tri[:, 1], axis=1)], axis=1)
     area2 = 2.0 * (0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]),
                                         axis=1))
-    heights = area2[:, None] / np.maximum(lengths, 1e-300)
+    return inc, r, area2[:, None] / np.maximum(lengths, 1e-300)
+
+
+def into_triangle(tri: np.ndarray, bary: np.ndarray, delta: float, tables=None) -> np.ndarray:
+    """Points (K, 3) of triangles (K, 3, 3) at ``bary`` (K, 3), moved towards the incentre until
+    at least min(δ, r/2) from every edge (r the inradius; a point already that far stays).
+    tables : :func:`triangle_tables` of ``tri`` when already known (the same numbers)."""
+    p = np.einsum("kj,kjc->kc", bary, tri)
+    inc, r, heights = triangle_tables(tri) if tables is None else tables
+    # Distance of the point to edge i (opposite corner i) is bary_i × the height from corner i.
     d = np.clip(bary, 0.0, 1.0) * heights                         # (K, 3) distances to edges
     want = np.minimum(delta, 0.5 * r)[:, None]
     # Along p → incentre every edge distance goes linearly from d_i to r.
@@ -165,68 +174,108 @@ def _face_frames(vertices, faces, normals):
     return geo, t
 
 
-def texel_points(atlas: Atlas, mesh, epsilon: float, caster=None):
+#: Rows per block of :func:`texel_points`: the blocks run on the bake's threads (numpy and
+#: Embree release the GIL), and every row's arithmetic is its own, element-wise, so the
+#: points are the same bytes whatever the blocks and threads (a block of 2¹⁴ rows keeps its
+#: tangent rays, ~1.5 MB, in cache and two threads busy on 20 k texels).
+POINT_BLOCK_ROWS = 1 << 14
+
+
+def texel_points(atlas: Atlas, mesh, epsilon: float, caster=None, threads=None):
     """The atlas's covered texels as :class:`~prt_cli.transport.SamplePoints` (module
     docstring): into their triangles by δ = min(ε, r/2), out of nearby geometry by tangent
     rays, normals interpolated. epsilon : the bake's ray offset (world units); caster : a
-    :class:`~prt_cli.raycast.RayCaster` of the mesh (default: one built here)."""
+    :class:`~prt_cli.raycast.RayCaster` of the mesh (default: one built here); threads : how
+    many blocks of :data:`POINT_BLOCK_ROWS` rows run at once (default every core).
+
+    What depends on a triangle only (its incentre, heights, tangent frame and probe
+    directions) is computed once per face and gathered per row: the same numbers as per row,
+    with a texel-dense face's arithmetic done once instead of once a texel."""
+    from ..parallel import map_threads
+    from ..raycast import RayCaster
     from ..transport.points import SamplePoints
+    from .uvs import face_areas, uv_areas
 
     v = np.asarray(mesh.vertices, dtype=np.float64)
     f = np.asarray(mesh.faces, dtype=np.int64)
     vn = np.asarray(mesh.normals, dtype=np.float64)
-    face, bary = atlas.face_of_row, atlas.bary_of_row
-    tri = v[f[face]]
-    pos = into_triangle(tri, bary, epsilon)
-    n = np.einsum("kj,kjc->kc", bary, vn[f[face]])
+    n_rows = atlas.n_texels
+    positions, normals = np.empty((n_rows, 3)), np.empty((n_rows, 3))
+    if n_rows == 0:
+        return SamplePoints(positions, normals, "texels")
+    # per face: only the faces that own texels
+    used, face_of_row = np.unique(atlas.face_of_row, return_inverse=True)
+    tri = v[f[used]]
+    inc, r, heights = triangle_tables(tri)
     front, tangent = _face_frames(v, f, vn)
-    length = np.linalg.norm(n, axis=1, keepdims=True)
-    n = np.where(length > 1e-12, n / np.maximum(length, 1e-300), front[face])
-    pos = _unocclude(pos, face, atlas, v, f, front, tangent, epsilon, caster)
-    return SamplePoints(pos, n, "texels")
-
-
-def _unocclude(pos, face, atlas, v, f, front, tangent, epsilon, caster):
-    """Point 2 of the module docstring: move samples that tangent rays find behind a back face."""
-    if pos.shape[0] == 0:
-        return pos
-    from ..raycast import RayCaster
-    from .uvs import face_areas, uv_areas
-
-    a3 = face_areas(v, f)
-    auv = np.abs(uv_areas(atlas.corner_uv)) * atlas.size ** 2
-    texel = np.sqrt(a3 / np.maximum(auv, 1e-300))                  # world size of a texel
-    nf, tf = front[face], tangent[face]
-    bf = np.cross(nf, tf)
-    k = PROBE_DIRECTIONS
-    ang = 2.0 * np.pi * np.arange(k) / k
-    dirs = (np.cos(ang)[None, :, None] * tf[:, None, :]
-            + np.sin(ang)[None, :, None] * bf[:, None, :])          # (P, k, 3)
-    origin = pos + epsilon * nf
-    reach = texel[face]
+    probes = _ProbeRays(front[used], tangent[used])
+    # the world length of one texel on each face: how far the tangent rays look
+    reach = np.sqrt(face_areas(v, f[used]) / np.maximum(
+        np.abs(uv_areas(atlas.corner_uv[used])) * atlas.size ** 2, 1e-300))
     own = caster is None
-    caster = RayCaster(v, f) if own else caster
+    caster = RayCaster(v, f, threads=1) if own else caster
+
+    def block(start: int) -> None:
+        rows = slice(start, min(start + POINT_BLOCK_ROWS, n_rows))
+        face, bary = face_of_row[rows], atlas.bary_of_row[rows]
+        pos = into_triangle(tri[face], bary, epsilon, (inc[face], r[face], heights[face]))
+        n = np.einsum("kj,kjc->kc", bary, vn[f[used[face]]])
+        length = np.linalg.norm(n, axis=1, keepdims=True)
+        normals[rows] = np.where(length > 1e-12, n / np.maximum(length, 1e-300),
+                                 probes.front[face])
+        positions[rows] = _unocclude(pos, face, probes, front, reach[face], epsilon, caster)
+
     try:
-        hits = caster.intersect(np.repeat(origin, k, axis=0), dirs.reshape(-1, 3),
-                                np.repeat(reach, k))
+        map_threads(block, range(0, n_rows, POINT_BLOCK_ROWS), threads)
     finally:
         if own:
             caster.close()
-    prim = hits.prim.reshape(-1, k)
-    t = np.where(prim >= 0, hits.t.reshape(-1, k).astype(np.float64), np.inf)
-    hit_front = front[np.maximum(prim, 0)]
-    back = (prim >= 0) & (np.einsum("pkc,pkc->pk", hit_front, dirs) > 0.0)
-    t = np.where(back, t, np.inf)
+    return SamplePoints(positions, normals, "texels")
+
+
+class _ProbeRays:
+    """The tangent rays of point 2 of the module docstring, per face: front normals (F', 3)
+    and PROBE_DIRECTIONS directions in each face's plane, (F', k, 3) float64 and float32."""
+
+    def __init__(self, front, tangent):
+        self.front = front
+        k = PROBE_DIRECTIONS
+        ang = 2.0 * np.pi * np.arange(k) / k
+        bitangent = np.cross(front, tangent)
+        self.dirs = (np.cos(ang)[None, :, None] * tangent[:, None, :]
+                     + np.sin(ang)[None, :, None] * bitangent[:, None, :])     # (F', k, 3)
+        self.dirs32 = self.dirs.astype(np.float32)
+
+
+def _unocclude(pos, face, probes, front, reach, epsilon, caster):
+    """Point 2 of the module docstring: move samples that tangent rays find behind a back
+    face. pos (K, 3), face (K,) their triangles (rows of ``probes``), front (F, 3) every face's
+    front normal, reach (K,) how far the rays look (world units)."""
+    k = PROBE_DIRECTIONS
+    origin = pos + epsilon * probes.front[face]
+    hits = caster.intersect(repeat_rows(origin, k), probes.dirs32[face].reshape(-1, 3),
+                            np.repeat(reach, k))
+    # Only the rays that hit something can have met a back (most miss: no work for them).
+    hit = np.flatnonzero(hits.prim >= 0)
+    if hit.size == 0:
+        return pos
+    row, j = np.divmod(hit, k)
+    hit_front = front[hits.prim[hit]]
+    dirs = probes.dirs[face[row], j]
+    back = np.einsum("pc,pc->p", hit_front, dirs) > 0.0
+    t = np.full(pos.shape[0] * k, np.inf)
+    t[hit[back]] = hits.t[hit[back]].astype(np.float64)
+    t = t.reshape(-1, k)
     best = np.argmin(t, axis=1)
     moved = np.isfinite(t[np.arange(t.shape[0]), best])
     if not moved.any():
         return pos
     i = np.flatnonzero(moved)
     j = best[i]
-    d = dirs[i, j]
-    hit = origin[i] + t[i, j, None] * d
+    d = probes.dirs[face[i], j]
+    where = origin[i] + t[i, j, None] * d
     out = pos.copy()
-    out[i] = hit + epsilon * hit_front[i, j]
+    out[i] = where + epsilon * front[hits.prim[i * k + j]]
     return out
 
 

@@ -12,11 +12,14 @@ pickled Python state.
 
 from __future__ import annotations
 
+import json
+import math
 import os
 import signal
 import subprocess
 import sys
 import tempfile
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -26,13 +29,38 @@ from ..errors import InputError
 #: Texels of padding xatlas keeps between charts (the dilation fills them: raster.GUTTER).
 PADDING = 2
 
+#: The share of the N×N atlas the charts' texel density is chosen to fill (xatlas's own
+#: guess when given a resolution). xatlas's packer reaches less on real meshes (42–70 %
+#: measured), so the packed atlas comes out larger than N. prt 0.x then packed the charts
+#: again at the density that fits — and xatlas cut the charts again, which is most of its
+#: time: the dragon's 100 k triangles took twice 40 s. Now the charts are packed once, with
+#: :data:`PACK_PADDING` texels between them, and the packed atlas is scaled into N by one
+#: factor: an atlas up to 1.5× too wide shrinks and keeps :data:`PADDING` texels (one too
+#: small grows). Coverage within a few per cent of the two passes' (docs/benchmarks.md).
+FIRST_FILL = 0.75
+
+#: Texels of padding the charts are packed with: more than PADDING, so that an atlas that
+#: comes out larger than N can be shrunk into it (by up to PADDING / PACK_PADDING) and keep
+#: PADDING texels between charts; beyond that the charts are packed again at a density that
+#: fits (a mesh whose charts pack below a third of the area: none measured).
+PACK_PADDING = 3
+
+#: xatlas's chart and pack options beside the resolution (docs/benchmarks.md measures them:
+#: time, charts, coverage, texel density spread).
+CHART_OPTIONS: dict = {}
+PACK_OPTIONS: dict = {"bilinear": True}
+
 #: The child's time limit (seconds): xatlas on 1 M triangles takes a few minutes here.
 TIMEOUT = 3600.0
 
 
-def unwrap(vertices: np.ndarray, faces: np.ndarray, size: int, *, path=None):
+def unwrap(vertices: np.ndarray, faces: np.ndarray, size: int, *, path=None, progress=None,
+           options: dict | None = None):
     """Corner UVs (F, 3, 2) float64 in [0, 1] (prt's convention, v up) and the chart count of
-    a new N×N atlas of the mesh (vertices (V, 3), faces (F, 3)).
+    a new N×N atlas of the mesh (vertices (V, 3), faces (F, 3)). progress : an object with
+    ``update(0)``, called every 0.2 s while xatlas runs (:class:`prt_cli.progress.Ticker`);
+    options : {"chart": {…}, "pack": {…}, "first_fill": x} in place of :data:`CHART_OPTIONS`,
+    :data:`PACK_OPTIONS`, :data:`FIRST_FILL` (for bench/bench_texels.py's comparison).
 
     Raises :class:`~prt_cli.errors.InputError` naming ``path`` when xatlas is missing,
     crashes, or returns something other than one atlas of the mesh's faces.
@@ -46,16 +74,33 @@ def unwrap(vertices: np.ndarray, faces: np.ndarray, size: int, *, path=None):
         src, dst = Path(tmp, "mesh.npz"), Path(tmp, "atlas.npz")
         np.savez(src, vertices=np.asarray(vertices, np.float32),
                  faces=np.asarray(faces, np.uint32), size=np.int64(size),
-                 padding=np.int64(PADDING))
+                 padding=np.int64(PADDING), options=np.array(json.dumps(options or {})))
         env = dict(os.environ, OMP_NUM_THREADS="1")
-        try:
-            proc = subprocess.run([sys.executable, "-m", "prt_cli.atlas.unwrap", str(src),
-                                   str(dst)], capture_output=True, text=True, env=env,
-                                  timeout=TIMEOUT)
-        except subprocess.TimeoutExpired:
+        got: list = []
+
+        def child() -> None:
+            try:
+                got.append(subprocess.run([sys.executable, "-m", "prt_cli.atlas.unwrap",
+                                           str(src), str(dst)], capture_output=True,
+                                          text=True, env=env, timeout=TIMEOUT))
+            except BaseException as exc:         # handed to the waiting thread
+                got.append(exc)
+
+        # The child runs on a thread so that this one can tick the progress line: xatlas
+        # says nothing until it is done (a minute on 100 k triangles).
+        waiting = threading.Thread(target=child, daemon=True)
+        waiting.start()
+        while waiting.is_alive():
+            waiting.join(0.2)
+            if progress is not None:
+                progress.update(0)
+        proc = got[0]
+        if isinstance(proc, subprocess.TimeoutExpired):
             raise InputError(f"xatlas took more than {TIMEOUT:g} s to unwrap its "
                              f"{len(faces):,} triangles; give the mesh UVs of its own",
                              path) from None
+        if isinstance(proc, BaseException):
+            raise proc
         if proc.returncode != 0:
             raise InputError(f"xatlas {_how(proc)} unwrapping its {len(faces):,} triangles; "
                              "give the mesh usable UVs of its own (--uv mesh)", path)
@@ -80,37 +125,53 @@ def _how(proc) -> str:
     return f"failed ({last[-1][:200] if last else f'exit {proc.returncode}'})"
 
 
+def _options(kind, values: dict):
+    out = kind()
+    for name, value in values.items():
+        setattr(out, name, value)
+    return out
+
+
 def _child(src: str, dst: str) -> None:
-    """The child process: xatlas on the mesh of ``src``, corner UVs into ``dst``."""
+    """The child process: xatlas on the mesh of ``src``, corner UVs into ``dst``.
+
+    One pass: the charts are packed, :data:`PACK_PADDING` texels apart, at the texel density
+    that fills :data:`FIRST_FILL` of the N×N atlas, into an atlas as large as they need
+    (resolution 0: xatlas grows it), and the result is scaled by one factor so that its
+    larger side is N: the layout is kept and the padding stays at least :data:`PADDING`.
+    Only if that would take the padding below PADDING are the charts packed again, at a
+    density that fits.
+    """
     import xatlas
 
     with np.load(src) as m:
         v, f = m["vertices"], m["faces"]
-        size, padding = int(m["size"]), int(m["padding"])
+        size, min_padding = int(m["size"]), int(m["padding"])
+        options = json.loads(str(m["options"]))
+    chart_options = options.get("chart", CHART_OPTIONS)
+    pack_options = options.get("pack", PACK_OPTIONS)
+    first_fill = float(options.get("first_fill", FIRST_FILL))
+    padding = int(options.get("padding", PACK_PADDING))
+    area = float(0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]),
+                                      axis=1).sum())
     atlas = xatlas.Atlas()
     atlas.add_mesh(v, f)
-    pack = xatlas.PackOptions()
-    pack.resolution = size
-    pack.padding = padding
-    pack.bilinear = True
-    atlas.generate(xatlas.ChartOptions(), pack)
-    if max(atlas.width, atlas.height) > size:
-        # xatlas sizes its atlas near the resolution asked, not within it: pack again at the
-        # density that fits (charts are cut the same way; a pack of each size costs the same).
-        again = xatlas.PackOptions()
-        again.padding = padding
-        again.bilinear = True
-        again.texels_per_unit = atlas.texels_per_unit * size / max(atlas.width, atlas.height) \
-            * 0.99
-        atlas.generate(xatlas.ChartOptions(), again)
+    density = size * math.sqrt(first_fill / max(area, 1e-30))
+    for _ in range(3):
+        pack = _options(xatlas.PackOptions, {**pack_options, "padding": padding,
+                                             "resolution": 0, "texels_per_unit": density})
+        atlas.generate(_options(xatlas.ChartOptions, chart_options), pack)
+        fit = size / max(atlas.width, atlas.height)
+        if fit * padding >= min_padding:
+            break
+        density *= fit * padding / min_padding * 0.99
     vmap, idx, uvs = atlas[0]
     if idx.shape != f.shape:
         raise SystemExit(f"xatlas returned {idx.shape[0]} faces for {f.shape[0]}")
     # xatlas's uvs are normalised to its own width × height (u right, v down from the top of
-    # the image); as texels of the N×N atlas they keep xatlas's texel grid (×w/N, ×h/N) when
-    # it fits, and shrink uniformly into it when it does not. prt's UVs have v up.
+    # the image); as texels of the N×N atlas they are scaled by one factor so that the
+    # larger side is N. prt's UVs have v up.
     w, h = atlas.width, atlas.height
-    fit = min(1.0, size / max(w, h))
     cuv = uvs[idx].astype(np.float64)
     cuv[..., 0] *= w * fit / size
     cuv[..., 1] = 1.0 - cuv[..., 1] * (h * fit / size)

@@ -584,8 +584,13 @@ def _texel_atlas(ctx, mesh, mesh_path, size, uv_source, mode, bands, samples, bo
         raise InputError(f"a {size}x{size}-texel {mode} bake at {bands} bands needs up to "
                          f"{size_text(need)} of memory, {size_text(mem)} are available; use a "
                          f"smaller --texels{hint}", mesh_path)
+    from ..progress import Ticker
+
     t0 = time.perf_counter()
-    atlas = build_atlas(mesh, size, uv_source, path=mesh_path)
+    # xatlas reports nothing until it is done (a minute on 100 k triangles): the line says
+    # what runs and for how long
+    with Ticker(f"atlas {size}x{size}", enabled=progress_enabled(ctx, progress)) as ticker:
+        atlas = build_atlas(mesh, size, uv_source, path=mesh_path, progress=ticker)
     if atlas.note and mesh.corner_uv is not None:
         warn(ctx, f"{mesh_path}: its UVs are not a usable lightmap atlas ({atlas.note}): "
                   f"xatlas made a new one")

@@ -242,10 +242,27 @@ def block_rays(positions: np.ndarray, normals: np.ndarray, u: np.ndarray, sample
         d = np.einsum("vij,vsj->vsi", frames, loc)         # (B, S, 3)
         dirs = np.ascontiguousarray(d, dtype=np.float32)
         state = (d, weight)
-    # np.repeat copies each 12-byte origin S times; a broadcasting assignment into a
-    # (B, S, 3) array is 3-5x slower (its inner loop is 3 floats long).
-    origins = np.repeat((positions + epsilon * normals).astype(np.float32), s, axis=0)
+    origins = repeat_rows((positions + epsilon * normals).astype(np.float32), s)
     return origins, dirs.reshape(-1, 3), state
+
+
+def repeat_rows(rows: np.ndarray, times: int) -> np.ndarray:
+    """``np.repeat(rows, times, axis=0)`` for rows (B, 3): the same array, made by doubling
+    copies — row b's first copy, then its first 1, 2, 4, … copies copied after themselves —
+    whose inner runs grow to whole cache lines. np.repeat copies each 12-byte row on its own
+    and a broadcasting assignment's inner loop is 3 floats long: at 256 rays a point this is
+    2.6× faster than np.repeat (a bake's origins, ~2 % of its time on a cheap scene)."""
+    b = rows.shape[0]
+    out = np.empty((b, times) + rows.shape[1:], dtype=rows.dtype)
+    if times == 0 or b == 0:
+        return out.reshape((-1,) + rows.shape[1:])
+    out[:, 0] = rows
+    done = 1
+    while done < times:
+        n = min(done, times - done)
+        out[:, done:done + n] = out[:, :n]
+        done += n
+    return out.reshape((-1,) + rows.shape[1:])
 
 
 def block_direct(blocked: np.ndarray, normals: np.ndarray, state, sampler: str, samples: int,
