@@ -18,7 +18,7 @@ from ..errors import InputError, ParameterError
 from .raster import GUTTER
 from .texels import (Atlas, TexelGather, atlas_image, bilinear_taps, texel_albedo,
                      texel_points)
-from .uvs import face_areas, uv_problem
+from .uvs import faces_with_area, uv_problem
 
 #: ``--uv`` choices: ``auto`` (the mesh's UVs when usable, else xatlas), ``mesh`` (the mesh's
 #: UVs or an error), ``xatlas`` (always a new atlas).
@@ -56,8 +56,7 @@ def build_atlas(mesh, size: int, uv: str = "auto", *, path=None, progress=None) 
     if uv not in UV_SOURCES:
         raise ParameterError("{uv} must be one of {names}, got {got!r}",
                              names=", ".join(UV_SOURCES), got=uv)
-    area = face_areas(mesh.vertices, mesh.faces)
-    usable = area > 1e-12 * max(float(area.max()), 1e-300)
+    usable = faces_with_area(mesh.vertices, mesh.faces)
     stage = getattr(progress, "stage", lambda text: None)
     if uv != "xatlas" and getattr(mesh, "corner_uv", None) is not None:
         stage("checking the mesh UVs")

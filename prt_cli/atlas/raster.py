@@ -96,6 +96,25 @@ def _overlaps_square(centre, a, b, c, half: float) -> np.ndarray:
     return ok
 
 
+def candidate_texels(lo: np.ndarray, counts: np.ndarray, width: np.ndarray):
+    """Every (face, texel) candidate pair of faces whose texel boxes start at ``lo`` (K, 2)
+    int64 and are ``width`` (K,) texels wide and ``counts`` (K,) texels in all, in batches of
+    about :data:`PAIRS_PER_BATCH` pairs, faces in order (at least one face per batch): yields
+    (owner (M,) index into the K faces, ix (M,), iy (M,) the texel's column and row)."""
+    ends = np.cumsum(counts)
+    start = 0
+    while start < len(counts):
+        base = ends[start - 1] if start else 0
+        stop = max(int(np.searchsorted(ends, base + PAIRS_PER_BATCH, side="right")), start + 1)
+        sel = np.arange(start, stop)
+        c = counts[sel]
+        owner = np.repeat(sel, c)
+        local = np.arange(owner.size) - np.repeat(np.cumsum(c) - c, c)
+        wide = np.maximum(width[owner], 1)
+        yield owner, lo[owner, 0] + local % wide, lo[owner, 1] + local // wide
+        start = stop
+
+
 def rasterise(corner_uv: np.ndarray, size: int, usable: np.ndarray | None = None,
               progress=None):
     """Each texel's triangle and sample: (face (N, N) int64, −1 where none; barycentrics
@@ -118,19 +137,7 @@ def rasterise(corner_uv: np.ndarray, size: int, usable: np.ndarray | None = None
     best_d = np.full(n * n, np.inf)
     best_f = np.full(n * n, -1, dtype=np.int64)
     best_w = np.zeros((n * n, 3))
-    # Faces in order, cut into batches of about PAIRS_PER_BATCH candidate pairs.
-    ends = np.cumsum(counts)
-    start = 0
-    while start < faces.size:
-        base = ends[start - 1] if start else 0
-        stop = int(np.searchsorted(ends, base + PAIRS_PER_BATCH, side="right"))
-        stop = max(stop, start + 1)
-        sel = np.arange(start, stop)
-        c = counts[sel]
-        owner = np.repeat(sel, c)                                      # index into faces
-        local = np.arange(owner.size) - np.repeat(np.cumsum(c) - c, c)
-        ix = lo[owner, 0] + local % w[owner]
-        iy = lo[owner, 1] + local // w[owner]
+    for owner, ix, iy in candidate_texels(lo, counts, w):               # owner: into faces
         centre = np.stack([ix + 0.5, iy + 0.5], axis=1)
         f = faces[owner]
         a, b, cc = tc[f, 0], tc[f, 1], tc[f, 2]
@@ -148,7 +155,6 @@ def rasterise(corner_uv: np.ndarray, size: int, usable: np.ndarray | None = None
         better = (dist < best_d[texel]) | ((dist == best_d[texel]) & (f < best_f[texel]))
         t = texel[better]
         best_d[t], best_f[t], best_w[t] = dist[better], f[better], bary[better]
-        start = stop
         if progress is not None:
             progress.update(0)
     return (best_f.reshape(n, n), best_w.reshape(n, n, 3),

@@ -95,10 +95,9 @@ class Atlas:
         samples). Raises ValueError when the file's texels are not those of its UVs."""
         arrays = transport.arrays
         cuv = np.asarray(arrays["atlas_uv"], dtype=np.float64)
-        from .uvs import face_areas
+        from .uvs import faces_with_area
 
-        area = face_areas(mesh.vertices, mesh.faces)
-        usable = area > 1e-12 * max(float(area.max()), 1e-300)
+        usable = faces_with_area(mesh.vertices, mesh.faces)
         atlas = cls.from_uvs(cuv, int(np.asarray(arrays["texel_rows"]).shape[0]), usable,
                              charts=int(transport.meta.get("atlas_charts", 0) or 0),
                              source=str(transport.meta.get("atlas_source", "mesh")))
@@ -163,11 +162,12 @@ def into_triangle(tri: np.ndarray, bary: np.ndarray, delta: float, tables=None) 
 
 
 def _face_frames(vertices, faces, normals):
-    """Front normals (F, 3) (unit, turned to the vertex normals' side) and a tangent (F, 3)."""
+    """Unit front normals (F, 3) (:func:`prt_cli.meshio.topology.front_normals`: turned to
+    the vertex normals' side) and a unit tangent (F, 3) along each triangle's first edge."""
+    from ..meshio.topology import front_normals
+
     v, f = vertices, faces
-    geo = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-    side = np.einsum("fk,fk->f", geo, normals[f].sum(axis=1))
-    geo = geo * np.where(side < 0, -1.0, 1.0)[:, None]
+    geo = front_normals(v, f, normals)
     geo /= np.maximum(np.linalg.norm(geo, axis=1, keepdims=True), 1e-300)
     t = v[f[:, 1]] - v[f[:, 0]]
     t /= np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-300)

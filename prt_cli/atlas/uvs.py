@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .raster import PAIRS_PER_BATCH, _barycentric, texel_coords
+from .raster import _barycentric, candidate_texels, texel_coords
 
 #: How far outside [0, 1] a UV may lie and still count as inside (float32 files, rounding).
 UV_SLACK = 1e-6
@@ -30,6 +30,14 @@ def face_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     f = np.asarray(faces)
     return 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]),
                                 axis=1)
+
+
+def faces_with_area(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(F,) bool: the triangles whose 3D area is more than 1e-12 of the largest one's — the
+    faces that may own texels (a degenerate one has no surface for its light to land on)."""
+    area = face_areas(vertices, faces)
+    scale = float(area.max()) if area.size else 0.0
+    return area > 1e-12 * max(scale, 1e-300)
 
 
 def uv_areas(corner_uv: np.ndarray) -> np.ndarray:
@@ -49,25 +57,13 @@ def coverage_counts(corner_uv: np.ndarray, size: int, faces=None) -> np.ndarray:
     hi = np.clip(np.floor(tc[sel_faces].max(axis=1) - 0.5).astype(np.int64), -1, n - 1)
     w = np.maximum(hi[:, 0] - lo[:, 0] + 1, 0)
     h = np.maximum(hi[:, 1] - lo[:, 1] + 1, 0)
-    counts = w * h
     out = np.zeros(n * n, dtype=np.int64)
-    ends = np.cumsum(counts)
-    start = 0
-    while start < sel_faces.size:
-        base = ends[start - 1] if start else 0
-        stop = max(int(np.searchsorted(ends, base + PAIRS_PER_BATCH, side="right")), start + 1)
-        sel = np.arange(start, stop)
-        c = counts[sel]
-        owner = np.repeat(sel, c)
-        local = np.arange(owner.size) - np.repeat(np.cumsum(c) - c, c)
-        ix = lo[owner, 0] + local % np.maximum(w[owner], 1)
-        iy = lo[owner, 1] + local // np.maximum(w[owner], 1)
+    for owner, ix, iy in candidate_texels(lo, w * h, w):
         f = sel_faces[owner]
         p = np.stack([ix + 0.5, iy + 0.5], axis=1)
         bary = _barycentric(p, tc[f, 0], tc[f, 1], tc[f, 2])
         inside = np.all(bary > 1e-12, axis=1)
         out += np.bincount((iy * n + ix)[inside], minlength=n * n)
-        start = stop
     return out.reshape(n, n).astype(np.int32)
 
 
@@ -85,9 +81,7 @@ def uv_problem(mesh, size: int) -> str | None:
     lo, hi = float(cuv.min()), float(cuv.max())
     if lo < -UV_SLACK or hi > 1.0 + UV_SLACK:
         return f"its UVs reach outside [0, 1] ({lo:.3g} … {hi:.3g}: a tiling texture's UVs)"
-    area3 = face_areas(mesh.vertices, mesh.faces)
-    scale = float(np.max(area3)) if area3.size else 0.0
-    real = area3 > 1e-12 * max(scale, 1e-300)
+    real = faces_with_area(mesh.vertices, mesh.faces)
     flat = real & (np.abs(uv_areas(cuv)) * size * size < MIN_UV_AREA_TEXELS)
     if flat.any():
         return (f"{int(flat.sum())} of its {len(cuv)} triangles have no UV area (first: face "
