@@ -41,6 +41,7 @@ from ..texture import split_uv_seams  # noqa: F401  (re-exported: the viewer dra
 from .data import (DATA_VERSION, MAX_ENV_WIDTH, MAX_VIEW_LIGHTS, TextureLayout, TransportArray,
                    ViewData, json_floats, transport_stride)
 from .glossy import glossy_entry
+from .texel import texel_entry
 
 #: A texture is stored as 8-bit sRGB (4 B/texel, decoded by the GPU) when that reproduces it
 #: to within this much (an 8-bit sRGB source decoded by prt round-trips to ~1e-7); otherwise
@@ -88,55 +89,103 @@ def _name(path) -> str:
     return os.path.basename(str(path)) if path is not None else "(memory)"
 
 
-def transport_entry(transport, path, index: int, shader=None
-                    ) -> tuple[dict, TransportArray, TransportArray | None]:
-    """Header entry and texel arrays of one transport: its diffuse part (``transport``) and,
-    when the lights' bounce light goes through it, its direct part T⁰ (``direct``, mono).
-    A glossy kind's glossy part is :func:`.glossy.glossy_entry`'s (``build_view_data`` adds it).
+def side_entry(shader, values, name: str) -> tuple[dict, list]:
+    """Header entry and texel arrays of one side of a diffuse transport (its front, or the
+    back of a two-sided bake): the transport ``values`` (rows, n²[, 3]) and what the split-off
+    lights' bounce light goes through there, as prt render's shader of that side takes it
+    (:meth:`~prt_cli.render.DiffuseShader.vertex_light`): the indirect part at more bands,
+    ``lights_indirect`` (rows, L[, 3]), when the side has it, else T − T⁰ when it keeps its
+    direct part T⁰ (``direct``, mono), else nothing. name : the arrays' name stem.
+
+    shader : that side's :class:`~prt_cli.render.DiffuseShader` (None: a bare array, or a
+    glossy kind's diffuse part, whose lights add no bounce light)."""
+    t = np.asarray(values)
+    per_channel = t.ndim == 3
+    n_coeffs = int(t.shape[1])
+    layout = TextureLayout.for_vertices(int(t.shape[0]), transport_stride(n_coeffs, per_channel))
+    entry = {"array": name, "layout": layout.to_json(), "direct": None,
+             "lights_indirect": None}
+    arrays = [(name, TransportArray(t, layout))]
+    indirect = getattr(shader, "lights_indirect", None)
+    direct = getattr(shader, "direct", None)
+    if indirect is not None:
+        ind = np.asarray(indirect)
+        width = int(ind.shape[1])
+        lay = TextureLayout.for_vertices(int(ind.shape[0]),
+                                         transport_stride(width, ind.ndim == 3))
+        entry["lights_indirect"] = {"array": f"{name}_lights_indirect", "layout": lay.to_json(),
+                                    "coeffs": width, "bands": int(round(width ** 0.5))}
+        arrays.append((f"{name}_lights_indirect", TransportArray(ind, lay)))
+    elif direct is not None:
+        t0 = np.asarray(direct)
+        lay = TextureLayout.for_vertices(int(t0.shape[0]), transport_stride(n_coeffs, False))
+        entry["direct"] = {"array": f"{name}_direct", "layout": lay.to_json()}
+        arrays.append((f"{name}_direct", TransportArray(t0, lay)))
+    return entry, arrays
+
+
+def transport_entry(transport, path, index: int, shader=None) -> tuple[dict, list]:
+    """Header entry and texel arrays [(name, array)] of one transport: its diffuse part
+    (``transport``) with what the lights' bounce light goes through (:func:`side_entry`),
+    and — for a two-sided bake — the same of its back (``back``, conventions §12). A glossy
+    kind's glossy part is :func:`.glossy.glossy_entry`'s (``build_view_data`` adds it).
 
     shader : prt render's shader of the transport (:func:`~prt_cli.render.make_shader`), which
-    says how split-off lights combine with it; None for a bare array (no lights terms).
+    says how split-off lights combine with it and whether its backs have a transport of their
+    own; None for a bare array (no lights terms, black backs).
     """
     t = np.asarray(getattr(transport, "transport", transport))
     per_channel = t.ndim == 3
     n_coeffs = int(t.shape[1])
     bands = int(round(n_coeffs ** 0.5))
-    layout = TextureLayout.for_vertices(int(t.shape[0]), transport_stride(n_coeffs, per_channel))
     meta = getattr(transport, "meta", {}) or {}
     kind = str(getattr(transport, "kind", "diffuse-rgb" if per_channel else "diffuse"))
     extra = shown_parts(transport)
     bounce = bool(getattr(shader, "lights_bounce", False))
     warnings = list(shader.lights_warnings()) if hasattr(shader, "lights_warnings") else []
+    diffuse = shader if hasattr(shader, "vertex_light") else None
+    front, arrays = side_entry(diffuse, t, f"transport{index}")
+    back = getattr(diffuse, "back", None)
+    back_entry = None
+    if back is not None:
+        back_entry, more = side_entry(back, back.transport, f"back{index}")
+        arrays += more
+    indirect = front["lights_indirect"]
     entry = {
         "name": _name(path), "kind": kind, "mode": str(meta.get("mode", "") or ""),
         "bands": bands, "coeffs": n_coeffs, "per_channel": per_channel,
-        "array": f"transport{index}", "layout": layout.to_json(),
+        "array": front["array"], "layout": front["layout"],
         # Members the page does not draw (none of prt's kinds today: a glossy kind's glossy
         # part is drawn, its entry ``glossy``).
         "shown": "diffuse part" if extra else "all",
         "glossy": None,
         # Split-off lights (conventions §7), as prt render's shader combines them:
-        # shadowed or not, and whether their bounce light goes through T − T⁰.
+        # shadowed or not, and whether their bounce light goes through T − T⁰ or through
+        # the indirect part at more bands (``bands``: the lights' SH it takes).
         "lights": {"shadowed": bool(getattr(shader, "lights_shadowed", True)),
                    "bounce": bounce,
+                   "bands": int(getattr(shader, "lights_sh_bands", bands)) if bounce else 0,
                    "note": ("the lights' bounce light is left out: this interreflected "
                             "transport keeps no direct part (bake it again)") if warnings else "",
                    "warnings": warnings},
-        "direct": None,
+        "direct": front["direct"],
+        "lights_indirect": indirect,
+        # The backs (conventions §12): a two-sided bake's own transport, else black.
+        "back": back_entry,
+        "back_warnings": list(getattr(diffuse, "one_sided_warnings", []) or []),
+        # A per-texel kind's atlas (conventions §11, :mod:`.texel`), None per vertex.
+        "texel": None,
     }
-    direct = None
-    if bounce:
-        t0 = np.asarray(shader.direct)
-        d_layout = TextureLayout.for_vertices(int(t0.shape[0]), transport_stride(n_coeffs, False))
-        entry["direct"] = {"array": f"direct{index}", "layout": d_layout.to_json()}
-        direct = TransportArray(t0, d_layout)
-    return entry, TransportArray(t, layout), direct
+    return entry, arrays
 
 
-#: The members of a transport file the page draws: the diffuse part, its direct part T⁰, and
-#: a glossy kind's visibility or its CPCA (conventions §8).
-DRAWN_MEMBERS = frozenset({"transport", "direct", "visibility", "cpca_mean", "cpca_basis",
-                           "cpca_weights", "cpca_cluster"})
+#: The members of a transport file the page draws: the diffuse part, its direct part T⁰ and
+#: its indirect part at more bands, a two-sided bake's backs with theirs, a glossy kind's
+#: visibility or its CPCA (conventions §8), and a per-texel kind's atlas (§11).
+DRAWN_MEMBERS = frozenset({"transport", "direct", "lights_indirect", "back", "back_direct",
+                           "back_lights_indirect", "visibility", "cpca_mean", "cpca_basis",
+                           "cpca_weights", "cpca_cluster", "texel_rows", "coverage",
+                           "atlas_uv"})
 
 
 def shown_parts(transport) -> list:
@@ -171,6 +220,44 @@ def lighting_entry(lighting, path, sh_bands: int = 0) -> dict:
     return entry
 
 
+def face_agreement(surface) -> np.ndarray:
+    """(F,) bool: whether each triangle's winding agrees with its front — its flat normal
+    (cross product of its edges) already on the side its vertex normals point to
+    (:func:`prt_cli.meshio.topology.front_normals`, conventions §12). A GPU tells a fragment
+    only which way its triangle is wound on screen (``gl_FrontFacing``, counter-clockwise);
+    the fragment is on the triangle's front exactly when that equals this flag."""
+    from ..meshio.topology import front_normals
+
+    v = np.asarray(surface.vertices, dtype=np.float64)
+    f = np.asarray(surface.faces, dtype=np.int64)
+    geo = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    front = front_normals(v, f, surface.normals)
+    return np.einsum("fk,fk->f", geo, front) >= 0.0
+
+
+def split_provoking(vid, uv, index, agree, n_vertices: int):
+    """Drawn vertices with a per-triangle flag: the triangles' ``agree`` (F,) bool carried by
+    their last corner — the provoking vertex, whose value a GLSL ``flat`` output takes in
+    WebGL2 — so that a triangle whose flag differs from its last vertex's gets a copy of that
+    vertex (the same position, normal, UV and transport row) carrying its own.
+
+    vid : (V',) drawn vertex → transport row, or None (V' = n_vertices, the identity);
+    uv : (V', 2) or None; index : (F, 3) drawn vertices. Returns (vid, uv, index, agree per
+    drawn vertex (V'', ) float32)."""
+    index = np.array(index, dtype=np.uint32)
+    drawn = int(index.max()) + 1 if index.size else 0
+    drawn = max(drawn, n_vertices if vid is None else len(vid))
+    rows = np.arange(drawn, dtype=np.uint32) if vid is None else np.asarray(vid, np.uint32)
+    need = ~np.asarray(agree, dtype=bool)
+    copies, which = np.unique(index[need, 2], return_inverse=True)
+    index[need, 2] = drawn + which.astype(np.uint32)
+    out = np.concatenate([np.ones(drawn, np.float32), np.zeros(len(copies), np.float32)])
+    vid = np.concatenate([rows, rows[copies]])
+    if uv is not None:
+        uv = np.concatenate([uv, np.asarray(uv)[copies]])
+    return vid, uv, index, out
+
+
 def build_view_data(surface, transports, lightings, *, camera, width: int, height: int,
                     exposure: float = 0.0, tonemap: str = "clamp", rotation=None,
                     background=None, env=None, target=None, up=None, mesh_path=None,
@@ -199,25 +286,40 @@ def build_view_data(surface, transports, lightings, *, camera, width: int, heigh
         raise ParameterError("{transport} is required: at least one transport file")
     if not lightings:
         raise ParameterError("{light} is required: at least one lighting file")
+    from ..raycast import local_frame
+
     data = ViewData({})
     faces = np.asarray(surface.faces, dtype=np.int64)
     vertices = np.asarray(surface.vertices, dtype=np.float64)
+    # Positions relative to the frame prt traces in (prt_cli/raycast.py): float32 then resolves
+    # a scene far from the world's origin (a survey at 1e4–1e6) as finely as a centred one,
+    # where world coordinates would round its vertices, the camera's and the lights' matrices
+    # by ~6e-8·|x| (speckled depth and shadow tests). The page moves its camera by the same
+    # origin in float64 (JavaScript numbers) before it builds a matrix.
+    frame_origin = local_frame(vertices)[0] if len(vertices) else np.zeros(3)
     normals = np.asarray(surface.normals, dtype=np.float32)
     vid = None
     uv = None
     if surface.textured and surface.corner_uv is not None:
         vid, uv, index = split_uv_seams(faces, surface.corner_uv)
-        pos, nrm = vertices[vid], normals[vid]
     else:
         index = faces.astype(np.uint32)
-        pos, nrm = vertices, normals
         if surface.textured:
             uv = np.asarray(surface.uv, dtype=np.float32)
+    agree = face_agreement(surface)
+    winding = "agrees" if agree.all() else ("disagrees" if not agree.any() else "mixed")
+    agree_drawn = None
+    if winding == "mixed":
+        vid, uv, index, agree_drawn = split_provoking(vid, uv, index, agree, len(vertices))
+    rows = np.arange(len(vertices)) if vid is None else vid
+    pos, nrm = vertices[rows] - frame_origin, normals[rows]
     data.add("position", pos, "<f4")
     data.add("normal", nrm, "<f4")
     data.add("index", index, "<u4")
     if vid is not None:
         data.add("vid", vid, "<u4")
+    if agree_drawn is not None:
+        data.add("agree", agree_drawn, "<f4")
     texture = None
     if surface.textured:
         data.add("uv", uv, "<f4")
@@ -225,28 +327,32 @@ def build_view_data(surface, transports, lightings, *, camera, width: int, heigh
         data.add("texture", tex)
         texture = {"array": "texture", "format": fmt, "width": int(tex.shape[1]),
                    "height": int(tex.shape[0])}
-    else:                                   # (vertices are split for textures only)
-        data.add("albedo", np.asarray(surface.vertex_albedo, dtype=np.float32), "<f4")
+    else:
+        data.add("albedo", np.asarray(surface.vertex_albedo, dtype=np.float32)[rows], "<f4")
 
     from ..render import make_shader
 
     t_entries = []
     added = set()
+    atlases: dict = {}
     for k, (t, path) in enumerate(transports):
         glossy = str(getattr(t, "kind", "")).startswith("glossy")
         shader = make_shader(surface, t, shading if glossy else None, path=path)
-        entry, arr, direct = transport_entry(t, path, k, shader)
+        entry, arrays = transport_entry(t, path, k, shader)
+        if getattr(t, "per_texel", False):
+            entry["texel"], more = texel_entry(t, k, atlases, _name(path))
+            arrays += more
         t_entries.append(entry)
-        data.add(entry["array"], arr)
-        if direct is not None:
-            data.add(entry["direct"]["array"], direct)
+        for name, a in arrays:
+            data.add(name, a)
         if glossy:
             entry["glossy"], arrays = glossy_entry(t, shader, k, _name(path))
             for name, a in arrays:
                 if name not in added:
                     data.add(name, a)
                     added.add(name)
-    most = max(e["bands"] for e in t_entries)
+    # the lights' SH at the most bands a transport sends it through (its lights_indirect's)
+    most = max(max(e["bands"], e["lights"]["bands"]) for e in t_entries)
     l_entries = [lighting_entry(lt, path, most) for lt, path in lightings]
 
     own = list(envs or []) + [None] * (len(lightings) - len(envs or []))
@@ -280,7 +386,13 @@ def build_view_data(surface, transports, lightings, *, camera, width: int, heigh
         "mesh": {"name": _name(mesh_path), "vertices": int(vertices.shape[0]),
                  "drawn_vertices": int(pos.shape[0]), "faces": int(faces.shape[0]),
                  "albedo": surface.albedo_mode, "split": vid is not None,
-                 "centre": json_floats(centre), "radius": float(max(radius, 1e-6))},
+                 # how the winding of the triangles relates to their fronts (conventions §12):
+                 # "agrees" (counter-clockwise seen from the front), "disagrees" (clockwise),
+                 # "mixed" (the drawn vertices' ``agree``, each triangle's at its last corner)
+                 "winding": winding,
+                 "centre": json_floats(centre), "radius": float(max(radius, 1e-6)),
+                 # world position of the arrays' origin (``position`` is relative to it)
+                 "frame_origin": json_floats(frame_origin)},
         "texture": texture,
         "transports": t_entries,
         "lightings": l_entries,
