@@ -125,9 +125,12 @@ def test_the_bake_api_on_the_cluster_gives_the_same_result_and_metadata(cluster)
     there = transport.bake(mesh, *args, seed=3, executor=tdask.DaskExecutor(cluster))
     assert there.transport.dtype == np.float32 and there.transport.shape[1:] == (9, 3)
     assert there.transport.tobytes() == here.transport.tobytes()
-    # The direct part T⁰ an interreflected bake keeps beside the total (the 'direct' member).
-    assert set(there.arrays) == set(here.arrays) == {"direct"}
-    assert there.arrays["direct"].tobytes() == here.arrays["direct"].tobytes()
+    # The direct part T⁰ an interreflected bake keeps beside the total (the 'direct' member),
+    # and the lights' indirect part at the bands "auto" chose, decided as here.
+    assert set(there.arrays) == set(here.arrays) == {"direct", "lights_indirect"}
+    for name in ("direct", "lights_indirect"):
+        assert there.arrays[name].tobytes() == here.arrays[name].tobytes(), name
+    assert there.meta["light_bands"] == here.meta["light_bands"] == transport.AUTO_LIGHT_BANDS
     run_keys = {"bake_seconds", "threads", "workers"}
     assert {k for k in there.meta if k not in run_keys} == {k for k in here.meta
                                                            if k not in run_keys}

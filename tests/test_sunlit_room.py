@@ -74,9 +74,10 @@ def test_the_lights_bands_leave_the_transport_as_it_was(room):
     """The lights' indirect part is extra columns: the transport and its direct part keep
     their bytes, and its first n² columns are the transport's own T − T⁰."""
     mesh, baked = room[0], room[4]
-    plain = transport.bake(mesh, "interreflected", 6, 512, bounces=2, seed=1)
+    plain = transport.bake(mesh, "interreflected", 6, 512, bounces=2, seed=1, light_bands=0)
     np.testing.assert_array_equal(plain.transport, baked.transport)
     np.testing.assert_array_equal(plain.direct, baked.direct)
     assert "lights_indirect" not in plain.arrays and baked.meta["light_bands"] == 16
+    assert plain.meta["light_bands"] == 0                  # what was carried: none
     ind = baked.arrays["lights_indirect"]
     np.testing.assert_allclose(ind[:, :36], plain.transport - plain.direct, atol=2e-7)

@@ -31,8 +31,10 @@ def baked(tmp_path_factory):
     mesh_path = write_obj(tmp / "scene.obj", v, f, n, uv)
     run = lambda *a: CliRunner().invoke(cli, [str(x) for x in a], catch_exceptions=False)
     t_path = tmp / "scene.texels.prt.npz"
+    # (no lights' bands: the bound below is on the 3-band bounce light's ringing, and at 32
+    # samples the 144 columns of an indirect part at 12 bands are mostly noise)
     assert run("bake", mesh_path, "-o", t_path, "--texels", 32, "--samples", 32, "--bands", 3,
-               "--mode", "interreflected", "-q").exit_code == 0
+               "--mode", "interreflected", "--light-bands", 0, "-q").exit_code == 0
     assert run("sky", "-o", tmp / "sky.exr", "--width", 64, "-q").exit_code == 0
     light = tmp / "sky.light.npz"
     assert run("project", tmp / "sky.exr", "-o", light, "--bands", 3, "-q").exit_code == 0

@@ -84,7 +84,7 @@ def bake_texels(mesh, atlas: Atlas, mode: str = "shadowed", n_bands: int = DEFAU
 
 
 def bake_needs(size: int, n_faces: int, mode: str, n_bands: int, samples: int,
-               bounces: int, per_channel: bool) -> int:
+               bounces: int, per_channel: bool, light_bands: int = 0) -> int:
     """Bytes a per-texel bake of an N×N atlas may need at its peak, every texel covered (an
     upper bound: the atlas's coverage is not known before it is rasterised).
 
@@ -92,17 +92,23 @@ def bake_needs(size: int, n_faces: int, mode: str, n_bands: int, samples: int,
     tangent rays (~450 bytes a row); the direct part, the bounces' running sums and the float32
     output (float64, ×3 per channel); and, when the mode gathers, the gather matrix with one
     entry per tap of every ray that could hit (4 taps × S rays a row, 12 bytes each, held twice
-    while the chunks' rows are stacked).
+    while the chunks' rows are stacked). The lights' bands b (``light_bands`` > n, an
+    interreflected bake with bounces) widen the direct part and the bounces to b² columns and
+    add the lights' indirect part to the output.
     """
     p = int(size) ** 2
     c = int(n_bands) ** 2
     k = 3 if per_channel else 1
     need = 70 * p + 450 * p + 40 * int(n_faces)
-    need += p * c * 8                                   # direct, float64
-    if mode == "interreflected" and bounces > 0:
-        need += p * c * 8 * k * 4                      # T^k, Σ, ρ⊙T^k, the product
+    gathers = mode == "interreflected" and bounces > 0
+    wide = max(c, int(light_bands) ** 2) if gathers else c
+    need += p * wide * 8                                # direct, float64
+    if gathers:
+        need += p * wide * 8 * k * 4                   # T^k, Σ, ρ⊙T^k, the product
         need += 2 * p * int(samples) * 4 * 12          # the gather matrix, stacked once
     need += p * c * 4 * k * 2                           # the float32 transport and direct
+    if wide > c:
+        need += p * wide * 4 * k                        # the lights' indirect part, float32
     if mode == "glossy":
         w = (2 * int(n_bands) - 1) ** 2
         need += p * w * 4                               # the visibility, float32, in memory

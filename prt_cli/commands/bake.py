@@ -130,13 +130,15 @@ def check_cluster_options(scheduler, workers, threads, scheduler_timeout) -> boo
               help="Bake the backs of surfaces too (leaves, cards, thin walls, open scans): "
                    "their own transport, used wherever a back is seen or, in interreflection, "
                    "reflects. Without it backs are black (one-sided). Twice the rays.")
-@click.option("--light-bands", type=int, default=0, show_default=True, metavar="N",
+@click.option("--light-bands", default="auto", show_default=True, metavar="N|auto",
               help="Interreflected: also keep the indirect part at N bands (above --bands) for "
                    "the lights split off a map (prt project --lights): a sun's bounce light "
-                   "then lands where the sun puts it, not where its --bands blur would "
-                   "(16: the sun's light 1.3 % off in a sunlit room, 2.1 % through 6 "
-                   "bands; docs/lights.md). Costs N² more numbers per row (vertex or texel); "
-                   "0: none.")
+                   "then lands where the sun puts it, not where its --bands blur would. "
+                   "auto: 12 when --bands is below 12, else none (a sunlit room at 6 bands: "
+                   "the sun's light 1.99 % off with none, 1.17 % at 12 for 1.4x the bake "
+                   "time, 1.00 % at 16 for 2.6x; docs/accuracy.md). Costs N² more numbers "
+                   "per row (vertex or texel: 3x the file at 12 over 6 bands); 0: none. "
+                   "The bake says which.")
 @click.option("--format", "fmt", type=LazyChoice(formats), default="npz", show_default=True,
               help="games202: also write transport.txt (GAMES202 layout) beside the output.")
 @click.option("--sampler", type=LazyChoice("prt_cli.transport:SAMPLERS"), default="lattice", show_default=True,
@@ -215,6 +217,10 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     # Every setting checked before the mesh is read, and before any warning: a refused option
     # is one line, never after advice about a bake that will not run.
     reflected = mode == "interreflected"
+    from ..transport import resolve_light_bands
+
+    # "auto" decided where the API decides it, so the file is the API's
+    light_bands = resolve_light_bands(light_bands, mode, bands, bounces)
     BakeSettings(mode, bands, samples, bounces, seed, sampler, two_sided=two_sided,
                  light_bands=light_bands if reflected else 0)
     if texels is not None:
@@ -304,7 +310,7 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     atlas = None
     if texels is not None:
         atlas = _texel_atlas(ctx, m, mesh, texels, uv_source, mode, bands, samples, bounces,
-                             two_sided, progress)
+                             two_sided, progress, light_bands if reflected else 0)
     s_eff = samples if mode != "unshadowed" else 1
     n_rows = n_baked if atlas is None else atlas.n_texels
     bar = Progress(n_rows, desc=f"bake {mode}", unit="rays" if mode != "unshadowed" else "",
@@ -409,6 +415,12 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
             f"{atlas.n_texels:,} texels of a {atlas.size}x{atlas.size} atlas")
     say(ctx, f"{out}: {mode} transport {shape} ({what}, {m.n_faces} faces, "
              f"{res.meta['bands']} bands{rate})")
+    lb = res.meta.get("light_bands")
+    if lb is not None:
+        how = "--light-bands auto" if "light_bands" not in given else f"--light-bands {lb}"
+        say(ctx, f"  the lights' bounce light at {lb} bands (lights_indirect; {how})" if lb else
+                 f"  the lights' bounce light through the transport's {res.meta['bands']} "
+                 f"bands ({how}: none at more)")
     if glossy:
         _say_glossy(ctx, res.transport.shape[0], bands, storage, kn, packed if kn else None,
                     "vertex" if atlas is None else "texel")
@@ -575,7 +587,7 @@ def _say_glossy(ctx, n_rows: int, bands: int, storage: str, kn, packed, row: str
 
 
 def _texel_atlas(ctx, mesh, mesh_path, size, uv_source, mode, bands, samples, bounces,
-                 two_sided, progress):
+                 two_sided, progress, light_bands: int = 0):
     """The atlas of a per-texel bake, after refusing (before any work) one that memory cannot
     hold; says where the atlas came from and why the mesh's UVs were replaced."""
     from ..atlas import build_atlas
@@ -586,7 +598,7 @@ def _texel_atlas(ctx, mesh, mesh_path, size, uv_source, mode, bands, samples, bo
 
     rgb = mode == "interreflected" and bounces > 0 and not is_grey(mesh.vertex_albedo)
     need = bake_needs(size, mesh.n_faces, mode, bands, samples, bounces,
-                      rgb or mesh.texture is not None)
+                      rgb or mesh.texture is not None, light_bands)
     mem = available_memory()
     if mem is not None and need > mem:
         hint = ("; fewer --samples shrink its gather matrix" if mode == "interreflected"

@@ -27,14 +27,14 @@ References
 from ..conventions import MAX_SEED
 from .diffuse import bake_unshadowed, rotate_to_world, zonal_cosine
 from .interreflect import bounce_rows, first_bounce_input
-from .kernel import (BLOCK_RAYS, CHUNK_RAYS, EPSILON_REL, MAX_BOUNCES, MAX_SAMPLES,
-                     MODE_KERNELS, MODES, SAMPLERS, BakeScene, BakeSettings, ChunkRows,
-                     ChunkSpec, Mode, bake_chunk, plan)
+from .kernel import (AUTO_LIGHT_BANDS, BLOCK_RAYS, CHUNK_RAYS, EPSILON_REL, MAX_BOUNCES,
+                     MAX_SAMPLES, MODE_KERNELS, MODES, SAMPLERS, BakeScene, BakeSettings,
+                     ChunkRows, ChunkSpec, Mode, bake_chunk, plan, resolve_light_bands)
 from .local import BakeResult, bake, run_chunks, run_here, trace_direct
 from .points import SamplePoints, VertexGather
 
-__all__ = ["BLOCK_RAYS", "BakeResult", "BakeScene", "BakeSettings", "CHUNK_RAYS", "ChunkRows",
+__all__ = ["AUTO_LIGHT_BANDS", "BLOCK_RAYS", "BakeResult", "BakeScene", "BakeSettings", "CHUNK_RAYS", "ChunkRows",
            "ChunkSpec", "EPSILON_REL", "MAX_BOUNCES", "MAX_SAMPLES", "MAX_SEED", "MODES",
            "MODE_KERNELS", "Mode", "SAMPLERS", "SamplePoints", "VertexGather", "bake",
            "bake_chunk", "bake_unshadowed", "bounce_rows", "first_bounce_input", "plan",
-           "rotate_to_world", "run_chunks", "run_here", "trace_direct", "zonal_cosine"]
+           "resolve_light_bands", "rotate_to_world", "run_chunks", "run_here", "trace_direct", "zonal_cosine"]

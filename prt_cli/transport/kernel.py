@@ -131,9 +131,37 @@ CHUNK_RAYS = 1 << 17
 MAX_SAMPLES = 1 << 20
 MAX_BOUNCES = 1000
 
+#: The lights' bands an interreflected bake carries when asked for ``"auto"`` (the default of
+#: :func:`~prt_cli.transport.bake` and ``prt bake --light-bands``) and its own bands are fewer.
+#: Measured on the sunlit room (tests/test_sunlit_room.py, 6 bands, 2 bounces, 512 samples;
+#: the sun's light against an independent path tracer): 1.99 % off without light bands, 1.57 %
+#: at 10, 1.17 % at 12, 1.00 % at 16 — 12 takes four fifths of what 16 gains, for 1.4× the
+#: bake time and 3× the file where 16 takes 2.6× and 4.5× (bench/bench_light_bands.py;
+#: docs/accuracy.md, docs/benchmarks.md).
+AUTO_LIGHT_BANDS = 12
+
 
 def _whole(value) -> bool:
     return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
+def resolve_light_bands(light_bands, mode: str, n_bands, bounces) -> int:
+    """The lights' bands a bake of these settings carries (:attr:`BakeSettings.light_bands`):
+    a number as given (0: none; :class:`BakeSettings` checks it), and for ``"auto"`` (or
+    None) :data:`AUTO_LIGHT_BANDS` when the bake gathers bounce light (interreflected, bounces
+    ≥ 1) at fewer bands, else 0 — the one place the default is decided, for the API, ``prt
+    bake`` and a Dask cluster alike."""
+    if light_bands is None or (isinstance(light_bands, str) and light_bands.strip() == "auto"):
+        gathers = (mode == "interreflected" and _whole(bounces) and bounces > 0)
+        below = _whole(n_bands) and n_bands < AUTO_LIGHT_BANDS
+        return AUTO_LIGHT_BANDS if gathers and below else 0
+    if isinstance(light_bands, str):
+        try:
+            return int(light_bands)
+        except ValueError:
+            raise ParameterError("{light_bands} must be auto, 0 or between 1 and {hi}, got "
+                                 "{got!r}", hi=MAX_BANDS, got=light_bands) from None
+    return light_bands
 
 
 @dataclass(frozen=True)
@@ -148,7 +176,8 @@ class BakeSettings:
     back faces reflect in the gather; block_rays : rays per block (module docstring);
     light_bands : interreflection only: carry the bounces at this many bands (0, or at most
     ``n_bands``: at ``n_bands``), so that the SH of lights split off a map reaches the image
-    through an indirect part sharper than the transport's (:attr:`bounce_bands`).
+    through an indirect part sharper than the transport's (:attr:`bounce_bands`); a number
+    here — :func:`resolve_light_bands` turns the API's ``"auto"`` into one.
 
     Raises :class:`~prt_cli.errors.ParameterError` naming the parameter at fault. Fields a
     mode does not use (samples for unshadowed, bounces for all but interreflected) are not

@@ -33,7 +33,7 @@ from ..parallel import available_cores, blas_threads, check_threads, shared_pool
 from . import interreflect
 from .diffuse import unshadowed_rows
 from .kernel import (BLOCK_RAYS, CHUNK_RAYS, BakeScene, BakeSettings, bake_chunk, plan,
-                     row_widths)
+                     resolve_light_bands, row_widths)
 from .points import TwoSidedGather, VertexGather, vertex_points
 from .points import two_sided as two_sided_points
 
@@ -93,7 +93,7 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = DEFAULT_BANDS, samples: in
          robust: bool = False, chunk_rays: int | None = None, caster=None,
          block_rays: int = BLOCK_RAYS, visibility_out=None,
          storage: str = "float32", executor=None, points=None, gather=None,
-         albedo=None, light_bands: int = 0, weld: bool = False) -> BakeResult:
+         albedo=None, light_bands: int | str = "auto", weld: bool = False) -> BakeResult:
     """Bake the transport of a :class:`~prt_cli.meshio.Mesh`.
 
     mode : ``unshadowed`` | ``shadowed`` | ``interreflected`` | ``glossy``; n_bands : 1 …
@@ -124,7 +124,10 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = DEFAULT_BANDS, samples: in
     block_rays : see :data:`.kernel.BLOCK_RAYS`.
     light_bands : interreflected mode: also keep the indirect part T − T⁰ at this many bands
     (above ``n_bands``) as ``result.arrays["lights_indirect"]``, which the SH of lights split
-    off a map goes through (conventions §5); 0 or ≤ ``n_bands``: none.
+    off a map goes through (conventions §5); 0 or ≤ ``n_bands``: none; ``"auto"`` (default):
+    :data:`~.kernel.AUTO_LIGHT_BANDS` (12) when ``n_bands`` is below it and the bake has
+    bounces, else none (:func:`~.kernel.resolve_light_bands`). The metadata's ``light_bands``
+    says what an interreflected bake with bounces carried (0: none).
     visibility_out : where the glossy mode's visibility goes, rows written as chunks land
     (anything taking ``out[a:b] = rows``: a streaming member of
     :class:`prt_cli.formats.NpzWriter`, a memory map); default a new in-memory array of
@@ -146,6 +149,7 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = DEFAULT_BANDS, samples: in
     grey; the glossy mode's visibility is ``result.arrays["visibility"]`` (:mod:`.glossy`:
     M_p = G·v_p).
     """
+    light_bands = resolve_light_bands(light_bands, mode, n_bands, bounces)
     settings = BakeSettings(mode, n_bands, samples, bounces, seed, sampler, control_variate,
                             epsilon, two_sided, block_rays, light_bands)
     n_threads = check_threads(threads) or available_cores()
@@ -257,11 +261,13 @@ def bake(mesh, mode: str = "shadowed", n_bands: int = DEFAULT_BANDS, samples: in
     c = nb * nb
     kept = np.ascontiguousarray(direct[:, :c], dtype=np.float32) if settings.gathers else None
     wide = settings.bounce_bands
+    if settings.gathers:
+        # what the lights' bounce light went through: 0 when the transport's own bands
+        meta["light_bands"] = wide if wide > nb else 0
     if wide > nb:
         # What the lights' SH goes through: the indirect part at the bounces' bands.
         indirect = total - (direct if total.ndim == 2 else direct[:, :, None])
         arrays["lights_indirect"] = indirect.astype(np.float32)
-        meta["light_bands"] = wide
         total = total[:, :c]
     total = np.ascontiguousarray(total, dtype=np.float32)
     if backs:
