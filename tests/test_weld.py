@@ -387,3 +387,39 @@ def test_a_per_texel_glossy_bake_and_the_dask_report_name_their_rows(prt, tmp_pa
     report = ClusterReport(address="tcp://here", chunks=2, chunk_vertices=512)
     assert "512 points" in report.lines()[0]
     assert "512 texels" in report.lines(rows="texels")[0]
+
+
+# --------------------------------------------------------------------------- prt view -t A -t B
+
+def test_view_of_two_transports_draws_each_with_its_own_bakes_normals(prt, tmp_path, sky, welds):
+    from prt_cli.viewer import DATA_NAME
+    from prt_cli.viewer.data import read_data
+
+    path = split_cube(tmp_path / "cube.obj")
+    bakes = {}
+    for name, flags in (("weld", ("--weld",)), ("weld2", ("--weld", "--mode", "unshadowed")),
+                        ("plain", ()), ("flip", ("--flip-normals",))):
+        bakes[name] = tmp_path / f"{name}.prt.npz"
+        ok(prt("bake", path, "-o", bakes[name], "--bands", 3, "--samples", 8, *flags, "-q"))
+    welds.clear()
+    size = ("--width", 16, "--height", 12)
+    # two bakes that made the normals alike: one weld for both, and the page's normals are it
+    site = tmp_path / "site"
+    ok(prt("view", path, "-t", bakes["weld"], "-t", bakes["weld2"], "-l", sky, "-o", site,
+           *size))
+    assert welds == [36]
+    header, arrays = read_data(site / DATA_NAME)
+    welded = np.asarray(meshio.welded_normals(load_mesh(path)).normals)
+    drawn = arrays["normal"].reshape(-1, 3)
+    rows = arrays["vid"] if "vid" in arrays else np.arange(len(drawn))
+    np.testing.assert_allclose(drawn, welded[rows], atol=1e-6)
+    assert np.abs(welded - load_mesh(path).normals).max() > 0.1      # (a weld changes them)
+    # bakes that made them differently: refused in one line naming both, nothing written
+    for a, b, flag in (("weld", "plain", "--weld"), ("plain", "flip", "--flip-normals"),
+                       ("plain", "weld", "--weld")):
+        out = tmp_path / f"site-{a}-{b}"
+        r = prt("view", path, "-t", bakes[a], "-t", bakes[b], "-l", sky, "-o", out, *size)
+        assert r.exit_code == 2, r.output
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and flag in lines[0] and str(bakes[b]) in lines[0]
+        assert "own normals" in lines[0] and not out.exists()

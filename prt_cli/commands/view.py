@@ -7,7 +7,7 @@ import time
 
 import click
 
-from ..errors import ParameterError
+from ..errors import InputError, ParameterError
 from . import render as render_command
 from .options import progress_enabled, progress_opt, quiet_opt, say, warn
 
@@ -56,7 +56,8 @@ def _with_render_options(cmd: click.Command) -> click.Command:
 @click.option("--transport", "-t", "transport_paths", required=True, multiple=True,
               type=click.Path(dir_okay=False),
               help="Transport file from `prt bake` for this mesh; repeat for several (the page "
-                   "switches between them: unshadowed / shadowed / interreflected).")
+                   "switches between them: unshadowed / shadowed / interreflected), baked "
+                   "with the same normals (--weld, --flip-normals, --fix-winding alike).")
 @click.option("--light", "-l", "light_paths", required=True, multiple=True,
               type=click.Path(dir_okay=False),
               help="Lighting file from `prt project`; repeat for several (a menu switches).")
@@ -155,6 +156,7 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
         loaded = [load_transport(path) for path in transport_paths]
         for t, path in zip(loaded, transport_paths):
             _check_view_bands(t.bands, path)
+        _check_same_normals(loaded, transport_paths)
         if glossy_opts and not any(t.kind.startswith("glossy") for t in loaded):
             raise ParameterError("--specular and --exponent apply to a glossy transport; none "
                                  "of the transports is one (bake it with --mode glossy)")
@@ -258,6 +260,36 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
         say(ctx, "stopped serving")
     finally:
         server.server_close()
+
+
+def normals_made(meta) -> tuple[str, ...]:
+    """How a transport's bake made the mesh's normals, from its metadata (what
+    :func:`prt_cli.meshio.as_baked` follows): the flags among --fix-winding (re-wound),
+    --flip-normals and --weld (welded at shared positions) that changed them."""
+    meta = meta or {}
+    welded = meta.get("welded")
+    welded = (isinstance(welded, (int, render_command.np_integer()))
+              and not isinstance(welded, bool) and welded > 0)
+    made = [("--fix-winding", bool(meta.get("fix_winding", False))),
+            ("--flip-normals", bool(meta.get("flip_normals", False))), ("--weld", welded)]
+    return tuple(flag for flag, used in made if used)
+
+
+def _check_same_normals(transports, paths) -> None:
+    """Refuse (one line, before anything is written) transports whose bakes made the mesh's
+    normals differently: the page draws the surface with one set of normals — its lights'
+    direct light, a glossy lobe, which side is a front all read them — so a transport shown
+    with another's normals would be shaded with normals it was not baked with."""
+    first = normals_made(transports[0].meta)
+    for t, path in zip(transports[1:], paths[1:]):
+        made = normals_made(t.meta)
+        if made != first:
+            def said(flags):
+                return " ".join(flags) if flags else "the mesh file's own normals"
+
+            raise InputError(f"was baked with {said(made)}, {paths[0]} with {said(first)}: "
+                             "the page draws every transport with one set of normals, so "
+                             "bake them alike or view this one in a site of its own", path)
 
 
 def _check_view_bands(bands: int, path) -> None:
