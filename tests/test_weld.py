@@ -244,6 +244,14 @@ def welded_bake(prt, tmp_path):
     return path, out
 
 
+@pytest.mark.parametrize("mode", ["shadowed", "glossy"])
+def test_bake_welds_once(prt, tmp_path, welds, mode):
+    path = split_cube(tmp_path / "cube.obj")
+    ok(prt("bake", path, "-o", tmp_path / "w.prt.npz", "--mode", mode, "--bands", 3,
+           "--samples", 8, "--weld", "-q"))
+    assert welds == [36]
+
+
 def test_render_welds_the_normals_once(prt, tmp_path, welded_bake, sky, welds):
     path, out = welded_bake
     r = ok(prt("render", path, "-t", out, "-l", sky, "-o", tmp_path / "c.png", "--width", 16,
