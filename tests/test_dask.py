@@ -138,6 +138,29 @@ def test_the_bake_api_on_the_cluster_gives_the_same_result_and_metadata(cluster)
     assert there.stats["rays"] == here.stats["rays"] == mesh.n_vertices * SAMPLES
 
 
+def test_a_welded_bake_on_the_cluster_is_the_welded_bake_here(cluster):
+    """``bake(weld=True)`` sends the welded mesh to the workers and copies the rows back here:
+    the same bytes as on this machine's threads, the file's rows."""
+    from prt_cli.meshio import Mesh
+
+    base = between_floor_and_ceiling((0.9, 0.5, 0.2))
+    # every triangle its own three vertices, as an STL file has them
+    v = np.asarray(base.vertices)[np.asarray(base.faces)].reshape(-1, 3)
+    mesh = Mesh(vertices=v, faces=np.arange(len(v)).reshape(-1, 3),
+                normals=np.asarray(base.normals)[np.asarray(base.faces)].reshape(-1, 3),
+                vertex_albedo=np.asarray(base.vertex_albedo)[np.asarray(base.faces)].reshape(-1, 3))
+    args = ("interreflected", N_BANDS, SAMPLES, 1)
+    here = transport.bake(mesh, *args, seed=2, weld=True)
+    there = transport.bake(mesh, *args, seed=2, weld=True, executor=tdask.DaskExecutor(cluster))
+    assert there.transport.shape[0] == mesh.n_vertices and there.meta["welded"] > 0
+    assert there.transport.tobytes() == here.transport.tobytes()
+    assert set(there.arrays) == set(here.arrays)
+    for name in here.arrays:
+        assert there.arrays[name].tobytes() == here.arrays[name].tobytes(), name
+    assert there.meta["welded"] == here.meta["welded"]
+    assert there.meta["fingerprint"] == here.meta["fingerprint"] == mesh.fingerprint
+
+
 # --------------------------------------------------------------------------- the CLI
 
 @pytest.fixture
