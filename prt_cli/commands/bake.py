@@ -19,6 +19,7 @@ import click
 from ..errors import OutputError, ParameterError
 from ..values import parse_triple
 from ..conventions import DEFAULT_BANDS
+from .bake_fits import check_diffuse_fits, check_glossy_fits
 from .options import LazyChoice, bands_opt, output_folder, output_opt, progress_enabled, \
     progress_opt, quiet_opt, say, seed_opt, threads_opt, warn
 
@@ -287,9 +288,9 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
             # name, not the memory such a K would take.
             cpca_mod.check_sizes(kn[0], kn[1], m.n_vertices, visibility_size(bands))
         if texels is None:
-            _check_glossy_fits(m, bands, storage, kn, threads, out, welded_vertices)
+            check_glossy_fits(m, bands, storage, kn, threads, out, welded_vertices)
     elif texels is None:
-        _check_diffuse_fits(m, mode, bands, samples, bounces, sampler, threads, out,
+        check_diffuse_fits(m, mode, bands, samples, bounces, sampler, threads, out,
                             light_bands if reflected else 0, two_sided,
                             welded_vertices)
     # The bake goes on: what the mesh file repaired, and advice, are worth reading now.
@@ -326,7 +327,7 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
         from ..transport.glossy import visibility_size
 
         # The visibility goes into the file as its chunks land (never held whole; a --weld
-        # bake holds its distinct positions' and copies them in, _check_glossy_fits).
+        # bake holds its distinct positions' and copies them in, bake_fits).
         stream = TransportStream(out, "glossy", "visibility",
                                  (m.n_vertices, visibility_size(bands)), storage)
     try:
@@ -500,62 +501,6 @@ def _say_sides(ctx, path, mesh, mode: str, two_sided: bool) -> None:
     else:
         say(ctx, f"{path}: {edges}: its backs, wherever the camera or a bounce sees them, "
                  "are black (one-sided); --two-sided gives them their own light")
-
-
-def _check_glossy_fits(mesh, bands: int, storage: str, kn, threads, out,
-                       welded_vertices: int | None = None) -> None:
-    """Refuse, before baking, a glossy bake that memory or the output's disk cannot hold
-    (``welded_vertices``: the distinct positions a --weld bake bakes, in memory)."""
-    from ..errors import InputError
-    from ..parallel import available_cores
-    from ..resources import available_memory, free_disk, size_text
-    from ..transport.glossy import bake_needs
-
-    need = bake_needs(mesh.n_vertices, mesh.n_faces, bands, storage, kn,
-                      threads or available_cores(), welded_vertices)
-    what = (f"a {bands}-band glossy bake of {mesh.n_vertices:,} vertices"
-            + (f" compressed {kn[0]}:{kn[1]}" if kn else f" ({storage})")
-            + (f", welded to {welded_vertices:,} held in memory" if welded_vertices else ""))
-    mem = available_memory()
-    if mem is not None and need["memory"] > mem:
-        hint = ("; bake without --compress (the visibility is then streamed to the file)"
-                if kn else "; bake without --weld (the visibility is then streamed to the "
-                           "file)" if welded_vertices else "")
-        raise InputError(f"{what} needs {size_text(need['memory'])} of memory, "
-                         f"{size_text(mem)} are available{hint}", mesh.path)
-    disk = free_disk(out)
-    if disk is not None and need["disk"] > disk:
-        hint = "; --storage float16 halves it" if storage == "float32" and not kn else ""
-        raise OutputError(f"{what} needs {size_text(need['disk'])} on disk, its folder has "
-                          f"{size_text(disk)} free{hint}", out)
-
-
-def _check_diffuse_fits(mesh, mode: str, bands: int, samples: int, bounces: int, sampler: str,
-                        threads, out, light_bands: int = 0, two_sided: bool = False,
-                        welded_vertices: int | None = None) -> None:
-    """Refuse, before baking, a diffuse bake (up to 1,024 coefficients a vertex at 32 bands)
-    that memory or the output's disk cannot hold, naming the estimate (``welded_vertices``:
-    the distinct positions of a --weld bake, whose rows are then copied to the file's)."""
-    from ..errors import InputError
-    from ..parallel import available_cores
-    from ..resources import available_memory, free_disk, size_text
-    from ..transport.diffuse import bake_needs, check_n_bands
-    from ..transport.interreflect import is_grey
-
-    nb = check_n_bands(bands)
-    need = bake_needs(mesh.n_vertices, mesh.n_faces, nb, mode, samples, bounces, sampler,
-                      not is_grey(mesh.vertex_albedo), threads or available_cores(),
-                      light_bands, two_sided, welded_vertices)
-    what = f"a {nb}-band {mode} bake of {mesh.n_vertices:,} vertices"
-    mem = available_memory()
-    if mem is not None and need["memory"] > mem:
-        raise InputError(f"{what} needs {size_text(need['memory'])} of memory, "
-                         f"{size_text(mem)} are available; use fewer --bands or --samples",
-                         mesh.path)
-    disk = free_disk(out)
-    if disk is not None and need["disk"] > disk:
-        raise OutputError(f"{what} needs {size_text(need['disk'])} on disk, its folder has "
-                          f"{size_text(disk)} free", out)
 
 
 def _say_glossy(ctx, n_rows: int, bands: int, storage: str, kn, packed, row: str) -> None:
