@@ -1,9 +1,12 @@
-"""Shared fixtures: the public test assets (skipped cleanly when absent) and a CLI runner."""
+"""Shared fixtures and helpers: the public test assets (skipped cleanly when absent), a CLI
+runner, a small shadowing scene, what a command imports, a real browser and a site server."""
 
 from __future__ import annotations
 
 import os
 import signal
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -47,6 +50,41 @@ def prt(runner):
         return runner.invoke(cli, [str(a) for a in args], catch_exceptions=False, **kw)
 
     return run
+
+
+# ------------------------------------------------------------------ small scenes and probes
+
+def sphere_over_box(path: Path) -> Path:
+    """Write a small scene to ``path`` (an OBJ) and return it: an icosphere of radius 0.5
+    (162 vertices) whose centre is 1 above a 3 × 0.1 × 3 box — the sphere shadows the box
+    and the box reflects onto the sphere, so shadowed, interreflected and glossy bakes all
+    differ from the closed form."""
+    import trimesh
+
+    sphere = trimesh.creation.icosphere(subdivisions=2, radius=0.5)
+    sphere.apply_translation((0, 1.0, 0))
+    ground = trimesh.creation.box((3, 0.1, 3))
+    trimesh.util.concatenate([sphere, ground]).export(path)
+    return path
+
+
+def modules_imported_by(args, *packages: str) -> list:
+    """Run ``prt ARGS`` in a fresh Python process and return, sorted, the modules it had
+    imported when it finished that are one of ``packages`` or inside one (``"scipy"`` counts
+    ``scipy.sparse``, ``"numpy.ma"`` only numpy's masked arrays). The command must succeed.
+
+    A fresh process, because this one has imported everything the other tests used: what a
+    command imports is what every user of it pays at start-up."""
+    code = ("import sys\n"
+            "from prt_cli.cli import main\n"
+            f"sys.argv = ['prt', *{[str(a) for a in args]!r}]\n"
+            "try:\n    main()\nexcept SystemExit as e:\n    assert not e.code, e.code\n"
+            f"wanted = {list(packages)!r}\n"
+            "print('\\nimported:', *sorted(m for m in list(sys.modules)\n"
+            "                              if any(m == p or m.startswith(p + '.') for p in wanted)))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    return out.stdout.rpartition("\nimported:")[2].split()     # after what the command printed
 
 
 # ------------------------------------------------------------------ a real browser (prt view)

@@ -27,6 +27,7 @@ import pytest
 import trimesh
 from distributed.diagnostics.plugin import SchedulerPlugin
 
+from conftest import modules_imported_by
 from prt_cli import scenes, transport
 from prt_cli.errors import ClusterError
 from prt_cli.formats import load_transport
@@ -194,16 +195,8 @@ def test_prt_bake_on_workers_started_here_writes_the_same_bytes(prt, sphere_ply,
 
 
 def test_without_cluster_options_the_bake_never_imports_dask(sphere_ply, tmp_path):
-    code = (
-        "import sys\n"
-        "from prt_cli.cli import cli\n"
-        f"cli.main(['bake', {str(sphere_ply)!r}, '-o', {str(tmp_path / 'o.npz')!r}, "
-        "'--samples', '8', '-q'], standalone_mode=False)\n"
-        "print(sorted(m for m in sys.modules if m.split('.')[0] in ('dask', 'distributed')"
-        " or m == 'prt_cli.transport.dask'))\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True)
-    assert out.stdout.strip() == "[]", out.stdout
+    args = ["bake", sphere_ply, "-o", tmp_path / "o.npz", "--samples", 8, "-q"]
+    assert modules_imported_by(args, "dask", "distributed", "prt_cli.transport.dask") == []
     assert (tmp_path / "o.npz").exists()
 
 

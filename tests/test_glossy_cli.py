@@ -7,6 +7,7 @@ import pytest
 import trimesh
 from click.testing import CliRunner
 
+from conftest import sphere_over_box
 from prt_cli.cli import cli
 from prt_cli.formats import load_transport, read_npz, save_lighting
 from prt_cli.meshio import load_mesh
@@ -28,11 +29,7 @@ def only_files(folder):
 @pytest.fixture
 def scene(tmp_path):
     """A sphere over a box (something to shadow), a 4-band light, and a glossy bake."""
-    sphere = trimesh.creation.icosphere(subdivisions=2, radius=0.5)
-    sphere.apply_translation((0, 1.0, 0))
-    ground = trimesh.creation.box((3, 0.1, 3))
-    mesh = tmp_path / "scene.obj"
-    trimesh.util.concatenate([sphere, ground]).export(mesh)
+    mesh = sphere_over_box(tmp_path / "scene.obj")
     light = tmp_path / "light.npz"
     c = np.zeros((16, 3))
     c[0] = 3.5

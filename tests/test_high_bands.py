@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 import trimesh
 
+from conftest import sphere_over_box
 from prt_cli import sh
 from prt_cli.conventions import MAX_BANDS
 from prt_cli.formats import load_lighting, load_transport, save_lighting
@@ -35,12 +36,7 @@ def _light(bands: int, seed: int = 0) -> np.ndarray:
 @pytest.fixture
 def scene(tmp_path):
     """A small sphere over a box: the sphere shadows the box and the box reflects."""
-    sphere = trimesh.creation.icosphere(subdivisions=1, radius=0.5)
-    sphere.apply_translation((0, 0.8, 0))
-    ground = trimesh.creation.box((2, 0.1, 2))
-    mesh = tmp_path / "scene.obj"
-    trimesh.util.concatenate([sphere, ground]).export(mesh)
-    return mesh
+    return sphere_over_box(tmp_path / "scene.obj")
 
 
 def test_clamped_cosine_factors_at_the_band_limit_match_an_exact_quadrature():

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import asset
+from conftest import asset, modules_imported_by
 from prt_cli import sh
 from prt_cli.envmap import EnvMap, latlong_dir, load_envmap, project_envmap
 from prt_cli.envmap.cube import FACE_NAMES, FACE_TABLE, Face
@@ -420,24 +420,13 @@ def test_prt_project_imports_no_scipy_nor_numpys_extras(tmp_path):
     # unique, isin, median) and numpy.polynomial (leggauss) ~25 ms: a third of the work
     # prt project adds to reading a 2048×1024 map. The whole command, lights split, needs
     # none of them.
-    import subprocess
-    import sys
-
     from prt_cli.imageio import write_image
 
     img = np.full((64, 128, 3), 0.5, np.float32)
     img[10:12, 40:42] = 1e5
     write_image(tmp_path / "m.exr", img)
-    code = ("import sys\n"
-            "from prt_cli.cli import main\n"
-            f"sys.argv = ['prt', 'project', {str(tmp_path / 'm.exr')!r}, '-o', "
-            f"{str(tmp_path / 'l.npz')!r}, '--bands', '26', '-q']\n"
-            "try:\n    main()\nexcept SystemExit as e:\n    assert not e.code, e.code\n"
-            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'scipy'\n"
-            "             or m.split('.')[:2] in (['numpy', 'ma'], ['numpy', 'polynomial'])))\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True)
-    assert out.stdout.strip() == "[]"
+    args = ["project", tmp_path / "m.exr", "-o", tmp_path / "l.npz", "--bands", 26, "-q"]
+    assert modules_imported_by(args, "scipy", "numpy.ma", "numpy.polynomial") == []
     from prt_cli.formats import load_lighting
 
     assert len(load_lighting(tmp_path / "l.npz").lights) == 1
