@@ -15,7 +15,8 @@ projects for larger clusters (docs/benchmarks.md, docs/cluster.md).
   deserialising one chunk's rows, the client's own time per chunk in the bakes above, and the
   workers' idle time per chunk (threads × wall − time in tasks).
 - ``projection``: Amdahl's law from those figures for 16, 64 and 256 workers of one thread
-  each, for this bake and for the issue's 10¹⁰-ray bake (10 M vertices × 1,024 samples):
+  each, for this bake and for a 10-million-vertex scan at 1,024 samples (10¹⁰ rays: the bake
+  a cluster is for, docs/cluster.md):
   T(W) = serial + max(rays / (W · r), chunks(W) · c), with r the measured rays/s of one
   worker thread, c the measured scheduler cost of one chunk (the scheduler hands out tasks one
   at a time) and serial the client's measured own work (planning, hashing and scattering the
@@ -107,7 +108,8 @@ def main() -> None:
     ap.add_argument("--samples", type=int, default=64)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--workers", type=int, default=2,
-                    help="local worker processes (the issue's comparison: 2 × 1 thread)")
+                    help="local worker processes (default 2 × 1 thread: the cluster's own overhead, "
+                         "process per core, against the threads on the same 2 cores)")
     ap.add_argument("--worker-threads", type=int, default=1,
                     help="threads per worker (1 × 2 shares one scene between the two cores, "
                          "as the threaded bake does; 2 × 1 holds one per process)")

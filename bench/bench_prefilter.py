@@ -1,6 +1,7 @@
 #!/usr/bin/env python
-"""Benchmark (and accuracy report) for ``prt prefilter``: the issue's target, a 1k lat-long map
-→ a 256² cube with 8 levels, in seconds, each level within 1 % relative RMSE of brute force.
+"""Benchmark (and accuracy report) for ``prt prefilter``: a 1k lat-long map → a 256² cube with 8
+levels — the size a real-time engine's reflection probe takes — in seconds, each level within
+1 % relative RMSE of brute force (less than a reflection's brightness can show).
 
 For each map (the shared 1k HDR maps when they are there; a synthetic sunny sky otherwise):
 

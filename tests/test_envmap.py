@@ -19,26 +19,32 @@ from prt_cli.errors import InputError
 from prt_cli.imageio import read_image, write_image
 from prt_cli.rotation import rotate_coeffs, rotation_from_axis_angle, rotation_from_euler
 
-#: Solid angles are exact formulas (lat-long, cube) or a ≥1e-10 sub-quadrature (angular disc):
-#: the issue asks for 4π within 1e-6.
+#: Solid angles are exact formulas (lat-long, cube) or a ≥1e-10 sub-quadrature (angular disc),
+#: so they sum to 4π to rounding; 1e-6 is the white furnace's bound (below), which a larger
+#: error in the weights would break on its own.
 SOLID_ANGLE_TOL = 1e-6
-#: Issue 2: a band-limited map written in any layout projects back within 1e-4 relative
-#: (L2 of the error / L2 of the coefficients) at lat-long ≥ 256 rows, angular ≥ 256², faces
-#: and crosses ≥ 128² per face. prt measures ~5e-8 / 5e-7 / 5e-6 at those sizes (pixel-average
-#: deconvolution, see envmap's docstring), so the issue's bound is kept as is.
+#: A band-limited map written in any layout projects back within 1e-4 relative (L2 of the
+#: error / L2 of the coefficients) at the smallest sizes docs/accuracy.md's projection table
+#: lists: lat-long 256 rows, angular 256² (512² at 26 and 32 bands), faces and crosses 128²
+#: per face. One bound for every band count up to 32: prt measures ~5e-8 / 5e-7 / 5e-6 at
+#: 6 bands (pixel-average deconvolution, see envmap's docstring), but the deconvolution's
+#: error grows as (l·h)⁴, to 7.9e-5 for cube faces at 32 bands (HIGH_BAND_SIZES).
 ROUND_TRIP_TOL = 1e-4
-#: White furnace (issue 2): coeffs[0] = √(4π)·value, others ≤ 1e-6. The patches tile the
+#: White furnace: coeffs[0] = √(4π)·value, others ≤ 1e-6 of the value. The patches tile the
 #: sphere, so cube and angular maps are exact to rounding; the lat-long's float32 matrix
 #: product (kept for speed) leaves ≤ ~6e-7 per unit radiance (measured up to 2048 rows).
 FURNACE_TOL = 1e-6
-#: Rotation commutes with projection (issue 2): ≤ 1e-5 relative for bands ≤ 8. The rotated
-#: map is generated analytically (no resampling); both sides carry the projection error of
-#: a 512×256 lat-long (~1e-7), far below the bound.
+#: Rotation commutes with projection: ≤ 1e-5 relative for bands ≤ 8. The rotated map is
+#: generated analytically (no resampling); both sides carry the projection error of a
+#: 512×256 lat-long (~1e-7), far below the bound, which is also what `prt project --rotate`
+#: promises against re-projecting a rotated map (docs/accuracy.md).
 ROTATION_TOL = 1e-5
-#: Campus probe, angular vs. vertical cross, 16 coefficients after a scale fit: ≤ 2 % (issue 2).
-#: The two files are independent resamplings of one probe (SOURCES.md), so only the
-#: resampling blur separates them; prt measures 0.2 %.
-CAMPUS_TOL = 0.02
+#: Campus probe, angular vs. vertical cross, 16 coefficients after a scale fit. The two
+#: files are independent resamplings of one probe (SOURCES.md), so only the resampling blur
+#: separates them: prt measures 0.22 %, the same on every run (two fixed files, no sampling).
+#: 0.5 % leaves room for changes of the quadrature (~1e-5 here) and fails a layout turned by
+#: a quarter of a degree: the cross turned 0.5° about +y measures 1.1 %, 1° 2.2 %.
+CAMPUS_TOL = 0.005
 #: SOURCES.md: the cross stores ≈ 1/4.054 the angular map's radiance.
 CAMPUS_SCALE = 4.054
 #: Max |k(t) − k₃(t)| for the clamped cosine k(t) = max(0, t) and its 3-band truncation
@@ -121,8 +127,8 @@ def rel_err(a, b) -> float:
     return float(np.linalg.norm(np.asarray(a) - np.asarray(b)) / np.linalg.norm(b))
 
 
-#: The sizes the issue names for the round trip (n = rows / side / face size).
-ISSUE_SIZES = [("latlong", 256), ("angular", 256), ("faces", 128), ("vcross", 128),
+#: The smallest sizes that hold 6 bands to ROUND_TRIP_TOL (n = rows / side / face size).
+ROUND_TRIP_SIZES = [("latlong", 256), ("angular", 256), ("faces", 128), ("vcross", 128),
                ("hcross", 128)]
 
 
@@ -219,7 +225,7 @@ def test_lookup_at_pixel_centres_returns_the_pixels(layout):
 
 # --------------------------------------------------------------------------- projection
 
-@pytest.mark.parametrize("layout,n", ISSUE_SIZES)
+@pytest.mark.parametrize("layout,n", ROUND_TRIP_SIZES)
 def test_band_limited_map_round_trips_through_a_file(tmp_path, layout, n):
     coeffs = _random_coeffs(6)
     path = write_layout(tmp_path, layout, _sh_fn(coeffs), n, ext=".pfm" if layout == "faces" else ".exr")
@@ -256,7 +262,7 @@ def test_band_limited_map_round_trips_at_high_bands(layout, n, n_bands):
     assert err <= ROUND_TRIP_TOL and err_ac <= ROUND_TRIP_TOL
 
 
-@pytest.mark.parametrize("layout,n", ISSUE_SIZES)
+@pytest.mark.parametrize("layout,n", ROUND_TRIP_SIZES)
 def test_higher_bands_of_a_band_limited_map_vanish(layout, n):
     coeffs = _random_coeffs(4, seed=5)
     est = project_envmap(synth_env(layout, _sh_fn(coeffs), n), 8)
@@ -308,7 +314,7 @@ def test_rotation_commutes_with_projection_on_a_cube():
 
 def test_all_layouts_of_one_function_agree():
     coeffs = _random_coeffs(5, seed=4)
-    results = {lay: project_envmap(synth_env(lay, _sh_fn(coeffs), n), 5) for lay, n in ISSUE_SIZES}
+    results = {lay: project_envmap(synth_env(lay, _sh_fn(coeffs), n), 5) for lay, n in ROUND_TRIP_SIZES}
     for lay, c in results.items():
         assert rel_err(c, results["latlong"]) <= 2 * ROUND_TRIP_TOL, lay
 
@@ -693,7 +699,7 @@ def test_unreadable_face_folder_is_an_input_error(tmp_path, monkeypatch):
     assert E.input_files(folder) == [folder]     # the reading reports it, as above
 
 
-# --------------------------------------------------------------------------- regions (issue 9 seam)
+# --------------------------------------------------------------------------- regions (the light splitter's seam)
 
 @pytest.mark.parametrize("layout", E.LAYOUTS)
 def test_regions_are_writable_views_whose_solid_angles_tile_the_sphere(layout):

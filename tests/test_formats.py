@@ -200,7 +200,8 @@ def test_info_flags_foreign_npz_and_quiet_only_checks(tmp_path, prt):
     foreign = tmp_path / "f.npz"
     np.savez(foreign, a=np.zeros(3))
     res = prt("info", foreign)
-    # Its arrays are listed, but it is not a prt file: exit 2 with or without -q (issue 14).
+    # Its arrays are listed, but it is not a prt file: exit 2 with or without -q, so that
+    # `prt -q info FILE` succeeds only for a file prt would read.
     assert res.exit_code == 2 and "not a prt file" in res.stderr and "a" in res.output
     assert len(res.stderr.splitlines()) == 1
     good = tmp_path / "l.npz"

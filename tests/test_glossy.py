@@ -32,14 +32,16 @@ ROTATION_TOL = 1e-12
 #: Matrices read back from float32 storage: |M_ij| ≤ 1, float32 rounding 6e-8, sums of ≤ 225
 #: products in G·v.
 STORED_TOL = 2e-6
-#: The issue's bound for unshadowed glossy on a convex mesh against the closed form. Measured
+#: Unshadowed glossy on a convex mesh against the closed form, relative to the mean radiance:
+#: 1e-3, a twentieth of an 8-bit sRGB step at mid grey (one step is ~2 % there). Measured
 #: here: max 5.7e-4 of the mean radiance at 10,242 vertices — the interpolation of M_p·c across
 #: triangles, O(h²): 2.3e-3 at 2,562 vertices, 1.4e-4 at 40,962.
 CLOSED_FORM_TOL = 1e-3
 #: The identity transfer (no horizon, no visibility) reproduces Σ ρ_l c_lm Y_lm(r) up to float32
 #: rounding of the per-frame products (sums of 64 terms of O(1)).
 IDENTITY_TOL = 1e-5
-#: The issue's bound against the Monte Carlo renderer (relative RMSE of 4×4 block means).
+#: A user-visible target against the Monte Carlo renderer (relative RMSE of 4×4 block means):
+#: the shadowed glossy image within 3 % of an independent renderer.
 #: Measured 0.65 %, of which the reference's own noise (256 lobe samples per pixel) is 0.44 %;
 #: the rest is the bake's 1,024 rays per vertex and the interpolation of M_p·c across the
 #: contact shadow. Without shadows the error is 43 %, with exponent 3 instead of 8 16 %.

@@ -25,7 +25,8 @@ from prt_cli.meshio import load_mesh
 V1 = Path(__file__).parent / "data" / "v1"
 
 #: three.js's SphericalHarmonics3 constants are printed to 6 significant digits (0.886227 for
-#: π·Y00 = 0.88622693), ≤ 6e-7 relative each; the issue's bar for getIrradianceAt is 1e-5.
+#: π·Y00 = 0.88622693), ≤ 6e-7 relative each; getIrradianceAt's sums of 9 such terms, where
+#: E can be small beside them, reach 3.0e-6 (docs/accuracy.md), so 1e-5.
 THREEJS_REL_TOL = 1e-5
 #: Babylon's FromPolynomial constants (0.376127, 0.376126, 1.34567, 0.977204 …) have 6 digits;
 #: relative to E/π they reach 2.2e-5 on the test sky, where E/π is small beside its terms.

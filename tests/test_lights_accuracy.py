@@ -19,7 +19,9 @@ from prt_cli import render as R
 from prt_cli import transport
 from prt_cli.envmap import load_envmap, project_file
 
-#: The issue's target: ≤ 2 % 4×4-block relative RMSE at 6 bands with the split.
+#: A user-visible target: with the sun split off, the image at the default 6 bands within 2 %
+#: (4×4-block relative RMSE) of a path tracer of the whole map — where SH alone is several
+#: times that (docs/accuracy.md). Measured 0.56 %, the reference's noise ~0.4 %.
 SPLIT_TARGET = 0.02
 #: Pure SH must be far from it on this map (measured 6.3 %): the test can tell them apart.
 PURE_SH_AT_LEAST = 0.04

@@ -14,7 +14,10 @@ from conftest import asset
 from prt_cli import prefilter as P
 from prt_cli.envmap import EnvMap, latlong_directions, load_envmap
 
-#: The issue's bar: relative RMSE of each level against brute-force convolution.
+#: A user-visible target: every prefiltered level within 1 % relative RMSE of brute-force GGX
+#: convolution, less than a reflection's brightness can show. Measured ≤ 0.06 % on the real
+#: 1k maps (docs/accuracy.md, `bench/bench_prefilter.py`); the tests' small maps, whose sun
+#: spans a few texels, come closer to the bound.
 PREFILTER_REL_RMSE = 0.01
 #: The BRDF table takes 4096 lattice samples per entry; plain 800×800 quadrature over the
 #: hemisphere is the reference. Measured ≤ 6.5e-4 at the points below, but grazing entries

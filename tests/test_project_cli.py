@@ -1,4 +1,5 @@
-"""``prt project`` through the CLI: outputs and metadata, options, and every bad input of issue 2."""
+"""``prt project`` through the CLI: outputs and metadata, options, and its bad inputs (unreadable,
+foreign or damaged maps, bad options), each one line and exit 2."""
 
 from __future__ import annotations
 

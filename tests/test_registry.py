@@ -162,7 +162,7 @@ def test_registering_twice_is_a_bug():
 
 
 def test_a_new_lighting_target_reaches_prt_project_untouched(prt, tmp_path, monkeypatch):
-    """What the interop issue does: one entry, and `prt project -o X.ext` writes it."""
+    """What adding an engine target takes: one entry, and `prt project -o X.ext` writes it."""
     from prt_cli.imageio import write_image
 
     def write(path, *, lighting):

@@ -22,7 +22,8 @@ from prt_cli.rotation import rotation_from_axis_angle, rotation_from_euler
 
 #: White furnace through an EXR file (float32 sums of ≤ 64 products of O(1) terms).
 FURNACE_TOL = 1e-5
-#: The issue's bound on PRT vs the Monte Carlo renderer (relative RMSE over covered pixels).
+#: A user-visible target: a PRT image within 2 % of an independent Monte Carlo renderer
+#: (relative RMSE over covered pixels), with a fixed and with a rotated light.
 #: Measured ≈ 1.1–1.3 %: the reference's 576 stratified samples per pixel (~1 %), the bake's
 #: 1024 lattice samples per vertex, and Gouraud interpolation across the contact shadow.
 MC_RMSE_TOL = 0.02
