@@ -20,8 +20,9 @@ Default mode — the whole command against decoding the file, whole processes:
 angular paths at 3, 9, 16 and 32 bands.
 
 ``--accuracy``: the accuracy tables of docs/accuracy.md (round trip per layout at 6, 26 and 32
-bands, white furnace, campus angular vs. cross, 9-term irradiance against brute force on every
-probe of the shared assets, including the 2048² GAMES202 Skybox).
+bands, white furnace, campus angular vs. cross, 9-term irradiance — and the same from 16
+bands — against brute force on every probe of the shared assets, including the 2048² GAMES202
+Skybox).
 
 Usage: python bench/bench_project.py [--runs 5] [--sizes 2048,8192] [--layouts] [--accuracy]
                                      [--keep DIR]
@@ -316,7 +317,8 @@ def accuracy(args) -> None:
     normals = sh.fibonacci_sphere(args.normals)
     print(f"9-term irradiance (Ramamoorthi-Hanrahan) vs brute-force summation over the pixels, "
           f"{args.normals} normals, all channels")
-    print(f"  {'probe':34s} {'layout':32s} {'mean rel':>9s} {'max rel':>9s} {'mean|dE|/mean E':>16s}")
+    print(f"  {'probe':34s} {'layout':32s} {'mean rel':>9s} {'max rel':>9s} {'mean|dE|/mean E':>16s}"
+          f" {'16 bands: mean rel':>19s}")
     for rel, gamma in probes:
         path = ASSETS / "envmaps" / rel
         if not path.exists():
@@ -330,8 +332,10 @@ def accuracy(args) -> None:
         e9 = sh.reconstruct(sh.irradiance_coeffs(E.project_envmap(env, 3)), normals)
         r = np.abs(e9 - exact) / exact
         norm = np.abs(e9 - exact).mean() / exact.mean()
+        # the same irradiance from 16 bands of the map: what the kernel's truncation costs
+        e16 = sh.reconstruct(sh.irradiance_coeffs(E.project_envmap(env, 16)), normals)
         print(f"  {rel:34s} {env.describe():32s} {r.mean():9.2%} "
-              f"{r.max():9.2%} {norm:16.2%}")
+              f"{r.max():9.2%} {norm:16.2%} {np.mean(np.abs(e16 - exact) / exact):19.2%}")
 
 
 def main() -> None:

@@ -26,8 +26,12 @@ from prt_cli import render as R
 from prt_cli.envmap import load_envmap, project_file
 from prt_cli.raycast import RayCaster
 
-#: Within the reference's noise and the bake's (its noise alone is 0.8–1.1 % here).
+#: Within the reference's noise and the bake's, where the reference's noise alone is
+#: 0.8–1.1 % (the backs of the leaf and the bunny, the two-sided wall): measured 0.85–1.38 %.
 TARGET = 0.015
+#: The same where the reference is quiet (its noise 0.18 % for the leaf from above, 0.23 %
+#: for the one-sided wall): measured 0.25 % and 0.33 %; 0.7 % is twice the larger.
+QUIET_TARGET = 0.007
 WIDTH, HEIGHT = 128, 96
 
 
@@ -79,7 +83,7 @@ def test_a_leafs_back_is_black_one_sided_and_its_own_light_two_sided(sky):
     # seen from above, both bakes are the front's light
     for baked in (one, two):
         assert block_relative_rmse(render(mesh, baked, lighting, ABOVE), front_ref,
-                                   front_cover) <= TARGET
+                                   front_cover) <= QUIET_TARGET
 
 
 def test_per_texel_backs_follow_the_same_rule(sky):
@@ -140,7 +144,8 @@ def test_a_thin_walls_back_lights_the_ground_before_it_two_sided(sky):
         baked = transport.bake(mesh, "interreflected", 6, 512, bounces=2, seed=1,
                                two_sided=two, light_bands=16)
         images[two] = render(mesh, baked, lighting, camera, "interreflected", bounces=2)
-        assert block_relative_rmse(images[two], refs[two], cover) <= TARGET
+        assert block_relative_rmse(images[two], refs[two], cover) <= (TARGET if two
+                                                                      else QUIET_TARGET)
     # the ground within a metre of the wall: what the wall's back adds to it
     with RayCaster(mesh.vertices, mesh.faces) as caster:
         hit, p, _, _, _ = primary_hits(caster, mesh, camera, WIDTH, HEIGHT)
@@ -150,6 +155,8 @@ def test_a_thin_walls_back_lights_the_ground_before_it_two_sided(sky):
     gain = images[True][near].mean() / images[False][near].mean()
     ref_gain = refs[True][near].mean() / refs[False][near].mean()
     assert ref_gain > 1.1
+    # within 6 % of the gain itself (measured 1.171 against 1.172); reading the front's rows
+    # for the back, as two-sided bakes did before they had backs of their own, gave 1.034
     assert gain == pytest.approx(ref_gain, abs=0.01)
 
 

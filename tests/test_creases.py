@@ -24,8 +24,11 @@ from prt_cli import render as R
 from prt_cli import scenes, sh, transport
 from prt_cli.envmap.latlong import latlong_directions
 
-#: The open box per vertex and per texel (measured 0.53 % and 0.70 %; the leak gave 7–21 %).
-BOX_TARGET = 0.02
+#: The open box per vertex and per texel: measured 0.53 % and 0.70 %, where the reference's
+#: own noise is 0.33 % (two seeds differ by 0.46 %) and the leak along the creases gave
+#: 7–21 %. 1.2 % leaves the noise room twice over and fails a leak a sixth the size of the
+#: smallest one measured.
+BOX_TARGET = 0.012
 
 
 def lobe_light(direction, n_bands, sharpness, floor):

@@ -139,7 +139,8 @@ def test_lighting_files_and_exports_hold_32_bands(prt, tmp_path):
         assert r.exit_code == 0, r.output
     got = load_lighting(npz).coeffs
     assert got.shape == (N * N, 3)
-    # 256 rows of a 32-band function: the deconvolution's error (docs/accuracy.md)
+    # 256 rows of a 32-band function: the projection's own round-trip bound (test_envmap's
+    # ROUND_TRIP_TOL, docs/accuracy.md), measured 4.2e-6 here — the deconvolution's error
     assert np.linalg.norm(got - c) <= 1e-4 * np.linalg.norm(c)
     np.testing.assert_allclose(read_lighting_json(js)[0], got, rtol=1e-6, atol=1e-6)
     np.testing.assert_allclose(read_games202_light(txt), got, rtol=1e-6, atol=1e-5)

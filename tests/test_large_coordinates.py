@@ -4,9 +4,11 @@ triangles and every ray origin are in a frame local to the scene (prt_cli/raycas
 shadow rays' offset is measured in that frame.
 
 Before the local frame, the unit scene at (1e4, 0, 1e4) rendered 12.7 % off its centred self
-(4×4-block relative RMSE), with its shadow rays offset by 0.14 — a seventh of the scene.
-The bound, 0.2 %, is far above what float64 rounding at 1e6 leaves (~1e-9 measured) and far
-below what either defect gave.
+(4×4-block relative RMSE), with its shadow rays offset by 0.14 — a seventh of the scene. The
+scene traced in the world's float32 frame, its shadow rays' offset fixed, is still 0.24 % off
+at 1e3, 2.0 % at 1e4 and 12 % at 1e5. In the local frame it is 0 at 1e4 (the same float32
+triangles and rays) and 4e-9 at 1e6 through the OBJ (its decimal digits' rounding). The bound,
+1e-6, is far above that rounding and thousands of times below the world frame's error at 1e3.
 """
 
 from __future__ import annotations
@@ -23,8 +25,9 @@ from prt_cli.imageio import read_image
 from prt_cli.lights import Lights
 from prt_cli.raycast import RayCaster, local_frame
 
-#: The moved scene's image against the centred one's, 4×4-block relative RMSE.
-MOVED_TARGET = 0.002
+#: The moved scene's image against the centred one's, 4×4-block relative RMSE (module
+#: docstring: float64 rounding leaves ≤ 4e-9; the world's float32 frame 2.4e-3 at 1e3).
+MOVED_TARGET = 1e-6
 WIDTH, HEIGHT = 96, 72
 
 
@@ -100,7 +103,8 @@ def test_a_scene_moved_to_1e4_renders_as_it_does_centred():
     lighting = sunlit()
     near_bake, near = _render(v, f, lighting, np.zeros(3))
     far_bake, far = _render(v, f, lighting, np.array([1e4, 0.0, 1e4]))
-    np.testing.assert_allclose(far_bake.transport, near_bake.transport, atol=1e-5)
+    # measured 1.5e-8 (the world's float32 frame: 0.2)
+    np.testing.assert_allclose(far_bake.transport, near_bake.transport, atol=1e-6)
     cover = near[..., 3] > 0
     assert cover.mean() > 0.5
     assert block_relative_rmse(far[..., :3], near[..., :3], cover) <= MOVED_TARGET

@@ -6,8 +6,9 @@ so prt's SH holds it exactly and every difference is the transport's. Measured h
 256 rays a row, 4×4-block relative RMSE):
 
 - a bumpy blob over a ground of 2 triangles, 6 bands, 96×72: per texel (128²) 0.55 %
-  shadowed and 0.67 % with one bounce, against 18 % per vertex (the 4 ground vertices cannot
-  hold the blob's shadow);
+  shadowed and 0.67 % with one bounce — the reference's own noise, 0.49 % and 0.64 % (two
+  seeds' difference over √2; the bake's is ~0.1 %) — against 18 % per vertex (the 4 ground
+  vertices cannot hold the blob's shadow);
 - an open box (floor and four walls, light through the opening), 4 bands, 64×48, against the
   stratified reference (its own noise 0.46 % between two seeds): per vertex (5 walls of 33²
   vertices) 0.53 % and per texel (its 10 triangles, 64²) 0.70 %; without the sample points
@@ -29,10 +30,12 @@ from prt_cli import transport
 from prt_cli.atlas.bake import bake_texels
 from prt_cli.formats import Transport
 
-#: Block RMSE a per-texel image may be off the reference: ≤ 1 % shadowed, ≤ 2 % with a bounce
-#: (the targets; measured 0.55 % and 0.67 %, module docstring).
+#: Block RMSE a per-texel image may be off the reference: 1 %, shadowed or with a bounce.
+#: Both measure the reference's own noise (0.55 % and 0.67 %, module docstring), so 1 % fails
+#: a systematic error above ~0.8 % (in quadrature with that noise) — a shadow per texel is as
+#: sharp as the reference's, where per vertex it is 18 % off.
 SHADOWED_TARGET = 0.01
-BOUNCE_TARGET = 0.02
+BOUNCE_TARGET = 0.01
 #: Per vertex, the 2-triangle ground misses the shadow: measured 18 %.
 PER_VERTEX_AT_LEAST = 0.08
 
@@ -210,18 +213,24 @@ def test_a_per_texel_bake_has_the_same_bytes_on_one_and_two_threads():
 
 
 def test_a_glossy_bake_per_texel_renders_as_the_dense_per_vertex_one(tmp_path):
-    # Where the mesh is dense enough for both (a sphere on a 64² grid), the glossy transfer
-    # read per texel renders as the per-vertex one (measured 0.15 % at 4 bands, s = 4).
+    # Where the mesh is dense enough for both (a sphere on a 48² grid), the glossy transfer
+    # read per texel renders as the per-vertex one. The two bakes trace different rays from
+    # different points, so their difference is their sampling noise: at 256 rays a row
+    # measured 0.22 % (0.24 % and 0.26 % with seeds 3 and 4), where two seeds of the
+    # per-vertex bake differ by 0.28 % and of the per-texel one by 0.12 % (at 64 rays: 0.72 %,
+    # 0.90 %, 0.39 %, which is why it bakes 256: about a second each). 0.5 % is twice that
+    # noise: a systematic lookup error (wrong texels, frames or taps) above ~0.45 % — added
+    # in quadrature to the 0.22 % of noise — fails, where 1 % let one of 0.97 % through.
     from prt_cli.formats import load_transport, save_transport
 
     mesh = scenes.to_mesh(*scenes.sphere_on_plane(3, 48), albedo=0.8)
-    res = bake_texels(mesh, atlas.build_atlas(mesh, 192), "glossy", 3, 64, seed=2)
+    res = bake_texels(mesh, atlas.build_atlas(mesh, 192), "glossy", 3, 256, seed=2)
     assert res.kind == "glossy-texel" and res.arrays["visibility"].shape[1] == 25
     path = tmp_path / "g.npz"
     save_transport(path, res.transport, res.meta, kind=res.kind, arrays=res.arrays)
     per_texel = load_transport(path)
     assert per_texel.per_texel and per_texel.kind == "glossy-texel"
-    per_vertex = transport.bake(mesh, "glossy", 3, 64, seed=2)
+    per_vertex = transport.bake(mesh, "glossy", 3, 256, seed=2)
     vt = Transport(per_vertex.transport, {**per_vertex.meta, "kind": "glossy"}, None,
                    per_vertex.arrays)
     camera = R.look_at((0.0, 2.6, 5.0), (0.0, 0.8, 0.0), fov=45.0)
@@ -230,7 +239,7 @@ def test_a_glossy_bake_per_texel_renders_as_the_dense_per_vertex_one(tmp_path):
     imgs = [R.Renderer(mesh, t, shading=shading).render(coeffs, camera, 80, 60).image[..., :3]
             for t in (per_texel, vt)]
     assert np.abs(imgs[0] - imgs[1]).max() > 0                # two different lookups
-    assert block_relative_rmse(imgs[0], imgs[1], np.ones((60, 80), bool)) <= 0.01
+    assert block_relative_rmse(imgs[0], imgs[1], np.ones((60, 80), bool)) <= 0.005
 
 
 # --------------------------------------------------------------------------- failures
