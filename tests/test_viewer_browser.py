@@ -30,13 +30,20 @@ from prt_cli import scenes
 from prt_cli.cli import cli
 from prt_cli.render import look_at
 
-#: The issue's bounds, in 8-bit display levels over interior pixels and channels.
+#: The page against prt render's PNG, in 8-bit display levels over interior pixels and
+#: channels: a mean of one level is the PNGs' own quantisation step, and 4 levels at the 99th
+#: percentile leave room for the sun's shadow-mapped penumbra pixels, which the two methods
+#: may place differently. Measured means 0.004–0.033, 99th percentiles 0–1 (docs/viewer.md,
+#: "Accuracy"); a missing band, a wrong rotation or a wrong display transform moves whole
+#: regions by far more.
 MEAN_TOL = 1.0
 P99_TOL = 4.0
 #: Edge mask (see the module docstring).
 DEPTH_JUMP = 0.01
 CREASE_DEG = 45.0
-#: JS vs Python SH rotation (float64 in both; the issue's bound).
+#: JS vs Python SH rotation, float64 in both (measured ~1e-14, docs/viewer.md): 1e-5 is
+#: far above their rounding and far below what shows — the coefficients reach the GPU as
+#: float32 (6e-8), and 1e-5 of the peak radiance is a few thousandths of a display level.
 ROTATION_TOL = 1e-5
 #: The SH background grid against prt's reconstruction, relative to its peak: computed in
 #: float64, stored as float32 (rounding 6e-8; the bound leaves room for the recurrences).
@@ -495,7 +502,7 @@ def test_a_textured_mesh_equals_prt_render(browser, site_server, tmp_path):
 #: Split-off lights against an independent reference: Embree shadow rays from every primary
 #: hit to 16×16 stratified points of the cap (the direct term albedo/π ∫_cap L V max(0, n·ω) dω,
 #: written here, not prt's), added to prt render's image of the SH part. Where the reference is
-#: fully lit the issue's bounds hold; inside the shadow (reference visibility < 1: umbra and
+#: fully lit MEAN_TOL and P99_TOL hold; inside the shadow (reference visibility < 1: umbra and
 #: penumbra, where the shadow map's resolution and the filter's single blocker depth show) the
 #: mean may reach SHADOW_MEAN_TOL levels (measured 0.14 for a 0.27° sun, 1.23 for a 3° cap;
 #: docs/viewer.md).

@@ -21,8 +21,9 @@ it by a fraction of a pixel), and prt render's own value there is noisy. So:
 - the **penumbra band** is found by an independent ray-traced reference written here
   (test_viewer_browser's ``sun_reference``: Embree rays from every primary hit to 16 × 16
   points of each cap): pixels whose visibility is strictly between 0 and 1, grown by one pixel;
-- everywhere else on the interior — **lit and umbra** — the issue's bounds hold (1/255 mean,
-  4/255 at the 99th percentile), and the test checks that there is an umbra to compare;
+- everywhere else on the interior — **lit and umbra** — test_viewer_browser's bounds hold
+  (1/255 mean, 4/255 at the 99th percentile: measured 0.003–0.03 and 0–1, docs/viewer.md),
+  and the test checks that there is an umbra to compare;
 - inside the band, (a) every viewer pixel lies within the range prt render has in the pixel's
   3 × 3 neighbourhood, ± P99_TOL (the edge is at most a pixel off), and (b) the mean
   difference is at most :data:`PENUMBRA_MEAN_TOL` plus prt render's own noise there, measured
