@@ -19,7 +19,7 @@ window.prtSH = sh;
 
 const SHADERS = ["common.glsl", "radiance.vert", "radiance.frag", "surface.vert", "surface.frag",
                  "background.vert", "background.frag", "shadow.vert", "shadow.frag", "planar.glsl",
-                 "pass.vert", "transfer.frag", "sh.glsl", "transfer_vertex.glsl"];
+                 "pass.vert", "transfer.frag", "sh.glsl", "transfer_vertex.glsl", "atlas.glsl"];
 
 function showError(message) {
   window.prtError = message;
@@ -160,6 +160,9 @@ async function main() {
     const mb = (b) => `${(b / 2 ** 20).toFixed(b < 2 ** 24 ? 1 : 0)} MB`;
     return `${h.mesh.vertices.toLocaleString("en")} vertices, ${h.mesh.faces.toLocaleString("en")} ` +
       `triangles · ${t.bands} bands${t.per_channel ? " RGB" : ""}` +
+      (t.texel ? ` · per texel: ${t.texel.size}×${t.texel.size} atlas, ` +
+        `${t.texel.rows.toLocaleString("en")} rows` : "") +
+      (t.back ? " · two-sided (the backs have their own transport)" : "") +
       (t.glossy ? ` · ${glossyText(t, lobe)}` : "") +
       (dt ? ` · ${dt.toFixed(1)} ms between frames` : "") +
       ` · light change: CPU ${f(renderer.cpuMs)} ms (SH rotation ${f(renderer.rotationMs || 0)}` +
@@ -168,7 +171,9 @@ async function main() {
       ` · surface pass ${f(ms.surface)} ms (${renderer.timer.method})` +
       ` · transport textures ${mb(renderer.textureBytes(view.transport))}` +
       (t.shown !== "all" ? ` · shows the ${t.shown} of this ${t.kind} transport` : "") +
-      (h.lightings[view.lighting].lights.length && t.lights.note ? ` · ${t.lights.note}` : "");
+      (h.lightings[view.lighting].lights.length && t.lights.note ? ` · ${t.lights.note}` : "") +
+      (h.lightings[view.lighting].lights.length && t.lights_indirect
+        ? ` · the lights' bounce light at ${t.lights_indirect.bands} bands` : "");
   };
   // the passes' costs arrive a frame or more after it: refresh the status line when they do
   let polling = 0;
