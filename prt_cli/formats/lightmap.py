@@ -5,16 +5,17 @@ For ``scene.glb`` (likewise ``scene.obj``, ``scene.ply``) prt writes, all togeth
 (:class:`~prt_cli.atomic.StagedFiles`):
 
 - the mesh with one vertex per face corner (UVs are per corner: charts have seams), its
-  position, normal, the mesh's own UVs (``TEXCOORD_0``, when it has them) and the atlas UVs
-  (the next set, ``TEXCOORD_1`` or ``TEXCOORD_0``); glTF's UVs run down the image
-  (t = 1 − v), OBJ's and PLY's up (v), as prt's;
+  position, normal and UVs: in a GLB the mesh's own UVs (``TEXCOORD_0``, when it has them)
+  and the atlas UVs (the next set, ``TEXCOORD_1`` or ``TEXCOORD_0``); an OBJ (``vt``) or a
+  PLY (``s t``) holds one set, the atlas's — the mesh's own UVs are not written there.
+  glTF's UVs run down the image (t = 1 − v), OBJ's and PLY's up (v), as prt's;
 - an 8-bit texture of the **baked colour** (in the GLB; ``scene.lightmap.png`` beside an OBJ
   or a PLY): albedo × exit radiance
   for the lighting given, the split-off lights' direct light included, ×2^exposure, clipped,
   sRGB-encoded, N×N with the gutters filled — in a GLB it is the base colour of an unlit
   material (``KHR_materials_unlit``) through the atlas's UV set, in an OBJ the ``map_Kd`` of
-  its ``.mtl``; the mesh's own albedo texture is kept beside it (GLB: an image and a texture
-  named in ``material.extras.prt.albedoTexture``; OBJ: ``map_Ka``, which renderers ignore);
+  its ``.mtl`` (its only map); a GLB also keeps the mesh's own albedo texture (an image and
+  a texture named in ``material.extras.prt.albedoTexture``), an OBJ or a PLY does not;
 - ``scene.lightmap.exr``: the exit radiance of a white surface (float RGB, the lighting's SH
   part, its lights' bounce light and their direct light; no albedo) — what an engine's
   lightmap holds and multiplies by its own albedo;
