@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 import trimesh
 
+from conftest import sphere_over_box
 from prt_cli import sh
 from prt_cli.conventions import MAX_BANDS
 from prt_cli.formats import load_lighting, load_transport, save_lighting
@@ -35,12 +36,7 @@ def _light(bands: int, seed: int = 0) -> np.ndarray:
 @pytest.fixture
 def scene(tmp_path):
     """A small sphere over a box: the sphere shadows the box and the box reflects."""
-    sphere = trimesh.creation.icosphere(subdivisions=1, radius=0.5)
-    sphere.apply_translation((0, 0.8, 0))
-    ground = trimesh.creation.box((2, 0.1, 2))
-    mesh = tmp_path / "scene.obj"
-    trimesh.util.concatenate([sphere, ground]).export(mesh)
-    return mesh
+    return sphere_over_box(tmp_path / "scene.obj")
 
 
 def test_clamped_cosine_factors_at_the_band_limit_match_an_exact_quadrature():
@@ -143,7 +139,8 @@ def test_lighting_files_and_exports_hold_32_bands(prt, tmp_path):
         assert r.exit_code == 0, r.output
     got = load_lighting(npz).coeffs
     assert got.shape == (N * N, 3)
-    # 256 rows of a 32-band function: the deconvolution's error (docs/accuracy.md)
+    # 256 rows of a 32-band function: the projection's own round-trip bound (test_envmap's
+    # ROUND_TRIP_TOL, docs/accuracy.md), measured 4.2e-6 here — the deconvolution's error
     assert np.linalg.norm(got - c) <= 1e-4 * np.linalg.norm(c)
     np.testing.assert_allclose(read_lighting_json(js)[0], got, rtol=1e-6, atol=1e-6)
     np.testing.assert_allclose(read_games202_light(txt), got, rtol=1e-6, atol=1e-5)

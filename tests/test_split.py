@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import asset
+from conftest import asset, modules_imported_by
 from prt_cli import sh
 from prt_cli.envmap import EnvMap, latlong_dir, load_envmap, project_envmap
 from prt_cli.envmap.cube import FACE_NAMES, FACE_TABLE, Face
@@ -21,8 +21,12 @@ from prt_cli.envmap.split import (AUTO_MAX_LIGHTS, MAX_LIGHTS, parse_light_count
 from prt_cli.errors import ParameterError
 from prt_cli.lights import direction_from_azimuth_elevation, solid_angle
 
-#: The issue's targets for the synthetic maps: directions within 0.5°, energy within 1 %,
-#: the residual's SH equal to the sky's within 1 %.
+#: What the split must give back on the painted maps, as a user sees it (docs/accuracy.md,
+#: "Lights split off the map"): each light's direction within 0.5° (a shadow's edge moves by
+#: 9 mm per metre between occluder and ground), its energy within 1 % (the lit side's
+#: brightness), and the residual's SH equal to the sky's within 1 % (the SH part of the
+#: image). The two-cap map measures far inside (0.02°, 0.2 %, 5e-6); the same bounds hold
+#: for the sub-pixel, seam, pole, clipped and cube-edge suns below.
 DIRECTION_TOL_DEG = 0.5
 ENERGY_TOL = 0.01
 RESIDUAL_SH_TOL = 0.01
@@ -100,7 +104,8 @@ def angle_deg(a, b) -> float:
     return math.degrees(math.acos(min(1.0, float(np.dot(a, b)))))
 
 
-#: The issue's synthetic map: a sun (0.27° radius, ~36 % of the energy) and a 3° cap.
+#: The painted map: a sun of the real sun's size (0.27° radius, ~36 % of the energy) and a
+#: 3° cap (a softbox's size).
 SUN_DIR = direction_from_azimuth_elevation(40.0, 35.0)[0]
 SUN_ALPHA = math.radians(0.27)
 SUN_RADIANCE = np.array([1.0, 0.95, 0.85]) * 8.0 / solid_angle(SUN_ALPHA)
@@ -420,24 +425,13 @@ def test_prt_project_imports_no_scipy_nor_numpys_extras(tmp_path):
     # unique, isin, median) and numpy.polynomial (leggauss) ~25 ms: a third of the work
     # prt project adds to reading a 2048×1024 map. The whole command, lights split, needs
     # none of them.
-    import subprocess
-    import sys
-
     from prt_cli.imageio import write_image
 
     img = np.full((64, 128, 3), 0.5, np.float32)
     img[10:12, 40:42] = 1e5
     write_image(tmp_path / "m.exr", img)
-    code = ("import sys\n"
-            "from prt_cli.cli import main\n"
-            f"sys.argv = ['prt', 'project', {str(tmp_path / 'm.exr')!r}, '-o', "
-            f"{str(tmp_path / 'l.npz')!r}, '--bands', '26', '-q']\n"
-            "try:\n    main()\nexcept SystemExit as e:\n    assert not e.code, e.code\n"
-            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'scipy'\n"
-            "             or m.split('.')[:2] in (['numpy', 'ma'], ['numpy', 'polynomial'])))\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True)
-    assert out.stdout.strip() == "[]"
+    args = ["project", tmp_path / "m.exr", "-o", tmp_path / "l.npz", "--bands", 26, "-q"]
+    assert modules_imported_by(args, "scipy", "numpy.ma", "numpy.polynomial") == []
     from prt_cli.formats import load_lighting
 
     assert len(load_lighting(tmp_path / "l.npz").lights) == 1
