@@ -431,3 +431,29 @@ def test_view_of_two_transports_draws_each_with_its_own_bakes_normals(prt, tmp_p
         lines = r.stderr.strip().splitlines()
         assert len(lines) == 1 and flag in lines[0] and str(bakes[b]) in lines[0]
         assert "own normals" in lines[0] and not out.exists()
+
+
+def test_view_of_a_weld_that_leaves_the_normals_as_they_were_is_not_refused(prt, tmp_path,
+                                                                             sky):
+    """Copies at a seam that share one normal (a UV seam of a smooth surface): the weld
+    changes the rows' values, not the normals, so both bakes are drawn with the same ones."""
+    import trimesh
+
+    from prt_cli.viewer import DATA_NAME
+    from prt_cli.viewer.data import read_data
+
+    c = trimesh.creation.box()
+    v = c.vertices[c.faces].reshape(-1, 3)
+    n = v / np.linalg.norm(v, axis=1, keepdims=True)            # one normal per position
+    path = write_obj(tmp_path / "smooth.obj", v, np.arange(len(v)).reshape(-1, 3), n=n)
+    a, b = tmp_path / "w.prt.npz", tmp_path / "p.prt.npz"
+    ok(prt("bake", path, "-o", a, "--bands", 3, "--samples", 8, "--weld", "-q"))
+    ok(prt("bake", path, "-o", b, "--bands", 3, "--samples", 8, "-q"))
+    assert load_transport(a).meta["welded"] == 28
+    site = tmp_path / "site"
+    ok(prt("view", path, "-t", a, "-t", b, "-l", sky, "-o", site, "--width", 16,
+           "--height", 12))
+    header, arrays = read_data(site / DATA_NAME)
+    drawn = arrays["normal"].reshape(-1, 3)
+    rows = arrays["vid"] if "vid" in arrays else np.arange(len(drawn))
+    np.testing.assert_allclose(drawn, n[rows], atol=1e-6)

@@ -56,8 +56,8 @@ def _with_render_options(cmd: click.Command) -> click.Command:
 @click.option("--transport", "-t", "transport_paths", required=True, multiple=True,
               type=click.Path(dir_okay=False),
               help="Transport file from `prt bake` for this mesh; repeat for several (the page "
-                   "switches between them: unshadowed / shadowed / interreflected), baked "
-                   "with the same normals (--weld, --flip-normals, --fix-winding alike).")
+                   "switches between them: unshadowed / shadowed / interreflected) whose bakes "
+                   "made the same normals (--weld, --flip-normals, --fix-winding).")
 @click.option("--light", "-l", "light_paths", required=True, multiple=True,
               type=click.Path(dir_okay=False),
               help="Lighting file from `prt project`; repeat for several (a menu switches).")
@@ -156,7 +156,6 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
         loaded = [load_transport(path) for path in transport_paths]
         for t, path in zip(loaded, transport_paths):
             _check_view_bands(t.bands, path)
-        _check_same_normals(loaded, transport_paths)
         if glossy_opts and not any(t.kind.startswith("glossy") for t in loaded):
             raise ParameterError("--specular and --exponent apply to a glossy transport; none "
                                  "of the transports is one (bake it with --mode glossy)")
@@ -171,8 +170,10 @@ def command(ctx, mesh, transport_paths, light_paths, output, force, serve, port,
                           "the background")
         # Each lighting's own map (the menu switches with the lighting); --env serves all.
         resolved = [R.resolve_background(bg, lt, env) for lt, _ in lightings]
+        file_mesh = mesh_obj
         mesh_obj, texture, notes, cautions = render_command.as_baked(mesh_obj, loaded[0],
                                                                      texture, alb)
+        _check_same_normals(file_mesh, mesh_obj, loaded, transport_paths)
         for note in notes:
             say(ctx, note)
         for note in cautions:
@@ -275,21 +276,34 @@ def normals_made(meta) -> tuple[str, ...]:
     return tuple(flag for flag, used in made if used)
 
 
-def _check_same_normals(transports, paths) -> None:
-    """Refuse (one line, before anything is written) transports whose bakes made the mesh's
-    normals differently: the page draws the surface with one set of normals — its lights'
-    direct light, a glossy lobe, which side is a front all read them — so a transport shown
-    with another's normals would be shaded with normals it was not baked with."""
+def _check_same_normals(file_mesh, first_mesh, transports, paths) -> None:
+    """Refuse (one line, before anything is written) a transport whose bake made the mesh's
+    normals other than the first transport's (``first_mesh``, made from ``file_mesh`` as its
+    bake made them): the page draws the surface with one set of normals — its lights' direct
+    light, a glossy lobe, which side is a front all read them — so a transport shown with
+    another's normals would be shaded with normals it was not baked with. Bakes made alike
+    are not made again (each way once: a weld is made once per command); a weld that leaves
+    the normals as they were (copies at a UV seam that share one normal) is no difference."""
+    import numpy as np
+
+    from ..meshio import as_baked
+
     first = normals_made(transports[0].meta)
+    made_as = {first: first_mesh}
     for t, path in zip(transports[1:], paths[1:]):
         made = normals_made(t.meta)
-        if made != first:
+        if made not in made_as:
+            made_as[made] = as_baked(file_mesh, t.meta)
+        if not np.allclose(np.asarray(made_as[made].normals, dtype=np.float64),
+                           np.asarray(first_mesh.normals, dtype=np.float64), rtol=0.0,
+                           atol=1e-6):
             def said(flags):
                 return " ".join(flags) if flags else "the mesh file's own normals"
 
-            raise InputError(f"was baked with {said(made)}, {paths[0]} with {said(first)}: "
-                             "the page draws every transport with one set of normals, so "
-                             "bake them alike or view this one in a site of its own", path)
+            raise InputError(f"was baked with {said(made)}, {paths[0]} with {said(first)}, "
+                             "which make other normals: the page draws every transport with "
+                             "one set of normals, so bake them alike or view this one in a "
+                             "site of its own", path)
 
 
 def _check_view_bands(bands: int, path) -> None:
