@@ -60,3 +60,36 @@ def test_version_is_the_package_version():
     import prt_cli
 
     assert prt_cli.__version__ == version("prt-cli")
+
+
+def test_the_render_package_gives_every_public_name_from_the_module_that_holds_it():
+    # prt_cli.render imports its modules when a name is first asked for; each name of its
+    # __all__ must still come, as before, from the module it was defined in.
+    import prt_cli.render as render
+
+    for name in render.__all__:
+        value = getattr(render, name)
+        home = importlib.import_module(render._HOME[name])
+        assert value is getattr(home, name), name
+    assert render.pixels is importlib.import_module("prt_cli.render.pixels")
+    try:
+        render.no_such_name
+    except AttributeError:
+        pass
+    else:
+        raise AssertionError("an unknown name resolved")
+
+
+def test_prt_project_imports_neither_the_renderer_nor_embree(tmp_path):
+    # prt project needs the render package's exposure and background helpers only; the
+    # renderer and its ray caster were 7.5 ms (python -X importtime) of a command whose whole
+    # work on a 2048×1024 map is ~0.1 s beyond reading it (docs/benchmarks.md).
+    import numpy as np
+
+    from conftest import modules_imported_by
+    from prt_cli.imageio import write_image
+
+    write_image(tmp_path / "m.exr", np.full((32, 64, 3), 0.5, np.float32))
+    args = ["project", tmp_path / "m.exr", "-o", tmp_path / "l.npz", "-q"]
+    assert modules_imported_by(args, "embreex", "prt_cli.raycast", "prt_cli.render.renderer",
+                               "trimesh") == []

@@ -32,29 +32,78 @@ tunable constants (``CHUNK_SAMPLES``, ``CACHE_SAMPLES``) are read from their own
 time: change them there (``prt_cli.render.pixels.CHUNK_SAMPLES``), not on this package.
 """
 
-from ..conventions import MAX_EXPOSURE, MAX_RADIANCE
-from .background import (BACKGROUND_KINDS, SH_BLOCK, Background, ResolvedBackground,
-                         background_radiance, parse_background, recorded_map,
-                         resolve_background)
-from .camera import (AUTO_AZIMUTH, AUTO_ELEVATION, AUTO_FOV, AUTO_MARGIN, AUTO_VIEW, Camera,
-                     bounding_sphere, format_vec, frame_bounding_sphere, frame_vertices,
-                     frame_orbit, look_at, parse_camera, resolve_camera, view_direction)
-from .exposure import (Exposure, auto_exposure, display_white, image_exposure, is_auto,
-                       latlong_exposure)
-from .frames import (NO_ALPHA_EXTENSIONS, WrittenFrames, contact_sheet, frame_paths,
-                     gif_frame_ms, orbit_cameras, turntable_rotations, write_frames)
-from .pixels import (BACKFACE_PROBE, CHUNK_SAMPLES, ChunkRays, pixel_chunks, sample_offsets,
-                     stratification)
-from .renderer import BACKFACE_WARN, CACHE_SAMPLES, Renderer, RenderResult, render
-from .settings import (ALBEDO_MODES, MAX_GIF_FRAMES, MAX_GIF_PIXELS, MAX_PIXELS, MAX_SAMPLES,
-                       MAX_SIDE, MAX_SPP, check_exposure, check_image_size, check_seed,
-                       parse_exposure,
-                       check_turntable_extras, parse_albedo, parse_spin_axis)
-from .lights import (LIGHT_SAMPLES, MAX_LIGHT_SAMPLES, DirectLights, LightsFrame,
-                     cap_irradiance, check_light_samples)
-from .shading import (SHADERS, DiffuseShader, FrameShader, Hits, Shader, SumFrame, make_shader,
-                      transport_kind)
-from .surface import Surface, resolve_surface
+#: Where each public name lives: the package imports a module when one of its names is first
+#: asked for (PEP 562), so that ``prt project``, which needs only the exposure and background
+#: helpers, does not import the renderer and its ray caster (7.5 ms by `python -X importtime`).
+_MODULE_NAMES = {
+    "prt_cli.conventions": (
+        "MAX_EXPOSURE", "MAX_RADIANCE"
+    ),
+    "prt_cli.render.background": (
+        "BACKGROUND_KINDS", "SH_BLOCK", "Background", "ResolvedBackground",
+        "background_radiance", "parse_background", "recorded_map", "resolve_background"
+    ),
+    "prt_cli.render.camera": (
+        "AUTO_AZIMUTH", "AUTO_ELEVATION", "AUTO_FOV", "AUTO_MARGIN", "AUTO_VIEW", "Camera",
+        "bounding_sphere", "format_vec", "frame_bounding_sphere", "frame_vertices",
+        "frame_orbit", "look_at", "parse_camera", "resolve_camera", "view_direction"
+    ),
+    "prt_cli.render.exposure": (
+        "Exposure", "auto_exposure", "display_white", "image_exposure", "is_auto",
+        "latlong_exposure"
+    ),
+    "prt_cli.render.frames": (
+        "NO_ALPHA_EXTENSIONS", "WrittenFrames", "contact_sheet", "frame_paths",
+        "gif_frame_ms", "orbit_cameras", "turntable_rotations", "write_frames"
+    ),
+    "prt_cli.render.pixels": (
+        "BACKFACE_PROBE", "CHUNK_SAMPLES", "ChunkRays", "pixel_chunks", "sample_offsets",
+        "stratification"
+    ),
+    "prt_cli.render.renderer": (
+        "BACKFACE_WARN", "CACHE_SAMPLES", "Renderer", "RenderResult", "render"
+    ),
+    "prt_cli.render.settings": (
+        "ALBEDO_MODES", "MAX_GIF_FRAMES", "MAX_GIF_PIXELS", "MAX_PIXELS", "MAX_SAMPLES",
+        "MAX_SIDE", "MAX_SPP", "check_exposure", "check_image_size", "check_seed",
+        "parse_exposure", "check_turntable_extras", "parse_albedo", "parse_spin_axis"
+    ),
+    "prt_cli.render.lights": (
+        "LIGHT_SAMPLES", "MAX_LIGHT_SAMPLES", "DirectLights", "LightsFrame", "cap_irradiance",
+        "check_light_samples"
+    ),
+    "prt_cli.render.shading": (
+        "SHADERS", "DiffuseShader", "FrameShader", "Hits", "Shader", "SumFrame",
+        "make_shader", "transport_kind"
+    ),
+    "prt_cli.render.surface": (
+        "Surface", "resolve_surface"
+    ),
+}
+_HOME = {name: module for module, names in _MODULE_NAMES.items() for name in names}
+
+
+def __getattr__(name: str):
+    import importlib
+
+    if name in _HOME:
+        value = getattr(importlib.import_module(_HOME[name]), name)
+    elif name in _SUBMODULES:
+        value = importlib.import_module(f"{__name__}.{name}")
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_HOME) | set(_SUBMODULES))
+
+
+_SUBMODULES = ("background", "camera", "compose", "diffuse", "exposure", "frames", "hits",
+               "lights", "pixels", "renderer", "settings", "shading", "surface", "texel",
+               "glossy")
+
 
 __all__ = [
     # camera
