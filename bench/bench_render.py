@@ -9,7 +9,11 @@
    a bare ``scene.run(origins, dirs, output=1)`` loop over 128 k-ray chunks on a pool of the
    same number of threads — nothing but Embree's closest-hit query and embreex's output
    arrays. Efficiency = ceiling time / render time. The two are measured alternately, so both
-   see the same machine load; the figures are medians of ``--repeats`` runs.
+   see the same machine load; the figures are medians of ``--repeats`` runs. The frame is
+   drawn over a constant background (``color:0,0,0``), as the ceiling leaves its misses: the
+   SH background of the default (``auto`` for a lighting without a recorded map) evaluates
+   the lighting's SH at every missed pixel, work the ceiling does not do, so it is timed on a
+   line of its own.
 2. A turntable of the demo scene (:func:`prt_cli.scenes.knot_on_plane`, the geometry of
    ``scenes/knot_on_plane.obj``): seconds per frame, first frame (which traces the primary
    rays) and the rest (which re-use them), env background of a generated sky.
@@ -43,6 +47,10 @@ from prt_cli.raycast import CHUNK_RAYS  # noqa: E402
 from prt_cli.transport import bake_unshadowed  # noqa: E402
 
 ASSETS = Path(os.environ.get("PRT_ASSETS", REPO.parent / "shared" / "assets"))
+
+
+#: The measured frame's background: constant, as the ceiling leaves its misses (docstring).
+BACKGROUND = "color:0,0,0"
 
 
 def light(n_bands: int) -> np.ndarray:
@@ -104,12 +112,12 @@ def main(argv=None) -> None:
         cam = R.frame_bounding_sphere(r.vertices, w, h)
         threads = r.n_threads
         run_ceiling, n_rays, pool = ceiling(r.vertices, r.faces, cam, w, h, threads)
-        r.render(L, cam, w, h)                                     # warm-up (pools, caches)
+        r.render(L, cam, w, h, background=BACKGROUND)              # warm-up (pools, caches)
         run_ceiling()
         ours, ceil, rays, shade, cpu_ours, cpu_ceil = [], [], [], [], [], []
         for _ in range(reps):
             c0 = time.process_time()
-            res = r.render(L, cam, w, h)
+            res = r.render(L, cam, w, h, background=BACKGROUND)
             cpu_ours.append(time.process_time() - c0)
             ours.append(res.timings["total"])
             rays.append(res.timings["rays"])
@@ -118,6 +126,9 @@ def main(argv=None) -> None:
             ceil.append(wall)
             cpu_ceil.append(cpu)
         pool.shutdown()
+        r.render(L, cam, w, h)
+        default_bg = statistics.median(r.render(L, cam, w, h).timings["total"]
+                                       for _ in range(reps))
     t_ours, t_ceil = statistics.median(ours), statistics.median(ceil)
     c_ours, c_ceil = statistics.median(cpu_ours), statistics.median(cpu_ceil)
     print(f"  threads {threads}; coverage {res.coverage:.1%} of {n_rays / 1e6:.2f} M primary rays; "
@@ -132,6 +143,8 @@ def main(argv=None) -> None:
           "idle machine, steadier on a busy one)")
     print(f"  thread-seconds inside the render: rays {statistics.median(rays):.4f}, "
           f"shading {statistics.median(shade):.4f}")
+    print(f"  the same frame over the default background (the lighting's SH at every missed "
+          f"pixel): {default_bg:.4f} s wall ({default_bg / t_ours:.2f}x)")
 
     # ---- turntable of the demo-sized scene
     from prt_cli.sky import SkyParams, make_sky
