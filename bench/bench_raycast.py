@@ -69,6 +69,42 @@ def ceiling(caster: RayCaster, pool, pieces) -> float:
     return time.perf_counter() - t
 
 
+def against_ceiling(mesh, bake, threads: int, repeats: int):
+    """Time ``bake(caster)`` (a shadowed bake of ``mesh`` through the given single-threaded
+    caster) against the raw occlusion ceiling of the very rays it traces: the rays are
+    recorded once, cut into the pieces one RayCaster call traces, and a bare ``scene.run``
+    loop over them on a pool of ``threads`` runs right after each bake, so both see the same
+    machine. Returns (rays, median bake seconds, median ceiling seconds)."""
+    # Single-threaded casters, as the kernel builds them: each chunk traces on its own thread.
+    rec = RecordingCaster(mesh.vertices, mesh.faces, threads=1)
+    bake(rec)
+    pieces = [(o[a:b], d[a:b]) for o, d in rec.batches for a, b in rec._spans(len(o))]
+    n_rays = sum(len(p[0]) for p in pieces)
+    rec.close()
+    caster = RayCaster(mesh.vertices, mesh.faces, threads=1)
+    pool = ThreadPoolExecutor(threads) if threads > 1 else None
+    t_bake, t_ceil = [], []
+    try:
+        for _ in range(repeats):
+            t = time.perf_counter()
+            bake(caster)
+            t_bake.append(time.perf_counter() - t)
+            t_ceil.append(ceiling(caster, pool, pieces))
+    finally:
+        caster.close()
+        if pool is not None:
+            pool.shutdown()
+    return n_rays, statistics.median(t_bake), statistics.median(t_ceil)
+
+
+def print_efficiency(label: str, n_rays: int, tb: float, tc: float) -> None:
+    """The bake's and the ceiling's rays per second and their ratio, one line each."""
+    width = max(len(label), len("raw embreex ceiling"))
+    print(f"  {label:{width}s} : {tb:6.3f} s  {n_rays / tb / 1e6:6.2f} M rays/s")
+    print(f"  {'raw embreex ceiling':{width}s} : {tc:6.3f} s  {n_rays / tc / 1e6:6.2f} M rays/s")
+    print(f"  {'efficiency':{width}s} : {100 * tc / tb:5.1f} %  (target >= 85 %)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--mesh", default=str(DEFAULT_MESH))
@@ -81,36 +117,14 @@ def main() -> None:
         return
     mesh = load_mesh(args.mesh)
     threads = args.threads or available_cores()
-    # Single-threaded casters, as the kernel builds them: each chunk traces on its own thread.
-    rec = RecordingCaster(mesh.vertices, mesh.faces, threads=1)
-    transport.bake(mesh, "shadowed", 4, args.samples, seed=0, caster=rec, threads=threads)
-    # Cut every batch into the pieces a single-threaded RayCaster traces in one call each.
-    pieces = []
-    for o, d in rec.batches:
-        for a, b in rec._spans(len(o)):
-            pieces.append((o[a:b], d[a:b]))
-    n_rays = sum(len(p[0]) for p in pieces)
-    rec.batches = []
-    caster = RayCaster(mesh.vertices, mesh.faces, threads=1)
-    pool = ThreadPoolExecutor(threads) if threads > 1 else None
-
-    t_bake, t_ceil = [], []
-    for _ in range(args.repeats):
-        t = time.perf_counter()
-        transport.bake(mesh, "shadowed", 4, args.samples, seed=0, caster=caster, threads=threads)
-        t_bake.append(time.perf_counter() - t)
-        t_ceil.append(ceiling(caster, pool, pieces))
-    tb, tc = statistics.median(t_bake), statistics.median(t_ceil)
+    n_rays, tb, tc = against_ceiling(
+        mesh, lambda caster: transport.bake(mesh, "shadowed", 4, args.samples, seed=0,
+                                            caster=caster, threads=threads),
+        threads, args.repeats)
     print(f"mesh {Path(args.mesh).name}: {mesh.n_vertices} vertices, {mesh.n_faces} faces; "
           f"{args.samples} samples; {threads} threads; {n_rays / 1e6:.1f} M rays; "
           f"medians of {args.repeats}")
-    print(f"  prt bake --mode shadowed : {tb:6.3f} s  {n_rays / tb / 1e6:6.2f} M rays/s")
-    print(f"  raw embreex ceiling      : {tc:6.3f} s  {n_rays / tc / 1e6:6.2f} M rays/s")
-    print(f"  efficiency               : {100 * tc / tb:5.1f} %  (target >= 85 %)")
-    caster.close()
-    rec.close()
-    if pool is not None:
-        pool.shutdown()
+    print_efficiency("prt bake --mode shadowed", n_rays, tb, tc)
 
 
 if __name__ == "__main__":

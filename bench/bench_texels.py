@@ -26,7 +26,6 @@ import statistics
 import subprocess
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -35,11 +34,10 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "bench"))
 
-from bench_raycast import RecordingCaster, ceiling  # noqa: E402
+from bench_raycast import against_ceiling, print_efficiency  # noqa: E402
 from prt_cli import atlas, scenes  # noqa: E402
 from prt_cli.atlas.bake import bake_needs, bake_texels  # noqa: E402
 from prt_cli.parallel import available_cores  # noqa: E402
-from prt_cli.raycast import RayCaster  # noqa: E402
 
 SECTIONS = ("throughput", "atlas", "memory")
 
@@ -52,34 +50,14 @@ def throughput(args) -> None:
     mesh = knot_scene()
     threads = args.threads or available_cores()
     a = atlas.build_atlas(mesh, args.texels)
-    rec = RecordingCaster(mesh.vertices, mesh.faces, threads=1)
-    bake_texels(mesh, a, "shadowed", 4, args.samples, seed=0, caster=rec, threads=threads)
-    pieces = []
-    for o, d in rec.batches:
-        for lo, hi in rec._spans(len(o)):
-            pieces.append((o[lo:hi], d[lo:hi]))
-    n_rays = sum(len(p[0]) for p in pieces)
-    rec.batches = []
-    caster = RayCaster(mesh.vertices, mesh.faces, threads=1)
-    pool = ThreadPoolExecutor(threads) if threads > 1 else None
-    t_bake, t_ceil = [], []
-    for _ in range(args.repeats):
-        t = time.perf_counter()
-        bake_texels(mesh, a, "shadowed", 4, args.samples, seed=0, caster=caster,
-                    threads=threads)
-        t_bake.append(time.perf_counter() - t)
-        t_ceil.append(ceiling(caster, pool, pieces))
-    tb, tc = statistics.median(t_bake), statistics.median(t_ceil)
+    n_rays, tb, tc = against_ceiling(
+        mesh, lambda caster: bake_texels(mesh, a, "shadowed", 4, args.samples, seed=0,
+                                         caster=caster, threads=threads),
+        threads, args.repeats)
     print(f"throughput: knot on its ground ({mesh.n_faces} faces), {a.size}x{a.size} atlas, "
           f"{a.n_texels:,} texels, {args.samples} samples, {threads} threads, "
           f"{n_rays / 1e6:.1f} M rays; medians of {args.repeats}")
-    print(f"  prt bake --texels --mode shadowed : {tb:6.3f} s  {n_rays / tb / 1e6:6.2f} M rays/s")
-    print(f"  raw embreex ceiling               : {tc:6.3f} s  {n_rays / tc / 1e6:6.2f} M rays/s")
-    print(f"  efficiency                        : {100 * tc / tb:5.1f} %  (target >= 85 %)")
-    caster.close()
-    rec.close()
-    if pool is not None:
-        pool.shutdown()
+    print_efficiency("prt bake --texels --mode shadowed", n_rays, tb, tc)
 
 
 #: xatlas set-ups compared by ``--only atlas`` (:func:`prt_cli.atlas.unwrap.unwrap`'s options):
