@@ -166,6 +166,36 @@ class Page:
         self.page.close()
 
 
+def view_and_references(inputs, site_server, name, flags, folder, render_extra=()):
+    """Write the viewer site ``name`` of ``prt view INPUTS FLAGS`` and render prt render's
+    references of the same command line (seeds 0 and 1) into ``folder``: returns (the view's
+    output text, reference, reference of the other seed). render_extra : flags for the
+    render only."""
+    res = run("view", *inputs, "-o", site_server.root / name, *flags)
+    refs = []
+    for seed in (0, 1):
+        out = folder / f"{name}-{seed}.png"
+        run("render", *inputs, "-o", out, *flags, "--seed", seed, *render_extra)
+        refs.append(read_png(out))
+    return res.output, refs[0], refs[1]
+
+
+def first_frame(browser, site_server, name, *values):
+    """The first frame of the site ``name`` after checking it loaded cleanly (no error, no
+    console problem): (capture, status line, *the page's ``values``, JavaScript expressions
+    evaluated on it)."""
+    page = Page(browser, site_server.url_of(name))
+    try:
+        assert page.eval("window.prtError") is None, page.eval("window.prtError")
+        got = page.capture()
+        status = page.page.locator("#status").inner_text()
+        extra = [page.eval(js) for js in values]
+        assert page.problems() == []
+        return (got, status, *extra)
+    finally:
+        page.close()
+
+
 @pytest.fixture(scope="module")
 def scene(tmp_path_factory):
     """A coloured sphere on a plane, a sky, its 6-band lighting, and shadowed (mono) and

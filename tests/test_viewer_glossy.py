@@ -35,7 +35,7 @@ from conftest import asset
 from prt_cli import scenes
 from prt_cli.render import look_at
 from test_viewer_browser import (P99_TOL, Page, assert_equal_images, compare, interior_mask,
-                                 read_png, run, seam_ball, write_obj)
+                                 read_png, run, seam_ball, view_and_references, write_obj)
 from test_viewer_lights import assert_lit_view_equal, shadow_regions
 
 W, H = 160, 120
@@ -81,18 +81,12 @@ def gloss(tmp_path_factory):
 
 
 def view_and_render(gloss, site_server, name, transport, lighting, flags, camera_flags=None):
-    """Write the site ``name`` and prt render's references (seeds 0 and 1) of the same command
-    line; returns (view output text, reference, reference of the other seed)."""
+    """:func:`view_and_references` of the scene with ``transport`` and ``lighting``, from
+    the shared camera unless ``camera_flags`` are given."""
     d = gloss["dir"]
-    inputs = [d / "scene.obj", "-t", d / transport, "-l", d / lighting]
     cam = CAMERA_FLAGS if camera_flags is None else camera_flags
-    res = run("view", *inputs, "-o", site_server.root / name, *cam, *flags)
-    refs = []
-    for seed in (0, 1):
-        out = d / f"{name}-{seed}.png"
-        run("render", *inputs, "-o", out, *cam, *flags, "--seed", seed)
-        refs.append(read_png(out))
-    return res.output, refs[0], refs[1]
+    return view_and_references([d / "scene.obj", "-t", d / transport, "-l", d / lighting],
+                               site_server, name, [*cam, *flags], d)
 
 
 def render_png(gloss, name, transport, lighting, flags, camera_flags=None):

@@ -52,9 +52,9 @@ import pytest
 from conftest import asset
 from prt_cli import scenes
 from prt_cli.render import look_at
-from test_viewer_browser import (CAMERA, CAMERA_FLAGS, H, P99_TOL, W, Page,
-                                 assert_equal_images, compare, interior_mask, read_png, run,
-                                 sun_reference, write_obj)
+from test_viewer_browser import (CAMERA, CAMERA_FLAGS, H, P99_TOL, W, Page, assert_equal_images,
+                                 compare, first_frame, interior_mask, read_png, run, sun_reference,
+                                 view_and_references, write_obj)
 
 #: Mean difference (8-bit levels) allowed inside the penumbra band between the page and a
 #: converged ray-traced penumbra. The page's shadow edge may lie a fraction of a pixel off the
@@ -207,30 +207,9 @@ def lit(tmp_path_factory):
 
 def view_and_render(lit, site_server, name, mesh, transport, lighting, flags,
                     render_extra=()):
-    """Write the site ``name`` and render the reference (seeds 0 and 1) with the same flags;
-    returns (viewer output text, reference, reference of the other seed)."""
-    d = lit["dir"]
-    inputs = [mesh, "-t", transport, "-l", lighting]
-    res = run("view", *inputs, "-o", site_server.root / name, *CAMERA_FLAGS, *flags)
-    refs = []
-    for seed in (0, 1):
-        out = d / f"{name}-{seed}.png"
-        run("render", *inputs, "-o", out, *CAMERA_FLAGS, *flags, "--seed", seed, *render_extra)
-        refs.append(read_png(out))
-    return res.output, refs[0], refs[1]
-
-
-def open_view(browser, site_server, name):
-    """(capture, status line) of the site's first frame, checking it loaded cleanly."""
-    page = Page(browser, site_server.url_of(name))
-    try:
-        assert page.eval("window.prtError") is None, page.eval("window.prtError")
-        got = page.capture()
-        status = page.page.locator("#status").inner_text()
-        assert page.problems() == []
-        return got, status
-    finally:
-        page.close()
+    """:func:`view_and_references` of this file's scene, from its camera."""
+    return view_and_references([mesh, "-t", transport, "-l", lighting], site_server, name,
+                               [*CAMERA_FLAGS, *flags], lit["dir"], render_extra)
 
 
 # ------------------------------------------------------------------ the tests
@@ -262,7 +241,7 @@ def test_the_first_frame_with_lights_equals_prt_render(browser, site_server, lit
     output, ref, ref1 = view_and_render(lit, site_server, case, d / mesh, d / transport,
                                         d / lighting, flags)
     assert "warning" not in output, output
-    got, status = open_view(browser, site_server, case)
+    got, status = first_frame(browser, site_server, case)
     assert "bounce light is left out" not in status
     lights = load_lighting(d / lighting).lights
     regions = shadow_regions(lit["mesh"], lights, parse_rotation(rotate))
@@ -287,7 +266,7 @@ def test_the_bounce_light_of_the_lights_is_what_prt_render_adds(browser, site_se
     for name in ("interreflected", "old"):
         output, ref, ref1 = view_and_render(lit, site_server, f"bounce-{name}", d / "scene.obj",
                                             d / f"{name}.prt.npz", d / "sky.npz", flags)
-        got, status = open_view(browser, site_server, f"bounce-{name}")
+        got, status = first_frame(browser, site_server, f"bounce-{name}")
         left_out = name == "old"
         assert ("keeps no direct part" in output) is left_out, output
         assert ("the lights' bounce light is left out" in status) is left_out, status
@@ -320,7 +299,7 @@ def test_a_real_sunny_map_equals_prt_render(browser, site_server, lit, transport
              "--exposure", "-1"]
     _, ref, ref1 = view_and_render(lit, site_server, name, d / "scene.obj", d / transport,
                                    d / "real.npz", flags)
-    got, _ = open_view(browser, site_server, name)
+    got, _ = first_frame(browser, site_server, name)
     regions = shadow_regions(lit["mesh"], load_lighting(d / "real.npz").lights,
                                  parse_rotation(rotate))
     assert_lit_view_equal(got, ref, ref1, lit["mask"], regions, name)
@@ -533,7 +512,7 @@ def test_the_lights_bounce_light_at_more_bands_equals_prt_render(browser, site_s
     for seed in (0, 1):
         run("render", *inputs, "-o", d / f"ref{seed}.png", *ROOM_FLAGS, "--seed", seed)
         refs.append(read_png(d / f"ref{seed}.png"))
-    got, status = open_view(browser, site_server, f"room-{colour}")
+    got, status = first_frame(browser, site_server, f"room-{colour}")
     assert "bounce light at 16 bands" in status, status
     mesh = load_mesh(d / "room.obj")
     mask = interior_mask(mesh.vertices, mesh.faces, look_at(**ROOM_CAMERA), W, H)

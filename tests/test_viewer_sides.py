@@ -24,8 +24,8 @@ import pytest
 
 from prt_cli import scenes
 from prt_cli.render import look_at
-from test_viewer_browser import (Page, assert_equal_images, interior_mask, read_png, run,
-                                 write_obj)
+from test_viewer_browser import (Page, assert_equal_images, first_frame, interior_mask, read_png,
+                                 run, view_and_references, write_obj)
 from test_viewer_lights import MIN_UMBRA, assert_lit_view_equal, shadow_regions
 
 W, H = 160, 120
@@ -178,19 +178,8 @@ def _view(browser, site_server, leaf, name, mesh, transport, lighting, camera, r
     flags = [*_camera_flags(camera), "--rotate", rotate, "--background", "color:0.2,0.3,0.4",
              "--tonemap", "aces", "--exposure", "-4", *extra]
     inputs = [d / mesh, "-t", d / transport, "-l", lighting]
-    run("view", *inputs, "-o", site_server.root / name, *flags)
-    refs = []
-    for seed in (0, 1):
-        run("render", *inputs, "-o", d / f"{name}{seed}.png", *flags, "--seed", seed)
-        refs.append(read_png(d / f"{name}{seed}.png"))
-    page = Page(browser, site_server.url_of(name))
-    try:
-        assert page.eval("window.prtError") is None, page.eval("window.prtError")
-        got = page.capture()
-        status = page.page.locator("#status").inner_text()
-        assert page.problems() == []
-    finally:
-        page.close()
+    _, *refs = view_and_references(inputs, site_server, name, flags, d)
+    got, status = first_frame(browser, site_server, name)
     m = load_mesh(d / mesh)
     mask = interior_mask(m.vertices, m.faces, look_at(**camera), LEAF_W, LEAF_H)
     return got, status, refs, mask, m

@@ -23,8 +23,8 @@ import pytest
 
 from prt_cli import scenes
 from prt_cli.render import look_at
-from test_viewer_browser import (P99_TOL, Page, assert_equal_images, compare, interior_mask,
-                                 read_png, run, write_obj)
+from test_viewer_browser import (P99_TOL, Page, assert_equal_images, compare, first_frame,
+                                 interior_mask, read_png, run, view_and_references, write_obj)
 from test_viewer_lights import MIN_UMBRA, assert_lit_view_equal, shadow_regions
 
 W, H = 160, 120
@@ -71,29 +71,10 @@ def texels(tmp_path_factory):
 
 
 def view_and_render(texels, site_server, name, mesh, transport, lighting, flags):
-    """Write the site and prt render's reference (seeds 0 and 1): (output, ref, ref1)."""
+    """:func:`view_and_references` of the fixture's files, from the shared camera."""
     d = texels["dir"]
-    inputs = [d / mesh, "-t", d / transport, "-l", d / lighting]
-    res = run("view", *inputs, "-o", site_server.root / name, *CAMERA_FLAGS, *flags)
-    refs = []
-    for seed in (0, 1):
-        run("render", *inputs, "-o", d / f"{name}{seed}.png", *CAMERA_FLAGS, *flags, "--seed",
-            seed)
-        refs.append(read_png(d / f"{name}{seed}.png"))
-    return res.output, refs[0], refs[1]
-
-
-def open_view(browser, site_server, name):
-    page = Page(browser, site_server.url_of(name))
-    try:
-        assert page.eval("window.prtError") is None, page.eval("window.prtError")
-        got = page.capture()
-        status = page.page.locator("#status").inner_text()
-        header = page.eval("prtView.header")
-        assert page.problems() == []
-        return got, status, header
-    finally:
-        page.close()
+    return view_and_references([d / mesh, "-t", d / transport, "-l", d / lighting],
+                               site_server, name, [*CAMERA_FLAGS, *flags], d)
 
 
 @pytest.mark.parametrize("case", ["shadowed", "inter"])
@@ -108,7 +89,7 @@ def test_a_per_texel_transport_equals_prt_render(browser, site_server, texels, c
     output, ref, ref1 = view_and_render(texels, site_server, f"texel-{case}", mesh,
                                         f"{case}.prt.npz", "sky.npz", flags)
     assert "warning" not in output, output
-    got, status, header = open_view(browser, site_server, f"texel-{case}")
+    got, status, header = first_frame(browser, site_server, f"texel-{case}", "prtView.header")
     t = header["transports"][0]
     assert t["kind"] == ("diffuse-texel-rgb" if case == "inter" else "diffuse-texel")
     assert t["texel"]["size"] == ATLAS and f"{ATLAS}×{ATLAS} atlas" in status, status
@@ -162,7 +143,7 @@ def test_a_glossy_texel_transport_equals_prt_render(browser, site_server, texels
     flags = ["--rotate", ROTATE, *DISPLAY, "--specular", "0.5", "--exponent", "6"]
     _, ref, ref1 = view_and_render(texels, site_server, "texel-glossy", "scene.obj",
                                    "glossy.prt.npz", "sky.npz", flags)
-    got, status, header = open_view(browser, site_server, "texel-glossy")
+    got, status, header = first_frame(browser, site_server, "texel-glossy", "prtView.header")
     assert header["transports"][0]["kind"] == "glossy-texel"
     assert "glossy raw transfer" in status, status
     regions = shadow_regions(texels["mesh"], load_lighting(texels["dir"] / "sky.npz").lights,
@@ -203,7 +184,7 @@ def test_a_per_texel_back_reads_the_same_atlas(browser, site_server, tmp_path):
                   tmp_path / "sky.npz"]
         run("view", *inputs, "-o", site_server.root / f"texel-leaf-{name}", *flags)
         run("render", *inputs, "-o", tmp_path / f"{name}.png", *flags)
-        got, status, _ = open_view(browser, site_server, f"texel-leaf-{name}")
+        got, status, _ = first_frame(browser, site_server, f"texel-leaf-{name}", "prtView.header")
         ref = read_png(tmp_path / f"{name}.png")
         assert ("two-sided" in status) is (name == "two"), status
         assert_equal_images(got, ref, mask, f"per-texel leaf from below, {name}-sided")
