@@ -103,6 +103,21 @@ def open_page(context, url, timeout_ms=600000):
     return page
 
 
+#: The direction the benchmarks' camera looks at the mesh from.
+VIEW = (0.3, 0.8, 0.6)
+
+
+def bench_camera(renderer, args):
+    """The camera of every benchmark page: the mesh's bounding sphere framed from VIEW."""
+    return R.frame_bounding_sphere(renderer.vertices, args.width, args.height, view=VIEW)
+
+
+def orbit_and_turn(page, frames: int):
+    """(camera-orbit timings, light-turning timings) of ``frames`` frames each on ``page``."""
+    return (page.evaluate(f"prtView.benchmark({frames}, 'camera')"),
+            page.evaluate(f"prtView.benchmark({frames}, 'light')"))
+
+
 def site(context, server, root, name, renderer, transport, lightings, camera, args):
     """Write one site (``transport``, ``lightings`` [(Lighting, name)]) and open its page:
     (page, data-file bytes, seconds to lay out and write)."""
@@ -130,8 +145,7 @@ def bench_size(context, server, root, n_vertices, args):
     lights = [lighting(args.bands), lighting(16, 1)]
     with_sun = [(Lighting(lighting(args.bands).coeffs, lights=sun), "bench-sun.npz")]
     renderer = R.Renderer(mesh, t)
-    camera = R.frame_bounding_sphere(renderer.vertices, args.width, args.height,
-                                     view=(0.3, 0.8, 0.6))
+    camera = bench_camera(renderer, args)
     name = f"bench{n_vertices}"
 
     page, size, t_write = site(context, server, root, name, renderer, t,
@@ -139,16 +153,14 @@ def bench_size(context, server, root, n_vertices, args):
                                args)
     timings = page.evaluate("prtView.timings")
     page.evaluate("prtView.benchmark(3, 'camera')")             # warm-up
-    cam = page.evaluate(f"prtView.benchmark({args.frames}, 'camera')")
-    light = page.evaluate(f"prtView.benchmark({args.frames}, 'light')")
+    cam, light = orbit_and_turn(page, args.frames)
     page.evaluate("(s) => prtView.set(s)", {"lighting": 1})
     rot16 = page.evaluate("prtView.rotationCost(200, 1)")
     page.close()
     # a split-off sun on a shadowed transport: the shadow map and its filter
     page, _, _ = site(context, server, root, f"{name}-sun", renderer, shadowed, with_sun,
                       camera, args)
-    sun_cam = page.evaluate(f"prtView.benchmark({args.frames}, 'camera')")
-    sun_light = page.evaluate(f"prtView.benchmark({args.frames}, 'light')")
+    sun_cam, sun_light = orbit_and_turn(page, args.frames)
     page.close()
     # the same on an interreflected transport with T⁰: the sun's bounce light, a second set
     # of texel reads in the radiance pass when the light turns
@@ -211,13 +223,11 @@ def bench_glossy(context, server, root, n_vertices, args):
             t = Transport(bake_unshadowed(mesh, args.glossy_bands),
                           {"fingerprint": mesh.fingerprint, "mode": "unshadowed"})
         renderer = R.Renderer(mesh, t)
-        camera = R.frame_bounding_sphere(renderer.vertices, args.width, args.height,
-                                         view=(0.3, 0.8, 0.6))
+        camera = bench_camera(renderer, args)
         name = f"glossy{n_vertices}-{label.replace(' ', '')}"
         page, size, _ = site(context, server, root, name, renderer, t, light, camera, args)
         page.evaluate("prtView.benchmark(2, 'light')")              # warm-up: compile, upload
-        cam = page.evaluate(f"prtView.benchmark({args.glossy_frames}, 'camera')")
-        turn = page.evaluate(f"prtView.benchmark({args.glossy_frames}, 'light')")
+        cam, turn = orbit_and_turn(page, args.glossy_frames)
         cpu_clusters = (page.evaluate("prtView.cpcaCpuCost(5)") if label.startswith("CPCA")
                         else None)
         page.close()
@@ -237,13 +247,11 @@ def bench_bands32(context, server, root, n_vertices, args):
     c = rng.normal(size=(1024, 3)) * 0.05
     c[0] += math.sqrt(4 * math.pi)
     renderer = R.Renderer(mesh, t)
-    camera = R.frame_bounding_sphere(renderer.vertices, args.width, args.height,
-                                     view=(0.3, 0.8, 0.6))
+    camera = bench_camera(renderer, args)
     page, size, _ = site(context, server, root, "bands32", renderer, t,
                          [(Lighting(c), "bench32.npz")], camera, args)
     page.evaluate("prtView.benchmark(3, 'light')")
-    cam = page.evaluate(f"prtView.benchmark({args.frames}, 'camera')")
-    turn = page.evaluate(f"prtView.benchmark({args.frames}, 'light')")
+    cam, turn = orbit_and_turn(page, args.frames)
     rot = page.evaluate("prtView.rotationCost(50, 0)")
     page.close()
     return {"vertices": mesh.n_vertices, "bytes": size, "camera": cam, "light": turn,
@@ -278,13 +286,11 @@ def bench_texels(context, server, root, n_vertices, size, args):
                                                 "mode": "shadowed"})),
                      (f"texel {size}²", texel)):
         renderer = R.Renderer(mesh, t)
-        camera = R.frame_bounding_sphere(renderer.vertices, args.width, args.height,
-                                         view=(0.3, 0.8, 0.6))
+        camera = bench_camera(renderer, args)
         name = f"texel{size}-{'v' if label == 'per vertex' else 't'}"
         page, nbytes, _ = site(context, server, root, name, renderer, t, light, camera, args)
         page.evaluate("prtView.benchmark(2, 'light')")              # warm-up: upload, compile
-        cam = page.evaluate(f"prtView.benchmark({args.frames}, 'camera')")
-        turn = page.evaluate(f"prtView.benchmark({args.frames}, 'light')")
+        cam, turn = orbit_and_turn(page, args.frames)
         page.close()
         out.append({"label": label, "rows": atlas.n_texels if t is texel else mesh.n_vertices,
                     "bytes": nbytes, "camera": cam, "light": turn, "raster_s": raster_s})
