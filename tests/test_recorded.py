@@ -70,6 +70,33 @@ def test_the_background_is_the_map_the_lighting_came_from(project):
     np.testing.assert_array_equal(read_image(d / "auto.exr"), read_image(d / "given.exr"))
 
 
+def test_a_face_folders_recorded_map_is_its_background_as_faces(project):
+    # prt project records the identity rotation when none is given: the folder must then be
+    # shown as its faces, not as a lat-long it does not have (which once failed in render).
+    from prt_cli.envmap import load_envmap
+
+    d = project
+    sky = load_envmap(d / "maps" / "sky.exr")
+    faces = d / "maps" / "cube"
+    faces.mkdir()
+    size = 16
+    u = (np.arange(size) + 0.5) / size * 2 - 1
+    a, b = np.meshgrid(u, -u)
+    one = np.ones_like(a)
+    # posx … negz as conventions §3 orders them (a direction per texel of each face)
+    frames = {"posx": (one, b, -a), "negx": (-one, b, a), "posy": (a, one, -b),
+              "negy": (a, -one, b), "posz": (a, b, one), "negz": (-a, b, -one)}
+    for name, (x, y, z) in frames.items():
+        dirs = np.stack([x, y, z], -1).reshape(-1, 3)
+        dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+        write_image(faces / f"{name}.exr", sky.lookup(dirs).reshape(size, size, 3))
+    run("project", faces, "-o", d / "out" / "cube.npz", "--bands", 3, "-q")
+    r = run(*render_args(d, d / "auto.exr", "cube.npz"))
+    assert "background env (cube)" in r.output
+    run(*render_args(d, d / "given.exr", "cube.npz", "--background", "env", "--env", faces))
+    np.testing.assert_array_equal(read_image(d / "auto.exr"), read_image(d / "given.exr"))
+
+
 def test_a_moved_project_still_finds_its_map_through_the_relative_record(project, tmp_path_factory):
     moved = tmp_path_factory.mktemp("moved") / "p"
     shutil.copytree(project, moved)

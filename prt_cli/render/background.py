@@ -223,9 +223,14 @@ def recorded_map(lighting):
                        atol=RECORDED_MEAN_TOLERANCE * float(np.max(np.abs(want)))):
         return None, (f"{name} was projected from {path}, whose light has changed since (its "
                       "mean radiance differs); showing the SH background")
-    image = _shown_image(env, rec.factor, rec.rotation)
-    return EnvMap("latlong" if rec.rotation is not None else env.layout, path, image=image,
-                  faces=[] if rec.rotation is not None or env.image is not None else
+    # prt project records the identity when it was not told to rotate: only a real rotation
+    # resamples the map (into a lat-long); a face folder otherwise stays faces.
+    rotation = rec.rotation
+    if rotation is not None and np.allclose(rotation, np.eye(3), atol=1e-12):
+        rotation = None
+    image = _shown_image(env, rec.factor, rotation)
+    return EnvMap("latlong" if rotation is not None else env.layout, path, image=image,
+                  faces=[] if rotation is not None or env.image is not None else
                   _scaled_faces(env, rec.factor)), path
 
 
@@ -240,10 +245,11 @@ def _whole_dc(lighting) -> np.ndarray:
 
 def _shown_image(env, factor: float, rotation):
     """The map's pixels × ``factor``; rotated by ``rotation`` (resampled to a lat-long of
-    about the same pixel count) when there is one; None for a face folder kept as faces."""
+    about the same pixel count) when there is one (not None); None for a face folder kept as
+    faces."""
     from ..conventions import FLOAT32_MAX
 
-    if rotation is not None and not np.allclose(rotation, np.eye(3), atol=1e-12):
+    if rotation is not None:
         from ..envmap import latlong_directions
 
         h = max(2, int(round(math.sqrt(env.n_pixels / 2.0))))
