@@ -76,7 +76,8 @@ def command(ctx, env, output, size, levels, roughness, out_layout, ext, layout, 
         if levels is not None and levels != len(rough):
             raise ParameterError(f"--levels {levels} disagrees with the {len(rough)} "
                                  "--roughness values")
-    prefilter.check_levels(size, levels, rough)      # names size/levels/roughness: the flags
+    # names size/levels/roughness (the flags); one roughness per level
+    level_roughness = prefilter.check_levels(size, levels, rough)
     from click.core import ParameterSource
 
     if (layout in prefilter.LAYOUTS and ctx.get_parameter_source("layout")
@@ -98,8 +99,8 @@ def command(ctx, env, output, size, levels, roughness, out_layout, ext, layout, 
     out = Path(output)
     # Every file of the output, checked once before any work: a file where a level's folder
     # goes, a folder where a file goes, a name too long, a missing parent folder.
-    n_files = len(prefilter.check_levels(size, levels, rough))
-    check_targets(prefilter.output_paths(out, n_files, out_layout, suffix, lut=lut), root=out)
+    check_targets(prefilter.output_paths(out, len(level_roughness), out_layout, suffix, lut=lut),
+                  root=out)
     # realpath, not resolve(): it never raises, also on a symlink loop among the inputs
     if Path(os.path.realpath(out)) in [Path(os.path.realpath(p)) for p in envmap.input_files(env)]:
         raise OutputError("is the input map; choose another folder", output)
@@ -115,11 +116,9 @@ def command(ctx, env, output, size, levels, roughness, out_layout, ext, layout, 
                   "read as stored")
     if rotate:
         em = _rotated(em, rot)
-    n_levels = len(rough) if rough is not None else levels
-    total = len(prefilter.check_levels(size, levels, rough))
-    with Progress(total, desc="prefilter", enabled=progress_enabled(ctx, progress)) as bar:
+    with Progress(len(level_roughness), desc="prefilter", enabled=progress_enabled(ctx, progress)) as bar:
         fn = prefilter.prefilter_cube if out_layout == "faces" else prefilter.prefilter_latlong
-        result = fn(em, size=size, levels=n_levels, roughness=rough,
+        result = fn(em, size=size, levels=levels, roughness=rough,
                     progress=lambda done, _n: bar.update(1))
     table = prefilter.brdf_lut(lut_size) if lut else None
     written = prefilter.write_prefiltered(out, result, ext=suffix, lut=table, source=str(env))
