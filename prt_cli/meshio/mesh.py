@@ -59,7 +59,7 @@ import numpy as np
 from ..errors import InputError
 from ..conventions import MAX_COORDINATE
 from ..texture import sample_uv as sample_texture
-from .topology import PositionGroups, consistent_faces, edge_counts, position_groups
+from .topology import EdgeCounts, PositionGroups, consistent_faces, edge_counts, position_groups
 
 #: A triangle is degenerate when its area is below this fraction of (bounding-box diagonal)².
 #: 1e-14 is ~ float64 rounding of products of coordinates of that size: only truly flat
@@ -105,14 +105,13 @@ class Mesh:
     n_split_normals: int = 0
     n_unreferenced: int = 0
     n_bad_file_normals: int = 0
-    n_boundary_edges: int = 0
-    n_inconsistent_edges: int = 0
     winding_fixed: bool = False
     normals_flipped: bool = False
     normals_welded: bool = False
     warnings: list[str] = field(default_factory=list)
     _fingerprint: str | None = field(default=None, repr=False)
     _groups: PositionGroups | None = field(default=None, repr=False)
+    _edges: EdgeCounts | None = field(default=None, repr=False)
 
     @property
     def n_vertices(self) -> int:
@@ -137,6 +136,25 @@ class Mesh:
         if self._groups is None:
             self._groups = position_groups(self.vertices)
         return self._groups
+
+    @property
+    def edges(self) -> EdgeCounts:
+        """The edges' :class:`~.topology.EdgeCounts` (positions welded), counted when first
+        asked for and kept: an argsort over 3F edges (~1 s at 2 M triangles) that a load
+        whose normals come from the file, and a render or an export, do not need."""
+        if self._edges is None:
+            self._edges = edge_counts(self.vertices, self.faces, self.position_groups)
+        return self._edges
+
+    @property
+    def n_boundary_edges(self) -> int:
+        """Edges used by one face (an open mesh)."""
+        return self.edges.boundary
+
+    @property
+    def n_inconsistent_edges(self) -> int:
+        """Edges whose two faces are wound against each other."""
+        return self.edges.inconsistent
 
     @property
     def scale(self) -> float:
@@ -348,11 +366,15 @@ def _finish(raw: _Raw, path: Path, flip_normals: bool, fix_winding: bool = False
         normals = np.where(ok[:, None], mean, normals)
         source = "file" if ok[referenced].all() else "file+area-weighted"
 
-    groups = position_groups(v)            # made once: edges, winding, weld, advice
-    edges = edge_counts(v, f, groups)
+    # The winding decides the normals only when the file gives none: only then are the edges
+    # counted at load (the Mesh counts them when first asked for otherwise).
+    groups = edges = None
     warnings = list(raw.warnings)
     fixed = False
-    if source == "area-weighted" and edges.inconsistent:
+    if source == "area-weighted":
+        groups = position_groups(v)
+        edges = edge_counts(v, f, groups)
+    if edges is not None and edges.inconsistent:
         if fix_winding:
             normals = _unit(_area_weighted(v, consistent_faces(v, f, groups)))
             fixed = True
@@ -377,9 +399,8 @@ def _finish(raw: _Raw, path: Path, flip_normals: bool, fix_winding: bool = False
         # an unreferenced vertex has no normal to lose: it is counted once, as unreferenced
         n_degenerate_faces=int(degenerate.sum()), n_zero_normals=int((zero & referenced).sum()),
         n_split_normals=n_split, n_unreferenced=int((~referenced).sum()),
-        n_bad_file_normals=n_bad_file, n_boundary_edges=edges.boundary,
-        n_inconsistent_edges=edges.inconsistent, winding_fixed=fixed,
-        normals_flipped=bool(flip_normals), warnings=warnings, _groups=groups)
+        n_bad_file_normals=n_bad_file, winding_fixed=fixed,
+        normals_flipped=bool(flip_normals), warnings=warnings, _groups=groups, _edges=edges)
 
 
 def _resolve_albedo(raw: _Raw, f: np.ndarray, nv: int) -> np.ndarray:

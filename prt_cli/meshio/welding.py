@@ -76,8 +76,7 @@ def weld(mesh):
                   corner_uv=mesh.corner_uv, normals_source=mesh.normals_source,
                   albedo_source=mesh.albedo_source, winding_fixed=mesh.winding_fixed,
                   normals_flipped=mesh.normals_flipped, normals_welded=True,
-                  n_boundary_edges=mesh.n_boundary_edges,
-                  n_inconsistent_edges=mesh.n_inconsistent_edges)
+                  _edges=mesh._edges)             # its positions are the mesh's: the same edges
     return welded, inverse
 
 
