@@ -112,7 +112,9 @@ def coarseness(vertices: np.ndarray, faces: np.ndarray, n_bands: int,
     cum = np.cumsum(area[order])
     edge = float(longest[order][np.searchsorted(cum, 0.5 * cum[-1])])
     varies = True
-    if transport is not None:
+    if transport is not None and edge > detail:
+        # only a mesh coarse for its bands asks whether its light varies: the check reads
+        # the whole transport (in float64), which a fine mesh need not pay for
         t = np.asarray(transport, dtype=np.float64).reshape(len(v), -1)
         used = np.unique(f)
         spread = np.ptp(t[used], axis=0).max()
