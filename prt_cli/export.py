@@ -114,6 +114,15 @@ def baked_colors(mesh, transport, lighting: Lighting) -> np.ndarray:
     transport), and their bounce light through an interreflected transport's indirect part.
     Of a glossy transport, the colours of its diffuse part (the glossy lobe is view-dependent).
     ``lighting`` is used as given (rotate it first with :func:`rotated_lighting`)."""
+    return baked_colors_and_light(mesh, transport, lighting)[0]
+
+
+def baked_colors_and_light(mesh, transport, lighting: Lighting):
+    """(:func:`baked_colors`, the same light on a white surface), both (V, 3) float64: what a
+    textured export's vertex colours show, the texture then multiplying them. The light is
+    computed once — the SH part and the lights' shadow rays do not depend on the albedo,
+    which multiplies each part last, as the shaders do — so both equal what the shaders
+    give a mesh of that albedo and of albedo 1."""
     from .render.lights import direct_light_at_vertices
     from .render.shading import SHADERS, make_shader
     from .render.surface import resolve_surface
@@ -133,12 +142,18 @@ def baked_colors(mesh, transport, lighting: Lighting) -> np.ndarray:
                              "colours from a diffuse transport", kind=transport.kind)
     lights = lighting.lights
     lights_sh = lights.sh(shader.lights_sh_bands) if len(lights) else None
-    light = shader.vertex_light(np.asarray(lighting.coeffs, dtype=np.float64), lights_sh)
-    colours = np.asarray(light, dtype=np.float64) * surface.vertex_albedo
+    light = np.asarray(shader.vertex_light(np.asarray(lighting.coeffs, dtype=np.float64),
+                                           lights_sh), dtype=np.float64)
+    colours, white = light * surface.vertex_albedo, light.copy()
     if len(lights):
-        colours += direct_light_at_vertices(mesh, lights,
-                                            shadowed=shader.direct_lights.shadowed)
-    return colours
+        white_mesh = dataclasses.replace(mesh, vertex_albedo=np.ones_like(mesh.vertex_albedo))
+        direct = direct_light_at_vertices(white_mesh, lights,
+                                          shadowed=shader.direct_lights.shadowed)
+        # the lights' shading multiplies its float32 sum by the albedo last (LightsFrame)
+        albedo = resolve_surface(mesh, "vertex").vertex_albedo.astype(np.float32)
+        colours += (direct.astype(np.float32) * albedo).astype(np.float64)
+        white += direct
+    return colours, white
 
 
 def colour_exposure(mesh, colors):
@@ -250,11 +265,11 @@ def export_mesh(mesh, transport, path, fmt: str | None = None, *, lighting: Ligh
             raise ParameterError("{light} does not apply to {name}: it holds no lighting or "
                                  "colours", name=exporter.name)
         lit = rotated_lighting(lighting, rotation)
-        options["colors"] = shown = baked_colors(mesh, transport, lit)
+        colours, light = baked_colors_and_light(mesh, transport, lit)
+        options["colors"] = shown = colours
         if "display" in exporter.options and gltf.textured(mesh):
             # The texture multiplies what COLOR_0 shows: the light alone, without the albedo.
-            white = dataclasses.replace(mesh, vertex_albedo=np.ones_like(mesh.vertex_albedo))
-            options["display"] = shown = baked_colors(white, transport, lit)
+            options["display"] = shown = light
         if is_auto(exposure):
             chosen = colour_exposure(mesh, shown)
             options["exposure"] = chosen.ev
