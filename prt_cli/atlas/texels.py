@@ -34,7 +34,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..transport.diffuse import repeat_rows
 from .raster import GUTTER, row_map, rasterise, texel_coords
 
 #: Tangent rays per sample of the "out of nearby geometry" pass (point 2 above).
@@ -251,6 +250,8 @@ def _unocclude(pos, face, probes, front, reach, epsilon, caster):
     """Point 2 of the module docstring: move samples that tangent rays find behind a back
     face. pos (K, 3), face (K,) their triangles (rows of ``probes``), front (F, 3) every face's
     front normal, reach (K,) how far the rays look (world units)."""
+    from ..transport.diffuse import repeat_rows       # here: importing atlas stays light
+
     k = PROBE_DIRECTIONS
     origin = pos + epsilon * probes.front[face]
     hits = caster.intersect(repeat_rows(origin, k), probes.dirs32[face].reshape(-1, 3),
