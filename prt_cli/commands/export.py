@@ -3,6 +3,7 @@ glTF, Filament, Unity, Babylon, PLY, …) through the one exporter registry."""
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import click
@@ -137,7 +138,7 @@ def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands,
     _check_options_apply(ctx, exporter, mesh_export)
     bar = Progress(3, desc="export", enabled=progress_enabled(ctx, progress))
     with bar:
-        em = None
+        em = split = None
         without_lights = False
         lighting = None
         if light_path is not None or not mesh_export:
@@ -164,7 +165,7 @@ def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands,
                     # projection did, so that no viewer counts them twice in its specular.
                     from ..envmap.split import split_lights
 
-                    em = split_lights(em, len(recorded.lights)).env
+                    split = split_lights(em, len(recorded.lights))
                     without_lights = True
                 say(ctx, f"specular cube: prefiltered from {why}, the map the lighting records"
                          + (" (less its lights)" if len(recorded.lights) else "")
@@ -180,7 +181,9 @@ def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands,
                 n = (max(1, int(math.log2(max(specular_size, 1))) - 2) if specular_size >= 8
                      else 1)
             check_levels(specular_size, n)
-            specular = prefiltered_specular(em, specular_size, n)
+            # the map read above is this command's own: lower its lights in place, no copy
+            with (contextlib.nullcontext(em) if split is None else split.applied()) as source:
+                specular = prefiltered_specular(source, specular_size, n)
         bar.update(1)
 
         if mesh_export:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 from pathlib import Path
 
@@ -275,8 +276,10 @@ def _write_outputs(ctx, result, env, output, exporter, nb, preview, irradiance_p
         show(irradiance_preview, envmap.reconstruct_latlong(sh.irradiance_coeffs(whole) / np.pi,
                                                             w, h))
     if residual_preview:
-        rest = em if result.split is None else result.split.env
-        show(residual_preview, _shown_latlong(rest, w, h, exposure, scale, rot, rotate))
+        # the map without its lights, lowered in place for the preview (no copy of the map)
+        with (contextlib.nullcontext(em) if result.split is None
+              else result.split.applied()) as rest:
+            show(residual_preview, _shown_latlong(rest, w, h, exposure, scale, rot, rotate))
     if compare:
         # the window is recomputed for each band count shown
         show(compare, envmap.contact_sheet(original, result.unwindowed,
