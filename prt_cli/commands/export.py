@@ -182,8 +182,8 @@ def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands,
                      else 1)
             check_levels(specular_size, n)
             # the map read above is this command's own: lower its lights in place, no copy
-            with (contextlib.nullcontext(em) if split is None else split.applied()) as source:
-                specular = prefiltered_specular(source, specular_size, n)
+            with (contextlib.nullcontext(em) if split is None else split.applied()) as lowered:
+                specular = prefiltered_specular(lowered, specular_size, n)
         bar.update(1)
 
         if mesh_export:
