@@ -60,7 +60,7 @@ class DiffuseShader:
     """
 
     def __init__(self, surface: Surface, transport, *, per_channel: bool = False,
-                 light_samples: int | None = None, **options):
+                 light_samples: int | None = None, _direct_lights=None, **options):
         from .lights import LIGHT_SAMPLES, DirectLights
 
         self.kind = "diffuse-rgb" if per_channel else "diffuse"
@@ -88,9 +88,11 @@ class DiffuseShader:
                                and int(meta.get("bounces", 1) or 0) > 0)
         # The lights are shadowed like the SH part: not at all for an unshadowed bake.
         mode = str(meta.get("mode", "shadowed"))
-        self.direct_lights = DirectLights(surface, LIGHT_SAMPLES if light_samples is None
-                                          else light_samples,
-                                          shadowed=mode != "unshadowed")
+        # (a two-sided bake's back shader is handed its front's: the same surface, samples
+        # and mode, whose face normals and sample patterns need not be made twice)
+        self.direct_lights = _direct_lights or DirectLights(
+            surface, LIGHT_SAMPLES if light_samples is None else light_samples,
+            shadowed=mode != "unshadowed")
         #: (F, 3) float32, the triangles' flat normals on their fronts' side (conventions §12)
         self.front_normals = front_normals_of(surface)
         #: The back side's shader (a two-sided bake's ``back`` members), or None: backs black.
@@ -104,7 +106,8 @@ class DiffuseShader:
             # The back side is a shader of the same kind (a per-texel one reads its atlas too).
             self.back = type(self)(surface, Transport(np.asarray(members["back"]), meta,
                                                       f"{self.path} (its back)", side),
-                                   per_channel=per_channel, light_samples=light_samples)
+                                   per_channel=per_channel, light_samples=light_samples,
+                                   _direct_lights=self.direct_lights)
         elif bool(meta.get("two_sided", False)) and mode != "glossy":
             self.one_sided_warnings.append(
                 f"{self.path} was baked --two-sided before the backs of surfaces had a "

@@ -151,12 +151,8 @@ class Renderer:
         self.transport = t
         self.surface = resolve_surface(mesh, albedo, texture)
         self.shader = make_shader(self.surface, transport, shading, path=tpath)
-        from .shading import front_normals_of
-
         #: (F, 3) float32, the triangles' flat normals on their fronts' side (conventions §12)
-        self.front_normals = getattr(self.shader, "front_normals", None)
-        if self.front_normals is None:
-            self.front_normals = front_normals_of(self.surface)
+        self.front_normals = self.surface.front_normals
         self.transport_bands = self.shader.bands
         self.threads = check_threads(threads)
         self._caster = None

@@ -10,6 +10,7 @@ detail finer than the mesh survives; otherwise it is one colour per vertex.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -50,6 +51,16 @@ class Surface:
     @property
     def textured(self) -> bool:
         return self.albedo_mode == "texture"
+
+    @functools.cached_property
+    def front_normals(self) -> np.ndarray:
+        """(F, 3) float32: the triangles' flat normals, turned to their vertex normals' side
+        (:func:`prt_cli.meshio.topology.front_normals`), which decide front and back; made
+        once per surface, however many shaders (a glossy one's diffuse part, a two-sided
+        bake's back) and the renderer ask."""
+        from ..meshio.topology import front_normals
+
+        return front_normals(self.vertices, self.faces, self.normals).astype(np.float32)
 
 
 def resolve_surface(mesh, albedo="auto", texture=None) -> Surface:
@@ -94,10 +105,7 @@ def resolve_surface(mesh, albedo="auto", texture=None) -> Surface:
 
 
 def front_normals_of(surface: Surface) -> np.ndarray:
-    """(F, 3) float32: the surface's triangles' flat normals, turned to their vertex normals'
-    side (:func:`prt_cli.meshio.topology.front_normals`), which decide front and back."""
-    from ..meshio.topology import front_normals
-
-    return front_normals(surface.vertices, surface.faces, surface.normals).astype(np.float32)
+    """(F, 3) float32: :attr:`Surface.front_normals` (kept for callers of the function)."""
+    return surface.front_normals
 
 
