@@ -105,35 +105,4 @@ _SUBMODULES = ("background", "camera", "compose", "diffuse", "exposure", "frames
                "glossy")
 
 
-__all__ = [
-    # camera
-    "AUTO_AZIMUTH", "AUTO_ELEVATION", "AUTO_FOV", "AUTO_MARGIN", "AUTO_VIEW", "Camera",
-    "bounding_sphere", "format_vec", "frame_bounding_sphere", "frame_orbit", "frame_vertices",
-    "look_at",
-    "parse_camera", "resolve_camera", "view_direction",
-    # exposure
-    "Exposure", "auto_exposure", "display_white", "image_exposure", "is_auto",
-    "latlong_exposure",
-    # settings and limits
-    "ALBEDO_MODES", "MAX_EXPOSURE", "MAX_GIF_FRAMES", "MAX_GIF_PIXELS", "MAX_PIXELS",
-    "MAX_RADIANCE", "MAX_SAMPLES", "MAX_SIDE", "MAX_SPP", "check_exposure", "check_image_size",
-    "parse_exposure",
-    "check_seed", "check_turntable_extras", "parse_albedo", "parse_spin_axis",
-    # pixels
-    "BACKFACE_PROBE", "CHUNK_SAMPLES", "ChunkRays", "pixel_chunks", "sample_offsets",
-    "stratification",
-    # surface and shading
-    "Surface", "resolve_surface", "SHADERS", "DiffuseShader", "FrameShader", "Hits", "Shader",
-    "SumFrame", "make_shader", "transport_kind",
-    # split-off lights
-    "LIGHT_SAMPLES", "MAX_LIGHT_SAMPLES", "DirectLights", "LightsFrame", "cap_irradiance",
-    "check_light_samples",
-    # background
-    "BACKGROUND_KINDS", "SH_BLOCK", "Background", "ResolvedBackground", "background_radiance",
-    "parse_background", "recorded_map", "resolve_background",
-    # frames
-    "NO_ALPHA_EXTENSIONS", "WrittenFrames", "contact_sheet", "orbit_cameras", "frame_paths", "gif_frame_ms", "turntable_rotations",
-    "write_frames",
-    # renderer
-    "BACKFACE_WARN", "CACHE_SAMPLES", "Renderer", "RenderResult", "render",
-]
+__all__ = list(_HOME)

@@ -161,8 +161,9 @@ def view_direction(azimuth: float, elevation: float) -> np.ndarray:
     """Unit (3,) direction at ``azimuth`` degrees round +y from +z towards +x and
     ``elevation`` degrees above the horizon (the azimuth and elevation of conventions §7's
     lights: ``prt info`` prints them the same way)."""
-    az, el = math.radians(float(azimuth)), math.radians(float(elevation))
-    return np.array([math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)])
+    from ..lights import direction_from_azimuth_elevation
+
+    return direction_from_azimuth_elevation(float(azimuth), float(elevation))[0]
 
 
 AUTO_VIEW = tuple(view_direction(AUTO_AZIMUTH, AUTO_ELEVATION))
