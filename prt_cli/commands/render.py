@@ -376,11 +376,12 @@ def as_baked(mesh_obj, transport, texture, albedo):
     warnings): the mesh file's own warnings (less the material colour a texture replaces) and
     a recorded texture that cannot be read."""
     from ..meshio import as_baked as baked_normals
+    from ..meshio import baked_weld
 
     notes, warnings = [], []
     mesh_obj = baked_normals(mesh_obj, transport.meta)   # flipped, re-wound, welded
-    welded = (transport.meta or {}).get("welded")
-    if isinstance(welded, (int, np_integer())) and welded > 0:
+    welded = baked_weld(transport.meta)
+    if welded:
         notes.append(f"normals welded at the {welded} shared positions, as the bake of "
                      f"{transport.path or 'the transport'} was (--weld)")
     found, note = recorded_texture(mesh_obj, transport, texture, albedo)
@@ -393,12 +394,6 @@ def as_baked(mesh_obj, transport, texture, albedo):
             continue            # the texture, given or recorded, is the albedo
         warnings.append(f"{path}: {w}")
     return mesh_obj, texture, notes, warnings
-
-
-def np_integer():
-    import numpy as np
-
-    return np.integer
 
 
 def recorded_texture(mesh_obj, transport, texture, albedo):

@@ -267,12 +267,12 @@ def normals_made(meta) -> tuple[str, ...]:
     """How a transport's bake made the mesh's normals, from its metadata (what
     :func:`prt_cli.meshio.as_baked` follows): the flags among --fix-winding (re-wound),
     --flip-normals and --weld (welded at shared positions) that changed them."""
+    from ..meshio import baked_weld
+
     meta = meta or {}
-    welded = meta.get("welded")
-    welded = (isinstance(welded, (int, render_command.np_integer()))
-              and not isinstance(welded, bool) and welded > 0)
     made = [("--fix-winding", bool(meta.get("fix_winding", False))),
-            ("--flip-normals", bool(meta.get("flip_normals", False))), ("--weld", welded)]
+            ("--flip-normals", bool(meta.get("flip_normals", False))),
+            ("--weld", bool(baked_weld(meta)))]
     return tuple(flag for flag, used in made if used)
 
 

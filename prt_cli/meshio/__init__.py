@@ -33,7 +33,7 @@ from ..errors import InputError
 from ..paths import check_input
 from ..texture import sample_uv as sample_texture
 from .mesh import (DEFAULT_ALBEDO, DEGENERATE_AREA, SPLIT_NORMAL_TOL, Mesh, _finish,
-                   apply_texture, as_baked, mesh_fingerprint, srgb_to_linear)
+                   apply_texture, as_baked, baked_weld, mesh_fingerprint, srgb_to_linear)
 from .obj import OBJ_EXTENSIONS, _read_obj
 from .records import recorded_texture, texture_record
 from .welding import coarseness, duplicated_vertices, weld, welded_normals
@@ -43,7 +43,7 @@ __all__ = ["load_mesh", "apply_texture", "recorded_texture", "texture_record", "
            "welded_normals",
            "coarseness", "duplicated_vertices", "sample_texture", "srgb_to_linear", "Mesh",
            "OBJ_EXTENSIONS", "TRIMESH_FORMATS", "DEFAULT_ALBEDO", "DEGENERATE_AREA",
-           "SPLIT_NORMAL_TOL", "mesh_fingerprint", "as_baked"]
+           "SPLIT_NORMAL_TOL", "mesh_fingerprint", "as_baked", "baked_weld"]
 
 
 def load_mesh(path, *, flip_normals: bool = False, albedo=DEFAULT_ALBEDO,

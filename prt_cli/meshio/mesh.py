@@ -181,6 +181,16 @@ class Mesh:
 
 
 
+def baked_weld(meta: dict | None) -> int:
+    """How many shared positions a transport's bake welded (``prt bake --weld``), from its
+    metadata ``meta``: its ``welded`` count, 0 when it did not weld (or the field is not a
+    whole number: a boolean or a string from a hostile file weld nothing)."""
+    welded = (meta or {}).get("welded")
+    if isinstance(welded, (int, np.integer)) and not isinstance(welded, bool) and welded > 0:
+        return int(welded)
+    return 0
+
+
 def as_baked(mesh, meta: dict | None):
     """``mesh`` with its normals made the way the bake that wrote ``meta`` (a transport's
     metadata) made them: computed from a consistent winding if it was baked with
@@ -220,9 +230,7 @@ def as_baked(mesh, meta: dict | None):
         mesh = dataclasses.replace(mesh, normals=normals, winding_fixed=fixed,
                                    normals_flipped=flipped, normals_welded=welded_now,
                                    warnings=warnings)
-    welded = meta.get("welded")
-    if (isinstance(welded, (int, np.integer)) and not isinstance(welded, bool) and welded > 0
-            and not mesh.normals_welded):
+    if baked_weld(meta) and not mesh.normals_welded:
         # a --weld bake: the normals averaged over each shared position (.welding)
         from .welding import welded_normals
 
