@@ -89,13 +89,12 @@ class Ticker(Progress):
     def __init__(self, desc: str = "", enabled: bool | None = None, stream=None,
                  interval: float = 0.2):
         super().__init__(1, desc, enabled=enabled, stream=stream, interval=interval)
-        self.prefix, self.step = desc, ""
+        self.prefix = desc
         self._width = 0
 
     def stage(self, step: str) -> None:
         """Say that ``step`` runs now (drawn at once)."""
         with self._lock:
-            self.step = step
             self.desc = f"{self.prefix}: {step}" if self.prefix else step
             if self.enabled:
                 self._draw(time.perf_counter())

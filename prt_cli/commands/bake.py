@@ -222,8 +222,10 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
 
     # "auto" decided where the API decides it, so the file is the API's
     light_bands = resolve_light_bands(light_bands, mode, bands, bounces)
+    # what the bake carries: a --light-bands given to another mode is warned about below
+    lights = light_bands if reflected else 0
     BakeSettings(mode, bands, samples, bounces, seed, sampler, two_sided=two_sided,
-                 light_bands=light_bands if reflected else 0)
+                 light_bands=lights)
     if texels is not None:
         from ..atlas import check_texels
         from ..atlas.bake import TEXEL_MODES
@@ -291,7 +293,7 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
             check_glossy_fits(m, bands, storage, kn, threads, out, welded_vertices)
     elif texels is None:
         check_diffuse_fits(m, mode, bands, samples, bounces, sampler, threads, out,
-                            light_bands if reflected else 0, two_sided,
+                            lights, two_sided,
                             welded_vertices)
     # The bake goes on: what the mesh file repaired, and advice, are worth reading now.
     for w in m.warnings:
@@ -311,7 +313,7 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
     atlas = None
     if texels is not None:
         atlas = _texel_atlas(ctx, m, mesh, texels, uv_source, mode, bands, samples, bounces,
-                             two_sided, progress, light_bands if reflected else 0)
+                             two_sided, progress, lights)
     s_eff = samples if mode != "unshadowed" else 1
     n_rows = n_baked if atlas is None else atlas.n_texels
     bar = Progress(n_rows, desc=f"bake {mode}", unit="rays" if mode != "unshadowed" else "",
@@ -342,7 +344,6 @@ def command(ctx, mesh, output, mode, bands, samples, bounces, seed, threads, alb
                 executor = dask.DaskExecutor(client, scheduler_timeout=scheduler_timeout)
                 t_cluster = time.perf_counter() - t0
             with bar:
-                lights = light_bands if reflected else 0
                 if atlas is not None:
                     from ..atlas.bake import bake_texels
 
