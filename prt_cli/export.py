@@ -161,13 +161,13 @@ def colour_exposure(mesh, colors):
     clipped at 1 with no tone map): :func:`~prt_cli.render.exposure.auto_exposure` of the
     vertices' exit radiance (V, 3), each weighted by a third of its faces' area (the median
     of the surface, not of its vertex count), keeping the brightest 1 % of it below 1."""
+    from .atlas.uvs import face_areas
     from .render.exposure import auto_exposure
 
-    v = np.asarray(mesh.vertices, dtype=np.float64)
     f = np.asarray(mesh.faces, dtype=np.int64)
-    area = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]),
-                                axis=1)
-    weights = np.bincount(f.reshape(-1), weights=np.repeat(area / 3.0, 3), minlength=len(v))
+    area = face_areas(mesh.vertices, f)
+    weights = np.bincount(f.reshape(-1), weights=np.repeat(area / 3.0, 3),
+                          minlength=len(mesh.vertices))
     return auto_exposure(colors, weights, white=1.0)
 
 

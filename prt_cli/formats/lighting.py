@@ -94,21 +94,18 @@ def save_lighting(path, coeffs: np.ndarray, meta: dict | None = None,
     save_npz(path, {"coeffs": c.astype(np.float32), **lights.to_arrays()}, m)
 
 
-#: Extensions of the environment maps ``prt project`` reads (:data:`prt_cli.imageio.INPUT_EXTENSIONS`,
-#: repeated here so that reading a lighting file does not import the image module).
-MAP_EXTENSIONS = (".hdr", ".exr", ".pfm", ".tif", ".tiff", ".png", ".jpg", ".jpeg")
-
-
 def refuse_map(path) -> None:
     """Refuse an environment map given where a lighting file belongs (FormatError naming it),
     with the command that makes the lighting: a newcomer's first ``prt render -l sky.hdr``."""
     import os
     from pathlib import Path
 
+    from ..imageio import INPUT_EXTENSIONS   # (OpenImageIO itself loads only when used)
+
     p = Path(path)
     if not os.path.exists(p):
         return                        # the reader says "no such file"
-    if p.suffix.lower() in MAP_EXTENSIONS or p.is_dir():
+    if p.suffix.lower() in INPUT_EXTENSIONS or p.is_dir():
         stem = p.stem if p.suffix else (p.name or "map")
         raise FormatError("is an environment map, not a lighting file: project it first, "
                           "e.g. prt project {map} -o {stem}.light.npz", path, map=str(path),
