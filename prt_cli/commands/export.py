@@ -10,7 +10,8 @@ import click
 
 from ..errors import ParameterError
 from .options import (AliasedOption, gamma_opt, layout_opt, output_folder, output_opt,
-                      progress_enabled, progress_opt, quiet_opt, rotate_opt, say, warn)
+                      progress_enabled, progress_opt, quiet_opt, rotate_opt, say, warn,
+                      warn_map_read)
 
 
 def _targets(takes: str) -> list:
@@ -146,13 +147,7 @@ def command(ctx, source, output, fmt, transport_path, light_path, rotate, bands,
         if env_path is not None:
             em = envmap.load_envmap(env_path, layout=envmap.canonical_layout(layout),
                                     gamma=gamma, sanitize=sanitize)
-            fixed = em.sanitized
-            if fixed["nan_inf"] or fixed["negative"]:
-                warn(ctx, f"{env_path}: clamped {fixed['nan_inf']} NaN/Inf and "
-                          f"{fixed['negative']} negative pixel(s) to 0")
-            if gamma is not None and "gamma" not in em.encoding:
-                warn(ctx, "--gamma only applies to 8/16-bit images; this map is linear "
-                          "float, read as stored")
+            warn_map_read(ctx, env_path, em, gamma)
         elif "specular" in exporter.options and lighting is not None:
             # the map the lighting was projected from, as the lighting saw it
             from ..render.background import recorded_map

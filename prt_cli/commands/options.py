@@ -200,6 +200,19 @@ def warn(ctx: click.Context, message: str) -> None:
         click.echo(printable(f"prt: warning: {message}"), err=True)
 
 
+def warn_map_read(ctx: click.Context, path, env_map, gamma) -> None:
+    """The warnings of reading an input map ``env_map`` (an EnvMap) from ``path``, the same
+    in every subcommand that reads one: the pixels ``--sanitize`` clamped, and a ``--gamma``
+    that a linear float map does not use."""
+    fixed = env_map.sanitized
+    if fixed["nan_inf"] or fixed["negative"]:
+        warn(ctx, f"{path}: clamped {fixed['nan_inf']} NaN/Inf and {fixed['negative']} "
+                  "negative pixel(s) to 0")
+    if gamma is not None and "gamma" not in env_map.encoding:
+        warn(ctx, "--gamma only applies to 8/16-bit images; this map is linear float, "
+                  "read as stored")
+
+
 def progress_enabled(ctx: click.Context, flag: bool | None) -> bool | None:
     """None → auto (TTY); -q always silences the bar."""
     if is_quiet(ctx):

@@ -10,7 +10,7 @@ import click
 
 from ..errors import OutputError, ParameterError
 from .options import (_non_empty_path, gamma_opt, layout_opt, progress_enabled, progress_opt,
-                      quiet_opt, rotate_opt, say, warn)
+                      quiet_opt, rotate_opt, say, warn, warn_map_read)
 
 
 @click.command("prefilter")
@@ -107,13 +107,7 @@ def command(ctx, env, output, size, levels, roughness, out_layout, ext, layout, 
 
     em = envmap.load_envmap(env, layout=envmap.canonical_layout(layout), gamma=gamma,
                             sanitize=sanitize)
-    fixed = em.sanitized
-    if fixed["nan_inf"] or fixed["negative"]:
-        warn(ctx, f"{env}: clamped {fixed['nan_inf']} NaN/Inf and {fixed['negative']} "
-                  "negative pixel(s) to 0")
-    if gamma is not None and "gamma" not in em.encoding:
-        warn(ctx, "--gamma only applies to 8/16-bit images; this map is linear float, "
-                  "read as stored")
+    warn_map_read(ctx, env, em, gamma)
     if rotate:
         em = _rotated(em, rot)
     with Progress(len(level_roughness), desc="prefilter", enabled=progress_enabled(ctx, progress)) as bar:

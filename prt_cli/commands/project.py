@@ -11,7 +11,8 @@ import click
 from ..errors import OutputError, ParameterError
 from ..conventions import DEFAULT_BANDS
 from .options import (bands_opt, flag_names, gamma_opt, layout_opt, output_folder, output_opt,
-                      progress_enabled, progress_opt, quiet_opt, rotate_opt, say, warn)
+                      progress_enabled, progress_opt, quiet_opt, rotate_opt, say, warn,
+                      warn_map_read)
 
 # numpy, OpenImageIO and the projection are imported when the command runs, so that
 # `prt --help` and the other subcommands do not pay for them.
@@ -201,12 +202,7 @@ def command(ctx, env, output, bands, layout, gamma, rotate, exposure, scale, win
     _report_lights(ctx, want, result)
     say(ctx, f"minimum over the sphere: radiance {result.min_radiance.min():.6g}, "
              f"irradiance {result.min_irradiance.min():.6g}")
-    if gamma is not None and "gamma" not in em.encoding:
-        warn(ctx, "--gamma only applies to 8/16-bit images; this map is linear float, "
-                  "read as stored")
-    s = em.sanitized
-    if s["nan_inf"] or s["negative"]:
-        warn(ctx, f"clamped {s['nan_inf']} NaN/Inf and {s['negative']} negative pixel(s) to 0")
+    warn_map_read(ctx, env, em, gamma)
     advice = ("try --window hann" if window == "none"
               else "try a larger --window-strength")
     # A radiance that rings below zero somewhere is what SH do to any real map with an edge
