@@ -158,7 +158,6 @@ def glossy_entry(transport, shader, index: int, path: str = "the transport"
     shared by transports of the same bands. ParameterError when it would not fit
     (module docstring).
     """
-    from ..render.glossy import energy_beyond
     from ..transport.glossy import bands_from_visibility, visibility_size
 
     arrays = dict(getattr(transport, "arrays", None) or {})
@@ -219,7 +218,5 @@ def glossy_entry(transport, shader, index: int, path: str = "the transport"
                        "count": int(len(gv))},
              "specular": [float(x) for x in shader.specular],
              "exponent": float(shader.exponent),
-             "energy_beyond": float(energy_beyond(shader.exponent, n)),
-             "notes": list(shader.notes),
-             "gpu_bytes": int(gpu)}
+             "notes": list(shader.notes)}
     return entry, out

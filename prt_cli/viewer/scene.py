@@ -226,13 +226,14 @@ def face_agreement(surface) -> np.ndarray:
     (:func:`prt_cli.meshio.topology.front_normals`, conventions §12). A GPU tells a fragment
     only which way its triangle is wound on screen (``gl_FrontFacing``, counter-clockwise);
     the fragment is on the triangle's front exactly when that equals this flag."""
-    from ..meshio.topology import front_normals
-
     v = np.asarray(surface.vertices, dtype=np.float64)
     f = np.asarray(surface.faces, dtype=np.int64)
     geo = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-    front = front_normals(v, f, surface.normals)
-    return np.einsum("fk,fk->f", geo, front) >= 0.0
+    # the side front_normals turns the flat normal to: the vertex normals' (a degenerate
+    # triangle, whose flat normal is zero, agrees)
+    corners = np.asarray(surface.normals, dtype=np.float64)[f].sum(axis=1)
+    side = np.einsum("fk,fk->f", geo, corners)
+    return side >= 0.0
 
 
 def split_provoking(vid, uv, index, agree, n_vertices: int):

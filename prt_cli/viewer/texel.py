@@ -63,8 +63,7 @@ def texel_entry(transport, index: int, shared: dict, path: str = "the transport"
     if key in shared:
         return dict(shared[key]), []
     p = int(np.asarray(transport.transport).shape[0])
-    entry = {"size": n, "rows": p, "map": f"atlas{index}_rows", "corner_uv": f"atlas{index}_uv",
-             "coverage": float(p / max(1, n * n))}
+    entry = {"size": n, "rows": p, "map": f"atlas{index}_rows", "corner_uv": f"atlas{index}_uv"}
     shared[key] = entry
     return dict(entry), [(entry["map"], rows),
                          (entry["corner_uv"], np.asarray(arrays["atlas_uv"], dtype=np.float32))]

@@ -56,16 +56,6 @@ export function energyBeyond(s, n) {
   return Math.max(0, 1 - kept / (4 * Math.PI) / total);
 }
 
-/** The sharpest whole exponent whose energy beyond n bands is within WELL_REPRESENTED. */
-export function sharpestExponent(n) {
-  let best = 1;
-  for (let s = 1; s <= MAX_EXPONENT; s++) {
-    if (energyBeyond(s, n) <= WELL_REPRESENTED) best = s;
-    else if (s > 4 * n * n) break;
-  }
-  return best;
-}
-
 /**
  * The table A_w = G_w·l: Float64Array of W × n² × 3, A[(w·n² + i)·3 + c] = Σ_j G_ij,w l_j,c over
  * the first k = min(n_light, n)² lighting coefficients (prt_cli/transport/glossy.py's
