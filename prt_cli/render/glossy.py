@@ -364,18 +364,23 @@ class GlossyFrame:
     def shadow_rays(self, hits: Hits):
         return self.base.shadow_rays(hits)
 
+    def taps(self, hits: Hits):
+        """The lit rows each hit mixes and their weights: (rows (K, m) int, weights (K, m)),
+        per vertex the hit triangle's m = 3 corners and its barycentrics (a per-texel frame
+        reads its atlas's four texels instead)."""
+        return self.faces[hits.prim], hits.weights
+
     def shade(self, hits: Hits, occluded=None) -> np.ndarray:
         out = self.base.shade(hits, occluded)
         rr = mirror_directions(hits)
-        corners = self.faces[hits.prim]
-        w = hits.weights
+        rows, w = self.taps(hits)
         for a in range(0, len(hits), SHADE_BATCH):
             b = min(a + SHADE_BATCH, len(hits))
             y = sh.eval_sh(rr[a:b], self.bands).astype(np.float32)      # (k, n²)
-            cc, ww = corners[a:b], w[a:b]
-            g = self.lit[cc[:, 0]] * ww[:, 0, None, None]
-            g += self.lit[cc[:, 1]] * ww[:, 1, None, None]
-            g += self.lit[cc[:, 2]] * ww[:, 2, None, None]
+            idx, ww = rows[a:b], w[a:b]
+            g = self.lit[idx[:, 0]] * ww[:, 0, None, None]
+            for k in range(1, rows.shape[1]):
+                g += self.lit[idx[:, k]] * ww[:, k, None, None]
             out[:, a:b] += np.einsum("kic,ki->ck", g, y)
         return out
 

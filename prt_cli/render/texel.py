@@ -24,9 +24,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import sh
 from ..atlas import atlas_image, bilinear_taps
-from .glossy import SHADE_BATCH, GlossyFrame, GlossyShader, mirror_directions
+from .glossy import GlossyFrame, GlossyShader
 from .shading import DiffuseShader, Hits
 
 
@@ -77,6 +76,17 @@ class TexelShader(DiffuseShader):
         return TexelFrame(self.row_light(coeffs, lights_coeffs), self)
 
 
+def texel_taps(hits: Hits, shader: "TexelShader"):
+    """(taps (K, 4) rows, weights (K, 4) float32) of :func:`~prt_cli.atlas.bilinear_taps` at
+    the hits' atlas UVs, computed once per chunk of hits and kept in its scratch: a glossy
+    per-texel frame's diffuse part and its lobe both read them."""
+    got = hits.scratch.get("texel_taps")
+    if got is None:
+        taps, w = bilinear_taps(shader.atlas_uv, shader.texel_rows, hits.prim, hits.u, hits.v)
+        got = hits.scratch["texel_taps"] = (taps, w.astype(np.float32))
+    return got
+
+
 class TexelFrame:
     """One frame of :class:`TexelShader`: the rows' radiance, read at each hit's atlas UV."""
 
@@ -95,9 +105,7 @@ class TexelFrame:
 
     def shade(self, hits: Hits, occluded=None) -> np.ndarray:
         """(3, K) float32 radiance: albedo × the rows' radiance at the hits' atlas UVs."""
-        s = self.shader
-        taps, w = bilinear_taps(s.atlas_uv, s.texel_rows, hits.prim, hits.u, hits.v)
-        w = w.astype(np.float32)
+        taps, w = texel_taps(hits, self.shader)
         light = self.rows[taps[:, 0]] * w[:, 0, None]
         for k in range(1, 4):
             light += self.rows[taps[:, k]] * w[:, k, None]
@@ -126,17 +134,7 @@ class GlossyTexelFrame(GlossyFrame):
         super().__init__(base, lit, faces, n_bands)
         self.texel = texel
 
-    def shade(self, hits: Hits, occluded=None) -> np.ndarray:
-        out = self.base.shade(hits, occluded)
-        rr = mirror_directions(hits)
-        t = self.texel
-        taps, w = bilinear_taps(t.atlas_uv, t.texel_rows, hits.prim, hits.u, hits.v)
-        w = w.astype(np.float32)
-        for a in range(0, len(hits), SHADE_BATCH):
-            b = min(a + SHADE_BATCH, len(hits))
-            y = sh.eval_sh(rr[a:b], self.bands).astype(np.float32)      # (k, n²)
-            g = self.lit[taps[a:b, 0]] * w[a:b, 0, None, None]
-            for k in range(1, 4):
-                g += self.lit[taps[a:b, k]] * w[a:b, k, None, None]
-            out[:, a:b] += np.einsum("kic,ki->ck", g, y)
-        return out
+    def taps(self, hits: Hits):
+        """The four texels around each hit's atlas UV and their bilinear weights, the very
+        taps the diffuse part read for the same hits (:func:`texel_taps`)."""
+        return texel_taps(hits, self.texel)
