@@ -326,16 +326,18 @@ def test_a_glossy_bake_per_texel_renders_as_the_dense_per_vertex_one(tmp_path):
 
 # --------------------------------------------------------------------------- failures
 
-def test_an_xatlas_crash_is_one_line_naming_the_signal(monkeypatch):
-    import subprocess
+def test_an_xatlas_crash_is_one_line_naming_the_signal(monkeypatch, tmp_path):
+    import types
 
     from prt_cli.atlas import unwrap
     from prt_cli.errors import InputError
 
-    def crashed(*args, **kw):
-        return subprocess.CompletedProcess(args, -11, "", "")
-
-    monkeypatch.setattr(unwrap.subprocess, "run", crashed)
+    # A child that really dies of SIGSEGV, as xatlas does on some meshes, in place of the
+    # Python that would run xatlas.
+    crashing = tmp_path / "python"
+    crashing.write_text("#!/bin/sh\nkill -SEGV $$\n")
+    crashing.chmod(0o755)
+    monkeypatch.setattr(unwrap, "sys", types.SimpleNamespace(executable=str(crashing)))
     mesh = scenes.to_mesh(*scenes.open_box(2))
     with pytest.raises(InputError) as err:
         atlas.build_atlas(mesh, 16, path="room.obj")

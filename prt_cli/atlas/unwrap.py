@@ -19,7 +19,7 @@ import signal
 import subprocess
 import sys
 import tempfile
-import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -92,31 +92,12 @@ def unwrap(vertices: np.ndarray, faces: np.ndarray, size: int, *, path=None, pro
                  faces=np.asarray(faces, np.uint32), size=np.int64(size),
                  padding=np.int64(PADDING), options=np.array(json.dumps(options or {})))
         env = dict(os.environ, OMP_NUM_THREADS="1")
-        got: list = []
-
-        def child() -> None:
-            try:
-                got.append(subprocess.run([sys.executable, "-m", "prt_cli.atlas.unwrap",
-                                           str(src), str(dst)], capture_output=True,
-                                          text=True, env=env, timeout=TIMEOUT))
-            except BaseException as exc:         # handed to the waiting thread
-                got.append(exc)
-
-        # The child runs on a thread so that this one can tick the progress line: xatlas
-        # says nothing until it is done (a minute on 100 k triangles).
-        waiting = threading.Thread(target=child, daemon=True)
-        waiting.start()
-        while waiting.is_alive():
-            waiting.join(0.2)
-            if progress is not None:
-                progress.update(0)
-        proc = got[0]
-        if isinstance(proc, subprocess.TimeoutExpired):
+        proc = _run_child([sys.executable, "-m", "prt_cli.atlas.unwrap", str(src), str(dst)],
+                          env, progress)
+        if proc is None:
             raise InputError(f"xatlas took more than {TIMEOUT:g} s to unwrap its "
                              f"{len(faces):,} triangles; give the mesh UVs of its own",
                              path) from None
-        if isinstance(proc, BaseException):
-            raise proc
         if proc.returncode != 0:
             raise InputError(f"xatlas {_how(proc)} unwrapping its {len(faces):,} triangles; "
                              "give the mesh usable UVs of its own (--uv mesh)", path)
@@ -127,6 +108,33 @@ def unwrap(vertices: np.ndarray, faces: np.ndarray, size: int, *, path=None, pro
                          f"{len(faces):,} triangles (one was asked for); give the mesh UVs of "
                          "its own", path)
     return np.clip(cuv.astype(np.float64), 0.0, 1.0), charts
+
+
+def _run_child(command: list, env: dict, progress):
+    """Run the xatlas child to its end: a finished :class:`subprocess.CompletedProcess` (its
+    output as text), or None when it ran past :data:`TIMEOUT` (it is killed). ``progress``
+    (``update(0)``) is ticked every 0.2 s meanwhile — xatlas says nothing until it is done,
+    a minute on 100 k triangles; an interrupt kills the child before the caller's temporary
+    folder goes."""
+    deadline = time.monotonic() + TIMEOUT
+    with subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                          text=True, env=env) as child:
+        try:
+            while True:
+                try:
+                    out, err = child.communicate(timeout=0.2)
+                    break
+                except subprocess.TimeoutExpired:
+                    if time.monotonic() > deadline:
+                        child.kill()
+                        child.communicate()
+                        return None
+                    if progress is not None:
+                        progress.update(0)
+        except BaseException:
+            child.kill()
+            raise
+    return subprocess.CompletedProcess(command, child.returncode, out, err)
 
 
 def _how(proc) -> str:
