@@ -538,20 +538,16 @@ def _texel_atlas(ctx, mesh, mesh_path, size, uv_source, mode, bands, samples, bo
     hold; says where the atlas came from and why the mesh's UVs were replaced."""
     from ..atlas import build_atlas
     from ..atlas.bake import bake_needs
-    from ..errors import InputError
-    from ..resources import available_memory, size_text
     from ..transport.interreflect import is_grey
+    from .bake_fits import refuse_unless_fits
 
     rgb = mode == "interreflected" and bounces > 0 and not is_grey(mesh.vertex_albedo)
     need = bake_needs(size, mesh.n_faces, mode, bands, samples, bounces,
                       rgb or mesh.texture is not None, light_bands)
-    mem = available_memory()
-    if mem is not None and need > mem:
-        hint = ("; fewer --samples shrink its gather matrix" if mode == "interreflected"
-                else "")
-        raise InputError(f"a {size}x{size}-texel {mode} bake at {bands} bands needs up to "
-                         f"{size_text(need)} of memory, {size_text(mem)} are available; use a "
-                         f"smaller --texels{hint}", mesh_path)
+    hint = "; fewer --samples shrink its gather matrix" if mode == "interreflected" else ""
+    refuse_unless_fits(f"a {size}x{size}-texel {mode} bake at {bands} bands", need, None,
+                       mesh_path, None, needs="needs up to",
+                       memory_hint=f"; use a smaller --texels{hint}")
     from ..progress import Ticker
 
     t0 = time.perf_counter()
