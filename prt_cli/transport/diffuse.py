@@ -91,15 +91,19 @@ def bake_unshadowed(mesh, n_bands: int) -> np.ndarray:
 
 @functools.lru_cache(maxsize=None)
 def _rotation_tables(n_bands: int):
-    """Index/sign tables for Dz and the fixed X± = D(Rx(±90°)) block matrices (float64)."""
+    """Index/sign tables for Dz and the fixed X± = D(Rx(±90°)) block matrices (float64; None
+    above :data:`DENSE_ROTATION_BANDS`, where :func:`_rotation_blocks` serves instead and the
+    dense pair would hold 17 MB at 32 bands for nothing)."""
     from ..rotation import rotation_from_axis_angle, sh_rotation_matrix
 
     m = sh.orders(n_bands)
     l = sh.degrees(n_bands)
     partner = l * (l + 1) - m
     sign = np.where(m > 0, -1.0, np.where(m < 0, 1.0, 0.0))
-    xp = sh_rotation_matrix(rotation_from_axis_angle([1, 0, 0], 90.0), n_bands)
-    xm = sh_rotation_matrix(rotation_from_axis_angle([1, 0, 0], -90.0), n_bands)
+    xp = xm = None
+    if n_bands <= DENSE_ROTATION_BANDS:
+        xp = sh_rotation_matrix(rotation_from_axis_angle([1, 0, 0], 90.0), n_bands)
+        xm = sh_rotation_matrix(rotation_from_axis_angle([1, 0, 0], -90.0), n_bands)
     return np.abs(m).astype(np.float64), partner, sign, xp, xm
 
 
