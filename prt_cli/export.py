@@ -23,7 +23,6 @@ import numpy as np
 from . import sh
 from .errors import MismatchError, ParameterError
 from .formats import Lighting, gltf, registry
-from .formats.sh9 import dropped_irradiance
 
 
 def rotated_lighting(lighting: Lighting, rotation) -> Lighting:
@@ -41,7 +40,7 @@ def rotated_lighting(lighting: Lighting, rotation) -> Lighting:
                                lights=lighting.lights.rotated(r))
 
 
-def fit_bands(lighting: Lighting, exporter, bands: int | None, path) -> tuple[Lighting, list]:
+def fit_bands(lighting: Lighting, exporter, bands: int | None) -> tuple[Lighting, list]:
     """The lighting with its first ``bands`` bands when asked (with the note saying what that
     drops and how much it changes the irradiance); unchanged otherwise — a target that holds
     fewer bands than the lighting has gets its first ones from the registry
@@ -60,11 +59,7 @@ def fit_bands(lighting: Lighting, exporter, bands: int | None, path) -> tuple[Li
                              most=most, name=exporter.name, nb=nb)
     if nb == have:
         return lighting, []
-    change = dropped_irradiance(lighting.coeffs, nb)
-    note = (f"kept the first {nb * nb} of {have * have} coefficients "
-            f"({registry.dropped_bands(nb, have)} dropped): the irradiance changes by up to "
-            f"{100 * change:.3g}% of its maximum")
-    return dataclasses.replace(lighting, coeffs=lighting.coeffs[: nb * nb].copy()), [note]
+    return registry.truncated(lighting, nb), [registry.kept_bands_note(lighting, nb)]
 
 
 def prefiltered_specular(env, size: int = 256, levels: int | None = None):
@@ -99,7 +94,7 @@ def export_lighting(lighting: Lighting, path, fmt: str | None = None, *, bands: 
                                  name=exporter.name)
     if "specular" in exporter.options:
         options["specular"] = specular
-    lit, notes = fit_bands(rotated_lighting(lighting, rotation), exporter, bands, path)
+    lit, notes = fit_bands(rotated_lighting(lighting, rotation), exporter, bands)
     report = registry.export(exporter, path, lighting=lit, **options)
     return dataclasses.replace(report, notes=notes + report.notes)
 

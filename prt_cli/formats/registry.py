@@ -201,16 +201,23 @@ def truncated(lighting, n_bands: int):
 
 
 def truncation_note(e: Exporter, lighting) -> str:
-    """The one line a truncating export says: what it kept, what it dropped, and how much
-    that changes the irradiance (:func:`~.sh9.dropped_irradiance`, of the whole map)."""
+    """The one line a truncating export says: that the target holds fewer bands, then
+    :func:`kept_bands_note`."""
+    nb = e.holds.max_bands
+    return f"{e.label} holds {nb} bands: {kept_bands_note(lighting, nb)}"
+
+
+def kept_bands_note(lighting, nb: int) -> str:
+    """What keeping the first ``nb`` bands of ``lighting`` keeps, drops, and how much that
+    changes the irradiance (:func:`~.sh9.dropped_irradiance`, of the whole map: the lights
+    folded in), for a target's own limit and a user's ``--bands`` alike."""
     from .sh9 import dropped_irradiance
 
-    nb, have = e.holds.max_bands, lighting.bands
-    whole = fold_lights(lighting).coeffs
-    change = dropped_irradiance(whole, nb)
-    return (f"{e.label} holds {nb} bands: kept the first {nb * nb} of {have * have} "
-            f"coefficients ({dropped_bands(nb, have)} dropped): the irradiance changes by up "
-            f"to {100 * change:.3g}% of its maximum")
+    have = lighting.bands
+    change = dropped_irradiance(fold_lights(lighting).coeffs, nb)
+    return (f"kept the first {nb * nb} of {have * have} coefficients "
+            f"({dropped_bands(nb, have)} dropped): the irradiance changes by up to "
+            f"{100 * change:.3g}% of its maximum")
 
 
 def dropped_bands(kept: int, had: int) -> str:
