@@ -59,20 +59,33 @@ def check_writable(path: str | os.PathLike, temporaries: int = 1) -> Path:
                           folder=repr(str(parent)))
     if not os.access(parent, os.W_OK):
         raise OutputError("cannot write: permission denied", path)
-    name_max = _pathconf(parent, "PC_NAME_MAX", 255)
+    _check_lengths(p, parent, temporaries, path)
+    return p
+
+
+def _check_lengths(p: Path, folder: Path, temporaries: int, named=None) -> None:
+    """The length checks of :func:`check_writable` for ``p`` inside ``folder`` (its parent,
+    or the nearest existing folder above it when the folders between are not made yet: each
+    of their names must fit too), measured on ``folder``'s file system. ``named``: the path
+    the error names (default ``p``)."""
+    named = p if named is None else named
+    name_max = _pathconf(folder, "PC_NAME_MAX", 255)
+    for part in p.relative_to(folder).parts[:-1]:
+        if len(os.fsencode(part)) > name_max:
+            raise OutputError("file name too long (this folder allows {name_max} bytes)",
+                              named, name_max=name_max)
     longest = len(os.fsencode(p.name)) + temporaries * temporary_overhead(p.suffix)
     if longest > name_max:
         fits = name_max - temporaries * temporary_overhead(p.suffix)
         raise OutputError("file name too long: prt writes it through a temporary name "
                           "{extra} bytes longer and this folder allows {name_max}; shorten "
-                          "the name to at most {fits} bytes", path,
+                          "the name to at most {fits} bytes", named,
                           extra=longest - len(os.fsencode(p.name)), name_max=name_max,
                           fits=max(fits, 1))
-    path_max = _pathconf(parent, "PC_PATH_MAX", 4096)
+    path_max = _pathconf(folder, "PC_PATH_MAX", 4096)
     if len(os.fsencode(os.path.abspath(p))) + temporaries * temporary_overhead(p.suffix) >= path_max:
-        raise OutputError("path too long (the file system allows {path_max} bytes)", path,
+        raise OutputError("path too long (the file system allows {path_max} bytes)", named,
                           path_max=path_max)
-    return p
 
 
 def _pathconf(folder, name: str, default: int) -> int:
@@ -178,29 +191,10 @@ def check_targets(targets, *, root=None, temporaries: int = 1) -> list[Path]:
                                   p if top is None else top, folder=repr(str(outermost)))
             if not os.access(folder, os.W_OK):
                 raise OutputError("cannot create the folder: permission denied", outermost)
-            _check_name(p, folder, temporaries)
+            _check_lengths(p, folder, temporaries)
             continue
         check_writable(p, temporaries=temporaries)
     return paths
-
-
-def _check_name(p: Path, folder: Path, temporaries: int) -> None:
-    """The length checks of :func:`check_writable` for ``p`` in a folder not made yet,
-    measured on the nearest existing ``folder`` above it."""
-    name_max = _pathconf(folder, "PC_NAME_MAX", 255)
-    for part in p.relative_to(folder).parts[:-1]:
-        if len(os.fsencode(part)) > name_max:
-            raise OutputError("file name too long (this folder allows {name_max} bytes)",
-                              p, name_max=name_max)
-    longest = len(os.fsencode(p.name)) + temporaries * temporary_overhead(p.suffix)
-    if longest > name_max:
-        raise OutputError("file name too long: prt writes it through a temporary name "
-                          "{extra} bytes longer and this folder allows {name_max}", p,
-                          extra=longest - len(os.fsencode(p.name)), name_max=name_max)
-    path_max = _pathconf(folder, "PC_PATH_MAX", 4096)
-    if len(os.fsencode(os.path.abspath(p))) + temporaries * temporary_overhead(p.suffix) >= path_max:
-        raise OutputError("path too long (the file system allows {path_max} bytes)", p,
-                          path_max=path_max)
 
 
 #: The random token in a staged temporary's name, ``.<target>.<8 hex>.tmp<ext>``.
