@@ -235,20 +235,25 @@ def frame_vertices(vertices, width: int, height: int, *, fov: float = AUTO_FOV,
     for _ in range(3):
         q = v - c
         x, y, z = q @ r_axis, q @ u_axis, q @ w
-        dist = float(max(np.max(z + AUTO_MARGIN * np.abs(x) / t_h),
-                         np.max(z + AUTO_MARGIN * np.abs(y) / t_v)))
+        dist = _fit_distance(q, r_axis, u_axis, w, t_h, t_v)
         depth = np.maximum(dist - z, 1e-9 * radius)
         sx, sy = x / depth, y / depth                   # tangents of the vertices' angles
         # Move the target to the middle of the projected extent, at the target's depth.
         c = c + r_axis * (0.5 * (sx.max() + sx.min()) * dist) \
               + u_axis * (0.5 * (sy.max() + sy.min()) * dist)
-    q = v - c
-    x, y, z = q @ r_axis, q @ u_axis, q @ w
-    dist = float(max(np.max(z + AUTO_MARGIN * np.abs(x) / t_h),
-                     np.max(z + AUTO_MARGIN * np.abs(y) / t_v)))
+    dist = _fit_distance(v - c, r_axis, u_axis, w, t_h, t_v)
     if not (math.isfinite(dist) and dist > 0):
         return frame_bounding_sphere(v, width, height, fov=fov, view=w, up=up)
     return look_at(c + dist * w, c, up, fov)
+
+
+def _fit_distance(q: np.ndarray, right, up, back, t_h: float, t_v: float) -> float:
+    """How far back along ``back`` (unit) from the target a camera of half-angle tangents
+    t_h, t_v must stand for points ``q`` (N, 3, relative to the target) to fit its frame with
+    :data:`AUTO_MARGIN` to spare: the largest z + margin·|x|/t_h, z + margin·|y|/t_v."""
+    x, y, z = q @ right, q @ up, q @ back
+    return float(max(np.max(z + AUTO_MARGIN * np.abs(x) / t_h),
+                     np.max(z + AUTO_MARGIN * np.abs(y) / t_v)))
 
 
 def resolve_camera(vertices, width: int, height: int, *, origin=None, target=None,
@@ -299,9 +304,7 @@ def frame_orbit(vertices, width: int, height: int, frames: int, axis, *,
     for k in range(int(frames)):
         spin = rotation_from_axis_angle(axis, 360.0 * k / frames)
         frame = look_at(spin @ w0, np.zeros(3), spin @ np.asarray(up, np.float64), fov)
-        x, y, z = q @ frame.right, q @ frame.up, q @ -frame.forward
-        dist = max(dist, float(np.max(z + AUTO_MARGIN * np.abs(x) / t_h)),
-                   float(np.max(z + AUTO_MARGIN * np.abs(y) / t_v)))
+        dist = max(dist, _fit_distance(q, frame.right, frame.up, -frame.forward, t_h, t_v))
     if not (math.isfinite(dist) and dist > 0):
         return frame_bounding_sphere(v, width, height, fov=fov, view=w0, up=up)
     return look_at(c + dist * w0, c, up, fov)

@@ -45,18 +45,12 @@ def orbit_cameras(camera, frames: int, spin_axis="y", pivot=None) -> list:
     ``frames`` :class:`~.camera.Camera` s."""
     from .camera import Camera
 
-    if int(frames) != frames or frames < 1:
-        raise ParameterError("{frames} must be a whole number ≥ 1, got {got}", got=frames)
-    axis = parse_spin_axis(spin_axis)
     if pivot is None:
         pivot = camera.target if camera.target is not None else camera.origin + camera.forward
     p = np.asarray(pivot, dtype=np.float64)
-    out = []
-    for k in range(int(frames)):
-        R = rotation_from_axis_angle(axis, 360.0 * k / frames)
-        out.append(Camera(p + R @ (camera.origin - p), R @ camera.forward, R @ camera.right,
-                          R @ camera.up, camera.fov, p))
-    return out
+    return [Camera(p + R @ (camera.origin - p), R @ camera.forward, R @ camera.right,
+                   R @ camera.up, camera.fov, p)
+            for R in turntable_rotations(frames, spin_axis)]     # the light's spins
 
 
 def frame_paths(output, frames: int) -> list:
