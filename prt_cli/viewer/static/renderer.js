@@ -24,8 +24,8 @@
 // radiance pass in two uniform buffers (bindings 2 and 3), the glossy table the transfer
 // pass in another (binding 1).
 
-import { lookAt, viewProjection, depthRange, normalize, sub } from "./camera.js";
-import { apply, rotateCoeffs } from "./shrotation.js";
+import { lookAt, viewProjection, depthRange, sub } from "./camera.js";
+import { rotateCoeffs } from "./shrotation.js";
 import { shGrid, GRID_WIDTH, GRID_HEIGHT } from "./shgrid.js";
 import { ATTR, HEADER, PLANAR_WIDTH, ViewerError, bytesOf, planarLayout, planarTexels,
          planarTexture, program } from "./glutil.js";
@@ -585,13 +585,11 @@ export class Renderer {
       gl.uniform3fv(u.u_specular, glossy.specular);
       gl.uniform1f(u.u_exponent, glossy.exponent);
       gl.uniform1fv(u.u_rho, Float32Array.from(lobeWeights(glossy.exponent, glossy.bands)));
-      const corners = this.glossy.bind(s, view.transport);
+    }
+    if (glossy || t.texel) {
+      // pulled geometry: the corners read by gl_VertexID (the glossy pass binds its own)
+      const corners = glossy ? this.glossy.bind(s, view.transport) : this.pulled.bind(s);
       if (t.texel) this.bindTexel(s, t);
-      gl.bindVertexArray(this.emptyVao);
-      gl.drawArrays(gl.TRIANGLES, 0, corners);
-    } else if (t.texel) {
-      const corners = this.pulled.bind(s);
-      this.bindTexel(s, t);
       gl.bindVertexArray(this.emptyVao);
       gl.drawArrays(gl.TRIANGLES, 0, corners);
     } else {
@@ -627,7 +625,7 @@ export class Renderer {
       gl.uniform1i(bu.u_tonemap, tonemap);
       if (kind === 2) {
         // the lights split off the map, drawn as their discs over the SH of the rest
-        const dirs = lt.lights.map((l) => normalize(apply(view.rotation, l.direction)));
+        const dirs = lights ? lights.dirs : [];      // the shadow maps' rotated directions
         gl.uniform1i(bu.u_nDiscs, dirs.length);
         if (dirs.length) {
           gl.uniform3fv(bu.u_discDir, dirs.flat());
