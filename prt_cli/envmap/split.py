@@ -451,11 +451,6 @@ def _bright_groups(px: _Pixels, threshold: float, total_y: float) -> list[dict]:
     return groups
 
 
-# --------------------------------------------------------------------------- near pairs
-
-#: The 27 cell offsets (dx, dy, dz) ∈ {−1, 0, 1}³ of a cell and its neighbours.
-
-
 def _measure(px: _Pixels, group: dict, threshold: float, total_y: float) -> dict | None:
     """The light a bright group makes on the current pixels, or None if it is not one (too
     little energy, not compact). Nothing is changed here (:func:`_apply` does it)."""
